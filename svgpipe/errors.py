@@ -1,0 +1,50 @@
+"""User-facing errors.
+
+An :class:`InputError` is bad input (a malformed file, a wrong config key, a missing
+column, NaN in a force history). The CLI prints it as one line and exits with code 2;
+a traceback is shown only with ``--debug``. Anything else escaping is a bug.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class SvgpipeError(Exception):
+    """Base class of errors meant for the user (exit code 2, no traceback)."""
+
+
+class InputError(SvgpipeError):
+    """Bad input, located as precisely as possible.
+
+    Rendered as ``file:line: column 'c': message`` (each part only when known), or
+    ``file: key.path: message`` for config keys.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        file: str | Path | None = None,
+        line: int | None = None,
+        column: str | None = None,
+        key: str | None = None,
+    ) -> None:
+        self.message = message
+        self.file = None if file is None else str(file)
+        self.line = line
+        self.column = column
+        self.key = key
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = self.file or ""
+        if self.line is not None:
+            where = f"{where}:{self.line}" if where else f"line {self.line}"
+        parts = [where] if where else []
+        if self.key:
+            parts.append(self.key)
+        if self.column:
+            parts.append(f"column '{self.column}'")
+        prefix = ": ".join(parts)
+        return f"{prefix}: {self.message}" if prefix else self.message

@@ -1,0 +1,32 @@
+# svgpipe: the commands the README shows. On a fresh clone `make demo` and `make test` are all you need.
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.svgpipe-installed
+
+.PHONY: install demo test bench lint clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+$(STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e ".[test]"
+	touch $(STAMP)
+
+install: $(STAMP)  ## create .venv and install svgpipe with its test extras
+
+demo: $(STAMP)  ## run the whole pipeline on the bundled dataset -> runs/demo/
+	$(BIN)/svgpipe run configs/demo.yaml
+
+test: $(STAMP)  ## the test suite (what CI runs)
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+
+bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results.json
+	$(BIN)/python -m bench
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf runs/ .pytest_cache .ruff_cache

@@ -1,0 +1,106 @@
+"""Executors that map work items: ``local``, ``processes:N``, ``dask`` and ``dask:tcp://host:port``.
+
+Every executor returns results in the order of the items, so the choice of executor never
+changes a result (tests check this).
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any
+
+from svgpipe.errors import SvgpipeError
+
+
+class Executor:
+    """Serial, in-process mapping (the default)."""
+
+    name = "local"
+
+    def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        return [func(item) for item in items]
+
+    def close(self) -> None:
+        pass
+
+
+class ProcessExecutor(Executor):
+    """A pool of N worker processes (spawned lazily on first use)."""
+
+    def __init__(self, workers: int) -> None:
+        self.name = f"processes:{workers}"
+        self.workers = workers
+        self._pool: ProcessPoolExecutor | None = None
+
+    def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        if len(items) <= 1:
+            return [func(item) for item in items]
+        if self._pool is None:
+            ctx = multiprocessing.get_context("spawn")
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
+        return list(self._pool.map(func, items))
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.shutdown()
+            self._pool = None
+
+
+class DaskExecutor(Executor):
+    """A ``dask.distributed`` client: a LocalCluster, or an existing scheduler's address."""
+
+    def __init__(self, address: str | None = None, workers: int = 2) -> None:
+        self.name = f"dask:{address}" if address else "dask"
+        self.address = address
+        self.workers = workers
+        self._client: Any = None
+        self._cluster: Any = None
+
+    def _ensure(self) -> Any:
+        if self._client is None:
+            from distributed import Client, LocalCluster
+
+            if self.address:
+                try:
+                    self._client = Client(self.address, timeout="10s")
+                except OSError as exc:
+                    raise SvgpipeError(f"executor: cannot reach dask scheduler {self.address}: {exc}") from None
+            else:
+                self._cluster = LocalCluster(
+                    n_workers=self.workers, threads_per_worker=1, processes=True, dashboard_address=None
+                )
+                self._client = Client(self._cluster)
+        return self._client
+
+    def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+        if not items:
+            return []
+        client = self._ensure()
+        futures = client.map(func, list(items), pure=False)
+        return client.gather(futures)
+
+    def close(self) -> None:
+        if self._client is not None:
+            self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+        self._client = self._cluster = None
+
+
+def make_executor(spec: str) -> Executor:
+    """Build the executor named by a config's ``executor:`` value."""
+    spec = spec.strip()
+    if spec == "local":
+        return Executor()
+    if spec.startswith("processes:"):
+        count = spec.partition(":")[2]
+        if not count.isdigit() or int(count) < 1:
+            raise SvgpipeError(f"executor: '{spec}': expected processes:N with N a positive integer")
+        return ProcessExecutor(int(count))
+    if spec == "dask":
+        return DaskExecutor()
+    if spec.startswith("dask:"):
+        return DaskExecutor(spec.partition(":")[2])
+    raise SvgpipeError(f"executor: unknown executor '{spec}'; use local, processes:N, dask or dask:tcp://host:port")

@@ -1,0 +1,71 @@
+"""What a run tells the person watching it: a live bar on a terminal, plain log lines otherwise."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from typing import TypeVar
+
+T = TypeVar("T")
+
+
+class Reporter:
+    """Prints stage events and progress; chooses rich output only on an interactive terminal."""
+
+    def __init__(self, *, interactive: bool | None = None, quiet: bool = False) -> None:
+        self.interactive = sys.stderr.isatty() if interactive is None else interactive
+        self.quiet = quiet
+        self._console = None
+        if self.interactive and not quiet:
+            from rich.console import Console
+
+            self._console = Console(stderr=True)
+
+    def info(self, message: str) -> None:
+        if self.quiet:
+            return
+        if self._console is not None:
+            self._console.print(message, highlight=False)
+        else:
+            print(message, file=sys.stderr, flush=True)
+
+    def warn(self, stage: str, message: str) -> None:
+        text = f"warning [{stage}]: {message}"
+        if self._console is not None:
+            self._console.print(f"[yellow]{text}[/yellow]", highlight=False)
+        else:
+            print(text, file=sys.stderr, flush=True)
+
+    def progress(self, stage: str, items: Iterable[T], total: int | None, label: str) -> Iterator[T]:
+        """Yield from ``items`` with a bar (terminal) or a line every ~10% / 5 s (logs)."""
+        if total is None and hasattr(items, "__len__"):
+            total = len(items)  # type: ignore[arg-type]
+        desc = f"{stage}: {label}" if label else stage
+        if self.quiet:
+            yield from items
+            return
+        if self._console is not None:
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+
+            with Progress(
+                "[progress.description]{task.description}",
+                BarColumn(),
+                MofNCompleteColumn(),
+                TimeElapsedColumn(),
+                console=self._console,
+                transient=True,
+            ) as bar:
+                task = bar.add_task(desc, total=total)
+                for item in items:
+                    yield item
+                    bar.advance(task)
+            return
+        last = time.monotonic()
+        step = max(1, (total or 10) // 10)
+        for i, item in enumerate(items, 1):
+            yield item
+            now = time.monotonic()
+            if total and (i % step == 0 or i == total) or now - last > 5.0:
+                print(f"  {desc}: {i}/{total if total else '?'}", file=sys.stderr, flush=True)
+                last = now

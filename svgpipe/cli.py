@@ -100,6 +100,78 @@ def stages(debug: Debug = False) -> None:
     _guard(debug, go)
 
 
+@app.command()
+def synth(
+    preset: Annotated[str, typer.Argument(help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
+    out_dir: Annotated[Path, typer.Argument(help="Folder to write the dataset into (must be empty or new).")],
+    warts: Annotated[bool, typer.Option("--warts", help="Add real Fluent warts (restarts, junk rows, ...).")] = False,
+    noise: Annotated[float, typer.Option(help="Gaussian noise (std) added to C_L and C_M.")] = 0.0,
+    seed: Annotated[int, typer.Option(help="Seed of the noise.")] = 0,
+    dt: Annotated[float, typer.Option(help="Time step in s.")] = 1e-3,
+    design: Annotated[str, typer.Option(help="full (Table 4 + SVG cases) or reduced (a few cases).")] = "full",
+    overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace a non-empty OUT_DIR.")] = False,
+    debug: Debug = False,
+) -> None:
+    """Write a synthetic CFD-like dataset with a known answer (cases.csv, Fluent files, truth.json)."""
+
+    def go() -> None:
+        from svgpipe.synth.generate import synthesize
+
+        if design not in ("full", "reduced"):
+            raise SvgpipeError(f"--design {design}: expected full or reduced")
+        summary = synthesize(preset, out_dir, warts=warts, noise=noise, seed=seed, dt=dt,
+                             design=design, overwrite=overwrite)  # type: ignore[arg-type]
+        print(f"wrote {len(summary.case_ids)} cases ({summary.n_rows} rows, {len(summary.files)} files) "
+              f"to {summary.out_dir} in {summary.elapsed_s:.1f} s")
+
+    _guard(debug, go)
+
+
+@app.command()
+def simulate(
+    model: Annotated[Path, typer.Argument(help="A gust-model file (svgpipe.sindyc/1 JSON).")],
+    out: Annotated[Path, typer.Option("--out", help="Output table: .csv or .parquet.")],
+    gust_k: Annotated[float | None, typer.Option("--gust-k", help="Gust reduced frequency k = pi b / H.")] = None,
+    gust_sign: Annotated[str, typer.Option("--gust-sign", help="+ (up) or - (down).")] = "+",
+    amplitude: Annotated[float, typer.Option(help="Gust amplitude A_g in m/s.")] = 7.62,
+    gust_t0: Annotated[float, typer.Option("--gust-t0", help="Time the gust front reaches the LE, s.")] = 0.0,
+    duration: Annotated[float | None, typer.Option(help="Simulated time in s (default 2H/u_inf + 1 s).")] = None,
+    dt: Annotated[float | None, typer.Option(help="Time step in s.")] = None,
+    lpv: Annotated[Path | None, typer.Option("--lpv", help="An SVG LPV model file (svgpipe.lpv/1).")] = None,
+    svg: Annotated[str | None, typer.Option("--svg", help="SVG schedule: ramp, step or a CSV file (t, theta_svg "
+                                                          "in deg).")] = None,
+    debug: Debug = False,
+) -> None:
+    """Simulate the coupled ROM (structure + gust model [+ SVG LPV model]) from zero initial condition."""
+
+    def go() -> None:
+        from svgpipe.simulate import run_simulate
+
+        if gust_sign not in ("+", "-"):
+            raise SvgpipeError(f"--gust-sign {gust_sign}: expected + or -")
+        frame = run_simulate(model, gust_k=gust_k, sign=1 if gust_sign == "+" else -1, amplitude=amplitude,
+                             gust_t0=gust_t0, duration=duration, dt=dt, lpv=lpv, svg=svg, out=out)
+        print(f"wrote {len(frame)} rows to {out}")
+
+    _guard(debug, go)
+
+
+@app.command()
+def report(
+    run_dir: Annotated[Path, typer.Argument(help="A run's output folder.")],
+    debug: Debug = False,
+) -> None:
+    """Regenerate a run's report (report/index.html and figures) from its artifacts, without recomputing."""
+
+    def go() -> None:
+        from svgpipe.report.build import render_run
+
+        path = render_run(run_dir)
+        print(f"wrote {path}")
+
+    _guard(debug, go)
+
+
 def main() -> None:
     """Console-script entry point."""
     app()

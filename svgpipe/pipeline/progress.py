@@ -38,7 +38,7 @@ class Reporter:
             print(text, file=sys.stderr, flush=True)
 
     def progress(self, stage: str, items: Iterable[T], total: int | None, label: str) -> Iterator[T]:
-        """Yield from ``items`` with a bar (terminal) or a line every ~10% / 5 s (logs)."""
+        """Yield from ``items`` with a bar (terminal) or, in logs, a line every 5 s of a long loop."""
         if total is None and hasattr(items, "__len__"):
             total = len(items)  # type: ignore[arg-type]
         desc = f"{stage}: {label}" if label else stage
@@ -61,11 +61,13 @@ class Reporter:
                     yield item
                     bar.advance(task)
             return
-        last = time.monotonic()
-        step = max(1, (total or 10) // 10)
+        start = last = time.monotonic()
+        i = 0
         for i, item in enumerate(items, 1):
             yield item
             now = time.monotonic()
-            if total and (i % step == 0 or i == total) or now - last > 5.0:
+            if now - last > 5.0:  # a line every 5 s of a long loop, none for a quick one
                 print(f"  {desc}: {i}/{total if total else '?'}", file=sys.stderr, flush=True)
                 last = now
+        if time.monotonic() - start > 5.0:
+            print(f"  {desc}: {i}/{total if total else i} done", file=sys.stderr, flush=True)

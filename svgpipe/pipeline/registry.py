@@ -47,7 +47,10 @@ class StageContext(Protocol):
     """What a stage may ask of the run it is part of."""
 
     globals: dict[str, Any]
-    """The global config sections named in the stage's ``uses`` (e.g. ``reference``), as dicts."""
+    """The global config sections named in the stage's ``uses`` (e.g. ``reference``, ``structure``,
+    ``seed``), as dicts. Two more can be asked for: ``provenance`` (config hash, data hash, svgpipe
+    version, this stage's input hashes) and ``manifest`` (the run manifest so far; not part of the
+    cache key)."""
 
     def warn(self, message: str) -> None:
         """Print a warning and record it in the run manifest under this stage."""

@@ -9,6 +9,7 @@ config sections it uses, and the hashes of its input artifacts (as DVC does).
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -16,6 +17,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from svgpipe import __version__
 from svgpipe.config import RunConfig
 from svgpipe.errors import InputError, SvgpipeError
 from svgpipe.pipeline import store
@@ -123,9 +125,37 @@ class Runner:
             "stage": stage.name,
             "code": hash_code(stage.module),
             "params": self.config.params[stage.name].model_dump(mode="json"),
-            "globals": {name: self.config.global_section(name) for name in stage.uses},
+            "globals": self._hashed_globals(stage),
             "inputs": inputs,
         })
+
+    def _hashed_globals(self, stage: Stage) -> dict[str, Any]:
+        """The global sections a stage uses that enter its cache key (not the manifest: it holds timings)."""
+        out: dict[str, Any] = {}
+        for name in stage.uses:
+            if name == "provenance":
+                out[name] = self._config_hash()
+            elif name != "manifest":
+                out[name] = self.config.global_section(name)
+        return out
+
+    def _config_hash(self) -> str:
+        return hash_obj({"globals": self.config.globals.model_dump(mode="json", exclude={"output"}),
+                         "params": {k: v.model_dump(mode="json") for k, v in self.config.params.items()}})
+
+    def _stage_globals(self, stage: Stage, inputs: dict[str, str], manifest: dict[str, Any]) -> dict[str, Any]:
+        """What ``ctx.globals`` holds: config sections, plus ``provenance`` and ``manifest`` on request."""
+        out: dict[str, Any] = {}
+        for name in stage.uses:
+            if name == "provenance":
+                out[name] = {"config_hash": self._config_hash(), "svgpipe_version": __version__,
+                             "data_hash": self._source_hash or hash_tree(self.config.data_dir),
+                             "inputs": dict(inputs)}
+            elif name == "manifest":
+                out[name] = json.loads(json.dumps(manifest))
+            else:
+                out[name] = self.config.global_section(name)
+        return out
 
     def _outputs_intact(self, stage: Stage, entry: dict[str, Any]) -> bool:
         for name in stage.outputs:
@@ -163,7 +193,7 @@ class Runner:
         return "changed: " + (", ".join(reasons) or "key")
 
     def _globals_hash(self, stage: Stage) -> str:
-        return hash_obj({name: self.config.global_section(name) for name in stage.uses})
+        return hash_obj(self._hashed_globals(stage))
 
     # -- running ---------------------------------------------------------------------------
     def run(self, *, until: str | None = None, only: str | None = None, force: str | None = None,
@@ -219,9 +249,9 @@ class Runner:
 
     def _run_stage(self, plan: StagePlan, manifest: dict[str, Any], executor: Executor) -> None:
         stage = plan.stage
-        ctx = RunContext(stage=stage.name, reporter=self.reporter, executor=executor,
-                         globals={name: self.config.global_section(name) for name in stage.uses})
         input_hashes = self._input_hashes(stage, manifest)
+        ctx = RunContext(stage=stage.name, reporter=self.reporter, executor=executor,
+                         globals=self._stage_globals(stage, input_hashes, manifest))
         started = time.perf_counter()
         try:
             outputs = stage.func(self._load_inputs(stage), self.config.params[stage.name], ctx)

@@ -1,0 +1,151 @@
+"""Stage ``lpv``: the LPV model of Eq. 18 on the SVG residual loads, its frozen-p analysis and validation.
+
+x' = (A0 + p A1) x + (B0 + p B1) u,  y = (C0 + p C1) x + (D0 + p D1) u,  u = p = z_K(theta_SVG) (rad),
+y = residual [dC_L, dC_M]. Fitted by output-error least squares started from the LTI fit, for each
+gust model's residuals; a sweep over 1..4 hidden states is scored by an AIC of Eq. 11's form. The
+validation is the paper's: the coupled ROM (Eq. 1 + gust model + LPV) driven only by the SVG
+schedule, from zero initial condition, against the measured TOTAL dC_L, dC_M -- on the held-out
+cases (``holdout``) that the fit never saw. The best LTI model gets the same validation.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+import pandas as pd
+from pydantic import Field
+
+from svgpipe.errors import InputError
+from svgpipe.ident.lpv_fit import fit_lpv, sweep_states, sweep_table
+from svgpipe.io.model_file import gust_model_from_dict
+from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, lpv_to_dict, simulate_lpv
+from svgpipe.physics.rom import CaseForcing, coupled_rom
+from svgpipe.pipeline.registry import Params, StageContext, stage
+from svgpipe.stages.common import iter_cases, jsonable, nrmse, reference_from, structure_mode
+from svgpipe.stages.lti import residual_cases
+from svgpipe.stages.residuals import GUST_MODELS
+
+SCHEMA = "svgpipe.lpv/1"
+
+
+class LpvParams(Params):
+    """Config section ``lpv``."""
+
+    states: int | Literal["auto"] = 2
+    """hidden states of the exported model; ``auto`` takes the minimum-AIC size of the sweep"""
+    sweep: list[int] = Field(default_factory=lambda: [1, 2, 3, 4])
+    holdout: list[str] = Field(default_factory=list)
+    """SVG case ids kept out of the fit and used only for validation"""
+    max_nfev: int = Field(400, ge=10)
+    n_p_grid: int = Field(41, ge=3)
+    """frozen-p analysis: number of p values over the observed range"""
+
+
+def _check_holdout(params: LpvParams, case_ids: list[str]) -> None:
+    for cid in params.holdout:
+        if cid not in case_ids:
+            raise InputError(f"holdout case '{cid}' is not an SVG case (SVG cases: {', '.join(case_ids)})",
+                             key="lpv.holdout")
+    if len(set(case_ids) - set(params.holdout)) == 0:
+        raise InputError("every SVG case is held out: nothing left to fit", key="lpv.holdout")
+
+
+def _validate(model: LpvModel, gust: Any, measured: pd.DataFrame, case: tuple, ref: Any, mode: str) -> np.ndarray:
+    """Total [dC_L, dC_M] of the coupled ROM: structure + gust model + this SVG model, SVG schedule only."""
+    _, t, p, _ = case
+    y, _ = simulate_lpv(model, t, p, p)
+    forcing = CaseForcing(t=t, u_g=measured["u_g"].to_numpy(float), u_g_dot=measured["u_g_dot"].to_numpy(float),
+                          extra_loads=y)
+    sim = coupled_rom(gust.model.terms, gust.model.coefficients[None], [forcing], structure=gust.structure,
+                      ref=ref, wagner=gust.wagner, kuessner=gust.kuessner, mode=mode)
+    return np.column_stack([sim.dCL[0, 0, : len(t)], sim.dCM[0, 0, : len(t)]])
+
+
+@stage(
+    name="lpv",
+    inputs={
+        "residuals": "residuals/residuals.parquet",
+        "derivatives": "differentiate/derivatives.parquet",
+        "lti": "lti/lti.json",
+        "min_aic": "sindy-grid/models:gust_min_aic.json",
+        "overfit": "sindy-grid/models:gust_overfit.json",
+    },
+    outputs=("sweep.parquet", "predictions.parquet", "frozen.parquet", "lpv.json",
+             "models:svg_lpv_min_aic.json", "models:svg_lpv_overfit.json"),
+    params=LpvParams,
+    uses=("reference", "structure", "provenance"),
+)
+def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[str, Any]:
+    """Output-error LPV fit (Eq. 18) per gust model, state sweep, frozen-p poles/zeros, coupled validation."""
+    ref = reference_from(ctx.globals.get("reference"))
+    mode = structure_mode(ctx.globals.get("structure"))
+    provenance = ctx.globals.get("provenance", {})
+    sweeps, preds, frozen, models, summary = [], [], [], {}, {}
+    for name in ctx.progress(GUST_MODELS, label="gust models"):
+        gust = gust_model_from_dict(inputs[name])
+        cases = residual_cases(inputs["residuals"], name)
+        ids = [c[0] for c in cases]
+        _check_holdout(params, ids)
+        train = [c for c in cases if c[0] not in params.holdout]
+        data = [(t, p, p, y) for _, t, p, y in train]
+        fits = sweep_states(data, params.sweep, max_nfev=params.max_nfev)
+        for row in sweep_table(fits):
+            sweeps.append({"gust_model": name, **row})
+        n_states = min(fits, key=lambda f: f.aic).n_states if params.states == "auto" else int(params.states)
+        fit = next((f for f in fits if f.n_states == n_states), None) or fit_lpv(data, n_states,
+                                                                                  max_nfev=params.max_nfev)
+        lti_fit = inputs["lti"][name]
+        lti_model = LpvModel.from_lti(*(np.array(lti_fit[k], dtype=float) for k in ("A", "B", "C", "D")))
+        lti_oe = fit_lpv(data, n_states, scheduled=False, max_nfev=params.max_nfev)
+        measured = dict(iter_cases(inputs["derivatives"], ids))
+        errors: dict[str, dict[str, Any]] = {}
+        for case in cases:
+            cid, t = case[0], case[1]
+            rows = measured[cid]
+            total = rows[["dCL", "dCM"]].to_numpy(float)
+            out = {"measured": total,
+                   "rom_lpv": _validate(fit.model, gust, rows, case, ref, mode),
+                   "rom_lti": _validate(lti_oe.model, gust, rows, case, ref, mode),
+                   "rom_lti_era": _validate(lti_model, gust, rows, case, ref, mode)}
+            for source, values in out.items():
+                preds.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": t, "source": source,
+                                           "dCL": values[:, 0], "dCM": values[:, 1],
+                                           "theta_svg": rows["theta_svg"].to_numpy(float),
+                                           "held_out": cid in params.holdout}))
+            errors[cid] = {f"{src}_{k}": nrmse(total[:, i], out[src][:, i])
+                           for src in ("rom_lpv", "rom_lti", "rom_lti_era") for i, k in enumerate(("dCL", "dCM"))}
+            errors[cid]["held_out"] = cid in params.holdout
+        p_all = np.concatenate([c[2] for c in cases])
+        p_grid = np.linspace(float(p_all.min()), float(p_all.max()), params.n_p_grid)
+        for pz in frozen_poles_zeros(fit.model, p_grid):
+            for kind, values in (("pole", pz.poles), ("zero_dCL", pz.zeros[0]), ("zero_dCM", pz.zeros[1])):
+                for z in values:
+                    frozen.append({"gust_model": name, "p": pz.p, "kind": kind, "re": z.real, "im": z.imag})
+        rhp = [pz.p for pz in frozen_poles_zeros(fit.model, p_grid) if pz.rhp_zero(0)]
+        metrics = {"n_states": n_states, "aic": fit.aic, "train_nrmse": fit.nrmse, "frozen_stable": fit.stable,
+                   "p_range": list(fit.p_range), "validation": errors,
+                   "rhp_zero_dCL_from_p": min(rhp) if rhp else None, "n_function_evals": fit.n_function_evals}
+        if not fit.stable:
+            ctx.warn(f"LPV model on '{name}' residuals: frozen A(p) is not stable over p in {fit.p_range}")
+        models[name] = {
+            "schema": SCHEMA, **lpv_to_dict(fit.model), "n_states": n_states,
+            "inputs": ["u = z_K(theta_svg)"], "outputs": ["dCL", "dCM"],
+            "scheduling": {"definition": "kuessner(theta_svg)", "units": "rad",
+                           "filter": {"amplitudes": list(gust.kuessner.amplitudes),
+                                      "rates": list(gust.kuessner.rates)}},
+            "reference": {"chord": ref.chord, "span": ref.span, "u_inf": ref.u_inf, "rho": ref.rho},
+            "gust_model": f"gust_{name}.json", "metrics": metrics,
+            "provenance": {"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
+                           "svgpipe_version": provenance.get("svgpipe_version"),
+                           "trained_on": [c[0] for c in train], "held_out": list(params.holdout)},
+        }
+        summary[name] = metrics
+    return {
+        "sweep.parquet": pd.DataFrame(sweeps),
+        "predictions.parquet": pd.concat(preds, ignore_index=True),
+        "frozen.parquet": pd.DataFrame(frozen),
+        "lpv.json": jsonable(summary),
+        "models:svg_lpv_min_aic.json": jsonable(models["min_aic"]),
+        "models:svg_lpv_overfit.json": jsonable(models["overfit"]),
+    }

@@ -1,0 +1,74 @@
+"""Stage ``residuals``: the SVG-induced residual loads of every SVG case (paper section III.B).
+
+For each SVG case and each gust model (min-AIC and overfit) the loads caused by the wing's own
+measured motion are predicted by integrating the gust model driven by the measured motion (the
+ROM in ``prescribed`` mode, with the case's gust if it has one) from zero initial condition, and
+subtracted from the measured dC_L, dC_M. The scheduling signal p = u = z_K(theta_SVG), the
+Kuessner-filtered SVG angle in rad (Eq. 18), is computed here too.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from svgpipe.errors import InputError
+from svgpipe.io.model_file import gust_model_from_dict
+from svgpipe.physics.indicial import kuessner_filter
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.pipeline.registry import Params, StageContext, stage
+from svgpipe.stages.common import case_forcing, iter_cases, reference_from
+
+GUST_MODELS = ("min_aic", "overfit")
+
+
+class ResidualsParams(Params):
+    """Config section ``residuals`` (no options yet)."""
+
+
+@stage(
+    name="residuals",
+    inputs={
+        "derivatives": "differentiate/derivatives.parquet",
+        "cases": "ingest/cases.parquet",
+        "min_aic": "sindy-grid/models:gust_min_aic.json",
+        "overfit": "sindy-grid/models:gust_overfit.json",
+    },
+    outputs=("residuals.parquet",),
+    params=ResidualsParams,
+    uses=("reference",),
+)
+def residuals(inputs: dict[str, Any], params: ResidualsParams, ctx: StageContext) -> dict[str, Any]:
+    """SVG cases: measured loads minus each gust model's loads for the measured wing motion."""
+    ref = reference_from(ctx.globals.get("reference"))
+    cases = inputs["cases"]
+    svg_ids = sorted(str(c) for c in cases.loc[cases["kind"] == "svg", "case_id"])
+    if not svg_ids:
+        raise InputError("the dataset has no 'svg' case: no residual loads to model (use pipeline 'gust')",
+                         key="cases.csv")
+    measured = dict(iter_cases(inputs["derivatives"], svg_ids))
+    forcings = [case_forcing(rows, mode="prescribed") for rows in measured.values()]
+    frames = []
+    for name in GUST_MODELS:
+        model = gust_model_from_dict(inputs[name])
+        coef = model.model.coefficients[None]
+        sim = coupled_rom(model.model.terms, coef, forcings, structure=model.structure, ref=ref,
+                          wagner=model.wagner, kuessner=model.kuessner, mode="prescribed")
+        for j, (cid, rows) in enumerate(measured.items()):
+            t = rows["t"].to_numpy(dtype=float)
+            n = len(t)
+            theta_svg = rows["theta_svg"].to_numpy(dtype=float)
+            p, _ = kuessner_filter(t - t[0], theta_svg, ref)
+            cl_wing, cm_wing = sim.dCL[0, j, :n], sim.dCM[0, j, :n]
+            if not (np.isfinite(cl_wing).all() and np.isfinite(cm_wing).all()):
+                ctx.warn(f"{cid}: gust model '{name}' diverged when driven by the measured motion")
+            frames.append(pd.DataFrame({
+                "case_id": cid, "gust_model": name, "t": t,
+                "dCL": rows["dCL"].to_numpy(), "dCM": rows["dCM"].to_numpy(),
+                "dCL_wing": cl_wing, "dCM_wing": cm_wing,
+                "dCL_res": rows["dCL"].to_numpy() - cl_wing, "dCM_res": rows["dCM"].to_numpy() - cm_wing,
+                "theta_svg": theta_svg, "p": p,
+            }))
+    return {"residuals.parquet": pd.concat(frames, ignore_index=True)}

@@ -1,0 +1,222 @@
+"""Stage ``sindy-grid``: the cross-validated STLSQ grid scored by AIC-hat (paper section III.A).
+
+For every grid point (normalize_columns, threshold per equation, alpha) and every fold, STLSQ
+with an unbiased refit is fitted on the fold's training cases (one Gram matrix per fold, the fast
+path of :mod:`svgpipe.ident.stlsq`, equal to ``pysindy.STLSQ``), each distinct model is simulated
+once in the coupled structural-aerodynamic ROM from zero initial condition on the fold's
+evaluation cases, and scored with AIC-hat (Eq. 11). The hyperparameters with the lowest mean
+AIC-hat over folds are refit on all cases (``models/gust_min_aic.json``); the model using every
+candidate term is plain least squares (``models/gust_overfit.json``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from pydantic import Field, model_validator
+
+from svgpipe.errors import InputError
+from svgpipe.ident.cv import stratified_case_folds
+from svgpipe.ident.grid import AllDivergedError, CoupledRomSimulator, EvalCase, SelectedModel, sindy_grid
+from svgpipe.ident.library import TARGETS
+from svgpipe.io.model_file import GustModelFile, gust_model_to_dict
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES
+from svgpipe.physics.rom import GustModel, coupled_rom
+from svgpipe.pipeline.registry import Params, StageContext, stage
+from svgpipe.stages.common import (
+    case_forcing,
+    iter_cases,
+    jsonable,
+    nrmse,
+    reference_from,
+    structure_from,
+    structure_mode,
+)
+
+
+class GridAxis(Params):
+    """A hyperparameter axis: ``{logspace: [start, stop, num]}`` (powers of ten) or ``{values: [...]}``."""
+
+    logspace: tuple[float, float, int] | None = None
+    values: list[float] | None = None
+
+    @model_validator(mode="before")
+    @classmethod
+    def _list_shorthand(cls, value: Any) -> Any:
+        return {"values": value} if isinstance(value, list | tuple) else value
+
+    @model_validator(mode="after")
+    def _one_of(self) -> GridAxis:
+        if (self.logspace is None) == (self.values is None):
+            raise ValueError("give exactly one of logspace: [start, stop, num] or values: [...]")
+        if self.logspace is not None and self.logspace[2] < 1:
+            raise ValueError("logspace needs num >= 1")
+        if self.values is not None and (not self.values or min(self.values) < 0):
+            raise ValueError("values must be a non-empty list of non-negative numbers")
+        return self
+
+    def array(self) -> np.ndarray:
+        if self.logspace is not None:
+            start, stop, num = self.logspace
+            return np.logspace(start, stop, int(num))
+        return np.asarray(self.values, dtype=float)
+
+
+class SindyGridParams(Params):
+    """Config section ``sindy-grid``."""
+
+    threshold: GridAxis = Field(default_factory=lambda: GridAxis(logspace=(-4, 1, 26)))
+    alpha: GridAxis = Field(default_factory=lambda: GridAxis(logspace=(-8, 0, 17)))
+    normalize_columns: list[bool] = Field(default_factory=lambda: [False, True])
+    per_equation: bool = True
+    """also fit each equation with its own threshold (the grid spans threshold_CL x threshold_CM)"""
+    folds: int = Field(2, ge=1)
+    eval_fraction: float = Field(0.13, gt=0, lt=1)
+    k_split: float = 0.4
+    max_iter: int = Field(20, ge=1)
+    chunk_size: int = Field(64, ge=1)
+    """distinct models per simulation work item (what the executor maps)"""
+
+
+def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
+    ref = reference_from(ctx.globals.get("reference"))
+    gm = GustModelFile(
+        model=GustModel(model.terms, model.coefficients * model.support),
+        reference=ref,
+        structure=structure_from(ctx.globals.get("structure")),
+        wagner=WAGNER_JONES,
+        kuessner=KUESSNER_SEARS_SPARKS,
+        mode=structure_mode(ctx.globals.get("structure")),
+        metadata=metadata,
+    )
+    return gust_model_to_dict(gm)
+
+
+@stage(
+    name="sindy-grid",
+    inputs={
+        "features": "library/features.parquet",
+        "library": "library/library.json",
+        "derivatives": "differentiate/derivatives.parquet",
+        "cases": "ingest/cases.parquet",
+    },
+    outputs=(
+        "grid.parquet",
+        "scores.parquet",
+        "predictions.parquet",
+        "selection.json",
+        "models:gust_min_aic.json",
+        "models:gust_overfit.json",
+    ),
+    params=SindyGridParams,
+    uses=("reference", "structure", "seed", "provenance"),
+)
+def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: StageContext) -> dict[str, Any]:
+    """Cross-validated STLSQ grid scored by AIC-hat from coupled ROM simulations; min-AIC + overfit models."""
+    ref = reference_from(ctx.globals.get("reference"))
+    structure = structure_from(ctx.globals.get("structure"))
+    mode = structure_mode(ctx.globals.get("structure"))
+    terms = list(inputs["library"]["terms"])
+    case_ids = list(inputs["library"]["cases"])
+    cases = inputs["cases"].set_index("case_id").loc[case_ids]
+
+    features = {cid: (rows[terms].to_numpy(dtype=float), rows[list(TARGETS)].to_numpy(dtype=float))
+                for cid, rows in iter_cases(inputs["features"], case_ids)}
+    measured = dict(iter_cases(inputs["derivatives"], case_ids))
+    eval_cases = {cid: EvalCase(cid, rows["t"].to_numpy() - rows["t"].to_numpy()[0],
+                                rows[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(rows, mode=mode))
+                  for cid, rows in measured.items()}
+    try:
+        folds = stratified_case_folds(case_ids, cases["sign"].tolist(), cases["k"].tolist(), folds=params.folds,
+                                      eval_fraction=params.eval_fraction, seed=int(ctx.globals.get("seed", 0)),
+                                      k_split=params.k_split)
+    except ValueError as exc:
+        raise InputError(f"cannot build the cross-validation folds: {exc}", key="sindy-grid.folds") from None
+    for i, fold in enumerate(folds):
+        ctx.note(f"fold_{i}_eval", list(fold.eval))
+    thresholds, alphas = params.threshold.array(), params.alpha.array()
+    simulator = CoupledRomSimulator(tuple(terms), structure, ref, {"mode": mode})
+    try:
+        outcome = sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
+                             normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
+                             max_iter=params.max_iter, map=lambda f, items: ctx.map(f, list(items),
+                                                                                    label="ROM simulations"),
+                             chunk_size=params.chunk_size)
+    except AllDivergedError as exc:
+        raise InputError(str(exc), key="sindy-grid") from None
+    n_distinct = [len(m) for m in outcome.grid.models]
+    ctx.note("grid_points", int(len(outcome.grid.points)))
+    ctx.note("distinct_models_per_fold", n_distinct)
+    n_div = int(outcome.table["diverged"].sum())
+    if n_div:
+        ctx.warn(f"{n_div} of {len(outcome.table)} (grid point, fold) models diverged in the coupled ROM "
+                 "(AIC-hat = +inf, kept in the grid table)")
+
+    # -- predictions of both selected models on every case, and their per-case errors
+    models = {"min_aic": outcome.min_aic, "overfit": outcome.overfit}
+    coef = np.stack([m.coefficients * m.support for m in models.values()])
+    forcings = [eval_cases[c].forcing for c in case_ids]
+    sim = coupled_rom(terms, coef, forcings, structure=structure, ref=ref, mode=mode)
+    rows, per_case = [], {name: {} for name in models}
+    for j, cid in enumerate(case_ids):
+        meas = measured[cid]
+        t = meas["t"].to_numpy(dtype=float)
+        n = len(t)
+        rows.append(pd.DataFrame({"case_id": cid, "model": "measured", "t": t,
+                                  "dCL": meas["dCL"].to_numpy(), "dCM": meas["dCM"].to_numpy(),
+                                  "dCL_dot": meas["dCL_dot"].to_numpy(), "dCM_dot": meas["dCM_dot"].to_numpy()}))
+        for i, name in enumerate(models):
+            cl, cm = sim.dCL[i, j, :n], sim.dCM[i, j, :n]
+            rows.append(pd.DataFrame({"case_id": cid, "model": name, "t": t, "dCL": cl, "dCM": cm,
+                                      "dCL_dot": np.gradient(cl, t), "dCM_dot": np.gradient(cm, t)}))
+            per_case[name][cid] = {"dCL": nrmse(meas["dCL"].to_numpy(), cl),
+                                   "dCM": nrmse(meas["dCM"].to_numpy(), cm)}
+    predictions = pd.concat(rows, ignore_index=True)
+
+    # -- tables in the report's vocabulary
+    table = outcome.table.copy()
+    same = table["threshold_CL"] == table["threshold_CM"]
+    table["threshold"] = np.where(same, table["threshold_CL"], np.nan)
+    table["support"] = "dCL: " + table["support_CL"] + " | dCM: " + table["support_CM"]
+    summary = outcome.summary.drop(columns=[c for c in outcome.summary.columns if c.startswith("_")])
+    summary["threshold"] = np.where(summary["threshold_CL"] == summary["threshold_CM"],
+                                    summary["threshold_CL"], np.nan)
+    summary = summary.rename(columns={"delta_mean_aic": "delta_aic", "mean_d": "d"})
+    hyper = outcome.min_aic.hyperparameters
+    summary["selected"] = ((summary["normalize"] == hyper["normalize_columns"])
+                           & (summary["alpha"] == hyper["alpha"])
+                           & (summary["threshold_CL"] == hyper["threshold_CL"])
+                           & (summary["threshold_CM"] == hyper["threshold_CM"]))
+    provenance = ctx.globals.get("provenance", {})
+    common = {"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
+              "svgpipe_version": provenance.get("svgpipe_version"), "cases": case_ids,
+              "folds": [{"train": list(f.train), "eval": list(f.eval)} for f in folds]}
+    best = summary[summary["selected"]].iloc[0]
+    meta_min = {**common, **outcome.min_aic.metadata, "name": "gust_min_aic",
+                "hyperparameters": hyper, "aic_hat": float(best["mean_aic_hat"]), "d": outcome.min_aic.d,
+                "per_case_nrmse": per_case["min_aic"], "selected_by": "min mean AIC-hat over folds"}
+    meta_over = {**common, **outcome.overfit.metadata, "name": "gust_overfit",
+                 "hyperparameters": outcome.overfit.hyperparameters, "d": outcome.overfit.d,
+                 "aic_hat": None, "per_case_nrmse": per_case["overfit"], "selected_by": "all candidate terms"}
+    selection = {
+        "terms": terms,
+        "grid": {"thresholds": thresholds.tolist(), "alphas": alphas.tolist(),
+                 "normalize_columns": list(params.normalize_columns), "per_equation": params.per_equation},
+        "folds": common["folds"],
+        "grid_points": int(len(outcome.grid.points)),
+        "distinct_models_per_fold": n_distinct,
+        "diverged": n_div,
+        "min_aic": outcome.min_aic.to_dict() | {"aic_hat": float(best["mean_aic_hat"])},
+        "overfit": outcome.overfit.to_dict(),
+        "per_case_nrmse": per_case,
+    }
+    return {
+        "grid.parquet": table,
+        "scores.parquet": summary,
+        "predictions.parquet": predictions,
+        "selection.json": jsonable(selection),
+        "models:gust_min_aic.json": jsonable(_model_file(outcome.min_aic, ctx, meta_min)),
+        "models:gust_overfit.json": jsonable(_model_file(outcome.overfit, ctx, meta_over)),
+    }

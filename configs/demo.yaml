@@ -1,0 +1,44 @@
+# The whole method on the bundled dataset (data/demo: `svgpipe synth paper-eq14` with Fluent warts
+# and measurement noise; see data/demo/README.md). Paths are relative to this file.
+pipeline: gust-svg
+data: ../data/demo
+output: ../runs/demo
+seed: 0
+executor: local                 # or processes:2, dask, dask:tcp://scheduler:8786
+
+reference: {chord: 3.54, span: 0.708, u_inf: 70.0, rho: 1.225}   # SI; C_M about the elastic axis (50% c)
+structure:
+  mode: free                    # Eq. 1 coupled with the aero model in the AIC-hat simulations
+  eigenvalues: {heave: [-0.619, 31.3], pitch: [-2.95, 134.0]}     # Table 3, 1/s
+  x_theta: 0.2
+  r2: 0.333
+  mass: 50.0
+  g: 9.81
+
+ingest:
+  columns: {CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}
+  units: {h: m, theta: rad, theta_svg: deg}
+
+steady:
+  source: steady-case           # C_L^0, C_M^0 from the dataset's `kind: steady` case
+
+differentiate:
+  method: savitzky-golay
+  window: 11
+  order: 3
+
+library:
+  degree: 1                     # Theta = [X, U]: dC_L, dC_M and the eight Eq. 13 inputs
+
+sindy-grid:
+  threshold: {logspace: [-4, 1, 26]}
+  alpha: {logspace: [-8, 0, 17]}
+  normalize_columns: [false, true]
+  per_equation: true
+  folds: 2
+  eval_fraction: 0.13
+
+lpv:
+  states: 2
+  sweep: [1, 2, 3, 4]
+  holdout: [svg_step45]

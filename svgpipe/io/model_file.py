@@ -1,0 +1,257 @@
+"""The gust-model file (schema ``svgpipe.sindyc/1``, JSON): read, validate, write.
+
+Layout::
+
+    {"schema": "svgpipe.sindyc/1",
+     "states": ["dCL", "dCM"],
+     "terms": ["theta_dot", ...],                  # svgpipe.physics.terms grammar
+     "coefficients": [[...], [...]],               # one row per state, 1/s per unit of the term
+     "reference": {"chord": 3.54, "span": 0.708, "u_inf": 70.0, "rho": 1.225},   # SI
+     "structure": {"x_theta": 0.2, "r2": 0.333, "mass": 50.0, "g": 9.81,
+                   "eigenvalues": {"heave": [-0.619, 31.3], "pitch": [-2.95, 134.0]}},
+                   # or "omega_h", "omega_theta" (rad/s), "zeta_h", "zeta_theta" instead of eigenvalues
+     "indicial": {"wagner": {"amplitudes": [...], "rates": [...]},
+                  "kuessner": {"amplitudes": [...], "rates": [...]}},    # optional (Jones / Sears-Sparks)
+     "mode": "free",                                # optional: free | prescribed | clamped
+     "metadata": {...}}                             # optional, free
+
+Conventions: h positive up, theta positive nose-up, C_M about the elastic axis (positive nose-up).
+Bad content raises :class:`svgpipe.errors.InputError` naming the file and the key path.
+Writing is deterministic (sorted keys, shortest round-trip floats) and atomic (temp file + rename);
+the structure is written as its decoupled parameters (exact round trip).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from svgpipe.errors import InputError
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.rom import GustModel
+from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
+from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
+
+SCHEMA = "svgpipe.sindyc/1"
+MODES = ("free", "prescribed", "clamped")
+_TOP_KEYS = {"schema", "states", "terms", "coefficients", "reference", "structure", "indicial", "mode",
+             "metadata"}
+_DECOUPLED = ("omega_h", "omega_theta", "zeta_h", "zeta_theta")
+
+
+@dataclass(frozen=True, eq=False)
+class GustModelFile:
+    """A gust model together with everything needed to simulate it."""
+
+    model: GustModel
+    reference: Reference = field(default_factory=Reference)
+    structure: Structure = PAPER_STRUCTURE
+    wagner: IndicialFunction = WAGNER_JONES
+    kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS
+    mode: str = "free"
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+
+class _Reader:
+    def __init__(self, file: str | None) -> None:
+        self.file = file
+
+    def fail(self, key: str, message: str) -> InputError:
+        return InputError(message, file=self.file, key=key or None)
+
+    def obj(self, value: Any, key: str) -> dict:
+        if not isinstance(value, dict):
+            raise self.fail(key, f"expected an object, got {type(value).__name__}")
+        return value
+
+    def keys(self, d: dict, key: str, required: set[str], optional: set[str] = frozenset()) -> None:
+        unknown = sorted(set(d) - required - optional)
+        if unknown:
+            raise self.fail(f"{key}.{unknown[0]}" if key else unknown[0],
+                            f"unknown key (allowed: {', '.join(sorted(required | optional))})")
+        missing = sorted(required - set(d))
+        if missing:
+            raise self.fail(f"{key}.{missing[0]}" if key else missing[0], "missing key")
+
+    def number(self, value: Any, key: str, *, positive: bool = False) -> float:
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            raise self.fail(key, f"expected a finite number, got {value!r}")
+        if positive and value <= 0:
+            raise self.fail(key, f"must be > 0, got {value!r}")
+        return float(value)
+
+    def numbers(self, value: Any, key: str, *, positive: bool = False) -> list[float]:
+        if not isinstance(value, list):
+            raise self.fail(key, f"expected a list of numbers, got {type(value).__name__}")
+        return [self.number(v, f"{key}[{i}]", positive=positive) for i, v in enumerate(value)]
+
+
+def gust_model_from_dict(data: Any, *, file: str | Path | None = None) -> GustModelFile:
+    """Validate a parsed model-file dict (see module docstring); InputError on bad content."""
+    rd = _Reader(None if file is None else str(file))
+    d = rd.obj(data, "")
+    rd.keys(d, "", {"schema", "states", "terms", "coefficients", "reference", "structure"},
+            _TOP_KEYS - {"schema", "states", "terms", "coefficients", "reference", "structure"})
+    if d["schema"] != SCHEMA:
+        raise rd.fail("schema", f"expected {SCHEMA!r}, got {d['schema']!r}")
+    if d["states"] != list(STATES):
+        raise rd.fail("states", f"expected {list(STATES)}, got {d['states']!r}")
+    if not isinstance(d["terms"], list):
+        raise rd.fail("terms", "expected a list of term names")
+    terms = []
+    for i, t in enumerate(d["terms"]):
+        try:
+            parse_term(t)
+        except ValueError as exc:
+            raise rd.fail(f"terms[{i}]", str(exc)) from None
+        terms.append(t)
+    coef = d["coefficients"]
+    if not isinstance(coef, list) or len(coef) != 2:
+        raise rd.fail("coefficients", "expected 2 rows (dCL, dCM)")
+    rows = []
+    for i, row in enumerate(coef):
+        values = rd.numbers(row, f"coefficients[{i}]")
+        if len(values) != len(terms):
+            raise rd.fail(f"coefficients[{i}]", f"expected {len(terms)} values (one per term), got {len(values)}")
+        rows.append(values)
+    try:
+        model = GustModel(tuple(terms), np.array(rows, dtype=float).reshape(2, len(terms)))
+    except ValueError as exc:
+        raise rd.fail("terms", str(exc)) from None
+
+    r = rd.obj(d["reference"], "reference")
+    rd.keys(r, "reference", {"chord", "span", "u_inf", "rho"})
+    reference = Reference(**{k: rd.number(r[k], f"reference.{k}", positive=True)
+                             for k in ("chord", "span", "u_inf", "rho")})
+
+    s = rd.obj(d["structure"], "structure")
+    base = {"x_theta", "r2", "mass", "g"}
+    if "eigenvalues" in s:
+        rd.keys(s, "structure", base | {"eigenvalues"})
+    else:
+        rd.keys(s, "structure", base | set(_DECOUPLED))
+    common = {k: rd.number(s[k], f"structure.{k}") for k in ("x_theta", "r2", "mass", "g")}
+    try:
+        if "eigenvalues" in s:
+            ev = rd.obj(s["eigenvalues"], "structure.eigenvalues")
+            rd.keys(ev, "structure.eigenvalues", {"heave", "pitch"})
+            lam = {}
+            for k in ("heave", "pitch"):
+                pair = rd.numbers(ev[k], f"structure.eigenvalues.{k}")
+                if len(pair) != 2:
+                    raise rd.fail(f"structure.eigenvalues.{k}", "expected [real, imag]")
+                lam[k] = complex(pair[0], pair[1])
+            structure = Structure.from_eigenvalues(lam["heave"], lam["pitch"], **common)
+        else:
+            structure = Structure(**common, **{k: rd.number(s[k], f"structure.{k}") for k in _DECOUPLED})
+    except ValueError as exc:
+        raise rd.fail("structure", str(exc)) from None
+
+    wagner, kuessner = WAGNER_JONES, KUESSNER_SEARS_SPARKS
+    if "indicial" in d:
+        ind = rd.obj(d["indicial"], "indicial")
+        rd.keys(ind, "indicial", set(), {"wagner", "kuessner"})
+        fns = {}
+        for k in ("wagner", "kuessner"):
+            if k not in ind:
+                continue
+            f = rd.obj(ind[k], f"indicial.{k}")
+            rd.keys(f, f"indicial.{k}", {"amplitudes", "rates"})
+            amps = rd.numbers(f["amplitudes"], f"indicial.{k}.amplitudes")
+            rates = rd.numbers(f["rates"], f"indicial.{k}.rates", positive=True)
+            if len(amps) != len(rates):
+                raise rd.fail(f"indicial.{k}", f"{len(amps)} amplitudes but {len(rates)} rates")
+            fns[k] = IndicialFunction(k, tuple(amps), tuple(rates))
+        wagner = fns.get("wagner", wagner)
+        kuessner = fns.get("kuessner", kuessner)
+    mode = d.get("mode", "free")
+    if mode not in MODES:
+        raise rd.fail("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+    metadata = d.get("metadata", {})
+    rd.obj(metadata, "metadata")
+    return GustModelFile(model, reference, structure, wagner, kuessner, mode, dict(metadata))
+
+
+def load_gust_model(path: str | Path) -> GustModelFile:
+    """Read and validate a model file; InputError (file, line / key path) on any problem."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read model file: {exc.strerror or exc}", file=p) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
+    return gust_model_from_dict(data, file=p)
+
+
+def _fn_dict(fn: IndicialFunction) -> dict:
+    return {"amplitudes": list(fn.amplitudes), "rates": list(fn.rates)}
+
+
+def gust_model_to_dict(obj: GustModelFile) -> dict:
+    """The JSON-able dict of a model file (plain floats, lists)."""
+    s = obj.structure
+    return {
+        "schema": SCHEMA,
+        "states": list(STATES),
+        "terms": list(obj.model.terms),
+        "coefficients": [[float(v) for v in row] for row in obj.model.coefficients],
+        "reference": {"chord": obj.reference.chord, "span": obj.reference.span,
+                      "u_inf": obj.reference.u_inf, "rho": obj.reference.rho},
+        "structure": {"x_theta": s.x_theta, "r2": s.r2, "mass": s.mass, "g": s.g, "omega_h": s.omega_h,
+                      "omega_theta": s.omega_theta, "zeta_h": s.zeta_h, "zeta_theta": s.zeta_theta},
+        "indicial": {"wagner": _fn_dict(obj.wagner), "kuessner": _fn_dict(obj.kuessner)},
+        "mode": obj.mode,
+        "metadata": obj.metadata,
+    }
+
+
+def dumps_gust_model(obj: GustModelFile) -> str:
+    """Deterministic JSON text (sorted keys, 2-space indent, trailing newline)."""
+    return json.dumps(gust_model_to_dict(obj), sort_keys=True, indent=2, allow_nan=False) + "\n"
+
+
+def save_gust_model(obj: GustModelFile, path: str | Path) -> None:
+    """Write atomically (temp file in the same folder + rename)."""
+    p = Path(path)
+    text = dumps_gust_model(obj)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+def _paper_model(cl: dict[str, float], cm: dict[str, float], name: str) -> GustModelFile:
+    coef = np.array([[cl.get(t, 0.0) for t in BASE_INPUTS], [cm.get(t, 0.0) for t in BASE_INPUTS]])
+    return GustModelFile(GustModel(BASE_INPUTS, coef), metadata={"source": name})
+
+
+def paper_eq14_model() -> GustModelFile:
+    """The paper's minimum-AIC model (Eq. 14), over the 8 Eq. 13 inputs (zeros elsewhere)."""
+    return _paper_model({"h_ddot_b": -0.0992, "zK_dot_ug_uinf": 6.21},
+                        {"zW_dot_hdot_b": -0.0485, "zK_dot_ug_uinf": 1.64}, "paper Eq. 14 (min AIC)")
+
+
+def paper_eq16_model() -> GustModelFile:
+    """The paper's overfit model (Eq. 16); its second term is read as h''/b (the printed h'/b is a typo)."""
+    names = BASE_INPUTS
+    cl = dict(zip(names, (57.8, -0.241, 6.22, -14.6, 0.332, -12.2, 0.733, 3.827), strict=True))
+    cm = dict(zip(names, (2.87, 0.00664, 0.162, 5.16, -0.0490, -0.329, 0.190, 1.08), strict=True))
+    return _paper_model(cl, cm, "paper Eq. 16 (overfit)")

@@ -1,0 +1,68 @@
+"""cases.csv: validation with file/line/column messages."""
+
+from __future__ import annotations
+
+import pytest
+
+from svgpipe.errors import InputError
+from svgpipe.io.cases import read_cases
+
+HEAD = "case_id,kind,files,gust_amplitude,gust_H,gust_t0,mach\n"
+
+
+def _write(tmp_path, text, files=("a.out", "b.csv")):
+    for f in files:
+        (tmp_path / f).write_text("x\n")
+    (tmp_path / "cases.csv").write_text(text)
+    return tmp_path
+
+
+def test_good_rows(tmp_path):
+    d = _write(tmp_path, HEAD + "# comment\ng1,gust,a.out; b.csv,-7.62,27.8,0.5,0.2\n\ns1,SVG,a.out,,,,0.2\n")
+    rows = read_cases(d)
+    assert [r.case_id for r in rows] == ["g1", "s1"]
+    g, s = rows
+    assert g.files == (d / "a.out", d / "b.csv") and g.gust_amplitude == -7.62 and g.gust_H == 27.8
+    assert g.line == 3 and s.line == 5 and s.kind == "svg" and not s.has_gust and s.gust_H is None
+    assert g.metadata == {"mach": "0.2"}
+
+
+@pytest.mark.parametrize(
+    ("text", "expected"),
+    [
+        (
+            "case_id,kind\ng1,gust\n",
+            "cases.csv:1: missing required column(s) files; the header has: case_id, kind",
+        ),
+        (
+            HEAD + "g1,gust,a.out,1,2,3,0\ng1,svg,a.out,,,,0\n",
+            "cases.csv:3: column 'case_id': duplicate case_id 'g1' (first on line 2)",
+        ),
+        (
+            HEAD + "g1,gust,missing.out,1,2,3,0\n",
+            "cases.csv:2: column 'files': case file 'missing.out' does not exist (looked in {d})",
+        ),
+        (
+            HEAD + "g1,wind,a.out,1,2,3,0\n",
+            "cases.csv:2: column 'kind': kind 'wind' is not one of gust, svg, steady",
+        ),
+        (HEAD + "g1,gust,a.out,1,x,3,0\n", "cases.csv:2: column 'gust_H': cannot read 'x' as a number"),
+        (
+            HEAD + "g1,gust,a.out,1,,3,0\n",
+            "cases.csv:2: column 'gust_H': a case with a gust (gust_amplitude = 1) needs gust_H",
+        ),
+        (HEAD + "g1,gust,a.out,1,-2,3,0\n", "cases.csv:2: column 'gust_H': gust_H must be > 0, got -2"),
+        (HEAD + "g1,gust,a.out,1,2,3\n", "cases.csv:2: expected 7 fields, found 6"),
+        (HEAD, "cases.csv:1: header only, no cases"),
+    ],
+)
+def test_bad_tables(tmp_path, text, expected):
+    d = _write(tmp_path, text)
+    with pytest.raises(InputError) as err:
+        read_cases(d)
+    assert str(err.value) == f"{d}/" + expected.format(d=d)
+
+
+def test_missing_table(tmp_path):
+    with pytest.raises(InputError, match="case table does not exist"):
+        read_cases(tmp_path)

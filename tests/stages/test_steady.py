@@ -1,0 +1,102 @@
+"""Stage steady: C_L^0, C_M^0 from values, a steady case, or a window; deltas checked exactly."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+from pydantic import ValidationError
+
+from svgpipe.errors import InputError
+from svgpipe.pipeline import store
+from svgpipe.pipeline.testing import FakeContext
+from svgpipe.stages.steady import SteadyParams, steady
+
+
+def data():
+    t = np.arange(0, 1.0, 0.1)
+    rows = []
+    for cid, cl0, cm0 in [("g1", 0.5, -0.02), ("g2", 0.4, -0.01)]:
+        gust = np.where(t >= 0.5, 1.0, 0.0)  # constant before the gust front at t0 = 0.5
+        rows.append(
+            pd.DataFrame(
+                {
+                    "case_id": cid,
+                    "t": t,
+                    "CL": cl0 + gust,
+                    "CM": cm0 - gust,
+                    "h": 0.0,
+                    "theta": 0.0,
+                    "theta_svg": 0.0,
+                    "u_g": gust,
+                    "u_g_dot": 0.0,
+                }
+            )
+        )
+    rows.append(
+        pd.DataFrame(
+            {
+                "case_id": "st",
+                "t": t,
+                "CL": np.r_[np.zeros(5), np.full(5, 0.476)],
+                "CM": np.r_[np.zeros(5), np.full(5, -0.0171)],
+                "h": 0.0,
+                "theta": 0.0,
+                "theta_svg": 0.0,
+                "u_g": 0.0,
+                "u_g_dot": 0.0,
+            }
+        )
+    )
+    cases = pd.DataFrame(
+        {
+            "case_id": ["g1", "g2", "st"],
+            "kind": ["gust", "gust", "steady"],
+            "gust_amplitude": [1.0, -1.0, 0.0],
+            "gust_t0": [0.5, 0.5, np.nan],
+        }
+    )
+    return {"timeseries": pd.concat(rows, ignore_index=True), "cases": cases}
+
+
+def test_auto_window_per_case():
+    out = steady(data(), SteadyParams(), FakeContext())
+    for name, value in out.items():
+        store.encode(name, value)
+    d = out["deltas.parquet"]
+    assert set(d["case_id"]) == {"g1", "g2"}  # the steady case is dropped
+    g1 = d[d.case_id == "g1"]
+    np.testing.assert_allclose(g1["dCL"], np.where(g1["t"] >= 0.5, 1.0, 0.0), atol=1e-15)
+    np.testing.assert_allclose(g1["dCM"], np.where(g1["t"] >= 0.5, -1.0, 0.0), atol=1e-15)
+    rec = out["steady.json"]["cases"]
+    assert rec["g2"]["CL0"] == pytest.approx(0.4) and rec["g2"]["n"] == 5
+    assert list(d.columns[:6]) == ["case_id", "t", "CL", "CM", "dCL", "dCM"]
+
+
+def test_values_and_steady_case():
+    out = steady(data(), SteadyParams(source="values", values={"CL": 0.476, "CM": -0.0171}), FakeContext())
+    d = out["deltas.parquet"]
+    np.testing.assert_allclose(d["dCL"], d["CL"] - 0.476)
+    out2 = steady(data(), SteadyParams(source="steady-case", last_fraction=0.5), FakeContext())
+    assert out2["steady.json"]["cases"]["g1"]["CL0"] == pytest.approx(0.476)
+    assert out2["steady.json"]["cases"]["g1"]["CM0"] == pytest.approx(-0.0171)
+
+
+def test_explicit_window():
+    out = steady(data(), SteadyParams(window=(0.55, 0.95)), FakeContext())
+    assert out["steady.json"]["cases"]["g1"]["CL0"] == pytest.approx(1.5)
+
+
+def test_errors():
+    with pytest.raises(ValidationError, match="needs values"):
+        SteadyParams(source="values")
+    with pytest.raises(ValidationError):
+        SteadyParams(window=(1.0, 0.5))
+    d = data()
+    d["cases"].loc[0, "gust_amplitude"] = 0.0
+    with pytest.raises(InputError, match="steady.window: case 'g1' has no gust front"):
+        steady(d, SteadyParams(), FakeContext())
+    with pytest.raises(InputError, match="only 0 samples"):
+        steady(data(), SteadyParams(window=(5.0, 6.0)), FakeContext())
+    with pytest.raises(InputError, match="steady.case"):
+        steady(data(), SteadyParams(source="steady-case", case="g1"), FakeContext())

@@ -1,0 +1,170 @@
+"""Benchmark: our Gram-based STLSQ grid against one pysindy STLSQ fit per grid point and fold.
+
+Data of the demo's size: 16 gust cases (Table 4, both signs) generated from the paper's Eq. 14 by the
+coupled ROM, 2000 samples each, the 10-term linear library, targets with 1 % noise (so that
+the grid crosses many supports); grid 26 thresholds x 17 alphas x 2 normalize x 2 folds (shared
+threshold, i.e. exactly what pysindy computes). Both paths run with one BLAS thread (small matrices;
+threaded BLAS only oversubscribes the cores). Checks that both give the same support at every point and
+reports the largest coefficient difference. Then the cost of a 10x larger grid, of the per-equation
+product grid, and of scoring (each distinct model simulated once through the batched ROM against a
+``solve_ivp`` simulation per model and evaluation case for every grid point, extrapolated from a sample).
+
+Run: ``.venv/bin/python -m bench.bench_stlsq`` from the repo root.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+
+import numpy as np
+import pysindy as ps
+from threadpoolctl import threadpool_limits
+
+from bench.results import record
+from svgpipe.ident.cv import stratified_case_folds
+from svgpipe.ident.grid import CoupledRomSimulator, EvalCase, case_lsq, fold_lsq, score_supports, stlsq_grid
+from svgpipe.ident.library import case_features, library_terms
+from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.rom import CaseForcing, coupled_rom, coupled_rom_reference
+from svgpipe.physics.structure import PAPER_STRUCTURE
+
+K_VALUES = (0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)
+
+
+def demo_dataset(dt: float = 2e-3, noise: float = 0.01, seed: int = 0):
+    ref = Reference()
+    terms = library_terms()
+    xi = np.zeros((2, len(terms)))
+    xi[0, terms.index("h_ddot_b")] = -0.0992
+    xi[0, terms.index("zK_dot_ug_uinf")] = 6.21
+    xi[1, terms.index("zW_dot_hdot_b")] = -0.0485
+    xi[1, terms.index("zK_dot_ug_uinf")] = 1.64
+    ids, signs, ks, forcing = [], [], [], []
+    for sgn in (1, -1):
+        for k in K_VALUES:
+            h_gust = float(gust_H_from_k(k, ref))
+            t = np.arange(0.0, 4.0, dt)  # 2000 samples per case
+            ug, ugd = gust_1cos(t, amplitude=sgn * 7.62, H=h_gust, t0=0.0, ref=ref)
+            forcing.append(CaseForcing(t, ug, ugd))
+            ids.append(f"g{'p' if sgn > 0 else 'm'}{k}")
+            signs.append(sgn)
+            ks.append(k)
+    res = coupled_rom(terms, xi[None], forcing, structure=PAPER_STRUCTURE, ref=ref)
+    rng = np.random.default_rng(seed)
+    features, evals = {}, {}
+    for i, cid in enumerate(ids):
+        n = forcing[i].t.size
+        sig = {k: getattr(res, k)[0, i, :n] for k in ("dCL", "dCM", "h", "theta", "h_dot", "theta_dot",
+                                                        "h_ddot", "theta_ddot")}
+        sig.update(u_g=forcing[i].u_g, u_g_dot=forcing[i].u_g_dot, dCL_dot=sig["dCL"], dCM_dot=sig["dCM"])
+        theta, _ = case_features(forcing[i].t, sig, ref, terms)
+        y = theta @ xi.T
+        y = y + noise * y.std(axis=0) * rng.standard_normal(y.shape)
+        features[cid] = (theta, y)
+        evals[cid] = EvalCase(cid, forcing[i].t, np.column_stack([sig["dCL"], sig["dCM"]]), forcing[i])
+    folds = stratified_case_folds(ids, signs, ks)
+    return terms, features, evals, folds, ref
+
+
+def ours(features, folds, terms, thresholds, alphas, per_equation=False):
+    data = case_lsq(features)
+    return stlsq_grid([fold_lsq(data, f.train) for f in folds], terms, thresholds, alphas,
+                      per_equation=per_equation)
+
+
+def naive(features, folds, thresholds, alphas):
+    """One pysindy STLSQ fit per (fold, normalize, threshold, alpha): coefficients in grid-point order."""
+    out = []
+    for fold in folds:
+        th = np.vstack([features[c][0] for c in fold.train])
+        y = np.vstack([features[c][1] for c in fold.train])
+        coefs = []
+        for norm in (False, True):
+            for thr in thresholds:
+                for a in alphas:
+                    opt = ps.STLSQ(threshold=thr, alpha=a, normalize_columns=norm, unbias=True)
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        opt.fit(th, y)
+                    coefs.append(opt.coef_.copy())
+        out.append(np.array(coefs))
+    return out
+
+
+def timed(fn, *args, repeat: int = 1, **kw):
+    best, res = np.inf, None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = fn(*args, **kw)
+        best = min(best, time.perf_counter() - t0)
+    return best, res
+
+
+def main() -> None:
+    terms, features, evals, folds, ref = demo_dataset()
+    n_samples = sum(len(f[0]) for f in features.values())
+    thresholds = np.logspace(-4, 1, 26)
+    alphas = np.logspace(-8, 0, 17)
+    n_fits = len(folds) * 2 * len(thresholds) * len(alphas)
+    print(f"{len(features)} cases, {n_samples} samples, {len(terms)} terms, {n_fits} fits", flush=True)
+    with threadpool_limits(1):
+        t_ours, grid = timed(ours, features, folds, terms, thresholds, alphas, repeat=3)
+        t_naive, ref_coefs = timed(naive, features, folds, thresholds, alphas)
+        # same supports everywhere, coefficient differences
+        worst, mismatches = 0.0, 0
+        for f in range(len(folds)):
+            for k in range(len(grid.points)):
+                m = grid.models[f][grid.model_index[f, k]]
+                rc = ref_coefs[f][k]
+                if not np.array_equal(m.support, rc != 0):
+                    mismatches += 1
+                    continue
+                s = rc != 0
+                if s.any():
+                    worst = max(worst, float(np.max(np.abs(m.coefficients[s] - rc[s]) / np.abs(rc[s]))))
+        distinct = grid.n_models
+        record("stlsq_grid_demo", t_ours, "s", baseline=t_naive, baseline_name="pysindy STLSQ per point",
+               note=f"{n_fits} fits, {distinct} distinct models, {mismatches} support mismatches, "
+                    f"max rel coef diff {worst:.1e}")
+
+        thr10 = np.logspace(-4, 1, 82)
+        al10 = np.logspace(-8, 0, 54)
+        t10, g10 = timed(ours, features, folds, terms, thr10, al10, repeat=3)
+        record("stlsq_grid_10x", t10, "s", baseline=t_ours, baseline_name="demo grid",
+               note=f"{len(g10.points) * len(folds)} fits ({len(g10.points) / len(grid.points):.1f}x grid), "
+                    f"{g10.n_models} distinct models; ratio < 1 means slower")
+        t_pe, gpe = timed(ours, features, folds, terms, thresholds, alphas, per_equation=True, repeat=3)
+        record("stlsq_grid_per_equation", t_pe, "s",
+               note=f"threshold_CL x threshold_CM product: {len(gpe.points)} points/fold, "
+                    f"{gpe.n_models} distinct models")
+
+    # scoring: distinct models once, batched, vs solve_ivp per grid point, model and eval case
+    sim = CoupledRomSimulator(tuple(terms), PAPER_STRUCTURE, ref)
+    ev = [[evals[c] for c in f.eval] for f in folds]
+    t_score, _ = timed(score_supports, grid, ev, sim)
+    sample = [(f, len(grid.points) // 3) for f in range(len(folds))]
+    t0 = time.perf_counter()
+    for f, k in sample:
+        m = grid.models[f][grid.model_index[f, k]]
+        coupled_rom_reference(terms, m.coefficients[None], [c.forcing for c in ev[f]],
+                              structure=PAPER_STRUCTURE, ref=ref, outputs=("dCL", "dCM"))
+    per_point = (time.perf_counter() - t0) / len(sample)
+    t_naive_score = per_point * n_fits
+    record("sindy_grid_scoring_demo", t_score, "s", baseline=t_naive_score,
+           baseline_name="solve_ivp per point (extrapolated)",
+           note=f"{grid.n_models} distinct models batched vs {n_fits} points x {len(ev[0])} cases, "
+                f"naive extrapolated from {len(sample)} points ({per_point:.3g} s each)")
+    total_ours = t_ours + t_score
+    total_naive = t_naive + t_naive_score
+    record("sindy_grid_total_demo", total_ours, "s", baseline=total_naive,
+           baseline_name="pysindy fits + solve_ivp per point (scoring extrapolated)")
+    t_score10, _ = timed(score_supports, g10, ev, sim)
+    record("sindy_grid_total_10x", t10 + t_score10, "s", baseline=total_ours, baseline_name="demo grid",
+           note=f"STLSQ + scoring of a 10x grid ({g10.n_models} vs {grid.n_models} distinct models); "
+                "ratio = demo/10x, target > 0.5")
+
+
+if __name__ == "__main__":
+    main()

@@ -470,22 +470,39 @@ def sindy_grid(
     max_iter: int = 20,
     map: Callable[..., Iterable[ChunkScores]] = map,  # noqa: A002
     chunk_size: int = 256,
+    per_sample: bool = True,
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
     ``features``: ``{case_id: (Theta (n_t, n_terms), Y (n_t, 2) = [dC_L/dt, dC_M/dt])}`` for every case;
     ``eval_cases``: ``{case_id: EvalCase}`` for (at least) every case in some fold's evaluation set.
     The min-AIC model is refit on all cases of ``features`` (in sorted case-id order).
+
+    ``per_sample`` (default): each fold's least-squares data is scaled by 1/sqrt(n_samples), i.e. STLSQ
+    minimises the MEAN squared residual. Raw coefficients are unchanged, but the hyperparameters stop
+    depending on how much data a fit sees: a normalized threshold applies to RMS-normalized columns
+    (pysindy's 2-norm normalization divided by sqrt(n)) and alpha weighs against the per-sample Gram.
+    Without it, the refit on ALL cases (more samples than any fold's training set, so larger 2-norms)
+    keeps terms that the same normalized threshold removed in every fold. Every fit is still exactly
+    ``pysindy.STLSQ`` on the data scaled by 1/sqrt(n_samples).
     """
     data = case_lsq(features)
-    fold_data = [fold_lsq(data, fold.train) for fold in folds]
+
+    def fold_data_of(ids: Sequence[str]) -> LsqData:
+        lsq = fold_lsq(data, ids)
+        if not per_sample:
+            return lsq
+        n = sum(np.asarray(features[c][0]).shape[0] for c in ids)
+        return LsqData(lsq.factor / np.sqrt(n), lsq.n_terms)
+
+    fold_data = [fold_data_of(fold.train) for fold in folds]
     grid = stlsq_grid(fold_data, terms, thresholds, alphas, normalize=normalize, per_equation=per_equation,
                       max_iter=max_iter)
     scores = score_supports(grid, [[eval_cases[c] for c in fold.eval] for fold in folds], simulator,
                             map=map, chunk_size=chunk_size)
     table = grid_table(grid, scores)
     summary = summary_table(table)
-    all_cases = fold_lsq(data, sorted(features))
+    all_cases = fold_data_of(sorted(features))
     return GridOutcome(table, summary, select_min_aic(summary, terms, all_cases, max_iter=max_iter),
                        overfit_model(terms, all_cases), grid, scores)
 

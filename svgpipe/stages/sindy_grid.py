@@ -78,6 +78,9 @@ class SindyGridParams(Params):
     max_iter: int = Field(20, ge=1)
     chunk_size: int = Field(64, ge=1)
     """distinct models per simulation work item (what the executor maps)"""
+    per_sample: bool = True
+    """fit the mean squared residual, so thresholds and alpha mean the same for a fold and for the
+    refit on all cases (see svgpipe.ident.grid.sindy_grid)"""
 
 
 def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
@@ -143,7 +146,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                              normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
                              max_iter=params.max_iter, map=lambda f, items: ctx.map(f, list(items),
                                                                                     label="ROM simulations"),
-                             chunk_size=params.chunk_size)
+                             chunk_size=params.chunk_size, per_sample=params.per_sample)
     except AllDivergedError as exc:
         raise InputError(str(exc), key="sindy-grid") from None
     n_distinct = [len(m) for m in outcome.grid.models]

@@ -166,8 +166,9 @@ def report(
     def go() -> None:
         from svgpipe.report.build import render_run
 
-        path = render_run(run_dir)
-        print(f"wrote {path}")
+        paths = render_run(run_dir)
+        index = next((p for p in paths if p.name == "index.html"), paths[0] if paths else run_dir)
+        print(f"wrote {len(paths)} files: {index}")
 
     _guard(debug, go)
 

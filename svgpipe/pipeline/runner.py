@@ -220,6 +220,7 @@ class Runner:
             manifest["config"] = str(self.config.path)
             manifest["pipeline"] = self.config.pipeline.name
             manifest["executor"] = self.config.globals.executor
+            manifest["order"] = [s.name for s in self.config.pipeline.stages]
             executor = make_executor(self.config.globals.executor)
             try:
                 t_run = time.perf_counter()

@@ -15,6 +15,7 @@ import pandas as pd
 from pydantic import Field
 
 from svgpipe.ident.lti import fit_lti, simulate_lti
+from svgpipe.ident.static_nl import static_nonlinearity_checks, summary_table
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import iter_cases, jsonable
 from svgpipe.stages.residuals import GUST_MODELS
@@ -28,6 +29,8 @@ class LtiParams(Params):
     n_markov: int = Field(200, ge=10)
     decimate: int = Field(5, ge=1)
     """every k-th sample for OKID/ERA (the Markov parameters then span n_markov * k * dt)"""
+    static_nl_states: int = Field(2, ge=1, le=6)
+    """states of the linear part of the Hammerstein and Wiener checks"""
 
 
 def residual_cases(frame: pd.DataFrame, gust_model: str) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
@@ -48,8 +51,6 @@ def residual_cases(frame: pd.DataFrame, gust_model: str) -> list[tuple[str, np.n
 )
 def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[str, Any]:
     """OKID/ERA LTI fit of the residual loads per gust model, plus Hammerstein/Wiener checks."""
-    from svgpipe.ident.static_nl import static_nonlinearity_checks  # TODO(lead): top-level once it lands
-
     result: dict[str, Any] = {}
     frames = []
     for name in ctx.progress(GUST_MODELS, label="gust models"):
@@ -70,7 +71,8 @@ def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[st
         result[name] = {
             "order": fit.order, "A": fit.A, "B": fit.B, "C": fit.C, "D": fit.D, "aic": fit.aic,
             "poles": [[z.real, z.imag] for z in fit.poles], "hankel_sv": fit.hankel_sv[:12],
-            "cases": per_case, "static_nl": static_nonlinearity_checks(data, lti_order=fit.order),
+            "cases": per_case,
+            "static_nl": summary_table(static_nonlinearity_checks(data, n_states=params.static_nl_states)),
         }
         worst = max(max(c["nrmse_dCL"], c["nrmse_dCM"]) for c in per_case.values())
         ctx.note(f"{name}_lti_worst_nrmse", float(worst))

@@ -2,17 +2,34 @@
 
 from __future__ import annotations
 
+import importlib.util
 import json
 import re
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
-from report.fakes import fake_artifacts
 
 from svgpipe.pipeline.registry import REGISTRY
 from svgpipe.pipeline.store import encode
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.export import ExportParams, export_stage
+
+
+def _fakes():
+    """tests/report/fakes.py, loaded by path (pytest runs in importlib mode: test folders are not packages)."""
+    name = "svgpipe_tests_report_fakes"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "report" / "fakes.py")
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+fake_artifacts = _fakes().fake_artifacts
+
 
 PROVENANCE = {"config_hash": "c" * 64, "svgpipe_version": "0.1.0", "data_hash": "d" * 64,
               "inputs": {"min_aic": "1" * 64, "overfit": "2" * 64, "lpv_min_aic": "3" * 64, "lpv_overfit": "4" * 64}}
@@ -79,7 +96,10 @@ def test_index_lists_every_model_with_metrics_and_provenance() -> None:
     assert gm["terms"] == ["h_ddot_b", "zW_dot_hdot_b", "zK_dot_ug_uinf"]
     assert gm["provenance"]["data_hashes"] == inputs["min_aic"]["metadata"]["data_hashes"]
     assert by_name["svg_lpv_min_aic"]["gust_model"] == "gust_min_aic.json"
-    assert by_name["svg_lpv_min_aic"]["metrics"]["aic"] == -18.0
+    lpv = by_name["svg_lpv_min_aic"]["metrics"]
+    assert lpv["aic"] == -18.0
+    assert lpv["mean_nrmse"] == pytest.approx((0.01 + 0.03 + 0.05 + 0.07) / 4, rel=1e-12)
+    assert lpv["mean_nrmse_held_out"] == pytest.approx((0.05 + 0.07) / 2, rel=1e-12)
 
 
 def test_deterministic_and_warns_without_provenance() -> None:

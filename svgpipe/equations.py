@@ -1,0 +1,244 @@
+"""Human-readable equations of the identified models, in the paper's notation (text and LaTeX).
+
+Two kinds of model are written out:
+
+- a SINDYc gust model (paper Eq. 14 / 16): one row per state, ``dC_L' = sum_j Xi[0, j] theta_j``, the terms
+  named as in :mod:`svgpipe.physics.terms` (``h_ddot_b`` is ``h''/b``, ``zK_dot_ug_uinf`` is
+  ``d/dt z_K(u_g/u_inf)``, ...). Primes are time derivatives in physical time (1/s). h positive UP,
+  theta positive nose-up, C_M about the elastic axis, positive nose-up (the model file's convention).
+- an LPV model of the SVG-induced residual loads (paper Eq. 18): ``x' = (A_LTI + p A_LPV) x + ...``, the
+  matrices written out; ``u = p = theta_SVG * h_Kuessner`` in rad, t in s.
+
+Coefficients are rounded to ``digits`` significant digits, as the paper prints them (-0.0992, 6.21, 57.8).
+The LaTeX strings use only what matplotlib's mathtext also understands (``\\frac``, ``\\dot``, ``\\left(``),
+row by row, so the report can render them without a TeX installation; the full ``.tex`` snippets use
+amsmath's ``bmatrix``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from svgpipe.physics.lpv import LpvModel
+from svgpipe.physics.terms import Term, parse_term
+
+#: signal name -> (plain text, LaTeX). Plain text uses primes for d/dt (physical time).
+SIGNAL_SYMBOLS: dict[str, tuple[str, str]] = {
+    "dCL": ("dC_L", r"\Delta C_L"),
+    "dCM": ("dC_M", r"\Delta C_M"),
+    "theta_dot": ("theta'", r"\dot{\theta}"),
+    "h_ddot_b": ("h''/b", r"\frac{\ddot{h}}{b}"),
+    "theta_ddot": ("theta''", r"\ddot{\theta}"),
+    "zW_dot_theta": ("z_W'(theta)", r"\dot{z}_W(\theta)"),
+    "zW_dot_hdot_b": ("z_W'(h'/b)", r"\dot{z}_W\left(\frac{\dot{h}}{b}\right)"),
+    "zW_dot_theta_dot": ("z_W'(theta')", r"\dot{z}_W(\dot{\theta})"),
+    "ug_dot_uinf": ("u_g'/u_inf", r"\frac{\dot{u}_g}{u_\infty}"),
+    "zK_dot_ug_uinf": ("z_K'(u_g/u_inf)", r"\dot{z}_K\left(\frac{u_g}{u_\infty}\right)"),
+}
+
+#: state name -> (plain text, LaTeX) of its time derivative (the left-hand side of Eq. 14).
+STATE_DERIVATIVES: dict[str, tuple[str, str]] = {
+    "dCL": ("dC_L'", r"\Delta \dot{C}_L"),
+    "dCM": ("dC_M'", r"\Delta \dot{C}_M"),
+}
+
+
+@dataclass(frozen=True)
+class EquationSet:
+    """The equations of one model.
+
+    text: plain-text lines (UTF-8-free ASCII); latex: a LaTeX snippet (amsmath ``equation`` + ``bmatrix``);
+    mathtext_rows: one ``$...$`` string per equation row, renderable by matplotlib's mathtext.
+    """
+
+    name: str
+    text: str
+    latex: str
+    mathtext_rows: tuple[str, ...]
+
+
+def round_significant(value: float, digits: int = 3) -> float:
+    """``value`` rounded to ``digits`` significant digits (0 stays 0)."""
+    if value == 0 or not math.isfinite(value):
+        return float(value)
+    exponent = math.floor(math.log10(abs(value)))
+    return round(float(value), digits - 1 - exponent)
+
+
+def format_number(value: float, digits: int = 3, *, latex: bool = False) -> str:
+    """``value`` with ``digits`` significant digits, positional for 1e-4 <= |value| < 1e5, else scientific.
+
+    >>> format_number(-0.09921), format_number(57.83), format_number(0.006641), format_number(1234.0)
+    ('-0.0992', '57.8', '0.00664', '1230')
+    """
+    if not math.isfinite(value):
+        return str(value)
+    if value == 0:
+        return "0"
+    r = round_significant(value, digits)
+    exponent = math.floor(math.log10(abs(r)))
+    if -4 <= exponent < 5:
+        decimals = max(0, digits - 1 - exponent)
+        return f"{r:.{decimals}f}"
+    mantissa, exp = f"{r:.{digits - 1}e}".split("e")
+    if latex:
+        return rf"{mantissa} \times 10^{{{int(exp)}}}"
+    return f"{mantissa}e{int(exp)}"
+
+
+def _needs_parentheses(symbol: str) -> bool:
+    """A fraction at the top level (``h''/b``, ``\\frac{..}{..}``) needs parentheses inside a product/power."""
+    if symbol.startswith(r"\frac"):
+        return True
+    depth = 0
+    for ch in symbol:
+        depth += ch == "("
+        depth -= ch == ")"
+        if ch == "/" and depth == 0:
+            return True
+    return False
+
+
+def term_text(term: Term | str) -> str:
+    """Plain-text symbol of a library term, e.g. ``"h''/b"``, ``"theta'*(h''/b)^2"``, ``"1"``."""
+    t = parse_term(term) if isinstance(term, str) else term
+    if not t.factors:
+        return "1"
+    parts = []
+    for name, power in t.factors:
+        sym = SIGNAL_SYMBOLS[name][0]
+        if power > 1:
+            sym = f"({sym})^{power}" if _needs_parentheses(sym) or len(t.factors) > 1 else f"{sym}^{power}"
+        elif len(t.factors) > 1 and _needs_parentheses(sym):
+            sym = f"({sym})"
+        parts.append(sym)
+    return "*".join(parts)
+
+
+def term_latex(term: Term | str) -> str:
+    r"""LaTeX symbol of a library term, e.g. ``r"\frac{\ddot{h}}{b}"``; products joined by ``\,``."""
+    t = parse_term(term) if isinstance(term, str) else term
+    if not t.factors:
+        return "1"
+    parts = []
+    for name, power in t.factors:
+        sym = SIGNAL_SYMBOLS[name][1]
+        if power > 1:
+            sym = rf"\left({sym}\right)^{{{power}}}" if _needs_parentheses(sym) else f"{sym}^{{{power}}}"
+        parts.append(sym)
+    return r" \, ".join(parts)
+
+
+def _row(coefs: Sequence[float], symbols: Sequence[str], digits: int, latex: bool) -> str:
+    """``c1 s1 + c2 s2 - ...`` over the non-zero coefficients (zero row: ``"0"``)."""
+    pieces: list[str] = []
+    for c, sym in zip(coefs, symbols, strict=True):
+        if c == 0 or round_significant(c, digits) == 0:
+            continue
+        mag = format_number(abs(c), digits, latex=latex)
+        body = mag if sym == "1" else f"{mag} {sym}"
+        if not pieces:
+            pieces.append(f"-{body}" if c < 0 else body)
+        else:
+            pieces.append(f"- {body}" if c < 0 else f"+ {body}")
+    return " ".join(pieces) if pieces else "0"
+
+
+def gust_model_equations(
+    states: Sequence[str],
+    terms: Sequence[str],
+    coefficients: ArrayLike,
+    *,
+    name: str = "gust model",
+    digits: int = 3,
+) -> EquationSet:
+    """Eq. 14-style equations of a SINDYc model ``x' = Xi theta(x, u)``.
+
+    states: state names (``"dCL"``, ``"dCM"``); terms: library term names; coefficients: Xi, shape
+    (n_states, n_terms), one row per state (the model file's ``coefficients``). Zero coefficients (or ones
+    rounding to zero at ``digits``) are left out.
+    """
+    xi = np.asarray(coefficients, dtype=float)
+    if xi.shape != (len(states), len(terms)):
+        raise ValueError(f"coefficients have shape {xi.shape}, expected ({len(states)}, {len(terms)})")
+    unknown = [s for s in states if s not in STATE_DERIVATIVES]
+    if unknown:
+        raise ValueError(f"unknown state(s) {unknown}; known: {list(STATE_DERIVATIVES)}")
+    text_syms = [term_text(t) for t in terms]
+    tex_syms = [term_latex(t) for t in terms]
+    lhs_text = [STATE_DERIVATIVES[s][0] for s in states]
+    lhs_tex = [STATE_DERIVATIVES[s][1] for s in states]
+    rows_text = [_row(xi[i], text_syms, digits, latex=False) for i in range(len(states))]
+    rows_tex = [_row(xi[i], tex_syms, digits, latex=True) for i in range(len(states))]
+    width = max(len(s) for s in lhs_text)
+    text = "\n".join(f"{lhs:<{width}} = {rhs}" for lhs, rhs in zip(lhs_text, rows_text, strict=True))
+    text = (f"# {name}: SINDYc gust-load model (paper Eq. 14 notation); ' = d/dt (t in s), h positive up,\n"
+            f"# theta positive nose-up, z_W / z_K = Wagner / Kuessner-filtered signals\n{text}\n")
+    latex = (
+        f"% {name}: SINDYc gust-load model (paper Eq. 14 notation), t in s\n"
+        "\\begin{equation}\n"
+        "\\begin{bmatrix} " + r" \\ ".join(lhs_tex) + " \\end{bmatrix} =\n"
+        "\\begin{bmatrix}\n" + " \\\\\n".join(f"  {r}" for r in rows_tex) + "\n\\end{bmatrix}\n"
+        "\\end{equation}\n"
+    )
+    mathtext = tuple(f"${lhs} = {rhs}$" for lhs, rhs in zip(lhs_tex, rows_tex, strict=True))
+    return EquationSet(name=name, text=text, latex=latex, mathtext_rows=mathtext)
+
+
+def _matrix_text(m: np.ndarray, digits: int) -> str:
+    cells = [[format_number(float(v), digits) for v in row] for row in m]
+    width = max((len(c) for row in cells for c in row), default=1)
+    return "\n".join("    [" + ", ".join(f"{c:>{width}}" for c in row) + "]" for row in cells)
+
+
+def _matrix_latex(m: np.ndarray, digits: int) -> str:
+    rows = [" & ".join(format_number(float(v), digits, latex=True) for v in row) for row in m]
+    return "\\begin{bmatrix} " + r" \\ ".join(rows) + " \\end{bmatrix}"
+
+
+_LPV_MATRICES = (("A0", "A_{LTI}"), ("A1", "A_{LPV}"), ("B0", "B_{LTI}"), ("B1", "B_{LPV}"),
+                 ("C0", "C_{LTI}"), ("C1", "C_{LPV}"), ("D0", "D_{LTI}"), ("D1", "D_{LPV}"))
+
+
+def lpv_equations(model: LpvModel, *, name: str = "LPV model", digits: int = 3) -> EquationSet:
+    """Eq. 18-style equations of an LPV model: the structure, then the eight matrices.
+
+    Units: t in s, p = u = theta_SVG * h_Kuessner in rad, y = [dC_L, dC_M] (residual loads, dimensionless);
+    A in 1/s, the ``*_LPV`` matrices carry an extra 1/rad.
+    """
+    lines = [
+        f"# {name}: LPV model of the SVG-induced residual loads (paper Eq. 18 notation), t in s",
+        "x' = (A_LTI + p A_LPV) x + (B_LTI + p B_LPV) u ;  u = p = theta_SVG * h_Kuessner  (rad)",
+        "y  = (C_LTI + p C_LPV) x + (D_LTI + p D_LPV) u ;  y = [dC_L, dC_M]",
+        f"# {model.n_x} hidden states x; A in 1/s; *_LPV matrices per rad of p",
+    ]
+    for key, label in _LPV_MATRICES:
+        lines.append(f"{label.replace('{', '').replace('}', '')} =")
+        lines.append(_matrix_text(getattr(model, key), digits))
+    text = "\n".join(lines) + "\n"
+    mats = ",\\quad\n".join(
+        f"\\mathbf{{{label.split('_')[0]}}}_{{\\text{{{label.split('_')[1][1:-1]}}}}} = "
+        f"{_matrix_latex(getattr(model, key), digits)}" for key, label in _LPV_MATRICES
+    )
+    latex = (
+        f"% {name}: LPV model of the SVG-induced residual loads (paper Eq. 18 notation), t in s, p in rad\n"
+        "\\begin{equation}\n\\begin{aligned}\n"
+        "\\dot{\\mathbf{x}} &= (\\mathbf{A}_{\\text{LTI}} + p\\,\\mathbf{A}_{\\text{LPV}})\\mathbf{x} + "
+        "(\\mathbf{B}_{\\text{LTI}} + p\\,\\mathbf{B}_{\\text{LPV}})u \\quad ; \\quad "
+        "u = p = \\theta_{\\text{SVG}} * h_{\\text{K\\\"ussner}} \\\\\n"
+        "\\mathbf{y} &= (\\mathbf{C}_{\\text{LTI}} + p\\,\\mathbf{C}_{\\text{LPV}})\\mathbf{x} + "
+        "(\\mathbf{D}_{\\text{LTI}} + p\\,\\mathbf{D}_{\\text{LPV}})u \\quad ; \\quad "
+        "\\mathbf{y} = [\\Delta C_L, \\Delta C_M]^\\top\n"
+        "\\end{aligned}\n\\end{equation}\n"
+        "\\begin{equation*}\n\\begin{gathered}\n" + mats + "\n\\end{gathered}\n\\end{equation*}\n"
+    )
+    mathtext = (
+        r"$\dot{x} = (A_{LTI} + p\,A_{LPV})\,x + (B_{LTI} + p\,B_{LPV})\,u$",
+        r"$y = (C_{LTI} + p\,C_{LPV})\,x + (D_{LTI} + p\,D_{LPV})\,u,\quad u = p = \theta_{SVG} * h_{K}$",
+    )
+    return EquationSet(name=name, text=text, latex=latex, mathtext_rows=mathtext)

@@ -1,0 +1,87 @@
+"""One plot style for every report figure: colours per data source, fonts, PNG encoding.
+
+Figures are made with :class:`matplotlib.figure.Figure` directly (Agg canvas, no pyplot state), so
+rendering is thread-safe and never opens a window. PNGs carry no software/version metadata, so the
+same data give byte-identical files.
+"""
+
+from __future__ import annotations
+
+import io
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import matplotlib as mpl
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+#: colour / line style per source of a curve
+SOURCES: dict[str, dict[str, object]] = {
+    "measured": {"color": "#111111", "lw": 1.6, "ls": "-", "label": "CFD (measured)"},
+    "min_aic": {"color": "#1f6fb4", "lw": 1.4, "ls": "--", "label": "ROM, min AIC model"},
+    "overfit": {"color": "#e07b00", "lw": 1.3, "ls": ":", "label": "ROM, overfit model"},
+    "lti": {"color": "#1f6fb4", "lw": 1.4, "ls": "--", "label": "LTI fit"},
+    "rom_lpv": {"color": "#1f6fb4", "lw": 1.4, "ls": "--", "label": "ROM gust model + LPV"},
+    "rom_lti": {"color": "#c0392b", "lw": 1.2, "ls": ":", "label": "ROM gust model + LTI (output error)"},
+    "rom_lti_era": {"color": "#7f8c8d", "lw": 1.1, "ls": "-.", "label": "ROM gust model + LTI (ERA)"},
+}
+#: a second shade per gust sign (+u_g dark, -u_g light) for the same source
+SIGN_ALPHA = {1: 1.0, -1: 0.55}
+
+RC = {
+    "font.size": 9,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "legend.fontsize": 8,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "axes.grid": True,
+    "grid.alpha": 0.3,
+    "grid.linewidth": 0.6,
+    "axes.spines.top": False,
+    "axes.spines.right": False,
+    "figure.dpi": 100,
+    "savefig.dpi": 110,
+    "mathtext.fontset": "dejavusans",
+}
+
+#: axis labels with units
+LABELS = {
+    "t": "t [s]",
+    "dCL": r"$\Delta C_L$ [-]",
+    "dCM": r"$\Delta C_M$ [-]",
+    "dCL_dot": r"$\Delta \dot{C}_L$ [1/s]",
+    "dCM_dot": r"$\Delta \dot{C}_M$ [1/s]",
+    "theta_svg": r"$\theta_{SVG}$ [deg]",
+}
+
+
+@contextmanager
+def style() -> Iterator[None]:
+    """The report's rcParams for the figures made inside the block."""
+    with mpl.rc_context(RC):
+        yield
+
+
+def new_figure(width: float, height: float) -> Figure:
+    """A figure (inches) on an Agg canvas, constrained layout."""
+    fig = Figure(figsize=(width, height), layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def png_bytes(fig: Figure, dpi: int | None = None, *, tight: bool = False) -> bytes:
+    """The figure as PNG bytes (no metadata: deterministic); ``tight`` crops to the drawn content."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi or RC["savefig.dpi"], metadata={"Software": None},
+                bbox_inches="tight" if tight else None, pad_inches=0.1)
+    return buf.getvalue()
+
+
+def placeholder(message: str, width: float = 6.0, height: float = 1.2) -> Figure:
+    """A small figure saying why there is nothing to plot (e.g. no SVG cases in this run)."""
+    fig = new_figure(width, height)
+    ax = fig.add_subplot()
+    ax.set_axis_off()
+    ax.text(0.5, 0.5, message, ha="center", va="center", fontsize=10, color="#555555", wrap=True)
+    return fig

@@ -1,0 +1,161 @@
+"""Stage ``export``: the models in people's terms, next to their JSON files in ``models/``.
+
+For each exported model (the min-AIC and overfit SINDYc gust models, the LPV SVG models built on each),
+its equations in the paper's notation as plain text (``.txt``) and LaTeX (``.tex``, like Eq. 14 / Eq. 18),
+and ``models/index.json`` listing every model with its metrics and provenance (the model file's sha256,
+the input-data hashes recorded by the stage that made it, the config hash and the svgpipe version).
+Deterministic: the same models give byte-identical files.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from pydantic import Field
+
+from svgpipe import __version__
+from svgpipe.equations import gust_model_equations, lpv_equations
+from svgpipe.errors import InputError
+from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
+from svgpipe.pipeline.registry import Params, StageContext, stage
+
+INDEX_SCHEMA = "svgpipe.model-index/1"
+GUST_MODELS = {"min_aic": "gust_min_aic", "overfit": "gust_overfit"}
+LPV_MODELS = {"lpv_min_aic": "svg_lpv_min_aic", "lpv_overfit": "svg_lpv_overfit"}
+
+
+class ExportParams(Params):
+    """Config section ``export``."""
+
+    digits: int = Field(3, ge=1, le=12)
+    """significant digits of the coefficients in the .txt / .tex equations (the JSON keeps full precision)"""
+
+
+def _finite(values: list[Any]) -> list[float]:
+    out = []
+    for v in values:
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            continue
+        if math.isfinite(f):
+            out.append(f)
+    return out
+
+
+def _gust_entry(key: str, name: str, model: dict[str, Any], sha: str | None) -> dict[str, Any]:
+    meta = model.get("metadata") or {}
+    per_case = meta.get("per_case_nrmse") or {}
+    cl = _finite([v.get("dCL") for v in per_case.values() if isinstance(v, dict)])
+    cm = _finite([v.get("dCM") for v in per_case.values() if isinstance(v, dict)])
+    both = cl + cm
+    n_terms = sum(1 for row in model["coefficients"] for c in row if c != 0)
+    return {
+        "name": name,
+        "key": key,
+        "kind": "gust",
+        "schema": model.get("schema"),
+        "files": {"json": f"{name}.json", "text": f"{name}.txt", "latex": f"{name}.tex"},
+        "sha256": sha,
+        "terms": [t for j, t in enumerate(model["terms"]) if any(row[j] != 0 for row in model["coefficients"])],
+        "metrics": {
+            "aic_hat": meta.get("aic_hat"),
+            "d": meta.get("d", n_terms),
+            "mean_nrmse": sum(both) / len(both) if both else None,
+            "mean_nrmse_dCL": sum(cl) / len(cl) if cl else None,
+            "mean_nrmse_dCM": sum(cm) / len(cm) if cm else None,
+            "max_nrmse": max(both) if both else None,
+            "per_case_nrmse": per_case,
+        },
+        "hyperparameters": meta.get("hyperparameters"),
+        "selected_by": meta.get("selected_by"),
+        "mode": model.get("mode"),
+        "provenance": {
+            "data_hashes": meta.get("data_hashes"),
+            "config_hash": meta.get("config_hash"),
+            "svgpipe_version": meta.get("svgpipe_version"),
+        },
+    }
+
+
+def _lpv_entry(key: str, name: str, model: dict[str, Any], sha: str | None) -> dict[str, Any]:
+    metrics = dict(model.get("metrics") or {})
+    validation = metrics.get("validation") or {}
+    # total-load NRMSE of the coupled ROM with gust model + LPV per case (lpv stage), as the gust models' mean
+    per_case = {cid: [v.get("rom_lpv_dCL"), v.get("rom_lpv_dCM")] for cid, v in validation.items()
+                if isinstance(v, dict)}
+    held = {cid for cid, v in validation.items() if isinstance(v, dict) and v.get("held_out")}
+    all_values = _finite([x for vals in per_case.values() for x in vals])
+    held_values = _finite([x for cid, vals in per_case.items() if cid in held for x in vals])
+    metrics["mean_nrmse"] = sum(all_values) / len(all_values) if all_values else None
+    metrics["mean_nrmse_held_out"] = sum(held_values) / len(held_values) if held_values else None
+    return {
+        "name": name,
+        "key": key,
+        "kind": "lpv",
+        "schema": model.get("schema"),
+        "files": {"json": f"{name}.json", "text": f"{name}.txt", "latex": f"{name}.tex"},
+        "sha256": sha,
+        "gust_model": model.get("gust_model"),
+        "n_states": model.get("n_states"),
+        "scheduling": model.get("scheduling"),
+        "metrics": metrics,
+        "provenance": model.get("provenance"),
+    }
+
+
+@stage(
+    name="export",
+    inputs={
+        "min_aic": "sindy-grid/models:gust_min_aic.json",
+        "overfit": "sindy-grid/models:gust_overfit.json",
+        "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json",
+        "lpv_overfit": "lpv/models:svg_lpv_overfit.json",
+    },
+    outputs=(
+        "models:index.json",
+        *(f"models:{n}.{ext}" for n in (*GUST_MODELS.values(), *LPV_MODELS.values()) for ext in ("txt", "tex")),
+    ),
+    params=ExportParams,
+    uses=("provenance",),
+)
+def export_stage(inputs: dict[str, Any], params: ExportParams, ctx: StageContext) -> dict[str, Any]:
+    """Equations of every model in the paper's notation (.txt, .tex) and models/index.json with provenance."""
+    prov = ctx.globals.get("provenance") or {}
+    hashes = prov.get("inputs") or {}
+    if not prov:
+        ctx.warn("no run provenance available (config hash, data hash): models/index.json lists model hashes only")
+    out: dict[str, Any] = {}
+    entries = []
+    for key, name in GUST_MODELS.items():
+        model = inputs[key]
+        try:
+            eq = gust_model_equations(model["states"], model["terms"], model["coefficients"], name=name,
+                                      digits=params.digits)
+        except (KeyError, ValueError) as exc:
+            raise InputError(f"cannot write the equations: {exc}", file=f"models/{name}.json") from None
+        out[f"models:{name}.txt"] = eq.text
+        out[f"models:{name}.tex"] = eq.latex
+        entries.append(_gust_entry(key, name, model, hashes.get(key)))
+    for key, name in LPV_MODELS.items():
+        model = inputs[key]
+        try:
+            lpv = lpv_from_dict({k: model[k] for k in MATRIX_KEYS})
+        except (KeyError, ValueError) as exc:
+            raise InputError(f"cannot read the LPV matrices: {exc}", file=f"models/{name}.json") from None
+        gm = model.get("gust_model")
+        eq = lpv_equations(lpv, name=f"{name} (residual loads of the {gm} gust model)" if gm else name,
+                           digits=params.digits)
+        out[f"models:{name}.txt"] = eq.text
+        out[f"models:{name}.tex"] = eq.latex
+        entries.append(_lpv_entry(key, name, model, hashes.get(key)))
+    out["models:index.json"] = {
+        "schema": INDEX_SCHEMA,
+        "svgpipe_version": prov.get("svgpipe_version", __version__),
+        "provenance": {"config_hash": prov.get("config_hash"), "data_hash": prov.get("data_hash"),
+                       "svgpipe_version": prov.get("svgpipe_version", __version__)},
+        "models": entries,
+    }
+    ctx.note("models", [e["name"] for e in entries])
+    return out

@@ -1,0 +1,109 @@
+"""Equations in the paper's notation: the paper's own Eq. 14 / 16 / 18 are the ground truth."""
+
+from __future__ import annotations
+
+import math
+import re
+
+import numpy as np
+import pytest
+from matplotlib.mathtext import MathTextParser
+
+from svgpipe.equations import (
+    format_number,
+    gust_model_equations,
+    lpv_equations,
+    round_significant,
+    term_latex,
+    term_text,
+)
+from svgpipe.io.model_file import paper_eq14_model, paper_eq16_model
+from svgpipe.physics.lpv import MATRIX_KEYS, paper_like_svg_truth
+from svgpipe.physics.terms import STATES
+
+NUMBER = re.compile(r"[-+]?\s*\d+\.?\d*(?:e[-+]?\d+)?")
+
+
+def _eqs(model_file, digits: int = 3):
+    m = model_file.model
+    return gust_model_equations(STATES, m.terms, m.coefficients, name="test", digits=digits)
+
+
+def test_eq14_text_reads_like_the_paper() -> None:
+    lines = [ln for ln in _eqs(paper_eq14_model()).text.splitlines() if not ln.startswith("#")]
+    assert lines == ["dC_L' = -0.0992 h''/b + 6.21 z_K'(u_g/u_inf)",
+                     "dC_M' = -0.0485 z_W'(h'/b) + 1.64 z_K'(u_g/u_inf)"]
+
+
+def test_eq14_latex_rows_are_the_papers_eq14() -> None:
+    # the right-hand sides exactly as printed in the paper's Eq. 14
+    paper = [r"-0.0992 \frac{\ddot{h}}{b} + 6.21 \dot{z}_K\left(\frac{u_g}{u_\infty}\right)",
+             r"-0.0485 \dot{z}_W\left(\frac{\dot{h}}{b}\right) + 1.64 \dot{z}_K\left(\frac{u_g}{u_\infty}\right)"]
+    eq = _eqs(paper_eq14_model())
+    for row, expected, lhs in zip(eq.mathtext_rows, paper, (r"\Delta \dot{C}_L", r"\Delta \dot{C}_M"), strict=True):
+        assert row == f"${lhs} = {expected}$"
+        assert expected in eq.latex
+    assert r"\begin{bmatrix}" in eq.latex and r"\end{equation}" in eq.latex
+
+
+def test_eq16_coefficients_round_trip_at_three_digits() -> None:
+    """Every printed number of Eq. 16 parses back to the coefficient within its rounding (3 significant)."""
+    mf = paper_eq16_model()
+    text_rows = [ln.split("=", 1)[1] for ln in _eqs(mf).text.splitlines() if not ln.startswith("#")]
+    for row, coefs in zip(text_rows, mf.model.coefficients, strict=True):
+        body = re.sub(r"[zW_KuginfhbtaeodC']+\([^)]*\)|h''/b|theta''|theta'|u_g'/u_inf", " X ", row)
+        printed = [float(n.replace(" ", "")) for n in NUMBER.findall(body)]
+        expected = [c for c in coefs if c != 0]
+        assert len(printed) == len(expected)
+        for p, c in zip(printed, expected, strict=True):
+            assert abs(p - c) <= 0.5 * 10 ** (math.floor(math.log10(abs(c))) - 2) + 1e-15
+
+
+@pytest.mark.parametrize(("value", "text"), [(-0.09921, "-0.0992"), (57.83, "57.8"), (0.006641, "0.00664"),
+                                              (1234.0, "1230"), (3.827, "3.83"), (2.3e-6, "2.30e-6"), (0.0, "0")])
+def test_format_number(value: float, text: str) -> None:
+    assert format_number(value) == text
+    if value:
+        assert float(text) == pytest.approx(round_significant(value, 3), rel=1e-12)
+
+
+def test_scientific_latex() -> None:
+    assert format_number(2.3e-6, latex=True) == r"2.30 \times 10^{-6}"
+
+
+def test_products_and_powers() -> None:
+    assert term_text("dCL*theta_dot") == "dC_L*theta'"
+    assert term_text("h_ddot_b^2") == "(h''/b)^2"
+    assert term_text("1") == "1"
+    assert term_latex("h_ddot_b^2") == r"\left(\frac{\ddot{h}}{b}\right)^{2}"
+    eq = gust_model_equations(STATES, ["1", "dCM*zK_dot_ug_uinf"], [[0.5, 0.0], [0.0, -2.0]])
+    assert "dC_L' = 0.500" in eq.text and "dC_M' = -2.00 dC_M*z_K'(u_g/u_inf)" in eq.text
+
+
+def test_mathtext_rows_render() -> None:
+    """The rows the report renders are valid matplotlib mathtext (no TeX needed)."""
+    parser = MathTextParser("agg")
+    for mf in (paper_eq14_model(), paper_eq16_model()):
+        for row in _eqs(mf).mathtext_rows:
+            parser.parse(row, dpi=72)
+    for row in lpv_equations(paper_like_svg_truth()).mathtext_rows:
+        parser.parse(row, dpi=72)
+
+
+def test_lpv_text_matrices_parse_back() -> None:
+    model = paper_like_svg_truth()
+    eq = lpv_equations(model, digits=6)
+    assert "x' = (A_LTI + p A_LPV) x + (B_LTI + p B_LPV) u" in eq.text
+    blocks = re.split(r"^([ABCD]_L(?:TI|PV)) =$", eq.text, flags=re.M)[1:]
+    parsed = {blocks[i]: blocks[i + 1] for i in range(0, len(blocks), 2)}
+    names = dict(zip(MATRIX_KEYS, ("A_LTI", "A_LPV", "B_LTI", "B_LPV", "C_LTI", "C_LPV", "D_LTI", "D_LPV"),
+                     strict=True))
+    for key, label in names.items():
+        rows = [[float(v) for v in ln.strip().strip("[]").split(",")] for ln in parsed[label].strip().splitlines()]
+        np.testing.assert_allclose(rows, getattr(model, key), rtol=1e-5, atol=1e-12)
+    assert eq.latex.count(r"\begin{bmatrix}") == 8
+
+
+def test_shape_mismatch_is_an_error() -> None:
+    with pytest.raises(ValueError, match="shape"):
+        gust_model_equations(STATES, ["theta_dot"], [[1.0, 2.0], [0.0, 0.0]])

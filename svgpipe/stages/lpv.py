@@ -37,6 +37,10 @@ class LpvParams(Params):
     sweep: list[int] = Field(default_factory=lambda: [1, 2, 3, 4])
     holdout: list[str] = Field(default_factory=list)
     """SVG case ids kept out of the fit and used only for validation"""
+    sweep_models: list[Literal["min_aic", "overfit"]] = Field(default_factory=lambda: ["min_aic"])
+    """the gust models whose residuals get the state sweep (the other gets the chosen size only)"""
+    decimate: int = Field(4, ge=1)
+    """fit on every k-th sample (the LPV time constants span tens of ms; validation uses every sample)"""
     max_nfev: int = Field(400, ge=10)
     n_p_grid: int = Field(41, ge=3)
     """frozen-p analysis: number of p values over the observed range"""
@@ -88,8 +92,11 @@ def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[st
         ids = [c[0] for c in cases]
         _check_holdout(params, ids)
         train = [c for c in cases if c[0] not in params.holdout]
-        data = [(t, p, p, y) for _, t, p, y in train]
-        fits = sweep_states(data, params.sweep, max_nfev=params.max_nfev)
+        k = params.decimate
+        data = [(t[::k], p[::k], p[::k], y[::k]) for _, t, p, y in train]
+        sizes = params.sweep if name in params.sweep_models else (
+            [int(params.states)] if params.states != "auto" else params.sweep)
+        fits = sweep_states(data, sizes, max_nfev=params.max_nfev)
         for row in sweep_table(fits):
             sweeps.append({"gust_model": name, **row})
         n_states = min(fits, key=lambda f: f.aic).n_states if params.states == "auto" else int(params.states)

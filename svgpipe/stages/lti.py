@@ -28,7 +28,8 @@ class LtiParams(Params):
     max_order: int = Field(4, ge=1, le=10)
     n_markov: int = Field(200, ge=10)
     decimate: int = Field(5, ge=1)
-    """every k-th sample for OKID/ERA (the Markov parameters then span n_markov * k * dt)"""
+    """every k-th sample for OKID/ERA (the Markov parameters then span n_markov * k * dt) and for the
+    Hammerstein/Wiener fits"""
     static_nl_states: int = Field(2, ge=1, le=6)
     """states of the linear part of the Hammerstein and Wiener checks"""
 
@@ -56,6 +57,7 @@ def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[st
     for name in ctx.progress(GUST_MODELS, label="gust models"):
         cases = residual_cases(inputs["residuals"], name)
         data = [(t, p, y) for _, t, p, y in cases]
+        k = params.decimate
         fit = fit_lti(data, params.order, max_order=params.max_order, n_markov=params.n_markov,
                       decimate=params.decimate)
         per_case = {}
@@ -72,7 +74,8 @@ def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[st
             "order": fit.order, "A": fit.A, "B": fit.B, "C": fit.C, "D": fit.D, "aic": fit.aic,
             "poles": [[z.real, z.imag] for z in fit.poles], "hankel_sv": fit.hankel_sv[:12],
             "cases": per_case,
-            "static_nl": summary_table(static_nonlinearity_checks(data, n_states=params.static_nl_states)),
+            "static_nl": summary_table(static_nonlinearity_checks(
+                [(t[::k], u[::k], y[::k]) for t, u, y in data], n_states=params.static_nl_states)),
         }
         worst = max(max(c["nrmse_dCL"], c["nrmse_dCM"]) for c in per_case.values())
         ctx.note(f"{name}_lti_worst_nrmse", float(worst))

@@ -1,0 +1,242 @@
+"""Indicial (step-response) functions of unsteady thin-airfoil theory and their exact filters.
+
+An indicial function is ``phi(s) = 1 - sum_i A_i exp(-beta_i s)`` for reduced time ``s >= 0``
+(``s = u_inf t / b``, see :mod:`svgpipe.physics.reference`) and 0 for ``s < 0``. Its impulse
+response (in physical time) is ``h(t) = phi0 delta(t) + sum_i A_i beta_i (u_inf/b) exp(-beta_i u_inf t / b)``
+with the feed-through ``phi0 = phi(0+) = 1 - sum_i A_i``.
+
+The Duhamel integral ``z = y * h`` is realised exactly as the linear filter
+
+    z = phi0 y + sum_i w_i,      w_i' = -a_i w_i + A_i a_i y,      a_i = beta_i u_inf / b,
+
+with zero states at ``t[0]`` (``y`` is taken as 0 before ``t[0]``: a jump to ``y[0]`` at ``t[0]``
+gives ``z[0] = phi0 y[0]``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.special
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import lfilter
+
+from svgpipe.physics.reference import Reference
+
+
+@dataclass(frozen=True)
+class IndicialFunction:
+    """``phi(s) = 1 - sum_i amplitudes[i] exp(-rates[i] s)``, s reduced time (dimensionless)."""
+
+    name: str
+    amplitudes: tuple[float, ...]
+    rates: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "amplitudes", tuple(float(a) for a in self.amplitudes))
+        object.__setattr__(self, "rates", tuple(float(r) for r in self.rates))
+        if len(self.amplitudes) != len(self.rates):
+            raise ValueError(f"{self.name}: {len(self.amplitudes)} amplitudes but {len(self.rates)} rates")
+        if not all(np.isfinite(a) for a in self.amplitudes):
+            raise ValueError(f"{self.name}: amplitudes must be finite")
+        if not all(np.isfinite(r) and r > 0 for r in self.rates):
+            raise ValueError(f"{self.name}: rates must be positive and finite")
+
+    @property
+    def n_states(self) -> int:
+        return len(self.rates)
+
+    @property
+    def phi0(self) -> float:
+        """Feed-through ``phi(0+) = 1 - sum A_i``."""
+        return 1.0 - float(sum(self.amplitudes))
+
+    def __call__(self, s: ArrayLike) -> NDArray[np.float64]:
+        """phi(s) for reduced time s; 0 for s < 0."""
+        s_arr = np.asarray(s, dtype=float)
+        out = np.ones_like(s_arr)
+        for a, r in zip(self.amplitudes, self.rates, strict=True):
+            out = out - a * np.exp(-r * np.maximum(s_arr, 0.0))
+        return np.where(s_arr >= 0.0, out, 0.0)
+
+    def transfer(self, p: ArrayLike) -> NDArray[np.complex128]:
+        """Transfer function in the reduced Laplace variable p (d/ds): ``phi0 + sum A_i beta_i/(p+beta_i)``.
+
+        ``transfer(1j k)`` is the frequency response at reduced frequency k (for Wagner: the
+        approximation of Theodorsen's C(k)).
+        """
+        p_arr = np.asarray(p, dtype=complex)
+        out = np.full_like(p_arr, self.phi0)
+        for a, r in zip(self.amplitudes, self.rates, strict=True):
+            out = out + a * r / (p_arr + r)
+        return out
+
+    def statespace(self, ref: Reference) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """``(A, B, C, D)`` of the PHYSICAL-time LTI filter whose step response is ``phi(u_inf t / b)``.
+
+        State w (n_states,), ``w' = A w + B y``, ``z = C w + D y``; A in 1/s.
+        """
+        a = np.asarray(self.rates) * ref.time_scale
+        A = np.diag(-a)
+        B = (np.asarray(self.amplitudes) * a).reshape(-1, 1)
+        C = np.ones((1, self.n_states))
+        D = np.array([[self.phi0]])
+        return A, B, C, D
+
+
+WAGNER_JONES = IndicialFunction("wagner_jones", (0.165, 0.335), (0.0455, 0.3))
+"""R.T. Jones' approximation of Wagner's function (phi0 = 0.5)."""
+
+KUESSNER_SEARS_SPARKS = IndicialFunction("kuessner_sears_sparks", (0.5, 0.5), (0.13, 1.0))
+"""Sears-Sparks approximation of Kuessner's function (psi0 = 0); time 0 = gust front at the leading edge."""
+
+KUESSNER_3TERM = IndicialFunction("kuessner_3term", (0.236, 0.513, 0.171), (0.058, 0.364, 2.42))
+"""Three-term fit of Kuessner's function (max error ~0.015 against exact; psi0 = 0.08)."""
+
+
+def _phi1(x: NDArray) -> NDArray:
+    """(1 - e^-x)/x, accurate for small x."""
+    small = np.abs(x) < 1e-8
+    xs = np.where(small, 1.0, x)
+    return np.where(small, 1.0 - 0.5 * x, -np.expm1(-xs) / xs)
+
+
+def _phi2(x: NDArray) -> NDArray:
+    """(x - 1 + e^-x)/x^2, accurate for small x (series below 1e-3)."""
+    small = np.abs(x) < 1e-3
+    xs = np.where(small, 1.0, x)
+    series = 0.5 - x / 6.0 + x**2 / 24.0 - x**3 / 120.0
+    return np.where(small, series, (xs + np.expm1(-xs)) / xs**2)
+
+
+def foh_coefficients(a: NDArray, h: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Exact first-order-hold step of ``w' = -a w + v`` with v linear over a step of length h.
+
+    Returns ``(e, g0, g1)`` with ``w(t+h) = e w(t) + g0 v(t) + g1 v(t+h)``; broadcasting a against h.
+    """
+    x = a * h
+    e = np.exp(-x)
+    g1 = h * _phi2(x)
+    g0 = h * _phi1(x) - g1
+    return e, g0, g1
+
+
+def _is_uniform(dt: NDArray) -> bool:
+    return bool(dt.size == 0 or np.all(np.abs(dt - dt.mean()) <= 1e-9 * abs(dt.mean())))
+
+
+def indicial_filter(
+    fn: IndicialFunction,
+    t: ArrayLike,
+    y: ArrayLike,
+    ref: Reference,
+    *,
+    y_dot: ArrayLike | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Duhamel integral ``z = y * h`` of the indicial function ``fn`` and its time derivative.
+
+    t: strictly increasing time grid (s), uniform or not, shape (n_t,).
+    y: signal on t, shape (n_t,) or (n_t, n_signals) (filtered column-wise), any unit.
+    y_dot: dy/dt on t (unit of y per second). Default ``numpy.gradient(y, t)`` (second-order; at the
+        nodes of a piecewise-linear y on a uniform grid it is the mean of the two segment slopes).
+
+    ``z`` is exact (to round-off) for y piecewise linear between the samples (first-order hold,
+    exact exponential discretization; no truncated convolution), with zero filter states at t[0].
+    ``z_dot = phi0 y_dot + sum_i (-a_i w_i + A_i a_i y)``; it excludes the impulse ``phi0 y[0] delta(t-t0)``
+    of the initial jump. Returns ``(z, z_dot)`` shaped like y.
+
+    Speed: on a uniform grid the recursion runs in scipy.signal.lfilter (C); on a non-uniform grid a
+    Python loop over steps (vectorized over modes and signals).
+    """
+    t_arr = np.asarray(t, dtype=float)
+    y_arr = np.asarray(y, dtype=float)
+    if t_arr.ndim != 1 or y_arr.shape[:1] != t_arr.shape:
+        raise ValueError(f"y must have shape (n_t, ...) matching t {t_arr.shape}, got {y_arr.shape}")
+    dt = np.diff(t_arr)
+    if np.any(dt <= 0):
+        raise ValueError("t must be strictly increasing")
+    squeeze = y_arr.ndim == 1
+    y2 = y_arr.reshape(len(t_arr), -1)
+    if y_dot is None:
+        yd2 = np.gradient(y2, t_arr, axis=0) if len(t_arr) > 1 else np.zeros_like(y2)
+    else:
+        yd2 = np.asarray(y_dot, dtype=float).reshape(y2.shape)
+    a_all = np.asarray(fn.rates) * ref.time_scale
+    z = fn.phi0 * y2
+    z_dot = fn.phi0 * yd2
+    n_t = len(t_arr)
+    for a, amp in zip(a_all, fn.amplitudes, strict=True):
+        c = amp * a
+        if n_t == 1:
+            w = np.zeros_like(y2)
+        elif _is_uniform(dt):
+            h = (t_arr[-1] - t_arr[0]) / (n_t - 1)
+            e, g0, g1 = foh_coefficients(np.asarray(a), np.asarray(h))
+            g = c * (g0 * y2[:-1] + g1 * y2[1:])
+            w = np.empty_like(y2)
+            w[0] = 0.0
+            w[1:] = lfilter([1.0], [1.0, -float(e)], g, axis=0)
+        else:
+            e, g0, g1 = foh_coefficients(np.asarray(a), dt)
+            w = np.empty_like(y2)
+            w[0] = 0.0
+            for n in range(n_t - 1):
+                w[n + 1] = e[n] * w[n] + c * (g0[n] * y2[n] + g1[n] * y2[n + 1])
+        z = z + w
+        z_dot = z_dot + (-a * w + c * y2)
+    if squeeze:
+        return z[:, 0], z_dot[:, 0]
+    return z.reshape(y_arr.shape), z_dot.reshape(y_arr.shape)
+
+
+def wagner_filter(
+    t: ArrayLike,
+    y: ArrayLike,
+    ref: Reference,
+    *,
+    y_dot: ArrayLike | None = None,
+    fn: IndicialFunction = WAGNER_JONES,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(z_W(y), dz_W/dt)``: y filtered by the Wagner impulse response (see :func:`indicial_filter`)."""
+    return indicial_filter(fn, t, y, ref, y_dot=y_dot)
+
+
+def kuessner_filter(
+    t: ArrayLike,
+    y: ArrayLike,
+    ref: Reference,
+    *,
+    y_dot: ArrayLike | None = None,
+    fn: IndicialFunction = KUESSNER_SEARS_SPARKS,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(z_K(y), dz_K/dt)``: y filtered by the Kuessner impulse response (see :func:`indicial_filter`).
+
+    Time zero of a gust is the gust front reaching the leading edge (y = u_g/u_inf there).
+    """
+    return indicial_filter(fn, t, y, ref, y_dot=y_dot)
+
+
+def theodorsen(k: ArrayLike) -> NDArray[np.complex128] | complex:
+    """Theodorsen's function ``C(k) = H1(2)(k) / (H1(2)(k) + i H0(2)(k))`` (exact, Hankel functions), k > 0."""
+    k_arr = np.asarray(k, dtype=float)
+    safe = np.where(k_arr > 0, k_arr, 1.0)
+    h1 = scipy.special.hankel2(1, safe)
+    h0 = scipy.special.hankel2(0, safe)
+    out = np.where(k_arr > 0, h1 / (h1 + 1j * h0), 1.0 + 0j)  # C(0) = 1 (limit)
+    return complex(out) if out.ndim == 0 else out
+
+
+def jones_C(k: ArrayLike) -> NDArray[np.complex128] | complex:
+    """R.T. Jones' approximation of C(k): the frequency response of WAGNER_JONES at p = i k.
+
+    ``(0.5 p^2 + 0.2807575 p + 0.01365) / (p^2 + 0.3455 p + 0.01365)``.
+    """
+    out = WAGNER_JONES.transfer(1j * np.asarray(k, dtype=float))
+    return complex(out) if np.ndim(out) == 0 else out
+
+
+def indicial_from_lists(name: str, amplitudes: Sequence[float], rates: Sequence[float]) -> IndicialFunction:
+    """Convenience constructor from lists (e.g. a model file)."""
+    return IndicialFunction(name, tuple(amplitudes), tuple(rates))

@@ -1,0 +1,139 @@
+"""Indicial functions and filters against closed forms, PHYSICS.md values and scipy.signal.lsim."""
+
+import numpy as np
+import pytest
+from scipy.signal import lsim
+
+from svgpipe.physics.indicial import (
+    KUESSNER_3TERM,
+    KUESSNER_SEARS_SPARKS,
+    WAGNER_JONES,
+    IndicialFunction,
+    indicial_filter,
+    jones_C,
+    kuessner_filter,
+    theodorsen,
+    wagner_filter,
+)
+from svgpipe.physics.reference import Reference, reduced_time
+
+REF = Reference()
+FUNCTIONS = [WAGNER_JONES, KUESSNER_SEARS_SPARKS, KUESSNER_3TERM]
+
+
+def closed_form(fn: IndicialFunction, s):
+    return 1.0 - sum(a * np.exp(-r * s) for a, r in zip(fn.amplitudes, fn.rates, strict=True))
+
+
+def test_approximations_against_exact_values_of_physics_md():
+    """PHYSICS.md lists the EXACT Wagner / Kuessner values (checked to 1e-4 against our Fourier inversion in
+    test_potential_flow.py); the exponential fits deviate from them by their known fit errors."""
+    s = np.array([1.0, 2.0, 5.0, 10.0, 20.0])
+    phi_exact = np.array([0.6006, 0.6693, 0.7882, 0.8750, 0.9367])
+    psi_exact = np.array([0.4167, 0.5508, 0.7388, 0.8561, 0.9312])
+    # measured worst deviations at these points: Jones 0.0065, Sears-Sparks 0.040, 3-term 0.011
+    np.testing.assert_allclose(WAGNER_JONES(s), phi_exact, atol=0.007)
+    np.testing.assert_allclose(KUESSNER_SEARS_SPARKS(s), psi_exact, atol=0.041)
+    np.testing.assert_allclose(KUESSNER_3TERM(s), psi_exact, atol=0.015)
+    assert np.max(np.abs(KUESSNER_SEARS_SPARKS(s) - psi_exact)) > 0.03  # the 2-term fit is visibly worse
+    # closed form of the approximations at the same points
+    np.testing.assert_allclose(WAGNER_JONES(s), 1 - 0.165 * np.exp(-0.0455 * s) - 0.335 * np.exp(-0.3 * s),
+                               rtol=1e-15)
+    assert WAGNER_JONES.phi0 == pytest.approx(0.5)
+    assert KUESSNER_SEARS_SPARKS.phi0 == pytest.approx(0.0)
+    assert KUESSNER_3TERM.phi0 == pytest.approx(0.08)
+    assert WAGNER_JONES(-1.0) == 0.0
+
+
+@pytest.mark.parametrize("fn", FUNCTIONS, ids=lambda f: f.name)
+@pytest.mark.parametrize("grid", ["uniform", "nonuniform"])
+def test_step_response_equals_indicial_function(fn, grid):
+    rng = np.random.default_rng(1)
+    if grid == "uniform":
+        t = np.arange(2001) * 1e-3
+    else:
+        t = np.concatenate([[0.0], np.cumsum(rng.uniform(2e-4, 3e-3, 1500))])
+    s = reduced_time(t, REF)
+    z, z_dot = indicial_filter(fn, t, np.ones_like(t), REF, y_dot=np.zeros_like(t))
+    np.testing.assert_allclose(z, closed_form(fn, s), rtol=0, atol=1e-10)
+    # dz/dt of a step = dphi/ds * ds/dt (t > 0)
+    dphi = sum(a * r * np.exp(-r * s) for a, r in zip(fn.amplitudes, fn.rates, strict=True)) * REF.time_scale
+    np.testing.assert_allclose(z_dot, dphi, rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("fn", FUNCTIONS, ids=lambda f: f.name)
+def test_ramp_response_closed_form(fn):
+    # y = t: z(t) = int_0^t phi(u sigma / b) d sigma = t - sum A_i (1 - exp(-a_i t)) / a_i
+    t = np.linspace(0.0, 2.0, 801)
+    z, z_dot = indicial_filter(fn, t, t, REF, y_dot=np.ones_like(t))
+    a = np.asarray(fn.rates) * REF.time_scale
+    expected = t - sum(A * (1 - np.exp(-ai * t)) / ai for A, ai in zip(fn.amplitudes, a, strict=True))
+    np.testing.assert_allclose(z, expected, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(z_dot, closed_form(fn, reduced_time(t, REF)), rtol=0, atol=1e-11)
+
+
+@pytest.mark.parametrize("fn", FUNCTIONS, ids=lambda f: f.name)
+def test_matches_lsim_of_statespace_for_piecewise_linear_input(fn):
+    """scipy.signal.lsim with linear interpolation integrates the same LTI system exactly."""
+    rng = np.random.default_rng(2)
+    t = np.arange(600) * 2e-3
+    y = np.cumsum(rng.normal(size=t.size)) * 0.1
+    z, _ = wagner_filter(t, y, REF, fn=fn)
+    A, B, C, D = fn.statespace(REF)
+    _, z_ref, _ = lsim((A, B, C, D), y, t, interp=True)
+    np.testing.assert_allclose(z, z_ref, rtol=0, atol=1e-10 * np.abs(y).max())
+
+
+def test_two_dimensional_is_columnwise_and_y_dot_used():
+    t = np.linspace(0, 1, 300)
+    y = np.column_stack([np.sin(5 * t), t**2])
+    z, zd = kuessner_filter(t, y, REF, fn=KUESSNER_3TERM)
+    for j in range(2):
+        zj, zdj = kuessner_filter(t, y[:, j], REF, fn=KUESSNER_3TERM)
+        np.testing.assert_allclose(z[:, j], zj, rtol=1e-14, atol=0)
+        np.testing.assert_allclose(zd[:, j], zdj, rtol=1e-14, atol=0)
+    # the feed-through part of z_dot uses the given y_dot
+    yd = np.column_stack([5 * np.cos(5 * t), 2 * t])
+    _, zd_exact = kuessner_filter(t, y, REF, fn=KUESSNER_3TERM, y_dot=yd)
+    _, zd_zero = kuessner_filter(t, y, REF, fn=KUESSNER_3TERM, y_dot=np.zeros_like(yd))
+    np.testing.assert_allclose(zd_exact - zd_zero, KUESSNER_3TERM.phi0 * yd, rtol=1e-12, atol=1e-14)
+
+
+def test_statespace_step_response():
+    A, B, C, D = WAGNER_JONES.statespace(REF)
+    t = np.linspace(0, 1, 50)
+    _, z, _ = lsim((A, B, C, D), np.ones_like(t), t)
+    np.testing.assert_allclose(z, closed_form(WAGNER_JONES, reduced_time(t, REF)), atol=1e-10)
+
+
+def test_theodorsen_exact_values():
+    # PHYSICS.md, 5 decimals
+    for k, c in [(0.1, 0.83192 - 0.17230j), (0.5, 0.59794 - 0.15071j), (1.0, 0.53943 - 0.10027j)]:
+        v = theodorsen(k)
+        assert abs(v.real - c.real) < 5e-6 and abs(v.imag - c.imag) < 5e-6
+    # limits: C -> 1 as k -> 0, C -> 1/2 as k -> infinity
+    assert abs(theodorsen(1e-6) - 1) < 1e-4
+    assert abs(theodorsen(1e4) - 0.5) < 1e-4
+
+
+def test_jones_closed_form_and_accuracy():
+    k = np.linspace(1e-3, 5.0, 5001)
+    p = 1j * k
+    rational = (0.5 * p**2 + 0.2807575 * p + 0.01365) / (p**2 + 0.3455 * p + 0.01365)
+    np.testing.assert_allclose(jones_C(k), rational, rtol=1e-13)
+    # PHYSICS.md prints 0.28076 (rounded): that form agrees to its digits
+    printed = (0.5 * p**2 + 0.28076 * p + 0.01365) / (p**2 + 0.3455 * p + 0.01365)
+    assert np.max(np.abs(jones_C(k) - printed)) < 1e-5
+    # Jones vs exact Theodorsen: max |difference| 0.0145 (at k ~ 0.41) on (0, 5]
+    err = np.abs(jones_C(k) - theodorsen(k))
+    assert 0.010 < err.max() < 0.015
+    assert 0.3 < k[err.argmax()] < 0.5
+
+
+def test_invalid_indicial_function():
+    with pytest.raises(ValueError):
+        IndicialFunction("bad", (0.5,), (0.1, 0.2))
+    with pytest.raises(ValueError):
+        IndicialFunction("bad", (0.5,), (-0.1,))
+    with pytest.raises(ValueError, match="strictly increasing"):
+        indicial_filter(WAGNER_JONES, [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], REF)

@@ -1,0 +1,77 @@
+import dataclasses
+
+import numpy as np
+import pytest
+
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.structure import PAPER_STRUCTURE, Structure, structural_accelerations, system_matrix
+
+TABLE3 = np.array([-0.619 - 31.3j, -0.619 + 31.3j, -2.95 - 134j, -2.95 + 134j])
+
+
+def test_table3_eigenvalues_reproduced():
+    np.testing.assert_allclose(PAPER_STRUCTURE.eigenvalues(), TABLE3, rtol=0, atol=1e-6)
+    ev = np.linalg.eigvals(system_matrix(PAPER_STRUCTURE))
+    np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(TABLE3), atol=1e-6)
+    # coupled damped frequencies of Table 3
+    assert 31.3 / (2 * np.pi) == pytest.approx(4.98, abs=5e-3)
+    assert 134 / (2 * np.pi) == pytest.approx(21.4, abs=0.1)
+
+
+def test_solved_decoupled_parameters_physics_md():
+    s = PAPER_STRUCTURE
+    assert s.omega_h == pytest.approx(31.43, abs=5e-3)
+    assert s.omega_theta == pytest.approx(125.2, abs=0.05)
+    assert s.zeta_h == pytest.approx(0.0200, abs=5e-5)
+    assert s.zeta_theta == pytest.approx(0.0201, abs=5e-5)
+
+
+def test_listed_zetas_give_other_eigenvalues():
+    """Table 3's zeta_h = 0.0185, zeta_theta = 0.0220 are inconsistent with its eigenvalues (PHYSICS.md)."""
+    s = dataclasses.replace(PAPER_STRUCTURE, zeta_h=0.0185, zeta_theta=0.0220)
+    ev = s.eigenvalues()
+    np.testing.assert_allclose(ev[1], -0.573 + 31.30j, atol=5e-3)
+    np.testing.assert_allclose(ev[3], -3.22 + 134.0j, atol=5e-2)
+
+
+def test_from_eigenvalues_round_trip_random():
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        s = Structure(x_theta=rng.uniform(-0.25, 0.25), r2=rng.uniform(0.25, 0.5), mass=10.0, g=9.81,
+                      omega_h=rng.uniform(5, 40), omega_theta=rng.uniform(60, 200),
+                      zeta_h=rng.uniform(0.001, 0.05), zeta_theta=rng.uniform(0.001, 0.05))
+        ev = s.eigenvalues()
+        back = Structure.from_eigenvalues(ev[1], ev[3], x_theta=s.x_theta, r2=s.r2, mass=s.mass, g=s.g)
+        np.testing.assert_allclose(back.eigenvalues(), ev, rtol=1e-9)
+        np.testing.assert_allclose(
+            [back.omega_h, back.omega_theta, back.zeta_h, back.zeta_theta],
+            [s.omega_h, s.omega_theta, s.zeta_h, s.zeta_theta], rtol=1e-8)
+
+
+def test_accelerations_solve_eq1_directly():
+    ref = Reference()
+    s = PAPER_STRUCTURE
+    rng = np.random.default_rng(3)
+    for _ in range(5):
+        hb, th, hbd, thd, cl, cm = rng.normal(scale=[0.05, 0.2, 0.3, 2.0, 0.5, 0.1])
+        M = np.array([[1, s.x_theta * np.cos(th)], [s.x_theta * np.cos(th), s.r2]])
+        rhs = np.array([
+            ref.q * ref.S * cl / (s.mass * ref.b) + np.sin(th) * s.x_theta * thd**2
+            - 2 * s.zeta_h * s.omega_h * hbd - s.omega_h**2 * hb,
+            ref.q * ref.S * ref.chord * cm / (s.mass * ref.b**2) + s.g / ref.b * s.x_theta * (1 - np.cos(th))
+            - 2 * s.zeta_theta * s.omega_theta * s.r2 * thd - s.omega_theta**2 * s.r2 * th,
+        ])
+        expected = np.linalg.solve(M, rhs)
+        got = structural_accelerations(s, ref, hb, th, hbd, thd, cl, cm)
+        np.testing.assert_allclose(got, expected, rtol=1e-12)
+        # linearized form = system matrix rows + load input
+        lin = structural_accelerations(s, ref, hb, th, hbd, thd, cl, cm, nonlinear=False)
+        A = system_matrix(s)
+        Minv = np.linalg.inv(s.mass_matrix)
+        load = Minv @ [ref.q * ref.S * cl / (s.mass * ref.b), ref.q * ref.S * ref.chord * cm / (s.mass * ref.b**2)]
+        np.testing.assert_allclose(lin, A[2:] @ [hb, th, hbd, thd] + load, rtol=1e-12)
+
+
+def test_invalid_structure():
+    with pytest.raises(ValueError, match="r2"):
+        dataclasses.replace(PAPER_STRUCTURE, r2=0.01)

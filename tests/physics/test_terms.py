@@ -1,0 +1,46 @@
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from svgpipe.physics.terms import BASE_INPUTS, SIGNALS, STATES, Term, evaluate_terms, parse_term, term_name
+
+
+def test_examples():
+    assert parse_term("1") == Term(())
+    assert parse_term("theta_dot") == Term((("theta_dot", 1),))
+    assert parse_term("theta_dot*dCL") == Term((("dCL", 1), ("theta_dot", 1)))
+    assert term_name(" theta_dot * dCL ") == "dCL*theta_dot"
+    assert parse_term("h_ddot_b^2") == Term((("h_ddot_b", 2),))
+    assert term_name("h_ddot_b*h_ddot_b") == "h_ddot_b^2"
+    assert term_name("dCM^1") == "dCM"
+    assert len(BASE_INPUTS) == 8 and STATES == ("dCL", "dCM")
+
+
+@pytest.mark.parametrize("bad,msg", [("", "empty"), ("foo", "unknown signal"), ("dCL**2", "cannot parse"),
+                                     ("dCL^0", "positive"), ("dCL*", "cannot parse"),
+                                     ("__import__('os')", "cannot parse"), ("2*dCL", "cannot parse")])
+def test_errors(bad, msg):
+    with pytest.raises(ValueError, match=msg):
+        parse_term(bad)
+
+
+@given(st.lists(st.tuples(st.sampled_from(SIGNALS), st.integers(1, 3)), max_size=4))
+def test_round_trip(factors):
+    name = "*".join(f"{n}^{p}" for n, p in factors) or "1"
+    term = parse_term(name)
+    assert parse_term(term_name(term)) == term
+    assert term.degree == sum(p for _, p in factors)
+
+
+def test_evaluate_terms():
+    rng = np.random.default_rng(0)
+    sig = {n: rng.normal(size=(3, 5)) for n in SIGNALS}
+    out = evaluate_terms(["1", "dCL*theta_dot", "h_ddot_b^2", "zK_dot_ug_uinf"], sig)
+    assert out.shape == (3, 5, 4)
+    np.testing.assert_array_equal(out[..., 0], 1.0)
+    np.testing.assert_allclose(out[..., 1], sig["dCL"] * sig["theta_dot"])
+    np.testing.assert_allclose(out[..., 2], sig["h_ddot_b"] ** 2)
+    np.testing.assert_allclose(out[..., 3], sig["zK_dot_ug_uinf"])
+    with pytest.raises(ValueError, match="missing"):
+        evaluate_terms(["dCL"], {"dCM": np.zeros(3)})

@@ -78,6 +78,8 @@ class SindyGridParams(Params):
     max_iter: int = Field(20, ge=1)
     chunk_size: int = Field(64, ge=1)
     """distinct models per simulation work item (what the executor maps)"""
+    holdout: list[str] = Field(default_factory=list)
+    """gust case ids kept out of the folds and of the final refit: predicted only, to validate the models"""
     per_sample: bool = True
     """fit the mean squared residual, so thresholds and alpha mean the same for a fold and for the
     refit on all cases (see svgpipe.ident.grid.sindy_grid)"""
@@ -122,12 +124,17 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     structure = structure_from(ctx.globals.get("structure"))
     mode = structure_mode(ctx.globals.get("structure"))
     terms = list(inputs["library"]["terms"])
-    case_ids = list(inputs["library"]["cases"])
+    all_ids = list(inputs["library"]["cases"])
+    for cid in params.holdout:
+        if cid not in all_ids:
+            raise InputError(f"holdout case '{cid}' is not one of the library's cases ({', '.join(all_ids)})",
+                             key="sindy-grid.holdout")
+    case_ids = [c for c in all_ids if c not in params.holdout]
     cases = inputs["cases"].set_index("case_id").loc[case_ids]
 
     features = {cid: (rows[terms].to_numpy(dtype=float), rows[list(TARGETS)].to_numpy(dtype=float))
                 for cid, rows in iter_cases(inputs["features"], case_ids)}
-    measured = dict(iter_cases(inputs["derivatives"], case_ids))
+    measured = dict(iter_cases(inputs["derivatives"], all_ids))
     eval_cases = {cid: EvalCase(cid, rows["t"].to_numpy() - rows["t"].to_numpy()[0],
                                 rows[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(rows, mode=mode))
                   for cid, rows in measured.items()}
@@ -140,7 +147,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     for i, fold in enumerate(folds):
         ctx.note(f"fold_{i}_eval", list(fold.eval))
     thresholds, alphas = params.threshold.array(), params.alpha.array()
-    simulator = CoupledRomSimulator(tuple(terms), structure, ref, {"mode": mode})
+    simulator = CoupledRomSimulator(tuple(terms), structure, ref, {"mode": mode, "outputs": ("dCL", "dCM")})
     try:
         outcome = sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
                              normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
@@ -160,10 +167,10 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     # -- predictions of both selected models on every case, and their per-case errors
     models = {"min_aic": outcome.min_aic, "overfit": outcome.overfit}
     coef = np.stack([m.coefficients * m.support for m in models.values()])
-    forcings = [eval_cases[c].forcing for c in case_ids]
+    forcings = [eval_cases[c].forcing for c in all_ids]
     sim = coupled_rom(terms, coef, forcings, structure=structure, ref=ref, mode=mode)
     rows, per_case = [], {name: {} for name in models}
-    for j, cid in enumerate(case_ids):
+    for j, cid in enumerate(all_ids):
         meas = measured[cid]
         t = meas["t"].to_numpy(dtype=float)
         n = len(t)
@@ -175,8 +182,10 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
             rows.append(pd.DataFrame({"case_id": cid, "model": name, "t": t, "dCL": cl, "dCM": cm,
                                       "dCL_dot": np.gradient(cl, t), "dCM_dot": np.gradient(cm, t)}))
             per_case[name][cid] = {"dCL": nrmse(meas["dCL"].to_numpy(), cl),
-                                   "dCM": nrmse(meas["dCM"].to_numpy(), cm)}
+                                   "dCM": nrmse(meas["dCM"].to_numpy(), cm),
+                                   "held_out": cid in params.holdout}
     predictions = pd.concat(rows, ignore_index=True)
+    predictions["held_out"] = predictions["case_id"].isin(params.holdout)
 
     # -- tables in the report's vocabulary
     table = outcome.table.copy()
@@ -195,6 +204,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     provenance = ctx.globals.get("provenance", {})
     common = {"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
               "svgpipe_version": provenance.get("svgpipe_version"), "cases": case_ids,
+              "held_out": list(params.holdout),
               "folds": [{"train": list(f.train), "eval": list(f.eval)} for f in folds]}
     best = summary[summary["selected"]].iloc[0]
     meta_min = {**common, **outcome.min_aic.metadata, "name": "gust_min_aic",

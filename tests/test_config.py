@@ -25,7 +25,8 @@ BASE = "pipeline: toy\ndata: data\noutput: runs/toy\n"
 @pytest.mark.parametrize(
     ("text", "expected"),
     [
-        (BASE + "toy-square:\n  treshold: 0.1\n", "bad.yaml:5: toy-square.treshold: unknown key; did you mean 'threshold'?"),
+        (BASE + "toy-square:\n  treshold: 0.1\n",
+         "bad.yaml:5: toy-square.treshold: unknown key; did you mean 'threshold'?"),
         (BASE + "toy-square:\n  offset: many\n", "bad.yaml:5: toy-square.offset: Input should be a valid number"),
         (BASE + "refrence: {chord: 1}\n", "bad.yaml:4: refrence: unknown key; did you mean 'reference'?"),
         (BASE + "reference: {chord: -1}\n", "bad.yaml:4: reference.chord: Input should be greater than 0"),

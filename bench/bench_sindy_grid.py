@@ -101,8 +101,8 @@ def _gust_only_config(folder: Path) -> Path:
     raw = yaml.safe_load(DEMO_CONFIG.read_text())
     gust = yaml.safe_load((ROOT / "pipelines" / "gust.yaml").read_text())["stages"]
     cfg = {k: v for k, v in raw.items() if k in GLOBAL_KEYS or k in gust}
-    cfg.update(pipeline=str(ROOT / "pipelines" / "gust.yaml"), data=str((DEMO_CONFIG.parent / raw["data"]).resolve()),
-               output=str(folder / "run"))
+    cfg.update(pipeline=str(ROOT / "pipelines" / "gust.yaml"),
+               data=str((DEMO_CONFIG.parent / raw["data"]).resolve()), output=str(folder / "run"))
     path = folder / "demo-gust.yaml"
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
     return path
@@ -115,24 +115,25 @@ def load_demo(tmp: Path) -> Demo:
     art = DEMO_RUN / "artifacts"
     if not (art / "library" / "features.parquet").exists():
         print(f"no {art}/library: running the demo pipeline up to 'library' in {tmp}", flush=True)
-        subprocess.run([str(Path(sys.executable).parent / "svgpipe"), "run", str(cfg_path), "--until", "library",
-                        "-q"], check=True)
+        cli = str(Path(sys.executable).parent / "svgpipe")
+        subprocess.run([cli, "run", str(cfg_path), "--until", "library", "-q"], check=True)
         art = tmp / "run" / "artifacts"
     cfg = load_config(cfg_path)
     structure_cfg = cfg.global_section("structure")
     ref, structure = reference_from(cfg.global_section("reference")), structure_from(structure_cfg)
     mode = structure_mode(structure_cfg)
+    params = cfg.params["sindy-grid"]
+    assert isinstance(params, SindyGridParams)
     library = json.loads((art / "library" / "library.json").read_text())
-    terms, case_ids = list(library["terms"]), list(library["cases"])
+    terms, all_ids = list(library["terms"]), list(library["cases"])
+    case_ids = [c for c in all_ids if c not in params.holdout]  # held-out cases: neither fitted nor scored
     cases = pd.read_parquet(art / "ingest" / "cases.parquet").set_index("case_id").loc[case_ids]
     features = {cid: (rows[terms].to_numpy(dtype=float), rows[list(TARGETS)].to_numpy(dtype=float))
                 for cid, rows in iter_cases(pd.read_parquet(art / "library" / "features.parquet"), case_ids)}
-    measured = dict(iter_cases(pd.read_parquet(art / "differentiate" / "derivatives.parquet"), case_ids))
+    measured = dict(iter_cases(pd.read_parquet(art / "differentiate" / "derivatives.parquet"), all_ids))
     eval_cases = {cid: EvalCase(cid, rows["t"].to_numpy() - rows["t"].to_numpy()[0],
                                 rows[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(rows, mode=mode))
                   for cid, rows in measured.items()}
-    params = cfg.params["sindy-grid"]
-    assert isinstance(params, SindyGridParams)
     folds = stratified_case_folds(case_ids, cases["sign"].tolist(), cases["k"].tolist(), folds=params.folds,
                                   eval_fraction=params.eval_fraction, seed=int(cfg.globals.seed),
                                   k_split=params.k_split)
@@ -147,7 +148,8 @@ def run_ours(demo: Demo, thresholds: np.ndarray, alphas: np.ndarray, *, normaliz
     CPU time (one thread) is less disturbed than wall time by other jobs on a loaded machine.
     """
     p = demo.params
-    sim = CoupledRomSimulator(tuple(demo.terms), demo.structure, demo.ref, {"mode": demo.mode})
+    sim = CoupledRomSimulator(tuple(demo.terms), demo.structure, demo.ref,
+                              {"mode": demo.mode, "outputs": ("dCL", "dCM")})
     t0, c0 = time.perf_counter(), time.process_time()
     out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, thresholds, alphas, sim,
                      normalize=normalize, per_equation=per_equation, max_iter=p.max_iter,
@@ -179,7 +181,8 @@ def naive_fit(theta: np.ndarray, y: np.ndarray, thr_cl: float, thr_cm: float, al
     optimizer on the same arrays.
     """
     def fit(thr: float, targets: np.ndarray) -> np.ndarray:
-        opt = ps.STLSQ(threshold=thr, alpha=alpha, max_iter=max_iter, normalize_columns=normalize, unbias=True)
+        opt = ps.STLSQ(threshold=thr, alpha=alpha, max_iter=max_iter, normalize_columns=normalize,
+                       unbias=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # ConvergenceWarning / ill-conditioning at tiny alphas
             opt.fit(theta, targets)
@@ -193,8 +196,8 @@ def naive_fit(theta: np.ndarray, y: np.ndarray, thr_cl: float, thr_cm: float, al
 def naive_errors(demo: Demo, coef: np.ndarray, case: EvalCase) -> float:
     """Relative error of one model on one evaluation case, simulated by solve_ivp (DOP853); inf if it
     diverged."""
-    res = coupled_rom_reference(demo.terms, coef[None], [case.forcing], structure=demo.structure, ref=demo.ref,
-                                mode=demo.mode, outputs=("dCL", "dCM"), rtol=RTOL, atol=ATOL)
+    res = coupled_rom_reference(demo.terms, coef[None], [case.forcing], structure=demo.structure,
+                                ref=demo.ref, mode=demo.mode, outputs=("dCL", "dCM"), rtol=RTOL, atol=ATOL)
     n = len(case.t)
     if res.diverged.any():
         return float("inf")
@@ -383,24 +386,26 @@ def main() -> None:
            note="a kinder baseline: identical supports simulated once, as ours does")
     record("sindy_grid.reduced_grid", red.t_ours, "s", baseline=red.t_naive,
            baseline_name="pysindy + solve_ivp, measured",
-           note=f"{red.n_points} shared-threshold points x {len(demo.folds)} folds; same_selection={red.same} "
-                f"({red.detail}; {red.aic_note})")
-    record("sindy_grid.grid_10x_cost_ratio", t10 / t_ours, "x",
-           note=f"{len(thr10)} thresholds x {len(al10)} alphas = {size10:.1f}x the points "
-                f"({t10:.2f} s vs {t_ours:.2f} s wall; CPU-time ratio {cpu10 / cpu_ours:.2f}); target < 2")
+           note=f"{red.n_points} shared-threshold points x {len(demo.folds)} folds; "
+                f"same_selection={red.same} ({red.detail}; {red.aic_note})")
+    # CPU time (one thread) as the cost: single wall-time runs on the shared machine scatter by +-30 %
+    record("sindy_grid.grid_10x_cost_ratio", cpu10 / cpu_ours, "x",
+           note=f"CPU time, {len(thr10)} thresholds x {len(al10)} alphas = {size10:.1f}x the points "
+                f"({cpu10:.2f} s vs {cpu_ours:.2f} s CPU; wall {t10:.2f} s vs {t_ours:.2f} s = "
+                f"{t10 / t_ours:.2f}x); target < 2")
     record("sindy_grid.same_selection_reduced", 1.0 if red.same else 0.0, "bool", note=red.detail)
     record("sindy_grid.same_selection_per_equation", 1.0 if pe.same else 0.0, "bool",
            note=f"{pe.n_points} points threshold_CL x threshold_CM (naive: one pysindy fit per equation); "
                 f"{pe.detail}; {pe.aic_note}")
 
     print("\nsummary (1 BLAS thread):")
-    print(f"  default grid: ours {t_ours:.1f} s, naive ~{t_naive:.3g} s (extrapolated from {n_sample} samples)"
-          f" -> {t_naive / t_ours:.0f}x faster (target >= 100x); vs a deduplicating naive "
+    print(f"  default grid: ours {t_ours:.1f} s, naive ~{t_naive:.3g} s (extrapolated from {n_sample} "
+          f"samples) -> {t_naive / t_ours:.0f}x faster (target >= 100x); vs a deduplicating naive "
           f"{t_dedup / t_ours:.0f}x")
     print(f"  reduced grid ({red.n_points} points, shared thresholds): {describe(red)}")
     print(f"  per-equation grid ({pe.n_points} points): {describe(pe)}")
-    print(f"  {size10:.1f}x grid costs {t10 / t_ours:.2f}x the wall time, {cpu10 / cpu_ours:.2f}x the CPU time "
-          "(target < 2)")
+    print(f"  {size10:.1f}x grid costs {cpu10 / cpu_ours:.2f}x the CPU time, {t10 / t_ours:.2f}x the wall "
+          "time (target < 2)")
 
 
 if __name__ == "__main__":

@@ -39,7 +39,7 @@ sindy-grid:
   threshold: {{logspace: [-4, 1, 11]}}
   alpha: {{logspace: [-8, 0, 5]}}
   holdout: {holdout}
-"""
+{extra}"""
 
 
 def run_config(text: str, path: Path, **kwargs) -> Path:
@@ -49,11 +49,11 @@ def run_config(text: str, path: Path, **kwargs) -> Path:
     return cfg.output_dir
 
 
-def gust_run(tmp: Path, preset: str, holdout: list[str], **synth) -> Path:
+def gust_run(tmp: Path, preset: str, holdout: list[str], extra: str = "", **synth) -> Path:
     data = tmp / "data"
     synthesize(preset, data, **synth)
     text = GUST_CONFIG.format(pipeline=ROOT / "pipelines" / "gust.yaml", data=data, output=tmp / "run",
-                              holdout=json.dumps(holdout))
+                              holdout=json.dumps(holdout), extra=extra)
     return run_config(text, tmp / "config.yaml")
 
 
@@ -78,8 +78,13 @@ def test_eq14_without_noise_gives_back_eq14_within_half_a_percent(tmp_path: Path
 
 @pytest.mark.slow
 def test_eq16_min_aic_model_predicts_held_out_cases(tmp_path: Path) -> None:
+    """A dense truth (all 16 terms of Eq. 16). Eq. 11 as printed cannot select it: with the log term
+    weighted 2 each extra term must cut the mean relative error by a factor e, and summing the states
+    before normalizing hides dC_M; it picks z_K' alone in each equation (held-out NRMSE ~0.25). The
+    variant with per-state errors and an effective sample weight of 8 keeps the true support."""
     held_out = ["gust_k0p2_neg", "gust_k0p8_pos"]
-    run = gust_run(tmp_path, "paper-eq16", held_out, dt=1e-3)
+    run = gust_run(tmp_path, "paper-eq16", held_out, dt=1e-3,
+                   extra="  aic_errors: per-state\n  aic_log_weight: 8\n")
     model = json.loads((run / "models" / "gust_min_aic.json").read_text())
     assert model["metadata"]["held_out"] == held_out
     assert not set(held_out) & set(model["metadata"]["cases"])

@@ -6,6 +6,11 @@ x_i the measured state of evaluation case i (here [dC_L, dC_M], dimensionless), 
 by the coupled ROM from zero initial condition, |.| the Euclidean norm over the state components, the
 integrals by the trapezoidal rule over each case's own time samples t (s; the unit cancels), d the number
 of non-zero model coefficients. Natural logarithm.
+
+``per_state=True`` is a variant (not the paper's): each state's error is normalized by its own energy,
+int |x_s - x_hat_s|^2 dt / int |x_s|^2 dt, averaged over the states. Eq. 11 sums the states before
+normalizing, so a state much smaller than the other (dC_M is about dC_L / 4 here, 1/16 of the energy)
+hardly counts, and the 2d penalty then prefers an empty equation for it.
 """
 
 from __future__ import annotations
@@ -17,7 +22,8 @@ from numpy.typing import ArrayLike, NDArray
 
 
 def relative_errors(
-    t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike]
+    t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike],
+    *, per_state: bool = False,
 ) -> NDArray[np.float64]:
     """Per-case ``int |x - x_hat|^2 dt / int |x|^2 dt`` (trapezoidal); +inf where x_hat is not finite.
 
@@ -36,6 +42,12 @@ def relative_errors(
         if not np.isfinite(xha).all():
             out[i] = np.inf
             continue
+        if per_state:
+            den_s = np.trapezoid(xa**2, ti, axis=0)
+            if not np.all(den_s > 0):
+                raise ValueError(f"case {i}: a measured state is identically zero, per-state AIC-hat is undefined")
+            out[i] = float(np.mean(np.trapezoid((xa - xha) ** 2, ti, axis=0) / den_s))
+            continue
         den = np.trapezoid(np.sum(xa**2, axis=1), ti)
         if not den > 0:
             raise ValueError(f"case {i}: the measured state is identically zero, AIC-hat is undefined")
@@ -43,13 +55,19 @@ def relative_errors(
     return out
 
 
-def aic_from_errors(errors: ArrayLike, d: int) -> float:
-    """``2 ln(mean(errors)) + 2 d`` from per-case relative errors; +inf if any error is not finite."""
+def aic_from_errors(errors: ArrayLike, d: int, log_weight: float = 2.0) -> float:
+    """``w ln(mean(errors)) + 2 d`` from per-case relative errors, w = ``log_weight`` (2: Eq. 11 exactly);
+    +inf if any error is not finite.
+
+    A larger w is the classical AIC's effective number of independent samples (n ln(RSS/n) + 2d): with
+    w = 2 an extra term must cut the mean relative error by a factor e to pay for itself, which keeps
+    out every alias term but also the genuine small terms of a dense truth (the paper's Eq. 16).
+    """
     e = np.asarray(errors, dtype=float)
     if not np.isfinite(e).all():
         return float("inf")
     with np.errstate(divide="ignore"):
-        return float(2.0 * np.log(np.mean(e)) + 2.0 * d)
+        return float(log_weight * np.log(np.mean(e)) + 2.0 * d)
 
 
 def aic_hat(

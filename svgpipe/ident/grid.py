@@ -256,6 +256,8 @@ class ScoreTask:
     d: NDArray[np.int64]
     cases: tuple[EvalCase, ...]
     simulator: Any
+    per_state: bool = False
+    log_weight: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -277,9 +279,9 @@ def score_task(task: ScoreTask) -> ChunkScores:
     ts = [c.t for c in task.cases]
     xs = [c.x for c in task.cases]
     for m in range(n_models):
-        errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat])
+        errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat], per_state=task.per_state)
         errors[m, diverged[m]] = np.inf
-        aic[m] = aic_from_errors(errors[m], int(task.d[m]))
+        aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
     return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors)
 
 
@@ -300,12 +302,16 @@ def score_supports(
     *,
     map: Callable[..., Iterable[ChunkScores]] = map,  # noqa: A002 - the executor's map
     chunk_size: int = 256,
+    per_state: bool = False,
+    log_weight: float = 2.0,
 ) -> ModelScores:
     """Simulate each distinct model of each fold once on that fold's evaluation cases; AIC-hat per model.
 
     ``eval_cases[f]``: fold f's evaluation cases. Work items (chunks of at most ``chunk_size`` models of
     one fold) go through ``map(score_task, items)`` (builtin map, or the stage context's executor map),
     results in item order. A model whose simulation diverges (or is not finite) gets AIC-hat = +inf.
+    ``per_state``: normalize each state's error by its own energy; ``log_weight``: the factor of the log
+    term (2 in Eq. 11); see :mod:`svgpipe.ident.aic`.
     """
     if len(eval_cases) != grid.n_folds:
         raise ValueError(f"{len(eval_cases)} evaluation sets for {grid.n_folds} folds")
@@ -317,7 +323,8 @@ def score_supports(
         for start in range(0, len(models), chunk_size):
             chunk = models[start:start + chunk_size]
             tasks.append(ScoreTask(f, start, np.stack([m.coefficients for m in chunk]),
-                                   np.array([m.d for m in chunk], dtype=np.int64), cases, simulator))
+                                   np.array([m.d for m in chunk], dtype=np.int64), cases, simulator,
+                                   per_state, log_weight))
     results = list(map(score_task, tasks))
     aic = [np.empty(len(m)) for m in grid.models]
     div = [np.empty(len(m), dtype=bool) for m in grid.models]
@@ -471,6 +478,8 @@ def sindy_grid(
     map: Callable[..., Iterable[ChunkScores]] = map,  # noqa: A002
     chunk_size: int = 256,
     per_sample: bool = True,
+    per_state: bool = False,
+    log_weight: float = 2.0,
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
@@ -499,7 +508,8 @@ def sindy_grid(
     grid = stlsq_grid(fold_data, terms, thresholds, alphas, normalize=normalize, per_equation=per_equation,
                       max_iter=max_iter)
     scores = score_supports(grid, [[eval_cases[c] for c in fold.eval] for fold in folds], simulator,
-                            map=map, chunk_size=chunk_size)
+                            map=map, chunk_size=chunk_size, per_state=per_state,
+                            log_weight=log_weight)
     table = grid_table(grid, scores)
     summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))

@@ -11,7 +11,7 @@ candidate term is plain least squares (``models/gust_overfit.json``).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -80,6 +80,12 @@ class SindyGridParams(Params):
     """distinct models per simulation work item (what the executor maps)"""
     holdout: list[str] = Field(default_factory=list)
     """gust case ids kept out of the folds and of the final refit: predicted only, to validate the models"""
+    aic_errors: Literal["joint", "per-state"] = "joint"
+    """joint: Eq. 11 as printed (state errors summed, then normalized); per-state: each state normalized
+    by its own energy, so a small dC_M counts as much as dC_L (see svgpipe.ident.aic)"""
+    aic_log_weight: float = Field(2.0, gt=0)
+    """AIC-hat = w ln(mean relative error) + 2 d; w = 2 is Eq. 11. A larger w (an effective number of
+    independent samples) admits terms that cut the error by less than a factor e (a dense truth)"""
     per_sample: bool = True
     """fit the mean squared residual, so thresholds and alpha mean the same for a fold and for the
     refit on all cases (see svgpipe.ident.grid.sindy_grid)"""
@@ -153,7 +159,8 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                              normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
                              max_iter=params.max_iter, map=lambda f, items: ctx.map(f, list(items),
                                                                                     label="ROM simulations"),
-                             chunk_size=params.chunk_size, per_sample=params.per_sample)
+                             chunk_size=params.chunk_size, per_sample=params.per_sample,
+                             per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight)
     except AllDivergedError as exc:
         raise InputError(str(exc), key="sindy-grid") from None
     n_distinct = [len(m) for m in outcome.grid.models]

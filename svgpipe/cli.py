@@ -110,17 +110,26 @@ def synth(
     dt: Annotated[float, typer.Option(help="Time step in s.")] = 1e-3,
     design: Annotated[str, typer.Option(help="full (Table 4 + SVG cases) or reduced (a few cases).")] = "full",
     overwrite: Annotated[bool, typer.Option("--overwrite", help="Replace a non-empty OUT_DIR.")] = False,
+    structure: Annotated[str, typer.Option(help="free (Eq. 1), prescribed (sinusoidal plunge and pitch during the "
+                                                "gusts) or clamped (no motion).")] = "free",
+    fmt: Annotated[str, typer.Option("--format", help="fluent (report files) or openfoam (forceCoeffs "
+                                                      "postProcessing folders).")] = "fluent",
     debug: Debug = False,
 ) -> None:
-    """Write a synthetic CFD-like dataset with a known answer (cases.csv, Fluent files, truth.json)."""
+    """Write a synthetic CFD-like dataset with a known answer (cases.csv, Fluent or OpenFOAM files, truth.json)."""
 
     def go() -> None:
         from svgpipe.synth.generate import synthesize
 
         if design not in ("full", "reduced"):
             raise SvgpipeError(f"--design {design}: expected full or reduced")
+        if structure not in ("free", "prescribed", "clamped"):
+            raise SvgpipeError(f"--structure {structure}: expected free, prescribed or clamped")
+        if fmt not in ("fluent", "openfoam"):
+            raise SvgpipeError(f"--format {fmt}: expected fluent or openfoam")
         summary = synthesize(preset, out_dir, warts=warts, noise=noise, seed=seed, dt=dt,
-                             design=design, overwrite=overwrite)  # type: ignore[arg-type]
+                             design=design, overwrite=overwrite, structure=structure,  # type: ignore[arg-type]
+                             fmt=fmt)  # type: ignore[arg-type]
         print(f"wrote {len(summary.case_ids)} cases ({summary.n_rows} rows, {len(summary.files)} files) "
               f"to {summary.out_dir} in {summary.elapsed_s:.1f} s")
 
@@ -145,7 +154,7 @@ def simulate(
     """Simulate the coupled ROM (structure + gust model [+ SVG LPV model]) from zero initial condition."""
 
     def go() -> None:
-        from svgpipe.simulate import run_simulate
+        from svgpipe.api import run_simulate
 
         if gust_sign not in ("+", "-"):
             raise SvgpipeError(f"--gust-sign {gust_sign}: expected + or -")

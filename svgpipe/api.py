@@ -19,7 +19,6 @@ positive nose-up, loads are increments dC_L, dC_M from the steady state, C_M abo
 
 from __future__ import annotations
 
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -32,7 +31,7 @@ from numpy.typing import ArrayLike, NDArray
 from svgpipe.equations import EquationSet, gust_model_equations, lpv_equations
 from svgpipe.errors import InputError, SvgpipeError
 from svgpipe.io.model_file import SCHEMA as GUST_SCHEMA
-from svgpipe.io.model_file import GustModelFile, gust_model_from_dict, load_gust_model
+from svgpipe.io.model_file import GustModelFile, gust_model_from_dict, load_gust_model, read_json_file
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction, kuessner_filter
 from svgpipe.physics.lpv import (
@@ -347,16 +346,7 @@ def load_model(path: str | Path) -> LoadedModel:
 
     Bad content raises :class:`svgpipe.errors.InputError` naming the file and key.
     """
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read model file: {exc.strerror or exc}", file=p) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
-    return model_from_dict(data, path=p)
+    return model_from_dict(read_json_file(path), path=Path(path))
 
 
 # ------------------------------------------------------------------ `svgpipe simulate` (the CLI's entry)

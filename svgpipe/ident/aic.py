@@ -91,3 +91,14 @@ def delta_aic(values: ArrayLike) -> NDArray[np.float64]:
     if vmin == -np.inf:
         return np.where(v == -np.inf, 0.0, np.inf)
     return np.where(usable, v - vmin, np.inf)
+
+
+def nrmse(y: ArrayLike, yhat: ArrayLike) -> float:
+    """Normalized RMS error sqrt(sum |y - yhat|^2 / sum |y|^2): the pipeline's per-case error
+    (inf for a non-finite prediction, NaN for an identically zero y)."""
+    y = np.asarray(y, dtype=float)
+    yhat = np.asarray(yhat, dtype=float)
+    if not np.isfinite(yhat).all():
+        return float("inf")
+    den = float(np.sum(y**2))
+    return float(np.sqrt(np.sum((y - yhat) ** 2) / den)) if den > 0 else float("nan")

@@ -180,8 +180,8 @@ def gust_model_from_dict(data: Any, *, file: str | Path | None = None) -> GustMo
     return GustModelFile(model, reference, structure, wagner, kuessner, mode, dict(metadata))
 
 
-def load_gust_model(path: str | Path) -> GustModelFile:
-    """Read and validate a model file; InputError (file, line / key path) on any problem."""
+def read_json_file(path: str | Path) -> Any:
+    """Parse a JSON model file; InputError naming the file (and line) if it cannot be read or parsed."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
@@ -191,7 +191,12 @@ def load_gust_model(path: str | Path) -> GustModelFile:
         data = json.loads(text)
     except json.JSONDecodeError as exc:
         raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
-    return gust_model_from_dict(data, file=p)
+    return data
+
+
+def load_gust_model(path: str | Path) -> GustModelFile:
+    """Read and validate a model file; InputError (file, line / key path) on any problem."""
+    return gust_model_from_dict(read_json_file(path), file=Path(path))
 
 
 def _fn_dict(fn: IndicialFunction) -> dict:

@@ -29,6 +29,7 @@ from svgpipe.equations import (
     term_text,
 )
 from svgpipe.errors import InputError
+from svgpipe.ident.aic import nrmse
 from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.store import artifact_path, atomic_write
 from svgpipe.report import html as H
@@ -73,14 +74,6 @@ STAGE_ORDER = ("ingest", "steady", "differentiate", "library", "sindy-grid", "re
                "report")
 
 
-def nrmse(y: np.ndarray, yhat: np.ndarray) -> float:
-    """sqrt(sum |y - yhat|^2 / sum |y|^2), the pipeline's per-case error (inf for a non-finite prediction)."""
-    y = np.asarray(y, dtype=float)
-    yhat = np.asarray(yhat, dtype=float)
-    if not np.isfinite(yhat).all():
-        return float("inf")
-    den = float(np.sum(y**2))
-    return float(np.sqrt(np.sum((y - yhat) ** 2) / den)) if den > 0 else float("nan")
 
 
 def _num(v: Any, digits: int = 3) -> str:

@@ -54,14 +54,6 @@ def case_forcing(rows: pd.DataFrame, *, mode: str, extra_loads: np.ndarray | Non
                        u_g_dot=rows["u_g_dot"].to_numpy(dtype=float), extra_loads=extra_loads, motion=motion)
 
 
-def nrmse(y: np.ndarray, yhat: np.ndarray) -> float:
-    """Normalized RMS error sqrt(sum |y - yhat|^2 / sum |y|^2) (inf for a non-finite prediction)."""
-    y = np.asarray(y, dtype=float)
-    yhat = np.asarray(yhat, dtype=float)
-    if not np.isfinite(yhat).all():
-        return float("inf")
-    den = float(np.sum(y**2))
-    return float(np.sqrt(np.sum((y - yhat) ** 2) / den)) if den > 0 else float("nan")
 
 
 def jsonable(obj: Any) -> Any:

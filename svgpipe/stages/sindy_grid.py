@@ -18,6 +18,7 @@ import pandas as pd
 from pydantic import Field, model_validator
 
 from svgpipe.errors import InputError
+from svgpipe.ident.aic import nrmse
 from svgpipe.ident.cv import stratified_case_folds
 from svgpipe.ident.grid import AllDivergedError, CoupledRomSimulator, EvalCase, SelectedModel, sindy_grid
 from svgpipe.ident.library import TARGETS
@@ -29,7 +30,6 @@ from svgpipe.stages.common import (
     case_forcing,
     iter_cases,
     jsonable,
-    nrmse,
     reference_from,
     structure_from,
     structure_mode,

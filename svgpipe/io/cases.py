@@ -9,6 +9,9 @@ Columns (see the README's dataset contract):
 - ``gust_H``: gust half length H (m); ``gust_t0``: flow time (s) at which the gust front reaches
   the leading edge. Both are required on a row with a non-zero amplitude;
 - ``window_start`` / ``window_end`` (optional): the analysed flow-time window of the case (s);
+- ``format`` (optional): how to read the files, one value for all of them or one per file separated by
+  ``;`` (:data:`svgpipe.io.tables.FORMATS`: ``auto`` (empty), ``fluent``, ``openfoam``, ``report``,
+  ``history``, ``xy``, ``motion``). A ``files`` entry may be a folder: OpenFOAM ``postProcessing/<name>``;
 - any other column is kept as case metadata (numbers when every value of the column is one).
 """
 
@@ -21,17 +24,20 @@ from pathlib import Path
 
 from svgpipe.errors import InputError
 from svgpipe.io.numbers import parse_number
+from svgpipe.io.tables import FORMATS
 
 __all__ = ["KINDS", "REQUIRED_COLUMNS", "CaseRow", "read_cases"]
 
 REQUIRED_COLUMNS = ("case_id", "kind", "files")
 KINDS = ("gust", "svg", "steady")
 _NUMERIC = ("gust_amplitude", "gust_H", "gust_t0", "window_start", "window_end")
+_KNOWN = (*REQUIRED_COLUMNS, *_NUMERIC, "format")
 
 
 @dataclass(frozen=True)
 class CaseRow:
-    """One validated row of ``cases.csv``; ``files`` are absolute paths that exist."""
+    """One validated row of ``cases.csv``; ``files`` are absolute paths that exist (files, or OpenFOAM
+    output folders); ``formats`` has one entry of :data:`~svgpipe.io.tables.FORMATS` per file."""
 
     case_id: str
     kind: str
@@ -43,6 +49,11 @@ class CaseRow:
     window_end: float | None = None
     line: int = 0
     metadata: dict[str, object] = field(default_factory=dict)
+    formats: tuple[str, ...] = ()
+
+    def format_of(self, i: int) -> str:
+        """The format of ``files[i]`` (``auto`` when the table gives none)."""
+        return self.formats[i] if i < len(self.formats) else "auto"
 
     @property
     def has_gust(self) -> bool:
@@ -94,7 +105,7 @@ def read_cases(folder: str | Path, name: str = "cases.csv") -> list[CaseRow]:
         raise InputError(f"repeated column name(s) {', '.join(dup)}", file=path, line=head_line)
     if len(rows) == 1:
         raise InputError("header only, no cases", file=path, line=head_line)
-    extra = [h for h in header if h not in REQUIRED_COLUMNS and h not in _NUMERIC]
+    extra = [h for h in header if h not in _KNOWN]
     out: list[CaseRow] = []
     seen: dict[str, int] = {}
     for (lineno, _), values in zip(numbered[1:], rows[1:], strict=True):
@@ -141,7 +152,7 @@ def read_cases(folder: str | Path, name: str = "cases.csv") -> list[CaseRow]:
         files = []
         for f in names:
             p = folder / f
-            if not p.is_file():
+            if not (p.is_file() or p.is_dir()):
                 raise InputError(
                     f"case file {f!r} does not exist (looked in {folder})",
                     file=path,
@@ -149,6 +160,16 @@ def read_cases(folder: str | Path, name: str = "cases.csv") -> list[CaseRow]:
                     column="files",
                 )
             files.append(p)
+        fmts = [x.strip().lower() or "auto" for x in rec.get("format", "").split(";")]
+        for x in fmts:
+            if x not in FORMATS:
+                raise InputError(f"format {x!r} is not one of {', '.join(FORMATS)}", file=path, line=lineno,
+                                 column="format")
+        if len(fmts) == 1:
+            fmts = fmts * len(files)
+        elif len(fmts) != len(files):
+            raise InputError(f"{len(fmts)} formats for {len(files)} files; give one format, or one per file "
+                             "separated by ';'", file=path, line=lineno, column="format")
         out.append(
             CaseRow(
                 case_id=cid,
@@ -161,6 +182,7 @@ def read_cases(folder: str | Path, name: str = "cases.csv") -> list[CaseRow]:
                 window_end=nums["window_end"],
                 line=lineno,
                 metadata={c: rec[c] for c in extra},
+                formats=tuple(fmts),
             )
         )
     return out

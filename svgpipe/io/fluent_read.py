@@ -38,7 +38,6 @@ __all__ = [
     "read_history_file",
     "read_motion_file",
     "read_report_file",
-    "read_table",
     "read_xy_file",
     "sniff_format",
 ]
@@ -75,10 +74,20 @@ class RawTable:
     replaced_steps: int = 0
     dropped_step0: int = 0
     dropped_truncated: int = 0
+    sources: tuple[Path, ...] = ()
+    """the files the rows came from when there are several (OpenFOAM start-time folders after restarts)"""
+    row_source: np.ndarray | None = None
+    """index into ``sources`` of each row (None: every row is from ``file``)"""
 
     @property
     def n_rows(self) -> int:
         return int(self.data.shape[0])
+
+    def where(self, row: int) -> tuple[Path, int]:
+        """``(file, 1-based line)`` that row ``row`` was read from (for error messages)."""
+        if self.row_source is None or not self.sources:
+            return self.file, int(self.lines[row])
+        return self.sources[int(self.row_source[row])], int(self.lines[row])
 
     def column(self, name: str) -> np.ndarray:
         """The values of column ``name`` (KeyError if absent)."""
@@ -532,10 +541,11 @@ def _check_time_increasing_rowwise(table: RawTable, j: int) -> None:
     bad = ~(d > 0) & np.isfinite(d)
     if bad.any():
         i = int(np.argmax(bad)) + 1
+        file, line = table.where(i)
         raise InputError(
             f"time goes backwards or stands still ({float(t[i - 1])!r} then {float(t[i])!r})",
-            file=table.file,
-            line=int(table.lines[i]),
+            file=file,
+            line=line,
             column=table.columns[j],
         )
 
@@ -633,25 +643,6 @@ def read_motion_file(path: str | Path, *, drop_step0: bool = False) -> RawTable:
     tcol = table.time_column()
     _check_time_increasing_rowwise(table, 0 if tcol is None else names.index(tcol))
     return table
-
-
-def read_table(path: str | Path, *, fmt: str = "auto", drop_step0: bool = True) -> RawTable:
-    """Read any supported export, the format sniffed from its first lines unless ``fmt`` is given."""
-    path = Path(path)
-    if not path.exists():
-        raise InputError("file does not exist", file=path)
-    if path.stat().st_size == 0:
-        raise InputError("empty file", file=path)
-    fmt = sniff_format(path) if fmt == "auto" else fmt
-    if fmt == "report":
-        return read_report_file(path, drop_step0=drop_step0)
-    if fmt == "history":
-        return read_history_file(path)
-    if fmt == "xy":
-        return read_xy_file(path)
-    if fmt == "motion":
-        return read_motion_file(path, drop_step0=drop_step0)
-    raise ValueError(f"unknown format {fmt!r}")
 
 
 def columns_listing(tables: Iterable[RawTable]) -> str:

@@ -17,9 +17,11 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from svgpipe.physics.reference import Reference
 
-__all__ = ["CANONICAL", "MOTION", "unit_factor"]
+__all__ = ["CANONICAL", "MOTION", "transfer_moment", "unit_factor"]
 
 CANONICAL = ("CL", "CM", "h", "theta", "theta_svg", "u_g")
 """Signals ingest always writes (besides ``t`` and ``u_g_dot``)."""
@@ -84,3 +86,36 @@ def unit_factor(signal: str, unit: str | None, ref: Reference) -> float:
     if key not in accepted:
         raise ValueError(f"unit {unit!r} does not fit {signal}; use one of: {', '.join(accepted)}")
     return accepted[key]
+
+
+def transfer_moment(
+    cm: np.ndarray,
+    cl: np.ndarray,
+    *,
+    x_from: float,
+    x_to: float,
+    theta: np.ndarray | float = 0.0,
+    cd: np.ndarray | float = 0.0,
+) -> np.ndarray:
+    """C_M about the point ``x_to`` from C_M about ``x_from`` (both fractions of chord from the leading edge).
+
+    Conventions: C_M positive nose-up, C_L positive up (normal to the free stream), C_D positive
+    downstream, theta the pitch angle in rad (positive nose-up), all coefficients on the same q S
+    (and c for moments). A point at chord fraction x sits at ``x c (cos theta, -sin theta)`` from the
+    leading edge in (downstream, up) axes, so moving the moment point from ``x_from`` to ``x_to`` gives::
+
+        C_M(x_to) = C_M(x_from) + (x_to - x_from) * (C_L cos theta + C_D sin theta)
+
+    e.g. lift acting at the quarter chord (C_M(0.25) = 0) gives C_M(0.5) = +0.25 C_L (nose-up: the lift
+    is ahead of mid-chord) and C_M(0) = -0.25 C_L. theta is the pitch angle of the data (0 for a
+    clamped wing); the chord's incidence a0 at trim is not known to ingest and is neglected (the error is
+    (x_to - x_from) (C_L (cos(a0 + theta) - cos theta) + C_D (sin(a0 + theta) - sin theta)), about 1e-4
+    for a0 = 4 deg, C_L = 0.48, C_D = 0.01 and an offset of 0.25 c, nearly constant, so mostly removed
+    with the steady loads).
+    """
+    cm = np.asarray(cm, dtype=float)
+    d = float(x_to) - float(x_from)
+    if d == 0.0:
+        return cm.copy()
+    th = np.asarray(theta, dtype=float)
+    return cm + d * (np.asarray(cl, dtype=float) * np.cos(th) + np.asarray(cd, dtype=float) * np.sin(th))

@@ -18,6 +18,15 @@ Per case (a row of ``cases.csv``, see :mod:`svgpipe.io.cases`):
 6. the gust ``u_g`` is reconstructed from the case row with Eq. 4 (``u_g_dot`` exact), unless a
    column is mapped to ``u_g`` (then ``u_g_dot`` is NaN here and computed by ``differentiate``).
 
+7. the moment reference: when ``reference.moment_point`` (where the data's C_M is taken) differs from
+   ``reference.elastic_axis`` (the model's), C_M is transferred with C_L (and ``CD`` when mapped) and the
+   pitch angle, :func:`svgpipe.io.signals.transfer_moment`; recorded in ``ingest.json``.
+
+Files are read by :func:`svgpipe.io.tables.read_table`, Fluent or OpenFOAM ``forceCoeffs`` (a folder
+``postProcessing/<name>`` with start-time folders after restarts), per file by folder/name/header or by
+the case table's ``format`` column. With ``structure: clamped`` the motion signals ``h`` and ``theta`` may
+be absent from the files (they are 0; non-zero motion there gives a warning).
+
 A ``kind: steady`` case without a flow-time column (a RANS run indexed by ``Iteration``) gets
 ``t`` = the iteration index.
 
@@ -40,8 +49,9 @@ from pydantic import Field, PositiveFloat, field_validator
 
 from svgpipe.errors import InputError
 from svgpipe.io.cases import CaseRow, read_cases
-from svgpipe.io.fluent_read import RawTable, columns_listing, read_table
-from svgpipe.io.signals import CANONICAL, MOTION, unit_factor
+from svgpipe.io.fluent_read import RawTable, columns_listing
+from svgpipe.io.signals import CANONICAL, MOTION, transfer_moment, unit_factor
+from svgpipe.io.tables import read_table
 from svgpipe.io.timebase import auto_dt, interpolator, join_steps, regular_time, resample
 from svgpipe.physics.gust import gust_1cos, gust_k_from_H
 from svgpipe.physics.reference import Reference
@@ -111,13 +121,33 @@ def _missing(sig: str, col: str, row: CaseRow, tables: list[RawTable], folder_fi
     return InputError(f"case {row.case_id!r}: {msg}", file=folder_file, line=row.line, column="files")
 
 
-def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: Path) -> CaseResult:
-    """Ingest one case (steps 1-6 of the module doc). Raises :class:`InputError` for bad input."""
-    tables = [read_table(f, drop_step0=params.drop_step0) for f in row.files]
+@dataclass(frozen=True)
+class MomentPoints:
+    """Where the data's C_M is taken (``moment_point``) and where the model's is (``elastic_axis``),
+    fractions of chord from the leading edge (config ``reference``)."""
+
+    moment_point: float = 0.5
+    elastic_axis: float = 0.5
+
+    @property
+    def transfer(self) -> bool:
+        return self.moment_point != self.elastic_axis
+
+
+def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: Path, mode: str = "free",
+                points: MomentPoints = MomentPoints()) -> CaseResult:
+    """Ingest one case (steps 1-7 of the module doc). Raises :class:`InputError` for bad input.
+
+    ``mode`` is the config's ``structure.mode``: with ``clamped`` the motion signals may be absent
+    (they are 0). ``points``: C_M is transferred from the moment point to the elastic axis.
+    """
+    tables = [read_table(f, fmt=row.format_of(i), drop_step0=params.drop_step0) for i, f in enumerate(row.files)]
     warnings = [f"case {row.case_id}: {w}" for tb in tables for w in tb.warnings]
     mapping = dict(params.columns)
     time_col = mapping.pop("t", None)
     optional = set(params.optional) | (set(MOTION) if row.kind == "steady" else set())
+    if mode == "clamped":
+        optional |= {"h", "theta"}
 
     def locate(col: str) -> int | None:
         return next((i for i, tb in enumerate(tables) if col in tb.columns), None)
@@ -179,13 +209,11 @@ def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: 
         tb = tables[ti]
         t_rows = picks.get(ti, np.arange(tb.n_rows))
         t = tb.column(time_col)[t_rows]
-        t_lines = tb.lines[t_rows]
         bad = ~np.isfinite(t)
         if bad.any():
             k = int(np.argmax(bad))
-            raise InputError(
-                f"non-finite flow time {float(t[k])!r}", file=tb.file, line=int(t_lines[k]), column=time_col
-            )
+            file, line = tb.where(int(t_rows[k]))
+            raise InputError(f"non-finite flow time {float(t[k])!r}", file=file, line=line, column=time_col)
     elif params.dt is not None and base_steps is not None:
         t = base_steps * float(params.dt)
     elif row.kind == "steady" and base_steps is not None:
@@ -233,14 +261,15 @@ def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: 
         v = tb.column(col)
         if i in picks or (i == base_table and not stepped):
             r = picks.get(i, np.arange(tb.n_rows))
-            vals, lines = v[r][mask], tb.lines[r][mask]
+            vals, rows_in = v[r][mask], r[mask]
             bad = ~np.isfinite(vals)
             if bad.any():
                 k = int(np.argmax(bad))
+                file, line = tb.where(int(rows_in[k]))
                 raise InputError(
                     f"non-finite value {float(vals[k])!r} inside the analysed window",
-                    file=tb.file,
-                    line=int(lines[k]),
+                    file=file,
+                    line=line,
                     column=col,
                 )
             signals[sig] = vals
@@ -257,10 +286,11 @@ def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: 
             bad = ~np.isfinite(v) & inside
             if bad.any():
                 k = int(np.argmax(bad))
+                file, line = tb.where(k)
                 raise InputError(
                     f"non-finite value {float(v[k])!r} inside the analysed window",
-                    file=tb.file,
-                    line=int(tb.lines[k]),
+                    file=file,
+                    line=line,
                     column=col,
                 )
             if own_t[0] > tw[0] + 1e-9 * max(1.0, abs(tw[0])) or own_t[-1] < tw[-1] - 1e-9 * max(
@@ -272,6 +302,9 @@ def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: 
                     file=tb.file,
                     column=col,
                 )
+            if int(inside.sum()) == len(tw) and np.array_equal(own_t[inside], tw):
+                signals[sig] = v[inside]  # the same flow times (e.g. OpenFOAM loads + a motion file)
+                continue
             ok = np.isfinite(v)
             signals[sig] = interpolator(own_t[ok], v[ok][:, None], params.resample_method)(
                 np.clip(tw, own_t[ok][0], own_t[ok][-1])
@@ -285,6 +318,22 @@ def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: 
         except ValueError as exc:
             raise InputError(str(exc), key=f"ingest.units.{sig}") from None
         signals[sig] = signals[sig] * (factor * params.signs.get(sig, 1))
+
+    # moment reference: C_M about the elastic axis (see svgpipe.io.signals.transfer_moment)
+    transfer: dict[str, Any] | None = None
+    if points.transfer and "CM" in signals:
+        zero = np.zeros_like(signals["CM"])
+        signals["CM"] = transfer_moment(signals["CM"], signals["CL"], x_from=points.moment_point,
+                                        x_to=points.elastic_axis, theta=signals.get("theta", zero),
+                                        cd=signals.get("CD", zero))
+        transfer = {"from": points.moment_point, "to": points.elastic_axis, "uses_CD": "CD" in signals,
+                    "uses_theta": "theta" in signals,
+                    "formula": "CM(to) = CM(from) + (to - from) * (CL cos(theta) + CD sin(theta))"}
+    if mode == "clamped":
+        moving = [s for s in ("h", "theta") if s in signals and float(np.max(np.abs(signals[s]))) > 0.0]
+        if moving:
+            warnings.append(f"case {row.case_id}: structure: clamped, but {', '.join(moving)} is not zero in "
+                            "the files; the ROM ignores the motion (use structure: prescribed for a moving wing)")
 
     # time base
     names = list(signals)
@@ -376,6 +425,7 @@ def ingest_case(row: CaseRow, params: IngestParams, ref: Reference, cases_file: 
         "filled_zero": sorted(set(filled)),
         "u_g_source": ug_source,
         "window": [float(tw[0]), float(tw[-1])],
+        "moment_transfer": transfer,
     }
     return CaseResult(frame=out, row=case_row, info=info, warnings=warnings)
 
@@ -388,7 +438,7 @@ def _metadata_column(texts: list[str]) -> np.ndarray:
         return np.array(texts, dtype=object)
 
 
-def _ingest_job(job: tuple[CaseRow, IngestParams, Reference, Path]) -> CaseResult:
+def _ingest_job(job: tuple[CaseRow, IngestParams, Reference, Path, str, MomentPoints]) -> CaseResult:
     return ingest_case(*job)
 
 
@@ -397,15 +447,19 @@ def _ingest_job(job: tuple[CaseRow, IngestParams, Reference, Path]) -> CaseResul
     inputs={"data": "source:data"},
     outputs=("timeseries.parquet", "cases.parquet", "ingest.json"),
     params=IngestParams,
-    uses=("reference",),
+    uses=("reference", "structure"),
 )
 def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> dict[str, Any]:
     """Read every case file of the dataset into one long table (SI units, radians, coefficients)."""
     folder = Path(inputs["data"])
     ref = reference_from(ctx.globals.get("reference"))
+    section = ctx.globals.get("reference") or {}
+    points = MomentPoints(float(section.get("moment_point", 0.5)), float(section.get("elastic_axis", 0.5)))
+    mode = str((ctx.globals.get("structure") or {}).get("mode", "free"))
     rows = read_cases(folder, params.cases)
     cases_file = folder / params.cases
-    results = ctx.map(_ingest_job, [(r, params, ref, cases_file) for r in rows], label="read case files")
+    results = ctx.map(_ingest_job, [(r, params, ref, cases_file, mode, points) for r in rows],
+                      label="read case files")
     frames = []
     for res in results:
         for w in res.warnings:
@@ -425,6 +479,9 @@ def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> d
     per_case = {res.row["case_id"]: res.info for res in results}
     methods = sorted({info["time"]["method"] for info in per_case.values()})
     ctx.note("resampling", methods)
+    if points.transfer:
+        ctx.note("moment_transfer", f"C_M moved from {points.moment_point:g} c to the elastic axis at "
+                                    f"{points.elastic_axis:g} c")
     ctx.note("replaced_steps", {c: i["replaced_steps"] for c, i in per_case.items() if i["replaced_steps"]})
     report = {
         "cases": per_case,
@@ -432,7 +489,14 @@ def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> d
         "units": dict(params.units),
         "signs": dict(params.signs),
         "resample": {"dt": params.resample_dt, "method": params.resample_method, "used": methods},
-        "reference": {"chord": ref.chord, "span": ref.span, "u_inf": ref.u_inf, "rho": ref.rho},
+        "reference": {"chord": ref.chord, "span": ref.span, "u_inf": ref.u_inf, "rho": ref.rho,
+                      "moment_point": points.moment_point, "elastic_axis": points.elastic_axis},
+        "structure_mode": mode,
+        "moment_transfer": None if not points.transfer else {
+            "from": points.moment_point, "to": points.elastic_axis,
+            "formula": "CM(elastic_axis) = CM(moment_point) + (elastic_axis - moment_point) * "
+                       "(CL cos(theta) + CD sin(theta)); chord fractions from the leading edge, CM nose-up, "
+                       "CL up, CD downstream, theta the pitch angle (rad, nose-up; trim incidence neglected)"},
         "renamed_metadata": renamed,
         "n_cases": len(results),
         "n_rows": len(timeseries),

@@ -18,6 +18,9 @@ import numpy as np
 
 __all__ = [
     "PAPER_K",
+    "PRESCRIBED_K",
+    "PrescribedMotion",
+    "default_prescribed_motion",
     "Design",
     "GustCase",
     "SteadyCase",
@@ -81,6 +84,51 @@ class SvgSchedule:
         angle = self.peak_deg * (up - down)
         rate = self.peak_deg * (dup / self.rise - ddown / self.fall)
         return angle, rate
+
+
+PRESCRIBED_K: tuple[tuple[float, float], ...] = ((0.1, 0.27), (0.2, 0.55), (0.35, 0.13), (0.6, 0.4),
+                                                 (0.8, 0.21), (0.45, 0.9))
+"""(plunge, pitch) reduced frequencies k = omega b / u_inf of the prescribed motions, cycled over the cases;
+distinct and not in integer ratio, so that plunge and pitch terms are not collinear."""
+
+
+@dataclass(frozen=True)
+class PrescribedMotion:
+    """Sinusoidal plunge and pitch, faded in over ``ramp`` s by a quintic smoothstep S (C2)::
+
+        h(t) = h_amp S(t / ramp) sin(omega_h t),   theta(t) = theta_amp S(t / ramp) sin(omega_theta t)
+
+    h_amp in m (positive up), theta_amp in rad (nose-up), reduced frequencies k = omega b / u_inf.
+    Starting from rest (zero motion, velocity and acceleration at t = 0) matches the ROM's zero initial
+    condition.
+    """
+
+    h_amp: float
+    k_h: float
+    theta_amp: float
+    k_theta: float
+    ramp: float = 0.2
+
+    def signals(self, t: np.ndarray, b: float, u_inf: float) -> dict[str, np.ndarray]:
+        """``h, theta`` and their first and second time derivatives on ``t`` (m, rad, per s, per s^2)."""
+        t = np.asarray(t, dtype=float)
+        s, ds, dds = smoothstep(t / self.ramp)
+        ds, dds = ds / self.ramp, dds / self.ramp**2
+        out: dict[str, np.ndarray] = {}
+        for name, amp, k in (("h", self.h_amp, self.k_h), ("theta", self.theta_amp, self.k_theta)):
+            w = k * u_inf / b
+            sn, cs = np.sin(w * t), np.cos(w * t)
+            out[name] = amp * s * sn
+            out[f"{name}_dot"] = amp * (ds * sn + s * w * cs)
+            out[f"{name}_ddot"] = amp * (dds * sn + 2.0 * ds * w * cs - s * w * w * sn)
+        return out
+
+
+def default_prescribed_motion(index: int, b: float = 1.77) -> PrescribedMotion:
+    """The prescribed motion of the ``index``-th moving case: plunge 5 % of the semichord ``b`` (m) and
+    pitch 1 deg, reduced frequencies cycled from :data:`PRESCRIBED_K`."""
+    k_h, k_theta = PRESCRIBED_K[index % len(PRESCRIBED_K)]
+    return PrescribedMotion(h_amp=0.05 * b, k_h=k_h, theta_amp=math.radians(1.0), k_theta=k_theta)
 
 
 @dataclass(frozen=True)

@@ -30,10 +30,10 @@ from svgpipe.physics.lpv import LpvModel, lpv_from_dict, paper_like_svg_truth, s
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import CaseForcing, coupled_rom
 from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
-from svgpipe.synth.design import GustCase, SteadyCase, SvgCase
+from svgpipe.synth.design import GustCase, PrescribedMotion, SteadyCase, SvgCase
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom
 
-__all__ = ["PRESETS", "CaseSignals", "Truth", "resolve_truth", "simulate_cases", "svg_loads", "time_grid"]
+__all__ = ["PRESETS", "STRUCTURES", "CaseSignals", "Truth", "resolve_truth", "simulate_cases", "svg_loads", "time_grid"]
 
 PRESETS: tuple[str, ...] = ("paper-eq14", "paper-eq16", "potential")
 
@@ -149,30 +149,49 @@ def svg_loads(truth: Truth, t: np.ndarray, theta_svg_deg: np.ndarray, theta_svg_
     return np.asarray(y, dtype=float)
 
 
-def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase, dt: float) -> tuple[CaseForcing, np.ndarray]:
+def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase, dt: float,
+             motion: PrescribedMotion | None = None, prescribed: bool = False) -> tuple[CaseForcing, np.ndarray]:
     ref = truth.reference
     t = time_grid(case.duration(ref.b, ref.u_inf), dt)
     zeros = np.zeros_like(t)
     svg_deg = zeros
     extra = None
+    moving = None
+    if prescribed:
+        moving = (motion.signals(t, ref.b, ref.u_inf) if motion is not None
+                  else {k: zeros for k in ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")})
     if isinstance(case, GustCase):
         H = gust_H_from_k(case.k, ref)
         u_g, u_g_dot = gust_1cos(t, amplitude=case.sign * case.amplitude, H=H, t0=case.gust_t0, ref=ref)
-        return CaseForcing(t=t, u_g=np.asarray(u_g), u_g_dot=np.asarray(u_g_dot)), svg_deg
+        return CaseForcing(t=t, u_g=np.asarray(u_g), u_g_dot=np.asarray(u_g_dot), motion=moving), svg_deg
     if isinstance(case, SvgCase):
         svg_deg, svg_rate = case.schedule.angle(t)
         extra = svg_loads(truth, t, svg_deg, svg_rate)
-    return CaseForcing(t=t, u_g=zeros, u_g_dot=zeros, extra_loads=extra), svg_deg
+    return CaseForcing(t=t, u_g=zeros, u_g_dot=zeros, extra_loads=extra, motion=moving), svg_deg
 
 
-def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase], dt: float) -> list[CaseSignals]:
+STRUCTURES = ("free", "prescribed", "clamped")
+"""How a synthetic wing moves: free (Eq. 1), prescribed (given motion), clamped (fixed)."""
+
+
+def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase], dt: float, *,
+                   structure: str | None = None,
+                   motions: dict[str, PrescribedMotion] | None = None) -> list[CaseSignals]:
     """Clean signals of every case (steady cases: all zero), in the order given.
 
-    SINDYc truths: one batched :func:`coupled_rom` call (the model's mode, normally "free"; nonlinear Eq. 1) over all
-    non-steady cases, so each case equals ``simulate_gust`` of the same model on the same grid.
-    Potential truth: :func:`svgpipe.synth.potential.potential_rom`.
+    SINDYc truths: one batched :func:`coupled_rom` call (nonlinear Eq. 1) over all non-steady cases, so each
+    case equals ``simulate_gust`` of the same model on the same grid; ``structure`` overrides the model's
+    mode (``free``, ``prescribed``: the motion of ``motions[case_id]``, none = held fixed; ``clamped``).
+    Potential truth: :func:`svgpipe.synth.potential.potential_rom` (free only).
     """
-    forcings = [_forcing(truth, c, dt) for c in cases]
+    if structure is not None and structure not in STRUCTURES:
+        raise InputError(f"structure {structure!r} is not one of {', '.join(STRUCTURES)}", key="structure")
+    if truth.potential is not None and structure not in (None, "free"):
+        raise InputError(f"the potential-flow truth is coupled with Eq. 1 only (structure free), not {structure!r}",
+                         key="structure")
+    mode = structure or (truth.gust_model.mode if truth.gust_model is not None else "free")
+    motions = motions or {}
+    forcings = [_forcing(truth, c, dt, motions.get(c.case_id), prescribed=mode == "prescribed") for c in cases]
     active = [i for i, c in enumerate(cases) if not isinstance(c, SteadyCase)]
     results: dict[int, tuple[np.ndarray, ...]] = {}
     if active:
@@ -182,7 +201,7 @@ def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase
             res = coupled_rom(
                 gm.model.terms, np.asarray(gm.model.coefficients, dtype=float)[None], cf,
                 structure=gm.structure, ref=gm.reference, wagner=gm.wagner, kuessner=gm.kuessner,
-                mode=gm.mode, nonlinear_structure=True,  # type: ignore[arg-type]
+                mode=mode, nonlinear_structure=True,  # type: ignore[arg-type]
             )
         else:
             assert truth.potential is not None

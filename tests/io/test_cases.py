@@ -66,3 +66,24 @@ def test_bad_tables(tmp_path, text, expected):
 def test_missing_table(tmp_path):
     with pytest.raises(InputError, match="case table does not exist"):
         read_cases(tmp_path)
+
+
+def test_format_column_one_value_or_one_per_file_and_folders_allowed(tmp_path):
+    from svgpipe.io.cases import read_cases
+
+    (tmp_path / "pp" / "forceCoeffs").mkdir(parents=True)
+    (tmp_path / "m.dat").write_text("x")
+    (tmp_path / "cases.csv").write_text(
+        "case_id,kind,files,format\n"
+        "a,gust,pp/forceCoeffs;m.dat,openfoam;motion\n"
+        "b,gust,m.dat,\n"
+        "c,gust,pp/forceCoeffs;m.dat,OpenFOAM\n")
+    rows = read_cases(tmp_path)
+    assert rows[0].formats == ("openfoam", "motion") and rows[0].files[0].is_dir()
+    assert rows[1].formats == ("auto",) and rows[1].format_of(0) == "auto"
+    assert rows[2].formats == ("openfoam", "openfoam")
+    assert "format" not in rows[0].metadata
+    (tmp_path / "cases.csv").write_text("case_id,kind,files,format\na,gust,m.dat;m.dat,openfoam;motion;xy\n")
+    with pytest.raises(InputError, match="3 formats for 2 files") as err:
+        read_cases(tmp_path)
+    assert err.value.line == 2 and err.value.column == "format"

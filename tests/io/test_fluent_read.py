@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from svgpipe.errors import InputError
-from svgpipe.io.fluent_read import read_table, sniff_format
+from svgpipe.io.fluent_read import sniff_format
+from svgpipe.io.tables import read_table
 
 GOOD = Path(__file__).parent / "corpus" / "good"
 BAD = Path(__file__).parent / "corpus" / "bad"

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from svgpipe.io.fluent_read import read_table
 from svgpipe.io.fluent_write import write_history_file, write_motion_file, write_report_file, write_xy_file
+from svgpipe.io.tables import read_table
 
 
 def test_report_file_bytes_match_the_documented_example(tmp_path):

@@ -11,6 +11,7 @@ from pydantic import ValidationError
 
 from svgpipe.errors import InputError
 from svgpipe.io.fluent_write import write_history_file, write_motion_file, write_report_file, write_xy_file
+from svgpipe.io.tables import read_table
 from svgpipe.pipeline import store
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.ingest import IngestParams, ingest
@@ -350,3 +351,178 @@ def test_synthetic_dataset_warts_are_reported_as_the_generator_recorded(tmp_path
         assert row["dt"] == pytest.approx(truth["dt"])
         if row["kind"] == "gust":
             assert row["k"] == pytest.approx(row["k_given"], rel=1e-9) and row["sign"] == row["sign_given"]
+
+
+# ------------------------------------------------------------------ issue 9: moment transfer, modes, OpenFOAM
+def _transfer_case(folder: Path, *, with_cd: bool) -> tuple[np.ndarray, ...]:
+    n, dt = 50, 1e-3
+    steps = np.arange(1, n + 1)
+    t = steps * dt
+    cl = 0.5 + 0.1 * np.sin(40 * t)
+    cm = -0.02 + 0.01 * np.cos(40 * t)
+    cd = 0.02 + 0.005 * t
+    theta = 0.1 * np.sin(30 * t)  # rad, large enough for cos/sin to matter
+    cols, data = ["cl", "cm", "flow-time"], [cl, cm, t]
+    if with_cd:
+        cols.insert(2, "cd")
+        data.insert(2, cd)
+    write_report_file(folder / "loads.out", name="l", columns=cols, steps=steps, data=np.column_stack(data))
+    write_motion_file(folder / "motion.csv", columns=("Time Step", "pitch"), data=np.column_stack([steps, theta]))
+    (folder / "cases.csv").write_text("case_id,kind,files\nc,gust,loads.out;motion.csv\n")
+    return cl, cm, cd, theta
+
+
+@pytest.mark.parametrize(("moment_point", "with_cd"), [(0.25, True), (0.75, True), (0.25, False)])
+def test_moment_transfer_matches_a_hand_computation(tmp_path, moment_point, with_cd):
+    cl, cm, cd, theta = _transfer_case(tmp_path, with_cd=with_cd)
+    columns = {"CL": "cl", "CM": "cm", "theta": "pitch"} | ({"CD": "cd"} if with_cd else {})
+    ctx = FakeContext({"reference": REF | {"moment_point": moment_point, "elastic_axis": 0.5}})
+    out = ingest({"data": tmp_path}, IngestParams(columns=columns), ctx)
+    got = out["timeseries.parquet"]["CM"].to_numpy()
+    # hand computation, sample 10: C_M about mid-chord from C_M about the moment point.
+    # Lift (up) acting at the moment point, which is AHEAD of mid-chord for 0.25 (nose-up moment about
+    # mid-chord: + 0.25 C_L) and BEHIND it for 0.75 (nose-down: - 0.25 C_L); drag (downstream) acts
+    # on the lever arm that pitching (nose-up theta) lowers downstream points by: + d C_D sin(theta).
+    i = 10
+    d = 0.5 - moment_point
+    drag = cd[i] * math.sin(theta[i]) if with_cd else 0.0
+    assert got[i] == pytest.approx(cm[i] + d * (cl[i] * math.cos(theta[i]) + drag), rel=1e-12)
+    sign = 1 if moment_point < 0.5 else -1
+    assert sign * (got[i] - cm[i]) > 0  # the sign of the correction follows the offset
+    note = out["ingest.json"]["cases"]["c"]["moment_transfer"]
+    assert note["from"] == moment_point and note["to"] == 0.5 and note["uses_CD"] is with_cd
+
+
+def test_moment_transfer_quarter_chord_lift_is_plus_a_quarter_about_mid_chord():
+    from svgpipe.io.signals import transfer_moment
+
+    # thin-airfoil lift at the quarter chord: C_M(0.25) = 0, so C_M(0) = -C_L/4, C_M(0.5) = +C_L/4
+    assert transfer_moment(np.array([0.0]), np.array([0.4]), x_from=0.25, x_to=0.5)[0] == pytest.approx(0.1)
+    assert transfer_moment(np.array([0.0]), np.array([0.4]), x_from=0.25, x_to=0.0)[0] == pytest.approx(-0.1)
+    assert transfer_moment(np.array([0.3]), np.array([9.0]), x_from=0.5, x_to=0.5)[0] == 0.3
+
+
+def test_clamped_mode_allows_absent_motion_columns_free_mode_does_not(tmp_path):
+    write_report_file(tmp_path / "loads.out", name="l", columns=("cl", "cm", "flow-time"), steps=np.arange(1, 21),
+                      data=np.column_stack([np.full(20, 0.4), np.full(20, -0.01), np.arange(1, 21) * 1e-3]))
+    (tmp_path / "cases.csv").write_text("case_id,kind,files\nc,gust,loads.out\n")
+    params = IngestParams(columns={"CL": "cl", "CM": "cm", "h": "heave", "theta": "pitch"})
+    with pytest.raises(InputError, match="heave"):
+        ingest({"data": tmp_path}, params, FakeContext({"reference": REF, "structure": {"mode": "free"}}))
+    out = ingest({"data": tmp_path}, params, FakeContext({"reference": REF, "structure": {"mode": "clamped"}}))
+    ts = out["timeseries.parquet"]
+    assert (ts["h"] == 0).all() and (ts["theta"] == 0).all()
+    assert {"h", "theta"} <= set(out["ingest.json"]["cases"]["c"]["filled_zero"])
+    assert out["ingest.json"]["structure_mode"] == "clamped"
+
+
+def _ingest_synth(folder: Path, fmt: str, **synth) -> dict:
+    from svgpipe.synth.generate import ingest_columns, synthesize
+
+    synthesize("paper-eq14", folder, design="reduced", dt=2e-3, fmt=fmt, **synth)
+    cols = ingest_columns(fmt, synth.get("structure", "free"))
+    ctx = FakeContext({"reference": REF, "structure": {"mode": synth.get("structure", "free")}})
+    return ingest({"data": folder}, IngestParams(**cols), ctx)
+
+
+@pytest.mark.parametrize("structure", ["prescribed", "clamped"])
+def test_same_dataset_in_fluent_and_openfoam_ingests_to_identical_tables(tmp_path, structure):
+    fluent = _ingest_synth(tmp_path / "fluent", "fluent", structure=structure, noise=5e-4, seed=3)
+    foam = _ingest_synth(tmp_path / "openfoam", "openfoam", structure=structure, noise=5e-4, seed=3)
+    a, b = fluent["timeseries.parquet"], foam["timeseries.parquet"]
+    assert list(a.columns) == list(b.columns) and len(a) > 1000
+    for col in a.columns:
+        assert a[col].equals(b[col]), col  # bit-identical
+    keep = ["case_id", "kind", "gust_amplitude", "gust_H", "gust_t0", "k", "sign", "k_class", "n_samples", "dt",
+            "t_start", "t_end", "u_g_source"]
+    assert fluent["cases.parquet"][keep].equals(foam["cases.parquet"][keep])
+    if structure == "prescribed":
+        assert (a["h"].abs() > 0).any() and (a["theta"].abs() > 0).any()
+
+
+def test_openfoam_restart_folder_gives_the_table_of_the_uninterrupted_run(tmp_path):
+    clean = _ingest_synth(tmp_path / "clean", "openfoam")["timeseries.parquet"]
+    warty = _ingest_synth(tmp_path / "warty", "openfoam", warts=True)
+    info = warty["ingest.json"]["cases"]
+    restarted = [c for c, i in info.items() if i["replaced_steps"]]
+    assert len(restarted) == 1
+    cid = restarted[0]
+    a = clean[clean["case_id"] == cid].reset_index(drop=True)
+    b = warty["timeseries.parquet"]
+    b = b[b["case_id"] == cid].reset_index(drop=True)
+    for col in a.columns:
+        assert a[col].equals(b[col]), col
+
+
+def test_format_column_and_nan_in_a_restart_folder_named_by_file_and_line(tmp_path):
+    from svgpipe.io.openfoam_write import write_coefficient_file
+
+    fo = tmp_path / "case1" / "postProcessing" / "forceCoeffs"
+    t = np.arange(1, 41) * 1e-3
+    rows = np.column_stack([t, np.full(40, 0.4), np.full(40, -0.01)])
+    write_coefficient_file(fo / "0" / "coefficient.dat", columns=("Time", "Cl", "CmPitch"), data=rows[:30])
+    rows[35, 1] = np.nan
+    second = write_coefficient_file(fo / "0.025" / "coefficient.dat", columns=("Time", "Cl", "CmPitch"),
+                                    data=rows[24:])
+    # a file not named like forceCoeffs output, without '# Force coefficients': the format column says what it is
+    odd = tmp_path / "x.txt"
+    odd.write_text("\n".join(second.read_text().splitlines()[11:]) + "\n")
+    (tmp_path / "cases.csv").write_text("case_id,kind,files,format\nc,gust,x.txt,openfoam\n")
+    params = IngestParams(columns={"CL": "Cl", "CM": "CmPitch"})
+    with pytest.raises(InputError) as err:
+        ingest({"data": tmp_path}, params, FakeContext({"reference": REF}))
+    assert str(err.value).startswith(f"{odd}:{1 + 12}: column 'Cl': non-finite value nan")
+    # the function-object folder: restarts merged, the NaN named in the restart's own file and line
+    (tmp_path / "cases.csv").write_text("case_id,kind,files,format\nc,gust,case1/postProcessing/forceCoeffs,\n")
+    with pytest.raises(InputError) as err:
+        ingest({"data": tmp_path}, params, FakeContext({"reference": REF}))
+    assert str(err.value).startswith(f"{second}:{12 + 12}: column 'Cl': non-finite value nan")
+    (tmp_path / "cases.csv").write_text("case_id,kind,files,format\nc,gust,case1/postProcessing/forceCoeffs,xls\n")
+    with pytest.raises(InputError, match="format 'xls' is not one of") as err:
+        ingest({"data": tmp_path}, params, FakeContext({"reference": REF}))
+    assert err.value.line == 2
+
+
+def test_bad_openfoam_input_exits_with_code_2_naming_file_and_line(tmp_path):
+    from typer.testing import CliRunner
+
+    from svgpipe.cli import app
+
+    data = tmp_path / "data"
+    f = data / "c1" / "postProcessing" / "forceCoeffs" / "0" / "coefficient.dat"
+    f.parent.mkdir(parents=True)
+    f.write_text("# Force coefficients\n# Time\tCl\tCmPitch\n0.001\t0.4\t-0.01\n0.002\t0.4\n0.003\t0.4\t-0.01\n")
+    (data / "cases.csv").write_text("case_id,kind,files\nc1,gust,c1/postProcessing/forceCoeffs\n")
+    root = Path(__file__).parents[2]
+    (tmp_path / "c.yaml").write_text(f"pipeline: {root / 'pipelines' / 'gust.yaml'}\ndata: {data}\n"
+                                     f"output: {tmp_path / 'run'}\ningest: {{columns: {{CL: Cl, CM: CmPitch}}}}\n")
+    result = CliRunner().invoke(app, ["run", str(tmp_path / "c.yaml"), "--quiet"])
+    assert result.exit_code == 2
+    assert f"{f}:4: expected 3 fields" in result.output + (result.stderr if result.stderr_bytes else "")
+    assert "Traceback" not in result.output
+
+
+@pytest.mark.parametrize(("fmt", "moment_point"), [("openfoam", 0.25), ("fluent", 0.7)])
+def test_dataset_with_an_offset_moment_point_ingests_like_one_about_the_elastic_axis(tmp_path, fmt, moment_point):
+    from svgpipe.synth.generate import ingest_columns, synthesize
+
+    tables = {}
+    for x in (0.5, moment_point):
+        folder = tmp_path / f"x{x}"
+        synthesize("paper-eq14", folder, design="reduced", dt=2e-3, fmt=fmt, structure="prescribed",
+                   moment_point=x)
+        ctx = FakeContext({"reference": REF | {"moment_point": x}, "structure": {"mode": "prescribed"}})
+        tables[x] = ingest({"data": folder}, IngestParams(**ingest_columns(fmt, "prescribed", x)), ctx)
+    base, moved = tables[0.5]["timeseries.parquet"], tables[moment_point]["timeseries.parquet"]
+    np.testing.assert_allclose(moved["CM"], base["CM"], rtol=0, atol=1e-14)
+    raw = read_table(tmp_path / f"x{moment_point}" / ("gust_k2_neg/postProcessing/forceCoeffs" if fmt == "openfoam"
+                                                     else "gust_k2_neg_loads.out"))
+    assert np.max(np.abs(raw.column("CmPitch" if fmt == "openfoam" else "cm")
+                         - base.loc[base["case_id"] == "gust_k2_neg", "CM"].to_numpy()[:raw.n_rows])) > 0.05
+
+
+def test_clamped_mode_warns_about_motion_in_the_files(tmp_path):
+    _transfer_case(tmp_path, with_cd=False)  # pitch is a sinusoid there
+    ctx = FakeContext({"reference": REF, "structure": {"mode": "clamped"}})
+    ingest({"data": tmp_path}, IngestParams(columns={"CL": "cl", "CM": "cm", "theta": "pitch"}), ctx)
+    assert any("structure: clamped, but theta is not zero" in w for w in ctx.warnings)

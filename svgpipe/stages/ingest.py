@@ -56,8 +56,9 @@ from svgpipe.io.timebase import auto_dt, interpolator, join_steps, regular_time,
 from svgpipe.physics.gust import gust_1cos, gust_k_from_H
 from svgpipe.physics.reference import Reference
 from svgpipe.pipeline.registry import Params, StageContext, stage
+from svgpipe.stages.common import reference_from
 
-__all__ = ["IngestParams", "ingest", "ingest_case", "reference_from"]
+__all__ = ["IngestParams", "ingest", "ingest_case"]
 
 K_SPLIT = 0.4  # CV strata: k <= 0.4 "low", k > 0.4 "high" (PHYSICS.md)
 
@@ -89,12 +90,6 @@ class IngestParams(Params):
         if len(set(v.values())) != len(v):
             raise ValueError("two signals are mapped to the same column")
         return v
-
-
-def reference_from(section: dict[str, Any] | None) -> Reference:
-    """:class:`Reference` from the config's ``reference`` section (other keys are ignored here)."""
-    section = section or {}
-    return Reference(**{k: float(section[k]) for k in ("chord", "span", "u_inf", "rho") if k in section})
 
 
 @dataclass

@@ -286,7 +286,8 @@ def test_jobs_and_errors_survive_pickling_for_process_executors(tmp_path):
     import pickle
 
     from svgpipe.io.cases import read_cases
-    from svgpipe.stages.ingest import _ingest_job, reference_from
+    from svgpipe.stages.common import reference_from
+    from svgpipe.stages.ingest import _ingest_job
 
     (tmp_path / "a.out").write_text(REPORT + ROWS)
     (tmp_path / "cases.csv").write_text("case_id,kind,files\ns,svg,a.out\n")

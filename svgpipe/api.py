@@ -391,9 +391,14 @@ def run_simulate(
     dt: float | None = None,
     lpv: str | Path | None = None,
     svg: str | None = None,
+    motion: str | Path | None = None,
     out: str | Path | None = None,
 ) -> pd.DataFrame:
     """The ``svgpipe simulate`` command: load the gust model (and an LPV model), simulate, write ``out``.
+
+    A model identified in mode ``prescribed`` needs ``motion``: a CSV file with columns t (s, uniform),
+    h (m, positive up) and theta (rad, nose-up); its derivatives are taken with Savitzky-Golay and the
+    simulation runs on its time grid.
 
     Without ``gust_k`` there is no gust (then ``lpv`` and ``svg`` are needed). ``svg``: "ramp", "step", a
     name of ``physics.lpv.SVG_SCHEDULES`` or a CSV file with columns t (s), theta_svg (deg). Default
@@ -407,9 +412,16 @@ def run_simulate(
         raise SvgpipeError(f"gust sign must be +1 or -1, got {sign!r}")
     if not (amplitude > 0 and np.isfinite(amplitude)):
         raise SvgpipeError(f"--amplitude must be a positive number (m/s), got {amplitude!r}")
-    if gm.mode == "prescribed":
-        raise InputError("mode 'prescribed' needs a measured motion; simulate it free or clamped", file=model,
+    if gm.mode == "prescribed" and motion is None:
+        raise InputError("a model identified with prescribed motion needs --motion CSV (t, h, theta)", file=model,
                          key="mode")
+    if motion is not None and gm.mode != "prescribed":
+        raise SvgpipeError(f"--motion is for models in mode 'prescribed'; this one is '{gm.mode}'")
+    measured = _motion_table(motion) if motion is not None else None
+    if measured is not None:
+        t_m = measured["t"]
+        duration = float(t_m[-1] - t_m[0]) if duration is None else duration
+        dt = float(t_m[1] - t_m[0]) if dt is None else dt
     if (lpv is None) != (svg is None):
         raise SvgpipeError("--lpv and --svg go together")
     if gust_k is None and lpv is None:
@@ -446,9 +458,41 @@ def run_simulate(
         if y.shape[1] != 2:
             raise InputError(f"the LPV model must have 2 outputs (dCL, dCM), has {y.shape[1]}", file=lpv)
         extra = y
-    df = simulate_forcing(gm, t, u_g, u_g_dot, extra)
+    motion_on_t = None
+    if measured is not None:
+        motion_on_t = {k: np.interp(t, measured["t"] - measured["t"][0], v) for k, v in measured.items() if k != "t"}
+    df = simulate_forcing(gm, t, u_g, u_g_dot, extra, motion_on_t)
     if theta_svg is not None:
         df["theta_svg"] = theta_svg
     if out is not None:
         write_table(df, out)
     return df
+
+
+def _motion_table(path: str | Path) -> dict[str, np.ndarray]:
+    """t, h, theta from a CSV file and their first and second derivatives (Savitzky-Golay, window 11)."""
+    from svgpipe.ident.derivatives import parse_method, time_derivative
+
+    p = Path(path)
+    try:
+        frame = pd.read_csv(p)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read motion CSV: {exc}", file=p) from None
+    missing = [c for c in ("t", "h", "theta") if c not in frame.columns]
+    if missing:
+        raise InputError(f"missing column(s) {', '.join(missing)}; columns there: {', '.join(map(str, frame.columns))}",
+                         file=p)
+    t = frame["t"].to_numpy(float)
+    if len(t) < 11 or not np.all(np.isfinite(frame[["t", "h", "theta"]].to_numpy(float))):
+        raise InputError("need at least 11 finite rows of t, h, theta", file=p)
+    method = parse_method("savitzky-golay", {"window": 11, "order": 3})
+    out = {"t": t}
+    for name in ("h", "theta"):
+        x = frame[name].to_numpy(float)
+        try:
+            out[name] = x
+            out[f"{name}_dot"] = time_derivative(x, t, method, 1)
+            out[f"{name}_ddot"] = time_derivative(x, t, method, 2)
+        except ValueError as exc:
+            raise InputError(str(exc), file=p, column=name) from None
+    return out

@@ -149,6 +149,8 @@ def simulate(
     lpv: Annotated[Path | None, typer.Option("--lpv", help="An SVG LPV model file (svgpipe.lpv/1).")] = None,
     svg: Annotated[str | None, typer.Option("--svg", help="SVG schedule: ramp, step or a CSV file (t, theta_svg "
                                                           "in deg).")] = None,
+    motion: Annotated[Path | None, typer.Option("--motion", help="Measured motion CSV (t, h, theta) for a model "
+                                                                "identified with prescribed motion.")] = None,
     debug: Debug = False,
 ) -> None:
     """Simulate the coupled ROM (structure + gust model [+ SVG LPV model]) from zero initial condition."""
@@ -159,7 +161,8 @@ def simulate(
         if gust_sign not in ("+", "-"):
             raise SvgpipeError(f"--gust-sign {gust_sign}: expected + or -")
         frame = run_simulate(model, gust_k=gust_k, sign=1 if gust_sign == "+" else -1, amplitude=amplitude,
-                             gust_t0=gust_t0, duration=duration, dt=dt, lpv=lpv, svg=svg, out=out)
+                             gust_t0=gust_t0, duration=duration, dt=dt, lpv=lpv, svg=svg, motion=motion,
+                             out=out)
         print(f"wrote {len(frame)} rows to {out}")
 
     _guard(debug, go)

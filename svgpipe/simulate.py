@@ -72,9 +72,10 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
 
 
 def simulate_forcing(model: GustModelFile, t: np.ndarray, u_g: np.ndarray, u_g_dot: np.ndarray,
-              extra: np.ndarray | None) -> pd.DataFrame:
+                     extra: np.ndarray | None, motion: dict[str, np.ndarray] | None = None) -> pd.DataFrame:
+    """The coupled ROM of ``model`` in its own mode on one forcing (``motion`` for mode prescribed)."""
     res = coupled_rom(model.model.terms, model.model.coefficients[None],
-                      [CaseForcing(t, u_g, u_g_dot, extra_loads=extra)], structure=model.structure,
+                      [CaseForcing(t, u_g, u_g_dot, extra_loads=extra, motion=motion)], structure=model.structure,
                       ref=model.reference, wagner=model.wagner, kuessner=model.kuessner,
                       mode=model.mode)  # type: ignore[arg-type]
     data = {"t": t}

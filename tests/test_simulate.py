@@ -115,3 +115,34 @@ def test_run_simulate_user_errors(tmp_path):
     assert exc.value.line == 3 and exc.value.column == "theta_svg"
     with pytest.raises(InputError, match="LPV model"):
         run_simulate(model_path, gust_k=0.4, lpv=model_path, svg="step")
+
+
+def test_prescribed_model_needs_and_uses_a_measured_motion(tmp_path):
+    """A model identified with prescribed motion is driven by a motion CSV; the loads equal the
+    prescribed-mode ROM fed with the exact motion and its exact derivatives (Savitzky-Golay error only)."""
+    from svgpipe.physics.rom import CaseForcing, coupled_rom
+
+    model = dataclasses.replace(paper_eq14_model(), mode="prescribed")
+    path = tmp_path / "prescribed.json"
+    save_gust_model(model, path)
+    with pytest.raises(InputError, match="needs --motion"):
+        run_simulate(path, gust_k=0.4)
+    t = np.arange(0.0, 1.5, 1e-3)
+    w_h, w_t, a_h, a_t = 8.0, 13.0, 0.05, 0.02
+    exact = {"h": a_h * np.sin(w_h * t), "h_dot": a_h * w_h * np.cos(w_h * t),
+             "h_ddot": -a_h * w_h**2 * np.sin(w_h * t), "theta": a_t * np.sin(w_t * t),
+             "theta_dot": a_t * w_t * np.cos(w_t * t), "theta_ddot": -a_t * w_t**2 * np.sin(w_t * t)}
+    csv = tmp_path / "motion.csv"
+    pd.DataFrame({"t": t, "h": exact["h"], "theta": exact["theta"]}).to_csv(csv, index=False)
+    df = run_simulate(path, gust_k=0.4, motion=csv)
+    ref = model.reference
+    ug, ugd = gust_1cos(t, amplitude=7.62, H=gust_H_from_k(0.4, ref), t0=0.0, ref=ref)
+    res = coupled_rom(model.model.terms, model.model.coefficients[None], [CaseForcing(t, ug, ugd, motion=exact)],
+                      structure=model.structure, ref=ref, mode="prescribed")
+    peak = np.abs(res.dCL[0, 0]).max()
+    assert np.abs(df["dCL"].to_numpy() - res.dCL[0, 0]).max() < 1e-4 * peak
+    np.testing.assert_allclose(df["h"], exact["h"], atol=1e-12)
+    free = tmp_path / "free.json"
+    save_gust_model(paper_eq14_model(), free)
+    with pytest.raises(SvgpipeError, match="--motion is for models in mode 'prescribed'"):
+        run_simulate(free, gust_k=0.4, motion=csv)

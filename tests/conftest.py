@@ -88,10 +88,8 @@ def toy(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     monkeypatch.setenv("PYTHONPATH", str(tmp_path))
     for name in [m for m in sys.modules if m.startswith("toypkg")]:
         del sys.modules[name]
-    hashing._module_source.cache_clear()
-    hashing.code_closure.cache_clear()
+    hashing.clear_caches()
     yield tmp_path
     for name in [m for m in sys.modules if m.startswith("toypkg")]:
         del sys.modules[name]
-    hashing._module_source.cache_clear()
-    hashing.code_closure.cache_clear()
+    hashing.clear_caches()

@@ -35,7 +35,6 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from scipy.signal import savgol_filter
 
 __all__ = ["DerivativeMethod", "parse_method", "spectral_derivative", "time_derivative", "uniform_dt"]
 
@@ -223,5 +222,7 @@ def time_derivative(x: np.ndarray, t: np.ndarray, method: DerivativeMethod, orde
         w, o = method.kwargs.get("window", 11), method.kwargs.get("order", 3)
         if x.shape[0] < w:
             raise ValueError(f"signal of {x.shape[0]} samples is shorter than the Savitzky-Golay window {w}")
+        from scipy.signal import savgol_filter  # lazy: scipy.signal costs ~0.4 s of CLI start-up
+
         return savgol_filter(x, w, o, deriv=order, delta=dt, axis=0, mode="interp")
     return _library(method, x, t, order)

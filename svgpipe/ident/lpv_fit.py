@@ -29,7 +29,6 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.optimize
 
 from svgpipe.ident.lti import ResponseMismatch, fit_lti, response_mismatch
 from svgpipe.physics.lpv import (
@@ -489,6 +488,8 @@ def fit_lpv_single_thread(
     Each start runs ``screen_nfev`` least_squares iterations, the best is continued up to ``max_nfev``
     (least_squares' count; each finite-difference Jacobian costs n_params more evaluations).
     """
+    import scipy.optimize  # lazy: scipy.optimize costs CLI start-up
+
     if not cases:
         raise ValueError("fit_lpv needs at least one case")
     if p_range is None:

@@ -25,10 +25,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
-import control
 import numpy as np
-import scipy.linalg
-import scipy.signal
 
 from svgpipe.physics.lpv import LpvModel, simulate_lpv
 
@@ -117,6 +114,8 @@ def _phi12(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Z[:n, :n] = X
     Z[:n, n : 2 * n] = np.eye(n)
     Z[n : 2 * n, 2 * n :] = np.eye(n)
+    import scipy.linalg  # lazy, as in d2c: scipy.linalg costs CLI start-up
+
     E = scipy.linalg.expm(Z)
     return E[:n, n : 2 * n], E[:n, 2 * n :]
 
@@ -136,6 +135,8 @@ def d2c(
     lam = np.linalg.eigvals(Ad)
     if np.any((np.abs(lam.imag) < 1e-12) & (lam.real <= 0)):
         raise ValueError("discrete A has an eigenvalue on the negative real axis: no real continuous equivalent")
+    import scipy.linalg  # lazy: scipy.linalg costs CLI start-up
+
     A = scipy.linalg.logm(Ad)
     A = np.real_if_close(A, tol=1e6)
     if np.iscomplexobj(A):
@@ -199,6 +200,8 @@ def era(
         markov = markov[:, None, None]
     YY = np.transpose(markov, (1, 2, 0))  # (n_y, n_u, L), python-control's layout
     size = hankel_size or (markov.shape[0] - 1) // 2
+    import control  # lazy: importing python-control costs ~0.4 s of CLI start-up
+
     _, sv = control.eigensys_realization(YY, 1, m=size, n=size)
     r = order if order is not None else order_from_singular_values(sv, sv_rel_tol, max_order)
     sysd, sv = control.eigensys_realization(YY, r, m=size, n=size)
@@ -281,6 +284,8 @@ def response_mismatch(t: np.ndarray, y: np.ndarray, yhat: np.ndarray) -> Respons
     """NRMSE, amplitude ratio and lag of a model response yhat against data y (both (n_t, n_y), t in s)."""
     y, yhat = _as_2d(y), _as_2d(yhat)
     dt = float(np.mean(np.diff(t)))
+    import scipy.signal  # lazy: ~0.4 s of CLI start-up
+
     lags = scipy.signal.correlation_lags(len(t), len(t))
     lag_s, amp = [], []
     for o in range(y.shape[1]):

@@ -26,7 +26,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.optimize
 
 from svgpipe.ident.lpv_fit import (
     CompanionStructure,
@@ -163,6 +162,8 @@ def candidate_starts(cases: Sequence[Case], n_states: int, lti_kw: dict | None, 
 def _multistart(residuals, thetas: list[np.ndarray], max_nfev: int, n_keep: int = 3, screen: int = 10):
     """Score every start by one residual evaluation, give the best ``n_keep`` ``screen`` iterations each and
     continue the best one up to ``max_nfev``. Returns the parameter vector."""
+    import scipy.optimize  # lazy: scipy.optimize costs CLI start-up
+
     scored = sorted(((float(np.sum(residuals(th) ** 2)), i) for i, th in enumerate(thetas)))
     best = None
     for _, i in scored[:n_keep]:

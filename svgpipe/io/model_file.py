@@ -37,7 +37,7 @@ from svgpipe.errors import InputError
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import GustModel
-from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
+from svgpipe.physics.structure import Structure, paper_structure
 from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
 
 SCHEMA = "svgpipe.sindyc/1"
@@ -53,7 +53,7 @@ class GustModelFile:
 
     model: GustModel
     reference: Reference = field(default_factory=Reference)
-    structure: Structure = PAPER_STRUCTURE
+    structure: Structure = field(default_factory=paper_structure)
     wagner: IndicialFunction = WAGNER_JONES
     kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS
     mode: str = "free"

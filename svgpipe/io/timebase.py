@@ -12,7 +12,6 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import Akima1DInterpolator, CubicSpline, PchipInterpolator
 
 __all__ = [
     "RESAMPLE_METHODS",
@@ -123,6 +122,9 @@ def interpolator(t: np.ndarray, y: np.ndarray, method: str) -> Callable[[np.ndar
     """Interpolant of the columns of ``y`` (shape ``(n, m)``) on increasing ``t`` (see :func:`resample`)."""
     if method == "linear":
         return lambda x: np.column_stack([np.interp(x, t, y[:, j]) for j in range(y.shape[1])])
+    # lazy: scipy.interpolate costs ~0.3 s of CLI start-up on every run
+    from scipy.interpolate import Akima1DInterpolator, CubicSpline, PchipInterpolator
+
     if method == "cubic":
         return CubicSpline(t, y, axis=0)
     if method == "pchip":

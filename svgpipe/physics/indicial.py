@@ -19,9 +19,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.special
 from numpy.typing import ArrayLike, NDArray
-from scipy.signal import lfilter
 
 from svgpipe.physics.reference import Reference
 
@@ -177,6 +175,8 @@ def indicial_filter(
             g = c * (g0 * y2[:-1] + g1 * y2[1:])
             w = np.empty_like(y2)
             w[0] = 0.0
+            from scipy.signal import lfilter  # lazy: scipy.signal costs ~0.4 s of CLI start-up
+
             w[1:] = lfilter([1.0], [1.0, -float(e)], g, axis=0)
         else:
             e, g0, g1 = foh_coefficients(np.asarray(a), dt)
@@ -220,6 +220,8 @@ def kuessner_filter(
 
 def theodorsen(k: ArrayLike) -> NDArray[np.complex128] | complex:
     """Theodorsen's function ``C(k) = H1(2)(k) / (H1(2)(k) + i H0(2)(k))`` (exact, Hankel functions), k > 0."""
+    import scipy.special  # lazy: scipy.special costs CLI start-up
+
     k_arr = np.asarray(k, dtype=float)
     safe = np.where(k_arr > 0, k_arr, 1.0)
     h1 = scipy.special.hankel2(1, safe)

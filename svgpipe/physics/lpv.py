@@ -18,7 +18,6 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
-import control
 import numpy as np
 
 from svgpipe.physics.indicial import kuessner_filter
@@ -238,6 +237,8 @@ class FrozenPoleZero:
 
 
 def _siso_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.ndarray:
+    import control  # lazy: importing python-control costs ~0.4 s of CLI start-up
+
     z = control.ss(A, b.reshape(-1, 1), c.reshape(1, -1), [[d]]).zeros()
     z = np.asarray(z, dtype=complex)
     # the QZ fallback (no slycot) reports the infinite eigenvalues of the singular pencil as huge finite numbers

@@ -37,9 +37,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
-from scipy.integrate import solve_ivp
 
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
@@ -502,6 +500,8 @@ def coupled_rom(
     U, dt, n_samples = _inputs(plant, cases)
     n_m, n_c, n_t, n_x = coef.shape[0], len(cases), U.shape[1], plant.n_x
 
+    import scipy.linalg  # lazy: importing scipy.linalg costs CLI start-up on every run
+
     A, B = _linear_part(plant, coef)
     # exact FOH discretization: expm([[A, I, 0], [0, 0, I], [0, 0, 0]] dt) per model
     G = np.zeros((3 * n_x, 3 * n_x))
@@ -651,6 +651,8 @@ def coupled_rom_reference(
     case; ``True``: all cases stacked into one ODE (one call, same error control per component; faster
     for tests because the cases share the grid and so the input kinks). Returns n_models = 1.
     """
+    from scipy.integrate import solve_ivp  # lazy: scipy.integrate costs CLI start-up on every run
+
     plant, coef = _prepare(terms, coefficients, structure, ref, wagner, kuessner, mode, nonlinear_structure)
     if coef.shape[0] != 1:
         raise ValueError("coupled_rom_reference simulates one model")

@@ -10,10 +10,10 @@ coefficient increment about the elastic axis (positive nose-up), forcing Eq. 1 t
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cache
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy.optimize import fsolve
 
 from svgpipe.physics.reference import Reference
 
@@ -61,6 +61,8 @@ class Structure:
         Matches the coefficients of ``det(M s^2 + C s + K) / r2`` with ``(1 - x^2/r2) prod (s - lam)``;
         Newton (scipy fsolve) from the decoupled guess; the result reproduces the eigenvalues to ~1e-12.
         """
+        from scipy.optimize import fsolve  # lazy: scipy.optimize costs CLI start-up
+
         lam = np.array([lam_h, np.conj(lam_h), lam_theta, np.conj(lam_theta)], dtype=complex)
         eps = x_theta**2 / r2
         s3, s2, s1, s0 = (1.0 - eps) * np.real(np.poly(lam))[1:]
@@ -107,9 +109,19 @@ class Structure:
         return ev[np.lexsort((ev.imag, np.abs(ev.imag)))]
 
 
-PAPER_STRUCTURE = Structure.from_eigenvalues(
-    complex(-0.619, 31.3), complex(-2.95, 134.0), x_theta=0.2, r2=0.333, mass=50.0, g=9.81
-)
+@cache
+def paper_structure() -> Structure:
+    """The paper's section (Table 3 eigenvalues, x_theta 0.2, r2 0.333, m 50 kg, g 9.81 m/s^2)."""
+    return Structure.from_eigenvalues(
+        complex(-0.619, 31.3), complex(-2.95, 134.0), x_theta=0.2, r2=0.333, mass=50.0, g=9.81
+    )
+
+
+def __getattr__(name: str) -> Structure:
+    # PAPER_STRUCTURE is solved on first use, not at import (scipy.optimize costs CLI start-up)
+    if name == "PAPER_STRUCTURE":
+        return paper_structure()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 """The paper's structure (Table 3), solved from its eigenvalues (see the :class:`Structure` docstring)."""
 
 

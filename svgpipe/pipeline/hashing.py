@@ -7,11 +7,11 @@ module such as ``svgpipe.ident.stlsq`` invalidates the stages that use it).
 
 from __future__ import annotations
 
-import ast
 import hashlib
 import importlib.util
 import json
 import math
+import re
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -65,39 +65,60 @@ def hash_tree(root: Path) -> str:
 
 
 @cache
-def _module_source(module: str) -> tuple[str, str] | None:
+def _package_dirs(top: str) -> tuple[Path, ...]:
+    """Folders of a top-level package (found without importing anything below it)."""
     try:
-        spec = importlib.util.find_spec(module)
-    except (ImportError, ValueError):  # "pkg.mod.name" where name is a function, not a module
-        return None
-    if spec is None or spec.origin is None or not spec.origin.endswith(".py"):
-        return None
-    return spec.origin, Path(spec.origin).read_text(encoding="utf-8")
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return ()
+    if spec is None or not spec.submodule_search_locations:
+        return ()
+    return tuple(Path(p) for p in spec.submodule_search_locations)
 
 
-def _local_imports(module: str, source: str, is_package: bool) -> set[str]:
-    """Modules of svgpipe, or of ``module``'s own top-level package, that ``module`` imports."""
+@cache
+def _module_source(module: str) -> tuple[str, str] | None:
+    """(file, source) of a module, located on disk WITHOUT importing it (importlib.util.find_spec of a
+    dotted name imports its parents, which would cost the CLI every heavy dependency on a no-op run).
+    None for a name that is not a module (e.g. ``pkg.mod.function``) or not plain Python source."""
+    top, _, rest = module.partition(".")
+    for root in _package_dirs(top):
+        base = root.joinpath(*rest.split(".")) if rest else root
+        for candidate in (base.with_suffix(".py") if rest else None, base / "__init__.py"):
+            if candidate is not None and candidate.is_file():
+                return str(candidate), candidate.read_text(encoding="utf-8")
+    return None
+
+
+_FROM_IMPORT = re.compile(r"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)", re.MULTILINE)
+_IMPORT = re.compile(r"^[ \t]*import[ \t]+([\w.]+(?:[ \t]*,[ \t]*[\w.]+)*)", re.MULTILINE)
+
+
+@cache
+def _local_imports(module: str, source: str, is_package: bool) -> frozenset[str]:
+    """Modules of svgpipe, or of ``module``'s own top-level package, that ``module`` imports.
+
+    Read with two regular expressions rather than ``ast`` (10x faster, and this runs on every
+    ``svgpipe run``); an import written inside a string is over-counted, which only makes the
+    cache key cover one module too many.
+    """
     found: set[str] = set()
     roots = {"svgpipe", module.partition(".")[0]}
     package = module if is_package else module.rpartition(".")[0]
-    for node in ast.walk(ast.parse(source)):
-        if isinstance(node, ast.Import):
-            names = [a.name for a in node.names]
-        elif isinstance(node, ast.ImportFrom):
-            if node.level:
-                base = package.split(".")
-                base = base[: len(base) - node.level + 1]
-                prefix = ".".join(base)
-                mod = f"{prefix}.{node.module}" if node.module else prefix
-            else:
-                mod = node.module or ""
-            names = [mod] + [f"{mod}.{a.name}" for a in node.names]
-        else:
-            continue
-        for name in names:
+    for dots, mod, names_text in _FROM_IMPORT.findall(source):
+        if dots:
+            base = package.split(".")
+            base = base[: len(base) - len(dots) + 1]
+            mod = ".".join(base) + (f".{mod}" if mod else "")
+        names = [n.split(" as ")[0].strip() for n in names_text.strip("()").replace("\n", ",").split(",")]
+        for name in [mod] + [f"{mod}.{n}" for n in names if n.isidentifier()]:
             if name.partition(".")[0] in roots:
                 found.add(name)
-    return found
+    for names_text in _IMPORT.findall(source):
+        for name in (n.strip() for n in names_text.split(",")):
+            if name.partition(".")[0] in roots:
+                found.add(name)
+    return frozenset(found)
 
 
 @cache
@@ -126,3 +147,9 @@ def hash_code(module: str) -> str:
         assert found is not None
         h.update(name.encode() + b"\0" + found[1].encode() + b"\n")
     return h.hexdigest()
+
+
+def clear_caches() -> None:
+    """Forget what was read of the source tree (for a long-lived process whose code changes, e.g. tests)."""
+    for cached in (_package_dirs, _module_source, _local_imports, code_closure):
+        cached.cache_clear()

@@ -15,10 +15,6 @@ import os
 from pathlib import Path
 from typing import Any
 
-import pandas as pd
-import pyarrow as pa
-import pyarrow.parquet as pq
-
 from svgpipe.errors import InputError
 
 PREFIXES = {"models:": "models", "report:": "report"}
@@ -41,6 +37,10 @@ def artifact_path(run_dir: Path, ref: str) -> Path:
 def encode(name: str, value: Any) -> bytes:
     """Serialise one output by its file name; deterministic for equal values."""
     if name.endswith(".parquet"):
+        import pandas as pd  # lazy, as below: a no-op rerun never needs pandas/pyarrow (~0.4 s)
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
         if not isinstance(value, pd.DataFrame):
             raise TypeError(f"{name}: a .parquet output needs a DataFrame, got {type(value).__name__}")
         table = pa.Table.from_pandas(value, preserve_index=False)
@@ -72,6 +72,8 @@ def load(path: Path) -> Any:
     if not path.exists():
         raise InputError("artifact is missing; run the stage that makes it first", file=path)
     if path.suffix == ".parquet":
+        import pyarrow.parquet as pq
+
         return pq.read_table(path).to_pandas()
     if path.suffix == ".json":
         return json.loads(path.read_text())
@@ -82,4 +84,7 @@ def row_count(name: str, data: bytes) -> int | None:
     """Rows of a Parquet output (from its footer), None for other files."""
     if not name.endswith(".parquet"):
         return None
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
     return pq.ParquetFile(pa.BufferReader(data)).metadata.num_rows

@@ -34,39 +34,10 @@ from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.store import artifact_path, atomic_write
 from svgpipe.report import html as H
 from svgpipe.report import plots
+from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS
 from svgpipe.report.style import png_bytes, style
 
 #: artifact name -> input reference (``<stage>/<file>``) of everything the report reads
-REPORT_INPUTS: dict[str, str] = {
-    "cases": "ingest/cases.parquet",
-    "scores": "sindy-grid/scores.parquet",
-    "grid": "sindy-grid/grid.parquet",
-    "predictions": "sindy-grid/predictions.parquet",
-    "min_aic": "sindy-grid/models:gust_min_aic.json",
-    "overfit": "sindy-grid/models:gust_overfit.json",
-    "lti": "lti/lti.json",
-    "lti_predictions": "lti/predictions.parquet",
-    "lpv_sweep": "lpv/sweep.parquet",
-    "lpv_predictions": "lpv/predictions.parquet",
-    "lpv_frozen": "lpv/frozen.parquet",
-    "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json",
-    "lpv_overfit": "lpv/models:svg_lpv_overfit.json",
-    "index": "export/models:index.json",
-}
-
-#: the files written into report/ (fixed list: the stage declares them as outputs)
-REPORT_FILES: tuple[str, ...] = (
-    "index.html",
-    "fig5_delta_aic.png",
-    "eq_gust_models.png",
-    "fig6_loads.png",
-    "fig7_load_rates.png",
-    "fig9_lti_fit.png",
-    "fig10_lpv_min_aic.png",
-    "fig11_lpv_overfit.png",
-    "fig_frozen_pole_zero.png",
-)
-
 REPORT_STAGE = "report"
 #: the order of the stage table (the gust-svg pipeline); other stages follow alphabetically. The manifest on
 #: disk has its stages sorted by name, the one handed to the stage in run order: this makes both agree.

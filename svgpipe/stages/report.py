@@ -12,7 +12,7 @@ from typing import Any
 from pydantic import Field
 
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.report.build import REPORT_FILES, REPORT_INPUTS, build_report
+from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS
 
 
 class ReportParams(Params):
@@ -34,5 +34,7 @@ def report_stage(inputs: dict[str, Any], params: ReportParams, ctx: StageContext
     manifest = ctx.globals.get("manifest")
     if manifest is None:
         ctx.warn("no run manifest: the report shows no warnings or stage timings")
+    from svgpipe.report.build import build_report  # lazy: matplotlib costs CLI start-up on every run
+
     files = build_report(inputs, manifest, dpi=params.dpi)
     return {f"report:{name}": content for name, content in files.items()}

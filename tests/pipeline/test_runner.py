@@ -76,8 +76,7 @@ def test_helper_module_change_invalidates_the_stage(toy: Path) -> None:
     run(toy)
     helper = toy / "toypkg" / "helper.py"
     helper.write_text(helper.read_text().replace("value * value", "value * value + 0.0"))
-    hashing._module_source.cache_clear()
-    hashing.code_closure.cache_clear()
+    hashing.clear_caches()
     assert run(toy).ran == ["toy-square"]
 
 

@@ -1,0 +1,34 @@
+"""What the report reads and writes: artifact references and file names (no plotting imports, so the
+stage registry stays cheap to import)."""
+
+from __future__ import annotations
+
+REPORT_INPUTS: dict[str, str] = {
+    "cases": "ingest/cases.parquet",
+    "scores": "sindy-grid/scores.parquet",
+    "grid": "sindy-grid/grid.parquet",
+    "predictions": "sindy-grid/predictions.parquet",
+    "min_aic": "sindy-grid/models:gust_min_aic.json",
+    "overfit": "sindy-grid/models:gust_overfit.json",
+    "lti": "lti/lti.json",
+    "lti_predictions": "lti/predictions.parquet",
+    "lpv_sweep": "lpv/sweep.parquet",
+    "lpv_predictions": "lpv/predictions.parquet",
+    "lpv_frozen": "lpv/frozen.parquet",
+    "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json",
+    "lpv_overfit": "lpv/models:svg_lpv_overfit.json",
+    "index": "export/models:index.json",
+}
+
+#: the files written into report/ (fixed list: the stage declares them as outputs)
+REPORT_FILES: tuple[str, ...] = (
+    "index.html",
+    "fig5_delta_aic.png",
+    "eq_gust_models.png",
+    "fig6_loads.png",
+    "fig7_load_rates.png",
+    "fig9_lti_fit.png",
+    "fig10_lpv_min_aic.png",
+    "fig11_lpv_overfit.png",
+    "fig_frozen_pole_zero.png",
+)

@@ -10,6 +10,9 @@ import pytest
 
 from svgpipe.pipeline import hashing
 
+# shared test helpers (pytest runs in importlib mode: test folders are not packages)
+sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
+
 MAKE = '''
 from __future__ import annotations
 

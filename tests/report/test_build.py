@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import struct
-import sys
 from html.parser import HTMLParser
 from pathlib import Path
 from urllib.parse import urlparse
 
 import numpy as np
 import pytest
+from report_fakes import fake_artifacts, write_fake_run  # tests/support (on sys.path via tests/conftest.py)
 
 from svgpipe.errors import InputError
 from svgpipe.pipeline.store import encode, output_path
@@ -27,20 +26,6 @@ from svgpipe.report.build import (
 )
 from svgpipe.stages.export import ExportParams, export_stage
 from svgpipe.stages.report import ReportParams, report_stage
-
-
-def _fakes():
-    """tests/report/fakes.py, loaded by path (pytest runs in importlib mode: test folders are not packages)."""
-    name = "svgpipe_tests_report_fakes"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "report" / "fakes.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-fake_artifacts, write_fake_run = _fakes().fake_artifacts, _fakes().write_fake_run
 
 
 class _Refs(HTMLParser):

@@ -2,29 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
+from report_fakes import KS, fake_artifacts  # tests/support (on sys.path via tests/conftest.py)
 
 from svgpipe.report import plots
 from svgpipe.report.style import style
-
-
-def _fakes():
-    """tests/report/fakes.py, loaded by path (pytest runs in importlib mode: test folders are not packages)."""
-    name = "svgpipe_tests_report_fakes"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "report" / "fakes.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-KS, fake_artifacts = _fakes().KS, _fakes().fake_artifacts
 
 
 def _marker_lines(ax, marker: str) -> list:

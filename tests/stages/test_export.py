@@ -2,34 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import re
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
+from report_fakes import fake_artifacts  # tests/support (on sys.path via tests/conftest.py)
 
 from svgpipe.pipeline.registry import REGISTRY
 from svgpipe.pipeline.store import encode
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.export import ExportParams, export_stage
-
-
-def _fakes():
-    """tests/report/fakes.py, loaded by path (pytest runs in importlib mode: test folders are not packages)."""
-    name = "svgpipe_tests_report_fakes"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "report" / "fakes.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-fake_artifacts = _fakes().fake_artifacts
-
 
 PROVENANCE = {"config_hash": "c" * 64, "svgpipe_version": "0.1.0", "data_hash": "d" * 64,
               "inputs": {"min_aic": "1" * 64, "overfit": "2" * 64, "lpv_min_aic": "3" * 64, "lpv_overfit": "4" * 64}}

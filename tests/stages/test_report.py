@@ -2,28 +2,12 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
+from report_fakes import fake_artifacts  # tests/support (on sys.path via tests/conftest.py)
 
 from svgpipe.pipeline.registry import REGISTRY
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.report.build import REPORT_FILES, REPORT_INPUTS
 from svgpipe.stages.report import ReportParams, report_stage
-
-
-def _fakes():
-    """tests/report/fakes.py, loaded by path (pytest runs in importlib mode: test folders are not packages)."""
-    name = "svgpipe_tests_report_fakes"
-    if name not in sys.modules:
-        spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "report" / "fakes.py")
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[name] = module
-        spec.loader.exec_module(module)
-    return sys.modules[name]
-
-
-fake_artifacts = _fakes().fake_artifacts
 
 
 def test_stage_declaration() -> None:

@@ -3,7 +3,7 @@
 Gust cases: the paper's Eq. 14 model through the coupled ROM is the "measured" data; the min-AIC model is
 Eq. 14 with slightly perturbed coefficients, the overfit model is Eq. 16 (both simulated with the same ROM).
 SVG cases: the paper-like LPV truth (:func:`paper_like_svg_truth`) gives the residual loads.
-Test modules load this file by path (pytest runs in importlib mode; see their ``_fakes()`` helper).
+Test modules import it as ``report_fakes`` (tests/conftest.py puts tests/support on sys.path).
 """
 
 from __future__ import annotations

@@ -46,14 +46,15 @@ class SquareParams(Params):
 
 
 @stage(name="toy-square", inputs={"table": "toy-make/table.parquet"},
-       outputs=("squared.parquet", "models:summary.json"), params=SquareParams)
+       outputs=("squared.parquet", "models:summary.json"), params=SquareParams, uses=("provenance",))
 def square(inputs, params, ctx):
     """Square the table through the helper module, map work through the executor."""
     df = inputs["table"].copy()
     df["y"] = ctx.map(transform, [float(v) + params.offset for v in df["x"]], label="squares")
     ctx.warn("toy warning")
     ctx.note("n", len(df))
-    return {"squared.parquet": df, "models:summary.json": {"sum": float(df["y"].sum())}}
+    return {"squared.parquet": df, "models:summary.json": {"sum": float(df["y"].sum()),
+                                                           "config_hash": ctx.globals["provenance"]["config_hash"]}}
 '''
 
 HELPER = '''

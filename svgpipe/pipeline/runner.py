@@ -140,7 +140,10 @@ class Runner:
         return out
 
     def _config_hash(self) -> str:
-        return hash_obj({"globals": self.config.globals.model_dump(mode="json", exclude={"output"}),
+        """Hash of the validated config without its paths: the data folder's CONTENT enters the
+        provenance as ``data_hash``, so the same data and config elsewhere give identical models; the
+        executor is left out too (results never depend on it)."""
+        return hash_obj({"globals": self.config.globals.model_dump(mode="json", exclude={"output", "data", "executor"}),
                          "params": {k: v.model_dump(mode="json") for k, v in self.config.params.items()}})
 
     def _stage_globals(self, stage: Stage, inputs: dict[str, str], manifest: dict[str, Any]) -> dict[str, Any]:

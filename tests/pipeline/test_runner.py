@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -36,7 +37,7 @@ def test_first_run_writes_artifacts_and_manifest(toy: Path) -> None:
     root = toy / "runs" / "toy"
     assert (root / "artifacts" / "toy-make" / "table.parquet").exists()
     summary_json = json.loads((root / "models" / "summary.json").read_text())
-    assert summary_json == {"sum": (2.5**2 + 4.5**2 + 6.5**2)}
+    assert summary_json["sum"] == 2.5**2 + 4.5**2 + 6.5**2
     manifest = json.loads((root / "manifest.json").read_text())
     entry = manifest["stages"]["toy-square"]
     assert entry["status"] == "done"
@@ -135,3 +136,11 @@ def test_resume_after_kill_gives_identical_artifacts(toy: Path, crash: str) -> N
     clean = subprocess.run(cli, capture_output=True, text=True)
     assert clean.returncode == 0
     assert artifacts(toy, "clean") == interrupted
+
+
+def test_same_data_and_config_elsewhere_give_identical_artifacts(toy: Path, tmp_path_factory) -> None:
+    run(toy)
+    elsewhere = tmp_path_factory.mktemp("elsewhere") / "project"
+    shutil.copytree(toy, elsewhere, ignore=shutil.ignore_patterns("runs"))
+    run(elsewhere)
+    assert artifacts(elsewhere) == artifacts(toy)

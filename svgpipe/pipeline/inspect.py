@@ -23,7 +23,10 @@ def describe_run(run_dir: Path) -> str:
         f"executor: {manifest.get('executor', '?')}  svgpipe {manifest.get('svgpipe_version', '?')}",
         "",
     ]
-    for name, entry in manifest.get("stages", {}).items():
+    stages = manifest.get("stages", {})
+    order = [n for n in manifest.get("order", []) if n in stages] + sorted(set(stages) - set(manifest.get("order", [])))
+    for name in order:
+        entry = stages[name]
         status = entry.get("status", "?")
         key = (entry.get("key") or "")[:12]
         wall = entry.get("wall_time_s")

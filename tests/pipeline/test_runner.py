@@ -144,3 +144,21 @@ def test_same_data_and_config_elsewhere_give_identical_artifacts(toy: Path, tmp_
     shutil.copytree(toy, elsewhere, ignore=shutil.ignore_patterns("runs"))
     run(elsewhere)
     assert artifacts(elsewhere) == artifacts(toy)
+
+
+def test_inspect_lists_stages_in_run_order_with_row_counts(toy: Path) -> None:
+    from svgpipe.pipeline.inspect import describe_run
+
+    run(toy)
+    text = describe_run(toy / "runs" / "toy")
+    lines = [line for line in text.splitlines() if line.startswith("toy-")]
+    assert [line.split()[0] for line in lines] == ["toy-make", "toy-square"]
+    assert all(" done " in line for line in lines)
+    assert "artifacts/toy-square/squared.parquet" in text and "3 rows" in text
+    assert "warning: toy warning" in text
+
+
+def test_inspect_of_a_folder_without_manifest_is_a_user_error(tmp_path: Path) -> None:
+    proc = subprocess.run([sys.executable, "-m", "svgpipe.cli", "inspect", str(tmp_path)], capture_output=True,
+                          text=True)
+    assert proc.returncode == 2 and "no manifest.json here" in proc.stderr and "Traceback" not in proc.stderr

@@ -27,18 +27,20 @@ import json
 import math
 import os
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from svgpipe.errors import InputError
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import GustModel
 from svgpipe.physics.structure import Structure, paper_structure
-from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
+from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term, term_name
 
 SCHEMA = "svgpipe.sindyc/1"
 MODES = ("free", "prescribed", "clamped")
@@ -246,6 +248,21 @@ def save_gust_model(obj: GustModelFile, path: str | Path) -> None:
 def _paper_model(cl: dict[str, float], cm: dict[str, float], name: str) -> GustModelFile:
     coef = np.array([[cl.get(t, 0.0) for t in BASE_INPUTS], [cm.get(t, 0.0) for t in BASE_INPUTS]])
     return GustModelFile(GustModel(BASE_INPUTS, coef), metadata={"source": name})
+
+
+def coefficients_over(model: GustModelFile, terms: Sequence[str]) -> NDArray[np.float64]:
+    """The model's (2, n) coefficients placed on another term list ``terms`` (0 where it has no such term);
+    ValueError if the model uses a term that ``terms`` lacks."""
+    names = [term_name(parse_term(t)) for t in terms]
+    missing = [t for t, c in zip(model.model.terms, model.model.coefficients.T, strict=True)
+               if np.any(c != 0) and t not in names]
+    if missing:
+        raise ValueError(f"terms {missing} of the model are not in the given term list")
+    out = np.zeros((2, len(names)))
+    for j, t in enumerate(model.model.terms):
+        if t in names:
+            out[:, names.index(t)] = model.model.coefficients[:, j]
+    return out
 
 
 def paper_eq14_model() -> GustModelFile:

@@ -266,11 +266,9 @@ def _eq14_dataset(dt=4e-3, ks=(0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)):
 
     ref = Reference()
     terms = library_terms()
-    xi = np.zeros((2, len(terms)))  # the paper's Eq. 14
-    xi[0, terms.index("h_ddot_b")] = -0.0992
-    xi[0, terms.index("zK_dot_ug_uinf")] = 6.21
-    xi[1, terms.index("zW_dot_hdot_b")] = -0.0485
-    xi[1, terms.index("zK_dot_ug_uinf")] = 1.64
+    from svgpipe.io.model_file import coefficients_over, paper_eq14_model
+
+    xi = coefficients_over(paper_eq14_model(), terms)  # the paper's Eq. 14 on the library's terms
     ids, signs, kk, forcing = [], [], [], []
     for sgn in (1, -1):
         for k in ks:

@@ -118,3 +118,14 @@ def test_bad_json_reports_line(tmp_path):
     assert exc.value.line == 3 and "invalid JSON" in exc.value.message
     with pytest.raises(InputError, match="cannot read"):
         load_gust_model(tmp_path / "missing.json")
+
+
+def test_coefficients_over_places_eq14_on_a_larger_library():
+    from svgpipe.io.model_file import coefficients_over, paper_eq14_model
+
+    terms = ["dCL", "dCM", "h_ddot_b", "zW_dot_hdot_b", "zK_dot_ug_uinf", "theta_dot*dCL"]
+    xi = coefficients_over(paper_eq14_model(), terms)
+    expected = [[0, 0, -0.0992, 0, 6.21, 0], [0, 0, 0, -0.0485, 1.64, 0]]  # Eq. 14 as printed
+    assert xi.tolist() == expected
+    with pytest.raises(ValueError, match="zK_dot_ug_uinf"):
+        coefficients_over(paper_eq14_model(), ["h_ddot_b", "zW_dot_hdot_b"])

@@ -27,7 +27,8 @@ from svgpipe.ident.grid import CoupledRomSimulator, EvalCase, case_lsq, fold_lsq
 from svgpipe.ident.library import case_features, library_terms
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import CaseForcing, coupled_rom, coupled_rom_reference
+from svgpipe.physics.rom import coupled_rom, coupled_rom_reference
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE
 
 K_VALUES = (0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)

@@ -19,7 +19,8 @@ import pandas as pd
 from svgpipe.errors import InputError
 from svgpipe.io.model_file import GustModelFile
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
-from svgpipe.physics.rom import OUTPUTS, CaseForcing, coupled_rom
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import OUTPUTS, CaseForcing
 
 DEFAULT_DT = 1e-3
 STEPS_PER_GUST = 200

@@ -20,8 +20,9 @@ from svgpipe.errors import InputError
 from svgpipe.io.model_file import GustModelFile, dumps_gust_model, paper_eq14_model, paper_eq16_model
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.lpv import LpvModel, lpv_to_dict, paper_like_svg_truth
-from svgpipe.physics.rom import CaseForcing, coupled_rom
-from svgpipe.physics.rom import GustModel as RomGustModel
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing
+from svgpipe.physics.rom_types import GustModel as RomGustModel
 from svgpipe.physics.structure import system_matrix
 from svgpipe.stages.common import case_forcing
 

@@ -120,7 +120,8 @@ def test_run_simulate_user_errors(tmp_path):
 def test_prescribed_model_needs_and_uses_a_measured_motion(tmp_path):
     """A model identified with prescribed motion is driven by a motion CSV; the loads equal the
     prescribed-mode ROM fed with the exact motion and its exact derivatives (Savitzky-Golay error only)."""
-    from svgpipe.physics.rom import CaseForcing, coupled_rom
+    from svgpipe.physics.rom import coupled_rom
+    from svgpipe.physics.rom_types import CaseForcing
 
     model = dataclasses.replace(paper_eq14_model(), mode="prescribed")
     path = tmp_path / "prescribed.json"

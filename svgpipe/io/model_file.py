@@ -38,7 +38,7 @@ from numpy.typing import NDArray
 from svgpipe.errors import InputError
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import GustModel
+from svgpipe.physics.rom_types import GustModel
 from svgpipe.physics.structure import Structure, paper_structure
 from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term, term_name
 

@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import CaseForcing
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import Structure
 
 MOTION_SIGNALS = ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")

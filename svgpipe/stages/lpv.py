@@ -21,7 +21,8 @@ from svgpipe.ident.aic import nrmse
 from svgpipe.ident.lpv_fit import fit_lpv, sweep_states, sweep_table
 from svgpipe.io.model_file import gust_model_from_dict
 from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, lpv_to_dict, simulate_lpv
-from svgpipe.physics.rom import CaseForcing, coupled_rom
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import iter_cases, jsonable, reference_from, structure_mode
 from svgpipe.stages.lti import residual_cases

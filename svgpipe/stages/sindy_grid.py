@@ -24,7 +24,8 @@ from svgpipe.ident.grid import AllDivergedError, CoupledRomSimulator, EvalCase, 
 from svgpipe.ident.library import TARGETS
 from svgpipe.io.model_file import GustModelFile, gust_model_to_dict
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES
-from svgpipe.physics.rom import GustModel, coupled_rom
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import GustModel
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import (
     case_forcing,

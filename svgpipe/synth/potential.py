@@ -32,7 +32,7 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline
 
 from svgpipe.physics.indicial import KUESSNER_3TERM, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import CaseForcing, RomResult
+from svgpipe.physics.rom_types import CaseForcing, RomResult
 from svgpipe.physics.structure import Structure, structural_accelerations
 
 __all__ = ["PotentialFlowModel", "potential_rom"]

@@ -28,7 +28,8 @@ from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, indicial_from_lists, kuessner_filter
 from svgpipe.physics.lpv import LpvModel, lpv_from_dict, paper_like_svg_truth, simulate_lpv
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import CaseForcing, coupled_rom
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
 from svgpipe.synth.design import GustCase, PrescribedMotion, SteadyCase, SvgCase
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom

@@ -261,7 +261,8 @@ def _eq14_dataset(dt=4e-3, ks=(0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)):
     from svgpipe.ident.library import case_features, library_terms
     from svgpipe.physics.gust import gust_1cos, gust_H_from_k
     from svgpipe.physics.reference import Reference
-    from svgpipe.physics.rom import CaseForcing, coupled_rom
+    from svgpipe.physics.rom import coupled_rom
+    from svgpipe.physics.rom_types import CaseForcing
     from svgpipe.physics.structure import PAPER_STRUCTURE
 
     ref = Reference()

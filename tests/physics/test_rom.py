@@ -11,14 +11,9 @@ from svgpipe.io.model_file import paper_eq14_model, paper_eq16_model
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_3TERM, KUESSNER_SEARS_SPARKS, kuessner_filter, wagner_filter
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import (
-    CaseForcing,
-    GustModel,
-    coupled_rom,
-    coupled_rom_reference,
-    linearized_rom,
-    max_growth_rate,
-)
+from svgpipe.physics.rom import coupled_rom, coupled_rom_reference
+from svgpipe.physics.rom_equations import linearized_rom, max_growth_rate
+from svgpipe.physics.rom_types import CaseForcing, GustModel
 from svgpipe.physics.structure import PAPER_STRUCTURE, system_matrix
 from svgpipe.physics.terms import BASE_INPUTS, parse_term
 

@@ -19,7 +19,8 @@ from svgpipe.io.model_file import GustModelFile, gust_model_to_dict, paper_eq14_
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, lpv_to_dict, paper_like_svg_truth, simulate_lpv
-from svgpipe.physics.rom import CaseForcing, GustModel, coupled_rom
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing, GustModel
 from svgpipe.pipeline.store import encode, output_path
 
 DT = 2e-3

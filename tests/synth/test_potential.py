@@ -8,7 +8,7 @@ import pytest
 from svgpipe.physics.gust import gust_1cos
 from svgpipe.physics.indicial import jones_C
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import CaseForcing
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE, structural_accelerations
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom
 

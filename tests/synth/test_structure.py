@@ -15,7 +15,8 @@ from svgpipe.io.model_file import paper_eq14_model
 from svgpipe.io.tables import read_table
 from svgpipe.physics.gust import gust_1cos
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import CaseForcing, coupled_rom
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.synth.design import PrescribedMotion, default_prescribed_motion
 from svgpipe.synth.generate import CL0, synthesize
 

@@ -1,0 +1,299 @@
+"""The equations of the coupled structural-aerodynamic ROM: Eq. 1 + a SINDYc gust-load model.
+
+Augmented state (per model and case), in this order::
+
+    [h/b, theta, h'/b, theta', dCL, dCM, w_W(theta) (n_W), w_W(h'/b) (n_W), w_W(theta') (n_W), w_K (n_K)]
+
+and the known inputs per case::
+
+    [u_g/u_inf, u_g'/u_inf, extra dCL, extra dCM, theta, theta', h'/b, h''/b, theta'' (prescribed only), 1]
+
+so ``dx/dt = A_m x + B_m u(t) + r(x, u)``: A_m, B_m are the exact linear part for each model (the
+structure linearized at theta = 0 and the linear library terms, :func:`linear_part`), r the small
+remainder (the sin/cos/gravity terms of Eq. 1 and the nonlinear library terms, :class:`FastRemainder`).
+:func:`rhs` is the whole right-hand side, written once; the integrators of :mod:`svgpipe.physics.rom`
+and the tests use it. The Wagner and Kuessner convolutions are exact state-space filters.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.rom_types import Mode
+from svgpipe.physics.structure import Structure, structural_accelerations
+from svgpipe.physics.terms import Term, parse_term
+
+N_INPUTS = 10
+"""length of the known-input vector u (see the module docstring)"""
+
+@dataclass(frozen=True, eq=False)
+class Plant:
+    """Everything the right-hand side needs except the model coefficients."""
+
+    structure: Structure
+    ref: Reference
+    wagner: IndicialFunction
+    kuessner: IndicialFunction
+    mode: str
+    nonlinear: bool
+    terms: tuple[Term, ...]
+
+    @property
+    def nW(self) -> int:
+        return self.wagner.n_states
+
+    @property
+    def nK(self) -> int:
+        return self.kuessner.n_states
+
+    @property
+    def n_x(self) -> int:
+        return 6 + 3 * self.nW + self.nK
+
+    @property
+    def has_remainder(self) -> bool:
+        return (self.nonlinear and self.mode == "free") or any(
+            t.factors and not t.is_linear for t in self.terms)
+
+
+def _filter_dot(fn: IndicialFunction, w: NDArray, y: NDArray, a: NDArray, c: NDArray,
+                y_dot: NDArray | float) -> tuple[NDArray, NDArray]:
+    """(dw/dt, dz/dt) of the indicial filter: w (..., n), y and y_dot (...)."""
+    dw = -a * w + c * y[..., None]
+    dz = fn.phi0 * y_dot
+    for i in range(dw.shape[-1]):  # explicit sum: faster than a reduction over a tiny last axis
+        dz = dz + dw[..., i]
+    return dw, dz
+
+
+SIGNAL_ORDER: tuple[str, ...] = ("dCL", "dCM", "theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta",
+                                 "zW_dot_hdot_b", "zW_dot_theta_dot", "ug_dot_uinf", "zK_dot_ug_uinf")
+
+
+def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[str, NDArray], dict[str, NDArray]]:
+    """Signals of the library and the derivatives of the non-aero states, for x (..., n_x), u (..., n_U)."""
+    p = plant
+    nW = p.nW
+    ts = p.ref.time_scale
+    aW = np.asarray(p.wagner.rates) * ts
+    cW = aW * np.asarray(p.wagner.amplitudes)
+    aK = np.asarray(p.kuessner.rates) * ts
+    cK = aK * np.asarray(p.kuessner.amplitudes)
+    zero = np.zeros(np.broadcast_shapes(x.shape[:-1], u.shape[:-1]))
+    dCL, dCM = x[..., 4] + zero, x[..., 5] + zero
+    ug, ugd = u[..., 0] + zero, u[..., 1] + zero
+    if p.mode == "free":
+        hb, th, hbd, thd = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+        acc_h, acc_t = structural_accelerations(
+            p.structure, p.ref, hb, th, hbd, thd, dCL + u[..., 2], dCM + u[..., 3],
+            nonlinear=p.nonlinear and not linear)
+        th, thd, hbd = th + zero, thd + zero, hbd + zero
+    elif p.mode == "prescribed":
+        th, thd, hbd, acc_h, acc_t = (u[..., k] + zero for k in (4, 5, 6, 7, 8))
+    else:
+        th = thd = hbd = acc_h = acc_t = zero
+    i0 = 6
+    dw_th, zW_th = _filter_dot(p.wagner, x[..., i0:i0 + nW], th, aW, cW, thd)
+    dw_hb, zW_hb = _filter_dot(p.wagner, x[..., i0 + nW:i0 + 2 * nW], hbd, aW, cW, acc_h)
+    dw_td, zW_td = _filter_dot(p.wagner, x[..., i0 + 2 * nW:i0 + 3 * nW], thd, aW, cW, acc_t)
+    dw_K, zK = _filter_dot(p.kuessner, x[..., i0 + 3 * nW:], ug, aK, cK, ugd)
+    signals = {"dCL": dCL, "dCM": dCM, "theta_dot": thd, "h_ddot_b": acc_h + zero, "theta_ddot": acc_t + zero,
+               "zW_dot_theta": zW_th, "zW_dot_hdot_b": zW_hb, "zW_dot_theta_dot": zW_td,
+               "ug_dot_uinf": ugd, "zK_dot_ug_uinf": zK}
+    rates = {"hbd": hbd, "thd": thd, "dw_th": dw_th, "dw_hb": dw_hb, "dw_td": dw_td, "dw_K": dw_K}
+    return signals, rates
+
+
+def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
+         ) -> tuple[NDArray, NDArray, NDArray]:
+    """dx/dt for x (m, c, n_x), u (m or 1, c, n_U), coef (m, 2, n_terms).
+
+    linear=True: the linear part only (structure linearized, nonlinear terms dropped, the bias term
+    multiplied by the input channel 9 so that the map is linear in (x, u)).
+    Returns (dx, h''/b, theta'').
+    """
+    p = plant
+    nW = p.nW
+    signals, rates = _core(p, x, u, linear=linear)
+    shape = signals["dCL"].shape
+    theta_vals = np.empty(shape + (len(p.terms),))
+    for j, term in enumerate(p.terms):
+        if not term.factors:
+            theta_vals[..., j] = u[..., 9] if linear else 1.0
+        elif linear and not term.is_linear:
+            theta_vals[..., j] = 0.0
+        else:
+            v = signals[term.factors[0][0]] ** term.factors[0][1]
+            for n, pw in term.factors[1:]:
+                v = v * signals[n] ** pw
+            theta_vals[..., j] = v
+    aero = np.matmul(theta_vals, np.swapaxes(coef, -1, -2))  # (m, c, 2)
+    dx = np.empty(shape + (p.n_x,))
+    if p.mode == "free":
+        dx[..., 0], dx[..., 1] = rates["hbd"], rates["thd"]
+        dx[..., 2], dx[..., 3] = signals["h_ddot_b"], signals["theta_ddot"]
+    else:
+        dx[..., 0:4] = 0.0
+    dx[..., 4:6] = aero
+    i0 = 6
+    dx[..., i0:i0 + nW] = rates["dw_th"]
+    dx[..., i0 + nW:i0 + 2 * nW] = rates["dw_hb"]
+    dx[..., i0 + 2 * nW:i0 + 3 * nW] = rates["dw_td"]
+    dx[..., i0 + 3 * nW:] = rates["dw_K"]
+    return dx, signals["h_ddot_b"], signals["theta_ddot"]
+
+
+class FastRemainder:
+    """r(x, u) = f(x, u) - A_m x - B_m u, computed only where it can be non-zero.
+
+    Rows 2-3 (accelerations) carry the structural nonlinearity delta_acc = acc(theta) - acc_linear;
+    rows 4-5 (aero) carry the linear terms' response to delta_acc plus the nonlinear library terms,
+    whose signals come from one model-independent 2-D matmul. Own code (not rhs) because it is ~5x
+    faster in the stepping loop; tests check it against solve_ivp of rhs.
+    """
+
+    def __init__(self, plant: Plant, coef: NDArray) -> None:
+        self.p = plant
+        self.struct_nl = plant.nonlinear and plant.mode == "free"
+        self.rows = np.array([2, 3, 4, 5] if self.struct_nl else [4, 5])
+        n_x = plant.n_x
+        eye = np.eye(n_x + N_INPUTS)
+        sig, _ = _core(plant, eye[:, :n_x], eye[:, n_x:], linear=True)  # each (n_x + n_U,)
+        self.S = np.stack([sig[k] for k in SIGNAL_ORDER], axis=1)  # (n_x + n_U, n_sig)
+        idx = {k: i for i, k in enumerate(SIGNAL_ORDER)}
+        self.nl = [(j, t) for j, t in enumerate(plant.terms) if t.factors and not t.is_linear]
+        self.idx = idx
+        phi0 = plant.wagner.phi0
+        lin_coef = np.zeros_like(coef)
+        for j, t in enumerate(plant.terms):
+            if t.is_linear:
+                lin_coef[..., j] = coef[..., j]
+        names = [t.factors[0][0] if t.is_linear else None for t in plant.terms]
+
+        def column(name: str) -> NDArray:
+            return sum((lin_coef[..., j] for j, n in enumerate(names) if n == name), np.zeros(coef.shape[:2]))
+
+        # d(aero)/d(delta acc_h), d(aero)/d(delta acc_t): (m, 2)
+        self.g_h = (column("h_ddot_b") + phi0 * column("zW_dot_hdot_b"))[:, None, :]
+        self.g_t = (column("theta_ddot") + phi0 * column("zW_dot_theta_dot"))[:, None, :]
+        self.coef_nl = [coef[:, None, :, j] for j, _ in self.nl]  # each (m, 1, 2)
+        s, ref = plant.structure, plant.ref
+        self.kL = ref.q * ref.S / (s.mass * ref.b)
+        self.kM = ref.q * ref.S * ref.chord / (s.mass * ref.b**2)
+
+    def __call__(self, x: NDArray, u: NDArray) -> tuple[NDArray, NDArray | None, NDArray | None]:
+        p, s = self.p, self.p.structure
+        out = np.zeros(x.shape[:-1] + (len(self.rows),))
+        acc_h = acc_t = None
+        need_signals = bool(self.nl)
+        if self.struct_nl:
+            hb, th, hbd, thd = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
+            f_h = self.kL * (x[..., 4] + u[..., 2]) - 2 * s.zeta_h * s.omega_h * hbd - s.omega_h**2 * hb
+            f_t = self.kM * (x[..., 5] + u[..., 3]) - s.r2 * (2 * s.zeta_theta * s.omega_theta * thd
+                                                              + s.omega_theta**2 * th)
+            xt, r2 = s.x_theta, s.r2
+            det0 = r2 - xt * xt
+            lin_h = (r2 * f_h - xt * f_t) / det0
+            lin_t = (f_t - xt * f_h) / det0
+            c = np.cos(th)
+            fh2 = f_h + np.sin(th) * xt * thd * thd
+            ft2 = f_t + (s.g / p.ref.b) * xt * (1.0 - c)
+            m12 = xt * c
+            det = r2 - m12 * m12
+            acc_h = (r2 * fh2 - m12 * ft2) / det
+            acc_t = (ft2 - m12 * fh2) / det
+            d_h = acc_h - lin_h
+            d_t = acc_t - lin_t
+            out[..., 0] = d_h
+            out[..., 1] = d_t
+            out[..., 2:4] = self.g_h * d_h[..., None] + self.g_t * d_t[..., None]
+        if need_signals:
+            n_x = p.n_x
+            lead = x.shape[:-1]
+            sig = (x.reshape(-1, n_x) @ self.S[:n_x]).reshape(lead + (-1,))
+            sig = sig + (u @ self.S[n_x:])
+            if self.struct_nl:
+                phi0 = p.wagner.phi0
+                i = self.idx
+                sig[..., i["h_ddot_b"]] += d_h
+                sig[..., i["theta_ddot"]] += d_t
+                sig[..., i["zW_dot_hdot_b"]] += phi0 * d_h
+                sig[..., i["zW_dot_theta_dot"]] += phi0 * d_t
+            aero = out[..., -2:]
+            for (_, term), c_nl in zip(self.nl, self.coef_nl, strict=True):
+                n0, p0 = term.factors[0]
+                v = sig[..., self.idx[n0]] ** p0
+                for n, pw in term.factors[1:]:
+                    v = v * sig[..., self.idx[n]] ** pw
+                aero += c_nl * v[..., None]
+        return out, acc_h, acc_t
+
+
+def linear_part(plant: Plant, coef: NDArray) -> tuple[NDArray, NDArray]:
+    """(A_m (m, n_x, n_x), B_m (m, n_x, n_U)) by evaluating the linear right-hand side on unit vectors."""
+    n_x = plant.n_x
+    n = n_x + N_INPUTS
+    eye = np.eye(n)
+    x = np.broadcast_to(eye[:, :n_x], (coef.shape[0], n, n_x))
+    u = eye[None, :, n_x:]
+    dx, _, _ = rhs(plant, coef, x, u, linear=True)  # (m, n, n_x): row j = column j of [A B]
+    AB = np.swapaxes(dx, -1, -2)
+    return AB[..., :n_x], AB[..., n_x:]
+
+
+def linearized_rom(
+    terms: Sequence[str],
+    coefficients: NDArray,
+    *,
+    structure: Structure,
+    ref: Reference,
+    wagner: IndicialFunction = WAGNER_JONES,
+    kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS,
+    mode: Mode = "free",
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The linear part ``(A_m, B_m)`` of the ROM per model (module docstring: state and input order).
+
+    coefficients (n_models, 2, n_terms) or (2, n_terms); returns A (n_models, n_x, n_x) in 1/s and
+    B (n_models, n_x, 10). Nonlinear library terms are dropped; the structure is linearized at theta = 0.
+    Use it e.g. to screen candidate models for stability before simulating them.
+    """
+    plant, coef = prepare(terms, coefficients, structure, ref, wagner, kuessner, mode, False)
+    return linear_part(plant, coef)
+
+
+def max_growth_rate(A: NDArray) -> NDArray[np.float64]:
+    """Largest real part of the eigenvalues of each A (..., n, n), 1/s: < 0 means asymptotically stable."""
+    return np.max(np.linalg.eigvals(A).real, axis=-1)
+
+
+
+
+def prepare(terms: Sequence[str], coefficients: NDArray, structure: Structure, ref: Reference,
+             wagner: IndicialFunction, kuessner: IndicialFunction, mode: str, nonlinear: bool
+             ) -> tuple[Plant, NDArray]:
+    if mode not in ("free", "prescribed", "clamped"):
+        raise ValueError(f"mode must be 'free', 'prescribed' or 'clamped', got {mode!r}")
+    parsed = tuple(t if isinstance(t, Term) else parse_term(t) for t in terms)
+    coef = np.asarray(coefficients, dtype=float)
+    if coef.ndim == 2:
+        coef = coef[None]
+    if coef.ndim != 3 or coef.shape[1:] != (2, len(parsed)):
+        raise ValueError(f"coefficients must have shape (n_models, 2, {len(parsed)}), got {coef.shape}")
+    plant = Plant(structure, ref, wagner, kuessner, mode, bool(nonlinear), parsed)
+    return plant, coef
+
+
+def outputs_from_state(plant: Plant, x: NDArray, u: NDArray, acc_h: NDArray, acc_t: NDArray
+                        ) -> dict[str, NDArray]:
+    b = plant.ref.b
+    out = {"dCL": x[..., 4] + u[..., 2], "dCM": x[..., 5] + u[..., 3]}
+    if plant.mode == "free":
+        out.update(h=x[..., 0] * b, theta=x[..., 1], h_dot=x[..., 2] * b, theta_dot=x[..., 3],
+                   h_ddot=acc_h * b, theta_ddot=acc_t)
+    return out

@@ -25,15 +25,8 @@ from scipy.integrate import solve_ivp
 
 from bench.results import record
 from svgpipe.ident.lpv_fit import fit_lpv, predict_lpv, single_threaded_blas, sweep_states, sweep_table
-from svgpipe.physics.lpv import (
-    SVG_SCHEDULES,
-    affine_recurrence,
-    batched_expm,
-    paper_like_svg_truth,
-    simulate_lpv,
-    svg_angle,
-    synthetic_svg_case,
-)
+from svgpipe.physics.lpv import affine_recurrence, batched_expm, simulate_lpv
+from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 HELD_OUT = "fast_step"
 

@@ -16,7 +16,6 @@ import time
 import numpy as np
 
 from bench.results import record
-from svgpipe.io.model_file import paper_eq14_model, paper_eq16_model
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import coupled_rom, coupled_rom_reference
@@ -24,6 +23,7 @@ from svgpipe.physics.rom_equations import linearized_rom, max_growth_rate
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE
 from svgpipe.physics.terms import BASE_INPUTS, STATES
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 
 REF = Reference()
 TERMS = BASE_INPUTS + STATES

@@ -37,7 +37,8 @@ K_VALUES = (0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)
 def demo_dataset(dt: float = 2e-3, noise: float = 0.01, seed: int = 0):
     ref = Reference()
     terms = library_terms()
-    from svgpipe.io.model_file import coefficients_over, paper_eq14_model
+    from svgpipe.models.gust_file import coefficients_over
+    from svgpipe.synth.paper_models import paper_eq14_model
 
     xi = coefficients_over(paper_eq14_model(), terms)  # the paper's Eq. 14 on the library's terms
     ids, signs, ks, forcing = [], [], [], []

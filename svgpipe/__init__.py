@@ -1,11 +1,11 @@
 """svgpipe: interpretable reduced-order models of wing-gust and wing-SVG loads from CFD histories."""
 
-__version__ = "0.1.0"
+from svgpipe._version import __version__
 
 
 def __getattr__(name: str):  # lazy, so that `import svgpipe` stays cheap for the CLI
     if name == "load_model":
-        from svgpipe.api import load_model
+        from svgpipe.models.loaded import load_model
 
         return load_model
     raise AttributeError(f"module 'svgpipe' has no attribute {name!r}")

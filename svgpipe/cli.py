@@ -156,7 +156,7 @@ def simulate(
     """Simulate the coupled ROM (structure + gust model [+ SVG LPV model]) from zero initial condition."""
 
     def go() -> None:
-        from svgpipe.api import run_simulate
+        from svgpipe.commands.simulate import run_simulate
 
         if gust_sign not in ("+", "-"):
             raise SvgpipeError(f"--gust-sign {gust_sign}: expected + or -")

@@ -25,7 +25,7 @@ EQ14 = {
     "dCL": {"h_ddot_b": -0.0992, "zK_dot_ug_uinf": 6.21},
     "dCM": {"zW_dot_hdot_b": -0.0485, "zK_dot_ug_uinf": 1.64},
 }
-P0_RAD = np.deg2rad(20.0)  # the synthetic SVG truth's zero crossing (svgpipe.physics.lpv.paper_like_svg_truth)
+P0_RAD = np.deg2rad(20.0)  # the synthetic SVG truth's zero crossing (svgpipe.synth.svg_truth.paper_like_svg_truth)
 
 GUST_CONFIG = """\
 pipeline: {pipeline}

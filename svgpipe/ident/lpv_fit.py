@@ -25,7 +25,7 @@ best LTI model (A1 = B1 = C1 = D1 = 0) in the output-error sense, which is the f
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,7 +36,6 @@ from svgpipe.physics.lpv import (
     frozen_poles_zeros,
     frozen_spectral_abscissa,
     is_frozen_stable,
-    lpv_to_dict,
     simulate_lpv,
     transform_lpv,
 )
@@ -647,33 +646,3 @@ def frozen_pz_table(model: LpvModel, p_values: Sequence[float] | np.ndarray) -> 
             }
         )
     return rows
-
-
-def lpv_model_document(
-    fit: LpvFit,
-    *,
-    gust_model: str,
-    provenance: Mapping[str, object],
-    scheduling: Mapping[str, object] | None = None,
-    inputs: Sequence[str] = ("p",),
-    outputs: Sequence[str] = ("dCL", "dCM"),
-) -> dict:
-    """The ``svgpipe.lpv/1`` document of a fitted model (a dict; the stage writes it as JSON): the eight
-    matrices as lists of rows, the scheduling definition and units, inputs, outputs, the gust model whose
-    residuals it was fitted to, the fit metrics, and the caller's provenance."""
-    return {
-        "schema": "svgpipe.lpv/1",
-        "form": "x' = (A0 + p A1) x + (B0 + p B1) u;  y = (C0 + p C1) x + (D0 + p D1) u  (paper Eq. 18)",
-        **lpv_to_dict(fit.model),
-        "n_states": fit.n_states,
-        "time_unit": "s",
-        "scheduling": dict(
-            scheduling
-            or {"p": "kuessner(theta_svg)", "u": "p", "unit": "rad", "filter": "Sears-Sparks Kuessner, t in s"}
-        ),
-        "inputs": list(inputs),
-        "outputs": list(outputs),
-        "gust_model": gust_model,
-        "metrics": fit.metrics(),
-        "provenance": dict(provenance),
-    }

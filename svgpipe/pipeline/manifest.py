@@ -7,8 +7,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from svgpipe import __version__
-from svgpipe.pipeline.store import atomic_write
+from svgpipe._version import __version__
+from svgpipe.io.files import atomic_write
 
 SCHEMA = "svgpipe.manifest/1"
 

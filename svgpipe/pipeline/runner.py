@@ -17,9 +17,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
-from svgpipe import __version__
+from svgpipe._version import __version__
 from svgpipe.config import RunConfig
 from svgpipe.errors import InputError, SvgpipeError
+from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
 from svgpipe.pipeline.hashing import hash_code, hash_file, hash_obj, hash_tree
@@ -272,7 +273,7 @@ class Runner:
         records = {}
         for name, data in encoded.items():
             path = store.output_path(self.run_dir, stage.name, name)
-            store.atomic_write(path, data)
+            atomic_write(path, data)
             records[name] = {
                 "path": path.relative_to(self.run_dir).as_posix(),
                 "sha256": hashlib.sha256(data).hexdigest(),

@@ -11,7 +11,6 @@ Layout of a run directory::
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
@@ -54,17 +53,6 @@ def encode(name: str, value: Any) -> bytes:
     if isinstance(value, bytes):
         return value
     raise TypeError(f"{name}: expected bytes or str, got {type(value).__name__}")
-
-
-def atomic_write(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that readers see the old file or the new one, never half."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
-    with open(tmp, "wb") as fh:
-        fh.write(data)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def load(path: Path) -> Any:

@@ -21,17 +21,18 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from svgpipe.equations import (
+from svgpipe.errors import InputError
+from svgpipe.ident.aic import nrmse
+from svgpipe.io.files import atomic_write
+from svgpipe.models.equations import (
     EquationSet,
     format_number,
     gust_model_equations,
     lpv_equations,
     term_text,
 )
-from svgpipe.errors import InputError
-from svgpipe.ident.aic import nrmse
 from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
-from svgpipe.pipeline.store import artifact_path, atomic_write
+from svgpipe.pipeline.store import artifact_path
 from svgpipe.report import html as H
 from svgpipe.report import plots
 from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS

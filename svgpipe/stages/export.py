@@ -14,9 +14,9 @@ from typing import Any
 
 from pydantic import Field
 
-from svgpipe import __version__
-from svgpipe.equations import gust_model_equations, lpv_equations
+from svgpipe._version import __version__
 from svgpipe.errors import InputError
+from svgpipe.models.equations import gust_model_equations, lpv_equations
 from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.registry import Params, StageContext, stage
 

@@ -19,16 +19,15 @@ from pydantic import Field
 from svgpipe.errors import InputError
 from svgpipe.ident.aic import nrmse
 from svgpipe.ident.lpv_fit import fit_lpv, sweep_states, sweep_table
-from svgpipe.io.model_file import gust_model_from_dict
-from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, lpv_to_dict, simulate_lpv
+from svgpipe.models.gust_file import gust_model_from_dict
+from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
+from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, simulate_lpv
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import iter_cases, jsonable, reference_from, structure_mode
 from svgpipe.stages.lti import residual_cases
 from svgpipe.stages.residuals import GUST_MODELS
-
-SCHEMA = "svgpipe.lpv/1"
 
 
 class LpvParams(Params):
@@ -137,18 +136,12 @@ def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[st
                    "rhp_zero_dCL_from_p": min(rhp) if rhp else None, "n_function_evals": fit.n_function_evals}
         if not fit.stable:
             ctx.warn(f"LPV model on '{name}' residuals: frozen A(p) is not stable over p in {fit.p_range}")
-        models[name] = {
-            "schema": SCHEMA, **lpv_to_dict(fit.model), "n_states": n_states,
-            "inputs": ["u = z_K(theta_svg)"], "outputs": ["dCL", "dCM"],
-            "scheduling": {"definition": "kuessner(theta_svg)", "units": "rad",
-                           "filter": {"amplitudes": list(gust.kuessner.amplitudes),
-                                      "rates": list(gust.kuessner.rates)}},
-            "reference": {"chord": ref.chord, "span": ref.span, "u_inf": ref.u_inf, "rho": ref.rho},
-            "gust_model": f"gust_{name}.json", "metrics": metrics,
-            "provenance": {"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
-                           "svgpipe_version": provenance.get("svgpipe_version"),
-                           "trained_on": [c[0] for c in train], "held_out": list(params.holdout)},
-        }
+        models[name] = lpv_model_to_dict(LpvModelFile(
+            model=fit.model, scheduling=Scheduling("kuessner(theta_svg)", "rad", gust.kuessner), reference=ref,
+            gust_model=f"gust_{name}.json", metrics=metrics,
+            provenance={"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
+                        "svgpipe_version": provenance.get("svgpipe_version"),
+                        "trained_on": [c[0] for c in train], "held_out": list(params.holdout)}))
         summary[name] = metrics
     return {
         "sweep.parquet": pd.DataFrame(sweeps),

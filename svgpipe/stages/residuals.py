@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from svgpipe.errors import InputError
-from svgpipe.io.model_file import gust_model_from_dict
+from svgpipe.models.gust_file import gust_model_from_dict
 from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.pipeline.registry import Params, StageContext, stage

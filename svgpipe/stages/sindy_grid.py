@@ -22,7 +22,7 @@ from svgpipe.ident.aic import nrmse
 from svgpipe.ident.cv import stratified_case_folds
 from svgpipe.ident.grid import AllDivergedError, CoupledRomSimulator, EvalCase, SelectedModel, sindy_grid
 from svgpipe.ident.library import TARGETS
-from svgpipe.io.model_file import GustModelFile, gust_model_to_dict
+from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import GustModel

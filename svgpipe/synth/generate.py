@@ -45,9 +45,9 @@ import numpy as np
 
 from svgpipe.errors import InputError
 from svgpipe.io.fluent_write import write_history_file, write_report_file
-from svgpipe.io.model_file import gust_model_to_dict
 from svgpipe.io.openfoam_write import COEFFICIENT_COLUMNS, write_coefficient_file
 from svgpipe.io.signals import transfer_moment
+from svgpipe.models.gust_file import gust_model_to_dict
 from svgpipe.physics.lpv import lpv_to_dict
 from svgpipe.synth.design import (
     Design,

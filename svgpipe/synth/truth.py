@@ -23,16 +23,18 @@ from typing import Any
 import numpy as np
 
 from svgpipe.errors import InputError
-from svgpipe.io.model_file import GustModelFile, gust_model_from_dict, paper_eq14_model, paper_eq16_model
+from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, indicial_from_lists, kuessner_filter
-from svgpipe.physics.lpv import LpvModel, lpv_from_dict, paper_like_svg_truth, simulate_lpv
+from svgpipe.physics.lpv import LpvModel, lpv_from_dict, simulate_lpv
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
 from svgpipe.synth.design import GustCase, PrescribedMotion, SteadyCase, SvgCase
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom
+from svgpipe.synth.svg_truth import paper_like_svg_truth
 
 __all__ = ["PRESETS", "STRUCTURES", "CaseSignals", "Truth", "resolve_truth", "simulate_cases", "svg_loads", "time_grid"]
 
@@ -137,7 +139,7 @@ def resolve_truth(preset_or_path: str | Path) -> Truth:
 
 def time_grid(duration: float, dt: float) -> np.ndarray:
     """Uniform grid ``0, dt, ..., (n-1) dt`` with n = floor(duration / dt) + 1 (s), the rule of
-    :func:`svgpipe.simulate.simulate_gust`, so that its default grid is the same."""
+    :func:`svgpipe.models.simulate.simulate_gust`, so that its default grid is the same."""
     n = int(np.floor(duration / dt + 1e-9)) + 1
     return np.arange(n) * dt
 

@@ -267,7 +267,8 @@ def _eq14_dataset(dt=4e-3, ks=(0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)):
 
     ref = Reference()
     terms = library_terms()
-    from svgpipe.io.model_file import coefficients_over, paper_eq14_model
+    from svgpipe.models.gust_file import coefficients_over
+    from svgpipe.synth.paper_models import paper_eq14_model
 
     xi = coefficients_over(paper_eq14_model(), terms)  # the paper's Eq. 14 on the library's terms
     ids, signs, kk, forcing = [], [], [], []

@@ -14,7 +14,6 @@ from svgpipe.ident.lpv_fit import (
     CompanionStructure,
     fit_lpv,
     frozen_pz_table,
-    lpv_model_document,
     modal_form,
     n_free_params,
     predict_lpv,
@@ -23,15 +22,9 @@ from svgpipe.ident.lpv_fit import (
     sweep_table,
     to_modal,
 )
-from svgpipe.physics.lpv import (
-    SVG_SCHEDULES,
-    frozen_poles_zeros,
-    lpv_from_dict,
-    paper_like_svg_truth,
-    simulate_lpv,
-    svg_angle,
-    synthetic_svg_case,
-)
+from svgpipe.models.lpv_file import LpvModelFile, lpv_model_from_dict, lpv_model_to_dict
+from svgpipe.physics.lpv import frozen_poles_zeros, simulate_lpv
+from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 HELD_OUT = "fast_step"
 
@@ -83,9 +76,9 @@ def test_fit_metrics_are_json_ready(loo_fits):
 
 def test_documents_and_diagnosis_tables(cases, loo_fits):
     lpv, lti = loo_fits
-    doc = json.loads(json.dumps(lpv_model_document(lpv, gust_model="paper-eq14", provenance={"seed": 0})))
+    doc = json.loads(json.dumps(lpv_model_to_dict(LpvModelFile(lpv.model, gust_model="paper-eq14"))))
     assert doc["schema"] == "svgpipe.lpv/1" and doc["outputs"] == ["dCL", "dCM"]
-    back = lpv_from_dict(doc)
+    back = lpv_model_from_dict(doc).model
     np.testing.assert_array_equal(back.A1, lpv.model.A1)
     rows = json.loads(json.dumps(frozen_pz_table(lpv.model, [0.1, 1.5])))
     assert rows[0]["rhp_zero"] == [False, False] and rows[1]["rhp_zero"] == [True, True]

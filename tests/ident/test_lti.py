@@ -8,7 +8,7 @@ import pytest
 from scipy.signal import cont2discrete
 
 from svgpipe.ident.lti import d2c, era, fit_lti, nrmse, okid_markov, response_mismatch, simulate_lti
-from svgpipe.physics.lpv import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
+from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 
 def test_era_on_jones_wagner_markov_parameters():

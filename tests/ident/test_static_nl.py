@@ -15,14 +15,8 @@ from svgpipe.ident.static_nl import (
     static_nonlinearity_checks,
     summary_table,
 )
-from svgpipe.physics.lpv import (
-    SVG_SCHEDULES,
-    LpvModel,
-    paper_like_svg_truth,
-    simulate_lpv,
-    svg_angle,
-    synthetic_svg_case,
-)
+from svgpipe.physics.lpv import LpvModel, simulate_lpv
+from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 NAMES = ("slow_ramp", "fast_step", "mid_45", "small_steps")
 A = np.diag([-8.0, -30.0])

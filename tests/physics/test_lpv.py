@@ -11,8 +11,6 @@ from scipy.integrate import solve_ivp
 from scipy.signal import lsim
 
 from svgpipe.physics.lpv import (
-    CONVECTIVE_TIME,
-    SVG_SCHEDULES,
     LpvModel,
     affine_recurrence,
     batched_expm,
@@ -22,12 +20,10 @@ from svgpipe.physics.lpv import (
     is_frozen_stable,
     lpv_from_dict,
     lpv_to_dict,
-    paper_like_svg_truth,
     simulate_lpv,
-    svg_angle,
-    synthetic_svg_case,
     transform_lpv,
 )
+from svgpipe.synth.svg_truth import CONVECTIVE_TIME, SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 
 def _reference_solution(model: LpvModel, t, p, u, x0=None):

@@ -7,7 +7,6 @@ import pytest
 from scipy.integrate import cumulative_trapezoid
 from scipy.signal import lsim
 
-from svgpipe.io.model_file import paper_eq14_model, paper_eq16_model
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_3TERM, KUESSNER_SEARS_SPARKS, kuessner_filter, wagner_filter
 from svgpipe.physics.reference import Reference
@@ -16,6 +15,7 @@ from svgpipe.physics.rom_equations import linearized_rom, max_growth_rate
 from svgpipe.physics.rom_types import CaseForcing, GustModel
 from svgpipe.physics.structure import PAPER_STRUCTURE, system_matrix
 from svgpipe.physics.terms import BASE_INPUTS, parse_term
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 
 REF = Reference()
 TABLE4_K = [0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0]

@@ -16,8 +16,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from svgpipe.api import load_model
 from svgpipe.config import load_config
+from svgpipe.models.loaded import load_model
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner
 from svgpipe.report.build import REPORT_FILES, render_run

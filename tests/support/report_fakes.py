@@ -15,13 +15,15 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from svgpipe.io.model_file import GustModelFile, gust_model_to_dict, paper_eq14_model, paper_eq16_model
+from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import kuessner_filter
-from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, lpv_to_dict, paper_like_svg_truth, simulate_lpv
+from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, lpv_to_dict, simulate_lpv
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing, GustModel
 from svgpipe.pipeline.store import encode, output_path
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
+from svgpipe.synth.svg_truth import paper_like_svg_truth
 
 DT = 2e-3
 KS = (0.1, 0.4, 1.0)

@@ -11,12 +11,13 @@ import pytest
 
 from svgpipe.errors import InputError
 from svgpipe.io.fluent_read import read_history_file, read_report_file
-from svgpipe.io.model_file import gust_model_to_dict, paper_eq14_model
+from svgpipe.models.gust_file import gust_model_to_dict
 from svgpipe.physics.indicial import wagner_filter
-from svgpipe.physics.lpv import paper_like_svg_truth
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.structure import PAPER_STRUCTURE, structural_accelerations
 from svgpipe.synth.generate import CL0, CM0, WARTS, synthesize
+from svgpipe.synth.paper_models import paper_eq14_model
+from svgpipe.synth.svg_truth import paper_like_svg_truth
 
 DT = 2e-3
 REF = Reference()
@@ -78,8 +79,8 @@ def test_steady_case_is_constant(clean: Path) -> None:
 @pytest.mark.parametrize("which", [0, 1])
 def test_truth_reproduces_gust_loads_through_simulate_gust(clean: Path, which: int) -> None:
     """Done-when: the gust model in truth.json through simulate_gust gives the written loads to 1e-6."""
-    from svgpipe.io.model_file import load_gust_model
-    from svgpipe.simulate import simulate_gust
+    from svgpipe.models.gust_file import load_gust_model
+    from svgpipe.models.simulate import simulate_gust
 
     truth = json.loads((clean / "truth.json").read_text())
     model_path = clean.parent / "gust_model.json"

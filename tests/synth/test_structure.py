@@ -11,7 +11,6 @@ import pytest
 
 from svgpipe.errors import InputError
 from svgpipe.io.fluent_read import read_report_file
-from svgpipe.io.model_file import paper_eq14_model
 from svgpipe.io.tables import read_table
 from svgpipe.physics.gust import gust_1cos
 from svgpipe.physics.reference import Reference
@@ -19,6 +18,7 @@ from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.synth.design import PrescribedMotion, default_prescribed_motion
 from svgpipe.synth.generate import CL0, synthesize
+from svgpipe.synth.paper_models import paper_eq14_model
 
 REF = Reference()
 

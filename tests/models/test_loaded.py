@@ -1,4 +1,4 @@
-"""svgpipe.api: exported models used outside the pipeline.
+"""svgpipe.models.loaded: exported models used outside the pipeline.
 
 Ground truth: the pipeline's own ROM path (the sindy-grid stage's ``case_forcing`` + ``coupled_rom``),
 ``coupled_rom(..., nonlinear_structure=False)`` through ``control.forced_response`` for the state-space
@@ -15,16 +15,19 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from svgpipe.api import LoadedGustModel, LoadedLpvModel, linear_rom_statespace, load_model
 from svgpipe.errors import InputError
-from svgpipe.io.model_file import GustModelFile, dumps_gust_model, paper_eq14_model, paper_eq16_model
+from svgpipe.models.gust_file import GustModelFile, dumps_gust_model
+from svgpipe.models.loaded import LoadedGustModel, LoadedLpvModel, load_model
+from svgpipe.models.statespace import linear_rom_statespace
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
-from svgpipe.physics.lpv import LpvModel, lpv_to_dict, paper_like_svg_truth
+from svgpipe.physics.lpv import LpvModel, lpv_to_dict
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.rom_types import GustModel as RomGustModel
 from svgpipe.physics.structure import system_matrix
 from svgpipe.stages.common import case_forcing
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
+from svgpipe.synth.svg_truth import paper_like_svg_truth
 
 
 def _write(tmp_path: Path, mf: GustModelFile, name: str = "gust_min_aic.json") -> Path:

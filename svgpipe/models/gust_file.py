@@ -25,8 +25,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,11 +34,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.errors import InputError
+from svgpipe.io.files import atomic_write, read_json_file
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom_types import GustModel
 from svgpipe.physics.structure import Structure, paper_structure
-from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term, term_name
+from svgpipe.physics.terms import STATES, parse_term, term_name
 
 SCHEMA = "svgpipe.sindyc/1"
 MODES = ("free", "prescribed", "clamped")
@@ -182,20 +181,6 @@ def gust_model_from_dict(data: Any, *, file: str | Path | None = None) -> GustMo
     return GustModelFile(model, reference, structure, wagner, kuessner, mode, dict(metadata))
 
 
-def read_json_file(path: str | Path) -> Any:
-    """Parse a JSON model file; InputError naming the file (and line) if it cannot be read or parsed."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise InputError(f"cannot read model file: {exc.strerror or exc}", file=p) from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
-    return data
-
-
 def load_gust_model(path: str | Path) -> GustModelFile:
     """Read and validate a model file; InputError (file, line / key path) on any problem."""
     return gust_model_from_dict(read_json_file(path), file=Path(path))
@@ -230,24 +215,7 @@ def dumps_gust_model(obj: GustModelFile) -> str:
 
 def save_gust_model(obj: GustModelFile, path: str | Path) -> None:
     """Write atomically (temp file in the same folder + rename)."""
-    p = Path(path)
-    text = dumps_gust_model(obj)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def _paper_model(cl: dict[str, float], cm: dict[str, float], name: str) -> GustModelFile:
-    coef = np.array([[cl.get(t, 0.0) for t in BASE_INPUTS], [cm.get(t, 0.0) for t in BASE_INPUTS]])
-    return GustModelFile(GustModel(BASE_INPUTS, coef), metadata={"source": name})
+    atomic_write(path, dumps_gust_model(obj).encode())
 
 
 def coefficients_over(model: GustModelFile, terms: Sequence[str]) -> NDArray[np.float64]:
@@ -263,17 +231,3 @@ def coefficients_over(model: GustModelFile, terms: Sequence[str]) -> NDArray[np.
         if t in names:
             out[:, names.index(t)] = model.model.coefficients[:, j]
     return out
-
-
-def paper_eq14_model() -> GustModelFile:
-    """The paper's minimum-AIC model (Eq. 14), over the 8 Eq. 13 inputs (zeros elsewhere)."""
-    return _paper_model({"h_ddot_b": -0.0992, "zK_dot_ug_uinf": 6.21},
-                        {"zW_dot_hdot_b": -0.0485, "zK_dot_ug_uinf": 1.64}, "paper Eq. 14 (min AIC)")
-
-
-def paper_eq16_model() -> GustModelFile:
-    """The paper's overfit model (Eq. 16); its second term is read as h''/b (the printed h'/b is a typo)."""
-    names = BASE_INPUTS
-    cl = dict(zip(names, (57.8, -0.241, 6.22, -14.6, 0.332, -12.2, 0.733, 3.827), strict=True))
-    cm = dict(zip(names, (2.87, 0.00664, 0.162, 5.16, -0.0490, -0.329, 0.190, 1.08), strict=True))
-    return _paper_model(cl, cm, "paper Eq. 16 (overfit)")

@@ -6,12 +6,13 @@ import pandas as pd
 import pytest
 from scipy.signal import lsim
 
-from svgpipe.api import run_simulate
+from svgpipe.commands.simulate import run_simulate, write_table
 from svgpipe.errors import InputError, SvgpipeError
-from svgpipe.io.model_file import paper_eq14_model, save_gust_model
+from svgpipe.models.gust_file import save_gust_model
+from svgpipe.models.simulate import simulate_gust
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import kuessner_filter
-from svgpipe.simulate import simulate_gust, write_table
+from svgpipe.synth.paper_models import paper_eq14_model
 
 COLUMNS = ["t", "dCL", "dCM", "h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot"]
 

@@ -9,15 +9,10 @@ are added to the gust model's loads and force the structure (``CaseForcing.extra
 
 from __future__ import annotations
 
-import os
-import tempfile
-from pathlib import Path
-
 import numpy as np
 import pandas as pd
 
-from svgpipe.errors import InputError
-from svgpipe.io.model_file import GustModelFile
+from svgpipe.models.gust_file import GustModelFile
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import OUTPUTS, CaseForcing
@@ -83,25 +78,3 @@ def simulate_forcing(model: GustModelFile, t: np.ndarray, u_g: np.ndarray, u_g_d
     for name in OUTPUTS:
         data[name] = getattr(res, name)[0, 0]
     return pd.DataFrame(data)
-
-
-
-
-def write_table(df: pd.DataFrame, path: str | Path) -> None:
-    """Write ``df`` as .csv or .parquet (by extension), atomically; InputError for another extension."""
-    p = Path(path)
-    suffix = p.suffix.lower()
-    if suffix not in (".csv", ".parquet"):
-        raise InputError(f"unsupported output extension {p.suffix!r} (use .csv or .parquet)", file=p)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
-    os.close(fd)
-    try:
-        if suffix == ".csv":
-            df.to_csv(tmp, index=False)
-        else:
-            df.to_parquet(tmp, index=False)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise

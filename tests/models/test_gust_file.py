@@ -4,17 +4,16 @@ import numpy as np
 import pytest
 
 from svgpipe.errors import InputError
-from svgpipe.io.model_file import (
+from svgpipe.models.gust_file import (
     SCHEMA,
     dumps_gust_model,
     gust_model_from_dict,
     gust_model_to_dict,
     load_gust_model,
-    paper_eq14_model,
-    paper_eq16_model,
     save_gust_model,
 )
 from svgpipe.physics.structure import PAPER_STRUCTURE
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 
 
 def minimal() -> dict:
@@ -121,7 +120,8 @@ def test_bad_json_reports_line(tmp_path):
 
 
 def test_coefficients_over_places_eq14_on_a_larger_library():
-    from svgpipe.io.model_file import coefficients_over, paper_eq14_model
+    from svgpipe.models.gust_file import coefficients_over
+    from svgpipe.synth.paper_models import paper_eq14_model
 
     terms = ["dCL", "dCM", "h_ddot_b", "zW_dot_hdot_b", "zK_dot_ug_uinf", "theta_dot*dCL"]
     xi = coefficients_over(paper_eq14_model(), terms)

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from matplotlib.mathtext import MathTextParser
 
-from svgpipe.equations import (
+from svgpipe.models.equations import (
     format_number,
     gust_model_equations,
     lpv_equations,
@@ -17,9 +17,10 @@ from svgpipe.equations import (
     term_latex,
     term_text,
 )
-from svgpipe.io.model_file import paper_eq14_model, paper_eq16_model
-from svgpipe.physics.lpv import MATRIX_KEYS, paper_like_svg_truth
+from svgpipe.physics.lpv import MATRIX_KEYS
 from svgpipe.physics.terms import STATES
+from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
+from svgpipe.synth.svg_truth import paper_like_svg_truth
 
 NUMBER = re.compile(r"[-+]?\s*\d+\.?\d*(?:e[-+]?\d+)?")
 

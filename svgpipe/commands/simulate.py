@@ -1,0 +1,179 @@
+"""The ``svgpipe simulate`` command: option checks, the SVG schedule and motion CSV files, the output table.
+
+The simulation itself is the model objects' (:mod:`svgpipe.models.simulate`); this module only turns the
+command line's options and files into their inputs and writes the result.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from svgpipe.errors import InputError, SvgpipeError
+from svgpipe.io.files import atomic_write
+from svgpipe.models.gust_file import load_gust_model
+from svgpipe.models.loaded import load_model
+from svgpipe.models.simulate import DEFAULT_DT, default_dt, simulate_forcing, time_grid
+from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.indicial import kuessner_filter
+from svgpipe.physics.lpv import simulate_lpv
+from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle
+
+SVG_ALIASES = {"ramp": "slow_ramp", "step": "fast_step"}
+
+
+def _svg_schedule(svg: str) -> tuple[tuple[float, float], ...]:
+    """Knots (t s, angle deg) of a named schedule (ramp, step, or a name of SVG_SCHEDULES) or a CSV file."""
+    name = SVG_ALIASES.get(svg, svg)
+    if name in SVG_SCHEDULES:
+        return SVG_SCHEDULES[name]
+    path = Path(svg)
+    if not path.is_file():
+        names = ", ".join(sorted(SVG_ALIASES) + sorted(SVG_SCHEDULES))
+        raise InputError(f"--svg {svg!r}: neither a schedule name ({names}) nor a CSV file")
+    try:
+        table = pd.read_csv(path)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read SVG schedule: {exc}", file=path) from None
+    for col in ("t", "theta_svg"):
+        if col not in table.columns:
+            raise InputError("missing column (expected t in s, theta_svg in deg)", file=path, column=col)
+    t = pd.to_numeric(table["t"], errors="coerce").to_numpy(dtype=float)
+    a = pd.to_numeric(table["theta_svg"], errors="coerce").to_numpy(dtype=float)
+    for col, v in (("t", t), ("theta_svg", a)):
+        bad = np.flatnonzero(~np.isfinite(v))
+        if bad.size:
+            raise InputError("not a finite number", file=path, line=int(bad[0]) + 2, column=col)
+    if t.size < 1 or np.any(np.diff(t) <= 0):
+        raise InputError("t must be strictly increasing", file=path, column="t")
+    return tuple(zip(t.tolist(), a.tolist(), strict=True))
+
+
+def run_simulate(
+    model: str | Path,
+    *,
+    gust_k: float | None = None,
+    sign: int = 1,
+    amplitude: float = 7.62,
+    gust_t0: float = 0.0,
+    duration: float | None = None,
+    dt: float | None = None,
+    lpv: str | Path | None = None,
+    svg: str | None = None,
+    motion: str | Path | None = None,
+    out: str | Path | None = None,
+) -> pd.DataFrame:
+    """The ``svgpipe simulate`` command: load the gust model (and an LPV model), simulate, write ``out``.
+
+    A model identified in mode ``prescribed`` needs ``motion``: a CSV file with columns t (s, uniform),
+    h (m, positive up) and theta (rad, nose-up); its derivatives are taken with Savitzky-Golay and the
+    simulation runs on its time grid.
+
+    Without ``gust_k`` there is no gust (then ``lpv`` and ``svg`` are needed). ``svg``: "ramp", "step", a
+    name of ``synth.svg_truth.SVG_SCHEDULES`` or a CSV file with columns t (s), theta_svg (deg). Default
+    duration: the longer of the gust (gust_t0 + 2H/u_inf + 1 s) and the SVG schedule; default dt as
+    :func:`simulate_gust`. User errors raise SvgpipeError / InputError.
+    """
+    if out is not None and Path(out).suffix.lower() not in (".csv", ".parquet"):
+        raise InputError(f"unsupported output extension {Path(out).suffix!r} (use .csv or .parquet)", file=out)
+    gm = load_gust_model(model)
+    if sign not in (1, -1):
+        raise SvgpipeError(f"gust sign must be +1 or -1, got {sign!r}")
+    if not (amplitude > 0 and np.isfinite(amplitude)):
+        raise SvgpipeError(f"--amplitude must be a positive number (m/s), got {amplitude!r}")
+    if gm.mode == "prescribed" and motion is None:
+        raise InputError("a model identified with prescribed motion needs --motion CSV (t, h, theta)", file=model,
+                         key="mode")
+    if motion is not None and gm.mode != "prescribed":
+        raise SvgpipeError(f"--motion is for models in mode 'prescribed'; this one is '{gm.mode}'")
+    measured = _motion_table(motion) if motion is not None else None
+    if measured is not None:
+        t_m = measured["t"]
+        duration = float(t_m[-1] - t_m[0]) if duration is None else duration
+        dt = float(t_m[1] - t_m[0]) if dt is None else dt
+    if (lpv is None) != (svg is None):
+        raise SvgpipeError("--lpv and --svg go together")
+    if gust_k is None and lpv is None:
+        raise SvgpipeError("nothing to simulate: give --gust-k and/or --lpv with --svg")
+    if gust_k is not None and not (gust_k > 0 and np.isfinite(gust_k)):
+        raise SvgpipeError(f"--gust-k must be > 0, got {gust_k!r}")
+    for name, v in (("duration", duration), ("dt", dt)):
+        if v is not None and not (v > 0 and np.isfinite(v)):
+            raise SvgpipeError(f"--{name} must be > 0, got {v!r}")
+    ref = gm.reference
+    ends, steps = [], [DEFAULT_DT]
+    if gust_k is not None:
+        H = float(gust_H_from_k(gust_k, ref))
+        ends.append(gust_t0 + 2 * H / ref.u_inf + 1.0)
+        steps.append(default_dt(2 * H / ref.u_inf))
+    knots = None
+    if svg is not None:
+        knots = _svg_schedule(svg)
+        ends.append(max(k[0] for k in knots))
+    t = time_grid(duration if duration is not None else max(ends), dt if dt is not None else min(steps))
+    if gust_k is not None:
+        u_g, u_g_dot = gust_1cos(t, amplitude=sign * amplitude, H=H, t0=gust_t0, ref=ref)
+    else:
+        u_g = u_g_dot = np.zeros_like(t)
+    extra = None
+    theta_svg = None
+    if lpv is not None:
+        loaded = load_model(lpv)
+        if getattr(loaded, "kind", None) != "lpv":
+            raise InputError("expected an LPV model file (schema svgpipe.lpv/1)", file=lpv, key="schema")
+        theta_svg = svg_angle(t, knots)
+        p, _ = kuessner_filter(t, theta_svg, loaded.reference, fn=loaded.kuessner)
+        y, _ = simulate_lpv(loaded.model, t, p, p)
+        if y.shape[1] != 2:
+            raise InputError(f"the LPV model must have 2 outputs (dCL, dCM), has {y.shape[1]}", file=lpv)
+        extra = y
+    motion_on_t = None
+    if measured is not None:
+        motion_on_t = {k: np.interp(t, measured["t"] - measured["t"][0], v) for k, v in measured.items() if k != "t"}
+    df = simulate_forcing(gm, t, u_g, u_g_dot, extra, motion_on_t)
+    if theta_svg is not None:
+        df["theta_svg"] = theta_svg
+    if out is not None:
+        write_table(df, out)
+    return df
+
+
+def _motion_table(path: str | Path) -> dict[str, np.ndarray]:
+    """t, h, theta from a CSV file and their first and second derivatives (Savitzky-Golay, window 11)."""
+    from svgpipe.ident.derivatives import parse_method, time_derivative
+
+    p = Path(path)
+    try:
+        frame = pd.read_csv(p)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"cannot read motion CSV: {exc}", file=p) from None
+    missing = [c for c in ("t", "h", "theta") if c not in frame.columns]
+    if missing:
+        raise InputError(f"missing column(s) {', '.join(missing)}; columns there: {', '.join(map(str, frame.columns))}",
+                         file=p)
+    t = frame["t"].to_numpy(float)
+    if len(t) < 11 or not np.all(np.isfinite(frame[["t", "h", "theta"]].to_numpy(float))):
+        raise InputError("need at least 11 finite rows of t, h, theta", file=p)
+    method = parse_method("savitzky-golay", {"window": 11, "order": 3})
+    out = {"t": t}
+    for name in ("h", "theta"):
+        x = frame[name].to_numpy(float)
+        try:
+            out[name] = x
+            out[f"{name}_dot"] = time_derivative(x, t, method, 1)
+            out[f"{name}_ddot"] = time_derivative(x, t, method, 2)
+        except ValueError as exc:
+            raise InputError(str(exc), file=p, column=name) from None
+    return out
+
+
+def write_table(df: pd.DataFrame, path: str | Path) -> None:
+    """Write ``df`` as .csv or .parquet (by extension), atomically; InputError for another extension."""
+    p = Path(path)
+    suffix = p.suffix.lower()
+    if suffix not in (".csv", ".parquet"):
+        raise InputError(f"unsupported output extension {p.suffix!r} (use .csv or .parquet)", file=p)
+    atomic_write(p, (lambda tmp: df.to_csv(tmp, index=False)) if suffix == ".csv"
+                 else (lambda tmp: df.to_parquet(tmp, index=False)))

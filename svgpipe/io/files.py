@@ -1,0 +1,58 @@
+"""Writing and reading whole files safely: the one atomic write, and the one JSON-file reader.
+
+:func:`atomic_write` is used by the run store (artifacts), the model files and the CLI's output tables:
+readers see the old file or the new one, never half of it (temp file in the same folder, fsync, rename).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from svgpipe.errors import InputError
+
+
+def atomic_write(path: str | Path, data: bytes | Callable[[Path], None]) -> None:
+    """Write ``data`` to ``path`` atomically (temp file in the same folder + fsync + rename).
+
+    ``data`` is the file's bytes, or a function that writes the temp file given its path (for writers
+    such as ``DataFrame.to_parquet`` that want a path). The folder is created if needed; on any error
+    the temp file is removed and ``path`` is left as it was.
+    """
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+    tmp = Path(tmp_name)
+    try:
+        if callable(data):
+            os.close(fd)
+            data(tmp)
+            with open(tmp, "rb+") as fh:
+                os.fsync(fh.fileno())
+        else:
+            with os.fdopen(fd, "wb") as fh:
+                fh.write(data)
+                fh.flush()
+                os.fsync(fh.fileno())
+        os.replace(tmp, p)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def read_json_file(path: str | Path) -> Any:
+    """Parse a JSON file; InputError naming the file (and line) if it cannot be read or parsed."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise InputError(f"cannot read model file: {exc.strerror or exc}", file=p) from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InputError(f"invalid JSON: {exc.msg} (column {exc.colno})", file=p, line=exc.lineno) from None
+    return data

@@ -89,7 +89,8 @@ class LoadedGustModel:
         """Coupled ROM response to a 1-cos gust from zero initial condition (same options as ``svgpipe simulate``).
 
         k: reduced frequency pi b / H; sign: +1 up gust, -1 down gust; amplitude: A_g (m/s); gust_t0: time (s)
-        the gust front reaches the leading edge; duration, dt (s): defaults of :func:`svgpipe.models.simulate.simulate_gust`.
+        the gust front reaches the leading edge; duration, dt (s): defaults of
+        :func:`svgpipe.models.simulate.simulate_gust`.
         Returns a DataFrame ``t, dCL, dCM, h, theta, h_dot, theta_dot, h_ddot, theta_ddot`` (SI, h up).
         """
         return simulate_gust(self.file, k=k, sign=sign, amplitude=amplitude, gust_t0=gust_t0, duration=duration,

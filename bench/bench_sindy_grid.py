@@ -56,7 +56,8 @@ from svgpipe.ident.library import TARGETS
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import coupled_rom_reference
 from svgpipe.physics.structure import Structure
-from svgpipe.stages.common import case_forcing, iter_cases, reference_from, structure_from, structure_mode
+from svgpipe.stages.common import case_forcing, iter_cases
+from svgpipe.stages.settings import reference_of, structure_of
 from svgpipe.stages.sindy_grid import SindyGridParams
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -99,9 +100,9 @@ def _gust_only_config(folder: Path) -> Path:
     """demo.yaml restricted to the ``gust`` pipeline (independent of the later stages' registration),
     with absolute paths and the output in ``folder``."""
     raw = yaml.safe_load(DEMO_CONFIG.read_text())
-    gust = yaml.safe_load((ROOT / "pipelines" / "gust.yaml").read_text())["stages"]
+    gust = yaml.safe_load((ROOT / "svgpipe" / "pipelines" / "gust.yaml").read_text())["stages"]
     cfg = {k: v for k, v in raw.items() if k in GLOBAL_KEYS or k in gust}
-    cfg.update(pipeline=str(ROOT / "pipelines" / "gust.yaml"),
+    cfg.update(pipeline=str(ROOT / "svgpipe" / "pipelines" / "gust.yaml"),
                data=str((DEMO_CONFIG.parent / raw["data"]).resolve()), output=str(folder / "run"))
     path = folder / "demo-gust.yaml"
     path.write_text(yaml.safe_dump(cfg, sort_keys=False))
@@ -119,9 +120,8 @@ def load_demo(tmp: Path) -> Demo:
         subprocess.run([cli, "run", str(cfg_path), "--until", "library", "-q"], check=True)
         art = tmp / "run" / "artifacts"
     cfg = load_config(cfg_path)
-    structure_cfg = cfg.global_section("structure")
-    ref, structure = reference_from(cfg.global_section("reference")), structure_from(structure_cfg)
-    mode = structure_mode(structure_cfg)
+    ref, settings = reference_of(cfg.globals), structure_of(cfg.globals)
+    structure, mode = settings.structure, settings.mode
     params = cfg.params["sindy-grid"]
     assert isinstance(params, SindyGridParams)
     library = json.loads((art / "library" / "library.json").read_text())
@@ -135,7 +135,7 @@ def load_demo(tmp: Path) -> Demo:
                                 rows[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(rows, mode=mode))
                   for cid, rows in measured.items()}
     folds = stratified_case_folds(case_ids, cases["sign"].tolist(), cases["k"].tolist(), folds=params.folds,
-                                  eval_fraction=params.eval_fraction, seed=int(cfg.globals.seed),
+                                  eval_fraction=params.eval_fraction, seed=int(cfg.globals["seed"]),
                                   k_split=params.k_split)
     return Demo(terms, features, eval_cases, folds, structure, ref, mode, params)
 

@@ -109,11 +109,16 @@ class Structure:
         return ev[np.lexsort((ev.imag, np.abs(ev.imag)))]
 
 
+#: The paper's coupled eigenvalues (Table 3), 1/s, as (real, imag): the specification of the structure.
+TABLE3_EIGENVALUES: dict[str, tuple[float, float]] = {"heave": (-0.619, 31.3), "pitch": (-2.95, 134.0)}
+
+
 @cache
 def paper_structure() -> Structure:
     """The paper's section (Table 3 eigenvalues, x_theta 0.2, r2 0.333, m 50 kg, g 9.81 m/s^2)."""
     return Structure.from_eigenvalues(
-        complex(-0.619, 31.3), complex(-2.95, 134.0), x_theta=0.2, r2=0.333, mass=50.0, g=9.81
+        complex(*TABLE3_EIGENVALUES["heave"]), complex(*TABLE3_EIGENVALUES["pitch"]),
+        x_theta=0.2, r2=0.333, mass=50.0, g=9.81,
     )
 
 

@@ -17,8 +17,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TypeVar
 
+from pydantic import BaseModel
+
 from svgpipe._version import __version__
-from svgpipe.config import RunConfig
 from svgpipe.errors import InputError, SvgpipeError
 from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
@@ -28,6 +29,7 @@ from svgpipe.pipeline.lock import run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.registry import Stage
+from svgpipe.pipeline.spec import RunSpec
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -35,6 +37,11 @@ R = TypeVar("R")
 # Test hook: exit abruptly (as a kill would) right after the named stage wrote its outputs,
 # before its manifest entry; or with the suffix ":manifest", right after the manifest entry.
 CRASH_ENV = "SVGPIPE_TEST_CRASH_AFTER"
+
+
+def _json(value: Any) -> Any:
+    """The JSON form of a global section (pydantic models are dumped), as it enters cache keys."""
+    return value.model_dump(mode="json") if isinstance(value, BaseModel) else value
 
 
 @dataclass
@@ -83,20 +90,20 @@ class RunSummary:
 class Runner:
     """Runs a validated config's pipeline in its output folder."""
 
-    def __init__(self, config: RunConfig, reporter: Reporter | None = None) -> None:
-        self.config = config
+    def __init__(self, spec: RunSpec, reporter: Reporter | None = None) -> None:
+        self.spec = spec
         self.reporter = reporter or Reporter()
-        self.run_dir = config.output_dir
+        self.run_dir = spec.output_dir
         self._source_hash: str | None = None
 
     # -- selection -------------------------------------------------------------------------
     def _select(self, until: str | None, only: str | None) -> list[Stage]:
-        names = [s.name for s in self.config.pipeline.stages]
+        names = [s.name for s in self.spec.pipeline.stages]
         for opt, value in (("--until", until), ("--only", only)):
             if value is not None and value not in names:
-                raise SvgpipeError(f"{opt} {value}: no such stage in pipeline '{self.config.pipeline.name}' "
+                raise SvgpipeError(f"{opt} {value}: no such stage in pipeline '{self.spec.pipeline.name}' "
                                    f"(stages: {', '.join(names)})")
-        stages = list(self.config.pipeline.stages)
+        stages = list(self.spec.pipeline.stages)
         if only is not None:
             return [s for s in stages if s.name == only]
         if until is not None:
@@ -109,7 +116,7 @@ class Runner:
         for name, ref in stage.inputs.items():
             if ref.startswith("source:"):
                 if self._source_hash is None:
-                    self._source_hash = hash_tree(self.config.data_dir)
+                    self._source_hash = hash_tree(self.spec.data_dir)
                 hashes[name] = self._source_hash
                 continue
             producer, _, artifact = ref.partition("/")
@@ -117,7 +124,7 @@ class Runner:
             out = entry.get("outputs", {}).get(artifact)
             if entry.get("status") != "done" or out is None:
                 raise SvgpipeError(f"stage '{stage.name}' needs '{ref}': run stage '{producer}' first "
-                                   f"(e.g. svgpipe run {self.config.path} --until {producer})")
+                                   f"(e.g. svgpipe run {self.spec.source} --until {producer})")
             hashes[name] = out["sha256"]
         return hashes
 
@@ -125,7 +132,7 @@ class Runner:
         return hash_obj({
             "stage": stage.name,
             "code": hash_code(stage.module),
-            "params": self.config.params[stage.name].model_dump(mode="json"),
+            "params": self.spec.params[stage.name].model_dump(mode="json"),
             "globals": self._hashed_globals(stage),
             "inputs": inputs,
         })
@@ -137,15 +144,16 @@ class Runner:
             if name == "provenance":
                 out[name] = self._config_hash()
             elif name != "manifest":
-                out[name] = self.config.global_section(name)
+                out[name] = _json(self.spec.globals.get(name))
         return out
 
     def _config_hash(self) -> str:
         """Hash of the validated config without its paths: the data folder's CONTENT enters the
         provenance as ``data_hash``, so the same data and config elsewhere give identical models; the
         executor is left out too (results never depend on it)."""
-        return hash_obj({"globals": self.config.globals.model_dump(mode="json", exclude={"output", "data", "executor"}),
-                         "params": {k: v.model_dump(mode="json") for k, v in self.config.params.items()}})
+        return hash_obj({"pipeline": list(self.spec.pipeline.stage_names),
+                         "globals": {k: _json(v) for k, v in self.spec.globals.items()},
+                         "params": {k: v.model_dump(mode="json") for k, v in self.spec.params.items()}})
 
     def _stage_globals(self, stage: Stage, inputs: dict[str, str], manifest: dict[str, Any]) -> dict[str, Any]:
         """What ``ctx.globals`` holds: config sections, plus ``provenance`` and ``manifest`` on request."""
@@ -153,12 +161,12 @@ class Runner:
         for name in stage.uses:
             if name == "provenance":
                 out[name] = {"config_hash": self._config_hash(), "svgpipe_version": __version__,
-                             "data_hash": self._source_hash or hash_tree(self.config.data_dir),
+                             "data_hash": self._source_hash or hash_tree(self.spec.data_dir),
                              "inputs": dict(inputs)}
             elif name == "manifest":
                 out[name] = json.loads(json.dumps(manifest))
             else:
-                out[name] = self.config.global_section(name)
+                out[name] = self.spec.globals.get(name)
         return out
 
     def _outputs_intact(self, stage: Stage, entry: dict[str, Any]) -> bool:
@@ -188,7 +196,7 @@ class Runner:
         reasons = []
         if entry.get("code_hash") != hash_code(stage.module):
             reasons.append("code")
-        if entry.get("params_hash") != hash_obj(self.config.params[stage.name].model_dump(mode="json")):
+        if entry.get("params_hash") != hash_obj(self.spec.params[stage.name].model_dump(mode="json")):
             reasons.append("params")
         if entry.get("inputs") != self._input_hashes(stage, manifest):
             reasons.append("inputs")
@@ -204,8 +212,8 @@ class Runner:
             dry_run: bool = False) -> RunSummary:
         """Run the selected stages. ``force`` is a stage name, or ``"all"``."""
         stages = self._select(until, only)
-        if force not in (None, "all") and force not in [s.name for s in self.config.pipeline.stages]:
-            raise SvgpipeError(f"--force {force}: no such stage in pipeline '{self.config.pipeline.name}'")
+        if force not in (None, "all") and force not in [s.name for s in self.spec.pipeline.stages]:
+            raise SvgpipeError(f"--force {force}: no such stage in pipeline '{self.spec.pipeline.name}'")
         summary = RunSummary(self.run_dir)
         if dry_run:
             manifest = load_manifest(self.run_dir)
@@ -221,11 +229,11 @@ class Runner:
             return summary
         with run_lock(self.run_dir):
             manifest = load_manifest(self.run_dir)
-            manifest["config"] = str(self.config.path)
-            manifest["pipeline"] = self.config.pipeline.name
-            manifest["executor"] = self.config.globals.executor
-            manifest["order"] = [s.name for s in self.config.pipeline.stages]
-            executor = make_executor(self.config.globals.executor)
+            manifest["config"] = str(self.spec.source)
+            manifest["pipeline"] = self.spec.pipeline.name
+            manifest["executor"] = self.spec.executor
+            manifest["order"] = [s.name for s in self.spec.pipeline.stages]
+            executor = make_executor(self.spec.executor)
             try:
                 t_run = time.perf_counter()
                 for stage in stages:
@@ -247,7 +255,7 @@ class Runner:
         inputs: dict[str, Any] = {}
         for name, ref in stage.inputs.items():
             if ref.startswith("source:"):
-                inputs[name] = self.config.data_dir
+                inputs[name] = self.spec.data_dir
             else:
                 inputs[name] = store.load(store.artifact_path(self.run_dir, ref))
         return inputs
@@ -259,7 +267,7 @@ class Runner:
                          globals=self._stage_globals(stage, input_hashes, manifest))
         started = time.perf_counter()
         try:
-            outputs = stage.func(self._load_inputs(stage), self.config.params[stage.name], ctx)
+            outputs = stage.func(self._load_inputs(stage), self.spec.params[stage.name], ctx)
         except InputError:
             manifest["stages"][stage.name] = {"status": "failed", "warnings": ctx.warnings}
             save_manifest(self.run_dir, manifest)
@@ -287,7 +295,7 @@ class Runner:
             "status": "done",
             "key": plan.key,
             "code_hash": hash_code(stage.module),
-            "params_hash": hash_obj(self.config.params[stage.name].model_dump(mode="json")),
+            "params_hash": hash_obj(self.spec.params[stage.name].model_dump(mode="json")),
             "globals_hash": self._globals_hash(stage),
             "inputs": input_hashes,
             "outputs": records,

@@ -2,38 +2,15 @@
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom_types import CaseForcing
-from svgpipe.physics.structure import Structure
 
 MOTION_SIGNALS = ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")
-
-
-def reference_from(section: Mapping[str, Any] | None) -> Reference:
-    """:class:`Reference` from the config's ``reference`` section (other keys are ignored here)."""
-    section = section or {}
-    return Reference(**{k: float(section[k]) for k in ("chord", "span", "u_inf", "rho") if k in section})
-
-
-def structure_from(section: Mapping[str, Any] | None) -> Structure:
-    """The decoupled structure solved from the config's coupled eigenvalues (Table 3 by default)."""
-    section = dict(section or {})
-    eig = section.get("eigenvalues") or {"heave": (-0.619, 31.3), "pitch": (-2.95, 134.0)}
-    return Structure.from_eigenvalues(
-        complex(*eig["heave"]), complex(*eig["pitch"]),
-        x_theta=float(section.get("x_theta", 0.2)), r2=float(section.get("r2", 0.333)),
-        mass=float(section.get("mass", 50.0)), g=float(section.get("g", 9.81)),
-    )
-
-
-def structure_mode(section: Mapping[str, Any] | None) -> str:
-    return str((section or {}).get("mode", "free"))
 
 
 def iter_cases(frame: pd.DataFrame, case_ids: list[str] | None = None) -> Iterator[tuple[str, pd.DataFrame]]:

@@ -56,7 +56,7 @@ from svgpipe.io.timebase import auto_dt, interpolator, join_steps, regular_time,
 from svgpipe.physics.gust import gust_1cos, gust_k_from_H
 from svgpipe.physics.reference import Reference
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import reference_from
+from svgpipe.stages.settings import reference_of, reference_settings, structure_of
 
 __all__ = ["IngestParams", "ingest", "ingest_case"]
 
@@ -447,10 +447,10 @@ def _ingest_job(job: tuple[CaseRow, IngestParams, Reference, Path, str, MomentPo
 def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> dict[str, Any]:
     """Read every case file of the dataset into one long table (SI units, radians, coefficients)."""
     folder = Path(inputs["data"])
-    ref = reference_from(ctx.globals.get("reference"))
-    section = ctx.globals.get("reference") or {}
-    points = MomentPoints(float(section.get("moment_point", 0.5)), float(section.get("elastic_axis", 0.5)))
-    mode = str((ctx.globals.get("structure") or {}).get("mode", "free"))
+    ref = reference_of(ctx.globals)
+    section = reference_settings(ctx.globals)
+    points = MomentPoints(section.moment_point, section.elastic_axis)
+    mode = structure_of(ctx.globals).mode
     rows = read_cases(folder, params.cases)
     cases_file = folder / params.cases
     results = ctx.map(_ingest_job, [(r, params, ref, cases_file, mode, points) for r in rows],

@@ -17,7 +17,8 @@ from svgpipe.errors import InputError
 from svgpipe.ident.library import TARGETS, eq13_inputs, feature_matrix, library_terms, negligible_columns
 from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import iter_cases, reference_from
+from svgpipe.stages.common import iter_cases
+from svgpipe.stages.settings import reference_of
 
 
 class LibraryParams(Params):
@@ -55,7 +56,7 @@ def _keep(term: str, allowed: set[str]) -> bool:
 )
 def library(inputs: dict[str, Any], params: LibraryParams, ctx: StageContext) -> dict[str, Any]:
     """Eq. 13 inputs (exact Wagner/Kuessner filters) and the candidate library Theta per gust case."""
-    ref = reference_from(ctx.globals.get("reference"))
+    ref = reference_of(ctx.globals)
     cases = inputs["cases"]
     wanted = sorted(str(c) for c in cases.loc[cases["kind"].isin(params.kinds), "case_id"])
     if not wanted:

@@ -25,9 +25,10 @@ from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, simulate_lpv
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import iter_cases, jsonable, reference_from, structure_mode
+from svgpipe.stages.common import iter_cases, jsonable
 from svgpipe.stages.lti import residual_cases
 from svgpipe.stages.residuals import GUST_MODELS
+from svgpipe.stages.settings import reference_of, structure_of
 
 
 class LpvParams(Params):
@@ -83,8 +84,8 @@ def _validate(model: LpvModel, gust: Any, measured: pd.DataFrame, case: tuple, r
 )
 def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[str, Any]:
     """Output-error LPV fit (Eq. 18) per gust model, state sweep, frozen-p poles/zeros, coupled validation."""
-    ref = reference_from(ctx.globals.get("reference"))
-    mode = structure_mode(ctx.globals.get("structure"))
+    ref = reference_of(ctx.globals)
+    mode = structure_of(ctx.globals).mode
     provenance = ctx.globals.get("provenance", {})
     sweeps, preds, frozen, models, summary = [], [], [], {}, {}
     for name in ctx.progress(GUST_MODELS, label="gust models"):

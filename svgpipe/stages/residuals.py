@@ -19,7 +19,8 @@ from svgpipe.models.gust_file import gust_model_from_dict
 from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import case_forcing, iter_cases, reference_from
+from svgpipe.stages.common import case_forcing, iter_cases
+from svgpipe.stages.settings import reference_of
 
 GUST_MODELS = ("min_aic", "overfit")
 
@@ -42,7 +43,7 @@ class ResidualsParams(Params):
 )
 def residuals(inputs: dict[str, Any], params: ResidualsParams, ctx: StageContext) -> dict[str, Any]:
     """SVG cases: measured loads minus each gust model's loads for the measured wing motion."""
-    ref = reference_from(ctx.globals.get("reference"))
+    ref = reference_of(ctx.globals)
     cases = inputs["cases"]
     svg_ids = sorted(str(c) for c in cases.loc[cases["kind"] == "svg", "case_id"])
     if not svg_ids:

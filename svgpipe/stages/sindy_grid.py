@@ -31,10 +31,8 @@ from svgpipe.stages.common import (
     case_forcing,
     iter_cases,
     jsonable,
-    reference_from,
-    structure_from,
-    structure_mode,
 )
+from svgpipe.stages.settings import reference_of, structure_of
 
 
 class GridAxis(Params):
@@ -93,14 +91,14 @@ class SindyGridParams(Params):
 
 
 def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
-    ref = reference_from(ctx.globals.get("reference"))
+    ref = reference_of(ctx.globals)
     gm = GustModelFile(
         model=GustModel(model.terms, model.coefficients * model.support),
         reference=ref,
-        structure=structure_from(ctx.globals.get("structure")),
+        structure=structure_of(ctx.globals).structure,
         wagner=WAGNER_JONES,
         kuessner=KUESSNER_SEARS_SPARKS,
-        mode=structure_mode(ctx.globals.get("structure")),
+        mode=structure_of(ctx.globals).mode,
         metadata=metadata,
     )
     return gust_model_to_dict(gm)
@@ -127,9 +125,9 @@ def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any
 )
 def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: StageContext) -> dict[str, Any]:
     """Cross-validated STLSQ grid scored by AIC-hat from coupled ROM simulations; min-AIC + overfit models."""
-    ref = reference_from(ctx.globals.get("reference"))
-    structure = structure_from(ctx.globals.get("structure"))
-    mode = structure_mode(ctx.globals.get("structure"))
+    ref = reference_of(ctx.globals)
+    structure = structure_of(ctx.globals).structure
+    mode = structure_of(ctx.globals).mode
     terms = list(inputs["library"]["terms"])
     all_ids = list(inputs["library"]["cases"])
     for cid in params.holdout:

@@ -286,12 +286,12 @@ def test_jobs_and_errors_survive_pickling_for_process_executors(tmp_path):
     import pickle
 
     from svgpipe.io.cases import read_cases
-    from svgpipe.stages.common import reference_from
     from svgpipe.stages.ingest import _ingest_job
+    from svgpipe.stages.settings import reference_of
 
     (tmp_path / "a.out").write_text(REPORT + ROWS)
     (tmp_path / "cases.csv").write_text("case_id,kind,files\ns,svg,a.out\n")
-    job = (read_cases(tmp_path)[0], IngestParams(), reference_from(REF), tmp_path / "cases.csv")
+    job = (read_cases(tmp_path)[0], IngestParams(), reference_of({"reference": REF}), tmp_path / "cases.csv")
     res = pickle.loads(pickle.dumps(_ingest_job(pickle.loads(pickle.dumps(job)))))
     assert res.frame["CL"].tolist() == [0.1, 0.2, 0.3, 0.4, 0.5, 0.6, 0.7]
     err = InputError("bad", file=tmp_path / "a.out", line=3, column="cl")

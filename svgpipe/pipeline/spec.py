@@ -1,0 +1,138 @@
+"""What the runner runs: a pipeline (ordered stages) and a run spec (the pipeline with its params and globals).
+
+The engine never reads a run config: the CLI has :mod:`svgpipe.config` validate the YAML into a
+:class:`RunSpec` and hands that to the :class:`~svgpipe.pipeline.runner.Runner`. Pipelines are found by
+:func:`find_pipeline` (a path, a ``pipelines/`` folder beside or above the config, or a built-in one shipped
+in :mod:`svgpipe.pipelines`) and read by :func:`load_pipeline`, which imports the pipeline's ``plugins:`` and
+looks its stages up in the registry (built-in stages must be registered first: ``import svgpipe.stages``).
+"""
+
+from __future__ import annotations
+
+import difflib
+import importlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from svgpipe.errors import InputError
+from svgpipe.io.yaml_file import load_yaml, parse_yaml
+from svgpipe.pipeline.registry import REGISTRY, Params, Stage
+
+BUILTIN_PACKAGE = "svgpipe.pipelines"
+
+
+@dataclass(frozen=True)
+class PipelineSpec:
+    """An ordered list of stages, read from a pipeline file (``source``: its path or ``builtin:<name>``)."""
+
+    name: str
+    source: str
+    stages: tuple[Stage, ...]
+    description: str = ""
+
+    @property
+    def stage_names(self) -> tuple[str, ...]:
+        return tuple(s.name for s in self.stages)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """Everything a run needs, validated: the pipeline, each stage's params, the global sections.
+
+    ``globals`` maps a section name (``reference``, ``structure``, ``seed``, ...) to the value handed to the
+    stages that declare it in ``uses`` (a pydantic model or a JSON-able value; both enter the cache keys in
+    their JSON form). Paths and the executor are kept apart: results never depend on them, so they are not
+    part of the provenance hash. ``source`` is the config file, for messages.
+    """
+
+    pipeline: PipelineSpec
+    params: Mapping[str, Params]
+    globals: Mapping[str, Any]
+    data_dir: Path
+    output_dir: Path
+    executor: str = "local"
+    source: Path | None = None
+    raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
+
+
+def suggest(word: str, options: list[str]) -> str:
+    """``"; did you mean 'x'?"`` for a near miss, else the list of options."""
+    close = difflib.get_close_matches(word, options, n=1, cutoff=0.6)
+    return f"; did you mean '{close[0]}'?" if close else f"; expected one of: {', '.join(sorted(options))}"
+
+
+def builtin_pipelines() -> list[str]:
+    """Names of the pipelines shipped with svgpipe."""
+    return sorted(p.name[:-5] for p in resources.files(BUILTIN_PACKAGE).iterdir() if p.name.endswith(".yaml"))
+
+
+def find_pipeline(name: str, config_path: Path) -> Path | str:
+    """Where pipeline ``name`` of the config ``config_path`` is: a path (``name`` may be a ``.yaml`` path relative
+    to the config), ``pipelines/<name>.yaml`` beside or above the config, else ``"builtin:<name>"``."""
+    if name.endswith((".yaml", ".yml")):
+        candidate = (config_path.parent / name).resolve()
+        if candidate.is_file():
+            return candidate
+        raise InputError(f"pipeline file '{name}' not found (relative to the config's folder)", file=config_path,
+                         key="pipeline")
+    for folder in [config_path.parent.resolve(), *config_path.parent.resolve().parents]:
+        candidate = folder / "pipelines" / f"{name}.yaml"
+        if candidate.is_file():
+            return candidate
+    if name in builtin_pipelines():
+        return f"builtin:{name}"
+    raise InputError(f"pipeline '{name}' not found: not a built-in one ({', '.join(builtin_pipelines())}) and no "
+                     f"pipelines/{name}.yaml beside or above the config; 'pipeline:' may also be the path of a "
+                     "pipeline file", file=config_path, key="pipeline")
+
+
+def _read(source: Path | str) -> tuple[Any, dict[tuple[str, ...], int]]:
+    if isinstance(source, Path):
+        return load_yaml(source)
+    name = source.removeprefix("builtin:")
+    text = (resources.files(BUILTIN_PACKAGE) / f"{name}.yaml").read_text(encoding="utf-8")
+    return parse_yaml(text, source)
+
+
+def load_pipeline(source: Path | str) -> PipelineSpec:
+    """Read a pipeline file and check that every stage's inputs are made by an earlier stage.
+
+    A pipeline file holds ``stages:`` (stage names, in order), optionally ``description:`` and
+    ``plugins:`` (modules to import first, which register stages of the user's own).
+    """
+    data, lines = _read(source)
+    where = str(source)
+    if not isinstance(data, dict) or not isinstance(data.get("stages"), list):
+        raise InputError("a pipeline file needs a 'stages:' list", file=where)
+    keys = ["name", "description", "plugins", "stages"]
+    unknown = set(data) - set(keys)
+    if unknown:
+        key = sorted(unknown)[0]
+        raise InputError("unknown key" + suggest(key, keys), file=where, line=lines.get((key,)), key=key)
+    for i, module in enumerate(data.get("plugins") or []):
+        # stages of the user's own, registered with @stage in an importable module
+        try:
+            importlib.import_module(str(module))
+        except ImportError as exc:
+            raise InputError(f"cannot import plugin module '{module}': {exc}", file=where,
+                             line=lines.get(("plugins", str(i))), key=f"plugins[{i}]") from None
+    stages: list[Stage] = []
+    produced: set[str] = set()
+    for i, name in enumerate(data["stages"]):
+        line = lines.get(("stages", str(i)))
+        if not isinstance(name, str) or name not in REGISTRY:
+            raise InputError(f"unknown stage '{name}'" + suggest(str(name), list(REGISTRY)),
+                             file=where, line=line, key=f"stages[{i}]")
+        stage = REGISTRY[name]
+        for ref in stage.inputs.values():
+            if not ref.startswith("source:") and ref not in produced:
+                raise InputError(f"stage '{name}' needs '{ref}', which no earlier stage makes",
+                                 file=where, line=line, key=f"stages[{i}]")
+        produced.update(f"{name}/{out}" for out in stage.outputs)
+        stages.append(stage)
+    default_name = source.stem if isinstance(source, Path) else source.removeprefix("builtin:")
+    return PipelineSpec(name=str(data.get("name", default_name)), source=where, stages=tuple(stages),
+                        description=str(data.get("description", "")))

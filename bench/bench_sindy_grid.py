@@ -51,8 +51,10 @@ from bench.results import record
 from svgpipe.config import GLOBAL_KEYS, load_config
 from svgpipe.ident.aic import aic_from_errors, relative_errors
 from svgpipe.ident.cv import Fold, stratified_case_folds
-from svgpipe.ident.grid import CoupledRomSimulator, EvalCase, GridOutcome, best_point, grid_points, sindy_grid
+from svgpipe.ident.grid import grid_points
+from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase
 from svgpipe.ident.library import TARGETS
+from svgpipe.ident.selection import GridOutcome, best_point, sindy_grid
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import coupled_rom_reference
 from svgpipe.physics.structure import Structure

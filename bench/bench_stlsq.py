@@ -23,7 +23,8 @@ from threadpoolctl import threadpool_limits
 
 from bench.results import record
 from svgpipe.ident.cv import stratified_case_folds
-from svgpipe.ident.grid import CoupledRomSimulator, EvalCase, case_lsq, fold_lsq, score_supports, stlsq_grid
+from svgpipe.ident.grid import case_lsq, fold_lsq, stlsq_grid
+from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase, score_supports
 from svgpipe.ident.library import case_features, library_terms
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.reference import Reference

@@ -31,6 +31,7 @@ from svgpipe.models.equations import (
     lpv_equations,
     term_text,
 )
+from svgpipe.models.names import GUST_MODELS
 from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.store import artifact_path
 from svgpipe.report import html as H
@@ -95,7 +96,7 @@ def gust_case_errors(predictions: pd.DataFrame, models: Mapping[str, Mapping[str
     rows = []
     for cid, g in predictions.groupby(predictions["case_id"].astype(str), sort=True):
         meas = g[g["model"] == "measured"]
-        for name in plots.GUST_MODELS:
+        for name in GUST_MODELS:
             pred = g[g["model"] == name]
             stored = ((models.get(name) or {}).get("metadata") or {}).get("per_case_nrmse", {}).get(cid)
             row = {"case_id": cid, "model": name}
@@ -252,7 +253,7 @@ def _coefficient_table(models: Mapping[str, Mapping[str, Any]]) -> str:
 
 def _gust_models(page: H.Page, data: Mapping[str, Any]) -> None:
     parts = page.section("gust-models", "Gust-load models: selected vs overfit")
-    models = {k: data[k] for k in plots.GUST_MODELS if data.get(k)}
+    models = {k: data[k] for k in GUST_MODELS if data.get(k)}
     if not models:
         parts.append(H.para("No gust models in this run.", "warn"))
         return
@@ -282,7 +283,7 @@ def _gust_histories(page: H.Page, data: Mapping[str, Any]) -> None:
     if pred is None or pred.empty:
         parts.append(H.para("No gust predictions in this run.", "warn"))
         return
-    err = gust_case_errors(pred, {k: data.get(k) for k in plots.GUST_MODELS})
+    err = gust_case_errors(pred, {k: data.get(k) for k in GUST_MODELS})
     cases = data.get("cases")
     info = {}
     if cases is not None and len(cases):
@@ -292,7 +293,7 @@ def _gust_histories(page: H.Page, data: Mapping[str, Any]) -> None:
         c = info.get(cid)
         row: list[object] = [cid, _num(c["k"]) if c is not None and "k" in c else "-",
                              (f"{int(c['sign']):+d}" if c is not None and "sign" in c and pd.notna(c["sign"]) else "-")]
-        for name in plots.GUST_MODELS:
+        for name in GUST_MODELS:
             r = g[g["model"] == name]
             row += [_pct(r["dCL"].iloc[0]) if len(r) else "-", _pct(r["dCM"].iloc[0]) if len(r) else "-"]
         rows.append(row)

@@ -18,9 +18,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from svgpipe.models.names import GUST_MODELS
 from svgpipe.report.style import LABELS, SIGN_ALPHA, SOURCES, new_figure, placeholder
 
-GUST_MODELS: tuple[str, ...] = ("min_aic", "overfit")
 LPV_SOURCES: tuple[str, ...] = ("measured", "rom_lpv", "rom_lti", "rom_lti_era")
 MODEL_TITLES = {"min_aic": "min-AIC gust model", "overfit": "overfit gust model"}
 

@@ -50,3 +50,13 @@ def jsonable(obj: Any) -> Any:
     if isinstance(obj, complex | np.complexfloating):
         return [jsonable(obj.real), jsonable(obj.imag)]
     return obj
+
+
+def residual_cases(frame: pd.DataFrame, gust_model: str) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """(case_id, t from 0, p = u (rad), y = residual [dC_L, dC_M]) per SVG case, sorted by case id."""
+    rows = frame[frame["gust_model"] == gust_model]
+    out = []
+    for cid, g in iter_cases(rows):
+        t = g["t"].to_numpy(dtype=float)
+        out.append((cid, t - t[0], g["p"].to_numpy(dtype=float), g[["dCL_res", "dCM_res"]].to_numpy(dtype=float)))
+    return out

@@ -17,12 +17,11 @@ from pydantic import Field
 from svgpipe._version import __version__
 from svgpipe.errors import InputError
 from svgpipe.models.equations import gust_model_equations, lpv_equations
+from svgpipe.models.names import GUST_MODEL_FILES, LPV_MODEL_FILES
 from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.registry import Params, StageContext, stage
 
 INDEX_SCHEMA = "svgpipe.model-index/1"
-GUST_MODELS = {"min_aic": "gust_min_aic", "overfit": "gust_overfit"}
-LPV_MODELS = {"lpv_min_aic": "svg_lpv_min_aic", "lpv_overfit": "svg_lpv_overfit"}
 
 
 class ExportParams(Params):
@@ -115,7 +114,8 @@ def _lpv_entry(key: str, name: str, model: dict[str, Any], sha: str | None) -> d
     },
     outputs=(
         "models:index.json",
-        *(f"models:{n}.{ext}" for n in (*GUST_MODELS.values(), *LPV_MODELS.values()) for ext in ("txt", "tex")),
+        *(f"models:{n}.{ext}" for n in (*GUST_MODEL_FILES.values(), *LPV_MODEL_FILES.values())
+          for ext in ("txt", "tex")),
     ),
     params=ExportParams,
     uses=("provenance",),
@@ -128,7 +128,7 @@ def export_stage(inputs: dict[str, Any], params: ExportParams, ctx: StageContext
         ctx.warn("no run provenance available (config hash, data hash): models/index.json lists model hashes only")
     out: dict[str, Any] = {}
     entries = []
-    for key, name in GUST_MODELS.items():
+    for key, name in GUST_MODEL_FILES.items():
         model = inputs[key]
         try:
             eq = gust_model_equations(model["states"], model["terms"], model["coefficients"], name=name,
@@ -138,7 +138,7 @@ def export_stage(inputs: dict[str, Any], params: ExportParams, ctx: StageContext
         out[f"models:{name}.txt"] = eq.text
         out[f"models:{name}.tex"] = eq.latex
         entries.append(_gust_entry(key, name, model, hashes.get(key)))
-    for key, name in LPV_MODELS.items():
+    for key, name in LPV_MODEL_FILES.items():
         model = inputs[key]
         try:
             lpv = lpv_from_dict({k: model[k] for k in MATRIX_KEYS})

@@ -21,13 +21,12 @@ from svgpipe.ident.aic import nrmse
 from svgpipe.ident.lpv_fit import fit_lpv, sweep_states, sweep_table
 from svgpipe.models.gust_file import gust_model_from_dict
 from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
+from svgpipe.models.names import GUST_MODELS
 from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, simulate_lpv
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import iter_cases, jsonable
-from svgpipe.stages.lti import residual_cases
-from svgpipe.stages.residuals import GUST_MODELS
+from svgpipe.stages.common import iter_cases, jsonable, residual_cases
 from svgpipe.stages.settings import reference_of, structure_of
 
 

@@ -10,15 +10,14 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-import numpy as np
 import pandas as pd
 from pydantic import Field
 
 from svgpipe.ident.lti import fit_lti, simulate_lti
 from svgpipe.ident.static_nl import static_nonlinearity_checks, summary_table
+from svgpipe.models.names import GUST_MODELS
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import iter_cases, jsonable
-from svgpipe.stages.residuals import GUST_MODELS
+from svgpipe.stages.common import jsonable, residual_cases
 
 
 class LtiParams(Params):
@@ -32,16 +31,6 @@ class LtiParams(Params):
     Hammerstein/Wiener fits"""
     static_nl_states: int = Field(2, ge=1, le=6)
     """states of the linear part of the Hammerstein and Wiener checks"""
-
-
-def residual_cases(frame: pd.DataFrame, gust_model: str) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
-    """(case_id, t from 0, p = u (rad), y = residual [dC_L, dC_M]) per SVG case, sorted by case id."""
-    rows = frame[frame["gust_model"] == gust_model]
-    out = []
-    for cid, g in iter_cases(rows):
-        t = g["t"].to_numpy(dtype=float)
-        out.append((cid, t - t[0], g["p"].to_numpy(dtype=float), g[["dCL_res", "dCM_res"]].to_numpy(dtype=float)))
-    return out
 
 
 @stage(

@@ -16,13 +16,12 @@ import pandas as pd
 
 from svgpipe.errors import InputError
 from svgpipe.models.gust_file import gust_model_from_dict
+from svgpipe.models.names import GUST_MODELS
 from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import case_forcing, iter_cases
 from svgpipe.stages.settings import reference_of
-
-GUST_MODELS = ("min_aic", "overfit")
 
 
 class ResidualsParams(Params):

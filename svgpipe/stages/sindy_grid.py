@@ -14,17 +14,21 @@ from __future__ import annotations
 from typing import Any, Literal
 
 import numpy as np
-import pandas as pd
 from pydantic import Field, model_validator
 
 from svgpipe.errors import InputError
-from svgpipe.ident.aic import nrmse
 from svgpipe.ident.cv import stratified_case_folds
-from svgpipe.ident.grid import AllDivergedError, CoupledRomSimulator, EvalCase, SelectedModel, sindy_grid
+from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase
 from svgpipe.ident.library import TARGETS
+from svgpipe.ident.selection import (
+    AllDivergedError,
+    SelectedModel,
+    prediction_table,
+    report_tables,
+    sindy_grid,
+)
 from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES
-from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import GustModel
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import (
@@ -172,41 +176,12 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
 
     # -- predictions of both selected models on every case, and their per-case errors
     models = {"min_aic": outcome.min_aic, "overfit": outcome.overfit}
-    coef = np.stack([m.coefficients * m.support for m in models.values()])
-    forcings = [eval_cases[c].forcing for c in all_ids]
-    sim = coupled_rom(terms, coef, forcings, structure=structure, ref=ref, mode=mode)
-    rows, per_case = [], {name: {} for name in models}
-    for j, cid in enumerate(all_ids):
-        meas = measured[cid]
-        t = meas["t"].to_numpy(dtype=float)
-        n = len(t)
-        rows.append(pd.DataFrame({"case_id": cid, "model": "measured", "t": t,
-                                  "dCL": meas["dCL"].to_numpy(), "dCM": meas["dCM"].to_numpy(),
-                                  "dCL_dot": meas["dCL_dot"].to_numpy(), "dCM_dot": meas["dCM_dot"].to_numpy()}))
-        for i, name in enumerate(models):
-            cl, cm = sim.dCL[i, j, :n], sim.dCM[i, j, :n]
-            rows.append(pd.DataFrame({"case_id": cid, "model": name, "t": t, "dCL": cl, "dCM": cm,
-                                      "dCL_dot": np.gradient(cl, t), "dCM_dot": np.gradient(cm, t)}))
-            per_case[name][cid] = {"dCL": nrmse(meas["dCL"].to_numpy(), cl),
-                                   "dCM": nrmse(meas["dCM"].to_numpy(), cm),
-                                   "held_out": cid in params.holdout}
-    predictions = pd.concat(rows, ignore_index=True)
-    predictions["held_out"] = predictions["case_id"].isin(params.holdout)
-
-    # -- tables in the report's vocabulary
-    table = outcome.table.copy()
-    same = table["threshold_CL"] == table["threshold_CM"]
-    table["threshold"] = np.where(same, table["threshold_CL"], np.nan)
-    table["support"] = "dCL: " + table["support_CL"] + " | dCM: " + table["support_CM"]
-    summary = outcome.summary.drop(columns=[c for c in outcome.summary.columns if c.startswith("_")])
-    summary["threshold"] = np.where(summary["threshold_CL"] == summary["threshold_CM"],
-                                    summary["threshold_CL"], np.nan)
-    summary = summary.rename(columns={"delta_mean_aic": "delta_aic", "mean_d": "d"})
+    shown = [EvalCase(cid, rows["t"].to_numpy(dtype=float), eval_cases[cid].x, eval_cases[cid].forcing)
+             for cid, rows in measured.items()]
+    x_dot = {cid: rows[["dCL_dot", "dCM_dot"]].to_numpy(dtype=float) for cid, rows in measured.items()}
+    predictions, per_case = prediction_table(models, shown, x_dot, simulator, params.holdout)
+    table, summary = report_tables(outcome)
     hyper = outcome.min_aic.hyperparameters
-    summary["selected"] = ((summary["normalize"] == hyper["normalize_columns"])
-                           & (summary["alpha"] == hyper["alpha"])
-                           & (summary["threshold_CL"] == hyper["threshold_CL"])
-                           & (summary["threshold_CM"] == hyper["threshold_CM"]))
     provenance = ctx.globals.get("provenance", {})
     common = {"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
               "svgpipe_version": provenance.get("svgpipe_version"), "cases": case_ids,

@@ -1,29 +1,21 @@
 """Stage ``steady``: subtract the steady loads C_L^0, C_M^0 and write the deltas dCL, dCM.
 
-Config section ``steady`` (``source`` picks one of three ways to get C_L^0, C_M^0):
-
-- ``source: values`` with ``values: {CL: 0.476, CM: -0.0171}``: the same values for every case;
-- ``source: steady-case``: the mean over the last ``last_fraction`` (default 0.25) of the samples of
-  the ``kind: steady`` case (``case: <id>`` when there are several), for every case;
-- ``source: window`` with ``window: [t0, t1]`` (s): per case, the mean over that flow-time window;
-  or ``window: auto`` (default): per case, the mean over the samples before its gust front
-  (t < gust_t0); a case without a gust then needs an explicit window.
-
-The deltas table drops ``kind: steady`` cases. ``steady.json`` records the values used per case.
+Config section ``steady``: ``source`` picks how C_L^0, C_M^0 are obtained (``values``, ``steady-case`` or
+``window``; the rules are in :mod:`svgpipe.ident.steady_loads`). The deltas table drops ``kind: steady``
+cases. ``steady.json`` records the values used per case.
 """
 
 from __future__ import annotations
 
 from typing import Any, Literal
 
-import numpy as np
 import pandas as pd
 from pydantic import Field, model_validator
 
-from svgpipe.errors import InputError
+from svgpipe.ident.steady_loads import CaseLoads, SteadyRule, steady_values
 from svgpipe.pipeline.registry import Params, StageContext, stage
 
-__all__ = ["SteadyParams", "steady", "steady_values"]
+__all__ = ["SteadyParams", "steady"]
 
 
 class SteadyParams(Params):
@@ -50,84 +42,17 @@ class SteadyParams(Params):
         return self
 
 
-def _mean(
-    t: np.ndarray, cl: np.ndarray, cm: np.ndarray, sel: np.ndarray, what: str, min_samples: int
-) -> dict[str, Any]:
-    n = int(sel.sum())
-    if n < min_samples:
-        raise InputError(
-            f"{what}: only {n} samples to average the steady loads over (need {min_samples})",
-            key="steady.window",
-        )
-    return {
-        "CL0": float(np.mean(cl[sel])),
-        "CM0": float(np.mean(cm[sel])),
-        "n": n,
-        "t_range": [float(t[sel][0]), float(t[sel][-1])],
-    }
-
-
-def steady_values(
-    timeseries: pd.DataFrame, cases: pd.DataFrame, params: SteadyParams
-) -> dict[str, dict[str, Any]]:
-    """C_L^0, C_M^0 per case id (see module doc), each with how it was obtained."""
-    groups = {cid: g for cid, g in timeseries.groupby("case_id", sort=False)}
-    out: dict[str, dict[str, Any]] = {}
-    if params.source == "values":
-        assert params.values is not None
-        v = {"CL0": float(params.values["CL"]), "CM0": float(params.values["CM"]), "from": "values"}
-        return {cid: dict(v) for cid in groups}
-    if params.source == "steady-case":
-        steady_ids = cases.loc[cases["kind"] == "steady", "case_id"].tolist()
-        if params.case is not None:
-            if params.case not in steady_ids:
-                raise InputError(
-                    f"{params.case!r} is not a kind: steady case (steady cases: {steady_ids})",
-                    key="steady.case",
-                )
-            cid = params.case
-        elif len(steady_ids) == 1:
-            cid = steady_ids[0]
-        else:
-            raise InputError(
-                f"source: steady-case needs exactly one kind: steady case, found {steady_ids}; "
-                "name one with steady.case",
-                key="steady.source",
-            )
-        g = groups[cid]
-        t = g["t"].to_numpy()
-        n = len(t)
-        sel = np.zeros(n, dtype=bool)
-        sel[n - max(1, int(round(params.last_fraction * n))) :] = True
-        v = _mean(t, g["CL"].to_numpy(), g["CM"].to_numpy(), sel, f"steady case {cid!r}", params.min_samples)
-        v["from"] = f"steady case {cid} (last {params.last_fraction:g} of its samples)"
-        return {c: dict(v) for c in groups}
-    t0_of = dict(zip(cases["case_id"], cases["gust_t0"], strict=True))
-    amp_of = dict(zip(cases["case_id"], cases["gust_amplitude"], strict=True))
-    kind_of = dict(zip(cases["case_id"], cases["kind"], strict=True))
-    for cid, g in groups.items():
-        if kind_of.get(cid) == "steady":
-            continue  # dropped from the deltas; it has no gust front to window on
-        t = g["t"].to_numpy()
-        if params.window == "auto":
-            t0 = t0_of.get(cid, np.nan)
-            if not amp_of.get(cid, 0.0) or not np.isfinite(t0):
-                raise InputError(
-                    f"case {cid!r} has no gust front for window: auto; give steady.window [t0, t1] "
-                    "or use source: values / steady-case",
-                    key="steady.window",
-                )
-            sel = t < t0
-            what = f"case {cid!r}, window before the gust front t < {t0:g} s"
-            how = f"pre-gust window t < {t0:g} s"
-        else:
-            lo, hi = params.window
-            sel = (t >= lo) & (t <= hi)
-            what = f"case {cid!r}, window [{lo:g}, {hi:g}] s"
-            how = f"window [{lo:g}, {hi:g}] s"
-        v = _mean(t, g["CL"].to_numpy(), g["CM"].to_numpy(), sel, what, params.min_samples)
-        v["from"] = how
-        out[cid] = v
+def _case_loads(timeseries: pd.DataFrame, cases: pd.DataFrame) -> list[CaseLoads]:
+    """The per-case arrays of the timeseries table, in the table's order of first appearance."""
+    meta = cases.set_index("case_id")
+    out = []
+    for cid, g in timeseries.groupby("case_id", sort=False):
+        row = meta.loc[cid] if cid in meta.index else None
+        out.append(CaseLoads(
+            case_id=str(cid), kind=str(row["kind"]) if row is not None else "",
+            t=g["t"].to_numpy(), CL=g["CL"].to_numpy(), CM=g["CM"].to_numpy(),
+            gust_amplitude=float(row["gust_amplitude"]) if row is not None else 0.0,
+            gust_t0=float(row["gust_t0"]) if row is not None else float("nan")))
     return out
 
 
@@ -141,7 +66,8 @@ def steady(inputs: dict[str, Any], params: SteadyParams, ctx: StageContext) -> d
     """Subtract the steady loads: dCL = CL - C_L^0, dCM = CM - C_M^0 (kind: steady cases dropped)."""
     ts: pd.DataFrame = inputs["timeseries"]
     cases: pd.DataFrame = inputs["cases"]
-    values = steady_values(ts, cases, params)
+    rule = SteadyRule(**params.model_dump())
+    values = steady_values(_case_loads(ts, cases), rule)
     steady_ids = set(cases.loc[cases["kind"] == "steady", "case_id"])
     deltas = ts[~ts["case_id"].isin(steady_ids)].reset_index(drop=True)
     cl0 = deltas["case_id"].map({c: v["CL0"] for c, v in values.items()}).to_numpy(dtype=float)

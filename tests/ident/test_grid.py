@@ -11,22 +11,9 @@ import pytest
 
 from svgpipe.ident.aic import relative_errors
 from svgpipe.ident.cv import stratified_case_folds
-from svgpipe.ident.grid import (
-    AllDivergedError,
-    EvalCase,
-    GridModel,
-    GridResult,
-    ScoreTask,
-    case_lsq,
-    fold_lsq,
-    grid_points,
-    grid_table,
-    score_supports,
-    score_task,
-    sindy_grid,
-    stlsq_grid,
-    summary_table,
-)
+from svgpipe.ident.grid import GridModel, GridResult, case_lsq, fold_lsq, grid_points, stlsq_grid
+from svgpipe.ident.grid_scoring import EvalCase, ScoreTask, score_supports, score_task
+from svgpipe.ident.selection import AllDivergedError, grid_table, sindy_grid, summary_table
 from svgpipe.ident.stlsq import gram, refit_support, stlsq_gram
 
 TERMS = ("x1", "x2", "u1", "u2", "u3", "u4")
@@ -225,7 +212,7 @@ def test_diverging_model_gets_inf_and_is_reported():
     res = score_task(ScoreTask(0, 0, np.stack([unstable]), np.array([4]), (evals[ids[0]],), LinearSim()))
     assert res.aic_hat[0] == np.inf and res.diverged[0]
     # if everything diverged there is nothing to select
-    from svgpipe.ident.grid import best_point
+    from svgpipe.ident.selection import best_point
 
     with pytest.raises(AllDivergedError):
         best_point(summ.iloc[[1]])
@@ -298,7 +285,7 @@ def _eq14_dataset(dt=4e-3, ks=(0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)):
 def test_eq14_recovered_through_the_coupled_rom():
     """Ground truth: data generated from the paper's Eq. 14 by the coupled ROM (no noise), 16 gusts as in
     Table 4; the min-AIC model of the grid, scored by the same coupled ROM, has exactly Eq. 14's support."""
-    from svgpipe.ident.grid import CoupledRomSimulator
+    from svgpipe.ident.grid_scoring import CoupledRomSimulator
 
     terms, xi, features, evals, ids, signs, ks, structure, ref = _eq14_dataset()
     folds = stratified_case_folds(ids, signs, ks)
@@ -313,7 +300,7 @@ def test_coupled_rom_task_survives_pickling():
     """Work items must travel to process pools / dask workers: same scores after a pickle round trip."""
     import pickle
 
-    from svgpipe.ident.grid import CoupledRomSimulator
+    from svgpipe.ident.grid_scoring import CoupledRomSimulator
 
     terms, xi, features, evals, ids, *_, structure, ref = _eq14_dataset(dt=4e-3, ks=(0.4,))
     sim = CoupledRomSimulator(tuple(terms), structure, ref)

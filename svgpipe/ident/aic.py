@@ -102,3 +102,13 @@ def nrmse(y: ArrayLike, yhat: ArrayLike) -> float:
         return float("inf")
     den = float(np.sum(y**2))
     return float(np.sqrt(np.sum((y - yhat) ** 2) / den)) if den > 0 else float("nan")
+
+
+def nrmse_per_column(y: ArrayLike, yhat: ArrayLike) -> NDArray[np.float64]:
+    """:func:`nrmse` of each column of (n_t, n_y) signals (a 1-D signal is one column): an array (n_y,).
+    A column with a non-finite prediction gets inf; an identically zero y column gets NaN."""
+    from svgpipe.ident.series import as_columns
+
+    y, yhat = as_columns(y), as_columns(yhat)
+    return np.array([nrmse(y[:, j], yhat[:, j]) for j in range(y.shape[1])])
+

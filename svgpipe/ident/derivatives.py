@@ -36,7 +36,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DerivativeMethod", "parse_method", "spectral_derivative", "time_derivative", "uniform_dt"]
+from svgpipe.ident.series import uniform_dt
+
+__all__ = ["DerivativeMethod", "parse_method", "spectral_derivative", "time_derivative"]
 
 METHODS = ("finite-difference", "savitzky-golay", "spectral")
 
@@ -112,15 +114,6 @@ _HAS_D = ("FiniteDifference", "SmoothedFiniteDifference", "SpectralDerivative") 
 def _library_has_d(name: str) -> bool:
     lib, _, cls = name.partition(":")
     return lib == "pysindy" and cls in _HAS_D
-
-
-def uniform_dt(t: np.ndarray, rtol: float = 1e-6) -> float | None:
-    """The time step if ``t`` (s) is uniform within ``rtol``, else None."""
-    d = np.diff(np.asarray(t, dtype=float))
-    if len(d) == 0:
-        return None
-    dt = float(np.mean(d))
-    return dt if np.all(np.abs(d - dt) <= rtol * abs(dt)) else None
 
 
 def _end_curvature(x: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:

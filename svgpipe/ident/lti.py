@@ -27,23 +27,18 @@ from typing import Literal
 
 import numpy as np
 
+from svgpipe.ident.aic import nrmse_per_column
+from svgpipe.ident.series import as_columns, uniform_dt
 from svgpipe.physics.lpv import LpvModel, simulate_lpv
 
 Hold = Literal["foh", "zoh", "impulse"]
 Case = tuple[np.ndarray, np.ndarray, np.ndarray]  # (t, u, y)
 
 
-def _as_2d(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    return a[:, None] if a.ndim == 1 else a
-
-
-def uniform_dt(t: np.ndarray, rtol: float = 1e-6) -> float:
+def _uniform_dt(t: np.ndarray) -> float:
     """The sample step of a uniform time grid t (s); ValueError if the grid is not uniform."""
-    t = np.asarray(t, dtype=float)
-    h = np.diff(t)
-    dt = float(np.mean(h))
-    if len(h) == 0 or np.max(np.abs(h - dt)) > rtol * max(dt, 1e-300) + 1e-12:
+    dt = uniform_dt(t)
+    if dt is None:
         raise ValueError("the LTI fit needs a uniform time grid")
     return dt
 
@@ -65,7 +60,7 @@ def okid_markov(
     """
     rows_phi, rows_y = [], []
     for u, y in records:
-        u, y = _as_2d(u), _as_2d(y)
+        u, y = as_columns(u), as_columns(y)
         n_t = len(u)
         cols = [u]
         for j in range(1, n_observer + 1):
@@ -78,7 +73,7 @@ def okid_markov(
         rows_y.append(y)
     Phi = np.vstack(rows_phi)
     Y = np.vstack(rows_y)
-    n_u = _as_2d(records[0][0]).shape[1]
+    n_u = as_columns(records[0][0]).shape[1]
     n_y = Y.shape[1]
     if ridge > 0:
         scale = np.sqrt(np.mean(Phi**2, axis=0)) + 1e-300
@@ -234,9 +229,9 @@ def refine_bd(
     n = A.shape[0]
     n_y = C.shape[0]
     blocks, targets = [], []
-    n_u = _as_2d(cases[0][1]).shape[1]
+    n_u = as_columns(cases[0][1]).shape[1]
     for t, u, y in cases:
-        u2, y2 = _as_2d(u), _as_2d(y)
+        u2, y2 = as_columns(u), as_columns(y)
         cols = []
         for j in range(n_u):
             for i in range(n):
@@ -274,15 +269,9 @@ class ResponseMismatch:
     lag_s: np.ndarray
 
 
-def nrmse(y: np.ndarray, yhat: np.ndarray) -> np.ndarray:
-    """Per-column sqrt(sum |y - yhat|^2 / sum |y|^2) on a uniform grid."""
-    y, yhat = _as_2d(y), _as_2d(yhat)
-    return np.sqrt(np.sum((y - yhat) ** 2, axis=0) / np.maximum(np.sum(y**2, axis=0), 1e-300))
-
-
 def response_mismatch(t: np.ndarray, y: np.ndarray, yhat: np.ndarray) -> ResponseMismatch:
     """NRMSE, amplitude ratio and lag of a model response yhat against data y (both (n_t, n_y), t in s)."""
-    y, yhat = _as_2d(y), _as_2d(yhat)
+    y, yhat = as_columns(y), as_columns(yhat)
     dt = float(np.mean(np.diff(t)))
     import scipy.signal  # lazy: ~0.4 s of CLI start-up
 
@@ -297,7 +286,7 @@ def response_mismatch(t: np.ndarray, y: np.ndarray, yhat: np.ndarray) -> Respons
             frac = 0.5 * (c[k - 1] - c[k + 1]) / den if den != 0 else 0.0
         lag_s.append((lags[k] + frac) * dt)
         amp.append(np.max(np.abs(yhat[:, o])) / max(np.max(np.abs(y[:, o])), 1e-300))
-    return ResponseMismatch(nrmse(y, yhat), np.array(amp), np.array(lag_s))
+    return ResponseMismatch(nrmse_per_column(y, yhat), np.array(amp), np.array(lag_s))
 
 
 # --------------------------------------------------------------------------------------------------
@@ -325,7 +314,7 @@ class LtiFit:
 
 def aic_of_fit(cases_y: Sequence[np.ndarray], cases_yhat: Sequence[np.ndarray], n_params: int) -> float:
     """Eq.-11 form: 2 log( mean over cases and outputs of int |y - yhat|^2 / int |y|^2 ) + 2 d."""
-    ratios = [nrmse(y, yh) ** 2 for y, yh in zip(cases_y, cases_yhat, strict=True)]
+    ratios = [nrmse_per_column(y, yh) ** 2 for y, yh in zip(cases_y, cases_yhat, strict=True)]
     return float(2.0 * np.log(np.mean(np.concatenate(ratios))) + 2.0 * n_params)
 
 
@@ -336,7 +325,7 @@ def lti_n_params(n_x: int, n_u: int, n_y: int) -> int:
 
 
 def _decimated(cases: Sequence[Case], decimate: int) -> list[tuple[np.ndarray, np.ndarray]]:
-    return [(_as_2d(u)[::decimate], _as_2d(y)[::decimate]) for _, u, y in cases]
+    return [(as_columns(u)[::decimate], as_columns(y)[::decimate]) for _, u, y in cases]
 
 
 def fit_lti(
@@ -359,15 +348,15 @@ def fit_lti(
     it breaks the linear-between-samples assumption of the FOH map, so the poles are then biased (10% for a
     pole at 45/s with k = 2 and dt = 1 ms in tests/ident/test_lti.py): keep 1 unless the grid is very fine.
     """
-    dt = uniform_dt(cases[0][0])
+    dt = _uniform_dt(cases[0][0])
     for t, _, _ in cases[1:]:
-        if abs(uniform_dt(t) - dt) > 1e-9 * dt:
+        if abs(_uniform_dt(t) - dt) > 1e-9 * dt:
             raise ValueError("all cases must share one sample step")
     markov = okid_markov(_decimated(cases, decimate), n_observer, n_markov)
     dtd = dt * decimate
     size = (n_markov) // 2
-    n_u = _as_2d(cases[0][1]).shape[1]
-    n_y = _as_2d(cases[0][2]).shape[1]
+    n_u = as_columns(cases[0][1]).shape[1]
+    n_y = as_columns(cases[0][2]).shape[1]
 
     def build(r: int | None) -> tuple[LtiFit, float]:
         res = era(markov, dtd, r, hold=hold, sv_rel_tol=sv_rel_tol, max_order=max_order, hankel_size=size)
@@ -375,8 +364,8 @@ def fit_lti(
         if refine:
             B, D = refine_bd(A, C, cases)
         yhat = [simulate_lti(A, B, C, D, t, u) for t, u, _ in cases]
-        mism = tuple(response_mismatch(t, _as_2d(y), yh) for (t, _, y), yh in zip(cases, yhat, strict=True))
-        aic = aic_of_fit([_as_2d(y) for _, _, y in cases], yhat, lti_n_params(res.order, n_u, n_y))
+        mism = tuple(response_mismatch(t, as_columns(y), yh) for (t, _, y), yh in zip(cases, yhat, strict=True))
+        aic = aic_of_fit([as_columns(y) for _, _, y in cases], yhat, lti_n_params(res.order, n_u, n_y))
         return LtiFit(A, B, C, D, res.order, res.hankel_sv, mism, aic), aic
 
     if order == "aic":

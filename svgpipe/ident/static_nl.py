@@ -27,6 +27,7 @@ from typing import Literal
 
 import numpy as np
 
+from svgpipe.ident.aic import nrmse_per_column
 from svgpipe.ident.lpv_fit import (
     CompanionStructure,
     candidate_poles,
@@ -34,6 +35,7 @@ from svgpipe.ident.lpv_fit import (
     matrix_with_poles,
     single_threaded_blas,
 )
+from svgpipe.ident.series import as_columns
 from svgpipe.physics.lpv import LpvModel, simulate_lpv
 
 Case = tuple[np.ndarray, np.ndarray, np.ndarray]  # (t, u, y)
@@ -76,7 +78,7 @@ class StaticNlFit:
 
 class _Engine:
     def __init__(self, cases: Sequence[Case], structure: CompanionStructure) -> None:
-        self.cases = [(np.asarray(t, float), np.asarray(u, float).reshape(-1), _as_2d(y)) for t, u, y in cases]
+        self.cases = [(np.asarray(t, float), np.asarray(u, float).reshape(-1), as_columns(y)) for t, u, y in cases]
         self.structure = structure
         self.n = structure.n_states
         self.n_y = self.cases[0][2].shape[1]
@@ -122,20 +124,10 @@ class _Engine:
         )
 
     def nrmse(self, yhats: list[np.ndarray]) -> np.ndarray:
-        return np.array(
-            [
-                np.sqrt(np.sum((yh - y) ** 2, axis=0) / np.maximum(np.sum(y**2, axis=0), 1e-300))
-                for yh, (*_, y) in zip(yhats, self.cases, strict=True)
-            ]
-        )
+        return np.array([nrmse_per_column(y, yh) for yh, (*_, y) in zip(yhats, self.cases, strict=True)])
 
     def poles(self, theta_p: np.ndarray) -> np.ndarray:
         return np.sort_complex(np.linalg.eigvals(self.structure.a0_b0(theta_p)[0]))
-
-
-def _as_2d(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    return a[:, None] if a.ndim == 1 else a
 
 
 def _aic(err: np.ndarray, d: int) -> float:

@@ -41,10 +41,6 @@ from svgpipe.report.style import png_bytes, style
 
 #: artifact name -> input reference (``<stage>/<file>``) of everything the report reads
 REPORT_STAGE = "report"
-#: the order of the stage table (the gust-svg pipeline); other stages follow alphabetically. The manifest on
-#: disk has its stages sorted by name, the one handed to the stage in run order: this makes both agree.
-STAGE_ORDER = ("ingest", "steady", "differentiate", "library", "sindy-grid", "residuals", "lti", "lpv", "export",
-               "report")
 
 
 
@@ -379,7 +375,8 @@ def _run_log(page: H.Page, manifest: Mapping[str, Any] | None) -> None:
         parts.append(H.para("No run manifest available (timings and warnings unknown).", "warn"))
         return
     rows, warn_rows, note_rows = [], [], []
-    order = {name: i for i, name in enumerate(STAGE_ORDER)}
+    # the run's stage order (the manifest's "order": its pipeline); stages not in it follow by name
+    order = {name: i for i, name in enumerate((manifest or {}).get("order") or ())}
     for name, entry in sorted(stages.items(), key=lambda kv: (order.get(kv[0], len(order)), kv[0])):
         if name == REPORT_STAGE:
             continue

@@ -6,7 +6,8 @@ import numpy as np
 import pysindy as ps
 import pytest
 
-from svgpipe.ident.derivatives import parse_method, spectral_derivative, time_derivative, uniform_dt
+from svgpipe.ident.derivatives import parse_method, spectral_derivative, time_derivative
+from svgpipe.ident.series import uniform_dt
 
 T = np.linspace(20.0, 22.0, 2001)
 X = np.column_stack([0.01 * np.sin(3 * T), np.cos(2 * T)])

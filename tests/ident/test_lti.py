@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy.signal import cont2discrete
 
-from svgpipe.ident.lti import d2c, era, fit_lti, nrmse, okid_markov, response_mismatch, simulate_lti
+from svgpipe.ident.aic import nrmse_per_column as nrmse
+from svgpipe.ident.lti import d2c, era, fit_lti, okid_markov, response_mismatch, simulate_lti
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 

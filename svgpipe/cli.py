@@ -1,57 +1,81 @@
 """The ``svgpipe`` command line (Typer). Each command parses arguments and delegates; no logic here.
 
-Bad input ends with one line ``error: ...`` naming the file, line or key, and exit code 2.
-``--debug`` shows the traceback instead.
+Bad input ends with one line ``error: ...`` naming the file, line or key, and exit code 2; an internal
+error (a bug of ours inside a stage) with one line naming the stage, and exit code 1. ``--debug`` adds the
+traceback; the exit codes stay the same.
 """
 
 from __future__ import annotations
 
 import sys
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from svgpipe.errors import SvgpipeError
+from svgpipe._version import __version__
+from svgpipe.errors import StageError, SvgpipeError
 
 app = typer.Typer(
     help="Interpretable reduced-order models (SINDYc + LPV) of wing-gust and SVG loads from CFD histories.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
 Debug = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
 
 
+def _version(value: bool) -> None:
+    if value:
+        print(f"svgpipe {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """Interpretable reduced-order models (SINDYc + LPV) of wing-gust and SVG loads from CFD histories."""
+
+
 def _guard(debug: bool, func: Callable[[], Any]) -> Any:
-    """Run ``func``; user errors become one line on stderr and exit code 2."""
+    """Run ``func``; a user error becomes one line and exit code 2, an internal error one line and exit code 1
+    (with ``--debug`` the traceback is printed first; the exit codes are the same)."""
     try:
         return func()
     except SvgpipeError as exc:
         if debug:
-            raise
+            traceback.print_exc()
         print(f"error: {exc}", file=sys.stderr)
         raise typer.Exit(2) from None
     except KeyboardInterrupt:
         print("interrupted; the next run continues from the last complete stage", file=sys.stderr)
         raise typer.Exit(130) from None
+    except typer.Exit:
+        raise
+    except Exception as exc:  # a bug of ours: one line, the traceback only with --debug
+        if debug:
+            traceback.print_exc()
+        message = str(exc) if isinstance(exc, StageError) else f"internal error: {type(exc).__name__}: {exc}"
+        print(f"error: {message} (a bug in svgpipe; --debug shows the traceback)", file=sys.stderr)
+        raise typer.Exit(1) from None
 
 
 @app.command()
 def run(
-    config: Annotated[Path, typer.Argument(help="Run config (YAML).")],
-    until: Annotated[str | None, typer.Option(help="Run the stages up to and including STAGE.")] = None,
-    only: Annotated[str | None, typer.Option(help="Run only STAGE (its inputs must exist).")] = None,
-    force: Annotated[
-        str | None,
-        typer.Option(
-            "--force",
-            flag_value="all",
-            metavar="[STAGE]",
-            help="Rerun STAGE (or, without a value, every stage) even if cached.",
-        ),
+    config: Annotated[Path, typer.Argument(metavar="CONFIG", help="Run config (YAML).")],
+    until: Annotated[str | None, typer.Option(metavar="STAGE", help="Run the stages up to and including STAGE.")] = None,
+    only: Annotated[str | None, typer.Option(metavar="STAGE", help="Run only STAGE (its inputs must exist).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Rerun every selected stage even if cached.")] = False,
+    force_stage: Annotated[
+        list[str] | None,
+        typer.Option("--force-stage", metavar="STAGE", help="Rerun STAGE even if cached (repeatable)."),
     ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Show what would run and why; write nothing.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print warnings and errors only.")] = False,
@@ -65,14 +89,15 @@ def run(
         from svgpipe.pipeline.runner import Runner
 
         cfg = load_config(config)
-        Runner(cfg, Reporter(quiet=quiet)).run(until=until, only=only, force=force, dry_run=dry_run)
+        Runner(cfg, Reporter(quiet=quiet)).run(until=until, only=only, force=force, force_stages=force_stage or (),
+                                               dry_run=dry_run)
 
     _guard(debug, go)
 
 
 @app.command()
 def inspect(
-    run_dir: Annotated[Path, typer.Argument(help="A run's output folder (holding manifest.json).")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder (holding manifest.json).")],
     debug: Debug = False,
 ) -> None:
     """Show a run's stages: status, hashes, timings, warnings and artifacts with row counts."""
@@ -102,8 +127,8 @@ def stages(debug: Debug = False) -> None:
 
 @app.command()
 def synth(
-    preset: Annotated[str, typer.Argument(help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
-    out_dir: Annotated[Path, typer.Argument(help="Folder to write the dataset into (must be empty or new).")],
+    preset: Annotated[str, typer.Argument(metavar="PRESET", help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
+    out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR", help="Folder to write the dataset into (must be empty or new).")],
     warts: Annotated[bool, typer.Option("--warts", help="Add real Fluent warts (restarts, junk rows, ...).")] = False,
     noise: Annotated[float, typer.Option(help="Gaussian noise (std) added to C_L and C_M.")] = 0.0,
     seed: Annotated[int, typer.Option(help="Seed of the noise.")] = 0,
@@ -138,7 +163,7 @@ def synth(
 
 @app.command()
 def simulate(
-    model: Annotated[Path, typer.Argument(help="A gust-model file (svgpipe.sindyc/1 JSON).")],
+    model: Annotated[Path, typer.Argument(metavar="MODEL", help="A gust-model file (svgpipe.sindyc/1 JSON).")],
     out: Annotated[Path, typer.Option("--out", help="Output table: .csv or .parquet.")],
     gust_k: Annotated[float | None, typer.Option("--gust-k", help="Gust reduced frequency k = pi b / H.")] = None,
     gust_sign: Annotated[str, typer.Option("--gust-sign", help="+ (up) or - (down).")] = "+",
@@ -170,7 +195,7 @@ def simulate(
 
 @app.command()
 def report(
-    run_dir: Annotated[Path, typer.Argument(help="A run's output folder.")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder.")],
     debug: Debug = False,
 ) -> None:
     """Regenerate a run's report (report/index.html and figures) from its artifacts, without recomputing."""

@@ -48,3 +48,15 @@ class InputError(SvgpipeError):
             parts.append(f"column '{self.column}'")
         prefix = ": ".join(parts)
         return f"{prefix}: {self.message}" if prefix else self.message
+
+
+class StageError(Exception):
+    """An unexpected exception inside a stage: a bug of ours, not the user's input (exit code 1).
+
+    The CLI prints one line naming the stage and the exception; ``--debug`` shows the traceback.
+    """
+
+    def __init__(self, stage: str, error: BaseException) -> None:
+        self.stage = stage
+        self.error = error
+        super().__init__(f"stage '{stage}' failed with an internal error: {type(error).__name__}: {error}")

@@ -1,13 +1,14 @@
 """Executors that map work items: ``local``, ``processes:N``, ``dask`` and ``dask:tcp://host:port``.
 
 Every executor returns results in the order of the items, so the choice of executor never
-changes a result (tests check this).
+changes a result (tests check this). :meth:`Executor.imap` yields them in that order as they are done,
+so that the run can show progress while a map runs.
 """
 
 from __future__ import annotations
 
 import multiprocessing
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -19,8 +20,12 @@ class Executor:
 
     name = "local"
 
+    def imap(self, func: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
+        """``func(item)`` for every item, yielded in item order as each is done."""
+        return (func(item) for item in items)
+
     def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
-        return [func(item) for item in items]
+        return list(self.imap(func, items))
 
     def close(self) -> None:
         pass
@@ -34,13 +39,13 @@ class ProcessExecutor(Executor):
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
-    def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+    def imap(self, func: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         if len(items) <= 1:
-            return [func(item) for item in items]
+            return (func(item) for item in items)
         if self._pool is None:
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx)
-        return list(self._pool.map(func, items))
+        return self._pool.map(func, items)  # submitted at once, yielded in order
 
     def close(self) -> None:
         if self._pool is not None:
@@ -74,12 +79,12 @@ class DaskExecutor(Executor):
                 self._client = Client(self._cluster)
         return self._client
 
-    def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
+    def imap(self, func: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         if not items:
-            return []
+            return iter(())
         client = self._ensure()
         futures = client.map(func, list(items), pure=False)
-        return client.gather(futures)
+        return (future.result() for future in futures)
 
     def close(self) -> None:
         if self._client is not None:

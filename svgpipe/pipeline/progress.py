@@ -46,13 +46,15 @@ class Reporter:
             yield from items
             return
         if self._console is not None:
-            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn
+            from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeElapsedColumn, TimeRemainingColumn
 
             with Progress(
                 "[progress.description]{task.description}",
                 BarColumn(),
                 MofNCompleteColumn(),
                 TimeElapsedColumn(),
+                "left",
+                TimeRemainingColumn(),
                 console=self._console,
                 transient=True,
             ) as bar:
@@ -67,7 +69,16 @@ class Reporter:
             yield item
             now = time.monotonic()
             if now - last > 5.0:  # a line every 5 s of a long loop, none for a quick one
-                print(f"  {desc}: {i}/{total if total else '?'}", file=sys.stderr, flush=True)
+                print(f"  {desc}: {i}/{total if total else '?'}{_time_left(now - start, i, total)}",
+                      file=sys.stderr, flush=True)
                 last = now
-        if time.monotonic() - start > 5.0:
-            print(f"  {desc}: {i}/{total if total else i} done", file=sys.stderr, flush=True)
+        elapsed = time.monotonic() - start
+        if elapsed > 5.0:
+            print(f"  {desc}: {i}/{total if total else i} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
+
+
+def _time_left(elapsed: float, done: int, total: int | None) -> str:
+    """``", about 12 s left"`` from the mean time per item so far (empty when unknown)."""
+    if not total or done <= 0 or done >= total:
+        return ""
+    return f", about {elapsed / done * (total - done):.0f} s left"

@@ -15,7 +15,9 @@ A stage is registered with :func:`stage`::
 
 Inputs are named references ``"<stage>/<artifact>"`` to artifacts of earlier stages,
 or ``"source:data"`` for the dataset folder given by the config's ``data:`` key (passed
-as a :class:`pathlib.Path`). Outputs are file names: ``*.parquet`` takes a
+as a :class:`pathlib.Path`). A reference ending in ``?`` is optional: in a pipeline without
+that stage the input is ``None`` (e.g. ``export`` on a gust-only run has no LPV models).
+Outputs are file names: ``*.parquet`` takes a
 :class:`pandas.DataFrame`, ``*.json`` a JSON-able ``dict``, anything else ``bytes`` or
 ``str``. A name prefixed ``models:`` or ``report:`` is written under the run's
 ``models/`` or ``report/`` folder instead of ``artifacts/<stage>/``.
@@ -83,6 +85,11 @@ class Stage:
 
 
 REGISTRY: dict[str, Stage] = {}
+
+
+def input_ref(ref: str) -> tuple[str, bool]:
+    """``(reference, optional)`` of a declared input (optional ones end in ``?``)."""
+    return (ref[:-1], True) if ref.endswith("?") else (ref, False)
 
 
 def stage(

@@ -20,15 +20,15 @@ from typing import Any, TypeVar
 from pydantic import BaseModel
 
 from svgpipe._version import __version__
-from svgpipe.errors import InputError, SvgpipeError
+from svgpipe.errors import InputError, StageError, SvgpipeError
 from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
 from svgpipe.pipeline.hashing import hash_code, hash_file, hash_obj, hash_tree
-from svgpipe.pipeline.lock import run_lock
+from svgpipe.pipeline.lock import LOCK_NAME, run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
 from svgpipe.pipeline.progress import Reporter
-from svgpipe.pipeline.registry import Stage
+from svgpipe.pipeline.registry import Stage, input_ref
 from svgpipe.pipeline.spec import RunSpec
 
 T = TypeVar("T")
@@ -69,7 +69,8 @@ class RunContext:
         items = list(items)
         if label:
             self.reporter.info(f"  {self.stage}: {label}: {len(items)} work items on {self.executor.name}")
-        return self.executor.map(func, items)
+        done = self.executor.imap(func, items)
+        return list(self.reporter.progress(self.stage, done, len(items), label or "work items"))
 
 
 @dataclass(frozen=True)
@@ -119,7 +120,11 @@ class Runner:
                     self._source_hash = hash_tree(self.spec.data_dir)
                 hashes[name] = self._source_hash
                 continue
+            ref, optional = input_ref(ref)
             producer, _, artifact = ref.partition("/")
+            if optional and producer not in self.spec.pipeline.stage_names:
+                hashes[name] = "absent"  # an optional input no stage of this pipeline makes
+                continue
             entry = manifest["stages"].get(producer, {})
             out = entry.get("outputs", {}).get(artifact)
             if entry.get("status") != "done" or out is None:
@@ -208,36 +213,36 @@ class Runner:
         return hash_obj(self._hashed_globals(stage))
 
     # -- running ---------------------------------------------------------------------------
-    def run(self, *, until: str | None = None, only: str | None = None, force: str | None = None,
-            dry_run: bool = False) -> RunSummary:
-        """Run the selected stages. ``force`` is a stage name, or ``"all"``."""
+    def run(self, *, until: str | None = None, only: str | None = None, force: bool = False,
+            force_stages: Sequence[str] = (), dry_run: bool = False) -> RunSummary:
+        """Run the selected stages; ``force`` reruns every stage, ``force_stages`` the named ones."""
         stages = self._select(until, only)
-        if force not in (None, "all") and force not in [s.name for s in self.spec.pipeline.stages]:
-            raise SvgpipeError(f"--force {force}: no such stage in pipeline '{self.spec.pipeline.name}'")
+        names = list(self.spec.pipeline.stage_names)
+        for name in force_stages:
+            if name not in names:
+                raise SvgpipeError(f"--force-stage {name}: no such stage in pipeline '{self.spec.pipeline.name}' "
+                                   f"(stages: {', '.join(names)})")
+
+        def forced(stage: Stage) -> bool:
+            return force or stage.name in force_stages
+
         summary = RunSummary(self.run_dir)
         if dry_run:
-            manifest = load_manifest(self.run_dir)
-            for stage in stages:
-                try:
-                    plan = self.plan_stage(stage, manifest, force in ("all", stage.name))
-                    self.reporter.info(f"{stage.name:<14} {plan.status:<7} {plan.reason}")
-                except SvgpipeError:
-                    self.reporter.info(f"{stage.name:<14} {'run':<7} after its inputs are made")
-                    # later stages depend on this one: they will run too
-                    manifest = {**manifest, "stages": {k: v for k, v in manifest["stages"].items()
-                                                       if k != stage.name}}
+            self._dry_run(stages, forced)
             return summary
+        self._check_output_folder()
         with run_lock(self.run_dir):
             manifest = load_manifest(self.run_dir)
             manifest["config"] = str(self.spec.source)
             manifest["pipeline"] = self.spec.pipeline.name
             manifest["executor"] = self.spec.executor
-            manifest["order"] = [s.name for s in self.spec.pipeline.stages]
+            manifest["order"] = names
+            save_manifest(self.run_dir, manifest)  # marks the folder as a run directory from the start
             executor = make_executor(self.spec.executor)
             try:
                 t_run = time.perf_counter()
                 for stage in stages:
-                    plan = self.plan_stage(stage, manifest, force in ("all", stage.name))
+                    plan = self.plan_stage(stage, manifest, forced(stage))
                     if plan.status == "cached":
                         self.reporter.info(f"{stage.name:<14} cached")
                         summary.cached.append(stage.name)
@@ -245,17 +250,44 @@ class Runner:
                     self.reporter.info(f"{stage.name:<14} running ({plan.reason})")
                     self._run_stage(plan, manifest, executor)
                     summary.ran.append(stage.name)
+                report = self.run_dir / "report" / "index.html"
                 self.reporter.info(f"done in {time.perf_counter() - t_run:.2f} s: {len(summary.ran)} ran, "
-                                   f"{len(summary.cached)} cached -> {self.run_dir}")
+                                   f"{len(summary.cached)} cached -> "
+                                   + (f"{report}" if report.exists() else f"{self.run_dir}"))
             finally:
                 executor.close()
         return summary
 
+    def _dry_run(self, stages: list[Stage], forced: Callable[[Stage], bool]) -> None:
+        manifest = load_manifest(self.run_dir)
+        for stage in stages:
+            try:
+                plan = self.plan_stage(stage, manifest, forced(stage))
+                self.reporter.info(f"{stage.name:<14} {plan.status:<7} {plan.reason}")
+            except SvgpipeError:
+                self.reporter.info(f"{stage.name:<14} {'run':<7} after its inputs are made")
+                # later stages depend on this one: they will run too
+                manifest = {**manifest, "stages": {k: v for k, v in manifest["stages"].items() if k != stage.name}}
+
+    def _check_output_folder(self) -> None:
+        """The output folder is a run directory, or new, or empty, and not the data folder or inside it."""
+        out, data = self.run_dir.resolve(), self.spec.data_dir.resolve()
+        if out == data or data in out.parents:
+            raise InputError(f"the output folder {out} is inside the data folder {data}: runs must not write into "
+                             "the dataset", file=self.spec.source, key="output")
+        others = [p for p in out.iterdir() if p.name != LOCK_NAME] if out.is_dir() else []
+        if others and not (out / "manifest.json").exists():
+            raise InputError(f"the output folder {out} is not empty and not a svgpipe run directory (no "
+                             "manifest.json); choose a new or empty folder", file=self.spec.source, key="output")
+
     def _load_inputs(self, stage: Stage) -> dict[str, Any]:
         inputs: dict[str, Any] = {}
         for name, ref in stage.inputs.items():
+            ref, optional = input_ref(ref)
             if ref.startswith("source:"):
                 inputs[name] = self.spec.data_dir
+            elif optional and ref.partition("/")[0] not in self.spec.pipeline.stage_names:
+                inputs[name] = None
             else:
                 inputs[name] = store.load(store.artifact_path(self.run_dir, ref))
         return inputs
@@ -268,15 +300,20 @@ class Runner:
         started = time.perf_counter()
         try:
             outputs = stage.func(self._load_inputs(stage), self.spec.params[stage.name], ctx)
-        except InputError:
-            manifest["stages"][stage.name] = {"status": "failed", "warnings": ctx.warnings}
+            missing = set(stage.outputs) - set(outputs)
+            extra = set(outputs) - set(stage.outputs)
+            if missing or extra:
+                raise RuntimeError(f"outputs {sorted(outputs)} do not match the declared {sorted(stage.outputs)}")
+        except BaseException as exc:
+            # what a failed stage leaves: its manifest entry marked failed (with its warnings), no outputs
+            manifest["stages"][stage.name] = {"status": "failed", "warnings": ctx.warnings,
+                                              "error": f"{type(exc).__name__}: {exc}"}
             save_manifest(self.run_dir, manifest)
+            if isinstance(exc, SvgpipeError | KeyboardInterrupt):
+                raise
+            if isinstance(exc, Exception):
+                raise StageError(stage.name, exc) from exc
             raise
-        missing = set(stage.outputs) - set(outputs)
-        extra = set(outputs) - set(stage.outputs)
-        if missing or extra:
-            raise RuntimeError(f"stage {stage.name}: outputs {sorted(outputs)} do not match the declared "
-                               f"{sorted(stage.outputs)}")
         encoded = {name: store.encode(name, outputs[name]) for name in stage.outputs}
         records = {}
         for name, data in encoded.items():

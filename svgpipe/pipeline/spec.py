@@ -19,7 +19,7 @@ from typing import Any
 
 from svgpipe.errors import InputError
 from svgpipe.io.yaml_file import load_yaml, parse_yaml
-from svgpipe.pipeline.registry import REGISTRY, Params, Stage
+from svgpipe.pipeline.registry import REGISTRY, Params, Stage, input_ref
 
 BUILTIN_PACKAGE = "svgpipe.pipelines"
 
@@ -127,7 +127,10 @@ def load_pipeline(source: Path | str) -> PipelineSpec:
             raise InputError(f"unknown stage '{name}'" + suggest(str(name), list(REGISTRY)),
                              file=where, line=line, key=f"stages[{i}]")
         stage = REGISTRY[name]
-        for ref in stage.inputs.values():
+        for declared in stage.inputs.values():
+            ref, optional = input_ref(declared)
+            if optional and ref.partition("/")[0] not in [s.name for s in stages]:
+                continue  # an optional input this pipeline does not make: the stage gets None
             if not ref.startswith("source:") and ref not in produced:
                 raise InputError(f"stage '{name}' needs '{ref}', which no earlier stage makes",
                                  file=where, line=line, key=f"stages[{i}]")

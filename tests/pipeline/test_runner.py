@@ -70,7 +70,7 @@ def test_input_change_reruns_downstream(toy: Path) -> None:
 
 def test_same_input_bytes_upstream_rerun_keeps_downstream_cached(toy: Path) -> None:
     run(toy)
-    assert run(toy, force="toy-make").ran == ["toy-make"]
+    assert run(toy, force_stages=["toy-make"]).ran == ["toy-make"]
 
 
 def test_helper_module_change_invalidates_the_stage(toy: Path) -> None:

@@ -70,7 +70,8 @@ def _guard(debug: bool, func: Callable[[], Any]) -> Any:
 @app.command()
 def run(
     config: Annotated[Path, typer.Argument(metavar="CONFIG", help="Run config (YAML).")],
-    until: Annotated[str | None, typer.Option(metavar="STAGE", help="Run the stages up to and including STAGE.")] = None,
+    until: Annotated[str | None, typer.Option(metavar="STAGE",
+                                              help="Run the stages up to and including STAGE.")] = None,
     only: Annotated[str | None, typer.Option(metavar="STAGE", help="Run only STAGE (its inputs must exist).")] = None,
     force: Annotated[bool, typer.Option("--force", help="Rerun every selected stage even if cached.")] = False,
     force_stage: Annotated[
@@ -127,8 +128,10 @@ def stages(debug: Debug = False) -> None:
 
 @app.command()
 def synth(
-    preset: Annotated[str, typer.Argument(metavar="PRESET", help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
-    out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR", help="Folder to write the dataset into (must be empty or new).")],
+    preset: Annotated[str, typer.Argument(metavar="PRESET",
+                                          help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
+    out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR",
+                                            help="Folder to write the dataset into (must be empty or new).")],
     warts: Annotated[bool, typer.Option("--warts", help="Add real Fluent warts (restarts, junk rows, ...).")] = False,
     noise: Annotated[float, typer.Option(help="Gaussian noise (std) added to C_L and C_M.")] = 0.0,
     seed: Annotated[int, typer.Option(help="Seed of the noise.")] = 0,

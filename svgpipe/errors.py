@@ -60,3 +60,12 @@ class StageError(Exception):
         self.stage = stage
         self.error = error
         super().__init__(f"stage '{stage}' failed with an internal error: {type(error).__name__}: {error}")
+
+
+def excerpt(text: str | bytes, limit: int = 80) -> str:
+    """A short, printable quote of file content for an error message: non-printable characters escaped
+    (``repr`` style, so a binary file sends no control bytes to the terminal), cut to about ``limit``."""
+    if isinstance(text, bytes):
+        text = text.decode("utf-8", errors="backslashreplace")
+    quoted = repr(text[: limit + 1])
+    return quoted if len(text) <= limit else quoted[:-1] + "..." + quoted[-1]

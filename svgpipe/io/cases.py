@@ -22,7 +22,7 @@ import io
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from svgpipe.errors import InputError
+from svgpipe.errors import InputError, excerpt
 from svgpipe.io.numbers import parse_number
 from svgpipe.io.tables import FORMATS
 
@@ -71,6 +71,27 @@ def _number(text: str, *, file: Path, line: int, column: str) -> float | None:
     if value != value or value in (float("inf"), float("-inf")):
         raise InputError(f"{text!r} is not a finite number", file=file, line=line, column=column)
     return value
+
+
+def _case_files(folder: Path, field: str, table: Path, line: int) -> list[Path]:
+    """The case's files (``;``-separated paths relative to the dataset folder), each of which must exist and
+    resolve (symlinks followed) INSIDE the dataset folder: an absolute path, ``..`` or a link out is refused."""
+    names = [f.strip() for f in field.split(";") if f.strip()]
+    if not names:
+        raise InputError("no files given", file=table, line=line, column="files")
+    root = folder.resolve()
+    files = []
+    for f in names:
+        p = folder / f
+        real = p.resolve()
+        if real != root and root not in real.parents:
+            raise InputError(f"case file {excerpt(f)} is outside the dataset folder {root}: paths in the case table "
+                             "must stay inside it", file=table, line=line, column="files")
+        if not (real.is_file() or real.is_dir()):
+            raise InputError(f"case file {excerpt(f)} does not exist (looked in {folder})", file=table, line=line,
+                             column="files")
+        files.append(p)
+    return files
 
 
 def read_cases(folder: str | Path, name: str = "cases.csv") -> list[CaseRow]:
@@ -146,20 +167,7 @@ def read_cases(folder: str | Path, name: str = "cases.csv") -> list[CaseRow]:
                 raise InputError(
                     f"gust_H must be > 0, got {nums['gust_H']:g}", file=path, line=lineno, column="gust_H"
                 )
-        names = [f.strip() for f in rec["files"].split(";") if f.strip()]
-        if not names:
-            raise InputError("no files given", file=path, line=lineno, column="files")
-        files = []
-        for f in names:
-            p = folder / f
-            if not (p.is_file() or p.is_dir()):
-                raise InputError(
-                    f"case file {f!r} does not exist (looked in {folder})",
-                    file=path,
-                    line=lineno,
-                    column="files",
-                )
-            files.append(p)
+        files = _case_files(folder, rec["files"], path, lineno)
         fmts = [x.strip().lower() or "auto" for x in rec.get("format", "").split(";")]
         for x in fmts:
             if x not in FORMATS:

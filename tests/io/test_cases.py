@@ -87,3 +87,54 @@ def test_format_column_one_value_or_one_per_file_and_folders_allowed(tmp_path):
     with pytest.raises(InputError, match="3 formats for 2 files") as err:
         read_cases(tmp_path)
     assert err.value.line == 2 and err.value.column == "format"
+
+
+@pytest.mark.parametrize("name", ["../../../../etc/passwd", "/etc/passwd", "/dev/zero", "sub/../../outside.out"])
+def test_paths_outside_the_dataset_are_refused(tmp_path, name):
+    data = tmp_path / "data"
+    data.mkdir()
+    (tmp_path / "outside.out").write_text("secret\n")
+    d = _write(data, HEAD + f"g1,svg,{name},,,,0\n")
+    with pytest.raises(InputError) as err:
+        read_cases(d)
+    msg = str(err.value)
+    assert "cases.csv:2: column 'files': case file " in msg and "is outside the dataset folder" in msg
+    assert "secret" not in msg and "root:" not in msg  # nothing of the file is read or quoted
+
+
+def test_symlinks_are_followed_before_the_check(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    (tmp_path / "outside.out").write_text("x\n")
+    (data / "inside.out").write_text("x\n")
+    (data / "link_out.out").symlink_to(tmp_path / "outside.out")
+    (data / "link_in.out").symlink_to(data / "inside.out")
+    d = _write(data, HEAD + "g1,svg,link_in.out,,,,0\n", files=())
+    assert read_cases(d)[0].files == (data / "link_in.out",)
+    d = _write(data, HEAD + "g1,svg,link_out.out,,,,0\n", files=())
+    with pytest.raises(InputError, match="outside the dataset folder"):
+        read_cases(d)
+
+
+def test_binary_junk_in_a_file_name_is_quoted_escaped(tmp_path):
+    d = _write(tmp_path, HEAD + "g1,svg,\x1b[31mred\x07.out,,,,0\n")
+    with pytest.raises(InputError) as err:
+        read_cases(d)
+    msg = str(err.value)
+    assert "\x1b" not in msg and "\x07" not in msg and "\\x1b[31mred\\x07.out" in msg
+
+
+def test_the_cli_refuses_a_path_outside_with_exit_code_2(tmp_path):
+    from typer.testing import CliRunner
+
+    from svgpipe.cli import app
+
+    data = tmp_path / "data"
+    data.mkdir()
+    _write(data, HEAD + "g1,svg,../secret.out,,,,0\n")
+    (tmp_path / "secret.out").write_text("1 2 3\n")
+    (tmp_path / "c.yaml").write_text("pipeline: gust\ndata: data\noutput: run\n")
+    res = CliRunner().invoke(app, ["run", str(tmp_path / "c.yaml"), "-q"])
+    assert res.exit_code == 2
+    assert "cases.csv:2: column 'files': case file '../secret.out' is outside the dataset folder" in res.output
+    assert "Traceback" not in res.output

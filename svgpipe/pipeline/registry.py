@@ -20,7 +20,9 @@ that stage the input is ``None`` (e.g. ``export`` on a gust-only run has no LPV 
 Outputs are file names: ``*.parquet`` takes a
 :class:`pandas.DataFrame`, ``*.json`` a JSON-able ``dict``, anything else ``bytes`` or
 ``str``. A name prefixed ``models:`` or ``report:`` is written under the run's
-``models/`` or ``report/`` folder instead of ``artifacts/<stage>/``.
+``models/`` or ``report/`` folder instead of ``artifacts/<stage>/``. A declared output ending in
+``?`` is optional: the stage may leave it out of its result (it returns it under the name without
+``?``), and a stale copy from an earlier run is then removed.
 
 The runner, not the stage, loads inputs, writes outputs atomically, hashes, caches,
 times and logs. A stage never knows where files live; it talks to the run only through
@@ -83,12 +85,21 @@ class Stage:
     doc: str = ""
     module: str = field(default="")
 
+    @property
+    def output_names(self) -> tuple[str, ...]:
+        """Every declared output, without the ``?`` of the optional ones."""
+        return tuple(input_ref(o)[0] for o in self.outputs)
+
+    @property
+    def required_outputs(self) -> tuple[str, ...]:
+        return tuple(o for o in self.outputs if not o.endswith("?"))
+
 
 REGISTRY: dict[str, Stage] = {}
 
 
 def input_ref(ref: str) -> tuple[str, bool]:
-    """``(reference, optional)`` of a declared input (optional ones end in ``?``)."""
+    """``(reference, optional)`` of a declared input or output (optional ones end in ``?``)."""
     return (ref[:-1], True) if ref.endswith("?") else (ref, False)
 
 

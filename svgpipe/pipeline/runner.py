@@ -175,8 +175,10 @@ class Runner:
         return out
 
     def _outputs_intact(self, stage: Stage, entry: dict[str, Any]) -> bool:
-        for name in stage.outputs:
+        for name in stage.output_names:
             out = entry.get("outputs", {}).get(name)
+            if out is None and name not in stage.required_outputs:
+                continue  # an optional output the stage did not make
             path = store.output_path(self.run_dir, stage.name, name)
             if out is None or not path.exists() or path.stat().st_size != out["bytes"]:
                 return False
@@ -300,10 +302,10 @@ class Runner:
         started = time.perf_counter()
         try:
             outputs = stage.func(self._load_inputs(stage), self.spec.params[stage.name], ctx)
-            missing = set(stage.outputs) - set(outputs)
-            extra = set(outputs) - set(stage.outputs)
+            missing = set(stage.required_outputs) - set(outputs)
+            extra = set(outputs) - set(stage.output_names)
             if missing or extra:
-                raise RuntimeError(f"outputs {sorted(outputs)} do not match the declared {sorted(stage.outputs)}")
+                raise RuntimeError(f"outputs {sorted(outputs)} do not match the declared {list(stage.outputs)}")
         except BaseException as exc:
             # what a failed stage leaves: its manifest entry marked failed (with its warnings), no outputs
             manifest["stages"][stage.name] = {"status": "failed", "warnings": ctx.warnings,
@@ -314,7 +316,9 @@ class Runner:
             if isinstance(exc, Exception):
                 raise StageError(stage.name, exc) from exc
             raise
-        encoded = {name: store.encode(name, outputs[name]) for name in stage.outputs}
+        encoded = {name: store.encode(name, outputs[name]) for name in stage.output_names if name in outputs}
+        for name in set(stage.output_names) - set(outputs):  # an optional output not made this time
+            store.output_path(self.run_dir, stage.name, name).unlink(missing_ok=True)
         records = {}
         for name, data in encoded.items():
             path = store.output_path(self.run_dir, stage.name, name)

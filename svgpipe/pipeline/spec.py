@@ -134,7 +134,7 @@ def load_pipeline(source: Path | str) -> PipelineSpec:
             if not ref.startswith("source:") and ref not in produced:
                 raise InputError(f"stage '{name}' needs '{ref}', which no earlier stage makes",
                                  file=where, line=line, key=f"stages[{i}]")
-        produced.update(f"{name}/{out}" for out in stage.outputs)
+        produced.update(f"{name}/{out}" for out in stage.output_names)
         stages.append(stage)
     default_name = source.stem if isinstance(source, Path) else source.removeprefix("builtin:")
     return PipelineSpec(name=str(data.get("name", default_name)), source=where, stages=tuple(stages),

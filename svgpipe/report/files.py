@@ -3,6 +3,7 @@ stage registry stays cheap to import)."""
 
 from __future__ import annotations
 
+#: artifact name -> input reference; ``?`` marks what a gust-only pipeline (no lti / lpv / export) lacks
 REPORT_INPUTS: dict[str, str] = {
     "cases": "ingest/cases.parquet",
     "scores": "sindy-grid/scores.parquet",
@@ -10,14 +11,14 @@ REPORT_INPUTS: dict[str, str] = {
     "predictions": "sindy-grid/predictions.parquet",
     "min_aic": "sindy-grid/models:gust_min_aic.json",
     "overfit": "sindy-grid/models:gust_overfit.json",
-    "lti": "lti/lti.json",
-    "lti_predictions": "lti/predictions.parquet",
-    "lpv_sweep": "lpv/sweep.parquet",
-    "lpv_predictions": "lpv/predictions.parquet",
-    "lpv_frozen": "lpv/frozen.parquet",
-    "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json",
-    "lpv_overfit": "lpv/models:svg_lpv_overfit.json",
-    "index": "export/models:index.json",
+    "lti": "lti/lti.json?",
+    "lti_predictions": "lti/predictions.parquet?",
+    "lpv_sweep": "lpv/sweep.parquet?",
+    "lpv_predictions": "lpv/predictions.parquet?",
+    "lpv_frozen": "lpv/frozen.parquet?",
+    "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json?",
+    "lpv_overfit": "lpv/models:svg_lpv_overfit.json?",
+    "index": "export/models:index.json?",
 }
 
 #: the files written into report/ (fixed list: the stage declares them as outputs)

@@ -1,5 +1,7 @@
 """Stage ``export``: the models in people's terms, next to their JSON files in ``models/``.
 
+On a gust-only pipeline (no ``lpv`` stage) only the gust models are exported.
+
 For each exported model (the min-AIC and overfit SINDYc gust models, the LPV SVG models built on each),
 its equations in the paper's notation as plain text (``.txt``) and LaTeX (``.tex``, like Eq. 14 / Eq. 18),
 and ``models/index.json`` listing every model with its metrics and provenance (the model file's sha256,
@@ -109,13 +111,13 @@ def _lpv_entry(key: str, name: str, model: dict[str, Any], sha: str | None) -> d
     inputs={
         "min_aic": "sindy-grid/models:gust_min_aic.json",
         "overfit": "sindy-grid/models:gust_overfit.json",
-        "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json",
-        "lpv_overfit": "lpv/models:svg_lpv_overfit.json",
+        "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json?",
+        "lpv_overfit": "lpv/models:svg_lpv_overfit.json?",
     },
     outputs=(
         "models:index.json",
-        *(f"models:{n}.{ext}" for n in (*GUST_MODEL_FILES.values(), *LPV_MODEL_FILES.values())
-          for ext in ("txt", "tex")),
+        *(f"models:{n}.{ext}" for n in GUST_MODEL_FILES.values() for ext in ("txt", "tex")),
+        *(f"models:{n}.{ext}?" for n in LPV_MODEL_FILES.values() for ext in ("txt", "tex")),  # not gust-only
     ),
     params=ExportParams,
     uses=("provenance",),
@@ -139,7 +141,9 @@ def export_stage(inputs: dict[str, Any], params: ExportParams, ctx: StageContext
         out[f"models:{name}.tex"] = eq.latex
         entries.append(_gust_entry(key, name, model, hashes.get(key)))
     for key, name in LPV_MODEL_FILES.items():
-        model = inputs[key]
+        model = inputs.get(key)
+        if model is None:  # a gust-only pipeline: no LPV models
+            continue
         try:
             lpv = lpv_from_dict({k: model[k] for k in MATRIX_KEYS})
         except (KeyError, ValueError) as exc:

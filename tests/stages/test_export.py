@@ -31,7 +31,7 @@ def _run(ctx: FakeContext | None = None, **params) -> tuple[dict, FakeContext]:
 def test_outputs_are_the_declared_ones_and_encode() -> None:
     out, ctx = _run()
     spec = REGISTRY["export"]
-    assert set(out) == set(spec.outputs)
+    assert set(out) == set(spec.output_names)
     assert spec.uses == ("provenance",)
     for name, value in out.items():
         assert len(encode(name, value)) > 0  # JSON without NaN/inf, text as str
@@ -92,3 +92,13 @@ def test_deterministic_and_warns_without_provenance() -> None:
     out, ctx = _run(FakeContext({}))
     assert ctx.warnings and "provenance" in ctx.warnings[0]
     assert json.loads(encode("index.json", out["models:index.json"]))["models"][0]["sha256"] is None
+
+
+def test_a_gust_only_run_exports_its_gust_models() -> None:
+    """Without an lpv stage the LPV inputs are None: the gust models' equations and index, nothing else."""
+    inputs = {**_inputs(), "lpv_min_aic": None, "lpv_overfit": None}
+    out = export_stage(inputs, ExportParams(), FakeContext({"provenance": PROVENANCE}))
+    spec = REGISTRY["export"]
+    assert set(out) == set(spec.required_outputs)
+    assert {e["name"] for e in out["models:index.json"]["models"]} == {"gust_min_aic", "gust_overfit"}
+    assert out["models:gust_min_aic.txt"].count("dC_L'") == 1

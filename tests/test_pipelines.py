@@ -15,7 +15,8 @@ from svgpipe.pipeline.runner import Runner
 from svgpipe.pipeline.spec import builtin_pipelines, find_pipeline
 from svgpipe.synth.generate import synthesize
 
-GRID = "sindy-grid:\n  folds: 1\n  eval_fraction: 0.4\n  threshold: {logspace: [-3, 1, 5]}\n  alpha: {values: [1.0e-6]}\n  per_equation: false\n"
+GRID = ("sindy-grid:\n  folds: 1\n  eval_fraction: 0.4\n  threshold: {logspace: [-3, 1, 5]}\n"
+        "  alpha: {values: [1.0e-6]}\n  per_equation: false\n")
 INGEST = ("ingest:\n  columns: {CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}\n"
           "  units: {h: m, theta: rad, theta_svg: deg}\nsteady: {source: steady-case}\n")
 

@@ -426,7 +426,7 @@ def load_artifacts(run_dir: Path) -> dict[str, Any]:
     """The report's inputs read from a run directory; missing artifacts are left out."""
     data: dict[str, Any] = {}
     for name, ref in REPORT_INPUTS.items():
-        path = artifact_path(run_dir, ref)
+        path = artifact_path(run_dir, ref.removesuffix("?"))
         if not path.exists():
             continue
         data[name] = pd.read_parquet(path) if path.suffix == ".parquet" else json.loads(path.read_text())

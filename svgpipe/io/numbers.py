@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
+from types import MappingProxyType
 
-__all__ = ["parse_number"]
+__all__ = ["NON_FINITE_SPELLINGS", "parse_number"]
 
 # spellings of non-finite values written by glibc, MSVC and Fluent (FLUENT_FORMATS.md section 6)
 _SPECIAL: dict[str, float] = {
@@ -27,6 +29,10 @@ _SPECIAL: dict[str, float] = {
     "1.#inf": math.inf,
     "-1.#inf": -math.inf,
 }
+
+NON_FINITE_SPELLINGS: Mapping[str, float] = MappingProxyType(_SPECIAL)
+"""Lower-case spellings of non-finite values that :func:`parse_number` reads, and their values
+(for vectorised readers that must accept exactly the same tokens)."""
 
 
 def parse_number(token: str) -> float:

@@ -1,26 +1,35 @@
-"""Reader throughput: 100 cases x 50,000 rows of Fluent report files, against pyarrow.csv on the same bytes.
+"""Reader throughput on 1e6-row Fluent report files, against ``pyarrow.csv.read_csv`` in the same run.
 
-Run from the repo root: ``.venv/bin/python -m bench.bench_ingest [--cases N] [--rows N]``.
+Run from the repo root: ``.venv/bin/python -m bench.bench_ingest [--rows N] [--cases N]`` (about 20 s;
+the files are written once into the temp folder and reused).
 
-Figures recorded:
-- ``ingest_read_MBps``: our :func:`read_report_file` (header handling, pyarrow body, restart dedup,
-  time checks) over all files; baseline: ``pyarrow.csv.read_csv`` on the same files (skip the 3 header
-  lines, space delimiter, float64 columns) -- the target is within 2x of it;
-- ``ingest_read_python_MBps``: the naive line-by-line Python parser on a few files, to show why the
+Figures recorded (times: best of 3, ours and pyarrow interleaved file by file so that load from
+other processes hits both alike; ``ratio`` in results.json is pyarrow time / our time, and the note
+gives our time / pyarrow time, the figure of the goal "within 1.2x"; the 1-minute load average is
+recorded beside each):
+
+- ``ingest_read_s``: :func:`read_report_file` (header, body, step-0 drop, restart dedup, time checks,
+  columns as numpy arrays) on a clean file (single spaces, as Fluent writes); baseline:
+  ``pyarrow.csv.read_csv`` of the same file (3 header lines skipped, space delimiter, float64
+  columns, left as an arrow table) -- the goal is within 1.2x;
+- ``ingest_read_tabs_s``: the same rows tab separated; baseline: pyarrow with a tab delimiter on it;
+- ``ingest_read_respaced_s``: the same rows with runs of spaces between fields and trailing spaces
+  (the vectorised repair path; pyarrow cannot read this file, so the baseline is pyarrow on the clean
+  one); ``ingest_read_restart_header_s``: the clean rows with a repeated header block in the middle;
+- ``ingest_read_python_MBps``: the naive line-by-line Python parser on 50,000 rows, to show why the
   fast path exists;
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
-  the dataset (serial FakeContext).
-
-The files are written once (one real file per case would take minutes to format in Python, so 4
-distinct files are written and copied; every byte is still read from disk or page cache).
+  ``--cases`` cases of 50,000 rows (serial FakeContext).
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import shutil
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -28,107 +37,146 @@ import pyarrow as pa
 import pyarrow.csv as pacsv
 
 from bench.results import record
-from svgpipe.io.fluent_read import _parse_slow, read_report_file
+from svgpipe.io.fluent_read import read_report_file
 from svgpipe.io.fluent_write import write_report_file
+from svgpipe.io.read_common import parse_slow
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.ingest import IngestParams, ingest
 
 COLUMNS = ("cl(wing)", "cm(wing)", "heave", "pitch", "flow-time")
+HEADER_LINES = 3
 
 
-def make_dataset(folder: Path, n_cases: int, n_rows: int) -> list[Path]:
-    folder.mkdir(parents=True, exist_ok=True)
-    rng = np.random.default_rng(0)
-    protos = []
-    for j in range(4):
-        p = folder / f"proto{j}.out"
+def write_proto(path: Path, n_rows: int, seed: int = 0) -> Path:
+    """A clean report file of ``n_rows`` steps (plus the junk step 0), written once and reused."""
+    if not path.exists():
+        rng = np.random.default_rng(seed)
+        steps = np.arange(1, n_rows + 1)
+        data = np.column_stack([rng.standard_normal((n_rows, 4)) * [0.5, 0.02, 1e-3, 1e-2], steps * 1e-4])
+        write_report_file(path.with_suffix(".tmp"), name="loads", columns=COLUMNS, steps=steps, data=data,
+                          junk_step0=True)
+        path.with_suffix(".tmp").rename(path)
+    return path
+
+
+def _split_header(raw: bytes) -> tuple[bytes, bytes]:
+    pos = 0
+    for _ in range(HEADER_LINES):
+        pos = raw.index(b"\n", pos) + 1
+    return raw[:pos], raw[pos:]
+
+
+def write_variants(clean: Path) -> dict[str, Path]:
+    """The clean file's rows tab separated, respaced (3 spaces, a trailing space), and with a repeated header."""
+    out = {}
+    head, body = _split_header(clean.read_bytes())
+    makers: dict[str, Callable[[], bytes]] = {
+        "tabs": lambda: head + body.replace(b" ", b"\t"),
+        "respaced": lambda: head + body.replace(b" ", b"   ").replace(b"\n", b" \n"),
+        "restart_header": lambda: head + body[: body.index(b"\n", len(body) // 2) + 1] + head
+        + body[body.index(b"\n", len(body) // 2) + 1 :],
+    }
+    for name, make in makers.items():
+        p = clean.with_name(f"{clean.stem}-{name}.out")
         if not p.exists():
-            steps = np.arange(1, n_rows + 1)
-            t = steps * 1e-4
-            data = np.column_stack([rng.standard_normal((n_rows, 4)) * [0.5, 0.02, 1e-3, 1e-2], t])
-            write_report_file(p, name=f"loads-{j}", columns=COLUMNS, steps=steps, data=data, junk_step0=True)
-        protos.append(p)
-    files = []
-    for i in range(n_cases):
-        f = folder / f"case{i:03d}.out"
-        if not f.exists():
-            shutil.copyfile(protos[i % 4], f)
-        files.append(f)
-    lines = ["case_id,kind,files,gust_amplitude,gust_H,gust_t0"]
-    lines += [f"c{i:03d},gust,{f.name},{7.62 if i % 2 else -7.62},27.8,1.0" for i, f in enumerate(files)]
-    (folder / "cases.csv").write_text("\n".join(lines) + "\n")
-    return files
+            p.with_suffix(".tmp").write_bytes(make())
+            p.with_suffix(".tmp").rename(p)
+        out[name] = p
+    return out
 
 
-def pyarrow_read(path: Path) -> pa.Table:
+def pyarrow_read(path: Path, delimiter: str = " ") -> pa.Table:
+    """The baseline: pyarrow.csv on the file, header lines skipped, float64 columns."""
+    names = [f"c{j}" for j in range(len(COLUMNS) + 1)]
     return pacsv.read_csv(
         path,
-        read_options=pacsv.ReadOptions(skip_rows=3, column_names=[f"c{j}" for j in range(len(COLUMNS) + 1)]),
-        parse_options=pacsv.ParseOptions(delimiter=" "),
-        convert_options=pacsv.ConvertOptions(column_types={f"c{j}": pa.float64() for j in range(6)}),
+        read_options=pacsv.ReadOptions(skip_rows=HEADER_LINES, column_names=names),
+        parse_options=pacsv.ParseOptions(delimiter=delimiter),
+        convert_options=pacsv.ConvertOptions(column_types={c: pa.float64() for c in names}),
     )
 
 
-def best(func, repeat: int = 3) -> float:
-    times = []
+def interleaved(ours: Callable[[], object], base: Callable[[], object], repeat: int = 3) -> tuple[float, float]:
+    """Best-of-``repeat`` times (s) of ``ours`` and ``base``, run alternately."""
+    t_ours, t_base = np.inf, np.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
-        func()
-        times.append(time.perf_counter() - t0)
-    return min(times)
+        a = time.perf_counter()
+        ours()
+        b = time.perf_counter()
+        base()
+        c = time.perf_counter()
+        t_ours, t_base = min(t_ours, b - a), min(t_base, c - b)
+    return t_ours, t_base
+
+
+def _load() -> str:
+    return f"load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
+
+
+def bench_reader(clean: Path, variants: dict[str, Path], n_rows: int) -> None:
+    """Our reader against pyarrow.csv, per file variant (see the module doc)."""
+    tb = read_report_file(clean)
+    assert tb.n_rows == n_rows and tb.warnings == ()
+    cases = [
+        ("ingest_read_s", clean, lambda: pyarrow_read(clean), "pyarrow.csv same file"),
+        ("ingest_read_tabs_s", variants["tabs"], lambda: pyarrow_read(variants["tabs"], "\t"),
+         "pyarrow.csv tab delimiter, same file"),
+        ("ingest_read_respaced_s", variants["respaced"], lambda: pyarrow_read(clean),
+         "pyarrow.csv on the clean file (cannot read this one)"),
+        ("ingest_read_restart_header_s", variants["restart_header"], lambda: pyarrow_read(clean),
+         "pyarrow.csv on the clean file (cannot read this one)"),
+    ]
+    for name, path, base, base_name in cases:
+        t_ours, t_base = interleaved(lambda p=path: read_report_file(p), base)
+        mb = path.stat().st_size / 1e6
+        record(name, t_ours, "s", baseline=t_base, baseline_name=base_name,
+               note=f"reader / pyarrow = {t_ours / t_base:.2f}x (goal for the clean file: <= 1.2x); {n_rows} rows, "
+               f"{mb:.0f} MB, {mb / t_ours:.0f} MB/s; {_load()}")
+
+
+def bench_python_path(clean: Path) -> None:
+    """The naive line-by-line parser on the first 50,000 rows (what the readers avoid)."""
+    head, body = _split_header(clean.read_bytes())
+    body = body[: body.index(b"\n", min(len(body) - 1, 50_000 * 110)) + 1]
+    t0 = time.perf_counter()
+    parse_slow(body, first_line=4, names=("Time Step", *COLUMNS), file=clean, splitter=" ")
+    t = time.perf_counter() - t0
+    record("ingest_read_python_MBps", len(body) / 1e6 / t, "MB/s", note=f"naive line-by-line Python parser; {_load()}")
+
+
+def bench_stage(folder: Path, proto: Path, n_cases: int) -> None:
+    """The whole ingest stage on ``n_cases`` copies of a 50,000-row file."""
+    folder.mkdir(parents=True, exist_ok=True)
+    lines = ["case_id,kind,files,gust_amplitude,gust_H,gust_t0"]
+    for i in range(n_cases):
+        f = folder / f"case{i:03d}.out"
+        if not f.exists():
+            shutil.copyfile(proto, f)
+        lines.append(f"c{i:03d},gust,{f.name},{7.62 if i % 2 else -7.62},27.8,1.0")
+    (folder / "cases.csv").write_text("\n".join(lines) + "\n")
+    ctx = FakeContext({"reference": {"chord": 3.54, "span": 0.708, "u_inf": 70.0, "rho": 1.225}})
+    params = IngestParams(columns={"CL": "cl(wing)", "CM": "cm(wing)", "h": "heave", "theta": "pitch"})
+    t0 = time.perf_counter()
+    ingest({"data": folder}, params, ctx)
+    record("ingest_stage_s", time.perf_counter() - t0, "s",
+           note=f"whole ingest stage, {n_cases} cases x 50000 rows, serial; {_load()}")
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--cases", type=int, default=100)
-    ap.add_argument("--rows", type=int, default=50_000)
+    ap.add_argument("--rows", type=int, default=1_000_000)
+    ap.add_argument("--cases", type=int, default=20)
     args = ap.parse_args()
-    folder = Path(tempfile.gettempdir()) / f"svgpipe-bench-ingest-{args.cases}x{args.rows}"
+    folder = Path(tempfile.gettempdir()) / "svgpipe-bench-ingest"
+    folder.mkdir(exist_ok=True)
     t0 = time.perf_counter()
-    files = make_dataset(folder, args.cases, args.rows)
-    print(f"dataset: {folder} ({time.perf_counter() - t0:.1f} s to prepare)")
-    mb = sum(f.stat().st_size for f in files) / 1e6
-
-    # interleaved, per file: each file read by ours then by pyarrow, best of 3 per file and path,
-    # so that load from other processes hits both paths alike
-    t_ours = np.full(len(files), np.inf)
-    t_pa = np.full(len(files), np.inf)
-    for _ in range(3):
-        for k, f in enumerate(files):
-            a = time.perf_counter()
-            read_report_file(f)
-            b = time.perf_counter()
-            pyarrow_read(f)
-            c = time.perf_counter()
-            t_ours[k] = min(t_ours[k], b - a)
-            t_pa[k] = min(t_pa[k], c - b)
-    t_o, t_p = float(t_ours.sum()), float(t_pa.sum())
-    record("ingest_read_MBps", mb / t_o, "MB/s", note=f"{args.cases} files x {args.rows} rows, {mb:.0f} MB")
-    record(
-        "ingest_read_s",
-        t_o,
-        "s",
-        baseline=t_p,
-        baseline_name="pyarrow.csv same bytes",
-        note=f"ratio < 1: slower than pyarrow; target >= 0.5 (within 2x); pyarrow {mb / t_p:.0f} MB/s",
-    )
-
-    few = files[:2]
-    raw = [f.read_bytes() for f in few]
-
-    def python_path() -> None:
-        for f, r in zip(few, raw, strict=True):
-            body = r.split(b"\n", 3)[3]
-            _parse_slow(body, first_line=4, names=("Time Step", *COLUMNS), file=f, splitter=" ")
-
-    t_py = best(python_path, repeat=1)
-    mb_few = sum(len(r) for r in raw) / 1e6
-    record("ingest_read_python_MBps", mb_few / t_py, "MB/s", note="naive line-by-line Python parser")
-
-    ctx = FakeContext({"reference": {"chord": 3.54, "span": 0.708, "u_inf": 70.0, "rho": 1.225}})
-    params = IngestParams(columns={"CL": "cl(wing)", "CM": "cm(wing)", "h": "heave", "theta": "pitch"})
-    t_stage = best(lambda: ingest({"data": folder}, params, ctx), repeat=1)
-    record("ingest_stage_s", t_stage, "s", note=f"whole ingest stage, {args.cases} cases, serial")
+    clean = write_proto(folder / f"loads-{args.rows}.out", args.rows)
+    variants = write_variants(clean)
+    small = write_proto(folder / "loads-50000.out", 50_000, seed=1)
+    print(f"files: {folder} ({time.perf_counter() - t0:.1f} s to prepare)", flush=True)
+    bench_reader(clean, variants, args.rows)
+    bench_python_path(clean)
+    bench_stage(folder / f"stage-{args.cases}", small, args.cases)
 
 
 if __name__ == "__main__":

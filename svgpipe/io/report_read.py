@@ -29,6 +29,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from svgpipe.errors import InputError
+from svgpipe.io.numbers import parse_number
 from svgpipe.io.raw_table import RawTable
 from svgpipe.io.read_common import QUOTED, clean_steps, no_rows, read_bytes
 from svgpipe.io.report_repair import Repaired, ReportHeader, read_repaired
@@ -106,8 +107,6 @@ def _whole_last_line(tail: bytes, delimiter: str, ncol: int) -> bool:
     toks = tail[cut + 1 :].decode("utf-8", errors="replace").split(delimiter)
     if len(toks) != ncol or not all(toks) or any(t != t.strip() for t in toks):
         return False
-    from svgpipe.io.numbers import parse_number
-
     try:
         [parse_number(t) for t in toks]
     except ValueError:

@@ -307,3 +307,24 @@ def test_property_random_whitespace_round_trips_to_the_clean_values(tmp_path_fac
     assert (tb.respaced_lines, tb.blank_lines, tb.restart_headers) == (
         counts["respaced"], counts["blank"], counts["headers"])
     assert sum(w.startswith("mangled.out: ") and ("blank line" in w) for w in tb.warnings) == (counts["blank"] > 0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(n=st.integers(3, 60), data=st.data(), how=st.sampled_from(["drop_field", "bad_token", "extra_field"]))
+def test_property_malformed_row_in_a_respaced_file_is_located(tmp_path_factory, n, data, how):
+    """Random whitespace everywhere and blank lines: a malformed row that is not the last one is an error
+    naming exactly its line (and its column for an unreadable token)."""
+    steps = np.arange(1, n + 1)
+    p = write_report_file(tmp_path_factory.mktemp("bad") / "r.out", name="r", columns=("cl", "cm", "flow-time"),
+                          steps=steps, data=np.column_stack([np.sin(steps), np.cos(steps), steps * 1e-3]))
+    i = data.draw(st.integers(0, n - 2))
+    lines = p.read_text().split("\n")
+    row = lines[3 + i].split(" ")
+    lines[3 + i] = " ".join({"drop_field": row[:-1], "bad_token": [row[0], row[1], row[2] + "#", row[3]],
+                             "extra_field": row + ["1"]}[how])
+    text, moved, _ = _mangle("\n".join(lines), data, headers=False)
+    p.write_text(text)
+    with pytest.raises(InputError) as err:
+        read_table(p)
+    assert err.value.line == moved[4 + i]
+    assert err.value.column == ("cm" if how == "bad_token" else None)

@@ -3,10 +3,10 @@
 Run from the repo root: ``.venv/bin/python -m bench.bench_ingest [--rows N] [--cases N]`` (about 20 s;
 the files are written once into the temp folder and reused).
 
-Figures recorded (times: best of 3, ours and pyarrow interleaved file by file so that load from
-other processes hits both alike; ``ratio`` in results.json is pyarrow time / our time, and the note
-gives our time / pyarrow time, the figure of the goal "within 1.2x"; the 1-minute load average is
-recorded beside each):
+Figures recorded (times: best of 7 rounds for the clean file, 3 for the others, each round ours then
+pyarrow, so that load from other processes hits both alike; ``ratio`` in results.json is pyarrow time
+/ our time; the note gives our time / pyarrow time, best of the rounds and median of the per-round
+ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recorded beside each):
 
 - ``ingest_read_s``: :func:`read_report_file` (header, body, step-0 drop, restart dedup, time checks,
   columns as numpy arrays) on a clean file (single spaces, as Fluent writes); baseline:
@@ -96,16 +96,15 @@ def pyarrow_read(path: Path, delimiter: str = " ") -> pa.Table:
     )
 
 
-def interleaved(ours: Callable[[], object], base: Callable[[], object], repeat: int = 3) -> tuple[float, float]:
-    """Best-of-``repeat`` times (s) of ``ours`` and ``base``, run alternately."""
-    t_ours, t_base = np.inf, np.inf
-    for _ in range(repeat):
+def interleaved(ours: Callable[[], object], base: Callable[[], object], repeat: int) -> tuple[np.ndarray, np.ndarray]:
+    """Times (s) of ``repeat`` rounds of ``ours`` then ``base``."""
+    t_ours, t_base = np.empty(repeat), np.empty(repeat)
+    for k in range(repeat):
         a = time.perf_counter()
         ours()
         b = time.perf_counter()
         base()
-        c = time.perf_counter()
-        t_ours, t_base = min(t_ours, b - a), min(t_base, c - b)
+        t_ours[k], t_base[k] = b - a, time.perf_counter() - b
     return t_ours, t_base
 
 
@@ -126,12 +125,14 @@ def bench_reader(clean: Path, variants: dict[str, Path], n_rows: int) -> None:
         ("ingest_read_restart_header_s", variants["restart_header"], lambda: pyarrow_read(clean),
          "pyarrow.csv on the clean file (cannot read this one)"),
     ]
-    for name, path, base, base_name in cases:
-        t_ours, t_base = interleaved(lambda p=path: read_report_file(p), base)
+    for k, (name, path, base, base_name) in enumerate(cases):
+        t_ours, t_base = interleaved(lambda p=path: read_report_file(p), base, repeat=7 if k == 0 else 3)
+        best, best_base = float(t_ours.min()), float(t_base.min())
         mb = path.stat().st_size / 1e6
-        record(name, t_ours, "s", baseline=t_base, baseline_name=base_name,
-               note=f"reader / pyarrow = {t_ours / t_base:.2f}x (goal for the clean file: <= 1.2x); {n_rows} rows, "
-               f"{mb:.0f} MB, {mb / t_ours:.0f} MB/s; {_load()}")
+        record(name, best, "s", baseline=best_base, baseline_name=base_name,
+               note=f"reader / pyarrow = {best / best_base:.2f}x best of {len(t_ours)}, "
+               f"{float(np.median(t_ours / t_base)):.2f}x median of the rounds (goal for the clean file: <= 1.2x); "
+               f"{n_rows} rows, {mb:.0f} MB, {mb / best:.0f} MB/s; {_load()}")
 
 
 def bench_python_path(clean: Path) -> None:
@@ -166,7 +167,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rows", type=int, default=1_000_000)
     ap.add_argument("--cases", type=int, default=20)
-    args = ap.parse_args()
+    args, _ = ap.parse_known_args()  # (`python -m bench ingest` passes its filter words on)
     folder = Path(tempfile.gettempdir()) / "svgpipe-bench-ingest"
     folder.mkdir(exist_ok=True)
     t0 = time.perf_counter()

@@ -2,19 +2,22 @@
 
 Fluent writes rows as fields separated by single spaces; files that went through another tool or an
 editor have runs of spaces, tabs, leading/trailing whitespace and blank lines. :func:`prepare_body`
-copies the body once and marks it up in place so that ``pyarrow.csv`` can parse it with a
-one-byte delimiter, without moving any byte (so that byte offsets still point into the file):
+copies the body once and marks it up in place so that ``pyarrow.csv`` can parse it with a space as
+the delimiter, without moving any byte (so that byte offsets still point into the file):
 
-- the first byte of every run of whitespace between two fields becomes the delimiter byte (the rest
-  of the run stays: ``pyarrow`` trims spaces and tabs around numbers);
-- leading/trailing whitespace of a line stays (trimmed the same way);
+- in every run of whitespace between two fields, the first byte becomes a space (the delimiter) and
+  the others tabs; leading/trailing whitespace becomes tabs (``pyarrow`` trims tabs around numbers);
 - the whitespace of a whitespace-only line becomes ``\\n`` (empty lines, which pyarrow skips).
+
+A chunk of lines that is already canonical (no tab, no ``\\r``, single spaces, no leading/trailing
+space) is recognised in a few whole-array passes and left as it is.
 
 It also records, for every non-blank line, its 1-based file line number, its byte span and its first
 non-blank byte (so that header lines, which start with ``"`` or ``(``, can be found without decoding).
 
-Conventions: a line ends at ``\\n``, ``\\r\\n`` or a lone ``\\r``; the ``\\r`` of ``\\r\\n`` belongs
-to the line ending (never counted as a repair); whitespace is any run of spaces (0x20) and tabs (0x09).
+Conventions: a line ends at ``\\n``, ``\\r\\n`` or a lone ``\\r``; the ``\\r`` of ``\\r\\n``
+belongs to the line ending (never counted as a repair); whitespace is any run of spaces (0x20) and
+tabs (0x09).
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ CHUNK_BYTES = 1 << 20
 
 @dataclass(frozen=True)
 class Body:
-    """A body prepared for ``pyarrow.csv`` with ``delimiter`` (see the module doc).
+    """A body prepared for ``pyarrow.csv`` with a space as the delimiter (see the module doc).
 
     ``text`` (uint8) is the marked-up copy of the body; the non-blank lines ``k`` have file line
     number ``lines[k]``, span ``text[starts[k]:stops[k]]`` (without the line ending; the same offsets
@@ -42,7 +45,6 @@ class Body:
     """
 
     text: np.ndarray
-    delimiter: int
     lines: np.ndarray
     starts: np.ndarray
     stops: np.ndarray
@@ -63,13 +65,12 @@ class _Lines:
     n_lines: int
 
 
-def _line_ends(b: np.ndarray, has_cr: bool) -> tuple[np.ndarray, np.ndarray]:
-    """``(ends, ws)``: positions of the line-ending bytes of ``b`` and its whitespace mask.
+def _line_ends(b: np.ndarray, ws: np.ndarray, has_cr: bool) -> np.ndarray:
+    """Positions of the line-ending bytes of ``b``; adds the ``\\r`` of ``\\r\\n`` to the whitespace ``ws``.
 
     A lone ``\\r`` ends a line; the ``\\r`` of ``\\r\\n`` counts as whitespace here (it is dropped with
     the trailing whitespace of its line). ``has_cr``: whether ``b`` holds a ``\\r`` at all.
     """
-    ws = (b == _SPACE) | (b == _TAB)
     nl = b == _LF
     if has_cr:
         cr = b == _CR
@@ -77,7 +78,7 @@ def _line_ends(b: np.ndarray, has_cr: bool) -> tuple[np.ndarray, np.ndarray]:
         lone[:-1] &= ~nl[1:]
         nl |= lone
         ws |= cr & ~lone
-    return np.flatnonzero(nl), ws
+    return np.flatnonzero(nl)
 
 
 def _runs(ws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -97,9 +98,37 @@ def _fill_runs(b: np.ndarray, starts: np.ndarray, stops: np.ndarray, value: int)
     b[offsets + np.arange(int(lengths.sum()))] = value
 
 
-def _mark_chunk(b: np.ndarray, delimiter: int, has_cr: bool) -> _Lines:
+def _line_starts(ends: np.ndarray) -> np.ndarray:
+    starts = np.empty(len(ends), dtype=np.int64)
+    starts[0] = 0
+    starts[1:] = ends[:-1] + 1
+    return starts
+
+
+def _canonical_lines(b: np.ndarray, space: np.ndarray) -> _Lines | None:
+    """The lines of ``b`` if they are all canonical or empty (spaces only between fields, single;
+    no tab or ``\\r``: checked by the caller), else None. Nothing to mark up then."""
+    if (space[1:] & space[:-1]).any():
+        return None
+    ends = np.flatnonzero(b == _LF)
+    starts = _line_starts(ends)
+    index = np.flatnonzero(starts < ends)
+    starts, stops = starts[index], ends[index]
+    if space[starts].any() or space[stops - 1].any():
+        return None
+    return _Lines(index, starts, stops, b[starts], np.zeros(len(index), dtype=bool), len(ends))
+
+
+def _mark_chunk(b: np.ndarray, has_cr: bool, has_tab: bool) -> _Lines:
     """Mark up ``b`` in place (a run of whole lines: its last byte ends a line); its non-blank lines."""
-    ends, ws = _line_ends(b, has_cr)
+    ws = b == _SPACE
+    if not (has_cr or has_tab):
+        canonical_lines = _canonical_lines(b, ws)
+        if canonical_lines is not None:
+            return canonical_lines
+    if has_tab:
+        ws |= b == _TAB
+    ends = _line_ends(b, ws, has_cr)
     run_start, run_stop = _runs(ws)  # run_stop < len(b): the last byte ends a line
     field = ~ws
     field[ends] = False
@@ -109,9 +138,7 @@ def _mark_chunk(b: np.ndarray, delimiter: int, has_cr: bool) -> _Lines:
     first = b[run_start]
     canonical = before & after & length1 & (first == _SPACE)
     line_end_cr = length1 & (first == _CR)  # the \r of \r\n right after a field or alone on its line
-    starts = np.empty(len(ends), dtype=np.int64)
-    starts[0] = 0
-    starts[1:] = ends[:-1] + 1
+    starts = _line_starts(ends)
     filled = starts < ends
     only_ws = ~before & ~after  # a run from line start to line end
     filled[np.searchsorted(ends, run_start[only_ws])] = False
@@ -122,19 +149,12 @@ def _mark_chunk(b: np.ndarray, delimiter: int, has_cr: bool) -> _Lines:
     leading = ws[lead_at]
     lead_at[leading] = run_stop[np.searchsorted(run_start, lead_at[leading])]
     lead = b[lead_at]
-    # mark up (after every read of b above)
-    b[run_start[before & after]] = delimiter
+    # mark up (after every read of b above): tabs everywhere, a space where a separator starts
+    np.putmask(b, ws, _TAB)
+    b[run_start[before & after]] = _SPACE
     _fill_runs(b, run_start[only_ws], run_stop[only_ws], _LF)
     index = np.flatnonzero(filled)
     return _Lines(index, starts[index], ends[index], lead, dirty[index], len(ends))
-
-
-def pick_delimiter(raw: bytes, start: int) -> int | None:
-    """A control byte that does not occur in ``raw[start:]`` (memchr scans), or None if all do."""
-    for c in (0x1F, 0x1E, 0x1D, 0x1C, 0x01, 0x02, 0x03, 0x04):
-        if raw.find(bytes([c]), start) < 0:
-            return c
-    return None
 
 
 def _copy_body(raw: bytes, start: int) -> np.ndarray:
@@ -148,22 +168,20 @@ def _copy_body(raw: bytes, start: int) -> np.ndarray:
     return text
 
 
-def prepare_body(raw: bytes, start: int, first_line: int, delimiter: int) -> Body:
-    """``raw[start:]`` (first line: file line ``first_line``) marked up for ``delimiter`` (see :class:`Body`).
-
-    ``delimiter`` must not occur in the body (:func:`pick_delimiter`).
-    """
+def prepare_body(raw: bytes, start: int, first_line: int) -> Body:
+    """``raw[start:]`` (first line: file line ``first_line``) marked up for pyarrow (see :class:`Body`)."""
     text = _copy_body(raw, start)
     parts: list[tuple[int, int, _Lines]] = []
     pos, line = 0, first_line
-    any_cr = raw.find(b"\r", start) >= 0
+    any_cr, any_tab = raw.find(b"\r", start) >= 0, raw.find(b"\t", start) >= 0
     while pos < len(text):
         stop = len(text)
         if pos + CHUNK_BYTES < stop:  # cut after the last LF of the next CHUNK_BYTES (memrchr on raw)
             lf = raw.rfind(b"\n", start + pos, start + pos + CHUNK_BYTES)
             stop = lf + 1 - start if lf >= 0 else stop
         has_cr = any_cr and raw.find(b"\r", start + pos, start + stop) >= 0
-        chunk = _mark_chunk(text[pos:stop], delimiter, has_cr)
+        has_tab = any_tab and raw.find(b"\t", start + pos, start + stop) >= 0
+        chunk = _mark_chunk(text[pos:stop], has_cr, has_tab)
         parts.append((pos, line, chunk))
         pos, line = stop, line + chunk.n_lines
     n_lines = line - first_line
@@ -174,7 +192,6 @@ def prepare_body(raw: bytes, start: int, first_line: int, delimiter: int) -> Bod
     lines = cat(lambda p: p[1] + p[2].index)
     return Body(
         text=text,
-        delimiter=delimiter,
         lines=lines.astype(np.int64, copy=False),
         starts=cat(lambda p: p[0] + p[2].starts),
         stops=cat(lambda p: p[0] + p[2].stops),

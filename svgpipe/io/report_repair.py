@@ -16,6 +16,7 @@ Each repair is counted (:class:`Repaired`); the caller turns the counts into war
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,11 +26,12 @@ import numpy as np
 from svgpipe.errors import InputError
 from svgpipe.io.numbers import NON_FINITE_SPELLINGS, parse_number
 from svgpipe.io.read_common import QUOTED, excerpt
-from svgpipe.io.report_body import Body, pick_delimiter, prepare_body
+from svgpipe.io.report_body import Body, prepare_body
 
 __all__ = ["ReportHeader", "Repaired", "read_repaired"]
 
-_QUOTE, _PAREN = ord('"'), ord("(")
+_QUOTE, _PAREN, _SPACE = ord('"'), ord("("), ord(" ")
+_SEPARATORS = re.compile(r"[ \t\r\n]+")
 _BLOCK_HINT = 'a repeated header block has 3 lines: "name", "Time Step" "<column> etc..", (column tuple)'
 
 
@@ -107,9 +109,15 @@ def _header_blocks(path: Path, raw: bytes, start: int, header: ReportHeader, bod
     return found
 
 
+def _fields(text: str) -> list[str]:
+    """The fields of a line as the rules split it: at runs of spaces and tabs only (Python's
+    ``str.split()`` would also split at form feeds and other control characters)."""
+    return [t for t in _SEPARATORS.split(text) if t]
+
+
 def _row_ok(text: str, ncol: int) -> bool:
-    """True if ``text`` is a whole row: ``ncol`` whitespace-separated numbers."""
-    toks = text.split()
+    """True if ``text`` is a whole row: ``ncol`` numbers separated by spaces/tabs."""
+    toks = _fields(text)
     if len(toks) != ncol:
         return False
     try:
@@ -136,7 +144,7 @@ def _stray_header_line(path: Path, raw: bytes, start: int, body: Body, rows: np.
 def _field_count_error(path: Path, raw: bytes, start: int, body: Body, rows: np.ndarray, cut: int,
                        names: Sequence[str], block_starts: set[int]) -> None:
     """:class:`InputError` for the first row whose field count is not ``len(names)``, if any."""
-    at = np.flatnonzero(body.text[:cut] == body.delimiter)
+    at = np.flatnonzero(body.text[:cut] == _SPACE)
     counts = np.bincount(np.searchsorted(body.stops[rows], at), minlength=len(rows)) + 1
     bad = np.flatnonzero(counts != len(names))
     if not len(bad):
@@ -147,13 +155,13 @@ def _field_count_error(path: Path, raw: bytes, start: int, body: Body, rows: np.
     if k + 1 in block_starts:
         hint = " (the last line before a repeated header block: half-written by a killed run?)"
     raise InputError(
-        f"expected {len(names)} fields ({' '.join(names)}), found {len(text.split())}: {excerpt(text)}{hint}",
+        f"expected {len(names)} fields ({' '.join(names)}), found {len(_fields(text))}: {excerpt(text)}{hint}",
         file=path,
         line=int(body.lines[k]),
     )
 
 
-def _csv(buf: np.ndarray, ncol: int, delimiter: int, pa_type):
+def _csv(buf: np.ndarray, ncol: int, pa_type):
     """``pyarrow.csv`` table of a prepared body (columns ``c0..``, all of type ``pa_type``)."""
     import pyarrow as pa
     import pyarrow.csv as pacsv
@@ -162,7 +170,7 @@ def _csv(buf: np.ndarray, ncol: int, delimiter: int, pa_type):
     return pacsv.read_csv(
         pa.BufferReader(pa.py_buffer(buf)),
         read_options=pacsv.ReadOptions(column_names=gen, use_threads=True),
-        parse_options=pacsv.ParseOptions(delimiter=chr(delimiter), quote_char=False, ignore_empty_lines=True),
+        parse_options=pacsv.ParseOptions(delimiter=" ", quote_char=False, ignore_empty_lines=True),
         convert_options=pacsv.ConvertOptions(
             column_types={g: pa_type for g in gen}, null_values=[], strings_can_be_null=False
         ),
@@ -203,7 +211,7 @@ def _first_bad_token(path: Path, raw: bytes, start: int, body: Body, rows: np.nd
                      names: Sequence[str]) -> InputError:
     """The error for the first unreadable token, found line by line (only when pyarrow cannot tell)."""
     for k in rows.tolist():
-        for tok, name in zip(_line(raw, start, body, k).split(), names, strict=True):
+        for tok, name in zip(_fields(_line(raw, start, body, k)), names, strict=True):
             try:
                 parse_number(tok)
             except ValueError:
@@ -221,7 +229,7 @@ def _values_from_strings(path: Path, raw: bytes, start: int, body: Body, rows: n
     import pyarrow as pa
 
     try:
-        table = _csv(body.text[:cut], len(names), body.delimiter, pa.string())
+        table = _csv(body.text[:cut], len(names), pa.string())
     except (pa.ArrowInvalid, pa.ArrowTypeError):  # e.g. bytes that are not UTF-8: no number either
         raise _first_bad_token(path, raw, start, body, rows, names) from None
     cols: list[np.ndarray] = []
@@ -246,7 +254,7 @@ def _parse_rows(path: Path, raw: bytes, start: int, body: Body, rows: np.ndarray
     import pyarrow as pa
 
     try:
-        table = _csv(body.text[:cut], len(names), body.delimiter, pa.float64())
+        table = _csv(body.text[:cut], len(names), pa.float64())
     except (pa.ArrowInvalid, pa.ArrowTypeError):
         _field_count_error(path, raw, start, body, rows, cut, names, block_starts)
         return _values_from_strings(path, raw, start, body, rows, cut, names)
@@ -270,16 +278,7 @@ def _blank_out(body: Body, ks: Sequence[int]) -> None:
 def read_repaired(path: Path, raw: bytes, header: ReportHeader) -> Repaired:
     """Read the body of a report file (``raw[header.pos:]``) with the repairs of the module doc."""
     start, names = header.pos, header.names
-    delimiter = pick_delimiter(raw, start)
-    if delimiter is None:  # every candidate byte occurs: binary data; name the line of the first 0x1f
-        at = raw.find(b"\x1f", start)
-        text = raw[raw.rfind(b"\n", 0, at) + 1 : at + 40]
-        raise InputError(
-            f"control byte 0x1f in the data: {excerpt(text)}",
-            file=path,
-            line=header.line + 1 + raw.count(b"\n", start, at),
-        )
-    body = prepare_body(raw, start, header.line + 1, delimiter)
+    body = prepare_body(raw, start, header.line + 1)
     blocks = _header_blocks(path, raw, start, header, body)
     is_row = np.ones(len(body.lines), dtype=bool)
     is_row[blocks] = False

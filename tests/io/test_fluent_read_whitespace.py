@@ -163,13 +163,13 @@ def test_lone_cr_line_ends_and_a_byte_order_mark(tmp_path):
         assert tb.warnings == ()
 
 
-def test_binary_data_is_an_error_naming_the_line(tmp_path):
+def test_control_bytes_in_a_line_are_escaped_in_the_error(tmp_path):
     p = tmp_path / "bin.out"
-    control = bytes(c for c in range(1, 32) if c not in b"\t\n\r")
+    control = bytes(c for c in range(1, 32) if c not in b"\t\n\r")  # (no separators: one field)
     p.write_bytes(b'"r"\n"Time Step" "cl etc.."\n("Time Step" "cl")\n1 0.5\n2 0.6\n' + control + b"\n3 0.7\n")
     with pytest.raises(InputError) as err:
         read_table(p)
-    assert str(err.value).startswith(f"{p}:6: control byte 0x1f in the data: '\\x01\\x02")
+    assert str(err.value).startswith(f"{p}:6: expected 2 fields (Time Step cl), found 1: '\\x01\\x02\\x03")
 
 
 def test_error_excerpts_are_short_and_printable(tmp_path):

@@ -30,6 +30,7 @@ __all__ = [
     "check_time_increasing",
     "check_time_increasing_rowwise",
     "clean_steps",
+    "empty_columns",
     "excerpt",
     "finish_indexed",
     "head_lines",
@@ -79,6 +80,18 @@ def excerpt(text: str | bytes, limit: int = EXCERPT_CHARS) -> str:
         out.append(e)
         used += len(e)
     return "'" + "".join(out) + "'"
+
+
+def empty_columns(n_rows: int, n_cols: int) -> np.ndarray:
+    """An uninitialised float64 array of shape ``(n_rows, n_cols)`` in Fortran order (each column contiguous).
+
+    Allocated from pyarrow's memory pool, which keeps freed blocks for the next file: a numpy array of
+    more than 32 MB (a 1e6-row file) would be a fresh ``mmap`` each time, paying a page fault per page.
+    """
+    import pyarrow as pa
+
+    buf = pa.allocate_buffer(max(n_rows * n_cols * 8, 8))
+    return np.frombuffer(buf, dtype=np.float64, count=n_rows * n_cols).reshape(n_cols, n_rows).T
 
 
 @dataclass
@@ -389,6 +402,8 @@ def check_time_increasing(table: RawTable) -> None:
 def check_time_increasing_rowwise(table: RawTable, j: int) -> None:
     """:class:`InputError` at the first row where column ``j`` (flow time, s) does not increase (NaN skipped)."""
     t = table.data[:, j]
+    if bool(np.all(t[1:] > t[:-1])):  # the usual case, without the 8-byte-per-row diff below
+        return
     d = np.diff(t)
     bad = ~(d > 0) & np.isfinite(d)
     if bad.any():

@@ -53,7 +53,8 @@ class ReportHeader:
 
 @dataclass
 class Repaired:
-    """Rows of a repaired body: index column (float64), the value columns, file lines, repair counts."""
+    """Rows of a body: the index column (int64 from the clean path, float64 from the repair path: checked
+    to be integers later), the value columns, the 1-based file lines, the repair counts."""
 
     steps: np.ndarray
     values: np.ndarray

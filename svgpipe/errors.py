@@ -62,10 +62,38 @@ class StageError(Exception):
         super().__init__(f"stage '{stage}' failed with an internal error: {type(error).__name__}: {error}")
 
 
-def excerpt(text: str | bytes, limit: int = 80) -> str:
-    """A short, printable quote of file content for an error message: non-printable characters escaped
-    (``repr`` style, so a binary file sends no control bytes to the terminal), cut to about ``limit``."""
+EXCERPT_CHARS = 80
+"""at most this many characters of a file are quoted in an error message"""
+
+
+def _escaped(c: str) -> str:
+    """One character as an excerpt shows it: printable as is, else a repr-like escape."""
+    code = ord(c)
+    if 0xDC80 <= code <= 0xDCFF:  # an undecodable byte (surrogateescape): show the byte
+        return f"\\x{code - 0xDC00:02x}"
+    if c in "\\'":
+        return "\\" + c
+    return c if c.isprintable() else repr(c)[1:-1]
+
+
+def excerpt(text: str | bytes, limit: int = EXCERPT_CHARS) -> str:
+    """``'...'``: ``text`` stripped, quoted, non-printable characters and bytes escaped, at most ``limit``
+    characters between the quotes (a longer text is cut and ends in ``...``).
+
+    Safe to print to a terminal whatever the file holds (a binary file sends no escape bytes).
+    Printable text comes out as ``repr`` would show it: ``excerpt('2 0.6') == "'2 0.6'"``.
+    """
     if isinstance(text, bytes):
-        text = text.decode("utf-8", errors="backslashreplace")
-    quoted = repr(text[: limit + 1])
-    return quoted if len(text) <= limit else quoted[:-1] + "..." + quoted[-1]
+        text = text.decode("utf-8", errors="surrogateescape")
+    out: list[str] = []
+    used = 0
+    for c in text.strip():
+        e = _escaped(c)
+        if used + len(e) > limit:
+            while out and used + 3 > limit:
+                used -= len(out.pop())
+            out.append("...")
+            break
+        out.append(e)
+        used += len(e)
+    return "'" + "".join(out) + "'"

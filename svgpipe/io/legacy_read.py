@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from svgpipe.errors import InputError
+from svgpipe.errors import InputError, excerpt
 from svgpipe.io.numbers import parse_number
 from svgpipe.io.raw_table import INDEX_NAMES, RawTable
 from svgpipe.io.read_common import (
@@ -23,7 +23,6 @@ from svgpipe.io.read_common import (
     Parsed,
     blank_from,
     check_time_increasing_rowwise,
-    excerpt,
     finish_indexed,
     head_lines,
     no_rows,

@@ -1,6 +1,5 @@
 """Parsing helpers shared by the readers of :mod:`svgpipe.io.fluent_read` and :mod:`svgpipe.io.openfoam_read`.
 
-- :func:`excerpt`: the short, sanitised quote of file text that error messages may carry;
 - file access (:func:`read_bytes`, :func:`head_lines`), the generic body parsers (:func:`parse_fast`:
   pyarrow.csv on one-character-delimited text; :func:`parse_slow`: line by line, names the line and
   column of a problem), and the step-index clean-up (:func:`finish_indexed`: junk ``Time Step 0``,
@@ -18,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from svgpipe.errors import InputError
+from svgpipe.errors import InputError, excerpt
 from svgpipe.io.numbers import parse_number
 from svgpipe.io.raw_table import RawTable
 
@@ -31,7 +30,6 @@ __all__ = [
     "check_time_increasing_rowwise",
     "clean_steps",
     "empty_columns",
-    "excerpt",
     "finish_indexed",
     "head_lines",
     "no_rows",
@@ -45,41 +43,6 @@ QUOTED = re.compile(r'"([^"]*)"')
 TOKEN = re.compile(r'"[^"]*"|[^\s]+')
 _NONSPACE = re.compile(rb"\S")
 
-EXCERPT_CHARS = 80
-"""longest excerpt of a file line that an error message quotes (characters between the quotes)"""
-
-
-def _escaped(c: str) -> str:
-    """One character as an excerpt shows it: printable as is, else a repr-like escape."""
-    code = ord(c)
-    if 0xDC80 <= code <= 0xDCFF:  # an undecodable byte (surrogateescape): show the byte
-        return f"\\x{code - 0xDC00:02x}"
-    if c in "\\'":
-        return "\\" + c
-    return c if c.isprintable() else repr(c)[1:-1]
-
-
-def excerpt(text: str | bytes, limit: int = EXCERPT_CHARS) -> str:
-    """``'...'``: ``text`` stripped, quoted, non-printable characters and bytes escaped, at most ``limit``
-    characters between the quotes (a longer text is cut and ends in ``...``).
-
-    Safe to print to a terminal whatever the file holds (a binary file sends no escape bytes).
-    Printable text comes out as ``repr`` would show it: ``excerpt('2 0.6') == "'2 0.6'"``.
-    """
-    if isinstance(text, bytes):
-        text = text.decode("utf-8", errors="surrogateescape")
-    out: list[str] = []
-    used = 0
-    for c in text.strip():
-        e = _escaped(c)
-        if used + len(e) > limit:
-            while out and used + 3 > limit:
-                used -= len(out.pop())
-            out.append("...")
-            break
-        out.append(e)
-        used += len(e)
-    return "'" + "".join(out) + "'"
 
 
 def empty_columns(n_rows: int, n_cols: int) -> np.ndarray:

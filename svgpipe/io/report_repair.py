@@ -23,9 +23,9 @@ from pathlib import Path
 
 import numpy as np
 
-from svgpipe.errors import InputError
+from svgpipe.errors import InputError, excerpt
 from svgpipe.io.numbers import NON_FINITE_SPELLINGS, parse_number
-from svgpipe.io.read_common import QUOTED, empty_columns, excerpt
+from svgpipe.io.read_common import QUOTED, empty_columns
 from svgpipe.io.report_body import Body, prepare_body
 
 __all__ = ["ReportHeader", "Repaired", "read_repaired"]

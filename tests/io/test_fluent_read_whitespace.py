@@ -16,10 +16,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from svgpipe.errors import InputError
+from svgpipe.errors import InputError, excerpt
 from svgpipe.io.fluent_read import read_report_file, sniff_format
 from svgpipe.io.fluent_write import write_report_file
-from svgpipe.io.read_common import excerpt
 from svgpipe.io.tables import read_table
 
 GOOD = Path(__file__).parent / "corpus" / "good"

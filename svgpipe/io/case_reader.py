@@ -78,7 +78,10 @@ class MomentPoints:
 
 @dataclass
 class CaseResult:
-    """One ingested case: its columns (canonical order), its case-table row and manifest facts."""
+    """One ingested case: its columns (canonical order), its case-table row and manifest facts.
+
+    ``warnings`` are the case's own (join, time base, motion); the readers' repairs of its files are in
+    ``info["repairs"]`` (file name -> {repair kind: count}) and every message in ``info["warnings"]``."""
 
     frame: dict[str, np.ndarray]
     row: dict[str, Any]
@@ -341,7 +344,7 @@ def read_case(row: CaseRow, options: CaseOptions, ref: Reference, cases_file: Pa
     (they are 0). ``points``: C_M is transferred from the moment point to the elastic axis.
     """
     tables = [read_table(f, fmt=row.format_of(i), drop_step0=options.drop_step0) for i, f in enumerate(row.files)]
-    case = _Case(row, tables, cases_file, [f"case {row.case_id}: {w}" for tb in tables for w in tb.warnings])
+    case = _Case(row, tables, cases_file, [])
     mapping = dict(options.columns)
     time_col = mapping.pop("t", None)
     optional = set(options.optional) | (set(MOTION) if row.kind == "steady" else set())
@@ -379,7 +382,9 @@ def read_case(row: CaseRow, options: CaseOptions, ref: Reference, cases_file: Pa
         "replaced_steps": sum(tb.replaced_steps for tb in tables),
         "dropped_step0": sum(tb.dropped_step0 for tb in tables),
         "dropped_truncated": sum(tb.dropped_truncated for tb in tables),
-        "warnings": list(case.warnings), "time": time_info, "filled_zero": sorted(set(filled)),
+        "warnings": [f"case {row.case_id}: {w}" for tb in tables for w in tb.warnings] + case.warnings,
+        "repairs": {tb.file.name: tb.repairs for tb in tables if tb.repairs},
+        "time": time_info, "filled_zero": sorted(set(filled)),
         "u_g_source": ug_source, "window": [float(tw[0]), float(tw[-1])], "moment_transfer": transfer,
     }
     return CaseResult(frame=out, row=_case_row(row, t_out, ug_source, ref), info=info, warnings=case.warnings)

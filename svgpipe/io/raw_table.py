@@ -11,7 +11,18 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["INDEX_NAMES", "TIME_NAMES", "RawTable", "columns_listing"]
+__all__ = ["INDEX_NAMES", "REPAIRS", "TIME_NAMES", "RawTable", "columns_listing"]
+
+REPAIRS: dict[str, str] = {
+    "dropped_step0": "'Time Step 0' rows written at initialisation dropped",
+    "replaced_steps": "repeated time steps (restart) replaced by their last copy",
+    "reordered_rows": "rows out of time-step order put in order",
+    "dropped_truncated": "truncated last lines dropped",
+    "respaced_lines": "lines with tabs, runs of spaces or padding read",
+    "blank_lines": "blank lines skipped",
+    "restart_headers": "repeated header blocks read as restart boundaries",
+}
+"""The repairs a reader may make (RawTable counter -> what it did), in the order they are reported."""
 
 INDEX_NAMES = ("time step", "time-step", "time_step", "timestep", "step", "iteration")
 """Column names (lower case) recognised as the integer time-step index."""
@@ -56,6 +67,13 @@ class RawTable:
     """report files: blank (empty or whitespace-only) lines skipped"""
     restart_headers: int = 0
     """report files: header blocks repeated inside the file with the same columns (restart boundaries)"""
+    reordered_rows: int = 0
+    """rows out of time-step order (no step repeated) that were put in order"""
+
+    @property
+    def repairs(self) -> dict[str, int]:
+        """Every repair made while reading, by kind (:data:`REPAIRS`), with its count (kinds with 0 left out)."""
+        return {kind: getattr(self, kind) for kind in REPAIRS if getattr(self, kind)}
 
     @property
     def n_rows(self) -> int:

@@ -301,15 +301,21 @@ def clean_steps(
     dropped0 = 0
     if drop_step0 and index_name.lower() != "iteration":
         steps, values, lines, dropped0 = _drop_step0(steps, values, lines)
-    replaced = 0
+        if dropped0:
+            warnings.append(f"{path.name}: {dropped0} '{index_name} 0' row(s) written at initialisation dropped")
+    replaced = reordered = 0
     if len(steps) > 1 and not bool(np.all(steps[1:] > steps[:-1])):
         # appended restart(s): keep the LAST copy of each step (np.unique on the reversed order
         # returns the first occurrence there, i.e. the last one in the file), in step order
         _, first_rev = np.unique(steps[::-1], return_index=True)
         keep = len(steps) - 1 - first_rev
         replaced = len(steps) - len(keep)
+        if replaced:
+            warnings.append(f"{path.name}: {replaced} repeated time steps (restart) replaced by their last copy")
+        else:  # no step repeated: rows were merely out of order
+            reordered = int(np.count_nonzero(keep != np.arange(len(keep))))
+            warnings.append(f"{path.name}: {reordered} rows out of time-step order put in order")
         steps, values, lines = steps[keep], values[keep], lines[keep]
-        warnings.append(f"{path.name}: {replaced} repeated time steps (restart) replaced by their last copy")
     table = RawTable(
         file=path,
         fmt=fmt,
@@ -322,6 +328,7 @@ def clean_steps(
         warnings=tuple(warnings),
         replaced_steps=replaced,
         dropped_step0=dropped0,
+        reordered_rows=reordered,
         **counts,
     )
     if table.n_rows == 0:

@@ -19,6 +19,7 @@ from pydantic import Field, PositiveFloat, field_validator
 
 from svgpipe.io.case_reader import CaseOptions, CaseResult, MomentPoints, read_case
 from svgpipe.io.cases import read_cases
+from svgpipe.io.repair_report import grouped_case_warnings, repair_warnings
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.settings import reference_of, reference_settings, structure_of
 
@@ -90,10 +91,11 @@ def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> d
     cases_file = folder / params.cases
     results = ctx.map(_ingest_job, [(r, params, ref, cases_file, mode, points) for r in rows],
                       label="read case files")
+    repairs = {res.row["case_id"]: res.info["repairs"] for res in results}
+    for w in repair_warnings(repairs) + grouped_case_warnings({r.row["case_id"]: r.warnings for r in results}):
+        ctx.warn(w)
     frames = []
     for res in results:
-        for w in res.warnings:
-            ctx.warn(w)
         frame = pd.DataFrame(res.frame)
         frame.insert(0, "case_id", res.row["case_id"])
         frames.append(frame)
@@ -115,6 +117,7 @@ def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> d
     ctx.note("replaced_steps", {c: i["replaced_steps"] for c, i in per_case.items() if i["replaced_steps"]})
     report = {
         "cases": per_case,
+        "repairs": repairs,
         "columns": dict(params.columns),
         "units": dict(params.units),
         "signs": dict(params.signs),

@@ -24,7 +24,8 @@ def test_report_basic_header_from_line_3_and_junk_step0_dropped():
     assert tb.column("cl").tolist() == [0.8339035749155057, 0.7841838252151893, 0.7502]
     assert tb.column("flow-time").tolist() == [0.0005, 0.001, 0.0015]
     assert tb.lines.tolist() == [5, 6, 7]
-    assert tb.dropped_step0 == 1 and tb.warnings == ()
+    assert tb.dropped_step0 == 1 and tb.repairs == {"dropped_step0": 1}
+    assert tb.warnings == ("report_basic.out: 1 'Time Step 0' row(s) written at initialisation dropped",)
 
 
 def test_report_keeps_step0_when_asked():
@@ -196,3 +197,16 @@ def test_report_with_crlf_endings_reads_like_lf(tmp_path):
     a, b = read_table(GOOD / "report_zones.out"), read_table(p)
     np.testing.assert_array_equal(a.data, b.data)
     assert a.columns == b.columns and a.lines.tolist() == b.lines.tolist()
+
+
+def test_rows_out_of_step_order_are_put_in_order_and_said_so(tmp_path):
+    """Swapped rows (no step repeated) are sorted, and the warning says so (not "0 repeated time steps")."""
+    path = tmp_path / "swapped.out"
+    path.write_text('"r"\n"Time Step" "cl etc.."\n("Time Step" "cl" "flow-time")\n'
+                    "1 0.1 0.001\n3 0.3 0.003\n2 0.2 0.002\n4 0.4 0.004\n")
+    tb = read_table(path)
+    assert tb.steps.tolist() == [1, 2, 3, 4] and tb.column("cl").tolist() == [0.1, 0.2, 0.3, 0.4]
+    assert tb.lines.tolist() == [4, 6, 5, 7]
+    assert tb.repairs == {"reordered_rows": 2} and tb.replaced_steps == 0
+    assert tb.warnings == ("swapped.out: 2 rows out of time-step order put in order",)
+

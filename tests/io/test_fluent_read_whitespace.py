@@ -201,7 +201,9 @@ def test_fast_and_general_paths_agree_on_a_clean_file(tmp_path):
     a, b = read_report_file(clean), read_report_file(blank)
     np.testing.assert_array_equal(a.data, b.data)
     assert a.steps.tolist() == b.steps.tolist() and a.lines.tolist() == b.lines.tolist()
-    assert a.warnings == () and b.warnings == ("b.out: 1 blank line skipped",)
+    step0 = "1 'Time Step 0' row(s) written at initialisation dropped"
+    assert a.warnings == (f"a.out: {step0}",)
+    assert set(b.warnings) == {f"b.out: {step0}", "b.out: 1 blank line skipped"}
 
 
 def test_large_file_streamed_and_size_checked(tmp_path, monkeypatch):

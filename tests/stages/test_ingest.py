@@ -527,3 +527,25 @@ def test_clamped_mode_warns_about_motion_in_the_files(tmp_path):
     ctx = FakeContext({"reference": REF, "structure": {"mode": "clamped"}})
     ingest({"data": tmp_path}, IngestParams(columns={"CL": "cl", "CM": "cm", "theta": "pitch"}), ctx)
     assert any("structure: clamped, but theta is not zero" in w for w in ctx.warnings)
+
+
+def test_repairs_are_warned_once_per_kind_and_listed_in_full_in_ingest_json(tmp_path):
+    """A dataset with Fluent warts in many files: one warning per repair kind, each with its total and at most
+    three file names; ingest.json keeps every file's counts (issue 12)."""
+    from svgpipe.synth.generate import ingest_columns, synthesize
+
+    synthesize("paper-eq14", tmp_path, warts=True, design="full")
+    ctx = FakeContext({"reference": REF})
+    out = ingest({"data": tmp_path}, IngestParams(**ingest_columns()), ctx)
+    repairs = out["ingest.json"]["repairs"]
+    from svgpipe.io.raw_table import REPAIRS
+
+    for kind, what in REPAIRS.items():
+        files = [f"{c}/{f}" for c, fs in repairs.items() for f, r in fs.items() if r.get(kind)]
+        said = [w for w in ctx.warnings if what in w]
+        if not files:
+            assert not said
+            continue
+        total = sum(r[kind] for fs in repairs.values() for r in fs.values() if r.get(kind))
+        assert len(said) == 1 and said[0].startswith(f"{total} {what} in {len(files)} file")
+        assert all(f in said[0] for f in files[:3]) and ("more)" in said[0]) == (len(files) > 3)

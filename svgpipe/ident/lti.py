@@ -383,3 +383,42 @@ def fit_lti(
             raise ValueError("no LTI order gave a real continuous model")
         return best
     return build(None if order == "sv" else int(order))[0]
+
+
+@dataclass(frozen=True)
+class LtiDiagnosis:
+    """The outcome of :func:`diagnose_lti`: the fit (None when no realisation gave a stable, real continuous
+    model) and what was tried, in order (``"order 2, decimate 5: <why it failed>"`` or ``"... ok"``)."""
+
+    fit: LtiFit | None
+    attempts: tuple[str, ...]
+
+
+def diagnose_lti(cases: Sequence[Case], order: int | Literal["sv", "aic"] = "aic", *, decimate: int = 1,
+                 **kw) -> LtiDiagnosis:
+    """:func:`fit_lti` that does not give up on the first realisation: a diagnosis, not a requirement.
+
+    When an order has no real continuous equivalent (a discrete pole on the negative real axis, typical of a
+    noise mode or of aliasing after decimation) or is unstable, the neighbouring orders are tried, then the
+    same orders without decimation (another realisation of the same data). Returns the first stable fit, or
+    ``fit=None`` with every attempt's reason; never raises for such data.
+    """
+    max_order = int(kw.get("max_order", 6))
+    orders: list[int | Literal["sv", "aic"]] = [order]
+    if isinstance(order, int):
+        orders += [r for r in (order + 1, order - 1, order + 2) if 1 <= r <= max(max_order, order + 2)]
+    attempts = []
+    for k in dict.fromkeys([decimate, 1]):
+        for r in orders:
+            label = f"order {r}, decimate {k}"
+            try:
+                fit = fit_lti(cases, r, decimate=k, **kw)
+            except (ValueError, np.linalg.LinAlgError) as exc:
+                attempts.append(f"{label}: {exc}")
+                continue
+            if not np.all(np.isfinite(fit.A)) or np.max(fit.poles.real) >= 0:
+                attempts.append(f"{label}: unstable (largest pole real part {np.max(fit.poles.real):.3g} 1/s)")
+                continue
+            attempts.append(f"{label}: ok")
+            return LtiDiagnosis(fit, tuple(attempts))
+    return LtiDiagnosis(None, tuple(attempts))

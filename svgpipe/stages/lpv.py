@@ -103,8 +103,9 @@ def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[st
         n_states = min(fits, key=lambda f: f.aic).n_states if params.states == "auto" else int(params.states)
         fit = next((f for f in fits if f.n_states == n_states), None) or fit_lpv(data, n_states,
                                                                                   max_nfev=params.max_nfev)
-        lti_fit = inputs["lti"][name]
-        lti_model = LpvModel.from_lti(*(np.array(lti_fit[k], dtype=float) for k in ("A", "B", "C", "D")))
+        lti_fit = inputs["lti"].get(name) or {}
+        lti_model = (LpvModel.from_lti(*(np.array(lti_fit[k], dtype=float) for k in ("A", "B", "C", "D")))
+                     if "A" in lti_fit else None)  # the ERA diagnosis may be empty: it is not needed here
         lti_oe = fit_lpv(data, n_states, scheduled=False, max_nfev=params.max_nfev)
         measured = dict(iter_cases(inputs["derivatives"], ids))
         errors: dict[str, dict[str, Any]] = {}
@@ -114,15 +115,16 @@ def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[st
             total = rows[["dCL", "dCM"]].to_numpy(float)
             out = {"measured": total,
                    "rom_lpv": _validate(fit.model, gust, rows, case, ref, mode),
-                   "rom_lti": _validate(lti_oe.model, gust, rows, case, ref, mode),
-                   "rom_lti_era": _validate(lti_model, gust, rows, case, ref, mode)}
+                   "rom_lti": _validate(lti_oe.model, gust, rows, case, ref, mode)}
+            if lti_model is not None:
+                out["rom_lti_era"] = _validate(lti_model, gust, rows, case, ref, mode)
             for source, values in out.items():
                 preds.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": t, "source": source,
                                            "dCL": values[:, 0], "dCM": values[:, 1],
                                            "theta_svg": rows["theta_svg"].to_numpy(float),
                                            "held_out": cid in params.holdout}))
             errors[cid] = {f"{src}_{k}": nrmse(total[:, i], out[src][:, i])
-                           for src in ("rom_lpv", "rom_lti", "rom_lti_era") for i, k in enumerate(("dCL", "dCM"))}
+                           for src in out if src != "measured" for i, k in enumerate(("dCL", "dCM"))}
             errors[cid]["held_out"] = cid in params.holdout
         p_all = np.concatenate([c[2] for c in cases])
         p_grid = np.linspace(float(p_all.min()), float(p_all.max()), params.n_p_grid)

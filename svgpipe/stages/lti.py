@@ -2,7 +2,9 @@
 
 For each gust model's residuals an LTI model y = G u (u = z_K(theta_SVG) in rad, y = residual
 [dC_L, dC_M]) is fitted by OKID/ERA over all SVG cases, with per-case NRMSE, amplitude ratio and
-phase lag. Hammerstein (static input nonlinearity, then LTI) and Wiener (LTI, then static output
+phase lag. It is a diagnosis: when no realisation gives a stable real continuous model the stage warns,
+records what it tried and leaves the entry without a model; the run goes on. Hammerstein (static input
+nonlinearity, then LTI) and Wiener (LTI, then static output
 nonlinearity) fits say whether a static nonlinearity explains what the LTI model misses.
 """
 
@@ -10,10 +12,11 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+import numpy as np
 import pandas as pd
 from pydantic import Field
 
-from svgpipe.ident.lti import fit_lti, simulate_lti
+from svgpipe.ident.lti import diagnose_lti, simulate_lti
 from svgpipe.ident.static_nl import static_nonlinearity_checks, summary_table
 from svgpipe.models.names import GUST_MODELS
 from svgpipe.pipeline.registry import Params, StageContext, stage
@@ -47,25 +50,36 @@ def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[st
         cases = residual_cases(inputs["residuals"], name)
         data = [(t, p, y) for _, t, p, y in cases]
         k = params.decimate
-        fit = fit_lti(data, params.order, max_order=params.max_order, n_markov=params.n_markov,
-                      decimate=params.decimate)
-        per_case = {}
-        for (cid, t, p, y), mism in zip(cases, fit.mismatch, strict=True):
-            yhat = simulate_lti(fit.A, fit.B, fit.C, fit.D, t, p)
-            per_case[cid] = {"nrmse_dCL": mism.nrmse[0], "nrmse_dCM": mism.nrmse[1],
-                             "amplitude_ratio_dCL": mism.amplitude_ratio[0],
-                             "amplitude_ratio_dCM": mism.amplitude_ratio[1],
-                             "phase_lag_s_dCL": mism.lag_s[0], "phase_lag_s_dCM": mism.lag_s[1]}
-            for source, values in (("measured", y), ("lti", yhat)):
-                frames.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": t, "source": source,
-                                            "dCL": values[:, 0], "dCM": values[:, 1]}))
-        result[name] = {
-            "order": fit.order, "A": fit.A, "B": fit.B, "C": fit.C, "D": fit.D, "aic": fit.aic,
-            "poles": [[z.real, z.imag] for z in fit.poles], "hankel_sv": fit.hankel_sv[:12],
-            "cases": per_case,
-            "static_nl": summary_table(static_nonlinearity_checks(
-                [(t[::k], u[::k], y[::k]) for t, u, y in data], n_states=params.static_nl_states)),
-        }
-        worst = max(max(c["nrmse_dCL"], c["nrmse_dCM"]) for c in per_case.values())
-        ctx.note(f"{name}_lti_worst_nrmse", float(worst))
-    return {"lti.json": jsonable(result), "predictions.parquet": pd.concat(frames, ignore_index=True)}
+        diag = diagnose_lti(data, params.order, max_order=params.max_order, n_markov=params.n_markov, decimate=k)
+        ctx.note(f"{name}_lti_attempts", list(diag.attempts))
+        entry: dict[str, Any] = {"attempts": list(diag.attempts)}
+        fit = diag.fit
+        if fit is None:
+            ctx.warn(f"LTI diagnosis of the '{name}' residuals: no order gave a stable real continuous model "
+                     f"({len(diag.attempts)} realisations tried, see the manifest notes); the diagnosis is empty "
+                     "and the run goes on")
+        else:
+            per_case = {}
+            for (cid, t, p, y), mism in zip(cases, fit.mismatch, strict=True):
+                yhat = simulate_lti(fit.A, fit.B, fit.C, fit.D, t, p)
+                per_case[cid] = {"nrmse_dCL": mism.nrmse[0], "nrmse_dCM": mism.nrmse[1],
+                                 "amplitude_ratio_dCL": mism.amplitude_ratio[0],
+                                 "amplitude_ratio_dCM": mism.amplitude_ratio[1],
+                                 "phase_lag_s_dCL": mism.lag_s[0], "phase_lag_s_dCM": mism.lag_s[1]}
+                for source, values in (("measured", y), ("lti", yhat)):
+                    frames.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": t, "source": source,
+                                                "dCL": values[:, 0], "dCM": values[:, 1]}))
+            entry |= {"order": fit.order, "A": fit.A, "B": fit.B, "C": fit.C, "D": fit.D, "aic": fit.aic,
+                      "poles": [[z.real, z.imag] for z in fit.poles], "hankel_sv": fit.hankel_sv[:12],
+                      "cases": per_case}
+            worst = max(max(c["nrmse_dCL"], c["nrmse_dCM"]) for c in per_case.values())
+            ctx.note(f"{name}_lti_worst_nrmse", float(worst))
+        try:
+            entry["static_nl"] = summary_table(static_nonlinearity_checks(
+                [(t[::k], u[::k], y[::k]) for t, u, y in data], n_states=params.static_nl_states))
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            ctx.warn(f"Hammerstein/Wiener checks of the '{name}' residuals failed ({exc}); left out")
+        result[name] = entry
+    columns = ["case_id", "gust_model", "t", "source", "dCL", "dCM"]
+    predictions = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({c: [] for c in columns})
+    return {"lti.json": jsonable(result), "predictions.parquet": predictions}

@@ -31,7 +31,8 @@ def _residuals() -> pd.DataFrame:
 
 def test_the_stage_falls_back_instead_of_crashing() -> None:
     ctx = FakeContext()
-    out = lti_stage.lti({"residuals": _residuals()}, LtiParams(order=2, decimate=5, max_order=4, n_markov=100, static_nl_states=1), ctx)
+    params = LtiParams(order=2, decimate=5, max_order=4, n_markov=100, static_nl_states=1)
+    out = lti_stage.lti({"residuals": _residuals()}, params, ctx)
     entry = out["lti.json"]["min_aic"]
     assert entry["order"] == 2 and entry["attempts"][-1] == "order 2, decimate 1: ok"
     poles = np.array([complex(*p) for p in entry["poles"]])

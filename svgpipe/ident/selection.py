@@ -256,3 +256,24 @@ def prediction_table(models: Mapping[str, SelectedModel], cases: Sequence[EvalCa
     predictions["held_out"] = predictions["case_id"].isin(list(held_out))
     return predictions, per_case
 
+
+
+def divergence_summary(table: pd.DataFrame, terms: Sequence[str]) -> str | None:
+    """Why models of the grid table diverged, in words (None when none did): how many, and which feedback
+    terms of the state (``dCL``, ``dCM`` and terms built on them) were in their supports. Models with neither
+    diverged through the coupling with the structure (an aeroelastic instability of the coupled ROM)."""
+    diverged = table[table["diverged"]]
+    if diverged.empty:
+        return None
+    supports = (diverged["support_CL"] + " + " + diverged["support_CM"]).str.split(" + ", regex=False)
+    feedback = [t for t in terms if "dCL" in t or "dCM" in t]
+    counts = {t: int(supports.map(lambda s, t=t: t in s).sum()) for t in feedback}
+    with_feedback = int(supports.map(lambda s: any(t in s for t in feedback)).sum())
+    parts = [f"{t} in {n}" for t, n in counts.items() if n]
+    why = (f"{with_feedback} have state-feedback terms in their support ({', '.join(parts)})" if with_feedback
+           else "none has a state-feedback term")
+    rest = len(diverged) - with_feedback
+    if rest:
+        why += f"; {rest} diverged through the coupling with the structure"
+    return (f"{len(diverged)} of {len(table)} (grid point, fold) models diverged in the coupled ROM: {why} "
+            "(AIC-hat = +inf, kept in the grid table)")

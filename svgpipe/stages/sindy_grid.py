@@ -23,6 +23,7 @@ from svgpipe.ident.library import TARGETS
 from svgpipe.ident.selection import (
     AllDivergedError,
     SelectedModel,
+    divergence_summary,
     prediction_table,
     report_tables,
     sindy_grid,
@@ -170,9 +171,9 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     ctx.note("grid_points", int(len(outcome.grid.points)))
     ctx.note("distinct_models_per_fold", n_distinct)
     n_div = int(outcome.table["diverged"].sum())
-    if n_div:
-        ctx.warn(f"{n_div} of {len(outcome.table)} (grid point, fold) models diverged in the coupled ROM "
-                 "(AIC-hat = +inf, kept in the grid table)")
+    why = divergence_summary(outcome.table, terms)
+    if why:
+        ctx.warn(why)
 
     # -- predictions of both selected models on every case, and their per-case errors
     models = {"min_aic": outcome.min_aic, "overfit": outcome.overfit}

@@ -6,10 +6,13 @@ Layout::
      "states": ["dCL", "dCM"],
      "terms": ["theta_dot", ...],                  # svgpipe.physics.terms grammar
      "coefficients": [[...], [...]],               # one row per state, 1/s per unit of the term
-     "reference": {"chord": 3.54, "span": 0.708, "u_inf": 70.0, "rho": 1.225},   # SI
+     "reference": {"chord": 3.54, "span": 0.708, "u_inf": 70.0, "rho": 1.225,   # SI
+                   "cm_about": 0.5,                 # optional: the point C_M is about (chord fraction from the LE)
+                   "given": ["chord", "u_inf"]},    # optional: the values the user's config gave (others defaults)
      "structure": {"x_theta": 0.2, "r2": 0.333, "mass": 50.0, "g": 9.81,
                    "eigenvalues": {"heave": [-0.619, 31.3], "pitch": [-2.95, 134.0]}},
-                   # or "omega_h", "omega_theta" (rad/s), "zeta_h", "zeta_theta" instead of eigenvalues
+                   # or "omega_h", "omega_theta" (rad/s), "zeta_h", "zeta_theta" instead of eigenvalues;
+                   # null for a clamped or prescribed model, which never uses the structure
      "indicial": {"wagner": {"amplitudes": [...], "rates": [...]},
                   "kuessner": {"amplitudes": [...], "rates": [...]}},    # optional (Jones / Sears-Sparks)
      "mode": "free",                                # optional: free | prescribed | clamped
@@ -59,6 +62,10 @@ class GustModelFile:
     kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS
     mode: str = "free"
     metadata: dict[str, Any] = field(default_factory=dict)
+    cm_about: float = 0.5
+    """the point C_M is about (chord fraction from the leading edge): the elastic axis after ingest's transfer"""
+    reference_given: tuple[str, ...] = ()
+    """the reference values the run's config gave explicitly (the others are svgpipe's defaults)"""
 
 
 class _Reader:
@@ -95,6 +102,33 @@ class _Reader:
         return [self.number(v, f"{key}[{i}]", positive=positive) for i, v in enumerate(value)]
 
 
+def _structure(rd: _Reader, value: Any) -> Structure:
+    """The structure section: eigenvalues (the specification) or decoupled parameters."""
+    s = rd.obj(value, "structure")
+    base = {"x_theta", "r2", "mass", "g"}
+    if "eigenvalues" in s:
+        rd.keys(s, "structure", base | {"eigenvalues"})
+    else:
+        rd.keys(s, "structure", base | set(_DECOUPLED))
+    common = {k: rd.number(s[k], f"structure.{k}") for k in ("x_theta", "r2", "mass", "g")}
+    try:
+        if "eigenvalues" in s:
+            ev = rd.obj(s["eigenvalues"], "structure.eigenvalues")
+            rd.keys(ev, "structure.eigenvalues", {"heave", "pitch"})
+            lam = {}
+            for k in ("heave", "pitch"):
+                pair = rd.numbers(ev[k], f"structure.eigenvalues.{k}")
+                if len(pair) != 2:
+                    raise rd.fail(f"structure.eigenvalues.{k}", "expected [real, imag]")
+                lam[k] = complex(pair[0], pair[1])
+            structure = Structure.from_eigenvalues(lam["heave"], lam["pitch"], **common)
+        else:
+            structure = Structure(**common, **{k: rd.number(s[k], f"structure.{k}") for k in _DECOUPLED})
+    except ValueError as exc:
+        raise rd.fail("structure", str(exc)) from None
+    return structure
+
+
 def gust_model_from_dict(data: Any, *, file: str | Path | None = None) -> GustModelFile:
     """Validate a parsed model-file dict (see module docstring); InputError on bad content."""
     rd = _Reader(None if file is None else str(file))
@@ -129,33 +163,22 @@ def gust_model_from_dict(data: Any, *, file: str | Path | None = None) -> GustMo
         raise rd.fail("terms", str(exc)) from None
 
     r = rd.obj(d["reference"], "reference")
-    rd.keys(r, "reference", {"chord", "span", "u_inf", "rho"})
+    rd.keys(r, "reference", {"chord", "span", "u_inf", "rho"}, {"cm_about", "given"})
     reference = Reference(**{k: rd.number(r[k], f"reference.{k}", positive=True)
                              for k in ("chord", "span", "u_inf", "rho")})
-
-    s = rd.obj(d["structure"], "structure")
-    base = {"x_theta", "r2", "mass", "g"}
-    if "eigenvalues" in s:
-        rd.keys(s, "structure", base | {"eigenvalues"})
+    cm_about = rd.number(r.get("cm_about", 0.5), "reference.cm_about")
+    given = r.get("given", [])
+    if not isinstance(given, list) or not all(isinstance(g, str) for g in given):
+        raise rd.fail("reference.given", "expected a list of reference names")
+    mode = d.get("mode", "free")
+    if mode not in MODES:
+        raise rd.fail("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+    if d["structure"] is None:
+        if mode == "free":
+            raise rd.fail("structure", "a model in mode 'free' needs its structure (Eq. 1 parameters)")
+        structure = paper_structure()  # never used in modes clamped / prescribed
     else:
-        rd.keys(s, "structure", base | set(_DECOUPLED))
-    common = {k: rd.number(s[k], f"structure.{k}") for k in ("x_theta", "r2", "mass", "g")}
-    try:
-        if "eigenvalues" in s:
-            ev = rd.obj(s["eigenvalues"], "structure.eigenvalues")
-            rd.keys(ev, "structure.eigenvalues", {"heave", "pitch"})
-            lam = {}
-            for k in ("heave", "pitch"):
-                pair = rd.numbers(ev[k], f"structure.eigenvalues.{k}")
-                if len(pair) != 2:
-                    raise rd.fail(f"structure.eigenvalues.{k}", "expected [real, imag]")
-                lam[k] = complex(pair[0], pair[1])
-            structure = Structure.from_eigenvalues(lam["heave"], lam["pitch"], **common)
-        else:
-            structure = Structure(**common, **{k: rd.number(s[k], f"structure.{k}") for k in _DECOUPLED})
-    except ValueError as exc:
-        raise rd.fail("structure", str(exc)) from None
-
+        structure = _structure(rd, d["structure"])
     wagner, kuessner = WAGNER_JONES, KUESSNER_SEARS_SPARKS
     if "indicial" in d:
         ind = rd.obj(d["indicial"], "indicial")
@@ -173,12 +196,10 @@ def gust_model_from_dict(data: Any, *, file: str | Path | None = None) -> GustMo
             fns[k] = IndicialFunction(k, tuple(amps), tuple(rates))
         wagner = fns.get("wagner", wagner)
         kuessner = fns.get("kuessner", kuessner)
-    mode = d.get("mode", "free")
-    if mode not in MODES:
-        raise rd.fail("mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
     metadata = d.get("metadata", {})
     rd.obj(metadata, "metadata")
-    return GustModelFile(model, reference, structure, wagner, kuessner, mode, dict(metadata))
+    return GustModelFile(model, reference, structure, wagner, kuessner, mode, dict(metadata), cm_about,
+                         tuple(given))
 
 
 def load_gust_model(path: str | Path) -> GustModelFile:
@@ -199,9 +220,11 @@ def gust_model_to_dict(obj: GustModelFile) -> dict:
         "terms": list(obj.model.terms),
         "coefficients": [[float(v) for v in row] for row in obj.model.coefficients],
         "reference": {"chord": obj.reference.chord, "span": obj.reference.span,
-                      "u_inf": obj.reference.u_inf, "rho": obj.reference.rho},
-        "structure": {"x_theta": s.x_theta, "r2": s.r2, "mass": s.mass, "g": s.g, "omega_h": s.omega_h,
-                      "omega_theta": s.omega_theta, "zeta_h": s.zeta_h, "zeta_theta": s.zeta_theta},
+                      "u_inf": obj.reference.u_inf, "rho": obj.reference.rho, "cm_about": obj.cm_about,
+                      "given": list(obj.reference_given)},
+        "structure": None if obj.mode != "free" else {
+            "x_theta": s.x_theta, "r2": s.r2, "mass": s.mass, "g": s.g, "omega_h": s.omega_h,
+            "omega_theta": s.omega_theta, "zeta_h": s.zeta_h, "zeta_theta": s.zeta_theta},
         "indicial": {"wagner": _fn_dict(obj.wagner), "kuessner": _fn_dict(obj.kuessner)},
         "mode": obj.mode,
         "metadata": obj.metadata,

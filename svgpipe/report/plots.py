@@ -259,14 +259,15 @@ def fig_lpv(lpv_predictions: pd.DataFrame | None, gust_model: str) -> Figure:
 
 def fig_pole_zero(frozen: pd.DataFrame | None, gust_models: Sequence[str] = GUST_MODELS) -> Figure:
     """Frozen-p pole/zero map of the LPV model: poles (x) and the zeros of p -> dC_L (o) and p -> dC_M (square),
-    coloured by the frozen p (deg); one panel per gust model. Zeros right of the dashed line are non-minimum phase."""
+    coloured by the frozen p (rad, the model file's unit); one panel per gust model. Zeros right of the dashed line
+    are non-minimum phase."""
     if frozen is None or frozen.empty:
         return placeholder("no frozen-p poles/zeros (no LPV model) in this run")
     models = [m for m in gust_models if (frozen["gust_model"] == m).any()] or sorted(frozen["gust_model"].unique())
     fig = new_figure(5.0 * len(models) + 1.0, 4.2)
     axes = fig.subplots(1, len(models), squeeze=False)[0]
-    p_deg = np.rad2deg(frozen["p"].astype(float))
-    lo, hi = float(p_deg.min()), float(p_deg.max())
+    p_rad = frozen["p"].astype(float)
+    lo, hi = float(p_rad.min()), float(p_rad.max())
     norm = Normalize(vmin=lo, vmax=hi if hi > lo else lo + 1.0)
     markers = {"pole": ("x", 55), "zero_dCL": ("o", 46), "zero_dCM": ("s", 14)}
     cmap = mpl.colormaps["plasma"]
@@ -284,7 +285,7 @@ def fig_pole_zero(frozen: pd.DataFrame | None, gust_models: Sequence[str] = GUST
             if r.empty:
                 continue
             re_, im_ = r["re"].to_numpy(dtype=float), r["im"].to_numpy(dtype=float)
-            colors = np.rad2deg(r["p"].to_numpy(dtype=float))
+            colors = r["p"].to_numpy(dtype=float)
             out = (np.abs(re_) > R) | (np.abs(im_) > R)
             inside = ~out
             im_max = max(im_max, float(np.abs(im_[inside]).max()) if inside.any() else 0.0)
@@ -319,7 +320,7 @@ def fig_pole_zero(frozen: pd.DataFrame | None, gust_models: Sequence[str] = GUST
     axes[0].legend(handles=handles, loc="best")
     if sc is not None:
         cb = fig.colorbar(sc, ax=list(axes))
-        cb.set_label("frozen scheduling parameter p [deg]")
+        cb.set_label("frozen scheduling parameter p = z_K(theta_SVG) [rad], as in the model file")
     return fig
 
 

@@ -37,7 +37,7 @@ from svgpipe.stages.common import (
     iter_cases,
     jsonable,
 )
-from svgpipe.stages.settings import reference_of, structure_of
+from svgpipe.stages.settings import reference_of, reference_settings, structure_of
 
 
 class GridAxis(Params):
@@ -96,10 +96,12 @@ class SindyGridParams(Params):
 
 
 def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
-    ref = reference_of(ctx.globals)
+    settings = reference_settings(ctx.globals)
     gm = GustModelFile(
         model=GustModel(model.terms, model.coefficients * model.support),
-        reference=ref,
+        reference=settings.reference,
+        cm_about=settings.elastic_axis,
+        reference_given=tuple(sorted(settings.model_fields_set)),
         structure=structure_of(ctx.globals).structure,
         wagner=WAGNER_JONES,
         kuessner=KUESSNER_SEARS_SPARKS,

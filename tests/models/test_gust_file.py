@@ -129,3 +129,26 @@ def test_coefficients_over_places_eq14_on_a_larger_library():
     assert xi.tolist() == expected
     with pytest.raises(ValueError, match="zK_dot_ug_uinf"):
         coefficients_over(paper_eq14_model(), ["h_ddot_b", "zW_dot_hdot_b"])
+
+
+def test_model_files_say_what_they_are_about(tmp_path):
+    """The reference records the point C_M is about and which values the user gave; a clamped or prescribed
+    model carries no structural parameters it never uses; a free one must (issue 12)."""
+    import dataclasses
+    import json
+
+    from svgpipe.errors import InputError
+    from svgpipe.models.gust_file import gust_model_from_dict, gust_model_to_dict
+
+    base = dataclasses.replace(paper_eq14_model(), cm_about=0.25, reference_given=("chord", "u_inf"))
+    d = json.loads(json.dumps(gust_model_to_dict(base)))
+    assert d["reference"]["cm_about"] == 0.25 and d["reference"]["given"] == ["chord", "u_inf"]
+    back = gust_model_from_dict(d)
+    assert back.cm_about == 0.25 and back.reference_given == ("chord", "u_inf")
+    for mode in ("clamped", "prescribed"):
+        d = gust_model_to_dict(dataclasses.replace(base, mode=mode))
+        assert d["structure"] is None
+        assert gust_model_from_dict(json.loads(json.dumps(d))).mode == mode
+    d = gust_model_to_dict(base) | {"structure": None}
+    with pytest.raises(InputError, match="structure: a model in mode 'free' needs its structure"):
+        gust_model_from_dict(d)

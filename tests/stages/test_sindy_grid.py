@@ -1,0 +1,349 @@
+"""Stage ``sindy-grid``: selection, refit on all cases, tie-break, CV strata, per-sample thresholds, holdout.
+
+Data: eight gust cases (k = 0.1, 0.3, 0.5, 0.7, each with a + and a - gust, 1-cos gusts with prescribed
+sinusoidal heave and pitch), loads from the paper's Eq. 14 model (typed in, ``stage_inputs.EQ14``) in
+``prescribed`` structure mode. The targets dC_L', dC_M' are Xi Theta exactly (noise-free, exact derivatives);
+the measured dC_L, dC_M are the model's integrals written out from the filter outputs (dC_L = -0.0992 h'/b +
+6.21 z_K(u_g/u_inf), dC_M = -0.0485 z_W(h'/b) + 1.64 z_K), not from the ROM, so the scoring simulations
+reproduce them only to the ROM's discretization error (the h''/b term is integrated with the trapezoidal rule:
+O(dt^2)). The features come from the ``library`` stage.
+
+Expected values are independent of the stage: the truth, numpy least squares on the stacked feature
+tables, and a small STLSQ written out here (pysindy's algorithm: threshold the ridge solution on
+normalized columns until the support settles, then the unbiased least-squares refit).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+from stage_inputs import EQ14, cases_table, coefficient_rows, derivatives_table
+
+from svgpipe.errors import InputError
+from svgpipe.ident.library import eq13_inputs
+from svgpipe.ident.selection import best_point
+from svgpipe.physics.indicial import kuessner_filter, wagner_filter
+from svgpipe.physics.reference import Reference
+from svgpipe.pipeline.store import encode
+from svgpipe.pipeline.testing import FakeContext
+from svgpipe.stages.library import LibraryParams, library
+from svgpipe.stages.sindy_grid import SindyGridParams, sindy_grid_stage
+
+REF = Reference()
+TERMS = ["dCL", "dCM", "theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b",
+         "zW_dot_theta_dot", "ug_dot_uinf", "zK_dot_ug_uinf"]
+XI = coefficient_rows(EQ14, TERMS)
+SUPPORT = XI != 0
+DT = 2e-3
+T = np.arange(0.0, 0.6 + DT / 2, DT)
+KS = (0.1, 0.1, 0.3, 0.3, 0.5, 0.5, 0.7, 0.7)
+SIGNS = (1, -1, 1, -1, 1, -1, 1, -1)
+GLOBALS = {"reference": {}, "structure": {"mode": "prescribed"}, "seed": 0}
+
+
+def _case_signals(c: int, k: float, sign: int) -> dict[str, np.ndarray]:
+    """1-cos gust of reduced frequency k = pi b / H (amplitude 5 m/s, sign ``sign``) from t = 0, and a
+    prescribed motion (sines starting at rest for h, theta) that differs from case to case."""
+    b, u = REF.b, REF.u_inf
+    duration = 2 * (np.pi * b / k) / u
+    wg = 2 * np.pi / duration
+    on = T <= duration
+    w1, w2 = 9.0 + 3 * c, 5.0 + 2 * c
+    th0, h0 = 0.02 * (1 + 0.3 * c), 0.04 * (1 + 0.2 * c)
+    return {"theta": th0 * np.sin(w1 * T), "theta_dot": th0 * w1 * np.cos(w1 * T),
+            "theta_ddot": -th0 * w1**2 * np.sin(w1 * T), "h": h0 * (1 - np.cos(w2 * T)),
+            "h_dot": h0 * w2 * np.sin(w2 * T), "h_ddot": h0 * w2**2 * np.cos(w2 * T),
+            "u_g": np.where(on, 2.5 * sign * (1 - np.cos(wg * T)), 0.0),
+            "u_g_dot": np.where(on, 2.5 * sign * wg * np.sin(wg * T), 0.0)}
+
+
+def _dataset(*, xi_of: dict[str, np.ndarray] | None = None, perturb: float = 0.0,
+             extra: Sequence[tuple[str, float, int]] = ()) -> dict[str, Any]:
+    """The stage's inputs. ``xi_of[case]``: another truth for that case; ``perturb``: a case-dependent
+    model error added to the targets (a signal outside the library); ``extra``: more (case_id, k, sign)."""
+    specs = [(f"g{c}", k, s) for c, (k, s) in enumerate(zip(KS, SIGNS, strict=True))] + list(extra)
+    signals, rows = {}, []
+    for c, (cid, k, sign) in enumerate(specs):
+        sig = _case_signals(c, k, sign)
+        xi = (xi_of or {}).get(cid, XI)
+        u = eq13_inputs(T, sig, REF)
+        theta_u = np.column_stack([u[n] for n in TERMS[2:]])
+        x_dot = theta_u @ xi[:, 2:].T  # state-free truth: the dCL, dCM columns have zero coefficients
+        x_dot += perturb * (c + 1) * np.column_stack([np.sin(23 * T + c), np.cos(17 * T)])
+        z_k, _ = kuessner_filter(T, sig["u_g"] / REF.u_inf, REF)
+        z_w, _ = wagner_filter(T, sig["h_dot"] / REF.b, REF)
+        integrals = {"h_ddot_b": sig["h_dot"] / REF.b, "zW_dot_hdot_b": z_w, "zK_dot_ug_uinf": z_k}
+        x = np.column_stack([sum(xi[e, TERMS.index(n)] * v for n, v in integrals.items()) for e in (0, 1)])
+        assert np.count_nonzero(xi[:, [TERMS.index(n) for n in TERMS if n not in integrals]]) == 0
+        signals[cid] = {"t": T, **sig, "dCL": x[:, 0], "dCM": x[:, 1], "dCL_dot": x_dot[:, 0], "dCM_dot": x_dot[:, 1]}
+        rows.append({"case_id": cid, "kind": "gust", "sign": sign, "k": k})
+    derivatives, cases = derivatives_table(signals), cases_table(rows)
+    lib = library({"derivatives": derivatives, "cases": cases}, LibraryParams(), FakeContext(GLOBALS))
+    assert lib["library.json"]["terms"] == TERMS
+    return {"features": lib["features.parquet"], "library": lib["library.json"], "derivatives": derivatives,
+            "cases": cases}
+
+
+def _run(inputs: dict[str, Any], **params: Any) -> tuple[dict[str, Any], FakeContext]:
+    ctx = FakeContext(GLOBALS)
+    out = sindy_grid_stage(inputs, SindyGridParams(**params), ctx)
+    for name, value in out.items():
+        assert len(encode(name, value)) > 0
+    return out, ctx
+
+
+def _stacked(inputs: dict[str, Any], case_ids: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+    f = inputs["features"]
+    rows = pd.concat([f[f["case_id"] == c] for c in case_ids])
+    return rows[TERMS].to_numpy(), rows[["dCL_dot", "dCM_dot"]].to_numpy()
+
+
+def _stlsq(theta: np.ndarray, y: np.ndarray, threshold: float, alpha: float, *, normalize: bool,
+           per_sample: bool = True, max_iter: int = 20) -> tuple[np.ndarray, np.ndarray]:
+    """Reference STLSQ (pysindy's, per equation): (support (2, p), unbiased coefficients (2, p)).
+
+    With ``per_sample`` the data is scaled by 1/sqrt(n) first (what the stage's documentation says)."""
+    scale = 1 / np.sqrt(len(theta)) if per_sample else 1.0
+    th, yy = theta * scale, y * scale
+    norms = np.linalg.norm(th, axis=0) if normalize else np.ones(th.shape[1])
+    x = th / norms
+    support = np.zeros((2, th.shape[1]), dtype=bool)
+    coef = np.zeros((2, th.shape[1]))
+    for e in range(2):
+        ind = np.ones(th.shape[1], dtype=bool)
+        for _ in range(max_iter):
+            xs = x[:, ind]
+            c = np.linalg.solve(xs.T @ xs + alpha * np.eye(ind.sum()), xs.T @ yy[:, e])
+            new = ind.copy()
+            new[np.flatnonzero(ind)[np.abs(c) < threshold]] = False
+            if np.array_equal(new, ind):
+                break
+            ind = new
+        support[e] = ind
+        coef[e, ind] = np.linalg.lstsq(theta[:, ind], y[:, e], rcond=None)[0]
+    return support, coef
+
+
+def _min_aic(out: dict[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    model = out["models:gust_min_aic.json"]
+    assert model["terms"] == TERMS
+    coef = np.array(model["coefficients"])
+    return coef != 0, coef
+
+
+def test_noise_free_sparse_model_is_recovered_exactly() -> None:
+    """On noise-free data from Eq. 14 the min-AIC model has Eq. 14's support and coefficients (to 1e-8,
+    the least-squares round-off on a library of condition number ~1e3), the overfit model (every term, plain
+    least squares) is Eq. 14 too, and both reproduce the measured loads (NRMSE < 1e-4: the ROM's O(dt^2)
+    integration of h''/b is the only difference)."""
+    inputs = _dataset()
+    out, ctx = _run(inputs, threshold={"values": [1e-3, 0.05, 1.0]}, alpha={"values": [1e-8]},
+                    normalize_columns=[True])
+    support, coef = _min_aic(out)
+    np.testing.assert_array_equal(support, SUPPORT)
+    np.testing.assert_allclose(coef, XI, rtol=0, atol=1e-8)
+    assert out["selection.json"]["min_aic"]["equations"]["CL"].keys() == {"h_ddot_b", "zK_dot_ug_uinf"}
+    assert out["models:gust_min_aic.json"]["mode"] == "prescribed"
+    assert out["models:gust_min_aic.json"]["metadata"]["d"] == 4
+    overfit = np.array(out["models:gust_overfit.json"]["coefficients"])
+    np.testing.assert_allclose(overfit, XI, rtol=0, atol=1e-8)
+    for name in ("min_aic", "overfit"):
+        for cid, e in out["selection.json"]["per_case_nrmse"][name].items():
+            assert e["dCL"] < 1e-4 and e["dCM"] < 1e-4, (name, cid, e)
+    pred = out["predictions.parquet"]
+    meas = pred[(pred["model"] == "measured") & (pred["case_id"] == "g3")]
+    np.testing.assert_allclose(meas["dCL"], inputs["derivatives"].query("case_id == 'g3'")["dCL"], rtol=0, atol=0)
+    assert ctx.warnings == []
+
+
+def test_min_aic_model_is_refit_on_all_cases() -> None:
+    """With a case-dependent model error in the targets (a signal outside the library), the min-AIC model
+    equals STLSQ with its hyperparameters refit on ALL cases (reference STLSQ here, to 1e-9) and NOT the refit
+    on a fold's training cases (which differs by more than 1e-5): the refit must see every case. The overfit
+    model is least squares on all cases."""
+    inputs = _dataset(perturb=0.02)
+    out, _ = _run(inputs, threshold={"values": [0.1]}, alpha={"values": [1e-8]}, normalize_columns=[True])
+    support, coef = _min_aic(out)
+    all_ids = [f"g{c}" for c in range(8)]
+    theta, y = _stacked(inputs, all_ids)
+    ref_support, ref_coef = _stlsq(theta, y, 0.1, 1e-8, normalize=True)
+    np.testing.assert_array_equal(support, ref_support)
+    assert 4 < support.sum() < support.size  # the model error brings in more terms, not all
+    np.testing.assert_allclose(coef, ref_coef, rtol=1e-9, atol=1e-12)
+    folds = out["selection.json"]["folds"]
+    assert len(folds) == 2
+    for fold in folds:
+        _, fold_coef = _stlsq(*_stacked(inputs, fold["train"]), 0.1, 1e-8, normalize=True)
+        assert np.max(np.abs(fold_coef - coef)) > 1e-5
+    overfit = np.array(out["models:gust_overfit.json"]["coefficients"])
+    np.testing.assert_allclose(overfit, np.linalg.lstsq(theta, y, rcond=None)[0].T, rtol=1e-9, atol=1e-12)
+
+
+def test_tie_break_through_the_stage() -> None:
+    """Noise-free data: many grid points give Eq. 14's support in every fold, so the same model and the same
+    mean AIC-hat. The stage picks, among them, by the documented order (smaller mean d, larger threshold_CL,
+    larger threshold_CM, larger alpha, normalize True before False) -- here threshold 0.1 for both equations
+    (normalized coefficients of Eq. 14 are >= 0.21, raw ones down to 0.0485, so normalize False keeps it only
+    up to 0.01), alpha 1e-6 and normalize True."""
+    inputs = _dataset()
+    out, _ = _run(inputs, threshold={"values": [1e-3, 0.01, 0.1]}, alpha={"values": [1e-8, 1e-6]},
+                  normalize_columns=[False, True])
+    s = out["scores.parquet"]
+    best = s["mean_aic_hat"].min()
+    tied = s[s["mean_aic_hat"] == best]
+    assert len(tied) > 10 and set(tied["normalize"]) == {False, True}
+    expected = tied.sort_values(["d", "threshold_CL", "threshold_CM", "alpha", "normalize"],
+                                ascending=[True, False, False, False, False]).iloc[0]
+    hyper = out["selection.json"]["min_aic"]["hyperparameters"]
+    assert (hyper["threshold_CL"], hyper["threshold_CM"], hyper["alpha"], hyper["normalize_columns"]) == (
+        expected["threshold_CL"], expected["threshold_CM"], expected["alpha"], expected["normalize"])
+    assert (hyper["threshold_CL"], hyper["threshold_CM"], hyper["alpha"], hyper["normalize_columns"]) == (
+        0.1, 0.1, 1e-6, True)
+    assert s["selected"].sum() == 1
+    assert s.loc[s["selected"], ["threshold_CL", "threshold_CM", "alpha", "normalize"]].iloc[0].tolist() == [
+        0.1, 0.1, 1e-6, True]
+    # only normalize differs: True wins
+    out, _ = _run(inputs, threshold={"values": [1e-3, 0.01]}, alpha={"values": [1e-6]},
+                  normalize_columns=[False, True])
+    hyper = out["selection.json"]["min_aic"]["hyperparameters"]
+    assert (hyper["threshold_CL"], hyper["threshold_CM"], hyper["normalize_columns"]) == (0.01, 0.01, True)
+
+
+def _summary(rows: list[tuple[float, float, float, float, float, bool]]) -> pd.DataFrame:
+    return pd.DataFrame(rows, columns=["mean_aic_hat", "mean_d", "threshold_CL", "threshold_CM", "alpha",
+                                       "normalize"])
+
+
+def test_tie_break_order_on_a_constructed_summary() -> None:
+    """A summary with ties in mean AIC-hat: each documented criterion decides in turn (removing the winner
+    exposes the next criterion). A lower AIC-hat beats every tie-breaker; +inf (diverged) never wins."""
+    rows = [
+        (-10.0, 4.0, 0.1, 0.1, 1e-3, True),   # 0: the winner
+        (-10.0, 4.0, 0.1, 0.1, 1e-3, False),  # 1: loses on normalize only
+        (-10.0, 4.0, 0.1, 0.1, 1e-6, True),   # 2: loses on alpha
+        (-10.0, 4.0, 0.1, 0.01, 1.0, True),   # 3: loses on threshold_CM
+        (-10.0, 4.0, 0.01, 1.0, 1.0, True),   # 4: loses on threshold_CL
+        (-10.0, 5.0, 1.0, 1.0, 1.0, True),    # 5: loses on mean d
+        (-9.0, 1.0, 10.0, 10.0, 1.0, True),   # 6: higher AIC-hat
+        (np.inf, 0.0, 10.0, 10.0, 1.0, True),  # 7: diverged
+    ]
+    order = [5, 2, 7, 0, 4, 6, 1, 3]  # shuffled, so that row position cannot decide
+    summary = _summary([rows[i] for i in order]).set_axis(order)
+    for expected in (0, 1, 2, 3, 4, 5, 6):
+        assert best_point(summary).name == expected
+        summary = summary.drop(index=expected)
+
+
+@pytest.mark.xfail(strict=True, reason="bug: ident.selection.best_point keeps only finite mean AIC-hat, so a "
+                                       "model whose simulations match the data exactly (AIC-hat = -inf, which "
+                                       "ident.aic.delta_aic documents as the minimum) is never selected")
+def test_a_perfect_model_with_minus_inf_aic_is_selected() -> None:
+    """AIC-hat = -inf (zero simulation error) is the best possible score (ident.aic.delta_aic gives it 0)."""
+    summary = _summary([(-np.inf, 4.0, 0.1, 0.1, 1e-3, True), (-5.0, 4.0, 0.01, 0.01, 1e-3, True)])
+    assert best_point(summary).name == 0
+
+
+def _eval_ids(out: dict[str, Any]) -> list[str]:
+    return [c for f in out["selection.json"]["folds"] for c in f["eval"]]
+
+
+def test_k_split_moves_cases_between_cv_strata() -> None:
+    """Eight cases, k in {0.1, 0.3, 0.5, 0.7} x {+, -}, two folds of two evaluation cases. The strata are
+    (sign, k <= k_split): with k_split 0.4 there are four strata of two cases and the four evaluation slots
+    go one to each; with k_split 0.2 the two k = 0.1 cases form strata whose quota (0.5) loses the remainder
+    to the larger strata, so no k = 0.1 case is evaluated; with k_split 0.6 likewise no k = 0.7 case."""
+    inputs = _dataset()
+    k_of = dict(zip(inputs["cases"]["case_id"], inputs["cases"]["k"], strict=True))
+    sign_of = dict(zip(inputs["cases"]["case_id"], inputs["cases"]["sign"], strict=True))
+    grid = {"threshold": {"values": [0.1]}, "alpha": {"values": [1e-8]}, "normalize_columns": [True],
+            "eval_fraction": 0.25}
+    out, ctx = _run(inputs, **grid)
+    ev = _eval_ids(out)
+    assert len(ev) == 4 and ctx.notes["fold_0_eval"] + ctx.notes["fold_1_eval"] == ev
+    assert sorted((sign_of[c], k_of[c] <= 0.4) for c in ev) == [(-1, False), (-1, True), (1, False), (1, True)]
+    out, _ = _run(inputs, k_split=0.2, **grid)
+    ev = _eval_ids(out)
+    assert all(k_of[c] > 0.2 for c in ev) and sorted(sign_of[c] for c in ev) == [-1, -1, 1, 1]
+    out, _ = _run(inputs, k_split=0.6, **grid)
+    ev = _eval_ids(out)
+    assert all(k_of[c] < 0.6 for c in ev) and sorted(sign_of[c] for c in ev) == [-1, -1, 1, 1]
+
+
+def test_per_sample_false_changes_what_a_threshold_means() -> None:
+    """normalize True, threshold 0.25: per sample (default) a normalized coefficient is xi_j RMS(theta_j)
+    (0.21 for dC_M's z_W'(h'/b) term, below 0.25: dropped), without it xi_j ||theta_j||_2 = sqrt(n) times
+    more (kept). The expected supports come from the reference STLSQ and the RMS written out here."""
+    inputs = _dataset()
+    theta, y = _stacked(inputs, [f"g{c}" for c in range(8)])
+    rms = np.sqrt(np.mean(theta**2, axis=0))
+    j = TERMS.index("zW_dot_hdot_b")
+    assert 0.15 < abs(XI[1, j]) * rms[j] < 0.25 < abs(XI[1, j]) * rms[j] * np.sqrt(len(theta))
+    grid = {"threshold": {"values": [0.25]}, "alpha": {"values": [1e-8]}, "normalize_columns": [True]}
+    out, _ = _run(inputs, **grid)
+    support, coef = _min_aic(out)
+    expected = SUPPORT.copy()
+    expected[1, j] = False
+    np.testing.assert_array_equal(support, expected)
+    ref_support, ref_coef = _stlsq(theta, y, 0.25, 1e-8, normalize=True, per_sample=True)
+    np.testing.assert_array_equal(ref_support, expected)
+    np.testing.assert_allclose(coef, ref_coef, rtol=1e-9, atol=1e-12)
+
+    out, _ = _run(inputs, per_sample=False, **grid)
+    support, coef = _min_aic(out)
+    np.testing.assert_array_equal(support, SUPPORT)
+    np.testing.assert_array_equal(_stlsq(theta, y, 0.25, 1e-8, normalize=True, per_sample=False)[0], SUPPORT)
+    np.testing.assert_allclose(coef, XI, rtol=0, atol=1e-8)
+
+
+def test_holdout_cases_are_neither_fitted_nor_scored() -> None:
+    """A ninth case made by another model (Eq. 14 with dC_L's coefficients doubled) is held out: the models
+    are still exactly Eq. 14 (it was not fitted), no fold trains or evaluates on it and the grid table has no
+    error column for it (it was not scored); it is predicted, flagged held_out, and its dC_L NRMSE is large."""
+    xi2 = XI.copy()
+    xi2[0] *= 2.0
+    inputs = _dataset(xi_of={"gh": xi2}, extra=[("gh", 0.3, 1)])
+    out, _ = _run(inputs, threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8]}, normalize_columns=[True],
+                  holdout=["gh"])
+    support, coef = _min_aic(out)
+    np.testing.assert_array_equal(support, SUPPORT)
+    np.testing.assert_allclose(coef, XI, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(np.array(out["models:gust_overfit.json"]["coefficients"]), XI, rtol=0, atol=1e-8)
+    for fold in out["selection.json"]["folds"]:
+        assert "gh" not in fold["train"] and "gh" not in fold["eval"]
+    assert "eval_error:gh" not in out["grid.parquet"].columns
+    meta = out["models:gust_min_aic.json"]["metadata"]
+    assert meta["held_out"] == ["gh"] and "gh" not in meta["cases"]
+    pred = out["predictions.parquet"]
+    assert set(pred.loc[pred["held_out"], "case_id"]) == {"gh"}
+    e = out["selection.json"]["per_case_nrmse"]["min_aic"]["gh"]
+    assert e["held_out"] is True and e["dCL"] > 0.3  # the case's dC_L is twice the model's (NRMSE ~ 0.5)
+    with pytest.raises(InputError, match="holdout case 'nope'"):
+        _run(inputs, threshold={"values": [0.05]}, alpha={"values": [1e-8]}, holdout=["nope"])
+
+
+def test_each_fold_is_scored_on_its_own_evaluation_cases() -> None:
+    """grid.parquet: a fold's rows carry an evaluation error for exactly that fold's evaluation cases (disjoint
+    from its training cases), and each AIC-hat is Eq. 11 of those errors, 2 ln(mean error) + 2 d."""
+    inputs = _dataset(perturb=0.02)
+    out, _ = _run(inputs, threshold={"values": [1e-3, 0.1, 1.0]}, alpha={"values": [1e-8]},
+                  normalize_columns=[False, True])
+    table = out["grid.parquet"]
+    folds = out["selection.json"]["folds"]
+    columns = [c for c in table.columns if c.startswith("eval_error:")]
+    assert sorted(columns) == sorted(f"eval_error:{c}" for f in folds for c in f["eval"])
+    for f, fold in enumerate(folds):
+        assert not set(fold["train"]) & set(fold["eval"])
+        assert sorted(fold["train"] + fold["eval"]) == [f"g{c}" for c in range(8)]
+        rows = table[table["fold"] == f]
+        own = [f"eval_error:{c}" for c in fold["eval"]]
+        assert rows[own].notna().all().all()
+        assert rows[[c for c in columns if c not in own]].isna().all().all()
+        np.testing.assert_allclose(rows["aic_hat"], 2 * np.log(rows[own].mean(axis=1)) + 2 * rows["d"], rtol=1e-12)
+    summary = out["scores.parquet"]
+    mean = table.groupby(["normalize", "threshold_CL", "threshold_CM", "alpha"])["aic_hat"].mean()
+    np.testing.assert_allclose(summary.set_index(["normalize", "threshold_CL", "threshold_CM", "alpha"])
+                               ["mean_aic_hat"].loc[mean.index], mean, rtol=1e-12)

@@ -1,0 +1,290 @@
+"""Stage ``lpv``: the Eq. 18 fit on residuals of the paper-like LPV truth, validated on a held-out case.
+
+Data (built here, small: three SVG schedules, 5 ms steps, 1.2 s): the residual loads of the min-AIC gust
+model are the 2-state paper-like truth (``synth.svg_truth.paper_like_svg_truth``, p = u = z_K(theta_SVG) in
+rad, right-half-plane dC_L zero above p0 = 20 deg), those of the overfit model a truth with other gains. The
+measured total loads are the coupled ROM (free wing, Eq. 1 + the paper's Eq. 14 + the truth's residual
+loads), which is what the stage's validation re-simulates with the fitted model in place of the truth. The
+LTI models in ``lti.json`` are given (the truths frozen at p = 0 and p = 0.8 rad), so the ``rom_lti_era``
+errors can be computed here independently: ``scipy.signal.lsim`` of that LTI model through the same ROM.
+
+The truth is in the model class and the data noise-free, so the held-out error is limited only by the
+optimizer's budget (``max_nfev``) and the fit's decimation; the LTI models cannot follow the p-dependent
+dynamics and miss by several percent.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.signal import lsim
+from stage_inputs import EQ14, EQ16, SEARS_SPARKS_TERMS, U_INF, B, cases_table, coefficient_rows, nrmse, ramp_wing_loads
+
+from svgpipe.errors import InputError
+from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
+from svgpipe.models.lpv_file import lpv_model_from_dict, lpv_model_to_dict
+from svgpipe.physics.indicial import kuessner_filter
+from svgpipe.physics.lpv import simulate_lpv
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing, GustModel
+from svgpipe.physics.structure import paper_structure
+from svgpipe.pipeline.store import encode
+from svgpipe.pipeline.testing import FakeContext
+from svgpipe.stages.lpv import LpvParams, lpv
+from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
+
+REF = Reference()
+TERMS = ("theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b", "zW_dot_theta_dot",
+         "ug_dot_uinf", "zK_dot_ug_uinf")
+GUST = {"min_aic": EQ14, "overfit": EQ16}
+DT = 5e-3
+TAU = np.arange(0.0, 1.2 + DT / 2, DT)
+T0 = 4.0
+TRAIN, HELD_OUT = ("fast_step", "slow_ramp"), "mid_45"
+P0 = np.deg2rad(20.0)  # the truth's dC_L zero crosses into the right half-plane there
+TRUTHS = {"min_aic": paper_like_svg_truth(), "overfit": paper_like_svg_truth(lift_gain=0.2, moment_gain=-0.04)}
+LTI_AT = {"min_aic": 0.0, "overfit": 0.8}  # the given LTI models: the truths frozen at this p (rad)
+PARAMS = {"states": 2, "sweep": [2], "holdout": [HELD_OUT], "decimate": 2, "max_nfev": 40, "n_p_grid": 9}
+GLOBALS = {"reference": {"chord": 2 * B, "u_inf": U_INF}, "structure": {"mode": "free"}}
+
+
+def _gust_file(name: str) -> dict[str, Any]:
+    return gust_model_to_dict(GustModelFile(GustModel(TERMS, coefficient_rows(GUST[name], TERMS))))
+
+
+def _lti(name: str) -> tuple[np.ndarray, ...]:
+    m, p = TRUTHS[name], LTI_AT[name]
+    return m.A0 + p * m.A1, m.B0 + p * m.B1, m.C0 + p * m.C1, m.D0 + p * m.D1
+
+
+def _free_rom(name: str, extra: np.ndarray) -> np.ndarray:
+    """Total [dC_L, dC_M] of the free wing with gust model ``name`` and the extra (SVG) loads, no gust."""
+    forcing = CaseForcing(TAU, np.zeros_like(TAU), np.zeros_like(TAU), extra_loads=extra)
+    sim = coupled_rom(TERMS, coefficient_rows(GUST[name], TERMS)[None], [forcing], structure=paper_structure(),
+                      ref=REF, mode="free")
+    return np.column_stack([sim.dCL[0, 0], sim.dCM[0, 0]])
+
+
+def _case(cid: str, name: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(theta_SVG, p, residual y) of schedule ``cid`` through the truth of gust model ``name``."""
+    theta = svg_angle(TAU, SVG_SCHEDULES[cid])
+    _, p, _, y = synthetic_svg_case(TRUTHS[name], TAU, theta)
+    return theta, p, y
+
+
+def _inputs() -> dict[str, Any]:
+    res, der = [], []
+    for cid in (*TRAIN, HELD_OUT):
+        for name in GUST:
+            theta, p, y = _case(cid, name)
+            res.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": T0 + TAU, "dCL_res": y[:, 0],
+                                     "dCM_res": y[:, 1], "theta_svg": theta, "p": p}))
+        total = _free_rom("min_aic", _case(cid, "min_aic")[2])
+        der.append(pd.DataFrame({"case_id": cid, "t": T0 + TAU, "dCL": total[:, 0], "dCM": total[:, 1],
+                                 "u_g": 0.0, "u_g_dot": 0.0, "theta_svg": theta}))
+    lti_json = {name: dict(zip("ABCD", (m.tolist() for m in _lti(name)), strict=True)) for name in GUST}
+    return {"residuals": pd.concat(res, ignore_index=True), "derivatives": pd.concat(der, ignore_index=True),
+            "lti": lti_json, "min_aic": _gust_file("min_aic"), "overfit": _gust_file("overfit"),
+            "cases": cases_table([{"case_id": c, "kind": "svg"} for c in (*TRAIN, HELD_OUT)])}
+
+
+def _run(inputs: dict[str, Any], globals_: dict[str, Any] | None = None, **params: Any
+         ) -> tuple[dict[str, Any], FakeContext]:
+    ctx = FakeContext(globals_ or GLOBALS)
+    stage_inputs = {k: v for k, v in inputs.items() if k != "cases"}
+    out = lpv(stage_inputs, LpvParams(**params), ctx)
+    for name, value in out.items():
+        assert len(encode(name, value)) > 0
+    return out, ctx
+
+
+@pytest.fixture(scope="module")
+def data() -> dict[str, Any]:
+    return _inputs()
+
+
+@pytest.fixture(scope="module")
+def run(data: dict[str, Any]) -> tuple[dict[str, Any], FakeContext]:
+    return _run(data, **PARAMS)
+
+
+def test_held_out_validation_error_is_small(run: tuple[dict[str, Any], FakeContext]) -> None:
+    """lpv.json (min-AIC gust model, whose total loads the data were made with): the coupled ROM with the
+    fitted LPV model reproduces the measured total loads of the held-out case to < 1 % NRMSE (and of the
+    training cases), while the two LTI models (the ERA one given, the output-error one fitted) miss by more
+    than five times that; every error is finite."""
+    metrics = run[0]["lpv.json"]["min_aic"]
+    assert metrics["n_states"] == 2
+    val = metrics["validation"]
+    assert sorted(val) == sorted((*TRAIN, HELD_OUT))
+    assert val[HELD_OUT]["held_out"] is True and not any(val[c]["held_out"] for c in TRAIN)
+    for cid, e in val.items():
+        for out in ("dCL", "dCM"):
+            assert e[f"rom_lpv_{out}"] < 1e-2, (cid, e)
+            assert np.isfinite(e[f"rom_lti_era_{out}"]) and np.isfinite(e[f"rom_lti_{out}"])
+            assert e[f"rom_lti_era_{out}"] > 5 * e[f"rom_lpv_{out}"], (cid, e)
+            assert e[f"rom_lti_{out}"] > 5 * e[f"rom_lpv_{out}"], (cid, e)
+    assert np.array(metrics["train_nrmse"]).shape == (len(TRAIN), 2)  # fitted on the training cases only
+    assert metrics["frozen_stable"] is True
+
+
+def test_rom_lti_era_errors_are_those_of_the_given_lti_models(run: tuple[dict[str, Any], FakeContext],
+                                                               data: dict[str, Any]) -> None:
+    """``rom_lti_era`` of each gust model and case is the NRMSE of the coupled ROM driven by the LTI model of
+    ``lti.json`` for THAT gust model (computed here with scipy's lsim of it, p = z_K(theta_SVG) in rad, through
+    the free-wing ROM with that gust model) against the measured total loads: to 1e-6 relative (lsim's exact
+    first-order hold against the stage's 4th-order LPV scheme at 5 ms steps)."""
+    der = data["derivatives"]
+    for name in GUST:
+        val = run[0]["lpv.json"][name]["validation"]
+        for cid in (*TRAIN, HELD_OUT):
+            _, p, _ = _case(cid, name)
+            _, y_lti, _ = lsim(_lti(name), p, TAU, interp=True)
+            sim = _free_rom(name, y_lti)
+            total = der[der["case_id"] == cid][["dCL", "dCM"]].to_numpy()
+            for i, out in enumerate(("dCL", "dCM")):
+                assert val[cid][f"rom_lti_era_{out}"] == pytest.approx(nrmse(total[:, i], sim[:, i]), rel=1e-6)
+
+
+def test_each_gust_model_is_validated_with_its_own_gust_model(run: tuple[dict[str, Any], FakeContext],
+                                                              data: dict[str, Any]) -> None:
+    """The overfit model's residuals come from another truth and its validation runs the ROM with Eq. 16, while
+    the measured totals were made with Eq. 14 and the first truth. So its rom_lpv errors must be those of the
+    ROM with Eq. 16 and ITS truth (computed here), within 0.01 (the LPV fit error is ~1e-3 of the residual);
+    validating with Eq. 14, or with the min-AIC model's residual model, would be off by more than 0.05."""
+    der = data["derivatives"]
+    val = run[0]["lpv.json"]["overfit"]["validation"]
+    for cid in (*TRAIN, HELD_OUT):
+        y_own, y_other = _case(cid, "overfit")[2], _case(cid, "min_aic")[2]
+        sims = {"expected": _free_rom("overfit", y_own), "with Eq. 14": _free_rom("min_aic", y_own),
+                "with the other residual": _free_rom("overfit", y_other)}
+        total = der[der["case_id"] == cid][["dCL", "dCM"]].to_numpy()
+        for i, out in enumerate(("dCL", "dCM")):
+            errors = {k: nrmse(total[:, i], v[:, i]) for k, v in sims.items()}
+            assert val[cid][f"rom_lpv_{out}"] == pytest.approx(errors["expected"], abs=0.01)
+            assert abs(errors["with Eq. 14"] - errors["expected"]) > 0.05
+            assert abs(errors["with the other residual"] - errors["expected"]) > 0.05
+
+
+def test_model_files_round_trip_and_reproduce_the_held_out_case(run: tuple[dict[str, Any], FakeContext]) -> None:
+    """models/svg_lpv_*.json read back through models.lpv_file (the strict reader) and write out identically;
+    they name their gust model, record what they were trained on, and carry the run's reference and the
+    Sears-Sparks scheduling filter (typed in). Recomputing p from theta_SVG with the file's own filter and
+    reference and simulating the file's model reproduces the held-out residual to < 1 % NRMSE."""
+    out = run[0]
+    for name in GUST:
+        doc = out[f"models:svg_lpv_{name}.json"]
+        loaded = lpv_model_from_dict(doc)
+        assert lpv_model_to_dict(loaded) == doc
+        assert loaded.n_states == 2 and loaded.gust_model == f"gust_{name}.json"
+        assert loaded.provenance["trained_on"] == list(TRAIN) and loaded.provenance["held_out"] == [HELD_OUT]
+        fn = loaded.scheduling.filter
+        assert [(a, r) for a, r in zip(fn.amplitudes, fn.rates, strict=True)] == list(SEARS_SPARKS_TERMS)
+        assert (loaded.reference.chord, loaded.reference.u_inf) == (2 * B, U_INF)
+        assert loaded.scheduling.units == "rad"
+        theta, _, y = _case(HELD_OUT, name)
+        p, _ = kuessner_filter(TAU, theta, loaded.reference, fn=fn)
+        yhat, _ = simulate_lpv(loaded.model, TAU, p, p)
+        for i in range(2):
+            assert nrmse(y[:, i], yhat[:, i]) < 1e-2
+        assert loaded.metrics["validation"][HELD_OUT]["held_out"] is True
+
+
+def test_frozen_analysis_is_that_of_the_exported_model(run: tuple[dict[str, Any], FakeContext],
+                                                        data: dict[str, Any]) -> None:
+    """frozen.parquet: ``n_p_grid`` values of p over the observed range, at each the eigenvalues of the
+    exported model's A0 + p A1 (1e-9); the first p with a right-half-plane dC_L zero is reported, and lies
+    within one grid step above the truth's p0 = 20 deg."""
+    out = run[0]
+    fz = out["frozen.parquet"]
+    res = data["residuals"]
+    for name in GUST:
+        model = lpv_model_from_dict(out[f"models:svg_lpv_{name}.json"]).model
+        rows = fz[fz["gust_model"] == name]
+        p_obs = res.loc[res["gust_model"] == name, "p"]
+        grid = np.linspace(p_obs.min(), p_obs.max(), PARAMS["n_p_grid"])
+        np.testing.assert_allclose(np.sort(rows["p"].unique()), grid, rtol=1e-12, atol=1e-15)
+        for p in grid:
+            poles = rows[(rows["kind"] == "pole") & np.isclose(rows["p"], p, rtol=1e-12, atol=1e-15)]
+            got = np.sort_complex((poles["re"] + 1j * poles["im"]).to_numpy())
+            np.testing.assert_allclose(got, np.sort_complex(np.linalg.eigvals(model.A0 + p * model.A1)), rtol=1e-9)
+        zeros = rows[(rows["kind"] == "zero_dCL") & (rows["re"] > 0)]
+        first = out["lpv.json"][name]["rhp_zero_dCL_from_p"]
+        assert first == pytest.approx(zeros["p"].min(), rel=1e-12)
+        step = grid[1] - grid[0]
+        assert P0 < first <= P0 + step
+
+
+def test_sweep_table_lists_the_fitted_sizes(run: tuple[dict[str, Any], FakeContext]) -> None:
+    """sweep.parquet: one row per gust model and swept size (here [2]), with the AIC of the exported model."""
+    sweep = run[0]["sweep.parquet"]
+    assert sweep[["gust_model", "n_states"]].values.tolist() == [["min_aic", 2], ["overfit", 2]]
+    for name in GUST:
+        row = sweep[sweep["gust_model"] == name].iloc[0]
+        assert row["aic"] == pytest.approx(run[0]["lpv.json"][name]["aic"], rel=1e-12)
+        assert row["delta_aic"] == 0.0
+
+
+def test_states_auto_takes_the_minimum_aic_size_of_the_sweep(data: dict[str, Any]) -> None:
+    """``states: auto`` exports, per gust model, the size with the lowest sweep AIC (Eq. 11's form), whatever
+    that is; the sweep covers both gust models (the overfit one is not in ``sweep_models`` but has no fixed
+    size). Cheap settings: only the choice is checked, not the fit quality."""
+    out, _ = _run(data, states="auto", sweep=[1, 2], holdout=[HELD_OUT], decimate=6, max_nfev=10, n_p_grid=3)
+    sweep = out["sweep.parquet"]
+    for name in GUST:
+        rows = sweep[sweep["gust_model"] == name]
+        assert sorted(rows["n_states"]) == [1, 2]
+        best = int(rows.loc[rows["aic"].idxmin(), "n_states"])
+        assert out["lpv.json"][name]["n_states"] == best
+        assert lpv_model_from_dict(out[f"models:svg_lpv_{name}.json"]).n_states == best
+
+
+def test_holdout_errors(data: dict[str, Any]) -> None:
+    """An unknown holdout case, or every case held out, is an InputError naming lpv.holdout."""
+    with pytest.raises(InputError, match="holdout case 'nope' is not an SVG case"):
+        _run(data, holdout=["nope"])
+    with pytest.raises(InputError, match="every SVG case is held out"):
+        _run(data, holdout=[*TRAIN, HELD_OUT])
+
+
+def _prescribed_inputs(data: dict[str, Any]) -> dict[str, Any]:
+    """The same cases with a prescribed (measured) wing motion: h' = 1.5 tau m/s, theta = 0.2 tau rad, no gust;
+    in prescribed mode the total loads are Eq. 14's closed-form loads for that motion plus the residual."""
+    inputs = dict(data)
+    der = []
+    wing = ramp_wing_loads(EQ14, TAU, r_theta=0.2, r_h=1.5, r_g=0.0)
+    for cid in (*TRAIN, HELD_OUT):
+        theta, _, y = _case(cid, "min_aic")
+        total = wing + y
+        der.append(pd.DataFrame({"case_id": cid, "t": T0 + TAU, "dCL": total[:, 0], "dCM": total[:, 1],
+                                 "h": 0.75 * TAU**2, "h_dot": 1.5 * TAU, "h_ddot": 1.5, "theta": 0.2 * TAU,
+                                 "theta_dot": 0.2, "theta_ddot": 0.0, "u_g": 0.0, "u_g_dot": 0.0,
+                                 "theta_svg": theta}))
+    inputs["derivatives"] = pd.concat(der, ignore_index=True)
+    return inputs
+
+
+@pytest.mark.xfail(strict=True, raises=ValueError,
+                   reason="bug: stages/lpv.py _validate builds the ROM forcing without the measured motion, so "
+                          "with structure mode 'prescribed' coupled_rom raises \"mode='prescribed' needs motion\"")
+def test_prescribed_structure_mode_validates_with_the_measured_motion(data: dict[str, Any]) -> None:
+    """structure mode "prescribed": the validation must feed the measured motion to the gust model, so the
+    ``rom_lti_era`` error is that of (Eq. 14's loads for the motion + the given LTI model's output) against
+    the measured totals (written out here: closed-form wing loads + scipy lsim)."""
+    inputs = _prescribed_inputs(data)
+    out, _ = _run(inputs, {**GLOBALS, "structure": {"mode": "prescribed"}}, states=2, sweep=[2],
+                  holdout=[HELD_OUT], decimate=8, max_nfev=10, n_p_grid=3)
+    wing = ramp_wing_loads(EQ14, TAU, r_theta=0.2, r_h=1.5, r_g=0.0)
+    der = inputs["derivatives"]
+    for cid in (*TRAIN, HELD_OUT):
+        _, p, _ = _case(cid, "min_aic")
+        _, y_lti, _ = lsim(_lti("min_aic"), p, TAU, interp=True)
+        total = der[der["case_id"] == cid][["dCL", "dCM"]].to_numpy()
+        for i, o in enumerate(("dCL", "dCM")):
+            expected = nrmse(total[:, i], wing[:, i] + y_lti[:, i])
+            assert out["lpv.json"]["min_aic"]["validation"][cid][f"rom_lti_era_{o}"] == pytest.approx(expected,
+                                                                                                     rel=1e-6)

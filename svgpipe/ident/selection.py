@@ -105,10 +105,11 @@ class SelectedModel:
 
 def best_point(summary: pd.DataFrame) -> pd.Series:
     """The row of ``summary`` with the lowest mean AIC-hat (ties: see the module docstring)."""
-    finite = np.isfinite(summary["mean_aic_hat"].to_numpy())
-    if not finite.any():
+    aic = summary["mean_aic_hat"].to_numpy()
+    usable = ~(np.isnan(aic) | np.isposinf(aic))  # -inf: the simulations match the data exactly, the best there is
+    if not usable.any():
         raise AllDivergedError("every grid point diverged in at least one fold: no model to select")
-    s = summary[finite]
+    s = summary[usable]
     order = np.lexsort((~s["normalize"].to_numpy(), -s["alpha"].to_numpy(), -s["threshold_CM"].to_numpy(),
                         -s["threshold_CL"].to_numpy(), s["mean_d"].to_numpy(), s["mean_aic_hat"].to_numpy()))
     return s.iloc[order[0]]

@@ -24,9 +24,8 @@ from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
 from svgpipe.models.names import GUST_MODELS
 from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, simulate_lpv
 from svgpipe.physics.rom import coupled_rom
-from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import iter_cases, jsonable, residual_cases
+from svgpipe.stages.common import case_forcing, iter_cases, jsonable, residual_cases
 from svgpipe.stages.settings import reference_of, structure_of
 
 
@@ -60,8 +59,7 @@ def _validate(model: LpvModel, gust: Any, measured: pd.DataFrame, case: tuple, r
     """Total [dC_L, dC_M] of the coupled ROM: structure + gust model + this SVG model, SVG schedule only."""
     _, t, p, _ = case
     y, _ = simulate_lpv(model, t, p, p)
-    forcing = CaseForcing(t=t, u_g=measured["u_g"].to_numpy(float), u_g_dot=measured["u_g_dot"].to_numpy(float),
-                          extra_loads=y)
+    forcing = case_forcing(measured, mode=mode, extra_loads=y)  # with the measured motion in mode prescribed
     sim = coupled_rom(gust.model.terms, gust.model.coefficients[None], [forcing], structure=gust.structure,
                       ref=ref, wagner=gust.wagner, kuessner=gust.kuessner, mode=mode)
     return np.column_stack([sim.dCL[0, 0, : len(t)], sim.dCM[0, 0, : len(t)]])

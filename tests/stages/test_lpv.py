@@ -268,9 +268,6 @@ def _prescribed_inputs(data: dict[str, Any]) -> dict[str, Any]:
     return inputs
 
 
-@pytest.mark.xfail(strict=True, raises=ValueError,
-                   reason="bug: stages/lpv.py _validate builds the ROM forcing without the measured motion, so "
-                          "with structure mode 'prescribed' coupled_rom raises \"mode='prescribed' needs motion\"")
 def test_prescribed_structure_mode_validates_with_the_measured_motion(data: dict[str, Any]) -> None:
     """structure mode "prescribed": the validation must feed the measured motion to the gust model, so the
     ``rom_lti_era`` error is that of (Eq. 14's loads for the motion + the given LTI model's output) against

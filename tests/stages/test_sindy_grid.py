@@ -238,9 +238,6 @@ def test_tie_break_order_on_a_constructed_summary() -> None:
         summary = summary.drop(index=expected)
 
 
-@pytest.mark.xfail(strict=True, reason="bug: ident.selection.best_point keeps only finite mean AIC-hat, so a "
-                                       "model whose simulations match the data exactly (AIC-hat = -inf, which "
-                                       "ident.aic.delta_aic documents as the minimum) is never selected")
 def test_a_perfect_model_with_minus_inf_aic_is_selected() -> None:
     """AIC-hat = -inf (zero simulation error) is the best possible score (ident.aic.delta_aic gives it 0)."""
     summary = _summary([(-np.inf, 4.0, 0.1, 0.1, 1e-3, True), (-5.0, 4.0, 0.01, 0.01, 1e-3, True)])

@@ -85,6 +85,10 @@ def run(
     """Run a pipeline config: every stage whose inputs, params or code changed since the last run."""
 
     def go() -> None:
+        from svgpipe.pipeline.fastpath import say_nothing_to_do
+
+        if not (until or only or force or force_stage or dry_run) and say_nothing_to_do(config, quiet=quiet):
+            return
         from svgpipe.config import load_config
         from svgpipe.pipeline.progress import Reporter
         from svgpipe.pipeline.runner import Runner
@@ -214,7 +218,7 @@ def report(
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Entry point (the console script is :func:`svgpipe.__main__.main`, which answers a no-op rerun first)."""
     app()
 
 

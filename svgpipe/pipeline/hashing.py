@@ -76,8 +76,7 @@ def _package_dirs(top: str) -> tuple[Path, ...]:
     return tuple(Path(p) for p in spec.submodule_search_locations)
 
 
-@cache
-def _module_source(module: str) -> tuple[str, str] | None:
+def _read_module_source(module: str) -> tuple[str, str] | None:
     """(file, source) of a module, located on disk WITHOUT importing it (importlib.util.find_spec of a
     dotted name imports its parents, which would cost the CLI every heavy dependency on a no-op run).
     None for a name that is not a module (e.g. ``pkg.mod.function``) or not plain Python source."""
@@ -92,6 +91,15 @@ def _module_source(module: str) -> tuple[str, str] | None:
 
 _FROM_IMPORT = re.compile(r"^[ \t]*from[ \t]+(\.*)([\w.]*)[ \t]+import[ \t]+(\([^)]*\)|[^\n#]*)", re.MULTILINE)
 _IMPORT = re.compile(r"^[ \t]*import[ \t]+([\w.]+(?:[ \t]*,[ \t]*[\w.]+)*)", re.MULTILINE)
+
+
+_module_source = cache(_read_module_source)
+
+
+def module_source(module: str) -> tuple[str, str] | None:
+    """(file, source) of a module of svgpipe or of a plugin package, read from disk now (not cached) without
+    importing it."""
+    return _read_module_source(module)
 
 
 @cache

@@ -24,7 +24,8 @@ from svgpipe.errors import InputError, StageError, SvgpipeError
 from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
-from svgpipe.pipeline.hashing import hash_code, hash_file, hash_obj, hash_tree
+from svgpipe.pipeline.fastpath import RUN_KEY, pipeline_source_text, run_key
+from svgpipe.pipeline.hashing import code_closure, hash_code, hash_file, hash_obj, hash_tree
 from svgpipe.pipeline.lock import LOCK_NAME, run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
 from svgpipe.pipeline.progress import Reporter
@@ -239,6 +240,7 @@ class Runner:
             manifest["pipeline"] = self.spec.pipeline.name
             manifest["executor"] = self.spec.executor
             manifest["order"] = names
+            manifest.pop(RUN_KEY, None)  # valid again only once every stage is done for this config
             save_manifest(self.run_dir, manifest)  # marks the folder as a run directory from the start
             executor = make_executor(self.spec.executor)
             try:
@@ -252,6 +254,8 @@ class Runner:
                     self.reporter.info(f"{stage.name:<14} running ({plan.reason})")
                     self._run_stage(plan, manifest, executor)
                     summary.ran.append(stage.name)
+                if [s.name for s in stages] == names:
+                    self._record_run_key(manifest)
                 report = self.run_dir / "report" / "index.html"
                 self.reporter.info(f"done in {time.perf_counter() - t_run:.2f} s: {len(summary.ran)} ran, "
                                    f"{len(summary.cached)} cached -> "
@@ -259,6 +263,18 @@ class Runner:
             finally:
                 executor.close()
         return summary
+
+    def _record_run_key(self, manifest: dict[str, Any]) -> None:
+        """After a complete run: the key that lets the next identical run see it has nothing to do
+        (:mod:`svgpipe.pipeline.fastpath`)."""
+        if self.spec.source is None:
+            return
+        modules = sorted({m for s in self.spec.pipeline.stages for m in code_closure(s.module)})
+        key = run_key(self.spec.source.read_text(encoding="utf-8"),
+                      pipeline_source_text(self.spec.pipeline.source), self.spec.data_dir, modules)
+        if key is not None:
+            manifest[RUN_KEY] = {"key": key, "modules": modules}
+            save_manifest(self.run_dir, manifest)
 
     def _dry_run(self, stages: list[Stage], forced: Callable[[Stage], bool]) -> None:
         manifest = load_manifest(self.run_dir)

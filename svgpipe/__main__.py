@@ -1,0 +1,34 @@
+"""``svgpipe`` / ``python -m svgpipe``: the command line.
+
+A plain ``svgpipe run CONFIG [-q]`` with nothing to do is answered from file hashes before the command-line
+framework is imported (:mod:`svgpipe.pipeline.fastpath`): a no-op rerun is the most common command in a
+Makefile. Anything else, or any doubt, goes to :mod:`svgpipe.cli`.
+"""
+
+from __future__ import annotations
+
+import sys
+
+
+def _plain_rerun(args: list[str]) -> bool:
+    return (len(args) in (2, 3) and args[0] == "run" and not args[1].startswith("-")
+            and set(args[2:]) <= {"-q", "--quiet"})
+
+
+def main() -> None:
+    args = sys.argv[1:]
+    if _plain_rerun(args):
+        from svgpipe.pipeline.fastpath import say_nothing_to_do
+
+        try:
+            if say_nothing_to_do(args[1], quiet=len(args) == 3):
+                return
+        except Exception:  # noqa: BLE001, S110 - any doubt: the full decision in svgpipe.cli answers, with its errors
+            pass
+    from svgpipe.cli import app
+
+    app(prog_name="svgpipe")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,133 @@
+"""Decide that a rerun has nothing to do without importing the stages (a no-op ``svgpipe run`` in well under a second).
+
+The full decision (:class:`~svgpipe.pipeline.runner.Runner`) validates the config with every stage's params
+model, which imports the stage modules and with them pandas, numpy and scipy. That is not needed to see
+that NOTHING changed: after a complete run the runner records a *run key* in the manifest, the hash of
+
+- the config file's text and the pipeline file's text (built-in or a file),
+- the dataset folder's content (:func:`~svgpipe.pipeline.hashing.hash_tree`),
+- the source of every svgpipe module the stages import (the code closures, read from the files without
+  importing them; the module names are recorded with the key),
+- the svgpipe version;
+
+and a rerun of the same config recomputes it from the files alone. When it matches and every recorded output
+is on disk with its recorded size and hash, every stage is cached. Anything else (a changed byte anywhere, a
+missing output, a corrupt manifest, an option such as ``--force``) falls back to the full decision, which
+gives the same answer whenever this one says "nothing to do".
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from collections.abc import Iterable
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from svgpipe._version import __version__
+from svgpipe.pipeline.hashing import hash_file, hash_obj, hash_text, hash_tree, module_source
+
+RUN_KEY = "run_key"
+
+
+def _pipeline_text(name: str, config_path: Path) -> str | None:
+    """The text of the pipeline the config names (the same search as :func:`svgpipe.pipeline.spec.find_pipeline`)."""
+    if name.endswith((".yaml", ".yml")):
+        path = (config_path.parent / name).resolve()
+        return path.read_text(encoding="utf-8") if path.is_file() else None
+    for folder in [config_path.parent.resolve(), *config_path.parent.resolve().parents]:
+        path = folder / "pipelines" / f"{name}.yaml"
+        if path.is_file():
+            return path.read_text(encoding="utf-8")
+    builtin = resources.files("svgpipe.pipelines") / f"{name}.yaml"
+    return builtin.read_text(encoding="utf-8") if builtin.is_file() else None
+
+
+def pipeline_source_text(source: str) -> str:
+    """The text of a :class:`~svgpipe.pipeline.spec.PipelineSpec`'s ``source`` (a path or ``builtin:<name>``)."""
+    if source.startswith("builtin:"):
+        return (resources.files("svgpipe.pipelines") / f"{source.removeprefix('builtin:')}.yaml").read_text(
+            encoding="utf-8")
+    return Path(source).read_text(encoding="utf-8")
+
+
+def _code_hash(modules: Iterable[str]) -> str | None:
+    parts = []
+    for name in sorted(modules):
+        found = module_source(name)
+        if found is None:
+            return None
+        parts.append(name + "\0" + found[1])
+    return hash_text("\n".join(parts))
+
+
+def run_key(config_text: str, pipeline_text: str, data_dir: Path, modules: Iterable[str]) -> str | None:
+    """The run key of a config (see the module docstring); None when a module's source cannot be read."""
+    code = _code_hash(modules)
+    if code is None:
+        return None
+    return hash_obj({"config": hash_text(config_text), "pipeline": hash_text(pipeline_text),
+                     "data": hash_tree(data_dir), "code": code, "version": __version__})
+
+
+def _config_paths(config_path: Path) -> tuple[str, Path, Path, str] | None:
+    """(config text, data folder, output folder, pipeline name) read with a plain YAML load, or None."""
+    import yaml
+
+    try:
+        text = config_path.read_text(encoding="utf-8")
+        raw = yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))  # noqa: S506 - safe loaders
+    except (OSError, yaml.YAMLError):
+        return None
+    if not isinstance(raw, dict) or not all(isinstance(raw.get(k), str) for k in ("pipeline", "data", "output")):
+        return None
+    base = config_path.parent
+    return text, (base / raw["data"]).resolve(), (base / raw["output"]).resolve(), raw["pipeline"]
+
+
+def _outputs_intact(run_dir: Path, stages: dict[str, Any], names: list[str]) -> bool:
+    for name in names:
+        entry = stages.get(name)
+        if not isinstance(entry, dict) or entry.get("status") != "done":
+            return False
+        for out in (entry.get("outputs") or {}).values():
+            path = run_dir / out["path"]
+            if not path.is_file() or path.stat().st_size != out["bytes"] or hash_file(path) != out["sha256"]:
+                return False
+    return True
+
+
+def nothing_to_do(config_path: str | Path) -> tuple[Path, list[str]] | None:
+    """``(run directory, stage names)`` when a rerun of the config would find every stage cached, else None."""
+    config_path = Path(config_path)
+    found = _config_paths(config_path)
+    if found is None:
+        return None
+    text, data_dir, run_dir, pipeline = found
+    try:
+        manifest = json.loads((run_dir / "manifest.json").read_text())
+    except (OSError, ValueError):
+        return None
+    recorded = manifest.get(RUN_KEY) if isinstance(manifest, dict) else None
+    pipeline_text = _pipeline_text(pipeline, config_path)
+    if not isinstance(recorded, dict) or pipeline_text is None or not data_dir.is_dir():
+        return None
+    names = manifest.get("order") or []
+    key = run_key(text, pipeline_text, data_dir, recorded.get("modules") or [])
+    if key is None or key != recorded.get("key") or not _outputs_intact(run_dir, manifest.get("stages", {}), names):
+        return None
+    return run_dir, list(names)
+
+
+def say_nothing_to_do(config_path: str | Path, *, quiet: bool = False) -> bool:
+    """True, after saying so on stderr (unless ``quiet``), when a plain rerun of the config has nothing to do."""
+    done = nothing_to_do(config_path)
+    if done is None:
+        return False
+    if not quiet:
+        index = done[0] / "report" / "index.html"
+        print(f"nothing to do: all {len(done[1])} stages cached -> {index if index.exists() else done[0]}",
+              file=sys.stderr)
+    return True
+

@@ -1,0 +1,68 @@
+"""A no-op rerun is decided from file hashes alone, and only when the full decision would agree (issue 17)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+from svgpipe.config import load_config
+from svgpipe.pipeline.fastpath import nothing_to_do
+from svgpipe.pipeline.progress import Reporter
+from svgpipe.pipeline.runner import Runner
+
+
+def _run(toy: Path, **kw):
+    return Runner(load_config(toy / "toy.yaml"), Reporter(quiet=True)).run(**kw)
+
+
+def test_after_a_complete_run_nothing_is_to_do_and_the_runner_agrees(toy: Path) -> None:
+    cfg = toy / "toy.yaml"
+    assert nothing_to_do(cfg) is None  # never ran
+    _run(toy)
+    run_dir, names = nothing_to_do(cfg)
+    assert run_dir == (toy / "runs" / "toy").resolve() and names == ["toy-make", "toy-square"]
+    assert _run(toy).cached == names
+
+
+def test_any_change_falls_back_to_the_full_decision(toy: Path) -> None:
+    cfg = toy / "toy.yaml"
+    _run(toy)
+    data = toy / "data" / "values.csv"
+    data.write_text(data.read_text() + "4\n")
+    assert nothing_to_do(cfg) is None
+    _run(toy)
+    assert nothing_to_do(cfg) is not None
+    cfg.write_text(cfg.read_text() + "# a comment\n")
+    assert nothing_to_do(cfg) is None  # the text changed: the full decision says (here: all cached again)
+    assert _run(toy).ran == []
+    assert nothing_to_do(cfg) is not None
+    helper = toy / "toypkg" / "helper.py"
+    helper.write_text(helper.read_text() + "\n# changed\n")
+    assert nothing_to_do(cfg) is None  # a module the stages import changed
+    _run(toy)
+    (toy / "runs" / "toy" / "models" / "summary.json").write_text("{}")
+    assert nothing_to_do(cfg) is None  # an output changed on disk
+
+
+def test_a_partial_run_invalidates_the_run_key(toy: Path) -> None:
+    cfg = toy / "toy.yaml"
+    _run(toy)
+    text = cfg.read_text()
+    cfg.write_text(text.replace("offset: 0.5", "offset: 1.5"))
+    _run(toy, only="toy-square")
+    cfg.write_text(text)  # back to the text of the complete run, but toy-square's outputs are the edited ones
+    assert nothing_to_do(cfg) is None
+    assert _run(toy).ran == ["toy-square"]
+
+
+def test_the_no_op_rerun_imports_no_stage_module_nor_pandas(toy: Path) -> None:
+    _run(toy)
+    env = {**os.environ, "PYTHONPATH": str(toy)}
+    proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "svgpipe", "run", str(toy / "toy.yaml")],
+                          capture_output=True, text=True, env=env, cwd=toy)
+    assert proc.returncode == 0, proc.stderr
+    assert "nothing to do: all 2 stages cached" in proc.stderr
+    imported = {line.split("|")[-1].strip() for line in proc.stderr.splitlines() if line.startswith("import time")}
+    assert not {"pandas", "numpy", "typer", "pydantic", "toypkg.make", "svgpipe.stages"} & imported

@@ -1,0 +1,58 @@
+"""Closed-loop metrics per gust and controller (what ``control.json`` holds).
+
+Peaks are of |signal| over the whole run; "post" is the second after the gust has passed the leading edge
+(t_end <= t < t_end + 1 s), where an RMS is sqrt(mean(x^2)) (the wing should be quiet: a mean offset counts).
+SVG travel is the total angle swept (deg). A violation is a time level where theta_SVG leaves [0, theta_max]
+or moves faster than the rate limit (1e-9 relative slack for round-off).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from svgpipe.control.closed_loop import ClosedLoopResult, GustSpec
+from svgpipe.models.controller_file import Limits
+from svgpipe.physics.reference import Reference
+
+POST_WINDOW = 1.0
+"""s after the gust has passed"""
+
+
+def constraint_violations(theta: np.ndarray, dt: float, limits: Limits) -> int:
+    """Time levels at which the angle (rad) or its rate breaks the limits."""
+    tol = 1e-9
+    bad = (theta < -tol * limits.theta_max) | (theta > limits.theta_max * (1 + tol))
+    rate = np.abs(np.diff(theta)) / dt
+    bad[1:] |= rate > limits.rate_max * (1 + tol) + 1e-12
+    return int(bad.sum())
+
+
+def closed_loop_metrics(res: ClosedLoopResult, gust: GustSpec, ref: Reference, limits: Limits) -> dict[str, Any]:
+    """The metrics of one run (module docstring); times in us for the step times."""
+    s, t = res.signals, res.t
+    t_end = gust.t_end(ref)
+    post = (t >= t_end) & (t < t_end + POST_WINDOW)
+    dt = float(t[1] - t[0])
+    st = res.stats
+    times = np.asarray(st.step_times) * 1e6 if st.step_times else np.zeros(1)
+    iters = np.asarray(st.iterations) if st.iterations else np.zeros(1, dtype=int)
+    return {
+        "peak_dCL": float(np.max(np.abs(s["dCL"]))),
+        "peak_dCM": float(np.max(np.abs(s["dCM"]))),
+        "peak_h": float(np.max(np.abs(s["h"]))),
+        "peak_theta": float(np.max(np.abs(s["theta"]))),
+        "rms_h_post": float(np.sqrt(np.mean(s["h"][post] ** 2))),
+        "rms_dCL_post": float(np.sqrt(np.mean(s["dCL"][post] ** 2))),
+        "svg_travel_deg": float(np.degrees(np.sum(np.abs(np.diff(res.theta_svg))))),
+        "svg_max_deg": float(np.degrees(np.max(res.theta_svg))),
+        "violations": constraint_violations(res.theta_svg, dt, limits),
+        "qp_iterations_mean": float(np.mean(iters)),
+        "qp_iterations_max": int(np.max(iters)),
+        "qp_failures": int(st.failures),
+        "qp_raw_violation_deg": float(np.degrees(st.raw_violation)),
+        "step_time_median_us": float(np.median(times)),
+        "step_time_p99_us": float(np.percentile(times, 99)),
+        "step_time_max_us": float(np.max(times)),
+    }

@@ -1,0 +1,206 @@
+"""Model-predictive control of the SVG angle with gust preview: one OSQP QP per controller period (LTV-MPC).
+
+At each period the controller
+
+1. estimates the wing-gust ROM state (:mod:`svgpipe.control.estimation`) and keeps its own SVG model's state;
+2. puts the previewed gust on the prediction grid tau_j = t + j h (h = ``prediction_step``; past the preview
+   the last previewed value is held);
+3. linearises the SVG LPV model along the previous period's plan shifted by one period
+   (:class:`~svgpipe.control.prediction.SvgPrediction`) and condenses the prediction to z = c + S v in the
+   decision v = (theta_1 .. theta_N), the SVG angle at the grid points (linear in between);
+4. updates the QP built once at construction -- P, q and the bounds of the first knot, in place with OSQP's
+   ``update`` -- warm-starts it with the shifted plan and solves it (``sqp_iterations`` > 1: re-linearise
+   along the new plan and solve again, i.e. SQP);
+5. returns theta(t + dt) of the plan, projected onto the limits (so the command always satisfies them).
+
+Cost (continuous time, grid sums times h): weights of :class:`~svgpipe.models.controller_file.Weights`;
+constraints 0 <= theta_j <= theta_max, |theta_j - theta_(j-1)| <= rate_max h.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from svgpipe.control.estimation import FilterEstimator
+from svgpipe.control.prediction import N_Z, SvgPrediction, WingPrediction
+from svgpipe.control.svg import FrozenSteps, SvgStepper, SvgSubsystem
+from svgpipe.models.controller_file import ControllerSettings
+from svgpipe.models.gust_file import GustModelFile
+
+
+@dataclass
+class SolveStats:
+    """Per-step counters of a controller: QP iterations, failures, wall time of step() in s."""
+
+    iterations: list[int] = field(default_factory=list)
+    failures: int = 0
+    step_times: list[float] = field(default_factory=list)
+    raw_violation: float = 0.0
+    """largest amount (rad) by which a QP solution broke a limit before the projection"""
+
+
+def preview_steps(distance: float, u_inf: float, dt: float) -> int:
+    """Gust samples a controller wants: at t, t + dt, ..., covering ``distance`` m upstream (u_inf m/s)."""
+    return 1 + int(round(distance / (u_inf * dt)))
+
+
+def project_command(theta: float, previous: float, theta_max: float, rate_step: float) -> float:
+    """theta (rad) clipped to [0, theta_max] and to within rate_step of the previous command."""
+    lo = max(0.0, previous - rate_step)
+    hi = min(theta_max, previous + rate_step)
+    return float(min(max(theta, lo), hi))
+
+
+class MpcController:
+    """The MPC (module docstring). ``step(y, preview) -> theta_svg`` [rad]; see :mod:`svgpipe.control`."""
+
+    kind = "mpc"
+
+    def __init__(self, gust: GustModelFile, svg: SvgSubsystem, settings: ControllerSettings) -> None:
+        s = settings
+        self.settings = s
+        self.dt = float(s.dt)
+        self.M = int(round(s.prediction_step / s.dt))
+        self.h = self.M * self.dt
+        self.B = max(1, int(s.knot_steps))
+        self.N = N = self.B * max(1, int(math.ceil(s.horizon / (self.B * self.h) - 1e-9)))
+        self.u_inf = gust.reference.u_inf
+        self.preview_steps = preview_steps(s.preview_distance, self.u_inf, self.dt)
+        self._grid_idx = np.arange(self.N + 1) * self.M
+        self.wing = WingPrediction(gust, self.h, N)
+        theta_max = s.limits.theta_max
+        self.svg_pred = SvgPrediction(svg, self.h, N, theta_max)
+        self.svg_model = SvgStepper(svg, self.dt, FrozenSteps(svg.lpv, self.dt, -0.05 * theta_max, 1.05 * theta_max))
+        self.estimator = FilterEstimator(gust, self.dt) if s.estimator == "filters" else None
+        if self.estimator is None:
+            from svgpipe.control.kalman import KalmanEstimator
+
+            self.estimator = KalmanEstimator(gust, svg, self.dt)
+        self._setup_qp(s)
+        self.reset()
+
+    def reset(self) -> None:
+        """Back to the steady state: SVG flush, zero model states, no plan, counters cleared."""
+        self.svg_model.reset()
+        self.estimator.reset()
+        self.plan = np.zeros(self.N + 1)
+        self._ug_last = 0.0
+        self.stats = SolveStats()
+
+    def _gust_grid(self, preview: NDArray) -> NDArray:
+        """[u_g/u_inf, u_g'/u_inf] at the grid points (N + 1, 2) from the fine preview: u_g' by central
+        differences (one-sided at the ends, the sample before now at the start); past the preview's end u_g is
+        held and u_g' = 0."""
+        n = len(preview)
+        idx = self._grid_idx[self._grid_idx < n]
+        lo = np.maximum(idx - 1, 0)
+        hi = np.minimum(idx + 1, n - 1)
+        before = np.where(idx == 0, self._ug_last, preview[lo])
+        span = (hi - idx + np.where(idx == 0, 1, idx - lo)) * self.dt
+        g = np.zeros((self.N + 1, 2))
+        g[:, 0] = preview[-1]
+        g[: len(idx), 0] = preview[idx]
+        g[: len(idx), 1] = (preview[hi] - before) / span
+        return g / self.u_inf
+
+    def _setup_qp(self, s: ControllerSettings) -> None:
+        """Build the QP once: decision v = SVG angle at every ``B``-th grid point (linear in between), its cost
+        terms that do not change, the constraint matrix, and OSQP with a dense upper-triangular P pattern."""
+        import osqp
+        import scipy.sparse as sp
+
+        N, B, h, w = self.N, self.B, self.h, s.weights
+        Nv = N // B
+        # theta on the grid (j = 1..N) = E v + e0 theta_0 (linear interpolation between knots, v_0 = theta_0)
+        j = np.arange(1, N + 1)
+        k, f = (j - 1) // B, ((j - 1) % B + 1) / B
+        E = np.zeros((N, Nv))
+        E[j - 1, k] = f
+        E[j[k >= 1] - 1, k[k >= 1] - 1] = 1.0 - f[k >= 1]
+        e0 = np.where(k == 0, 1.0 - f, 0.0)
+        Dg = np.eye(N + 1)[1:] - np.eye(N + 1)[:-1]  # grid rates times h
+        F = Dg[:, 1:] @ E / h
+        f0 = (Dg[:, 0] + Dg[:, 1:] @ e0) / h
+        self._E, self._e0 = E, e0
+        self._basis = np.concatenate([E, np.zeros((N, 1))], axis=1)  # last column: the nominal's offset
+        self._P_fixed = 2.0 * h * (w.svg * E.T @ E + w.svg_rate * F.T @ F)
+        self._q_theta0 = 2.0 * h * (w.svg * E.T @ e0 + w.svg_rate * F.T @ f0)
+        self._wz = np.tile([w.dCL, w.dCM, w.h, w.theta], N) * h
+        self.theta_max, self.rate_step = s.limits.theta_max, s.limits.rate_max * self.dt
+        self._rate_knot = s.limits.rate_max * B * h
+        Dv = np.eye(Nv)[1:] - np.eye(Nv)[:-1]
+        A = sp.vstack([sp.eye(Nv), sp.csc_matrix(Dv)], format="csc")
+        self._l = np.concatenate([np.zeros(Nv), np.full(Nv - 1, -self._rate_knot)])
+        self._u = np.concatenate([np.full(Nv, self.theta_max), np.full(Nv - 1, self._rate_knot)])
+        rows, cols = np.triu_indices(Nv)
+        order = np.lexsort((rows, cols))  # CSC order of the upper triangle: by column, then row
+        self._triu = (rows[order], cols[order])
+        P0 = sp.csc_matrix((np.ones(len(order)), self._triu), shape=(Nv, Nv))
+        self.qp = osqp.OSQP()
+        self.qp.setup(P0, np.zeros(Nv), A, self._l.copy(), self._u.copy(), verbose=False, polish=False,
+                      warm_starting=True, eps_abs=s.solver.eps_abs, eps_rel=s.solver.eps_rel,
+                      max_iter=s.solver.max_iter, check_termination=10)
+        self._solved = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
+
+    def _qp(self, z0: NDArray, w0: NDArray, x0: NDArray, nominal: NDArray) -> tuple[NDArray, int, bool]:
+        """Solve the QP linearised along ``nominal`` (grid angles, N + 1); returns (the new grid angles,
+        iterations, solved)."""
+        theta0 = nominal[0]
+        shift = self._e0 * theta0 - nominal[1:]  # theta - theta_bar on the grid at v = 0
+        self._basis[:, -1] = shift
+        y_bar, J = self.svg_pred.linearise(w0, x0, nominal, self._basis)  # J [E, shift]
+        GJ = self.wing.Gy @ J
+        S = GJ[:, :-1]
+        c = z0 + self.wing.Gy @ y_bar.ravel() + GJ[:, -1]
+        SW = S * self._wz[:, None]
+        P = 2.0 * (S.T @ SW) + self._P_fixed
+        q = 2.0 * (SW.T @ c) + self._q_theta0 * theta0
+        l, u = self._l, self._u
+        l[0] = max(0.0, theta0 - self._rate_knot)
+        u[0] = min(self.theta_max, theta0 + self._rate_knot)
+        self.qp.update(Px=P[self._triu], q=q, l=l, u=u)
+        self.qp.warm_start(x=np.clip(nominal[self.B::self.B], 0.0, self.theta_max))
+        res = self.qp.solve()
+        ok = res.info.status_val in self._solved and res.x is not None and np.all(np.isfinite(res.x))
+        if not ok:
+            return nominal, int(res.info.iter), False
+        return np.concatenate([[theta0], self._E @ res.x + self._e0 * theta0]), int(res.info.iter), True
+
+    def step(self, y: Mapping[str, float], preview: Sequence[float] | NDArray) -> float:
+        """One period: measurement y (dict h [m, up], theta [rad, nose-up], h_dot, theta_dot, dCL, dCM) and the
+        gust preview (u_g [m/s] at the leading edge at t, t + dt, ..., ``preview_steps`` samples) -> the SVG
+        angle command [rad] for the next time level."""
+        started = time.perf_counter()
+        preview = np.asarray(preview, dtype=float)
+        if preview.ndim != 1 or len(preview) < 1:
+            raise ValueError(f"preview must be a 1-D array of at least 1 gust sample, got shape {preview.shape}")
+        x0 = self.estimator.update(y, float(preview[0]), self.svg_model)
+        g = self._gust_grid(preview[: self.preview_steps])
+        self._ug_last = float(preview[0])
+        z0 = self.wing.free(x0, g)
+        theta0 = self.svg_model.theta
+        grid = np.arange(self.N + 1) * self.h
+        nominal = np.interp(grid + self.dt, grid, self.plan)  # the previous plan, one period on
+        nominal[0] = theta0
+        w0, xs0 = self.svg_model.w, self.svg_model.x
+        iters, ok = 0, True
+        for _ in range(self.settings.sqp_iterations):
+            nominal, it, ok_i = self._qp(z0, w0, xs0, nominal)
+            iters += it
+            ok &= ok_i
+        self.plan = nominal
+        raw = theta0 + (nominal[1] - theta0) / self.M
+        cmd = project_command(raw, theta0, self.theta_max, self.rate_step)
+        st = self.stats
+        st.raw_violation = max(st.raw_violation, abs(raw - cmd))
+        st.iterations.append(iters)
+        st.failures += 0 if ok else 1
+        self.svg_model.step(cmd)
+        st.step_times.append(time.perf_counter() - started)
+        return cmd

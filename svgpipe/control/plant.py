@@ -1,0 +1,117 @@
+"""The closed-loop plant: the coupled ROM (Eq. 1 + gust SINDYc model + SVG LPV model) advanced one period at a time.
+
+:func:`svgpipe.physics.rom.coupled_rom` integrates a whole KNOWN forcing; a controller's command is known only
+one period ahead, so :class:`RomStepper` takes the same scheme one step at a time: the exact first-order-hold
+step of the linear part (:func:`svgpipe.physics.rom_equations.linear_part`) plus the trapezoidal
+predictor-corrector of the remainder (:class:`~svgpipe.physics.rom_equations.FastRemainder`: the sin/cos and
+gravity terms of Eq. 1, the nonlinear library terms). It reuses those equations (no second copy) and reproduces
+``coupled_rom`` to round-off. State and input order: :mod:`svgpipe.physics.rom_equations`.
+
+Signs and units: h (m) positive up, theta (rad) nose-up, loads are increments from the steady state (C_M about
+the elastic axis, nose-up), u_g (m/s) positive up at the leading edge, theta_SVG (rad, 0 = flush).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from svgpipe.control.discretize import foh
+from svgpipe.control.svg import SvgStepper, SvgSubsystem
+from svgpipe.models.gust_file import GustModelFile
+from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, linear_part, prepare
+
+MEASURED: tuple[str, ...] = ("h", "theta", "h_dot", "theta_dot", "dCL", "dCM")
+"""What a controller measures (see :meth:`CoupledPlant.measure`)."""
+
+
+class RomStepper:
+    """The coupled ROM of one gust model (mode ``free`` or ``clamped``) stepped by ``dt`` (s).
+
+    ``step(u_next)`` advances from the current time level (inputs ``u``) to the next (inputs ``u_next``); the
+    inputs (length :data:`~svgpipe.physics.rom_equations.N_INPUTS`) are linear in between.
+    """
+
+    def __init__(self, gust: GustModelFile, dt: float, *, nonlinear_structure: bool = True) -> None:
+        if gust.mode == "prescribed":
+            raise ValueError("a closed-loop plant needs a gust model in mode 'free' or 'clamped', not 'prescribed'")
+        m = gust.model
+        self.plant, coef = prepare(m.terms, m.coefficients, gust.structure, gust.reference, gust.wagner,
+                                   gust.kuessner, gust.mode, nonlinear_structure)
+        A, B = linear_part(self.plant, coef)
+        Phi, G0, G1 = foh(A[0], np.eye(self.plant.n_x), dt)
+        self._W = np.concatenate([Phi, G0 @ B[0], G1 @ B[0]], axis=1).T  # (n_x + 2 n_U, n_x)
+        self.remainder = FastRemainder(self.plant, coef) if self.plant.has_remainder else None
+        if self.remainder is not None:
+            rows = self.remainder.rows
+            self._G0r, self._G1r = G0[:, rows].T.copy(), G1[:, rows].T.copy()
+        self.dt = float(dt)
+        self.reset()
+
+    @property
+    def n_x(self) -> int:
+        return self.plant.n_x
+
+    def reset(self, u0: NDArray | None = None) -> None:
+        """Zero state (the steady state) at the first time level with inputs ``u0`` (bias input set)."""
+        self.x = np.zeros((1, 1, self.n_x))
+        self.u = np.zeros((1, 1, N_INPUTS)) if u0 is None else np.asarray(u0, dtype=float).reshape(1, 1, -1)
+        self.u[..., 9] = 1.0
+        self._r = self.remainder(self.x, self.u)[0] if self.remainder is not None else None
+
+    def step(self, u_next: NDArray) -> None:
+        u1 = np.asarray(u_next, dtype=float).reshape(1, 1, N_INPUTS)
+        x = np.concatenate([self.x, self.u, u1], axis=-1) @ self._W
+        if self.remainder is not None:
+            x += self._r @ self._G0r
+            r_pred = self.remainder(x + self._r @ self._G1r, u1)[0]
+            x += r_pred @ self._G1r
+            self._r = self.remainder(x, u1)[0]
+        self.x, self.u = x, u1
+
+    def outputs(self) -> dict[str, float]:
+        """dCL, dCM (state + extra loads), h (m), theta (rad), h_dot (m/s), theta_dot (rad/s) now."""
+        x, u, b = self.x[0, 0], self.u[0, 0], self.plant.ref.b
+        return {"h": x[0] * b, "theta": x[1], "h_dot": x[2] * b, "theta_dot": x[3],
+                "dCL": x[4] + u[2], "dCM": x[5] + u[3]}
+
+
+def rom_inputs(u_inf: float, u_g: float, u_g_dot: float, svg_loads: NDArray) -> NDArray:
+    """The ROM input vector at one time level: gust (m/s, m/s^2) scaled by u_inf, the SVG loads, the bias."""
+    u = np.zeros(N_INPUTS)
+    u[0], u[1] = u_g / u_inf, u_g_dot / u_inf
+    u[2:4] = svg_loads
+    u[9] = 1.0
+    return u
+
+
+class CoupledPlant:
+    """The wing, its gust loads and its SVG: a :class:`RomStepper` forced by an :class:`SvgStepper`'s loads.
+
+    The SVG loads force Eq. 1 and add to the measured loads; they do not enter the gust model's own
+    dC_L/dC_M terms (as in :func:`~svgpipe.physics.rom.coupled_rom` with ``extra_loads``).
+    """
+
+    def __init__(self, gust: GustModelFile, svg: SvgSubsystem, dt: float) -> None:
+        self.rom = RomStepper(gust, dt)
+        self.svg = SvgStepper(svg, dt)
+        self.u_inf = gust.reference.u_inf
+        self.dt = float(dt)
+
+    def reset(self, u_g: float = 0.0, u_g_dot: float = 0.0) -> None:
+        self.svg.reset()
+        self.rom.reset(rom_inputs(self.u_inf, u_g, u_g_dot, self.svg.loads()))
+
+    def measure(self) -> dict[str, float]:
+        """h [m, up], theta [rad, nose-up], h_dot [m/s], theta_dot [rad/s], dCL, dCM (total increments) now."""
+        return self.rom.outputs()
+
+    @property
+    def theta_svg(self) -> float:
+        """The SVG angle now (rad)."""
+        return self.svg.theta
+
+    def step(self, theta_svg_next: float, u_g_next: float, u_g_dot_next: float) -> None:
+        """Advance one period: the SVG reaches ``theta_svg_next`` (rad); gust (m/s, m/s^2) at the next level."""
+        self.svg.step(theta_svg_next)
+        self.rom.step(rom_inputs(self.u_inf, u_g_next, u_g_dot_next, self.svg.loads()))

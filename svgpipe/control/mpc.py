@@ -28,7 +28,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.control.estimation import FilterEstimator
-from svgpipe.control.prediction import N_Z, SvgPrediction, WingPrediction
+from svgpipe.control.prediction import SvgPrediction, WingPrediction
+from svgpipe.control.qp import CondensedQp
 from svgpipe.control.svg import FrozenSteps, SvgStepper, SvgSubsystem
 from svgpipe.models.controller_file import ControllerSettings
 from svgpipe.models.gust_file import GustModelFile
@@ -110,40 +111,21 @@ class MpcController:
         return g / self.u_inf
 
     def _setup_qp(self, s: ControllerSettings) -> None:
-        """Build the QP once: decision v = SVG angle at every ``B``-th grid point (linear in between), its cost
-        terms that do not change, the constraint matrix, and OSQP with a dense upper-triangular P pattern."""
+        """Build the QP once (:class:`~svgpipe.control.qp.CondensedQp`): OSQP with a dense upper-triangular
+        P pattern and the fixed constraint matrix; ``step`` only updates values."""
         import osqp
         import scipy.sparse as sp
 
-        N, B, h, w = self.N, self.B, self.h, s.weights
-        Nv = N // B
-        # theta on the grid (j = 1..N) = E v + e0 theta_0 (linear interpolation between knots, v_0 = theta_0)
-        j = np.arange(1, N + 1)
-        k, f = (j - 1) // B, ((j - 1) % B + 1) / B
-        E = np.zeros((N, Nv))
-        E[j - 1, k] = f
-        E[j[k >= 1] - 1, k[k >= 1] - 1] = 1.0 - f[k >= 1]
-        e0 = np.where(k == 0, 1.0 - f, 0.0)
-        Dg = np.eye(N + 1)[1:] - np.eye(N + 1)[:-1]  # grid rates times h
-        F = Dg[:, 1:] @ E / h
-        f0 = (Dg[:, 0] + Dg[:, 1:] @ e0) / h
-        self._E, self._e0 = E, e0
-        self._basis = np.concatenate([E, np.zeros((N, 1))], axis=1)  # last column: the nominal's offset
-        self._P_fixed = 2.0 * h * (w.svg * E.T @ E + w.svg_rate * F.T @ F)
-        self._q_theta0 = 2.0 * h * (w.svg * E.T @ e0 + w.svg_rate * F.T @ f0)
-        self._wz = np.tile([w.dCL, w.dCM, w.h, w.theta], N) * h
+        self.cqp = cqp = CondensedQp(self.N, self.B, self.h, s.weights, s.limits)
         self.theta_max, self.rate_step = s.limits.theta_max, s.limits.rate_max * self.dt
-        self._rate_knot = s.limits.rate_max * B * h
-        Dv = np.eye(Nv)[1:] - np.eye(Nv)[:-1]
-        A = sp.vstack([sp.eye(Nv), sp.csc_matrix(Dv)], format="csc")
-        self._l = np.concatenate([np.zeros(Nv), np.full(Nv - 1, -self._rate_knot)])
-        self._u = np.concatenate([np.full(Nv, self.theta_max), np.full(Nv - 1, self._rate_knot)])
-        rows, cols = np.triu_indices(Nv)
+        self._basis = np.concatenate([cqp.E, np.zeros((self.N, 1))], axis=1)  # last column: the nominal's offset
+        A, self._l, self._u = cqp.constraints()
+        rows, cols = np.triu_indices(cqp.K)
         order = np.lexsort((rows, cols))  # CSC order of the upper triangle: by column, then row
         self._triu = (rows[order], cols[order])
-        P0 = sp.csc_matrix((np.ones(len(order)), self._triu), shape=(Nv, Nv))
+        P0 = sp.csc_matrix((np.ones(len(order)), self._triu), shape=(cqp.K, cqp.K))
         self.qp = osqp.OSQP()
-        self.qp.setup(P0, np.zeros(Nv), A, self._l.copy(), self._u.copy(), verbose=False, polish=False,
+        self.qp.setup(P0, np.zeros(cqp.K), A, self._l.copy(), self._u.copy(), verbose=False, polish=False,
                       warm_starting=True, eps_abs=s.solver.eps_abs, eps_rel=s.solver.eps_rel,
                       max_iter=s.solver.max_iter, check_termination=10)
         self._solved = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
@@ -151,26 +133,23 @@ class MpcController:
     def _qp(self, z0: NDArray, w0: NDArray, x0: NDArray, nominal: NDArray) -> tuple[NDArray, int, bool]:
         """Solve the QP linearised along ``nominal`` (grid angles, N + 1); returns (the new grid angles,
         iterations, solved)."""
+        cqp = self.cqp
         theta0 = nominal[0]
-        shift = self._e0 * theta0 - nominal[1:]  # theta - theta_bar on the grid at v = 0
-        self._basis[:, -1] = shift
-        y_bar, J = self.svg_pred.linearise(w0, x0, nominal, self._basis)  # J [E, shift]
+        self._basis[:, -1] = cqp.e0 * theta0 - nominal[1:]  # theta - theta_bar on the grid at v = 0
+        y_bar, J = self.svg_pred.linearise(w0, x0, nominal, self._basis)  # J [E, offset]
         GJ = self.wing.Gy @ J
         S = GJ[:, :-1]
         c = z0 + self.wing.Gy @ y_bar.ravel() + GJ[:, -1]
-        SW = S * self._wz[:, None]
-        P = 2.0 * (S.T @ SW) + self._P_fixed
-        q = 2.0 * (SW.T @ c) + self._q_theta0 * theta0
+        P, q = cqp.pq(S, c, theta0)
         l, u = self._l, self._u
-        l[0] = max(0.0, theta0 - self._rate_knot)
-        u[0] = min(self.theta_max, theta0 + self._rate_knot)
+        l[0], u[0] = cqp.first_bounds(theta0)
         self.qp.update(Px=P[self._triu], q=q, l=l, u=u)
         self.qp.warm_start(x=np.clip(nominal[self.B::self.B], 0.0, self.theta_max))
         res = self.qp.solve()
         ok = res.info.status_val in self._solved and res.x is not None and np.all(np.isfinite(res.x))
         if not ok:
             return nominal, int(res.info.iter), False
-        return np.concatenate([[theta0], self._E @ res.x + self._e0 * theta0]), int(res.info.iter), True
+        return cqp.grid_angles(res.x, theta0), int(res.info.iter), True
 
     def step(self, y: Mapping[str, float], preview: Sequence[float] | NDArray) -> float:
         """One period: measurement y (dict h [m, up], theta [rad, nose-up], h_dot, theta_dot, dCL, dCM) and the

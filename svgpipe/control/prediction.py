@@ -29,9 +29,14 @@ _GUST, _SVG, _BIAS = (0, 1), (2, 3), (9,)
 
 
 class WingPrediction:
-    """Condensed matrices of the linear wing-gust ROM over N steps of h (s); rows (j - 1) * 4 + i, j = 1..N."""
+    """The linear wing-gust ROM over N steps of h (s); output rows (j - 1) * 4 + i, j = 1..N.
 
-    def __init__(self, gust: GustModelFile, h: float, N: int) -> None:
+    ``toeplitz=True`` builds the condensed matrices O, G_g, G_y, g_b (module docstring) once, for the MPC's
+    short horizon; :meth:`response` computes the same products by running the recursion instead (for the
+    offline optimum's long horizon, where the matrices would be large).
+    """
+
+    def __init__(self, gust: GustModelFile, h: float, N: int, *, toeplitz: bool = True) -> None:
         m = gust.model
         if gust.mode == "prescribed":
             raise ValueError("the prediction model needs a gust model in mode 'free' or 'clamped'")
@@ -39,36 +44,59 @@ class WingPrediction:
                               wagner=gust.wagner, kuessner=gust.kuessner, mode=gust.mode)  # type: ignore[arg-type]
         n_x = A.shape[-1]
         cols = list(_GUST + _SVG + _BIAS)
-        Phi, G0, G1 = foh(A[0], B[0][:, cols], h)
-        Cz = np.zeros((N_Z, n_x))
-        Cz[0, 4], Cz[1, 5], Cz[2, 0], Cz[3, 1] = 1.0, 1.0, gust.reference.b, 1.0
-        Dz = np.zeros((N_Z, len(cols)))
-        Dz[0, 2], Dz[1, 3] = 1.0, 1.0  # the SVG loads add to the measured loads
+        self.Phi, self.G0, self.G1 = foh(A[0], B[0][:, cols], h)
+        self.Cz = np.zeros((N_Z, n_x))
+        self.Cz[0, 4], self.Cz[1, 5], self.Cz[2, 0], self.Cz[3, 1] = 1.0, 1.0, gust.reference.b, 1.0
+        self.Dz = np.zeros((N_Z, len(cols)))
+        self.Dz[0, 2], self.Dz[1, 3] = 1.0, 1.0  # the SVG loads add to the measured loads
+        self.h, self.N, self.n_x = float(h), int(N), n_x
+        if toeplitz:
+            self._build_toeplitz()
+
+    def _build_toeplitz(self) -> None:
+        Phi, G0, G1, Cz, Dz, N, n_x = self.Phi, self.G0, self.G1, self.Cz, self.Dz, self.N, self.n_x
+        n_u = G0.shape[1]
         powers = [np.eye(n_x)]
         for _ in range(N):
             powers.append(Phi @ powers[-1])
         Pw = np.array(powers)  # Phi^m, m = 0..N
         # x_j = Phi^j x_0 + Phi^(j-1) G0 u_0 + sum_{i=1..j} H_(j-i) u_i,  H_0 = G1, H_m = Phi^(m-1) G0 + Phi^m G1
-        H = np.empty((N + 1, n_x, len(cols)))
+        H = np.empty((N + 1, n_x, n_u))
         H[0] = G1
         H[1:] = Pw[:-1] @ G0 + Pw[1:] @ G1
-        first = Pw[:-1] @ G0  # coefficient of u_0 in x_j, j = 1..N
         j = np.arange(1, N + 1)[:, None]
         i = np.arange(N + 1)[None, :]
-        T = np.where(((i >= 1) & (i <= j))[..., None, None], H[np.clip(j - i, 0, N)], 0.0)  # (N, N+1, n_x, c)
-        T[:, 0] = first
+        T = np.where(((i >= 1) & (i <= j))[..., None, None], H[np.clip(j - i, 0, N)], 0.0)  # (N, N+1, n_x, n_u)
+        T[:, 0] = Pw[:-1] @ G0
         Tz = np.einsum("zx,jixc->jzic", Cz, T)
         Tz[np.arange(N), :, np.arange(1, N + 1), :] += Dz  # direct feed-through of u_j into z_j
-        Tz = Tz.reshape(N * N_Z, N + 1, len(cols))
+        Tz = Tz.reshape(N * N_Z, N + 1, n_u)
         self.O = np.einsum("zx,jxy->jzy", Cz, Pw[1:]).reshape(N * N_Z, n_x)
         self.Gg = Tz[:, :, :2].reshape(N * N_Z, -1)  # columns (i, [u_g/u_inf, u_g'/u_inf])
         self.Gy = np.ascontiguousarray(Tz[:, :, 2:4].reshape(N * N_Z, -1))  # columns (i, [dCL, dCM])
         self.gb = Tz[:, :, 4].sum(axis=1)  # the bias input is 1 at every grid point
-        self.h, self.N, self.n_x = float(h), int(N), n_x
 
     def free(self, x0: NDArray, g: NDArray) -> NDArray:
         """z without SVG loads: x0 (n_x,), g (N + 1, 2) -> (N * 4,)."""
         return self.O @ x0 + self.Gg @ g.ravel() + self.gb
+
+    def response(self, g: NDArray | None, y: NDArray | None, bias: bool) -> NDArray:
+        """z (N 4, k) from zero state for k input histories at once: g and y (N + 1, 2, k) or None (zero),
+        ``bias``: the bias input 1 (else 0). Same as the condensed products, by recursion."""
+        k = next(a.shape[2] for a in (g, y) if a is not None) if (g is not None or y is not None) else 1
+        u = np.zeros((self.N + 1, self.G0.shape[1], k))
+        if g is not None:
+            u[:, 0:2] = g
+        if y is not None:
+            u[:, 2:4] = y
+        if bias:
+            u[:, 4] = 1.0
+        v = self.G0 @ u[:-1] + self.G1 @ u[1:]  # (N, n_x, k)
+        x = np.zeros((self.N + 1, self.n_x, k))
+        for j in range(self.N):
+            x[j + 1] = self.Phi @ x[j] + v[j]
+        z = self.Cz @ x[1:] + self.Dz @ u[1:]  # (N, 4, k)
+        return z.reshape(self.N * N_Z, k)
 
 
 class SvgPrediction:

@@ -9,7 +9,7 @@ Layout (every key but ``schema`` and ``models`` optional; defaults below)::
      "horizon": 0.5,                 # MPC horizon [s]
      "knot_steps": 2,                # decision knots every 2 prediction steps (the angle is linear in between)
      "preview_distance": 30.0,       # gust preview [m] upstream of the leading edge
-     "weights": {"dCL": 1.0, "dCM": 1.0, "h": 30.0, "theta": 1.0, "svg": 0.001, "svg_rate": 1e-05},
+     "weights": {"dCL": 1.0, "dCM": 1.0, "h": 10.0, "theta": 1.0, "svg": 0.001, "svg_rate": 1e-05},
      "limits": {"theta_max_deg": 90.0, "rate_max_deg_per_s": 900.0},
      "estimator": "filters",         # or "kalman"
      "sqp_iterations": 1,            # 1 = LTV-MPC (one QP per step); > 1 re-linearises (SQP)
@@ -42,11 +42,12 @@ KINDS = ("mpc", "on-off", "open-loop")
 
 @dataclass(frozen=True)
 class Weights:
-    """Cost weights per squared signal and second: dCL, dCM (-), h (1/m^2), theta, svg (1/rad^2), svg_rate (s^2/rad^2)."""
+    """Cost weights per squared signal and second: dCL, dCM (-), h (1/m^2), theta, svg (1/rad^2),
+    svg_rate (s^2/rad^2)."""
 
     dCL: float = 1.0
     dCM: float = 1.0
-    h: float = 30.0
+    h: float = 10.0
     theta: float = 1.0
     svg: float = 1e-3
     svg_rate: float = 1e-5

@@ -197,6 +197,36 @@ def simulate(
 
 
 @app.command()
+def control(
+    run_dir: Annotated[Path, typer.Argument(help="A run's output folder (with models/controller.json).")],
+    out: Annotated[Path, typer.Option("--out", help="Output table: .csv or .parquet.")],
+    gust_k: Annotated[float, typer.Option("--gust-k", help="Gust reduced frequency k = pi b / H.")],
+    gust_sign: Annotated[str, typer.Option("--gust-sign", help="+ (up) or - (down).")] = "+",
+    amplitude: Annotated[float, typer.Option(help="Gust amplitude A_g in m/s.")] = 7.62,
+    controller: Annotated[str, typer.Option(help="mpc, on-off, open-loop or optimal.")] = "mpc",
+    preview_distance: Annotated[float | None, typer.Option("--preview-distance", help="MPC gust preview, m "
+                                                           "(default: the controller file's).")] = None,
+    truth: Annotated[Path | None, typer.Option("--truth", help="A truth JSON as the plant (default: the run's "
+                                                              "coupled ROM).")] = None,
+    debug: Debug = False,
+) -> None:
+    """Closed-loop gust-load alleviation: the run's controller on the coupled ROM in a 1-cos gust."""
+
+    def go() -> None:
+        from svgpipe.commands.control import run_control
+
+        if gust_sign not in ("+", "-"):
+            raise SvgpipeError(f"--gust-sign {gust_sign}: expected + or -")
+        frame, m = run_control(run_dir, gust_k=gust_k, sign=1 if gust_sign == "+" else -1, out=out,
+                               amplitude=amplitude, controller=controller, preview_distance=preview_distance,
+                               truth=truth)
+        print(f"wrote {len(frame)} rows to {out}: peak |dCL| {m['peak_dCL']:.4g}, peak h {m['peak_h']:.4g} m, "
+              f"SVG travel {m['svg_travel_deg']:.0f} deg, {m['violations']} limit violations")
+
+    _guard(debug, go)
+
+
+@app.command()
 def report(
     run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder.")],
     debug: Debug = False,

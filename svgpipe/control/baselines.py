@@ -24,6 +24,8 @@ from svgpipe.models.controller_file import ControllerSettings
 
 class _Baseline:
     kind = "baseline"
+    uses_measurements = False
+    """the commands depend on the gust preview only (the closed loop may simulate the plant in one batch)"""
 
     def __init__(self, settings: ControllerSettings, u_inf: float, distance: float = 0.0) -> None:
         self.settings = settings
@@ -37,10 +39,10 @@ class _Baseline:
         self.theta = 0.0
         self.stats = SolveStats()
 
-    def target(self, y: Mapping[str, float], preview: NDArray) -> float:
+    def target(self, y: Mapping[str, float] | None, preview: NDArray) -> float:
         raise NotImplementedError
 
-    def step(self, y: Mapping[str, float], preview: Sequence[float] | NDArray) -> float:
+    def step(self, y: Mapping[str, float] | None, preview: Sequence[float] | NDArray) -> float:
         """The next SVG angle command (rad), rate-limited towards :meth:`target`."""
         started = time.perf_counter()
         preview = np.asarray(preview, dtype=float)
@@ -54,7 +56,7 @@ class OpenLoopController(_Baseline):
 
     kind = "open-loop"
 
-    def target(self, y: Mapping[str, float], preview: NDArray) -> float:
+    def target(self, y: Mapping[str, float] | None, preview: NDArray) -> float:
         return 0.0
 
 
@@ -67,7 +69,7 @@ class OnOffController(_Baseline):
         super().__init__(settings, u_inf, settings.on_off.preview_distance)
         self.threshold = settings.on_off.threshold
 
-    def target(self, y: Mapping[str, float], preview: NDArray) -> float:
+    def target(self, y: Mapping[str, float] | None, preview: NDArray) -> float:
         ahead = preview[min(self.preview_steps, len(preview)) - 1]
         return self.theta_max if ahead > self.threshold else 0.0
 
@@ -85,7 +87,7 @@ class ScheduleController(_Baseline):
         super().reset()
         self._n = 0
 
-    def target(self, y: Mapping[str, float], preview: NDArray) -> float:
+    def target(self, y: Mapping[str, float] | None, preview: NDArray) -> float:
         value = self.commands[min(self._n, len(self.commands) - 1)]
         self._n += 1
         return float(value)

@@ -76,7 +76,12 @@ def time_grid(gust: GustSpec, ref: Reference, dt: float) -> NDArray:
 
 
 def simulate_closed_loop(controller: Any, plant: CoupledPlant, gust: GustSpec) -> ClosedLoopResult:
-    """Run ``controller`` on ``plant`` (both reset first) through ``gust``; deterministic."""
+    """Run ``controller`` on ``plant`` (both reset first) through ``gust``; deterministic.
+
+    A controller with ``uses_measurements = False`` (the baselines: their commands depend on the gust only) is
+    run first and the plant then simulated in one batch (:meth:`CoupledPlant.simulate_schedule`, equal to
+    stepping to round-off).
+    """
     dt = controller.dt
     if abs(plant.dt - dt) > 1e-12 * dt:
         raise ValueError(f"controller period {dt} s and plant step {plant.dt} s differ")
@@ -85,6 +90,12 @@ def simulate_closed_loop(controller: Any, plant: CoupledPlant, gust: GustSpec) -
     n_t, n_p = len(t), controller.preview_steps
     u_g, u_g_dot = gust.signal(np.arange(n_t + n_p) * dt, ref)
     controller.reset()
+    if not getattr(controller, "uses_measurements", True):  # an open-loop schedule: one batch simulation
+        theta = np.zeros(n_t)
+        for n in range(n_t - 1):
+            theta[n + 1] = controller.step(None, u_g[n:n + n_p])
+        out = plant.simulate_schedule(theta, u_g[:n_t], u_g_dot[:n_t])
+        return ClosedLoopResult(t, out, theta, u_g[:n_t], controller.stats)
     plant.reset(u_g[0], u_g_dot[0])
     out = {k: np.empty(n_t) for k in MEASURED}
     theta = np.empty(n_t)

@@ -51,9 +51,9 @@ class FilterEstimator:
         self.w = np.zeros(len(self._e))
         self._last = np.zeros(4)
 
-    def update(self, y: Mapping[str, float], u_g: float, svg: SvgStepper) -> NDArray:
+    def update(self, y: Mapping[str, float], u_g: float, svg: SvgStepper, u_g_dot: float = 0.0) -> NDArray:
         """The ROM state (n_x,) now from the measurement y, the gust u_g (m/s) at the leading edge now and the
-        controller's SVG model (at the same time level)."""
+        controller's SVG model (at the same time level); u_g_dot (m/s^2) is not needed by the filters."""
         motion = np.array([y["h"], y["theta"], y["h_dot"], y["theta_dot"]]) if self.free else np.zeros(4)
         cur = np.array([motion[1], motion[2] / self.b, motion[3], u_g / self.u_inf])
         self.w = self._e * self.w + self._c0 * self._last[self._rep] + self._c1 * cur[self._rep]

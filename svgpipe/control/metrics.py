@@ -1,6 +1,7 @@
 """Closed-loop metrics per gust and controller (what ``control.json`` holds).
 
-Peaks are of |signal| over the whole run; "post" is the second after the gust has passed the leading edge
+Peaks are of |signal| over the whole run (``peak_dCL_gust_direction``: the largest dC_L in the gust's direction,
+which ignores the lift dip an abrupt retraction leaves); "post" is the second after the gust has passed the leading edge
 (t_end <= t < t_end + 1 s), where an RMS is sqrt(mean(x^2)) (the wing should be quiet: a mean offset counts).
 SVG travel is the total angle swept (deg). A violation is a time level where theta_SVG leaves [0, theta_max]
 or moves faster than the rate limit (1e-9 relative slack for round-off).
@@ -13,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from svgpipe.control.closed_loop import ClosedLoopResult, GustSpec
-from svgpipe.models.controller_file import Limits
+from svgpipe.models.controller_file import Limits, Weights
 from svgpipe.physics.reference import Reference
 
 POST_WINDOW = 1.0
@@ -29,8 +30,19 @@ def constraint_violations(theta: np.ndarray, dt: float, limits: Limits) -> int:
     return int(bad.sum())
 
 
-def closed_loop_metrics(res: ClosedLoopResult, gust: GustSpec, ref: Reference, limits: Limits) -> dict[str, Any]:
-    """The metrics of one run (module docstring); times in us for the step times."""
+def run_cost(res: ClosedLoopResult, weights: Weights) -> float:
+    """The MPC's cost (:mod:`svgpipe.models.controller_file`) of a run on its own time levels (sum times dt)."""
+    s, th = res.signals, res.theta_svg
+    dt = float(res.t[1] - res.t[0])
+    w = weights
+    z = w.dCL * s["dCL"] ** 2 + w.dCM * s["dCM"] ** 2 + w.h * s["h"] ** 2 + w.theta * s["theta"] ** 2
+    return float(dt * (np.sum(z[1:]) + w.svg * np.sum(th[1:] ** 2) + w.svg_rate * np.sum((np.diff(th) / dt) ** 2)))
+
+
+def closed_loop_metrics(res: ClosedLoopResult, gust: GustSpec, ref: Reference, limits: Limits,
+                        weights: Weights | None = None) -> dict[str, Any]:
+    """The metrics of one run (module docstring); step times in us; ``cost`` (with ``weights``) is the MPC's cost
+    of the run."""
     s, t = res.signals, res.t
     t_end = gust.t_end(ref)
     post = (t >= t_end) & (t < t_end + POST_WINDOW)
@@ -38,8 +50,9 @@ def closed_loop_metrics(res: ClosedLoopResult, gust: GustSpec, ref: Reference, l
     st = res.stats
     times = np.asarray(st.step_times) * 1e6 if st.step_times else np.zeros(1)
     iters = np.asarray(st.iterations) if st.iterations else np.zeros(1, dtype=int)
-    return {
+    out = {
         "peak_dCL": float(np.max(np.abs(s["dCL"]))),
+        "peak_dCL_gust_direction": float(np.max(gust.sign * s["dCL"])),
         "peak_dCM": float(np.max(np.abs(s["dCM"]))),
         "peak_h": float(np.max(np.abs(s["h"]))),
         "peak_theta": float(np.max(np.abs(s["theta"]))),
@@ -56,3 +69,6 @@ def closed_loop_metrics(res: ClosedLoopResult, gust: GustSpec, ref: Reference, l
         "step_time_p99_us": float(np.percentile(times, 99)),
         "step_time_max_us": float(np.max(times)),
     }
+    if weights is not None:
+        out["cost"] = run_cost(res, weights)
+    return out

@@ -82,7 +82,7 @@ class MpcController:
         if self.estimator is None:
             from svgpipe.control.kalman import KalmanEstimator
 
-            self.estimator = KalmanEstimator(gust, svg, self.dt)
+            self.estimator = KalmanEstimator(gust, self.dt)  # type: ignore[assignment]
         self._setup_qp(s)
         self.reset()
 
@@ -159,9 +159,9 @@ class MpcController:
         preview = np.asarray(preview, dtype=float)
         if preview.ndim != 1 or len(preview) < 1:
             raise ValueError(f"preview must be a 1-D array of at least 1 gust sample, got shape {preview.shape}")
-        x0 = self.estimator.update(y, float(preview[0]), self.svg_model)
         g = self._gust_grid(preview[: self.preview_steps])
         self._ug_last = float(preview[0])
+        x0 = self.estimator.update(y, float(preview[0]), self.svg_model, float(g[0, 1]) * self.u_inf)
         z0 = self.wing.free(x0, g)
         theta0 = self.svg_model.theta
         grid = np.arange(self.N + 1) * self.h

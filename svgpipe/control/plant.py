@@ -93,6 +93,7 @@ class CoupledPlant:
     """
 
     def __init__(self, gust: GustModelFile, svg: SvgSubsystem, dt: float) -> None:
+        self.gust_model, self.svg_subsystem = gust, svg
         self.rom = RomStepper(gust, dt)
         self.svg = SvgStepper(svg, dt)
         self.u_inf = gust.reference.u_inf
@@ -115,3 +116,22 @@ class CoupledPlant:
         """Advance one period: the SVG reaches ``theta_svg_next`` (rad); gust (m/s, m/s^2) at the next level."""
         self.svg.step(theta_svg_next)
         self.rom.step(rom_inputs(self.u_inf, u_g_next, u_g_dot_next, self.svg.loads()))
+
+    def simulate_schedule(self, theta_svg: NDArray, u_g: NDArray, u_g_dot: NDArray) -> dict[str, NDArray]:
+        """The same plant driven by a KNOWN angle history (rad, on the time levels 0, dt, ...) in one batch:
+        :func:`~svgpipe.physics.indicial.kuessner_filter`, :func:`~svgpipe.physics.lpv.simulate_lpv` and
+        :func:`~svgpipe.physics.rom.coupled_rom` give the same numbers as stepping (to round-off), much faster.
+        Returns the :data:`MEASURED` signals on those time levels."""
+        from svgpipe.physics.indicial import kuessner_filter
+        from svgpipe.physics.lpv import simulate_lpv
+        from svgpipe.physics.rom import coupled_rom
+        from svgpipe.physics.rom_types import CaseForcing
+
+        g, svg = self.gust_model, self.svg_subsystem
+        t = np.arange(len(theta_svg)) * self.dt
+        p, _ = kuessner_filter(t, theta_svg, svg.ref, fn=svg.kuessner)
+        y, _ = simulate_lpv(svg.lpv, t, p, p)
+        res = coupled_rom(g.model.terms, g.model.coefficients[None], [CaseForcing(t, u_g, u_g_dot, extra_loads=y)],
+                          structure=g.structure, ref=g.reference, wagner=g.wagner, kuessner=g.kuessner,
+                          mode=g.mode, outputs=MEASURED)  # type: ignore[arg-type]
+        return {k: np.asarray(getattr(res, k)[0, 0]) for k in MEASURED}

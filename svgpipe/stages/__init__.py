@@ -9,6 +9,7 @@ from svgpipe.stages import (  # noqa: F401, I001 - registered in flow order, not
     residuals,
     lti,
     lpv,
+    control,
     export,
     report,
 )

@@ -23,6 +23,7 @@ test: $(STAMP)  ## the test suite (what CI runs)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results.json
+	$(BIN)/python -m pip install --quiet -e ".[test,bench]"
 	$(BIN)/python -m bench
 
 lint: $(STAMP)

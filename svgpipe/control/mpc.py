@@ -42,6 +42,8 @@ class SolveStats:
     iterations: list[int] = field(default_factory=list)
     failures: int = 0
     step_times: list[float] = field(default_factory=list)
+    cpu_times: list[float] = field(default_factory=list)
+    """CPU time of this thread per step (s): less sensitive than the wall time to other processes on the machine"""
     raw_violation: float = 0.0
     """largest amount (rad) by which a QP solution broke a limit before the projection"""
 
@@ -155,7 +157,7 @@ class MpcController:
         """One period: measurement y (dict h [m, up], theta [rad, nose-up], h_dot, theta_dot, dCL, dCM) and the
         gust preview (u_g [m/s] at the leading edge at t, t + dt, ..., ``preview_steps`` samples) -> the SVG
         angle command [rad] for the next time level."""
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         preview = np.asarray(preview, dtype=float)
         if preview.ndim != 1 or len(preview) < 1:
             raise ValueError(f"preview must be a 1-D array of at least 1 gust sample, got shape {preview.shape}")
@@ -182,4 +184,5 @@ class MpcController:
         st.failures += 0 if ok else 1
         self.svg_model.step(cmd)
         st.step_times.append(time.perf_counter() - started)
+        st.cpu_times.append(time.thread_time() - cpu)
         return cmd

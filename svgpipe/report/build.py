@@ -36,7 +36,7 @@ from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.store import artifact_path
 from svgpipe.report import html as H
 from svgpipe.report import plots
-from svgpipe.report.control_plots import control_section, render_run_control
+from svgpipe.report.control_plots import control_report, control_section
 from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS
 from svgpipe.report.style import png_bytes, style
 
@@ -418,10 +418,11 @@ def build_report(data: Mapping[str, Any], manifest: Mapping[str, Any] | None = N
     _gust_models(page, data)
     _gust_histories(page, data)
     _svg(page, data)
-    control_section(page, manifest)
+    control_section(page, data)
     _run_log(page, manifest)
     files["index.html"] = page.render().encode("utf-8")
-    return {name: files[name] for name in REPORT_FILES}
+    files.update(control_report(data, dpi))  # optional files: only with a control stage
+    return {n: files[n] for n in (name.rstrip("?") for name in REPORT_FILES) if n in files}
 
 
 def load_artifacts(run_dir: Path) -> dict[str, Any]:
@@ -454,4 +455,4 @@ def render_run(run_dir: str | Path, *, dpi: int = 110) -> list[Path]:
         path = run / "report" / name
         atomic_write(path, content)
         written.append(path)
-    return written + render_run_control(run, dpi)
+    return written

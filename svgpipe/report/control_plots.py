@@ -1,23 +1,20 @@
 """The report of the ``control`` stage: closed-loop histories, the value of preview, the metrics table.
 
-:func:`control_page` makes ``control.html`` and its two figures from the stage's artifacts (the stage writes
-them into ``report/``); :func:`control_section` is the index page's short section linking to it, shown only when
-the run has a control stage; :func:`render_run_control` redoes the page from a run directory
-(``svgpipe report``). Loads are increments, h in m (up), angles in deg on the figures.
+:func:`control_page` makes ``control.html`` and its two figures from the stage's artifacts; the report stage
+(and ``svgpipe report``) calls it through :func:`control_report` when the run has a control stage (its inputs are
+optional), and :func:`control_section` adds the index page's short section linking to it. Loads are increments,
+h in m (up), angles in deg on the figures.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from svgpipe.io.files import atomic_write
 from svgpipe.report import html as H
 from svgpipe.report.style import LABELS, new_figure, placeholder, png_bytes, style
 
@@ -152,25 +149,24 @@ def control_page(history: pd.DataFrame, body: Mapping[str, Any], dpi: int = 110)
     return {name: files[name] for name in CONTROL_FILES}
 
 
-def control_section(page: H.Page, manifest: Mapping[str, Any] | None) -> None:
+def control_report(data: Mapping[str, Any], dpi: int = 110) -> dict[str, bytes]:
+    """The control page's files from the report's inputs ``control`` (control.json) and ``control_history``
+    (closed_loop.parquet); none without a control stage."""
+    if data.get("control") is None or data.get("control_history") is None:
+        return {}
+    return control_page(data["control_history"], data["control"], dpi)
+
+
+def control_section(page: H.Page, data: Mapping[str, Any]) -> None:
     """The index page's section on the control stage, when the run has one (else nothing)."""
-    entry = ((manifest or {}).get("stages") or {}).get("control") or {}
-    if entry.get("status") != "done":
+    body = data.get("control")
+    if body is None:
         return
+    summary = body.get("summary") or {}
     parts = page.section("control", "Gust-load alleviation (MPC)")
-    parts.append(H.figure("fig_control_preview.png", "Peak |dC_L| reduction against open loop (upward gusts)."))
+    parts.append(H.figure("fig_control_preview.png", "Peak |dC_L| reduction against open loop (upward gusts) for "
+                          "the MPC at each preview distance, the on-off baseline and the offline optimum."))
+    parts.append(H.para(f"Plant: {body.get('plant', '?')}; MPC / optimum peak reduction, worst gust: "
+                        f"{_fmt(summary.get('mpc_over_optimum_min'))}; limit violations "
+                        f"{summary.get('violations', '-')}; QP failures {summary.get('qp_failures', '-')}."))
     parts.append("<p>" + H.link("control.html", "Closed-loop histories and the metrics of every run") + "</p>")
-
-
-def render_run_control(run: Path, dpi: int = 110) -> list[Path]:
-    """Redo ``report/control.html`` and its figures from a run's control artifacts, if it has them."""
-    folder = run / "artifacts" / "control"
-    if not (folder / "control.json").exists() or not (folder / "closed_loop.parquet").exists():
-        return []
-    files = control_page(pd.read_parquet(folder / "closed_loop.parquet"),
-                         json.loads((folder / "control.json").read_text()), dpi)
-    out = []
-    for name, content in files.items():
-        atomic_write(run / "report" / name, content)
-        out.append(run / "report" / name)
-    return out

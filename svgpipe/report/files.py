@@ -19,6 +19,8 @@ REPORT_INPUTS: dict[str, str] = {
     "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json?",
     "lpv_overfit": "lpv/models:svg_lpv_overfit.json?",
     "index": "export/models:index.json?",
+    "control": "control/control.json?",
+    "control_history": "control/closed_loop.parquet?",
 }
 
 #: the files written into report/ (fixed list: the stage declares them as outputs)
@@ -32,4 +34,7 @@ REPORT_FILES: tuple[str, ...] = (
     "fig10_lpv_min_aic.png",
     "fig11_lpv_overfit.png",
     "fig_frozen_pole_zero.png",
+    "control.html?",
+    "fig_control_histories.png?",
+    "fig_control_preview.png?",
 )

@@ -5,8 +5,8 @@ controller is run in closed loop on every gust of the evaluation set (default: t
 k, both signs) on the plant ``control.plant``: ``rom`` (the run's coupled ROM, i.e. the design model) or
 ``truth`` (the dataset's ``truth.json`` of ``svgpipe synth``: a plant the controller was not designed on).
 Writes ``closed_loop.parquet`` (time histories, long format), ``control.json`` (metrics per gust and
-controller; the step times are the only numbers that change from run to run), ``models/controller.json``
-(what :func:`svgpipe.control.load_controller` reads) and the report page ``report/control.html``.
+controller; the step times are the only numbers that change from run to run) and ``models/controller.json``
+(what :func:`svgpipe.control.load_controller` reads); the report stage turns them into ``report/control.html``.
 """
 
 from __future__ import annotations
@@ -201,8 +201,7 @@ def _rows(gust: GustSpec, training: bool, runs: list[Any]) -> tuple[list[dict[st
         "min_aic": "sindy-grid/models:gust_min_aic.json",
         "lpv": "lpv/models:svg_lpv_min_aic.json",
     },
-    outputs=("closed_loop.parquet", "control.json", "models:controller.json", "report:control.html",
-             "report:fig_control_histories.png", "report:fig_control_preview.png"),
+    outputs=("closed_loop.parquet", "control.json", "models:controller.json"),
     params=ControlParams,
 )
 def control(inputs: dict[str, Any], params: ControlParams, ctx: StageContext) -> dict[str, Any]:
@@ -241,7 +240,7 @@ def control(inputs: dict[str, Any], params: ControlParams, ctx: StageContext) ->
     body = jsonable({"plant": params.plant, "settings": controller_to_dict(spec), "runs": metrics,
                      "summary": summary})
     return {"closed_loop.parquet": history, "control.json": body,
-            "models:controller.json": jsonable(controller_to_dict(spec)), **_report(history, body)}
+            "models:controller.json": jsonable(controller_to_dict(spec))}
 
 
 def _summary(metrics: list[dict[str, Any]], step_times: list[float], s: ControllerSettings) -> dict[str, Any]:
@@ -269,9 +268,3 @@ def _summary(metrics: list[dict[str, Any]], step_times: list[float], s: Controll
             "mpc_step_time": {"median_us": float(np.median(times)), "p99_us": float(np.percentile(times, 99)),
                               "max_us": float(np.max(times)), "steps": len(step_times)},
             "warnings": warnings}
-
-
-def _report(history: pd.DataFrame, body: dict[str, Any]) -> dict[str, Any]:
-    from svgpipe.report.control_plots import control_page  # lazy: matplotlib costs CLI start-up
-
-    return {f"report:{name}": content for name, content in control_page(history, body).items()}

@@ -1,0 +1,111 @@
+"""MPC step time: ours (condensed LTV QP built once, updated in place in OSQP) vs the same QP written the obvious
+way with cvxpy (the problem re-assembled every step, solved by OSQP through cvxpy), same machine, same run.
+
+Setup: the paper's Eq. 14 gust model and the paper-like SVG LPV truth as both design model and plant (nonlinear
+structure), dt = 1 ms, default controller settings (10 ms prediction grid, 0.5 s horizon, knots every 2 grid
+steps, 30 m preview), upward gusts k = 0.4 and 1.0 (t0 = 0.5 s, 1 s tail); BLAS on one thread. Step times are
+wall clock (``perf_counter``), with the thread's CPU time alongside (the machine may be shared). cvxpy: the same
+controller with its QP (same linearisation, cost and limits) rebuilt as a cvxpy problem each step, on a shorter
+k = 1.0 run (front at 0.2 s, stopped when the gust has passed), timed against ours on the same run; then on 12
+of its states both QPs are solved to 1e-9 and their plans compared (the same problem: they must agree).
+
+    .venv/bin/python -m bench.bench_control
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import replace
+
+import numpy as np
+
+from bench.results import record
+from svgpipe.control.closed_loop import GustSpec, simulate_closed_loop
+from svgpipe.control.mpc import MpcController
+from svgpipe.control.plant import CoupledPlant
+from svgpipe.control.svg import SvgSubsystem
+from svgpipe.ident.lpv_fit import single_threaded_blas
+from svgpipe.models.controller_file import ControllerSettings, SolverSettings
+from svgpipe.synth.paper_models import paper_eq14_model
+from svgpipe.synth.svg_truth import paper_like_svg_truth
+from svgpipe.synth.truth import SVG_SCHEDULING_FILTER
+
+
+def cvxpy_plan(mpc: MpcController, z0, w0, x0, nominal, eps: float) -> np.ndarray | None:
+    """The MPC's QP at one state written the obvious way in cvxpy (assembled from scratch), solved by OSQP."""
+    import cvxpy as cp
+
+    cqp, w = mpc.cqp, mpc.settings.weights
+    theta0 = nominal[0]
+    mpc._basis[:, -1] = cqp.e0 * theta0 - nominal[1:]
+    y_bar, J = mpc.svg_pred.linearise(w0, x0, nominal, mpc._basis)
+    GJ = mpc.wing.Gy @ J
+    S, c = GJ[:, :-1], z0 + mpc.wing.Gy @ y_bar.ravel() + GJ[:, -1]
+    v = cp.Variable(cqp.K)
+    theta = cp.hstack([np.array([theta0]), cqp.E @ v + cqp.e0 * theta0])
+    cost = (cp.sum(cp.multiply(cqp.wz, cp.square(c + S @ v))) + cqp.h * w.svg * cp.sum_squares(theta[1:])
+            + cqp.h * w.svg_rate * cp.sum_squares(cp.diff(theta) / cqp.h))
+    knots = cp.hstack([np.array([theta0]), v])
+    prob = cp.Problem(cp.Minimize(cost), [v >= 0, v <= cqp.theta_max, cp.abs(cp.diff(knots)) <= cqp.rate_knot])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        prob.solve(solver=cp.OSQP, eps_abs=eps, eps_rel=eps, polish=False)
+    return None if v.value is None else cqp.grid_angles(v.value, theta0)
+
+
+class CvxpyMpc(MpcController):
+    """The same MPC, its QP re-assembled in cvxpy at every step; keeps the QP arguments of each step."""
+
+    def _qp(self, z0, w0, x0, nominal):
+        self.calls.append((z0.copy(), w0.copy(), x0.copy(), nominal.copy()))
+        plan = cvxpy_plan(self, z0, w0, x0, nominal, self.settings.solver.eps_abs)
+        return (nominal, 0, False) if plan is None else (plan, 0, True)
+
+    def reset(self) -> None:
+        super().reset()
+        self.calls = []
+
+
+def main() -> None:
+    gust_model = paper_eq14_model()
+    svg = SvgSubsystem(paper_like_svg_truth(), SVG_SCHEDULING_FILTER, gust_model.reference)
+    s = ControllerSettings()
+    plant = CoupledPlant(gust_model, svg, s.dt)
+    wall, cpu, iters = [], [], []
+    with single_threaded_blas():
+        for k in (0.4, 1.0):
+            ctrl = MpcController(gust_model, svg, s)
+            simulate_closed_loop(ctrl, plant, GustSpec(k, 1))
+            wall += ctrl.stats.step_times
+            cpu += ctrl.stats.cpu_times
+            iters += ctrl.stats.iterations
+        short = GustSpec(1.0, 1, t0=0.2, tail=1e-9)
+        ours = MpcController(gust_model, svg, s)
+        simulate_closed_loop(ours, plant, short)
+        cx = CvxpyMpc(gust_model, svg, s)
+        t0 = time.perf_counter()
+        simulate_closed_loop(cx, plant, short)
+        cx_wall = time.perf_counter() - t0
+        tight = MpcController(gust_model, svg, replace(s, solver=SolverSettings(1e-9, 1e-9, 20000)))
+        diffs = []
+        for args in cx.calls[:: max(1, len(cx.calls) // 12)]:
+            mine, _, _ = tight._qp(*args)
+            theirs = cvxpy_plan(tight, *args, eps=1e-9)
+            diffs.append(float(np.max(np.abs(mine - theirs))))
+    t, c = np.asarray(wall) * 1e6, np.asarray(cpu) * 1e6
+    record("control_mpc_step_median", float(np.median(t)), "us",
+           note=f"{len(t)} steps (k = 0.4, 1.0 up, 30 m preview, dt 1 ms); CPU time median {np.median(c):.0f} us; "
+                f"QP iterations mean {np.mean(iters):.1f}; target < 1000 us")
+    record("control_mpc_step_p99", float(np.percentile(t, 99)), "us",
+           note=f"max {t.max():.0f} us; CPU time p99 {np.percentile(c, 99):.0f} us, max {c.max():.0f} us; "
+                "target < 5000 us on one core")
+    ours_t, cx_t = np.asarray(ours.stats.step_times) * 1e6, np.asarray(cx.stats.step_times) * 1e6
+    record("control_mpc_step_vs_cvxpy", float(np.median(ours_t)), "us", baseline=float(np.median(cx_t)),
+           baseline_name="cvxpy, re-assembled every step",
+           note=f"median over {len(cx_t)} steps of a k = 1.0 run (cvxpy run {cx_wall:.1f} s); on {len(diffs)} of its "
+                f"states the two QPs' plans (to 1e-9) differ by at most {np.degrees(max(diffs)):.2g} deg")
+
+
+if __name__ == "__main__":
+    main()

@@ -127,7 +127,7 @@ class MpcController:
         self._triu = (rows[order], cols[order])
         P0 = sp.csc_matrix((np.ones(len(order)), self._triu), shape=(cqp.K, cqp.K))
         self.qp = osqp.OSQP()
-        self.qp.setup(P0, np.zeros(cqp.K), A, self._l.copy(), self._u.copy(), verbose=False, polish=False,
+        self.qp.setup(P0, np.zeros(cqp.K), A, self._l.copy(), self._u.copy(), verbose=False, polishing=False,
                       warm_starting=True, eps_abs=s.solver.eps_abs, eps_rel=s.solver.eps_rel,
                       max_iter=s.solver.max_iter, check_termination=10)
         self._solved = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
@@ -147,7 +147,7 @@ class MpcController:
         l[0], u[0] = cqp.first_bounds(theta0)
         self.qp.update(Px=P[self._triu], q=q, l=l, u=u)
         self.qp.warm_start(x=np.clip(nominal[self.B::self.B], 0.0, self.theta_max))
-        res = self.qp.solve()
+        res = self.qp.solve(raise_error=False)
         ok = res.info.status_val in self._solved and res.x is not None and np.all(np.isfinite(res.x))
         if not ok:
             return nominal, int(res.info.iter), False

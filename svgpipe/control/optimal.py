@@ -3,7 +3,7 @@
 "Full knowledge": the plant's own models (for a synthetic dataset the truth) and the gust from start to end.
 The decision is the SVG angle at knots every ``knot_steps`` prediction steps over the whole run, linear in
 between, under the same limits. It is found by sequential quadratic programming: linearise the nonlinear
-(LPV) SVG loads along the current angle history, solve the QP with OSQP (tight tolerances, polished), and
+(LPV) SVG loads along the current angle history, solve the QP with OSQP (tolerances 1e-9), and
 accept the step with a backtracking line search on the nonlinear cost; stop when the cost changes by less
 than ``rtol``. The wing is the exact linear part of the ROM (structure linearised at theta = 0; the sin/cos
 terms of Eq. 1 change the loads by far less than the tolerances here).
@@ -97,9 +97,9 @@ def offline_optimum(gust_file: GustModelFile, svg: SvgSubsystem, settings: Contr
         P, q = cqp.pq(S, c, 0.0)
         solver = osqp.OSQP()
         solver.setup(sp.csc_matrix((P[rows, cols], (rows, cols)), shape=P.shape), q, A, l, u, verbose=False,
-                     eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polish=True)
+                     eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polishing=False)
         solver.warm_start(x=v)
-        res = solver.solve()
+        res = solver.solve(raise_error=False)
         iters.append(int(res.info.iter))
         if res.x is None or not np.all(np.isfinite(res.x)):
             break

@@ -421,8 +421,7 @@ def build_report(data: Mapping[str, Any], manifest: Mapping[str, Any] | None = N
     control_section(page, data)
     _run_log(page, manifest)
     files["index.html"] = page.render().encode("utf-8")
-    files.update(control_report(data, dpi))  # optional files: only with a control stage
-    return {n: files[n] for n in (name.rstrip("?") for name in REPORT_FILES) if n in files}
+    return {name: files[name] for name in REPORT_FILES}
 
 
 def load_artifacts(run_dir: Path) -> dict[str, Any]:
@@ -449,7 +448,7 @@ def render_run(run_dir: str | Path, *, dpi: int = 110) -> list[Path]:
     data = load_artifacts(run)
     if not data:
         raise InputError("no artifacts found: run the pipeline first (svgpipe run CONFIG)", file=run)
-    files = build_report(data, manifest, dpi=dpi)
+    files = {**build_report(data, manifest, dpi=dpi), **control_report(data, dpi)}  # the control stage's page too
     written = []
     for name, content in files.items():
         path = run / "report" / name

@@ -1,9 +1,10 @@
 """The report of the ``control`` stage: closed-loop histories, the value of preview, the metrics table.
 
-:func:`control_page` makes ``control.html`` and its two figures from the stage's artifacts; the report stage
-(and ``svgpipe report``) calls it through :func:`control_report` when the run has a control stage (its inputs are
-optional), and :func:`control_section` adds the index page's short section linking to it. Loads are increments,
-h in m (up), angles in deg on the figures.
+:func:`control_page` makes ``control.html`` and its two figures (:data:`~svgpipe.report.files.CONTROL_FILES`)
+from the control stage's results; the stage writes them, ``svgpipe report`` redoes them from the artifacts
+(:func:`control_report`), and :func:`control_section` adds the index page's short section linking to them when the
+run has a control stage (the report stage's ``control`` input is optional). Loads are increments, h in m (up),
+angles in deg on the figures.
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ import numpy as np
 import pandas as pd
 
 from svgpipe.report import html as H
+from svgpipe.report.files import CONTROL_FILES
 from svgpipe.report.style import LABELS, new_figure, placeholder, png_bytes, style
 
-CONTROL_FILES = ("control.html", "fig_control_histories.png", "fig_control_preview.png")
 STYLE = {"open-loop": {"color": "#7f8c8d", "ls": "-", "lw": 1.2, "label": "open loop (SVG flush)"},
          "on-off": {"color": "#c0392b", "ls": ":", "lw": 1.3, "label": "on-off (ref. [7])"},
          "optimal": {"color": "#111111", "ls": "--", "lw": 1.2, "label": "offline optimum"},

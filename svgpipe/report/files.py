@@ -23,6 +23,9 @@ REPORT_INPUTS: dict[str, str] = {
     "control_history": "control/closed_loop.parquet?",
 }
 
+#: the control stage's own report page (it writes them: they exist only in runs with that stage)
+CONTROL_FILES: tuple[str, ...] = ("control.html", "fig_control_histories.png", "fig_control_preview.png")
+
 #: the files written into report/ (fixed list: the stage declares them as outputs)
 REPORT_FILES: tuple[str, ...] = (
     "index.html",
@@ -34,7 +37,4 @@ REPORT_FILES: tuple[str, ...] = (
     "fig10_lpv_min_aic.png",
     "fig11_lpv_overfit.png",
     "fig_frozen_pole_zero.png",
-    "control.html?",
-    "fig_control_histories.png?",
-    "fig_control_preview.png?",
 )

@@ -198,7 +198,7 @@ def simulate(
 
 @app.command()
 def control(
-    run_dir: Annotated[Path, typer.Argument(help="A run's output folder (with models/controller.json).")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder (models/controller.json).")],
     out: Annotated[Path, typer.Option("--out", help="Output table: .csv or .parquet.")],
     gust_k: Annotated[float, typer.Option("--gust-k", help="Gust reduced frequency k = pi b / H.")],
     gust_sign: Annotated[str, typer.Option("--gust-sign", help="+ (up) or - (down).")] = "+",

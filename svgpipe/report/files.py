@@ -19,7 +19,12 @@ REPORT_INPUTS: dict[str, str] = {
     "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json?",
     "lpv_overfit": "lpv/models:svg_lpv_overfit.json?",
     "index": "export/models:index.json?",
+    "control": "control/control.json?",
+    "control_history": "control/closed_loop.parquet?",
 }
+
+#: the control stage's own report page (it writes them: they exist only in runs with that stage)
+CONTROL_FILES: tuple[str, ...] = ("control.html", "fig_control_histories.png", "fig_control_preview.png")
 
 #: the files written into report/ (fixed list: the stage declares them as outputs)
 REPORT_FILES: tuple[str, ...] = (

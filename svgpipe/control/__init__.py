@@ -18,19 +18,29 @@
 - :mod:`~svgpipe.control.plant` and :mod:`~svgpipe.control.svg` (the coupled ROM stepped one period at a time),
   :mod:`~svgpipe.control.closed_loop` and :mod:`~svgpipe.control.metrics`.
 
-``load_controller`` lives in :mod:`svgpipe.models.controller_file` (it reads files); it is imported lazily here.
+:func:`load_controller` reads the files through :mod:`svgpipe.models.controller_file` (the one part of this
+package that touches files, and only by delegating) and builds the controller with :mod:`svgpipe.control.build`.
 """
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 __all__ = ["load_controller"]
 
 
-def __getattr__(name: str) -> Any:
-    if name == "load_controller":
-        from svgpipe.models.controller_file import load_controller
+def load_controller(path: str | Path, kind: str = "mpc") -> Any:
+    """The controller a ``controller.json`` describes, with the run's models it names (next to it).
 
-        return load_controller
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    ``kind``: ``mpc`` (default), ``on-off`` or ``open-loop`` (the baselines, with the file's limits). Returns an
+    object with ``dt``, ``preview_steps``, ``reset()`` and ``step(y, preview) -> theta_svg [rad]``.
+    """
+    from svgpipe.control.build import build_controller
+    from svgpipe.errors import InputError
+    from svgpipe.models.controller_file import KINDS, read_controller
+
+    spec, gust, lpv = read_controller(path)
+    if kind not in KINDS:
+        raise InputError(f"unknown controller kind {kind!r} (expected one of {', '.join(KINDS)})", file=path)
+    return build_controller(kind, spec.settings, gust, lpv)

@@ -1,4 +1,4 @@
-"""Controllers from settings and loaded model files (what :func:`svgpipe.models.controller_file.load_controller`
+"""Controllers from settings and loaded model files (what :func:`svgpipe.control.load_controller`
 and the ``control`` stage call)."""
 
 from __future__ import annotations

@@ -34,6 +34,8 @@ from typing import Any
 
 from svgpipe.errors import InputError
 from svgpipe.io.files import read_json_file
+from svgpipe.models.gust_file import GustModelFile, load_gust_model
+from svgpipe.models.lpv_file import LpvModelFile, load_lpv_model
 
 SCHEMA = "svgpipe.controller/1"
 ESTIMATORS = ("filters", "kalman")
@@ -211,24 +213,16 @@ def dumps_controller(obj: ControllerFile) -> str:
     return json.dumps(controller_to_dict(obj), sort_keys=True, indent=2, allow_nan=False) + "\n"
 
 
-def load_controller(path: str | Path, kind: str = "mpc") -> Any:
-    """The controller a ``controller.json`` describes, with the run's models it names (next to it).
+def read_controller(path: str | Path) -> tuple[ControllerFile, GustModelFile, LpvModelFile]:
+    """A ``controller.json`` and the run's model files it names (next to it), read and validated.
 
-    ``kind``: ``mpc`` (default), ``on-off`` or ``open-loop`` (the baselines, with the file's limits). Returns an
-    object with ``dt``, ``preview_steps``, ``reset()`` and ``step(y, preview) -> theta_svg [rad]``
-    (:mod:`svgpipe.control`).
+    Build the controller with :func:`svgpipe.control.load_controller` (or ``control.build.build_controller``).
     """
-    from svgpipe.control.build import build_controller  # lazy: models must not import control at import time
-    from svgpipe.models.gust_file import load_gust_model
-    from svgpipe.models.lpv_file import load_lpv_model
-
     p = Path(path)
     spec = controller_from_dict(read_json_file(p), file=p)
-    if kind not in KINDS:
-        raise InputError(f"unknown controller kind {kind!r} (expected one of {', '.join(KINDS)})", file=p)
     paths = {k: p.parent / name for k, name in (("gust", spec.gust_model), ("lpv", spec.lpv_model))}
     for k, q in paths.items():
         if not q.is_file():
             raise InputError(f"the {k} model file {q.name!r} is not next to the controller file", file=p,
                              key=f"models.{k}")
-    return build_controller(kind, spec.settings, load_gust_model(paths["gust"]), load_lpv_model(paths["lpv"]))
+    return spec, load_gust_model(paths["gust"]), load_lpv_model(paths["lpv"])

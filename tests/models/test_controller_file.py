@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from svgpipe.control import load_controller
 from svgpipe.errors import InputError
 from svgpipe.models.controller_file import (
     SCHEMA,
@@ -19,7 +20,6 @@ from svgpipe.models.controller_file import (
     controller_from_dict,
     controller_to_dict,
     dumps_controller,
-    load_controller,
 )
 from svgpipe.models.gust_file import save_gust_model
 from svgpipe.models.lpv_file import LpvModelFile, lpv_model_to_dict
@@ -79,11 +79,8 @@ def write_run_models(folder: Path) -> Path:
 
 
 def test_load_controller_finds_the_models_and_builds_each_kind(tmp_path):
-    from svgpipe.control import load_controller as lazy
-
-    assert lazy is load_controller
     path = write_run_models(tmp_path / "run" / "models")
-    ctrl = lazy(path)
+    ctrl = load_controller(path)
     assert ctrl.kind == "mpc" and ctrl.dt == 1e-3 and ctrl.preview_steps == 430
     ctrl.reset()
     y = {"h": 0.0, "theta": 0.0, "h_dot": 0.0, "theta_dot": 0.0, "dCL": 0.0, "dCM": 0.0}

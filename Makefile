@@ -19,7 +19,18 @@ install: $(STAMP)  ## create .venv and install svgpipe with its test extras
 demo: $(STAMP)  ## run the whole pipeline on the bundled dataset -> runs/demo/
 	$(BIN)/svgpipe run configs/demo.yaml
 
-test: $(STAMP)  ## the test suite (what CI runs)
+# BLAS on one thread, as `svgpipe` itself runs it (svgpipe/__main__.py): small matrices, deterministic results
+export OPENBLAS_NUM_THREADS := 1
+export OMP_NUM_THREADS := 1
+
+# the report's real-browser test needs chromium and its driver (Debian packages)
+CHROMIUM := /usr/bin/chromium
+SUDO := $(shell [ "$$(id -u)" = 0 ] || echo sudo)
+$(CHROMIUM):
+	$(SUDO) apt-get install -y -q chromium chromium-driver || \
+	  ($(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q chromium chromium-driver)
+
+test: $(STAMP) $(CHROMIUM)  ## the test suite (what CI runs)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results.json

@@ -7,7 +7,15 @@ Makefile. Anything else, or any doubt, goes to :mod:`svgpipe.cli`.
 
 from __future__ import annotations
 
+import os
 import sys
+
+# BLAS on one thread: svgpipe's linear algebra is thousands of small products, for which OpenBLAS threads only
+# add overhead (an SVD of a 200 x 100 Hankel matrix took 4.4 s instead of 0.01 s on 2 busy cores), and
+# results must not depend on the thread count. Parallel work goes through the executor (processes, dask),
+# whose workers inherit this. Set before numpy is imported; a value the user set wins.
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ.setdefault(_var, "1")
 
 
 def _plain_rerun(args: list[str]) -> bool:

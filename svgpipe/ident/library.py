@@ -20,7 +20,9 @@ that ``z'`` includes the feed-through ``phi0 y'`` without numerical differentiat
 Theta = [X, U] by default (terms ``dCL, dCM`` then the 8 inputs); optionally the bias ``1`` and the
 degree-2 monomials (squares, and products when ``cross_terms``), named canonically by
 :func:`svgpipe.physics.terms.term_name` (e.g. ``dCL*theta_dot``, ``h_ddot_b^2``).
-Targets are ``dCL_dot, dCM_dot`` (1/s).
+Targets are ``dCL_dot, dCM_dot`` (1/s). :func:`case_features` also builds the integral (derivative-free)
+form of the same regression (:mod:`svgpipe.ident.integral_form`): running integrals of the terms against
+``dCL, dCM``, with the same coefficients.
 """
 
 from __future__ import annotations
@@ -31,6 +33,12 @@ from itertools import combinations_with_replacement
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from svgpipe.ident.integral_form import (
+    FORMULATIONS,
+    INTEGRAL_TARGETS,
+    integral_features,
+    integrated_inputs,
+)
 from svgpipe.physics.indicial import (
     KUESSNER_SEARS_SPARKS,
     WAGNER_JONES,
@@ -39,7 +47,7 @@ from svgpipe.physics.indicial import (
     wagner_filter,
 )
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.terms import BASE_INPUTS, STATES, evaluate_terms, term_name
+from svgpipe.physics.terms import BASE_INPUTS, STATES, evaluate_terms, parse_term, term_name
 
 REQUIRED_SIGNALS = ("h_dot", "h_ddot", "theta", "theta_dot", "theta_ddot", "u_g", "u_g_dot")
 """Signals :func:`eq13_inputs` needs for one case."""
@@ -135,11 +143,58 @@ def case_features(
     *,
     wagner: IndicialFunction = WAGNER_JONES,
     kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS,
+    formulation: str = "derivative",
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """``(Theta (n_t, n_terms), Y (n_t, 2))`` of one case: the terms over the states and the Eq. 13
-    inputs, and the targets :data:`TARGETS` (``signals`` also needs ``dCL, dCM, dCL_dot, dCM_dot``)."""
-    inputs = eq13_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner)
+    """``(Theta (n_t, n_terms), Y (n_t, 2))`` of one case, the regression ``Y ~ Theta Xi``.
+
+    ``formulation="derivative"`` (the paper's): the terms over the states and the Eq. 13 inputs, and the
+    targets :data:`TARGETS` (``signals`` also needs ``dCL, dCM, dCL_dot, dCM_dot``).
+    ``formulation="integral"``: the running integrals of the terms from ``t[0]`` and the targets
+    ``dCL, dCM`` (:mod:`svgpipe.ident.integral_form`; ``signals`` needs ``dCL, dCM`` and
+    :data:`~svgpipe.ident.integral_form.INTEGRAL_REQUIRED_SIGNALS`, plus the derivative-form signals only
+    when a term other than a state or a linear input is in ``terms``). Same Xi in both forms.
+    """
+    if formulation == "derivative":
+        inputs = eq13_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner)
+        states = {s: np.asarray(signals[s], dtype=float) for s in STATES if s in signals}
+        theta = feature_matrix(terms, {**states, **inputs})
+        y = np.column_stack([np.asarray(signals[k], dtype=float) for k in TARGETS])
+        return theta, y
+    if formulation != "integral":
+        raise ValueError(f"unknown formulation {formulation!r}; use one of {', '.join(FORMULATIONS)}")
+    exact = integrated_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner)
     states = {s: np.asarray(signals[s], dtype=float) for s in STATES if s in signals}
-    theta = feature_matrix(terms, {**states, **inputs})
-    y = np.column_stack([np.asarray(signals[k], dtype=float) for k in TARGETS])
+    parsed = [parse_term(term) for term in terms]
+    quadrature = [j for j, p in enumerate(parsed) if not (p.is_linear and p.factors[0][0] in exact)]
+    cols = np.zeros((np.asarray(t).shape[0], len(terms)))
+    if quadrature:
+        needs_inputs = any(name in BASE_INPUTS for j in quadrature for name, _ in parsed[j].factors)
+        inputs = eq13_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner) if needs_inputs else {}
+        cols[:, quadrature] = feature_matrix([terms[j] for j in quadrature], {**states, **inputs})
+    theta = integral_features(terms, t, cols, exact)
+    y = np.column_stack([np.asarray(signals[k], dtype=float) for k in INTEGRAL_TARGETS])
     return theta, y
+
+
+def targets_of(formulation: str) -> tuple[str, ...]:
+    """The regression targets of a formulation: :data:`TARGETS` (derivative) or ``dCL, dCM`` (integral)."""
+    return INTEGRAL_TARGETS if formulation == "integral" else TARGETS
+
+
+def features_of_cases(
+    cases: Mapping[str, Mapping[str, ArrayLike]],
+    ref: Reference,
+    terms: Sequence[str],
+    *,
+    formulation: str = "derivative",
+    wagner: IndicialFunction = WAGNER_JONES,
+    kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS,
+) -> dict[str, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """:func:`case_features` of every case: ``{case_id: (Theta, Y)}`` from ``{case_id: signals}`` (each
+    with its time ``t`` in s; the filters start at ``t[0]``)."""
+    out = {}
+    for cid, sig in cases.items():
+        t = np.asarray(sig["t"], dtype=float)
+        out[cid] = case_features(t - t[0], sig, ref, terms, wagner=wagner, kuessner=kuessner,
+                                 formulation=formulation)
+    return out

@@ -16,7 +16,14 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.ident.aic import aic_from_errors, relative_errors
+from svgpipe.ident.aic import (
+    criterion_score,
+    criterion_scores,
+    reference_samples,
+    relative_errors,
+    residual_statistics,
+    resolution_floor,
+)
 from svgpipe.ident.grid import GridResult
 
 
@@ -80,6 +87,8 @@ class ScoreTask:
     simulator: Any
     per_state: bool = False
     log_weight: float = 2.0
+    criterion: str = "eq11"
+    """svgpipe.ident.aic.CRITERIA: Eq. 11 (with per_state / log_weight) or an effective-sample criterion"""
 
 
 @dataclass(frozen=True)
@@ -89,6 +98,9 @@ class ChunkScores:
     aic_hat: NDArray[np.float64]
     diverged: NDArray[np.bool_]
     errors: NDArray[np.float64]
+    stats: NDArray[np.float64] | None = None
+    """effective-sample criteria: (n_models, 3, n_states) of svgpipe.ident.aic.residual_statistics; their
+    scores need the whole fold and are made in score_supports (aic_hat is NaN here)"""
 
 
 def score_task(task: ScoreTask) -> ChunkScores:
@@ -100,11 +112,22 @@ def score_task(task: ScoreTask) -> ChunkScores:
     aic = np.empty(n_models)
     ts = [c.t for c in task.cases]
     xs = [c.x for c in task.cases]
+    per_fold = task.criterion != "eq11"
+    floor = resolution_floor(ts, xs) if per_fold else None
+    stats = np.empty((n_models, 3, floor.size)) if per_fold else None
     for m in range(n_models):
         errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat], per_state=task.per_state)
         errors[m, diverged[m]] = np.inf
-        aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
-    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors)
+        if per_fold:
+            stats[m] = residual_statistics(ts, xs, [xh[m] for xh in xhat], floor)
+            if diverged[m].any():
+                stats[m, 0], stats[m, 1] = np.inf, 0.0
+            aic[m] = np.inf if not np.isfinite(stats[m, 0]).all() else np.nan
+        else:
+            aic[m] = np.inf if diverged[m].any() else criterion_score(
+                task.criterion, ts, xs, [xh[m] for xh in xhat], int(task.d[m]),
+                per_state=task.per_state, log_weight=task.log_weight)
+    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, stats)
 
 
 @dataclass(frozen=True)
@@ -115,6 +138,10 @@ class ModelScores:
     aic_hat: tuple[NDArray[np.float64], ...]
     diverged: tuple[NDArray[np.bool_], ...]
     errors: tuple[NDArray[np.float64], ...]
+    stats: tuple[NDArray[np.float64], ...] | None = None
+    """effective-sample criteria: per fold (n_models, 3, n_states) residual statistics (svgpipe.ident.aic)"""
+    reference: tuple[NDArray[np.float64], ...] | None = None
+    """effective-sample criteria: per fold the reference effective sample count per state"""
 
 
 def score_supports(
@@ -126,6 +153,7 @@ def score_supports(
     chunk_size: int = 256,
     per_state: bool = False,
     log_weight: float = 2.0,
+    criterion: str = "eq11",
 ) -> ModelScores:
     """Simulate each distinct model of each fold once on that fold's evaluation cases; AIC-hat per model.
 
@@ -133,7 +161,7 @@ def score_supports(
     one fold) go through ``map(score_task, items)`` (builtin map, or the stage context's executor map),
     results in item order. A model whose simulation diverges (or is not finite) gets AIC-hat = +inf.
     ``per_state``: normalize each state's error by its own energy; ``log_weight``: the factor of the log
-    term (2 in Eq. 11); see :mod:`svgpipe.ident.aic`.
+    term (2 in Eq. 11); ``criterion``: :data:`svgpipe.ident.aic.CRITERIA`; see :mod:`svgpipe.ident.aic`.
     """
     if len(eval_cases) != grid.n_folds:
         raise ValueError(f"{len(eval_cases)} evaluation sets for {grid.n_folds} folds")
@@ -146,13 +174,26 @@ def score_supports(
             chunk = models[start:start + chunk_size]
             tasks.append(ScoreTask(f, start, np.stack([m.coefficients for m in chunk]),
                                    np.array([m.d for m in chunk], dtype=np.int64), cases, simulator,
-                                   per_state, log_weight))
+                                   per_state, log_weight, criterion))
     results = list(map(score_task, tasks))
     aic = [np.empty(len(m)) for m in grid.models]
     div = [np.empty(len(m), dtype=bool) for m in grid.models]
     err = [np.empty((len(m), len(eval_cases[f]))) for f, m in enumerate(grid.models)]
+    stats: list[NDArray] | None = None
     for r in results:
         sl = slice(r.start, r.start + len(r.aic_hat))
         aic[r.fold][sl], div[r.fold][sl], err[r.fold][sl] = r.aic_hat, r.diverged, r.errors
+        if r.stats is not None:
+            if stats is None:
+                stats = [np.empty((len(m),) + r.stats.shape[1:]) for m in grid.models]
+            stats[r.fold][sl] = r.stats
+    reference = None
+    if stats is not None:  # effective-sample criteria: one reference sample count per fold and state
+        reference = [reference_samples(st) for st in stats]
+        for f, models in enumerate(grid.models):
+            d_state = np.array([m.support.sum(axis=1) for m in models])
+            aic[f] = criterion_scores(criterion, stats[f], d_state, reference[f])
     return ModelScores(eval_ids=tuple(tuple(c.case_id for c in ec) for ec in eval_cases),
-                       aic_hat=tuple(aic), diverged=tuple(div), errors=tuple(err))
+                       aic_hat=tuple(aic), diverged=tuple(div), errors=tuple(err),
+                       stats=None if stats is None else tuple(stats),
+                       reference=None if reference is None else tuple(reference))

@@ -169,6 +169,7 @@ def sindy_grid(
     per_sample: bool = True,
     per_state: bool = False,
     log_weight: float = 2.0,
+    criterion: str = "eq11",
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
@@ -198,7 +199,7 @@ def sindy_grid(
                       max_iter=max_iter)
     scores = score_supports(grid, [[eval_cases[c] for c in fold.eval] for fold in folds], simulator,
                             map=map, chunk_size=chunk_size, per_state=per_state,
-                            log_weight=log_weight)
+                            log_weight=log_weight, criterion=criterion)
     table = grid_table(grid, scores)
     summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))

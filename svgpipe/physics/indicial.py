@@ -242,3 +242,71 @@ def jones_C(k: ArrayLike) -> NDArray[np.complex128] | complex:
 def indicial_from_lists(name: str, amplitudes: Sequence[float], rates: Sequence[float]) -> IndicialFunction:
     """Convenience constructor from lists (e.g. a model file)."""
     return IndicialFunction(name, tuple(amplitudes), tuple(rates))
+
+
+def sears(k: ArrayLike) -> NDArray[np.complex128] | complex:
+    """Sears' function ``S(k) = (J0(k) - i J1(k)) C(k) + i J1(k)`` (exact, Bessel and Hankel functions),
+    k > 0: the lift response to a sinusoidal gust whose phase is referenced at MID-CHORD. With time zero at
+    the gust front reaching the LEADING edge (this package's convention) the response is
+    ``S(k) exp(-i k)`` (the gust reaches mid-chord one semichord later)."""
+    import scipy.special  # lazy: scipy.special costs CLI start-up
+
+    k_arr = np.asarray(k, dtype=float)
+    safe = np.where(k_arr > 0, k_arr, 1.0)
+    c = np.asarray(theodorsen(safe))
+    out = (scipy.special.j0(safe) - 1j * scipy.special.j1(safe)) * c + 1j * scipy.special.j1(safe)
+    out = np.where(k_arr > 0, out, 1.0 + 0j)  # S(0) = 1 (limit)
+    return complex(out) if out.ndim == 0 else out
+
+
+def _continued_bessel_k(x: NDArray[np.float64]) -> tuple[NDArray[np.complex128], NDArray[np.complex128]]:
+    """``e^{p} K0(p)`` and ``e^{p} K1(p)`` at ``p = -x + i0`` (x > 0, just above the branch cut), from the
+    exponentially scaled Bessel functions (no overflow): K0(-x + i0) = K0(x) - i pi I0(x),
+    K1(-x + i0) = -K1(x) - i pi I1(x) (analytic continuation, Abramowitz & Stegun 9.6.31)."""
+    import scipy.special as sp  # lazy: scipy.special costs CLI start-up
+
+    e = np.exp(-2.0 * x)
+    return sp.k0e(x) * e - 1j * np.pi * sp.i0e(x), -sp.k1e(x) * e - 1j * np.pi * sp.i1e(x)
+
+
+def _step_from_branch_cut(transfer_on_cut: object, s: ArrayLike) -> NDArray[np.float64]:
+    """Step response ``1 + (1/pi) int_0^inf Im H(-x + i0) / x e^{-x s} dx`` of a transfer function H(p) in
+    the reduced Laplace variable with H(0) = 1 whose only singularity off the origin is the branch cut of
+    K0, K1 along the negative real axis (the Bromwich contour folded onto the cut): a non-oscillatory,
+    exponentially decaying integrand for s > 0 (scipy ``quad``). 0 for s <= 0."""
+    from scipy.integrate import quad  # lazy: scipy.integrate costs CLI start-up
+
+    def f(x: float, si: float) -> float:
+        return float(np.imag(transfer_on_cut(np.asarray(x)))) / x * np.exp(-x * si)  # type: ignore[operator]
+
+    s_arr = np.atleast_1d(np.asarray(s, dtype=float))
+    out = np.zeros_like(s_arr)
+    for i, si in enumerate(s_arr.ravel()):
+        if si > 0:
+            out.flat[i] = 1.0 + quad(f, 0.0, np.inf, args=(si,), limit=400, epsabs=1e-11, epsrel=1e-10)[0] / np.pi
+    return out.reshape(np.shape(s))
+
+
+def wagner_exact(s: ArrayLike) -> NDArray[np.float64]:
+    """Wagner's function phi(s) (exact): the step response of Theodorsen's C(p) = K1(p) / (K0(p) + K1(p)),
+    by the branch-cut integral (equal to the Fourier sine integral of Re C(k) / k); phi(0+) = 0.5,
+    phi(inf) = 1; 0 for s <= 0. s reduced time."""
+
+    def c_on_cut(x: NDArray[np.float64]) -> NDArray[np.complex128]:
+        k0, k1 = _continued_bessel_k(x)
+        return k1 / (k0 + k1)
+
+    return _step_from_branch_cut(c_on_cut, s)
+
+
+def kuessner_exact(s: ArrayLike) -> NDArray[np.float64]:
+    """Kuessner's function psi(s) (exact, gust front at the leading edge at s = 0): the step response of
+    Sears' function in Laplace form with the one-semichord delay to mid-chord,
+    ``S(p) e^{-p} = e^{-p} / (p (K0(p) + K1(p)))`` (the Wronskian I0 K1 + I1 K0 = 1/p turns
+    (I0 - I1) C + I1 into it); psi(0) = 0, psi(inf) = 1. s reduced time."""
+
+    def s_on_cut(x: NDArray[np.float64]) -> NDArray[np.complex128]:
+        k0, k1 = _continued_bessel_k(x)
+        return 1.0 / (-x * (k0 + k1))  # e^{-p} / (p (K0 + K1)) with e^{-p} absorbed in the scaling
+
+    return _step_from_branch_cut(s_on_cut, s)

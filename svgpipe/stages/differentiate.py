@@ -7,13 +7,24 @@ column) it is computed with the configured method. Numerics: :mod:`svgpipe.ident
 
 Config section ``differentiate``: ``method`` (``savitzky-golay`` default with ``window`` (11) and
 ``order`` (3); ``finite-difference``; ``spectral`` with ``cutoff`` in Hz; ``pysindy:<Name>`` or
-``derivative:<Name>`` with ``kwargs``). Second derivatives h'', theta'' come from the same local fit /
-spectral filter (or the library's d=2), not from differencing a noisy first derivative.
+``derivative:<Name>`` with ``kwargs``; ``auto``). Second derivatives h'', theta'' come from the same local
+fit / spectral filter (or the library's d=2), not from differencing a noisy first derivative.
+
+``method: auto`` chooses the method by the model-selection criterion itself
+(:mod:`svgpipe.ident.differentiation_choice`): every candidate (``auto.candidates``, default
+:func:`~svgpipe.ident.differentiation_choice.default_candidates`, pruned by a noise estimate of the
+signals the library differentiates) builds the library in ``auto.formulation``, fits a small
+cross-validated STLSQ grid (``auto.threshold`` x ``auto.alpha``, both normalizations, per-equation
+thresholds) and simulates its models in the coupled ROM; the candidate with the lowest mean ``auto.criterion``
+wins. ``auto.formulation`` and ``auto.criterion`` should be those of ``library`` and ``sindy-grid`` (the
+library stage warns when the formulation differs); ``auto.exclude`` keeps cases (e.g. the sindy-grid
+holdout) out of the choice. The choice, every candidate's score, the pruned ones and the noise estimate
+are in ``differentiate.json`` (``auto``) and the manifest notes.
 """
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -21,9 +32,17 @@ from pydantic import Field, model_validator
 
 from svgpipe.errors import InputError
 from svgpipe.ident.derivatives import DerivativeMethod, parse_method, time_derivative
+from svgpipe.ident.differentiation_choice import (
+    CandidateScore,
+    DerivativeChoice,
+    choose_derivative_method,
+    default_candidates,
+)
+from svgpipe.ident.series import uniform_dt
 from svgpipe.pipeline.registry import Params, StageContext, stage
 
-__all__ = ["DERIVATIVE_COLUMNS", "DifferentiateParams", "differentiate", "differentiate_case"]
+__all__ = ["DERIVATIVE_COLUMNS", "AutoParams", "DifferentiateParams", "MethodParams", "differentiate",
+           "differentiate_case"]
 
 DERIVATIVE_COLUMNS = (
     "case_id",
@@ -53,8 +72,8 @@ _FIRST = {
 _SECOND = {"h": "h_ddot", "theta": "theta_ddot"}
 
 
-class DifferentiateParams(Params):
-    """Config section ``differentiate``."""
+class MethodParams(Params):
+    """A differentiation method as written in the config: ``method`` and its parameters."""
 
     method: str = "savitzky-golay"
     window: int | None = None
@@ -63,8 +82,11 @@ class DifferentiateParams(Params):
     kwargs: dict[str, Any] = Field(default_factory=dict)
 
     @model_validator(mode="after")
-    def _check(self) -> DifferentiateParams:
-        self.derivative_method()
+    def _check(self) -> MethodParams:
+        if self.method != "auto":
+            self.derivative_method()
+        elif self.window is not None or self.order is not None or self.cutoff is not None or self.kwargs:
+            raise ValueError("method auto takes its settings under auto:, not window/order/cutoff/kwargs")
         return self
 
     def derivative_method(self) -> DerivativeMethod:
@@ -83,6 +105,39 @@ class DifferentiateParams(Params):
         elif self.kwargs:
             raise ValueError(f"kwargs is for pysindy:/derivative: methods, not {self.method!r}")
         return parse_method(self.method, kw)
+
+
+class AutoParams(Params):
+    """``differentiate.auto``: how ``method: auto`` scores its candidates (see the module docstring)."""
+
+    candidates: list[MethodParams] | None = None
+    """default: finite differences, Savitzky-Golay 7/11/21/41, spectral at 1/4 and 1/16 Nyquist, pysindy's
+    SmoothedFiniteDifference"""
+    prune_by_noise: bool = True
+    formulation: Literal["integral", "derivative"] = "derivative"
+    criterion: Literal["eq11", "aic-eff", "aicc-eff", "bic-eff"] = "bic-eff"
+    threshold: list[float] = Field(default_factory=lambda: np.logspace(-4, 1, 11).tolist())
+    alpha: list[float] = Field(default_factory=lambda: [1e-5])
+    folds: int = Field(2, ge=1)
+    eval_fraction: float = Field(0.13, gt=0, lt=1)
+    k_split: float = 0.4
+    exclude: list[str] = Field(default_factory=list)
+    """gust cases kept out of the choice (give the sindy-grid holdout here)"""
+
+    @model_validator(mode="after")
+    def _check(self) -> AutoParams:
+        for c in self.candidates or []:
+            if c.method == "auto":
+                raise ValueError("auto is not a candidate of itself")
+        if not self.threshold or not self.alpha or min(self.threshold + self.alpha) < 0:
+            raise ValueError("auto.threshold and auto.alpha must be non-empty lists of non-negative numbers")
+        return self
+
+
+class DifferentiateParams(MethodParams):
+    """Config section ``differentiate``."""
+
+    auto: AutoParams = Field(default_factory=AutoParams)
 
 
 def differentiate_case(frame: pd.DataFrame, method: DerivativeMethod) -> pd.DataFrame:
@@ -106,16 +161,96 @@ def differentiate_case(frame: pd.DataFrame, method: DerivativeMethod) -> pd.Data
     return pd.DataFrame({c: out[c] for c in DERIVATIVE_COLUMNS})
 
 
+def _noise_signals(formulation: str) -> tuple[str, ...]:
+    """The signals the library differentiates: motion only (integral form), loads too (derivative form)."""
+    return ("h", "theta") if formulation == "integral" else ("dCL", "dCM", "h", "theta")
+
+
+def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs: dict[str, Any]
+            ) -> DerivativeChoice:
+    """``method: auto``: score the candidates on the gust cases (module docstring)."""
+    # domain code of the other stages' kind, imported here so that a plain run does not load it
+    from svgpipe.ident.cv import stratified_case_folds
+    from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase
+    from svgpipe.ident.library import case_features, library_terms, negligible_columns
+    from svgpipe.ident.selection import AllDivergedError, best_point, sindy_grid
+    from svgpipe.stages.common import case_forcing
+    from svgpipe.stages.settings import reference_of, structure_of
+
+    if "cases" not in inputs:
+        raise InputError("method auto needs the case table (ingest/cases.parquet)", key="differentiate.method")
+    cases = inputs["cases"].set_index("case_id")
+    gust = sorted(str(c) for c in cases.index[cases["kind"] == "gust"] if str(c) not in params.exclude)
+    frames = {str(cid): g.sort_values("t", kind="stable") for cid, g in deltas.groupby("case_id", sort=True)}
+    gust = [c for c in gust if c in frames]
+    if len(gust) < 2:
+        raise InputError(f"method auto needs at least 2 gust cases to cross-validate, found {len(gust)}",
+                         key="differentiate.method")
+    dt = uniform_dt(frames[gust[0]]["t"].to_numpy(dtype=float))
+    if dt is None:
+        raise InputError("method auto needs a uniform time step (resample at ingest)", key="differentiate.method")
+    ref = reference_of(ctx.globals)
+    structure = structure_of(ctx.globals)
+    terms = list(library_terms())
+    try:
+        folds = stratified_case_folds(gust, cases.loc[gust, "sign"].tolist(), cases.loc[gust, "k"].tolist(),
+                                      folds=params.folds, eval_fraction=params.eval_fraction,
+                                      seed=int(ctx.globals.get("seed", 0)), k_split=params.k_split)
+    except ValueError as exc:
+        raise InputError(f"method auto cannot build its folds: {exc}", key="differentiate.auto") from None
+
+    def score(method: DerivativeMethod) -> CandidateScore:
+        try:
+            derivs = {cid: differentiate_case(frames[cid], method) for cid in gust}
+        except ValueError as exc:
+            return CandidateScore(method, float("inf"), error=str(exc))
+        feats = {}
+        for cid, d in derivs.items():
+            t = d["t"].to_numpy(dtype=float)
+            sig = {k: d[k].to_numpy(dtype=float) for k in d.columns if k != "case_id"}
+            feats[cid] = case_features(t - t[0], sig, ref, terms, formulation=params.formulation)
+        dropped = set(negligible_columns(np.vstack([f[0] for f in feats.values()]), terms))
+        keep = [j for j, name in enumerate(terms) if name not in dropped]
+        used = tuple(terms[j] for j in keep)
+        feats = {cid: (th[:, keep], y) for cid, (th, y) in feats.items()}
+        evals = {cid: EvalCase(cid, d["t"].to_numpy(dtype=float) - d["t"].to_numpy(dtype=float)[0],
+                               d[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(d, mode=structure.mode))
+                 for cid, d in derivs.items()}
+        sim = CoupledRomSimulator(used, structure.structure, ref, {"mode": structure.mode,
+                                                                   "outputs": ("dCL", "dCM")})
+        try:
+            out = sindy_grid(feats, folds, evals, used, params.threshold, params.alpha, sim,
+                             criterion=params.criterion)
+        except AllDivergedError as exc:
+            return CandidateScore(method, float("inf"), error=str(exc))
+        row = best_point(out.summary)
+        hyper = {k: (bool(row[k]) if k == "normalize" else float(row[k]))
+                 for k in ("normalize", "alpha", "threshold_CL", "threshold_CM")}
+        return CandidateScore(method, float(row["mean_aic_hat"]), float(row["mean_d"]), hyper)
+
+    candidates = ([c.derivative_method() for c in params.candidates] if params.candidates is not None
+                  else default_candidates(dt))
+    noise = {name: [frames[c][name].to_numpy(dtype=float) for c in gust] for name in _noise_signals(params.formulation)}
+    labels = [m.describe(1) for m in candidates]
+    try:
+        return choose_derivative_method(candidates, score, noise, dt, prune_by_noise=params.prune_by_noise)
+    except ValueError as exc:
+        raise InputError(f"method auto: {exc} (candidates: {', '.join(labels)})",
+                         key="differentiate.auto") from None
+
+
 @stage(
     name="differentiate",
-    inputs={"deltas": "steady/deltas.parquet"},
+    inputs={"deltas": "steady/deltas.parquet", "cases": "ingest/cases.parquet"},
     outputs=("derivatives.parquet", "differentiate.json"),
     params=DifferentiateParams,
+    uses=("reference", "structure", "seed"),
 )
 def differentiate(inputs: dict[str, Any], params: DifferentiateParams, ctx: StageContext) -> dict[str, Any]:
-    """Time derivatives of loads, motion and gust per case with the configured method."""
+    """Time derivatives of loads, motion and gust per case with the configured (or data-chosen) method."""
     deltas: pd.DataFrame = inputs["deltas"]
-    method = params.derivative_method()
+    choice = _choose(deltas, params.auto, ctx, inputs) if params.method == "auto" else None
+    method = choice.chosen if choice is not None else params.derivative_method()
     parts = []
     computed_ug: list[str] = []
     for cid, g in deltas.groupby("case_id", sort=False):
@@ -127,7 +262,7 @@ def differentiate(inputs: dict[str, Any], params: DifferentiateParams, ctx: Stag
             computed_ug.append(str(cid))
         parts.append(part)
     table = pd.concat(parts, ignore_index=True) if parts else pd.DataFrame(columns=list(DERIVATIVE_COLUMNS))
-    record = {
+    record: dict[str, Any] = {
         "method": method.name,
         "params": dict(method.kwargs),
         "first_derivative": method.describe(1),
@@ -139,4 +274,10 @@ def differentiate(inputs: dict[str, Any], params: DifferentiateParams, ctx: Stag
     }
     ctx.note("derivative_method", record["first_derivative"])
     ctx.note("second_derivative", record["second_derivative"])
+    if choice is not None:
+        record["auto"] = choice.to_dict() | {"formulation": params.auto.formulation,
+                                             "criterion": params.auto.criterion}
+        ctx.note("derivative_choice", {s["describe"]: s["score"] for s in record["auto"]["candidates"]})
+        if choice.pruned:
+            ctx.note("derivative_pruned", choice.pruned)
     return {"derivatives.parquet": table, "differentiate.json": record}

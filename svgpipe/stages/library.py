@@ -3,7 +3,17 @@
 Theta = [X, U] by default (X = dC_L, dC_M; U the eight Eq. 13 inputs, z_W and z_K the exact
 Wagner and Kuessner filters of the measured signals); optionally polynomial terms up to degree 2.
 Columns that are identically zero or negligible over the data (e.g. every motion term of a clamped
-wing) are dropped with a warning naming them. Targets: dC_L/dt and dC_M/dt (1/s).
+wing) are dropped with a warning naming them.
+
+``formulation``: ``derivative`` (the paper's: columns Theta under the term names, targets dC_L/dt and
+dC_M/dt in 1/s) or ``integral`` (the derivative-free form of :mod:`svgpipe.ident.integral_form`: columns
+``int:<term>`` holding each term's running integral from the case's start, targets dC_L, dC_M; the same
+coefficients). ``library.json`` names the regression columns (``columns``, parallel to ``terms``) and the
+``targets``, so that ``sindy-grid`` reads either form.
+
+``indicial: fit`` (``wagner_terms``, ``kuessner_terms``): the features here use the classical functions;
+``library.json`` asks ``sindy-grid`` to fit the functions (:mod:`svgpipe.ident.indicial_fit`) and to
+select again with them.
 """
 
 from __future__ import annotations
@@ -14,7 +24,8 @@ import pandas as pd
 from pydantic import Field, field_validator
 
 from svgpipe.errors import InputError
-from svgpipe.ident.library import TARGETS, eq13_inputs, feature_matrix, library_terms, negligible_columns
+from svgpipe.ident.integral_form import integral_column_name
+from svgpipe.ident.library import case_features, library_terms, negligible_columns, targets_of
 from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import iter_cases
@@ -33,6 +44,21 @@ class LibraryParams(Params):
     kinds: list[Literal["gust", "svg"]] = Field(default_factory=lambda: ["gust"])
     """which case kinds are identified from (the wing-gust system: gust cases)"""
     negligible_rtol: float = 1e-10
+    formulation: Literal["integral", "derivative"] = "derivative"
+    """``derivative``: the paper's regression of dC'(t) on Theta; ``integral``: dC(t) on the running
+    integrals of Theta (no derivative of the loads; see svgpipe.ident.integral_form)"""
+    indicial: Literal["fixed", "fit"] = "fixed"
+    """``fixed``: Jones' Wagner and Sears-Sparks' Kuessner functions (the paper's); ``fit``: sindy-grid
+    fits their amplitudes and rates to the data around the selected support and selects again with the
+    fitted functions (svgpipe.ident.indicial_fit)"""
+    wagner_terms: int = Field(2, ge=1, le=4)
+    """exponential terms of a fitted Wagner function"""
+    kuessner_terms: int = Field(3, ge=1, le=4)
+    """exponential terms of a fitted Kuessner function"""
+    wagner_phi0: float | None = Field(0.5, ge=0, lt=1)
+    """phi(0+) of a fitted Wagner function: held at this value (0.5, the theory's) or fitted (null)"""
+    kuessner_psi0: float | None = Field(0.0, ge=0, lt=1)
+    """psi(0) of a fitted Kuessner function: held at this value (0, the theory's) or fitted (null)"""
 
     @field_validator("inputs")
     @classmethod
@@ -49,7 +75,8 @@ def _keep(term: str, allowed: set[str]) -> bool:
 
 @stage(
     name="library",
-    inputs={"derivatives": "differentiate/derivatives.parquet", "cases": "ingest/cases.parquet"},
+    inputs={"derivatives": "differentiate/derivatives.parquet", "cases": "ingest/cases.parquet",
+            "differentiation": "differentiate/differentiate.json"},
     outputs=("features.parquet", "library.json"),
     params=LibraryParams,
     uses=("reference",),
@@ -64,30 +91,41 @@ def library(inputs: dict[str, Any], params: LibraryParams, ctx: StageContext) ->
     allowed = set(params.inputs) | (set(STATES) if params.include_states else set())
     terms = [t for t in library_terms(params.include_states, params.degree, params.cross_terms, params.bias)
              if t == "1" or _keep(t, allowed)]
+    auto = (inputs.get("differentiation") or {}).get("auto")
+    if auto is not None and auto.get("formulation") != params.formulation:
+        ctx.warn(f"differentiate.method auto chose its method for the {auto.get('formulation')} formulation, "
+                 f"but library.formulation is {params.formulation}: set differentiate.auto.formulation to match")
+    targets = targets_of(params.formulation)
+    columns = [integral_column_name(t) if params.formulation == "integral" else t for t in terms]
     frames = []
     for cid, rows in ctx.progress(iter_cases(inputs["derivatives"], wanted), total=len(wanted), label="cases"):
         t = rows["t"].to_numpy(dtype=float)
         signals = {k: rows[k].to_numpy(dtype=float) for k in rows.columns if k not in ("case_id",)}
-        signals.update(eq13_inputs(t - t[0], signals, ref))
-        theta = feature_matrix(terms, signals)
-        frame = pd.DataFrame(theta, columns=terms)
+        theta, y = case_features(t - t[0], signals, ref, terms, formulation=params.formulation)
+        frame = pd.DataFrame(theta, columns=columns)
         frame.insert(0, "t", t)
         frame.insert(0, "case_id", cid)
-        for target in TARGETS:
-            frame[target] = signals[target]
+        for j, target in enumerate(targets):
+            frame[target] = y[:, j]
         frames.append(frame)
     features = pd.concat(frames, ignore_index=True)
-    dropped = negligible_columns(features[terms].to_numpy(), terms, rtol=params.negligible_rtol)
+    dropped = negligible_columns(features[columns].to_numpy(), terms, rtol=params.negligible_rtol)
     if dropped:
         ctx.warn(f"dropped library columns that are zero or negligible over the data: {', '.join(dropped)}")
-        features = features.drop(columns=dropped)
+        features = features.drop(columns=[c for c, t in zip(columns, terms, strict=True) if t in dropped])
+        columns = [c for c, t in zip(columns, terms, strict=True) if t not in dropped]
         terms = [t for t in terms if t not in dropped]
     ctx.note("terms", terms)
+    ctx.note("formulation", params.formulation)
     return {
         "features.parquet": features,
-        "library.json": {"terms": terms, "dropped": dropped, "targets": list(TARGETS), "cases": wanted,
+        "library.json": {"terms": terms, "dropped": dropped, "targets": list(targets), "cases": wanted,
+                         "formulation": params.formulation, "columns": columns,
                          "degree": params.degree, "filters": {"wagner": "R.T. Jones 2-term",
-                                                              "kuessner": "Sears-Sparks 2-term"}},
+                                                              "kuessner": "Sears-Sparks 2-term"},
+                         "indicial": {"mode": params.indicial, "wagner_terms": params.wagner_terms,
+                                      "kuessner_terms": params.kuessner_terms,
+                                      "wagner_phi0": params.wagner_phi0, "kuessner_psi0": params.kuessner_psi0}},
     }
 
 

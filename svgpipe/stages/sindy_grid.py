@@ -19,6 +19,7 @@ from pydantic import Field, model_validator
 from svgpipe.errors import InputError
 from svgpipe.ident.cv import stratified_case_folds
 from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase
+from svgpipe.ident.indicial_fit import reselect_with_fitted_indicial
 from svgpipe.ident.library import TARGETS
 from svgpipe.ident.selection import (
     AllDivergedError,
@@ -28,7 +29,7 @@ from svgpipe.ident.selection import (
     sindy_grid,
 )
 from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
-from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.rom_types import GustModel
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import (
@@ -83,6 +84,10 @@ class SindyGridParams(Params):
     """distinct models per simulation work item (what the executor maps)"""
     holdout: list[str] = Field(default_factory=list)
     """gust case ids kept out of the folds and of the final refit: predicted only, to validate the models"""
+    criterion: Literal["eq11", "aic-eff", "aicc-eff", "bic-eff"] = "bic-eff"
+    """eq11: AIC-hat as printed (with aic_errors / aic_log_weight); aic-eff, aicc-eff, bic-eff: per state,
+    the log term weighted by the effective number of independent samples of the residual (see
+    svgpipe.ident.aic)"""
     aic_errors: Literal["joint", "per-state"] = "joint"
     """joint: Eq. 11 as printed (state errors summed, then normalized); per-state: each state normalized
     by its own energy, so a small dC_M counts as much as dC_L (see svgpipe.ident.aic)"""
@@ -93,15 +98,23 @@ class SindyGridParams(Params):
     """fit the mean squared residual, so thresholds and alpha mean the same for a fold and for the
     refit on all cases (see svgpipe.ident.grid.sindy_grid)"""
 
+    @model_validator(mode="after")
+    def _eq11_options(self) -> SindyGridParams:
+        if self.criterion != "eq11" and (self.aic_errors != "joint" or self.aic_log_weight != 2.0):
+            raise ValueError(f"aic_errors and aic_log_weight are options of criterion eq11, not {self.criterion}")
+        return self
 
-def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
+
+def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any],
+                wagner: IndicialFunction = WAGNER_JONES,
+                kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS) -> dict[str, Any]:
     ref = reference_of(ctx.globals)
     gm = GustModelFile(
         model=GustModel(model.terms, model.coefficients * model.support),
         reference=ref,
         structure=structure_of(ctx.globals).structure,
-        wagner=WAGNER_JONES,
-        kuessner=KUESSNER_SEARS_SPARKS,
+        wagner=wagner,
+        kuessner=kuessner,
         mode=structure_of(ctx.globals).mode,
         metadata=metadata,
     )
@@ -141,7 +154,11 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     case_ids = [c for c in all_ids if c not in params.holdout]
     cases = inputs["cases"].set_index("case_id").loc[case_ids]
 
-    features = {cid: (rows[terms].to_numpy(dtype=float), rows[list(TARGETS)].to_numpy(dtype=float))
+    # the regression columns and targets of the library's formulation (derivative: the terms, dC'/dt;
+    # integral: their running integrals, dC)
+    columns = list(inputs["library"].get("columns", terms))
+    targets = list(inputs["library"].get("targets", TARGETS))
+    features = {cid: (rows[columns].to_numpy(dtype=float), rows[targets].to_numpy(dtype=float))
                 for cid, rows in iter_cases(inputs["features"], case_ids)}
     measured = dict(iter_cases(inputs["derivatives"], all_ids))
     eval_cases = {cid: EvalCase(cid, rows["t"].to_numpy() - rows["t"].to_numpy()[0],
@@ -156,16 +173,33 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     for i, fold in enumerate(folds):
         ctx.note(f"fold_{i}_eval", list(fold.eval))
     thresholds, alphas = params.threshold.array(), params.alpha.array()
-    simulator = CoupledRomSimulator(tuple(terms), structure, ref, {"mode": mode, "outputs": ("dCL", "dCM")})
-    try:
-        outcome = sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
-                             normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
-                             max_iter=params.max_iter, map=lambda f, items: ctx.map(f, list(items),
-                                                                                    label="ROM simulations"),
-                             chunk_size=params.chunk_size, per_sample=params.per_sample,
-                             per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight)
-    except AllDivergedError as exc:
-        raise InputError(str(exc), key="sindy-grid") from None
+
+    def run_grid(features: dict, simulator: CoupledRomSimulator) -> Any:
+        try:
+            return sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
+                              normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
+                              max_iter=params.max_iter, map=lambda f, items: ctx.map(f, list(items),
+                                                                                     label="ROM simulations"),
+                              chunk_size=params.chunk_size, per_sample=params.per_sample,
+                              per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight,
+                              criterion=params.criterion)
+        except AllDivergedError as exc:
+            raise InputError(str(exc), key="sindy-grid") from None
+
+    rom = {"mode": mode, "outputs": ("dCL", "dCM")}
+    simulator = CoupledRomSimulator(tuple(terms), structure, ref, rom)
+    outcome = run_grid(features, simulator)
+    wagner, kuessner = WAGNER_JONES, KUESSNER_SEARS_SPARKS
+    if inputs["library"].get("indicial", {}).get("mode") == "fit":
+        signals = {c: {k: measured[c][k].to_numpy(dtype=float) for k in measured[c].columns if k != "case_id"}
+                   for c in case_ids}
+        refined = reselect_with_fitted_indicial(outcome, inputs["library"], signals, [eval_cases[c] for c in case_ids],
+                                                terms, ref, structure, rom, run_grid)
+        outcome, wagner, kuessner = refined.outcome, refined.fit.wagner, refined.fit.kuessner
+        ctx.note("indicial_fit", refined.note)
+        if not refined.fit.fitted:
+            ctx.warn("library.indicial fit: the min-AIC model uses no Wagner or Kuessner term, nothing to fit")
+        simulator = CoupledRomSimulator(tuple(terms), structure, ref, rom | {"wagner": wagner, "kuessner": kuessner})
     n_distinct = [len(m) for m in outcome.grid.models]
     ctx.note("grid_points", int(len(outcome.grid.points)))
     ctx.note("distinct_models_per_fold", n_distinct)
@@ -211,6 +245,6 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
         "scores.parquet": summary,
         "predictions.parquet": predictions,
         "selection.json": jsonable(selection),
-        "models:gust_min_aic.json": jsonable(_model_file(outcome.min_aic, ctx, meta_min)),
-        "models:gust_overfit.json": jsonable(_model_file(outcome.overfit, ctx, meta_over)),
+        "models:gust_min_aic.json": jsonable(_model_file(outcome.min_aic, ctx, meta_min, wagner, kuessner)),
+        "models:gust_overfit.json": jsonable(_model_file(outcome.overfit, ctx, meta_over, wagner, kuessner)),
     }

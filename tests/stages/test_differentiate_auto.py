@@ -1,0 +1,87 @@
+"""Stage differentiate with method auto: every candidate scored by the model-selection criterion on the gust
+cases, the lowest chosen and applied, the choice and the scores in differentiate.json and the manifest."""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+from pydantic import ValidationError
+
+from svgpipe.config import load_config
+from svgpipe.ident.derivatives import parse_method
+from svgpipe.pipeline.progress import Reporter
+from svgpipe.pipeline.runner import Runner
+from svgpipe.stages.differentiate import DifferentiateParams, differentiate_case
+from svgpipe.synth.generate import synthesize
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def auto_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    tmp = tmp_path_factory.mktemp("auto")
+    synthesize("paper-eq14", tmp / "data", design="reduced", noise=5e-4, dt=2e-3)
+    (tmp / "cfg.yaml").write_text(textwrap.dedent(f"""\
+        pipeline: {ROOT / "pipelines" / "gust.yaml"}
+        data: {tmp / "data"}
+        output: {tmp / "run"}
+        ingest:
+          columns: {{CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}}
+          units: {{h: m, theta: rad, theta_svg: deg}}
+        steady: {{source: steady-case}}
+        differentiate:
+          method: auto
+          auto:
+            candidates:
+              - {{method: finite-difference}}
+              - {{method: savitzky-golay, window: 7, order: 3}}
+              - {{method: savitzky-golay, window: 41, order: 3}}
+            threshold: [0.001, 0.01, 0.1, 1.0]
+            folds: 1                    # the reduced design has 2 gust cases
+        """))
+    Runner(load_config(tmp / "cfg.yaml"), Reporter(quiet=True)).run(until="differentiate")
+    return tmp / "run"
+
+
+def test_auto_records_every_candidate_and_applies_the_best(auto_run: Path) -> None:
+    record = json.loads((auto_run / "artifacts" / "differentiate" / "differentiate.json").read_text())
+    auto = record["auto"]
+    scored = [c for c in auto["candidates"]]
+    names = [c["describe"] for c in scored] + list(auto["pruned"])
+    assert sorted(names) == sorted(["finite-difference()", "savitzky-golay(order=3, window=7)",
+                                    "savitzky-golay(order=3, window=41)"])
+    assert all(np.isfinite(c["score"]) for c in scored) and len(scored) >= 2
+    best = min(scored, key=lambda c: c["score"])
+    assert auto["chosen"] == best["describe"] == record["first_derivative"]
+    assert [c["chosen"] for c in scored].count(True) == 1 and best["delta_score"] == 0.0
+    assert {"dCL", "dCM", "h", "theta"} <= set(auto["noise"])  # the derivative form differentiates loads too
+    assert auto["noise"]["dCL"]["sigma"] == pytest.approx(5e-4, rel=0.2)  # the synthetic noise
+    assert auto["formulation"] == "derivative" and auto["criterion"] == "bic-eff"
+    manifest = json.loads((auto_run / "manifest.json").read_text())["stages"]["differentiate"]["notes"]
+    assert manifest["derivative_method"] == auto["chosen"]
+    assert manifest["derivative_choice"] == {c["describe"]: c["score"] for c in scored}
+    # the table is differentiated with the chosen method
+    table = pd.read_parquet(auto_run / "artifacts" / "differentiate" / "derivatives.parquet")
+    deltas = pd.read_parquet(auto_run / "artifacts" / "steady" / "deltas.parquet")
+    cid = "gust_k0p4_pos"
+    method = parse_method(auto["chosen_method"], auto["chosen_params"])
+    expected = differentiate_case(deltas[deltas["case_id"] == cid].sort_values("t"), method)
+    got = table[table["case_id"] == cid].sort_values("t")
+    np.testing.assert_allclose(got["dCL_dot"].to_numpy(), expected["dCL_dot"].to_numpy())
+
+
+def test_auto_settings_are_validated() -> None:
+    with pytest.raises(ValidationError, match="auto"):
+        DifferentiateParams(method="auto", window=7)
+    with pytest.raises(ValidationError, match="candidate"):
+        DifferentiateParams(method="auto", auto={"candidates": [{"method": "auto"}]})
+    with pytest.raises(ValidationError):
+        DifferentiateParams(method="auto", auto={"candidates": [{"method": "savitzky-golay", "window": 4}]})
+    with pytest.raises(ValidationError):
+        DifferentiateParams(method="auto", auto={"alpha": []})
+    assert DifferentiateParams(method="auto").auto.formulation == "derivative"

@@ -23,12 +23,14 @@ steady:
   source: steady-case           # C_L^0, C_M^0 from the dataset's `kind: steady` case
 
 differentiate:
-  method: savitzky-golay
-  window: 11
-  order: 3
+  method: savitzky-golay        # or finite-difference, spectral, pysindy:<Name>, derivative:<Name>, or auto:
+  window: 11                    #   auto scores candidate methods by sindy-grid's criterion (its own small
+  order: 3                      #   grid; settings under auto:, e.g. auto: {formulation: derivative})
 
 library:
   degree: 1                     # Theta = [X, U]: dC_L, dC_M and the eight Eq. 13 inputs
+  formulation: derivative       # the paper's dC'/dt ~ Theta; integral: dC ~ running integrals of Theta
+  indicial: fixed               # Jones' Wagner, Sears-Sparks' Kuessner; fit: fitted to the data in sindy-grid
 
 sindy-grid:
   threshold: {logspace: [-4, 1, 26]}
@@ -37,6 +39,7 @@ sindy-grid:
   per_equation: true
   folds: 2
   eval_fraction: 0.13
+  criterion: bic-eff            # BIC with effective samples per state (README); eq11: AIC-hat as printed
 
 lpv:
   states: 2

@@ -84,7 +84,7 @@ def test_eq16_min_aic_model_predicts_held_out_cases(tmp_path: Path) -> None:
     variant with per-state errors and an effective sample weight of 8 keeps the true support."""
     held_out = ["gust_k0p2_neg", "gust_k0p8_pos"]
     run = gust_run(tmp_path, "paper-eq16", held_out, dt=1e-3,
-                   extra="  aic_errors: per-state\n  aic_log_weight: 8\n")
+                   extra="  criterion: eq11\n  aic_errors: per-state\n  aic_log_weight: 8\n")
     model = json.loads((run / "models" / "gust_min_aic.json").read_text())
     assert model["metadata"]["held_out"] == held_out
     assert not set(held_out) & set(model["metadata"]["cases"])
@@ -155,3 +155,137 @@ def test_demo_writes_models_report_and_manifest(demo: Path) -> None:
     assert all(entry["status"] == "done" for entry in manifest["stages"].values())
     warnings = [w for entry in manifest["stages"].values() for w in entry["warnings"]]
     assert any("restart" in w for w in warnings) and any("truncated" in w for w in warnings)
+
+
+# ------------------------------------------- issue 13: the default identification (BIC with effective samples);
+# references are the truths' own coefficients (the paper's Eq. 14 and Eq. 16) and the 3-term Kuessner function
+EQ16_NAMES = ("theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b", "zW_dot_theta_dot",
+              "ug_dot_uinf", "zK_dot_ug_uinf")
+EQ16 = {"dCL": dict(zip(EQ16_NAMES, (57.8, -0.241, 6.22, -14.6, 0.332, -12.2, 0.733, 3.827), strict=True)),
+        "dCM": dict(zip(EQ16_NAMES, (2.87, 0.00664, 0.162, 5.16, -0.0490, -0.329, 0.190, 1.08), strict=True))}
+
+
+@pytest.mark.slow
+def test_eq14_with_warts_default_config_exact_support_within_one_percent(tmp_path: Path) -> None:
+    run = gust_run(tmp_path, "paper-eq14", [], warts=True)
+    assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.01)
+
+
+@pytest.mark.slow
+def test_eq14_with_warts_and_noise_default_config_exact_support_within_two_percent(tmp_path: Path) -> None:
+    run = gust_run(tmp_path, "paper-eq14", [], warts=True, noise=5e-4)
+    assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
+
+
+@pytest.mark.slow
+def test_eq16_with_noise_default_config_recovers_the_support(tmp_path: Path) -> None:
+    """The dense overfit model as truth, noise 5e-4: every one of its 16 terms and no other (Eq. 11 as
+    printed keeps 1 to 3 of them). The coefficients come within 8 % (measured 7.5 %, the smallest ones; the
+    README says so)."""
+    run = gust_run(tmp_path, "paper-eq16", [], warts=True, noise=5e-4)
+    found = nonzero(json.loads((run / "models" / "gust_min_aic.json").read_text()))
+    for state, truth in EQ16.items():
+        assert set(found[state]) == set(truth), f"{state}: support {sorted(found[state])}"
+        for term, value in truth.items():
+            assert found[state][term] == pytest.approx(value, rel=0.08), (state, term)
+
+
+CLAMPED_HOLDOUT = ["gust_k0p2_neg", "gust_k0p8_pos"]
+
+
+def _clamped_kuessner_truth(path: Path) -> Path:
+    """The potential-flow preset's loads on a clamped wing, dC_L = eta 2 pi K[u_g/u_inf], dC_M = eta pi/2 K[...]
+    (eta = 0.9, the 3-term Kuessner function; svgpipe.synth.potential), as a gust-model truth file."""
+    from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
+    from svgpipe.physics.indicial import KUESSNER_3TERM
+    from svgpipe.physics.rom_types import GustModel
+
+    eta = 0.9
+    gm = GustModelFile(GustModel(("zK_dot_ug_uinf",), np.array([[eta * 2 * np.pi], [eta * np.pi / 2]])),
+                       kuessner=KUESSNER_3TERM, mode="clamped")
+    path.write_text(json.dumps(gust_model_to_dict(gm)))
+    return path
+
+
+def test_clamped_kuessner_truth_is_the_potential_preset_on_a_clamped_wing() -> None:
+    """The truth file of the clamped test below gives the loads of svgpipe.synth.potential's model with the
+    wing clamped (its own solve_ivp integration, not the ROM), so it stands for `synth potential --structure
+    clamped` (which svgpipe.synth refuses today: potential truths are coupled with Eq. 1 only)."""
+    import tempfile
+
+    from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+    from svgpipe.physics.reference import Reference
+    from svgpipe.physics.rom_types import CaseForcing
+    from svgpipe.physics.structure import PAPER_STRUCTURE
+    from svgpipe.synth.design import GustCase
+    from svgpipe.synth.potential import PotentialFlowModel, potential_rom
+    from svgpipe.synth.truth import resolve_truth, simulate_cases
+
+    ref = Reference()
+    case = GustCase("g", 0.4, -1, 7.62, 0.05, 0.3)
+    with tempfile.TemporaryDirectory() as tmp:
+        truth = resolve_truth(_clamped_kuessner_truth(Path(tmp) / "truth.json"))
+        ours = simulate_cases(truth, [case], 1e-3, structure="clamped")[0]
+    ug, ugd = gust_1cos(ours.t, amplitude=-7.62, H=gust_H_from_k(0.4, ref), t0=0.05, ref=ref)
+    pot = potential_rom(PotentialFlowModel(), [CaseForcing(t=ours.t, u_g=np.asarray(ug), u_g_dot=np.asarray(ugd))],
+                        structure=PAPER_STRUCTURE, ref=ref, mode="clamped")
+    scale = np.max(np.abs(ours.dCL))
+    np.testing.assert_allclose(ours.dCL, pot.dCL[0, 0], atol=2e-5 * scale)
+    np.testing.assert_allclose(ours.dCM, pot.dCM[0, 0], atol=2e-5 * scale)
+
+
+@pytest.fixture(scope="module")
+def clamped_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
+    """The clamped potential-flow data (3-term Kuessner truth, Fluent warts) run with indicial fixed and fit."""
+    tmp = tmp_path_factory.mktemp("clamped")
+    data = tmp / "data"
+    synthesize(_clamped_kuessner_truth(tmp / "truth.json"), data, warts=True, structure="clamped")
+    truth = json.loads((data / "truth.json").read_text())
+    cols = json.dumps(truth["ingest"]["columns"])
+    units = json.dumps(truth["ingest"]["units"])
+    out = {}
+    for name, extra in (("fixed", ""), ("fit", "library: {indicial: fit}\n")):
+        text = GUST_CONFIG.format(pipeline=ROOT / "pipelines" / "gust.yaml", data=data, output=tmp / name,
+                                  holdout=json.dumps(CLAMPED_HOLDOUT), extra="structure: clamped\n" + extra)
+        text = text.replace("  columns: {CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}\n"
+                            "  units: {h: m, theta: rad, theta_svg: deg}\n", f"  columns: {cols}\n  units: {units}\n")
+        out[name] = run_config(text, tmp / f"{name}.yaml")
+    return out
+
+
+def _held_out_nrmse(run: Path) -> float:
+    errors = json.loads((run / "models" / "gust_min_aic.json").read_text())["metadata"]["per_case_nrmse"]
+    return max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in CLAMPED_HOLDOUT)
+
+
+def _gust_step_response(model: dict, s: np.ndarray) -> np.ndarray:
+    """The model's dC_L response to a unit step of u_g/u_inf at s = 0 over its final value: its Kuessner
+    function zK' plus what its u_g'/u_inf term feeds through (the data cannot tell the two apart, so with
+    psi(0) = 0 held the truth's feed-through psi(0) = 0.08 is carried by that term)."""
+    from svgpipe.physics.indicial import IndicialFunction
+
+    k = model["indicial"]["kuessner"]
+    psi = IndicialFunction("model", tuple(k["amplitudes"]), tuple(k["rates"]))
+    coef = dict(zip(model["terms"], model["coefficients"][0], strict=True))
+    xk, xu = coef.get("zK_dot_ug_uinf", 0.0), coef.get("ug_dot_uinf", 0.0)
+    return (xk * psi(s) + xu * (s >= 0)) / (xk + xu)
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("clamped")
+def test_clamped_indicial_fit_halves_the_held_out_error_and_finds_the_kuessner_function(clamped_runs) -> None:
+    from svgpipe.physics.indicial import KUESSNER_3TERM
+
+    fixed, fit = _held_out_nrmse(clamped_runs["fixed"]), _held_out_nrmse(clamped_runs["fit"])
+    assert fit <= 0.5 * fixed, (fit, fixed)
+    model = json.loads((clamped_runs["fit"] / "models" / "gust_min_aic.json").read_text())
+    s = np.linspace(0.0, 20.0, 2001)
+    assert np.max(np.abs(_gust_step_response(model, s) - KUESSNER_3TERM(s))) <= 0.01
+    k = model["indicial"]["kuessner"]
+    assert len(k["rates"]) == 3 and sum(k["amplitudes"]) == pytest.approx(1.0)  # psi(0) = 0 held
+    # the lift slope: the final value of the step response, 0.9 * 2 pi
+    coef = dict(zip(model["terms"], model["coefficients"][0], strict=True))
+    assert coef.get("zK_dot_ug_uinf", 0.0) + coef.get("ug_dot_uinf", 0.0) == pytest.approx(0.9 * 2 * np.pi, rel=0.01)
+    fixed_model = json.loads((clamped_runs["fixed"] / "models" / "gust_min_aic.json").read_text())
+    assert fixed_model["indicial"]["kuessner"] == {"amplitudes": [0.5, 0.5], "rates": [0.13, 1.0]}
+    assert np.max(np.abs(_gust_step_response(fixed_model, s) - KUESSNER_3TERM(s))) > 0.02

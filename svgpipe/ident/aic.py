@@ -200,33 +200,84 @@ def resolution_floor(t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayL
     return np.mean(out, axis=0)
 
 
+def _state_errors(ti: NDArray, xa: NDArray, xha: NDArray, i: int) -> NDArray[np.float64]:
+    den = np.trapezoid(xa**2, ti, axis=0)
+    if not np.all(den > 0):
+        raise ValueError(f"case {i}: a measured state is identically zero, the criterion is undefined")
+    return np.trapezoid((xa - xha) ** 2, ti, axis=0) / den
+
+
+def _cases(t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike]):
+    if len(x_list) != len(xhat_list) or len(x_list) == 0:
+        raise ValueError(f"need as many simulations as measurements (>= 1): {len(x_list)} vs {len(xhat_list)}")
+    shared = not isinstance(t, list | tuple)
+    for i, (x, xh) in enumerate(zip(x_list, xhat_list, strict=True)):
+        ti = np.asarray(t if shared else t[i], dtype=float)
+        yield i, ti, np.asarray(x, dtype=float).reshape(ti.shape[0], -1), np.asarray(xh, dtype=float).reshape(
+            ti.shape[0], -1)
+
+
+def state_energies(t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike]) -> NDArray[np.float64]:
+    """``int |x_is|^2 dt`` per case and state (trapezoidal), (n_cases, n_states); ValueError for a state
+    identically zero in a case (no relative error is defined then)."""
+    out = []
+    for i, ti, xa, _ in _cases(t, x_list, x_list):
+        den = np.trapezoid(xa**2, ti, axis=0)
+        if not np.all(den > 0):
+            raise ValueError(f"case {i}: a measured state is identically zero, the criterion is undefined")
+        out.append(den)
+    return np.array(out)
+
+
+def state_squared_errors(
+    t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike]
+) -> NDArray[np.float64]:
+    """``int |x_is - x_hat_is|^2 dt`` per case and state (trapezoidal), (n_cases, n_states); +inf in a case
+    whose simulation is not finite. Over :func:`state_energies` these are the relative errors of Eq. 11
+    (summed over states first for the joint form)."""
+    out = []
+    for _, ti, xa, xha in _cases(t, x_list, xhat_list):
+        out.append(np.trapezoid((xa - xha) ** 2, ti, axis=0) if np.isfinite(xha).all()
+                   else np.full(xa.shape[1], np.inf))
+    return np.array(out)
+
+
+def state_relative_errors(
+    t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike]
+) -> NDArray[np.float64]:
+    """Per state, the mean over cases of ``int |x_s - x_hat_s|^2 dt / int |x_s|^2 dt`` (trapezoidal),
+    (n_states,); +inf where a simulation is not finite, ValueError for a state identically zero in a case."""
+    errs = []
+    for i, ti, xa, xha in _cases(t, x_list, xhat_list):
+        if not np.isfinite(xha).all():
+            return np.full(xa.shape[1], np.inf)
+        errs.append(_state_errors(ti, xa, xha, i))
+    return np.mean(errs, axis=0)
+
+
+def residual_samples(
+    t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike]
+) -> NDArray[np.float64]:
+    """Per state, the summed :func:`effective_sample_count` over cases of the residuals x_s - x_hat_s,
+    (n_states,); 0 where a simulation is not finite."""
+    out = []
+    for _, _, xa, xha in _cases(t, x_list, xhat_list):
+        if not np.isfinite(xha).all():
+            return np.zeros(xa.shape[1])
+        res = xa - xha
+        out.append([effective_sample_count(res[:, s]) for s in range(res.shape[1])])
+    return np.sum(out, axis=0)
+
+
 def residual_statistics(
     t: ArrayLike | Sequence[ArrayLike], x_list: Sequence[ArrayLike], xhat_list: Sequence[ArrayLike],
     floor: ArrayLike | None = None,
 ) -> NDArray[np.float64]:
-    """(3, n_states) for one model over its evaluation cases: row 0 the mean over cases of each state's
-    relative error ``int |x_s - x_hat_s|^2 dt / int |x_s|^2 dt`` (trapezoidal), row 1 the summed
-    :func:`effective_sample_count` of the residuals x_s - x_hat_s, row 2 the :func:`resolution_floor` of the
-    measurements (``floor`` if given: it depends on the cases only). Errors +inf (and 0 samples) where a
-    simulation is not finite; a state identically zero in some case: ValueError."""
-    if len(x_list) != len(xhat_list) or len(x_list) == 0:
-        raise ValueError(f"need as many simulations as measurements (>= 1): {len(x_list)} vs {len(xhat_list)}")
-    shared = not isinstance(t, list | tuple)
+    """(3, n_states) for one model over its evaluation cases: :func:`state_relative_errors`,
+    :func:`residual_samples` and the :func:`resolution_floor` of the measurements (``floor`` if given: it
+    depends on the cases only)."""
     fl = resolution_floor(t, x_list) if floor is None else np.asarray(floor, dtype=float)
-    errs, neff = [], []
-    for i, (x, xh) in enumerate(zip(x_list, xhat_list, strict=True)):
-        ti = np.asarray(t if shared else t[i], dtype=float)
-        xa = np.asarray(x, dtype=float).reshape(ti.shape[0], -1)
-        xha = np.asarray(xh, dtype=float).reshape(ti.shape[0], -1)
-        if not np.isfinite(xha).all():
-            return np.vstack([np.full(xa.shape[1], np.inf), np.zeros(xa.shape[1]), fl])
-        den = np.trapezoid(xa**2, ti, axis=0)
-        if not np.all(den > 0):
-            raise ValueError(f"case {i}: a measured state is identically zero, the criterion is undefined")
-        res = xa - xha
-        errs.append(np.trapezoid(res**2, ti, axis=0) / den)
-        neff.append([effective_sample_count(res[:, s]) for s in range(res.shape[1])])
-    return np.vstack([np.mean(errs, axis=0), np.sum(neff, axis=0), fl])
+    return np.vstack([state_relative_errors(t, x_list, xhat_list), residual_samples(t, x_list, xhat_list), fl])
 
 
 def reference_samples(stats: ArrayLike) -> NDArray[np.float64]:

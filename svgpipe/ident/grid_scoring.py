@@ -17,12 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.ident.aic import (
-    criterion_score,
+    aic_from_errors,
     criterion_scores,
-    reference_samples,
     relative_errors,
-    residual_statistics,
+    residual_samples,
     resolution_floor,
+    state_energies,
+    state_squared_errors,
 )
 from svgpipe.ident.grid import GridResult
 
@@ -99,8 +100,12 @@ class ChunkScores:
     diverged: NDArray[np.bool_]
     errors: NDArray[np.float64]
     stats: NDArray[np.float64] | None = None
-    """effective-sample criteria: (n_models, 3, n_states) of svgpipe.ident.aic.residual_statistics; their
-    scores need the whole fold and are made in score_supports (aic_hat is NaN here)"""
+    """effective-sample criteria: (n_models, 3, n_states) of svgpipe.ident.aic.residual_statistics, without
+    the effective samples (NaN: only the best model's count is needed); their scores need the whole fold and
+    are made in score_supports (aic_hat is NaN here)"""
+    best: NDArray[np.float64] | None = None
+    """effective-sample criteria: (2, n_states) the chunk's smallest error per state and the effective samples
+    of that model's residual"""
 
 
 def score_task(task: ScoreTask) -> ChunkScores:
@@ -113,21 +118,30 @@ def score_task(task: ScoreTask) -> ChunkScores:
     ts = [c.t for c in task.cases]
     xs = [c.x for c in task.cases]
     per_fold = task.criterion != "eq11"
-    floor = resolution_floor(ts, xs) if per_fold else None
-    stats = np.empty((n_models, 3, floor.size)) if per_fold else None
+    stats = best = None
+    if per_fold:  # per-state errors from one pass over the residuals; the energies once per chunk
+        floor = resolution_floor(ts, xs)
+        den = state_energies(ts, xs)
+        stats = np.empty((n_models, 3, floor.size))
     for m in range(n_models):
-        errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat], per_state=task.per_state)
-        errors[m, diverged[m]] = np.inf
-        if per_fold:
-            stats[m] = residual_statistics(ts, xs, [xh[m] for xh in xhat], floor)
-            if diverged[m].any():
-                stats[m, 0], stats[m, 1] = np.inf, 0.0
-            aic[m] = np.inf if not np.isfinite(stats[m, 0]).all() else np.nan
-        else:
-            aic[m] = np.inf if diverged[m].any() else criterion_score(
-                task.criterion, ts, xs, [xh[m] for xh in xhat], int(task.d[m]),
-                per_state=task.per_state, log_weight=task.log_weight)
-    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, stats)
+        if not per_fold:
+            errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat], per_state=task.per_state)
+            errors[m, diverged[m]] = np.inf
+            aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
+            continue
+        num = state_squared_errors(ts, xs, [xh[m] for xh in xhat])
+        num[diverged[m]] = np.inf
+        errors[m] = (num / den).mean(axis=1) if task.per_state else num.sum(axis=1) / den.sum(axis=1)
+        stats[m, 0], stats[m, 1], stats[m, 2] = (num / den).mean(axis=0), np.nan, floor
+        aic[m] = np.inf if not np.isfinite(stats[m, 0]).all() else np.nan
+    if per_fold:  # the effective samples of this chunk's best model per state (the fold's reference candidate)
+        best = np.full((2, floor.size), np.inf)
+        for s in range(floor.size):
+            e = np.where(np.isfinite(stats[:, 0, s]), stats[:, 0, s], np.inf)
+            if np.isfinite(e).any():
+                k = int(np.argmin(e))
+                best[:, s] = e[k], residual_samples(ts, [x[:, s] for x in xs], [xh[k, :, s] for xh in xhat])[0]
+    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, stats, best)
 
 
 @dataclass(frozen=True)
@@ -180,16 +194,20 @@ def score_supports(
     div = [np.empty(len(m), dtype=bool) for m in grid.models]
     err = [np.empty((len(m), len(eval_cases[f]))) for f, m in enumerate(grid.models)]
     stats: list[NDArray] | None = None
+    best = [np.full((2, 1), np.inf) for _ in grid.models]
     for r in results:
         sl = slice(r.start, r.start + len(r.aic_hat))
         aic[r.fold][sl], div[r.fold][sl], err[r.fold][sl] = r.aic_hat, r.diverged, r.errors
         if r.stats is not None:
             if stats is None:
                 stats = [np.empty((len(m),) + r.stats.shape[1:]) for m in grid.models]
+                best = [np.full((2, r.stats.shape[2]), np.inf) for _ in grid.models]
             stats[r.fold][sl] = r.stats
+            better = r.best[0] < best[r.fold][0]  # the first of equal minima, like argmin over the fold
+            best[r.fold][:, better] = r.best[:, better]
     reference = None
     if stats is not None:  # effective-sample criteria: one reference sample count per fold and state
-        reference = [reference_samples(st) for st in stats]
+        reference = [np.maximum(np.where(np.isfinite(b[0]), b[1], 1.0), 1.0) for b in best]
         for f, models in enumerate(grid.models):
             d_state = np.array([m.support.sum(axis=1) for m in models])
             aic[f] = criterion_scores(criterion, stats[f], d_state, reference[f])

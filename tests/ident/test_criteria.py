@@ -137,7 +137,8 @@ class ScaledCopies:
 
 def test_score_supports_scores_each_fold_with_its_reference():
     """The grid's scoring with an effective-sample criterion equals criterion_scores on the fold's residual
-    statistics with the fold's reference; chunking does not change it; eq11 stays Eq. 11."""
+    statistics with the fold's reference (the effective samples of its best model per state, found chunk by
+    chunk); chunking does not change it; eq11 stays Eq. 11."""
     t = np.linspace(0.0, 1.0, 401)
     rng = np.random.default_rng(4)
     cases = [EvalCase(f"c{i}", t, np.column_stack([np.sin((3 + i) * t) + 0.01 * rng.standard_normal(t.size),
@@ -162,7 +163,7 @@ def test_score_supports_scores_each_fold_with_its_reference():
         d = np.array([m.support.sum(axis=1) for m in models])
         np.testing.assert_allclose(scores.aic_hat[0], criterion_scores("bic-eff", stats, d))
         np.testing.assert_allclose(scores.reference[0], reference_samples(stats))
-        np.testing.assert_allclose(scores.stats[0], stats)
+        np.testing.assert_allclose(scores.stats[0][:, [0, 2]], stats[:, [0, 2]])  # counts: only the best's
     eq11 = score_supports(grid, [cases], sim, criterion="eq11")
     assert eq11.stats is None and eq11.reference is None
     np.testing.assert_allclose(eq11.aic_hat[0], [aic_hat(t, [c.x for c in cases], [xh[m] for xh in xhat],

@@ -16,7 +16,15 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.ident.aic import aic_from_errors, relative_errors
+from svgpipe.ident.aic import (
+    aic_from_errors,
+    criterion_scores,
+    relative_errors,
+    residual_samples,
+    resolution_floor,
+    state_energies,
+    state_squared_errors,
+)
 from svgpipe.ident.grid import GridResult
 
 
@@ -80,6 +88,8 @@ class ScoreTask:
     simulator: Any
     per_state: bool = False
     log_weight: float = 2.0
+    criterion: str = "eq11"
+    """svgpipe.ident.aic.CRITERIA: Eq. 11 (with per_state / log_weight) or an effective-sample criterion"""
 
 
 @dataclass(frozen=True)
@@ -89,6 +99,13 @@ class ChunkScores:
     aic_hat: NDArray[np.float64]
     diverged: NDArray[np.bool_]
     errors: NDArray[np.float64]
+    stats: NDArray[np.float64] | None = None
+    """effective-sample criteria: (n_models, 3, n_states) of svgpipe.ident.aic.residual_statistics, without
+    the effective samples (NaN: only the best model's count is needed); their scores need the whole fold and
+    are made in score_supports (aic_hat is NaN here)"""
+    best: NDArray[np.float64] | None = None
+    """effective-sample criteria: (2, n_states) the chunk's smallest error per state and the effective samples
+    of that model's residual"""
 
 
 def score_task(task: ScoreTask) -> ChunkScores:
@@ -100,11 +117,31 @@ def score_task(task: ScoreTask) -> ChunkScores:
     aic = np.empty(n_models)
     ts = [c.t for c in task.cases]
     xs = [c.x for c in task.cases]
+    per_fold = task.criterion != "eq11"
+    stats = best = None
+    if per_fold:  # per-state errors from one pass over the residuals; the energies once per chunk
+        floor = resolution_floor(ts, xs)
+        den = state_energies(ts, xs)
+        stats = np.empty((n_models, 3, floor.size))
     for m in range(n_models):
-        errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat], per_state=task.per_state)
-        errors[m, diverged[m]] = np.inf
-        aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
-    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors)
+        if not per_fold:
+            errors[m] = relative_errors(ts, xs, [xh[m] for xh in xhat], per_state=task.per_state)
+            errors[m, diverged[m]] = np.inf
+            aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
+            continue
+        num = state_squared_errors(ts, xs, [xh[m] for xh in xhat])
+        num[diverged[m]] = np.inf
+        errors[m] = (num / den).mean(axis=1) if task.per_state else num.sum(axis=1) / den.sum(axis=1)
+        stats[m, 0], stats[m, 1], stats[m, 2] = (num / den).mean(axis=0), np.nan, floor
+        aic[m] = np.inf if not np.isfinite(stats[m, 0]).all() else np.nan
+    if per_fold:  # the effective samples of this chunk's best model per state (the fold's reference candidate)
+        best = np.full((2, floor.size), np.inf)
+        for s in range(floor.size):
+            e = np.where(np.isfinite(stats[:, 0, s]), stats[:, 0, s], np.inf)
+            if np.isfinite(e).any():
+                k = int(np.argmin(e))
+                best[:, s] = e[k], residual_samples(ts, [x[:, s] for x in xs], [xh[k, :, s] for xh in xhat])[0]
+    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, stats, best)
 
 
 @dataclass(frozen=True)
@@ -115,6 +152,10 @@ class ModelScores:
     aic_hat: tuple[NDArray[np.float64], ...]
     diverged: tuple[NDArray[np.bool_], ...]
     errors: tuple[NDArray[np.float64], ...]
+    stats: tuple[NDArray[np.float64], ...] | None = None
+    """effective-sample criteria: per fold (n_models, 3, n_states) residual statistics (svgpipe.ident.aic)"""
+    reference: tuple[NDArray[np.float64], ...] | None = None
+    """effective-sample criteria: per fold the reference effective sample count per state"""
 
 
 def score_supports(
@@ -126,6 +167,7 @@ def score_supports(
     chunk_size: int = 256,
     per_state: bool = False,
     log_weight: float = 2.0,
+    criterion: str = "eq11",
 ) -> ModelScores:
     """Simulate each distinct model of each fold once on that fold's evaluation cases; AIC-hat per model.
 
@@ -133,7 +175,7 @@ def score_supports(
     one fold) go through ``map(score_task, items)`` (builtin map, or the stage context's executor map),
     results in item order. A model whose simulation diverges (or is not finite) gets AIC-hat = +inf.
     ``per_state``: normalize each state's error by its own energy; ``log_weight``: the factor of the log
-    term (2 in Eq. 11); see :mod:`svgpipe.ident.aic`.
+    term (2 in Eq. 11); ``criterion``: :data:`svgpipe.ident.aic.CRITERIA`; see :mod:`svgpipe.ident.aic`.
     """
     if len(eval_cases) != grid.n_folds:
         raise ValueError(f"{len(eval_cases)} evaluation sets for {grid.n_folds} folds")
@@ -146,13 +188,30 @@ def score_supports(
             chunk = models[start:start + chunk_size]
             tasks.append(ScoreTask(f, start, np.stack([m.coefficients for m in chunk]),
                                    np.array([m.d for m in chunk], dtype=np.int64), cases, simulator,
-                                   per_state, log_weight))
+                                   per_state, log_weight, criterion))
     results = list(map(score_task, tasks))
     aic = [np.empty(len(m)) for m in grid.models]
     div = [np.empty(len(m), dtype=bool) for m in grid.models]
     err = [np.empty((len(m), len(eval_cases[f]))) for f, m in enumerate(grid.models)]
+    stats: list[NDArray] | None = None
+    best = [np.full((2, 1), np.inf) for _ in grid.models]
     for r in results:
         sl = slice(r.start, r.start + len(r.aic_hat))
         aic[r.fold][sl], div[r.fold][sl], err[r.fold][sl] = r.aic_hat, r.diverged, r.errors
+        if r.stats is not None:
+            if stats is None:
+                stats = [np.empty((len(m),) + r.stats.shape[1:]) for m in grid.models]
+                best = [np.full((2, r.stats.shape[2]), np.inf) for _ in grid.models]
+            stats[r.fold][sl] = r.stats
+            better = r.best[0] < best[r.fold][0]  # the first of equal minima, like argmin over the fold
+            best[r.fold][:, better] = r.best[:, better]
+    reference = None
+    if stats is not None:  # effective-sample criteria: one reference sample count per fold and state
+        reference = [np.maximum(np.where(np.isfinite(b[0]), b[1], 1.0), 1.0) for b in best]
+        for f, models in enumerate(grid.models):
+            d_state = np.array([m.support.sum(axis=1) for m in models])
+            aic[f] = criterion_scores(criterion, stats[f], d_state, reference[f])
     return ModelScores(eval_ids=tuple(tuple(c.case_id for c in ec) for ec in eval_cases),
-                       aic_hat=tuple(aic), diverged=tuple(div), errors=tuple(err))
+                       aic_hat=tuple(aic), diverged=tuple(div), errors=tuple(err),
+                       stats=None if stats is None else tuple(stats),
+                       reference=None if reference is None else tuple(reference))

@@ -324,10 +324,11 @@ def test_holdout_cases_are_neither_fitted_nor_scored() -> None:
 
 def test_each_fold_is_scored_on_its_own_evaluation_cases() -> None:
     """grid.parquet: a fold's rows carry an evaluation error for exactly that fold's evaluation cases (disjoint
-    from its training cases), and each AIC-hat is Eq. 11 of those errors, 2 ln(mean error) + 2 d."""
+    from its training cases), and with ``criterion: eq11`` each AIC-hat is Eq. 11 of those errors,
+    2 ln(mean error) + 2 d."""
     inputs = _dataset(perturb=0.02)
     out, _ = _run(inputs, threshold={"values": [1e-3, 0.1, 1.0]}, alpha={"values": [1e-8]},
-                  normalize_columns=[False, True])
+                  normalize_columns=[False, True], criterion="eq11")
     table = out["grid.parquet"]
     folds = out["selection.json"]["folds"]
     columns = [c for c in table.columns if c.startswith("eval_error:")]

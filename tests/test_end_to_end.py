@@ -210,7 +210,7 @@ def _clamped_kuessner_truth(path: Path) -> Path:
 def test_clamped_kuessner_truth_is_the_potential_preset_on_a_clamped_wing() -> None:
     """The truth file of the clamped test below gives the loads of svgpipe.synth.potential's model with the
     wing clamped (its own solve_ivp integration, not the ROM), so it stands for `synth potential --structure
-    clamped` (which svgpipe.synth refuses today: potential truths are coupled with Eq. 1 only)."""
+    clamped` in the clamped tests below (the ROM-based truth is 10x faster to generate)."""
     import tempfile
 
     from svgpipe.physics.gust import gust_1cos, gust_H_from_k

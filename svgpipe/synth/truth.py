@@ -185,13 +185,10 @@ def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase
     SINDYc truths: one batched :func:`coupled_rom` call (nonlinear Eq. 1) over all non-steady cases, so each
     case equals ``simulate_gust`` of the same model on the same grid; ``structure`` overrides the model's
     mode (``free``, ``prescribed``: the motion of ``motions[case_id]``, none = held fixed; ``clamped``).
-    Potential truth: :func:`svgpipe.synth.potential.potential_rom` (free only).
+    Potential truth: :func:`svgpipe.synth.potential.potential_rom` in the same three modes.
     """
     if structure is not None and structure not in STRUCTURES:
         raise InputError(f"structure {structure!r} is not one of {', '.join(STRUCTURES)}", key="structure")
-    if truth.potential is not None and structure not in (None, "free"):
-        raise InputError(f"the potential-flow truth is coupled with Eq. 1 only (structure free), not {structure!r}",
-                         key="structure")
     mode = structure or (truth.gust_model.mode if truth.gust_model is not None else "free")
     motions = motions or {}
     forcings = [_forcing(truth, c, dt, motions.get(c.case_id), prescribed=mode == "prescribed") for c in cases]
@@ -208,7 +205,8 @@ def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase
             )
         else:
             assert truth.potential is not None
-            res = potential_rom(truth.potential, cf, structure=truth.structure, ref=truth.reference)
+            res = potential_rom(truth.potential, cf, structure=truth.structure, ref=truth.reference,
+                                mode=mode)  # type: ignore[arg-type]
         for j, i in enumerate(active):
             n = len(cf[j].t)
             results[i] = tuple(np.asarray(getattr(res, name)[0, j, :n]) for name in ("dCL", "dCM", "h", "theta"))

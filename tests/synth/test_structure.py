@@ -80,5 +80,5 @@ def test_clamped_files_have_no_motion_columns_and_openfoam_layout(tmp_path: Path
         assert tb.columns == ("Time", "svg-angle")
     with pytest.raises(InputError, match="structure 'loose'"):
         synthesize("paper-eq14", tmp_path / "x", structure="loose")  # type: ignore[arg-type]
-    with pytest.raises(InputError, match="potential-flow truth"):
-        synthesize("potential", tmp_path / "y", design="reduced", structure="clamped")
+    clamped = synthesize("potential", tmp_path / "y", design="reduced", structure="clamped")
+    assert clamped.case_ids  # the potential-flow truth runs on a clamped wing too (issue 13's done-when)

@@ -74,6 +74,10 @@ class LpvSupport:
     def with_block(self, i: int, block: str) -> LpvSupport:
         return LpvSupport(tuple(s + block if j == i else s for j, s in enumerate(self.blocks)))
 
+    def label(self, names: Sequence[str]) -> str:
+        """E.g. ``"z_K(theta_svg):ABCD h:AC"`` (signal: free blocks), ``"LTI"`` without any."""
+        return " ".join(f"{names[i]}:{s}" for i, s in enumerate(self.blocks) if s) or "LTI"
+
     def groups(self) -> tuple[tuple[int, str], ...]:
         """Every free (signal, block) pair."""
         return tuple((i, b) for i, s in enumerate(self.blocks) for b in s)
@@ -170,14 +174,14 @@ class OutputErrorProblem:
                 *(P[:, i, None] * u for i, s in enumerate(self.local.blocks) if "D" in s)]
         return np.concatenate(cols, axis=1)
 
-    def _outputs(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def outputs(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(Phi (N, q), coefficients (n_y, q)) of the weighted least-squares output fit per output."""
         Phi = self.regressors(x)
         coef = np.array([lstsq_tall(self.weights[:, o, None] * Phi, self.weights[:, o] * self.data.y[:, o])
                          for o in range(self.n_y)])
         return Phi, coef
 
-    def _output_matrices(self, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    def output_matrices(self, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(C0, Cp, D0, Dp) over the used signals from the output coefficients."""
         n, m = self.n, len(self.used)
         Cp, Dp = np.zeros((m, self.n_y, n)), np.zeros((m, self.n_y, 1))
@@ -194,8 +198,8 @@ class OutputErrorProblem:
     def model(self, theta: np.ndarray) -> MultiLpvModel:
         """The fitted model over all n_p candidate signals (zero blocks for the signals not used)."""
         A0, Ap, B0, Bp = self.state_matrices(theta)
-        _, coef = self._outputs(self.simulate(theta).x)
-        C0, Cp, D0, Dp = self._output_matrices(coef)
+        _, coef = self.outputs(self.simulate(theta).x)
+        C0, Cp, D0, Dp = self.output_matrices(coef)
         n_p, cols = self.support.n_p, list(self.used)
         full = [np.zeros((n_p, *m.shape[1:])) for m in (Ap, Bp, Cp, Dp)]
         for f, m in zip(full, (Ap, Bp, Cp, Dp), strict=True):
@@ -229,7 +233,7 @@ class OutputErrorProblem:
         x = self.simulate(theta).x
         if self._diverged(x):
             return np.full(self.data.y.size + len(self.p_points), 1e3)
-        Phi, coef = self._outputs(x)
+        Phi, coef = self.outputs(x)
         res = (Phi @ coef.T - self.data.y) * self.weights
         return np.concatenate([res.ravel(), self.penalty(theta)])
 
@@ -243,8 +247,8 @@ class OutputErrorProblem:
             return J
         S = state_sensitivities(self.data, traj, a0_directions=self.param.a0_directions(theta),
                                 free_blocks=self.state_blocks)
-        Phi, coef = self._outputs(x)
-        C0, Cp, _, _ = self._output_matrices(coef)
+        Phi, coef = self.outputs(x)
+        C0, Cp, _, _ = self.output_matrices(coef)
         P = self.data.P
         pc = [(i, P[:, i]) for i, s in enumerate(self.local.blocks) if "C" in s]
         rows = J[: self.data.y.size].reshape(len(x), self.n_y, self.n_theta)

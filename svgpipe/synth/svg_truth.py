@@ -1,18 +1,23 @@
-"""The synthetic SVG truth: a paper-like 2-state LPV model (Eq. 18) and the SVG rotation schedules.
+"""The synthetic SVG truths: LPV models (Eq. 17-18) of the residual loads, and the SVG rotation schedules.
 
-Used by ``svgpipe synth`` for the SVG cases, and by tests and benchmarks as a known answer. The LPV
-model's scheduling parameter and input are p = u = theta_SVG * h_Kuessner (rad), its outputs the
-residual [dC_L, dC_M]; t in s.
+Used by ``svgpipe synth`` for the SVG cases, and by tests and benchmarks as known answers. The default truth
+(``paper_like_svg_truth``) is the paper's form: 2 states, scheduling parameter and input p = u = theta_SVG *
+h_Kuessner = z_K(theta_SVG) (rad). ``SvgLpvTruth`` pairs a model with the names of its scheduling signals and
+input (``ident.lpv_library``): ``angle_scheduled_svg_truth`` (p = theta_SVG, 3 states) and
+``heave_coupled_svg_truth`` (p = z_K(theta_SVG) and the heave h, 2 states) are truths with other scheduling
+signals and state counts. Outputs are the residual [dC_L, dC_M]; t in s.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS
 from svgpipe.physics.indicial import kuessner_filter
-from svgpipe.physics.lpv import LpvModel, simulate_lpv
+from svgpipe.physics.lpv import AnyLpvModel, LpvModel, MultiLpvModel, simulate_lpv
 from svgpipe.physics.reference import Reference
 
 #: b / u_inf of the paper's section (b = 1.77 m, u_inf = 70 m/s): one convective time, in s.
@@ -59,6 +64,87 @@ def paper_like_svg_truth(
     D0 = (-a * p0).reshape(2, 1)
     D1 = a.reshape(2, 1)
     return LpvModel(A0, A1, B0, B1, C0, C1, D0, D1)
+
+
+@dataclass(frozen=True)
+class SvgLpvTruth:
+    """An LPV truth of the SVG residual loads: the model, the names of its scheduling signals p_1..p_n_p and of
+    its input u (``ident.lpv_library.SCHEDULING_SIGNALS``; each p_i in its unit)."""
+
+    model: AnyLpvModel
+    scheduling: tuple[str, ...] = (PAPER_SIGNAL,)
+    input: str = PAPER_SIGNAL
+
+    def __post_init__(self) -> None:
+        unknown = [n for n in (*self.scheduling, self.input) if n not in SCHEDULING_SIGNALS]
+        if unknown:
+            raise ValueError(f"unknown scheduling signal {unknown[0]!r}; known: {', '.join(SCHEDULING_SIGNALS)}")
+        if len(self.scheduling) != self.model.n_p:
+            raise ValueError(f"{len(self.scheduling)} scheduling names for a model with {self.model.n_p} signals")
+
+    @property
+    def needs_motion(self) -> bool:
+        """True when a scheduling signal or the input is the wing's heave or pitch (coupled with Eq. 1)."""
+        return any(n in ("h", "theta") for n in (*self.scheduling, self.input))
+
+
+def angle_scheduled_svg_truth(
+    *,
+    lift_gain: float = 0.27,
+    moment_gain: float = -0.05,
+    T1: float = 5.0 * CONVECTIVE_TIME,
+    T2: float = 1.5 * CONVECTIVE_TIME,
+    T3: float = 16.0 * CONVECTIVE_TIME,
+    recovery: float = 0.3,
+    rate_shift: float = 0.4,
+    p0: float = np.deg2rad(20.0),
+    lift_adverse: float = 0.4,
+    moment_adverse: float = -0.08,
+) -> SvgLpvTruth:
+    """A 3-state truth scheduled by the SVG angle itself, p = theta_SVG (rad), with u = z_K(theta_SVG) (rad).
+
+        x1' = (u - (1 + c p) x1) / T1,   x2' = (u - x2) / T2,   x3' = (x1 - x3) / T3,
+        y_i = -K_i (x1 + r (x1 - x3)) + a_i (p - p0) (u - x2),          c = ``rate_shift`` (1/rad)
+
+    x1 is the lagged SVG effect whose rate (and so its steady gain 1/(1 + c p)) depends on the angle, x2 a fast
+    lag of the input, x3 a slow recovery (T3 = 16 b/u_inf = 0.40 s): a deployment first overshoots the lift
+    loss by the fraction r, which then relaxes. As in the paper-like truth, a_i (p - p0)(u - x2) gives the
+    adverse initial lift rise of a fast deployment beyond p0. Blocks: A1 (one entry), C1 and D1 depend on p,
+    B1 = 0. Fully deployed steady dC_L = -K_L (pi/2) / (1 + c pi/2) = -0.26.
+    """
+    K = np.array([lift_gain, moment_gain])
+    a = np.array([lift_adverse, moment_adverse])
+    A0 = np.array([[-1.0 / T1, 0.0, 0.0], [0.0, -1.0 / T2, 0.0], [1.0 / T3, 0.0, -1.0 / T3]])
+    A1 = np.zeros((3, 3))
+    A1[0, 0] = -rate_shift / T1
+    B0 = np.array([[1.0 / T1], [1.0 / T2], [0.0]])
+    C0 = np.column_stack([-K * (1.0 + recovery), a * p0, K * recovery])
+    C1 = np.column_stack([np.zeros(2), -a, np.zeros(2)])
+    model = LpvModel(A0, A1, B0, np.zeros((3, 1)), C0, C1, (-a * p0).reshape(2, 1), a.reshape(2, 1))
+    return SvgLpvTruth(model, ("theta_svg",), PAPER_SIGNAL)
+
+
+def heave_coupled_svg_truth(*, rate_per_m: float = 1.5, lift_per_m: float = 0.25, moment_per_m: float = -0.05
+                            ) -> SvgLpvTruth:
+    """The paper-like 2-state truth with a coupled wing-motion effect: p = (z_K(theta_SVG) (rad), h (m)),
+    u = z_K(theta_SVG).
+
+    To ``paper_like_svg_truth`` it adds A_h[0, 0] = -``rate_per_m`` / T1 (the slow SVG lag runs faster by
+    rate_per_m per metre of heave, 1/m) and C_h[:, 0] = (``lift_per_m``, ``moment_per_m``) (1/m: the lagged
+    SVG effect x1 changes the loads by that much per metre of heave); B_h = D_h = 0. The SVG cases fly free,
+    so h follows the loads (down by some 7 cm at full deployment): a few per cent of the residual lift, and
+    a coupling that ``svgpipe synth`` resolves by iterating the Eq.-1 simulation.
+    """
+    base = paper_like_svg_truth()
+    T1 = -1.0 / base.A0[0, 0]
+    Ah = np.zeros((2, 2))
+    Ah[0, 0] = -rate_per_m / T1
+    Ch = np.zeros((2, 2))
+    Ch[:, 0] = (lift_per_m, moment_per_m)
+    zero_b, zero_d = np.zeros((2, 1)), np.zeros((2, 1))
+    model = MultiLpvModel(base.A0, np.stack([base.A1, Ah]), base.B0, np.stack([base.B1, zero_b]), base.C0,
+                          np.stack([base.C1, Ch]), base.D0, np.stack([base.D1, zero_d]))
+    return SvgLpvTruth(model, (PAPER_SIGNAL, "h"), PAPER_SIGNAL)
 
 
 #: SVG rotation schedules theta_SVG(t) as (t in s, angle in deg) knots, linear in between: a slow ramp

@@ -53,7 +53,8 @@ DEFAULT_THRESHOLDS = tuple(float(v) for v in np.logspace(-3.5, -1, 6))
 @dataclass(frozen=True)
 class SelectionOptions:
     """Settings of the search (module docstring). ``max_nfev`` bounds every warm-started refit (residual
-    evaluations), ``cv_nfev`` every cross-validation refit, ``polish_nfev`` every polishing refit.
+    evaluations), ``cv_nfev`` every cross-validation refit, ``polish_nfev`` every polishing refit, ``screen_nfev``
+    the short warm runs that rank the forward candidates.
     ``search_tol`` is the least-squares tolerance (ftol, xtol, gtol) of the search's refits; the contenders
     (``select_lpv``) are polished to ``score_tol`` before they are compared and cross-validated (a criterion
     moves by about N_eff * tol: the search only has to rank, the final scores must compare).
@@ -64,9 +65,10 @@ class SelectionOptions:
     criterion: str = "cv"
     max_signals: int = 2
     n_refit: int = 2
-    max_nfev: int = 100
+    max_nfev: int = 40
     cv_nfev: int = 20
-    polish_nfev: int = 60
+    polish_nfev: int = 30
+    screen_nfev: int = 10
     n_contenders: int = 3
     search_tol: float = 1e-5
     score_tol: float = 1e-9
@@ -186,7 +188,8 @@ class _Search:
                            max_nfev=max_nfev or self.opts.max_nfev, tol=tol or self.opts.search_tol)
 
     def predicted_cost(self, current: SupportFit, i: int) -> float:
-        """Cost after one Gauss-Newton step from ``current`` with all blocks of signal i free (new blocks 0)."""
+        """Cost after one Gauss-Newton step from ``current`` with all blocks of signal i free (new blocks 0):
+        the ranking of the forward step (only the ``n_refit`` best are fitted)."""
         support = current.support.with_block(i, "ABCD") if current.support.blocks[i] == "" else current.support
         prob = OutputErrorProblem(self.cases, current.problem.param, support, self.p_points, self.margin,
                                   self.opts.stability_weight)
@@ -198,18 +201,29 @@ class _Search:
     def forward(self, n: int) -> list[tuple[SupportFit, float]]:
         """The greedy forward sequence from the best LTI model: (fit, gain) per step, gain = relative cost
         decrease per added parameter of that step (inf for the LTI start). Stops at ``max_signals`` signals or
-        when a step gains less than the smallest threshold."""
-        current = fit_support(self.cases, n, LpvSupport(("",) * self.n_signals), p_points=self.p_points,
-                              stability_margin=self.margin, stability_weight=self.opts.stability_weight,
-                              max_nfev=self.opts.max_nfev, tol=self.opts.search_tol)
+        when a step gains less than the smallest threshold.
+
+        First step (the big change from LTI): the ``n_refit`` signals with the best predicted cost
+        (``predicted_cost``) get screened multi-start fits, as fit_lpv. Later steps: every free signal gets a
+        warm start of ``screen_nfev`` evaluations from the current model (aliases of a coupled effect, e.g.
+        heave against the angle's square, are too close for a one-step prediction), the ``n_refit`` best are
+        refined. The kept model of every step is converged to ``score_tol``, so that gains compare."""
+        current = self.polish(fit_support(self.cases, n, LpvSupport(("",) * self.n_signals), p_points=self.p_points,
+                                          stability_margin=self.margin, stability_weight=self.opts.stability_weight,
+                                          max_nfev=self.opts.max_nfev, tol=self.opts.search_tol))
         sequence = [(current, float("inf"))]
         for _ in range(self.opts.max_signals):
             free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
             if not free:
                 break
-            ranked = sorted(free, key=lambda i: (self.predicted_cost(current, i), i))[: self.opts.n_refit]
-            best = min((self.fit(n, current.support.with_block(i, "ABCD"), warm=current) for i in ranked),
-                       key=lambda f: f.cost)
+            if not current.support.used():
+                ranked = sorted(free, key=lambda i: (self.predicted_cost(current, i), i))[: self.opts.n_refit]
+                trials = [self.fit(n, current.support.with_block(i, "ABCD")) for i in ranked]
+            else:
+                short = [self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
+                                  max_nfev=self.opts.screen_nfev) for i in free]
+                trials = sorted(short, key=lambda f: f.cost)[: self.opts.n_refit]
+            best = min((self.polish(f) for f in trials), key=lambda f: f.cost)
             added = best.support.n_params(n) - current.support.n_params(n)
             gain = (current.cost - best.cost) / (max(best.cost, 1e-300) * added)
             if gain < min(self.opts.thresholds):
@@ -217,6 +231,10 @@ class _Search:
             current = best
             sequence.append((current, gain))
         return sequence
+
+    def polish(self, fit: SupportFit) -> SupportFit:
+        """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
+        return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
 
     def backward(self, start: SupportFit) -> list[tuple[SupportFit, dict[tuple[int, str], float]]]:
         """The backward path from ``start``: (fit, importance of its groups) per step, removing the least
@@ -243,19 +261,34 @@ class _Search:
         return np.array(out)
 
 
+def _step_pays(before: SupportFit, after: SupportFit, lam: float) -> bool:
+    """True when ``after`` lowers the cost of ``before`` by at least lambda per added parameter (or by anything
+    with no more parameters)."""
+    added = after.support.n_params(after.n_states) - before.support.n_params(before.n_states)
+    if added <= 0:
+        return after.cost < before.cost
+    return (before.cost - after.cost) / (max(after.cost, 1e-300) * added) >= lam
+
+
 def _paths(search: _Search, n: int) -> list[tuple[float, SupportFit, dict]]:
-    """For each threshold lambda: the forward endpoint (the longest prefix of the greedy sequence whose steps
-    all gain >= lambda), then on its backward path the first model whose groups all have importance >= lambda.
-    Returns (lambda, fit, importance) per threshold; each backward path is computed once."""
+    """For each threshold lambda the model of the table. The backward path of every forward endpoint k (the
+    model after k greedy steps) is cut at lambda (its first model whose groups all have importance >= lambda);
+    lambda takes the largest k for which every step j <= k still pays on the cut models: the signal added in
+    step j survives the cut of path j, and that cut lowers the cost of the cut of path j - 1 by at least lambda
+    per added parameter. Returns (lambda, fit, importance) per threshold; each backward path is computed once."""
     sequence = search.forward(n)
-    backward: dict[int, list] = {}
+    backward = [search.backward(fit) for fit, _ in sequence]
     out = []
     for lam in search.opts.thresholds:
-        k = max(j for j, (_, gain) in enumerate(sequence) if all(g >= lam for _, g in sequence[: j + 1]))
-        if k not in backward:
-            backward[k] = search.backward(sequence[k][0])
-        fit, importance = next((f, imp) for f, imp in backward[k] if min(imp.values(), default=np.inf) >= lam)
-        out.append((lam, fit, importance))
+        cuts = [next((f, imp) for f, imp in path if min(imp.values(), default=np.inf) >= lam) for path in backward]
+        k = 0
+        while k + 1 < len(sequence):
+            added = set(sequence[k + 1][0].support.used()) - set(sequence[k][0].support.used())
+            if not (all(cuts[k + 1][0].support.blocks[i] for i in added)
+                    and _step_pays(cuts[k][0], cuts[k + 1][0], lam)):
+                break
+            k += 1
+        out.append((lam, *cuts[k]))
     return out
 
 
@@ -308,8 +341,7 @@ def select_lpv(cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequ
         final = []
         for k, (name, fit, importance) in enumerate(found):
             if k in contenders:
-                fit = searches[name].fit(fit.n_states, fit.support, warm=fit, tol=opts.score_tol,
-                                         max_nfev=opts.polish_nfev)
+                fit = searches[name].polish(fit)
                 final.append(_scored(name, fit, importance, cases_by_input[name],
                                      searches[name].cross_validate(fit), n_eff))
             else:

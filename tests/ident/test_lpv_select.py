@@ -1,0 +1,154 @@
+"""Sparse LPV selection (svgpipe.ident.lpv_select) on three synthetic truths, through the whole data path.
+
+Truths: (a) the paper-like truth, p = u = z_K(theta_SVG), 2 states; (b) p = theta_SVG, 3 states (B_1 = 0);
+(c) p = (z_K(theta_SVG), heave h), 2 states, coupled with the free wing. Each dataset is written by
+``svgpipe synth`` from a truth JSON (the ``lpv.scheduling`` keys) with Fluent warts and noise 5e-4 on C_L and
+C_M, read back with the Fluent readers, and turned into residual loads by subtracting the truth gust model's
+response to the measured motion (the paper's procedure with the exact gust model). Four schedules train, the
+45 deg step is held out; held-out errors are against the noise-free truth.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from svgpipe.ident.lpv_criteria import CRITERIA, case_errors
+from svgpipe.ident.lpv_library import SvgRecord, library_cases
+from svgpipe.ident.lpv_select import LpvSelection, SelectionOptions, select_lpv_records
+from svgpipe.io.tables import read_table
+from svgpipe.models.gust_file import gust_model_to_dict
+from svgpipe.physics.lpv import lpv_to_dict
+from svgpipe.synth.design import Design, SteadyCase, SvgCase, SvgSchedule, paper_design
+from svgpipe.synth.generate import CL0, CM0, synthesize
+from svgpipe.synth.paper_models import paper_eq14_model
+from svgpipe.synth.svg_truth import (
+    SvgLpvTruth,
+    angle_scheduled_svg_truth,
+    heave_coupled_svg_truth,
+    paper_like_svg_truth,
+)
+from svgpipe.synth.truth import resolve_truth, simulate_cases, svg_loads
+
+DT = 1e-3
+DECIMATE = 4
+HELD_OUT = "svg_step45"
+DESIGN = Design(
+    "lpv-truths", (),
+    (*paper_design().svg, SvgCase("svg_step60", SvgSchedule("step60", 60.0, t_on=0.1, rise=0.03, hold=0.5, fall=0.5),
+                                  0.5)),
+    (SteadyCase("steady", 0.2),),
+)
+
+
+def _dataset(folder: Path, svg: SvgLpvTruth) -> tuple[dict[str, SvgRecord], dict[str, np.ndarray]]:
+    """Synthesize the truth with warts and noise; per SVG case the measured record (residual loads, angle,
+    heave, pitch from the files) and the clean residual on the same samples."""
+    truth_file = folder / "truth_in.json"
+    lpv = {**lpv_to_dict(svg.model), "scheduling": {"p": list(svg.scheduling), "u": svg.input}}
+    truth_file.write_text(json.dumps({"gust_model": gust_model_to_dict(paper_eq14_model()), "lpv": lpv}))
+    data = folder / "data"
+    synthesize(truth_file, data, warts=True, noise=5e-4, seed=3, dt=DT, design=DESIGN)
+    truth = resolve_truth(truth_file)
+    clean = dict(zip((c.case_id for c in DESIGN.cases), simulate_cases(truth, DESIGN.cases, DT), strict=True))
+    records, residual = {}, {}
+    with open(data / "cases.csv", newline="") as f:
+        rows = [r for r in csv.DictReader(f) if r["kind"] == "svg"]
+    for row in rows:
+        # a report file with cl, cm (or two legacy histories) and the motion file, joined on the time step
+        by_column = {}
+        for name in row["files"].split(";"):
+            table = read_table(data / name)
+            steps = np.rint(table.column(table.time_column()) / DT).astype(int)
+            by_column.update({c: dict(zip(steps, table.column(c), strict=True)) for c in table.columns})
+        k = np.array(sorted(set(by_column["cl"]) & set(by_column["cm"]) & set(by_column["heave"])))
+        col = {c: np.array([by_column[c][i] for i in k]) for c in ("cl", "cm", "heave", "pitch", "svg-angle")}
+        sig = clean[row["case_id"]]
+        case = next(c for c in DESIGN.svg if c.case_id == row["case_id"])
+        lpv_clean = svg_loads(truth, sig.t, *case.schedule.angle(sig.t), sig.h, sig.theta)
+        wing = np.column_stack([sig.dCL, sig.dCM]) - lpv_clean  # loads due to the wing's own motion
+        y = np.column_stack([col["cl"] - CL0, col["cm"] - CM0]) - wing[k]
+        records[row["case_id"]] = SvgRecord(k * DT, y, np.deg2rad(col["svg-angle"]), h=col["heave"],
+                                            theta=col["pitch"])
+        residual[row["case_id"]] = lpv_clean[k]
+    return records, residual
+
+
+def _select(folder: Path, svg: SvgLpvTruth, states: tuple[int, ...]) -> tuple[LpvSelection, float, dict]:
+    records, clean = _dataset(folder, svg)
+    train = [r for cid, r in sorted(records.items()) if cid != HELD_OUT]
+    sel = select_lpv_records(train, decimate=DECIMATE, options=SelectionOptions(states=states))
+    # the held-out schedule, simulated on its full grid from the measured signals, against the clean truth
+    (t, P, u, _), = library_cases([records[HELD_OUT]], sel.selected_signals, sel.selected.input)
+    held = np.sqrt(case_errors(sel.model, [(t, P, u, clean[HELD_OUT])])[0])
+    return sel, float(held.max()), records
+
+
+@pytest.fixture(scope="module")
+def truth_a(tmp_path_factory):
+    return _select(tmp_path_factory.mktemp("a"), SvgLpvTruth(paper_like_svg_truth()), (1, 2, 3))
+
+
+@pytest.fixture(scope="module")
+def truth_b(tmp_path_factory):
+    return _select(tmp_path_factory.mktemp("b"), angle_scheduled_svg_truth(), (2, 3, 4))
+
+
+@pytest.fixture(scope="module")
+def truth_c(tmp_path_factory):
+    return _select(tmp_path_factory.mktemp("c"), heave_coupled_svg_truth(), (1, 2, 3))
+
+
+def _blocks(sel: LpvSelection) -> dict[str, str]:
+    return {sel.signals[i]: b for i, b in enumerate(sel.selected.fit.support.blocks) if b}
+
+
+@pytest.mark.slow
+def test_truth_a_paper_form_is_selected(truth_a):
+    sel, held, _ = truth_a
+    assert sel.selected_signals == ("z_K(theta_svg)",) and sel.selected.n_states == 2
+    assert _blocks(sel) == {"z_K(theta_svg)": "ABCD"}
+    assert held < 0.01
+    # the in-sample criterion with the effective sample count agrees; Eq. 11's form (no sample count) does not
+    # pay for the scheduling of the truth and picks a smaller model (issue 14)
+    by = {c: min(sel.candidates, key=lambda s, c=c: s.scores[c]) for c in CRITERIA}
+    assert by["aic-eff"] is sel.selected
+    assert by["eq11"].n_params < sel.selected.n_params
+
+
+@pytest.mark.slow
+def test_truth_b_angle_and_three_states_are_selected(truth_b):
+    sel, held, _ = truth_b
+    assert sel.selected_signals == ("theta_svg",) and sel.selected.n_states == 3
+    assert _blocks(sel) == {"theta_svg": "ACD"}  # B_1 = 0 in the truth
+    assert held < 0.01
+
+
+@pytest.mark.slow
+def test_truth_c_heave_coupling_is_selected(truth_c):
+    sel, held, records = truth_c
+    assert sel.selected_signals == ("z_K(theta_svg)", "h") and sel.selected.n_states == 2
+    blocks = _blocks(sel)
+    assert blocks["z_K(theta_svg)"] == "ABCD" and set("AC") <= set(blocks["h"])  # the truth's A_h, C_h
+    assert held < 0.01
+    assert all(r.h is not None and np.ptp(r.h) > 0.02 for r in records.values())  # the wing did heave
+
+
+@pytest.mark.slow
+def test_selection_table_is_a_threshold_by_state_map(truth_a):
+    sel, _, _ = truth_a
+    rows = json.loads(json.dumps(sel.rows()))
+    assert len(rows) == len(sel.options.states) * len(sel.options.thresholds)
+    assert sum(r["selected"] for r in rows) >= 1
+    assert all(r["selected"] == (r["support"] == "z_K(theta_svg):ABCD" and r["n_states"] == 2) for r in rows)
+    states, thresholds, delta = sel.delta_map("aic-eff")
+    assert delta.shape == (len(states), len(thresholds)) and np.min(delta) == 0.0
+    assert delta[states.index(2)].min() == 0.0
+    # each row's model is the first on its backward path whose groups all reach the threshold
+    for row in sel.table:
+        imp = sel.candidates[row["candidate"]].importance
+        assert min(imp.values(), default=np.inf) >= row["threshold"]

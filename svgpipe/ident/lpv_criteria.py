@@ -15,8 +15,8 @@ states counted, as the paper's future work proposes) and N_eff the effective sam
   too few states, issue 14); ``"eq11-cv"``: 2 ln(E_cv) + 2 d.
 
 N_eff = sum over cases and outputs of n_t / tau, tau = 1 + 2 sum_k rho_k the integrated autocorrelation time of
-the residual (lags up to the first non-positive rho, Geyer's initial positive sequence), so that correlated
-residuals count as fewer independent samples; white noise gives N_eff = the number of samples x outputs.
+the residual (Sokal's automatic window), so that correlated residuals count as fewer independent samples; white
+noise gives N_eff = the number of samples x outputs.
 """
 
 from __future__ import annotations
@@ -48,8 +48,9 @@ def residual_series(model: AnyLpvModel, cases: Sequence[ScheduledCase]) -> list[
     return [np.asarray(y, float).reshape(len(t), -1) - simulate_lpv(model, t, P, u)[0] for t, P, u, y in cases]
 
 
-def integrated_autocorrelation_time(e: np.ndarray) -> float:
-    """tau = 1 + 2 sum_{k>=1} rho_k of a residual series, summed while rho_k > 0 (>= 1)."""
+def integrated_autocorrelation_time(e: np.ndarray, window: float = 5.0) -> float:
+    """tau = 1 + 2 sum_{k=1..M} rho_k of a residual series with Sokal's automatic window: the smallest M with
+    M >= ``window`` tau(M) (>= 1)."""
     e = np.asarray(e, dtype=float) - np.mean(e)
     n = len(e)
     var = float(e @ e)
@@ -57,12 +58,11 @@ def integrated_autocorrelation_time(e: np.ndarray) -> float:
         return 1.0
     f = np.fft.rfft(e, 2 * n)
     acf = np.fft.irfft(f * np.conj(f))[:n] / var
-    tau = 1.0
-    for rho in acf[1:]:
-        if rho <= 0:
-            break
-        tau += 2.0 * rho
-    return float(tau)
+    taus = 1.0 + 2.0 * np.cumsum(acf[1:])
+    lags = np.arange(1, n)
+    ok = lags >= window * taus
+    tau = taus[np.argmax(ok)] if np.any(ok) else taus[-1]
+    return float(max(tau, 1.0))
 
 
 def effective_sample_count(residuals: Sequence[np.ndarray]) -> float:

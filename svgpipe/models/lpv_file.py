@@ -16,6 +16,16 @@ x' = (A0 + p A1) x + (B0 + p B1) u,  y = (C0 + p C1) x + (D0 + p D1) u, t in s; 
 the Kuessner impulse response (``scheduling.filter``, with s = u_inf t / b from ``reference``), in rad;
 y = residual [dC_L, dC_M] (C_M about the elastic axis, positive nose-up). Bad content raises
 :class:`svgpipe.errors.InputError` naming the file and the key; nothing falls back silently.
+
+Several scheduling signals (same schema, compatible: a file without them reads as before)::
+
+     "A0", "A1", "A2", ..., "D0", "D1", "D2", ...        # A_i multiplies p_i, i = 1..n_p
+     "scheduling": {..., "signals": [{"name": "z_K(theta_svg)", "units": "rad"}, {"name": "h", "units": "m"}],
+                    "input": {"name": "z_K(theta_svg)", "units": "rad"}}
+
+x' = (A0 + sum_i p_i A_i) x + (B0 + sum_i p_i B_i) u, y likewise; ``signals`` (one per p_i, in matrix order)
+is required when there is more than one, the names are those of ``svgpipe.ident.lpv_library``. The model is a
+:class:`~svgpipe.physics.lpv.LpvModel` for one signal and a :class:`~svgpipe.physics.lpv.MultiLpvModel` for more.
 """
 
 from __future__ import annotations
@@ -28,7 +38,7 @@ from typing import Any
 from svgpipe.errors import InputError
 from svgpipe.io.files import read_json_file
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
-from svgpipe.physics.lpv import MATRIX_KEYS, LpvModel, lpv_from_dict, lpv_to_dict
+from svgpipe.physics.lpv import AnyLpvModel, lpv_from_dict, lpv_to_dict, matrix_keys, n_scheduling_blocks
 from svgpipe.physics.reference import Reference
 
 SCHEMA = "svgpipe.lpv/1"
@@ -40,18 +50,22 @@ _OPTIONAL = {"n_states", "inputs", "outputs", "scheduling", "reference", "gust_m
 @dataclass(frozen=True)
 class Scheduling:
     """How p is made from the measured SVG angle: ``definition`` (e.g. ``kuessner(theta_svg)``), the
-    ``units`` of p, and the Kuessner ``filter`` applied to theta_SVG (rad)."""
+    ``units`` of p, and the Kuessner ``filter`` applied to theta_SVG (rad). With several scheduling signals:
+    ``signals`` = ((name, units), ...) one per p_i in matrix order, and the ``input`` (name, units) of u;
+    both empty for the paper's single p = u = z_K(theta_svg)."""
 
     definition: str = "kuessner(theta_svg)"
     units: str = "rad"
     filter: IndicialFunction = KUESSNER_SEARS_SPARKS
+    signals: tuple[tuple[str, str], ...] = ()
+    input: tuple[str, str] | None = None
 
 
 @dataclass(frozen=True, eq=False)
 class LpvModelFile:
     """An LPV model of the SVG residual loads together with everything needed to use it."""
 
-    model: LpvModel
+    model: AnyLpvModel
     scheduling: Scheduling = field(default_factory=Scheduling)
     reference: Reference = field(default_factory=Reference)
     inputs: tuple[str, ...] = ("u = z_K(theta_svg)",)
@@ -68,15 +82,13 @@ class LpvModelFile:
 
 def lpv_model_to_dict(obj: LpvModelFile) -> dict[str, Any]:
     """The JSON-able dict of an LPV-model file (see the module docstring)."""
-    fn = obj.scheduling.filter
     out: dict[str, Any] = {
         "schema": SCHEMA,
         **lpv_to_dict(obj.model),
         "n_states": obj.n_states,
         "inputs": list(obj.inputs),
         "outputs": list(obj.outputs),
-        "scheduling": {"definition": obj.scheduling.definition, "units": obj.scheduling.units,
-                       "filter": {"amplitudes": list(fn.amplitudes), "rates": list(fn.rates)}},
+        "scheduling": _scheduling_dict(obj.scheduling),
         "reference": {k: getattr(obj.reference, k) for k in _REFERENCE_KEYS},
         "gust_model": obj.gust_model,
         "metrics": obj.metrics,
@@ -84,6 +96,17 @@ def lpv_model_to_dict(obj: LpvModelFile) -> dict[str, Any]:
     }
     if obj.name is not None:
         out["name"] = obj.name
+    return out
+
+
+def _scheduling_dict(sch: Scheduling) -> dict[str, Any]:
+    fn = sch.filter
+    out: dict[str, Any] = {"definition": sch.definition, "units": sch.units,
+                           "filter": {"amplitudes": list(fn.amplitudes), "rates": list(fn.rates)}}
+    if sch.signals:
+        out["signals"] = [{"name": name, "units": units} for name, units in sch.signals]
+    if sch.input is not None:
+        out["input"] = {"name": sch.input[0], "units": sch.input[1]}
     return out
 
 
@@ -102,9 +125,10 @@ def _scheduling(value: Any, file: Path | None) -> Scheduling:
         return Scheduling()
     if not isinstance(value, dict):
         raise _fail(file, "scheduling", f"expected an object, got {type(value).__name__}")
-    unknown = sorted(set(value) - {"definition", "units", "filter"})
+    unknown = sorted(set(value) - {"definition", "units", "filter", "signals", "input"})
     if unknown:
-        raise _fail(file, f"scheduling.{unknown[0]}", "unknown key (allowed: definition, filter, units)")
+        raise _fail(file, f"scheduling.{unknown[0]}", "unknown key (allowed: definition, filter, input, signals, "
+                                                       "units)")
     fn = KUESSNER_SEARS_SPARKS
     if "filter" in value:
         filt = value["filter"]
@@ -117,7 +141,19 @@ def _scheduling(value: Any, file: Path | None) -> Scheduling:
             fn = IndicialFunction("kuessner", amps, rates)
         except (TypeError, ValueError) as exc:
             raise _fail(file, "scheduling.filter", f"bad Kuessner filter: {exc}") from None
-    return Scheduling(str(value.get("definition", "kuessner(theta_svg)")), str(value.get("units", "rad")), fn)
+    if not isinstance(value.get("signals", []), list):
+        raise _fail(file, "scheduling.signals", "expected a list of {name, units}")
+    signals = tuple(_named(v, file, f"scheduling.signals[{i}]") for i, v in enumerate(value.get("signals") or []))
+    inp = None if value.get("input") is None else _named(value["input"], file, "scheduling.input")
+    return Scheduling(str(value.get("definition", "kuessner(theta_svg)")), str(value.get("units", "rad")), fn,
+                      signals, inp)
+
+
+def _named(value: Any, file: Path | None, key: str) -> tuple[str, str]:
+    if not isinstance(value, dict) or set(value) != {"name", "units"} or not all(
+            isinstance(v, str) for v in value.values()):
+        raise _fail(file, key, f"expected {{name: ..., units: ...}} (strings), got {value!r}")
+    return value["name"], value["units"]
 
 
 def lpv_model_from_dict(data: Any, *, file: str | Path | None = None) -> LpvModelFile:
@@ -127,10 +163,11 @@ def lpv_model_from_dict(data: Any, *, file: str | Path | None = None) -> LpvMode
         raise InputError(f"expected an object, got {type(data).__name__}", file=p)
     if data.get("schema") != SCHEMA:
         raise _fail(p, "schema", f"expected {SCHEMA!r}, got {data.get('schema')!r}")
-    unknown = sorted(set(data) - {"schema", *MATRIX_KEYS} - _OPTIONAL)
+    keys = matrix_keys(n_scheduling_blocks(data))
+    unknown = sorted(set(data) - {"schema", *keys} - _OPTIONAL)
     if unknown:
         raise _fail(p, unknown[0], "unknown key")
-    missing = [k for k in MATRIX_KEYS if k not in data]
+    missing = [k for k in keys if k not in data]
     if missing:
         raise _fail(p, missing[0], "missing key")
     try:
@@ -151,8 +188,12 @@ def lpv_model_from_dict(data: Any, *, file: str | Path | None = None) -> LpvMode
     for key in ("metrics", "provenance"):
         if not isinstance(data.get(key) or {}, dict):
             raise _fail(p, key, "expected an object")
+    scheduling = _scheduling(data.get("scheduling"), p)
+    if (scheduling.signals or model.n_p > 1) and len(scheduling.signals) != model.n_p:
+        raise _fail(p, "scheduling.signals", f"names {len(scheduling.signals)} signals, the matrices schedule "
+                                             f"{model.n_p} (A1..A{model.n_p})")
     return LpvModelFile(
-        model=model, scheduling=_scheduling(data.get("scheduling"), p), reference=reference,
+        model=model, scheduling=scheduling, reference=reference,
         inputs=tuple(str(v) for v in data.get("inputs") or ("u = z_K(theta_svg)",)),
         outputs=tuple(str(v) for v in data.get("outputs") or ("dCL", "dCM")),
         gust_model=None if data.get("gust_model") is None else str(data["gust_model"]),

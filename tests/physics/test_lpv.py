@@ -12,6 +12,7 @@ from scipy.signal import lsim
 
 from svgpipe.physics.lpv import (
     LpvModel,
+    MultiLpvModel,
     affine_recurrence,
     batched_expm,
     frozen_poles_zeros,
@@ -189,3 +190,110 @@ def test_transform_keeps_input_output_behaviour():
     y1, _ = simulate_lpv(model, t, p, p)
     y2, _ = simulate_lpv(transform_lpv(model, T), t, p, p)
     np.testing.assert_allclose(y2, y1, atol=1e-12)
+
+
+# --------------------------------------------------------------------------------------------------
+# several scheduling signals (MultiLpvModel)
+# --------------------------------------------------------------------------------------------------
+
+
+def _two_signal_model() -> MultiLpvModel:
+    base = paper_like_svg_truth()
+    rng = np.random.default_rng(5)
+    A2 = 0.5 * np.diag(np.diag(base.A0))
+    return MultiLpvModel(base.A0, np.stack([base.A1, A2]), base.B0, np.stack([base.B1, 0.1 * base.B0]), base.C0,
+                         np.stack([base.C1, rng.normal(size=(2, 2))]), base.D0, np.stack([base.D1, [[0.3], [0.1]]]))
+
+
+def test_multi_model_views_and_validation():
+    truth = paper_like_svg_truth()
+    multi = truth.as_multi()
+    assert multi.n_p == 1 and truth.n_p == 1
+    for key in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1"):
+        np.testing.assert_array_equal(getattr(multi.single(), key), getattr(truth, key))
+    np.testing.assert_array_equal(multi.Ap[0], truth.A1)
+    with pytest.raises(ValueError, match="exactly one"):
+        _two_signal_model().single()
+    with pytest.raises(ValueError, match="Cp"):
+        MultiLpvModel(truth.A0, np.zeros((2, 2, 2)), truth.B0, np.zeros((2, 2, 1)), truth.C0, np.zeros((1, 2, 2)),
+                      truth.D0, np.zeros((2, 2, 1)))
+    lti = MultiLpvModel.from_lti(truth.A0, truth.B0, truth.C0, truth.D0)
+    assert lti.n_p == 0
+    t = np.arange(0.0, 0.3, 1e-3)
+    y_lti, _ = simulate_lpv(lti, t, np.zeros((len(t), 0)), np.sin(9 * t))
+    y_ref, _ = simulate_lpv(LpvModel.from_lti(truth.A0, truth.B0, truth.C0, truth.D0), t, np.zeros(len(t)),
+                            np.sin(9 * t))
+    np.testing.assert_array_equal(y_lti, y_ref)
+
+
+def test_two_signal_simulation_matches_solve_ivp():
+    model = _two_signal_model()
+    t = np.arange(0.0, 0.3 + 5e-4, 1e-3)
+    P = np.column_stack([_smooth_input(t), 0.04 * np.sin(31.0 * t)])  # z_K-like angle and a heave-like signal
+    u = P[:, 0]
+    y, _ = simulate_lpv(model, t, P, u)
+
+    def rhs(tau, x):
+        pk = np.array([np.interp(tau, t, P[:, 0]), np.interp(tau, t, P[:, 1])])
+        A = model.A0 + np.tensordot(pk, model.Ap, axes=1)
+        B = model.B0 + np.tensordot(pk, model.Bp, axes=1)
+        return A @ x + B[:, 0] * np.interp(tau, t, u)
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), np.zeros(2), t_eval=t, method="DOP853", rtol=1e-11, atol=1e-14,
+                    max_step=1e-3)
+    x = sol.y.T
+    C = model.C0[None] + np.einsum("ki,iab->kab", P, model.Cp)
+    D = model.D0[None] + np.einsum("ki,iab->kab", P, model.Dp)
+    y_ref = np.einsum("kab,kb->ka", C, x) + D[:, :, 0] * u[:, None]
+    assert np.max(np.abs(y - y_ref)) / np.abs(y_ref).max() < 1e-6  # solve_ivp steps across the input's kinks
+
+
+def test_one_signal_model_is_the_multi_model_with_one_signal():
+    truth = paper_like_svg_truth()
+    t = np.arange(0.0, 0.4, 1e-3)
+    p = _smooth_input(t)
+    y1, x1 = simulate_lpv(truth, t, p, p)
+    y2, x2 = simulate_lpv(truth.as_multi(), t, p[:, None], p)
+    np.testing.assert_array_equal(y1, y2)
+    # a second signal that repeats the first with the same blocks is the first with doubled blocks
+    m = truth.as_multi()
+    dup = MultiLpvModel(m.A0, np.concatenate([m.Ap, m.Ap]), m.B0, np.concatenate([m.Bp, m.Bp]), m.C0,
+                        np.concatenate([m.Cp, m.Cp]), m.D0, np.concatenate([m.Dp, m.Dp]))
+    doubled = LpvModel(truth.A0, 2 * truth.A1, truth.B0, 2 * truth.B1, truth.C0, 2 * truth.C1, truth.D0, 2 * truth.D1)
+    np.testing.assert_allclose(simulate_lpv(dup, t, np.column_stack([p, p]), p)[0],
+                               simulate_lpv(doubled, t, p, p)[0], rtol=1e-12, atol=1e-14)
+
+
+def test_multi_frozen_analysis_and_serialization():
+    model = _two_signal_model()
+    A, B, C, D = frozen_statespace(model, [0.7, -0.02])
+    np.testing.assert_allclose(A, model.A0 + 0.7 * model.Ap[0] - 0.02 * model.Ap[1], rtol=1e-14)
+    np.testing.assert_allclose(D, model.D0 + 0.7 * model.Dp[0] - 0.02 * model.Dp[1], rtol=1e-14)
+    (fr,) = frozen_poles_zeros(model, [[0.7, -0.02]])
+    assert fr.p == 0.7 and fr.p_vector == (0.7, -0.02)
+    np.testing.assert_allclose(np.sort(fr.poles.real), np.sort(np.linalg.eigvals(A).real), rtol=1e-12)
+    assert is_frozen_stable(model, [0.0, -0.05], [np.pi / 2, 0.05])
+    assert not is_frozen_stable(model, [0.0, -5.0], [np.pi / 2, 0.05])  # A2 = 0.5 diag(A0): unstable for p2 < -2
+    assert frozen_spectral_abscissa(model, np.array([[0.0, -3.0]]))[0] > 0
+    d = json.loads(json.dumps(lpv_to_dict(model)))
+    assert sorted(d) == sorted(f"{b}{i}" for b in "ABCD" for i in range(3))
+    back = lpv_from_dict(d)
+    assert isinstance(back, MultiLpvModel)
+    for key in ("A0", "Ap", "B0", "Bp", "C0", "Cp", "D0", "Dp"):
+        np.testing.assert_array_equal(getattr(back, key), getattr(model, key))
+    with pytest.raises(ValueError, match="from_lti"):
+        lpv_to_dict(MultiLpvModel.from_lti(model.A0, model.B0, model.C0, model.D0))
+    np.testing.assert_allclose(transform_lpv(model, np.diag([2.0, 0.5])).Cp, model.Cp * [2.0, 0.5], rtol=1e-14)
+
+
+def test_affine_recurrence_with_columns_and_short_runs():
+    rng = np.random.default_rng(4)
+    for K in (0, 1, 2, 17, 1000):
+        Phi = 0.95 * np.eye(2) + 0.05 * rng.normal(size=(K, 2, 2))
+        g = rng.normal(size=(K, 2, 3))
+        x0 = rng.normal(size=(2, 3))
+        x = np.empty((K + 1, 2, 3))
+        x[0] = x0
+        for k in range(K):
+            x[k + 1] = Phi[k] @ x[k] + g[k]
+        np.testing.assert_allclose(affine_recurrence(Phi, g, x0), x, rtol=1e-11, atol=1e-11)

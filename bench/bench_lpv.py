@@ -1,34 +1,53 @@
-"""LPV (Eq. 18) simulation and output-error fit on a demo-size SVG dataset.
+"""LPV (Eq. 18) simulation and output-error fit on a demo-size SVG dataset, against the fit before issue 14.
 
-Dataset: ``paper_like_svg_truth`` driven by the five ``SVG_SCHEDULES`` (2 s each, dt = 1 ms, p = u =
-Kuessner-filtered theta_SVG). Figures:
-- one LPV simulation of one case: ours (4th-order Magnus + own batched expm + prefix scan) vs solve_ivp
+Dataset: ``paper_like_svg_truth`` driven by the demo's four SVG schedules (``synth.design.paper_design``: slow
+and fast 90 deg, a 45 deg step, a 60 deg ramp; dt = 1 ms, noise 5e-4 on the residual loads), decimated by 4
+and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training cases, ~1400 samples). Figures:
+- one LPV simulation of one case: ours (4th-order Magnus + own batched expm + blocked scan) vs solve_ivp
   (DOP853, rtol 1e-10, p and u interpolated linearly), with the deviation;
 - the two kernels against their library / naive versions: batched expm vs scipy.linalg.expm on the stack,
-  the prefix scan vs a Python loop;
-- one residual evaluation of the fit (all cases; C, D by variable projection) vs the naive residual
-  (solve_ivp per case);
-- fit_lpv (2 states, leave-one-out on "fast_step") wall time and evaluations, held-out NRMSE of LPV and LTI;
-- sweep_states over 1..4 states.
+  the blocked scan vs a Python loop;
+- one residual evaluation of the fit (all cases) vs the naive residual (solve_ivp per case);
+- ``fit_lpv`` with 2 and 3 states against today's fit on the same data in the same run: the code of commit
+  ``BASELINE_COMMIT`` (finite-difference Jacobians, one simulation per case), loaded from git, median of
+  ``--repeat`` runs for 2 states, one run for 3; the wall-time ratio (and in the note the CPU-time ratio, which
+  the load of a shared machine disturbs less), both fits' evaluations, and the largest difference of their
+  held-out predictions (the same optimum within fit tolerance);
+- with ``--selection``: ``select_lpv_records`` over all candidate signals and 1..3 states (the new search).
 
-    .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--no-sweep]
+    .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--selection]
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import os
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
+from types import ModuleType
 
 import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
 from bench.results import record
-from svgpipe.ident.lpv_fit import fit_lpv, predict_lpv, single_threaded_blas, sweep_states, sweep_table
+from svgpipe.ident.lpv_core import single_threaded_blas
+from svgpipe.ident.lpv_fit import fit_lpv, predict_lpv
+from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.lpv import affine_recurrence, batched_expm, simulate_lpv
-from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
+from svgpipe.physics.reference import Reference
+from svgpipe.synth.design import paper_design
+from svgpipe.synth.svg_truth import paper_like_svg_truth
 
-HELD_OUT = "fast_step"
+BASELINE_COMMIT = "acd1851"
+"""The last commit before the exact Jacobians and the stacked simulation (issue 14 / 17)."""
+HELD_OUT = "svg_step45"
+DECIMATE = 4
+ROOT = Path(__file__).resolve().parent.parent
 
 
 def _best_of(fn, repeat: int = 5) -> float:
@@ -38,6 +57,46 @@ def _best_of(fn, repeat: int = 5) -> float:
         fn()
         best = min(best, time.perf_counter() - t0)
     return best
+
+
+def _load(name: str, source: str) -> ModuleType:
+    path = Path(tempfile.mkdtemp(prefix="bench_lpv_")) / f"{name}.py"
+    path.write_text(source)
+    spec = importlib.util.spec_from_file_location(name, path)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module
+    spec.loader.exec_module(module)
+    return module
+
+
+def baseline_fit_module() -> ModuleType | None:
+    """Today's ``svgpipe.ident.lpv_fit`` (with its ``svgpipe.physics.lpv``) from ``BASELINE_COMMIT``, or None
+    outside a git checkout that has it."""
+    try:
+        def show(path: str) -> str:
+            return subprocess.run(["git", "show", f"{BASELINE_COMMIT}:{path}"], cwd=ROOT, capture_output=True,
+                                  text=True, check=True).stdout
+        _load("bench_baseline_physics_lpv", show("svgpipe/physics/lpv.py"))
+        fit_src = show("svgpipe/ident/lpv_fit.py").replace("from svgpipe.physics.lpv import",
+                                                          "from bench_baseline_physics_lpv import")
+        return _load("bench_baseline_lpv_fit", fit_src)
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def demo_cases(dt: float, noise: float = 5e-4) -> dict[str, tuple[np.ndarray, ...]]:
+    """(t, p, u, y) per demo SVG schedule at full rate: the paper-like truth from rest, noisy outputs."""
+    truth, ref = paper_like_svg_truth(), Reference()
+    rng = np.random.default_rng(0)
+    out = {}
+    for case in paper_design().svg:
+        t = np.arange(0.0, case.duration(ref.b, ref.u_inf) + dt / 2, dt)
+        deg, rate = case.schedule.angle(t)
+        p, _ = kuessner_filter(t, np.deg2rad(deg), ref, y_dot=np.deg2rad(rate))
+        y, _ = simulate_lpv(truth, t, p, p)
+        out[case.case_id] = (t, p, p.copy(), y + noise * rng.normal(size=y.shape))
+    return out
 
 
 def _solve_ivp_lpv(model, t, p, u):
@@ -50,36 +109,24 @@ def _solve_ivp_lpv(model, t, p, u):
     return x @ model.C0.T + p[:, None] * (x @ model.C1.T) + u[:, None] @ model.D0.T + (p * u)[:, None] @ model.D1.T
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--dt", type=float, default=1e-3)
-    ap.add_argument("--no-sweep", action="store_true")
-    args, _ = ap.parse_known_args()
-
+def _kernels(cases: dict, load: str) -> None:
     truth = paper_like_svg_truth()
-    t = np.arange(0.0, 2.0 + args.dt / 2, args.dt)
-    cases = {name: synthetic_svg_case(truth, t, svg_angle(t, k)) for name, k in SVG_SCHEDULES.items()}
-    n_cases, n_t = len(cases), len(t)
-    desc = f"{n_cases} SVG cases x {n_t} samples (dt {args.dt * 1e3:g} ms)"
-    _, p, u, _ = cases[HELD_OUT]
-
+    t, p, u, _ = cases["svg_step90"]
+    n_t = len(t)
     with single_threaded_blas():
-        # one simulation
         t_ours = _best_of(lambda: simulate_lpv(truth, t, p, u))
         t0 = time.perf_counter()
         y_ref = _solve_ivp_lpv(truth, t, p, u)
         t_ivp = time.perf_counter() - t0
         dev = float(np.max(np.abs(simulate_lpv(truth, t, p, u)[0] - y_ref)) / np.max(np.abs(y_ref)))
         record("lpv_simulate_one_case", t_ours * 1e3, "ms", baseline=t_ivp * 1e3, baseline_name="solve_ivp DOP853",
-               note=f"{n_t} samples, 2 states; max deviation {dev:.1e} of peak vs solve_ivp rtol 1e-10")
-
-        # kernels
+               note=f"{n_t} samples, 2 states; max deviation {dev:.1e} of peak vs solve_ivp rtol 1e-10; {load}")
         rng = np.random.default_rng(0)
         M = rng.normal(size=(n_t, 3, 3)) * 0.04
         t_expm = _best_of(lambda: batched_expm(M))
         t_scipy = _best_of(lambda: scipy.linalg.expm(M), repeat=2)
         record("lpv_batched_expm", t_expm * 1e3, "ms", baseline=t_scipy * 1e3, baseline_name="scipy.linalg.expm",
-               note=f"stack of {n_t} 3x3 matrices")
+               note=f"stack of {n_t} 3x3 matrices; {load}")
         Phi = np.eye(2) * 0.99 + 0.001 * rng.normal(size=(n_t, 2, 2))
         g = rng.normal(size=(n_t, 2))
 
@@ -91,40 +138,82 @@ def main() -> None:
 
         t_scan = _best_of(lambda: affine_recurrence(Phi, g, np.zeros(2)))
         t_loop = _best_of(loop, repeat=2)
-        record("lpv_prefix_scan", t_scan * 1e3, "ms", baseline=t_loop * 1e3, baseline_name="python loop",
-               note=f"x[k+1] = Phi[k] x[k] + g[k], {n_t} steps, 2 states")
-
-        # one residual evaluation of the fit: all cases
+        record("lpv_blocked_scan", t_scan * 1e3, "ms", baseline=t_loop * 1e3, baseline_name="python loop",
+               note=f"x[k+1] = Phi[k] x[k] + g[k], {n_t} steps, 2 states; {load}")
         t_res = _best_of(lambda: [simulate_lpv(truth, *c[:3]) for c in cases.values()])
         t0 = time.perf_counter()
         for tt, pp, uu, _ in cases.values():
             _solve_ivp_lpv(truth, tt, pp, uu)
         t_res_ivp = time.perf_counter() - t0
         record("lpv_residual_all_cases", t_res * 1e3, "ms", baseline=t_res_ivp * 1e3,
-               baseline_name="solve_ivp per case", note=desc)
+               baseline_name="solve_ivp per case", note=f"{len(cases)} demo SVG cases at full rate; {load}")
 
-    # the fit (fit_lpv limits BLAS threads itself)
-    train = [c for name, c in cases.items() if name != HELD_OUT]
+
+def _fits(cases: dict, repeat: int, load: str) -> None:
+    """Our fit_lpv against today's on the stage's data (3 training cases decimated by 4, 45 deg held out)."""
+    base = baseline_fit_module()
+    train = [tuple(a[::DECIMATE] for a in c) for name, c in cases.items() if name != HELD_OUT]
+    held = [cases[HELD_OUT]]
+    desc = f"{len(train)} cases x {sum(len(c[0]) for c in train)} samples (demo schedules, 1 ms / {DECIMATE})"
+    for n, runs in ((2, repeat), (3, 1)):
+        ours, theirs, cpu_ours, cpu_theirs, fit_new, fit_old = [], [], [], [], None, None
+        for _ in range(runs):  # interleaved, so that both see the same machine load
+            t0, c0 = time.perf_counter(), time.process_time()
+            fit_new = fit_lpv(train, n, max_nfev=400)
+            ours.append(time.perf_counter() - t0)
+            cpu_ours.append(time.process_time() - c0)
+            if base is not None:
+                t0, c0 = time.perf_counter(), time.process_time()
+                fit_old = base.fit_lpv(train, n, max_nfev=400)
+                theirs.append(time.perf_counter() - t0)
+                cpu_theirs.append(time.process_time() - c0)
+        assert fit_new is not None
+        y_new, e_new = predict_lpv(fit_new, held)
+        note = (f"{desc}; ours {fit_new.n_function_evals} residual + {fit_new.n_jacobian_evals} exact-Jacobian "
+                f"evaluations, held-out NRMSE dCL {e_new[0, 0]:.2e} dCM {e_new[0, 1]:.2e}")
+        if base is None or fit_old is None:
+            record(f"lpv_fit_{n}_states", float(np.median(ours)), "s", note=note + f"; no baseline ({load})")
+            continue
+        y_old, _ = base.predict_lpv(fit_old, held)
+        diff = float(np.max(np.abs(y_new[0] - y_old[0])) / np.max(np.abs(y_old[0])))
+        note += (f"; today's fit ({BASELINE_COMMIT}) {fit_old.n_function_evals} evaluations (finite-difference "
+                 f"Jacobians); held-out predictions differ by {diff:.1e} of peak, AIC {fit_new.aic:.3f} vs "
+                 f"{fit_old.aic:.3f}; median of {runs}; CPU time {np.median(cpu_ours):.3f} s vs "
+                 f"{np.median(cpu_theirs):.3f} s, ratio {np.median(cpu_theirs) / np.median(cpu_ours):.1f}x; {load}")
+        record(f"lpv_fit_{n}_states", float(np.median(ours)), "s", baseline=float(np.median(theirs)),
+               baseline_name=f"fit_lpv at {BASELINE_COMMIT}", note=note)
+
+
+def _selection(cases: dict, load: str) -> None:
+    from svgpipe.ident.lpv_library import SvgRecord
+    from svgpipe.ident.lpv_select import SelectionOptions, select_lpv_records
+
+    truth_records = []
+    for case in paper_design().svg:
+        if case.case_id != HELD_OUT:
+            t, _, _, y = cases[case.case_id]
+            truth_records.append(SvgRecord(t, y, np.deg2rad(case.schedule.angle(t)[0])))
     t0 = time.perf_counter()
-    lpv = fit_lpv(train, 2)
-    t_fit = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    lti = fit_lpv(train, 2, scheduled=False)
-    t_fit_lti = time.perf_counter() - t0
-    _, e_lpv = predict_lpv(lpv, [cases[HELD_OUT]])
-    _, e_lti = predict_lpv(lti, [cases[HELD_OUT]])
-    record("lpv_fit_2_states", t_fit, "s",
-           note=f"{n_cases - 1} training cases x {n_t} samples, {lpv.n_function_evals} residual evaluations; "
-                f"held-out '{HELD_OUT}' NRMSE dCL {e_lpv[0, 0]:.1e}, dCM {e_lpv[0, 1]:.1e}")
-    record("lti_oe_fit_2_states", t_fit_lti, "s",
-           note=f"best output-error LTI, held-out NRMSE dCL {e_lti[0, 0]:.3f}, dCM {e_lti[0, 1]:.3f}")
-    if not args.no_sweep:
-        t0 = time.perf_counter()
-        fits = sweep_states(list(cases.values()), range(1, 5))
-        t_sweep = time.perf_counter() - t0
-        rows = sweep_table(fits)
-        summary = ", ".join(f"n={r['n_states']}: nrmse {r['mean_nrmse']:.1e} dAIC {r['delta_aic']:.0f}" for r in rows)
-        record("lpv_sweep_1_to_4_states", t_sweep, "s", note=f"all {n_cases} cases; {summary}")
+    sel = select_lpv_records(truth_records, decimate=DECIMATE, options=SelectionOptions(states=(1, 2, 3)))
+    elapsed = time.perf_counter() - t0
+    record("lpv_selection_1_to_3_states", elapsed, "s",
+           note=f"{len(sel.signals)} candidate signals (no heave/pitch), {len(sel.candidates)} distinct models "
+                f"scored; selected {sel.selected.fit.support.label(sel.signals)} with {sel.selected.n_states} "
+                f"states; {load}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dt", type=float, default=1e-3)
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--selection", action="store_true")
+    args, _ = ap.parse_known_args()
+    cases = demo_cases(args.dt)
+    load = "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
+    _kernels(cases, load)
+    _fits(cases, args.repeat, load)
+    if args.selection:
+        _selection(cases, load)
 
 
 if __name__ == "__main__":

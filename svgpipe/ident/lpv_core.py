@@ -122,7 +122,7 @@ def fit_support(
             best = (sol, prob)
     assert best is not None
     sol, prob = best
-    if len(runs) > 1 and sol.status == 0:  # stopped by the screening budget: continue
+    if len(runs) > 1 and sol.status == 0:  # stopped by the screening budget: continue (its Jacobian is kept)
         prob.n_evals = prob.n_jacobians = 0
         sol = _least_squares(prob, sol.x, max_nfev, tol)
         n_evals, n_jac = n_evals + prob.n_evals, n_jac + prob.n_jacobians

@@ -133,6 +133,7 @@ class OutputErrorProblem:
         self.n_evals = 0
         self.n_jacobians = 0
         self._last: tuple[bytes, Trajectory] | None = None  # the simulation at the last theta
+        self._last_jacobian: tuple[bytes, np.ndarray] | None = None
 
     def simulate(self, theta: np.ndarray, generators: bool = False) -> Trajectory:
         """The stacked simulation for theta (``simulate_stacked``), reused when least_squares asks for the
@@ -148,7 +149,7 @@ class OutputErrorProblem:
         if param.n_states != self.n:
             raise ValueError(f"parametrisation has {param.n_states} states, the problem {self.n}")
         new = copy.copy(self)
-        new.param, new.n_evals, new.n_jacobians, new._last = param, 0, 0, None
+        new.param, new.n_evals, new.n_jacobians, new._last, new._last_jacobian = param, 0, 0, None, None
         return new
 
     # ---------------------------------------------------------------------------------------- matrices
@@ -238,7 +239,16 @@ class OutputErrorProblem:
         return np.concatenate([res.ravel(), self.penalty(theta)])
 
     def jacobian(self, theta: np.ndarray) -> np.ndarray:
-        """Exact Jacobian of ``residuals`` (module docstring), (n_residuals, n_theta)."""
+        """Exact Jacobian of ``residuals`` (module docstring), (n_residuals, n_theta). The last one is kept: a
+        fit continued from the point where the screening stopped starts with the Jacobian already known."""
+        key = np.asarray(theta, dtype=float).tobytes()
+        if self._last_jacobian is not None and self._last_jacobian[0] == key:
+            return self._last_jacobian[1].copy()
+        J = self._jacobian(theta)
+        self._last_jacobian = (key, J.copy())
+        return J
+
+    def _jacobian(self, theta: np.ndarray) -> np.ndarray:
         self.n_jacobians += 1
         traj = self.simulate(theta, generators=True)
         x = traj.x

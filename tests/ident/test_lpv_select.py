@@ -152,3 +152,27 @@ def test_selection_table_is_a_threshold_by_state_map(truth_a):
     for row in sel.table:
         imp = sel.candidates[row["candidate"]].importance
         assert min(imp.values(), default=np.inf) >= row["threshold"]
+
+
+def test_selection_smoke_on_two_candidates():
+    """Fast: the paper-like truth simulated with noise, two candidate signals, two state counts -- the truth's
+    signal, blocks and state count, with importances and criteria consistent with the table."""
+    from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle, synthetic_svg_case
+
+    truth = paper_like_svg_truth()
+    t = np.arange(0.0, 2.0, 1e-3)
+    rng = np.random.default_rng(11)
+    records = []
+    for name in ("fast_step", "mid_45", "step60_slow_retract"):
+        theta = svg_angle(t, SVG_SCHEDULES[name])
+        _, _, _, y = synthetic_svg_case(truth, t, theta)
+        records.append(SvgRecord(t, y + 5e-4 * rng.normal(size=y.shape), theta))
+    opts = SelectionOptions(states=(1, 2), thresholds=(1e-3, 1e-2), max_signals=1)
+    sel = select_lpv_records(records, signals=("theta_svg", "z_K(theta_svg)"), decimate=4, options=opts)
+    assert sel.selected_signals == ("z_K(theta_svg)",) and sel.selected.n_states == 2
+    assert sel.selected.fit.support.blocks == ("", "ABCD")
+    rows = [r for r in sel.table if sel.candidates[r["candidate"]] is sel.selected]
+    assert min(sel.selected.importance.values()) >= min(r["threshold"] for r in rows)  # how the table is cut
+    assert sel.selected.cv_error < 1.5 * sel.selected.error  # the held-out schedules are predicted as well
+    n_samples = sum(len(r.t[::4]) for r in records) * 2  # samples x outputs
+    assert 0.6 * n_samples < sel.n_eff < 1.05 * n_samples  # residuals close to the white measurement noise

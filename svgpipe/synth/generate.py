@@ -44,12 +44,10 @@ from typing import Any, Literal
 import numpy as np
 
 from svgpipe.errors import InputError
-from svgpipe.ident.lpv_library import SCHEDULING_SIGNALS
 from svgpipe.io.fluent_write import write_history_file, write_report_file
 from svgpipe.io.openfoam_write import COEFFICIENT_COLUMNS, write_coefficient_file
 from svgpipe.io.signals import transfer_moment
 from svgpipe.models.gust_file import gust_model_to_dict
-from svgpipe.physics.lpv import lpv_to_dict
 from svgpipe.synth.design import (
     Design,
     GustCase,
@@ -61,9 +59,9 @@ from svgpipe.synth.design import (
 )
 from svgpipe.synth.truth import (
     STRUCTURES,
-    SVG_SCHEDULING_FILTER,
     CaseSignals,
     Truth,
+    lpv_truth_dict,
     resolve_truth,
     simulate_cases,
 )
@@ -318,22 +316,7 @@ def _truth_dict(truth: Truth, design: Design, *, dt: float, noise: float, seed: 
                 case_rows: list[dict[str, str]], structure: str = "free", fmt: str = "fluent",
                 moment_point: float = 0.5, motions: dict[str, PrescribedMotion] | None = None) -> dict[str, Any]:
     ref = truth.reference
-    lpv: dict[str, Any] = lpv_to_dict(truth.lpv)
-    kuessner = {"amplitudes": list(SVG_SCHEDULING_FILTER.amplitudes), "rates": list(SVG_SCHEDULING_FILTER.rates)}
-    if truth.paper_scheduling:  # the layout older truth files have
-        lpv["scheduling"] = {
-            "p": "kuessner(theta_svg)", "u": "kuessner(theta_svg)", "theta_svg_unit": "rad", "kuessner": kuessner,
-            "note": "p = u = theta_SVG (rad) * h_Kuessner (Duhamel, zero initial state at t = 0)",
-        }
-    else:
-        names = (*truth.lpv_scheduling, truth.lpv_input)
-        lpv["scheduling"] = {
-            "p": list(truth.lpv_scheduling), "u": truth.lpv_input, "theta_svg_unit": "rad", "kuessner": kuessner,
-            "units": {n: SCHEDULING_SIGNALS[n].unit for n in names},
-            "note": "p_i multiplies A_i, B_i, C_i, D_i (i = 1..n_p, in this order); signals as in "
-                    "svgpipe.ident.lpv_library: z_K(theta_svg) = theta_SVG (rad) * h_Kuessner (Duhamel, zero "
-                    "initial state at t = 0), h and theta the wing's heave (m, up) and pitch (rad, nose-up)",
-        }
+    lpv = lpv_truth_dict(truth)
     return {
         "schema": "svgpipe.synth-truth/1",
         "preset": truth.preset,

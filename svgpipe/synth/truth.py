@@ -37,7 +37,7 @@ from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecor
 from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, indicial_from_lists, kuessner_filter
-from svgpipe.physics.lpv import AnyLpvModel, lpv_from_dict, simulate_lpv
+from svgpipe.physics.lpv import AnyLpvModel, lpv_from_dict, lpv_to_dict, simulate_lpv
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
@@ -47,7 +47,8 @@ from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom
 from svgpipe.synth.svg_truth import SvgLpvTruth, paper_like_svg_truth
 
-__all__ = ["PRESETS", "STRUCTURES", "CaseSignals", "Truth", "resolve_truth", "simulate_cases", "svg_loads", "time_grid"]
+__all__ = ["PRESETS", "STRUCTURES", "CaseSignals", "Truth", "lpv_truth_dict", "resolve_truth", "simulate_cases",
+           "svg_loads", "time_grid"]
 
 PRESETS: tuple[str, ...] = ("paper-eq14", "paper-eq16", "potential")
 
@@ -181,6 +182,28 @@ def resolve_truth(preset_or_path: str | Path) -> Truth:
     if name == "potential":
         return Truth(name, None, PotentialFlowModel(), paper_like_svg_truth(), Reference(), PAPER_STRUCTURE)
     return _load_user_truth(Path(preset_or_path))
+
+
+def lpv_truth_dict(truth: Truth) -> dict[str, Any]:
+    """The ``lpv`` section of a dataset's truth.json: the matrices (``svgpipe.lpv/1`` keys) and ``scheduling``
+    (module docstring); the paper's scheduling keeps the layout older truth files have."""
+    lpv: dict[str, Any] = lpv_to_dict(truth.lpv)
+    kuessner = {"amplitudes": list(SVG_SCHEDULING_FILTER.amplitudes), "rates": list(SVG_SCHEDULING_FILTER.rates)}
+    if truth.paper_scheduling:  # the layout older truth files have
+        lpv["scheduling"] = {
+            "p": "kuessner(theta_svg)", "u": "kuessner(theta_svg)", "theta_svg_unit": "rad", "kuessner": kuessner,
+            "note": "p = u = theta_SVG (rad) * h_Kuessner (Duhamel, zero initial state at t = 0)",
+        }
+    else:
+        names = (*truth.lpv_scheduling, truth.lpv_input)
+        lpv["scheduling"] = {
+            "p": list(truth.lpv_scheduling), "u": truth.lpv_input, "theta_svg_unit": "rad", "kuessner": kuessner,
+            "units": {n: SCHEDULING_SIGNALS[n].unit for n in names},
+            "note": "p_i multiplies A_i, B_i, C_i, D_i (i = 1..n_p, in this order); signals as in "
+                    "svgpipe.ident.lpv_library: z_K(theta_svg) = theta_SVG (rad) * h_Kuessner (Duhamel, zero "
+                    "initial state at t = 0), h and theta the wing's heave (m, up) and pitch (rad, nose-up)",
+        }
+    return lpv
 
 
 def time_grid(duration: float, dt: float) -> np.ndarray:

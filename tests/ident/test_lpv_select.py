@@ -176,3 +176,22 @@ def test_selection_smoke_on_two_candidates():
     assert sel.selected.cv_error < 1.5 * sel.selected.error  # the held-out schedules are predicted as well
     n_samples = sum(len(r.t[::4]) for r in records) * 2  # samples x outputs
     assert 0.6 * n_samples < sel.n_eff < 1.05 * n_samples  # residuals close to the white measurement noise
+
+
+def test_the_input_is_chosen_from_the_library_too():
+    """Two input candidates for the paper-like truth (u = z_K(theta_SVG)): the true one wins by the criterion."""
+    from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle, synthetic_svg_case
+
+    t = np.arange(0.0, 2.0, 1e-3)
+    rng = np.random.default_rng(12)
+    records = []
+    for name in ("fast_step", "mid_45", "step60_slow_retract"):
+        theta = svg_angle(t, SVG_SCHEDULES[name])
+        _, _, _, y = synthetic_svg_case(paper_like_svg_truth(), t, theta)
+        records.append(SvgRecord(t, y + 5e-4 * rng.normal(size=y.shape), theta))
+    opts = SelectionOptions(states=(2,), thresholds=(1e-3,), max_signals=1)
+    sel = select_lpv_records(records, signals=("z_K(theta_svg)",), inputs=("theta_svg", "z_K(theta_svg)"),
+                             decimate=4, options=opts)
+    assert sel.inputs == ("theta_svg", "z_K(theta_svg)") and sel.selected.input == "z_K(theta_svg)"
+    other = next(s for s in sel.candidates if s.input == "theta_svg")
+    assert other.scores["cv"] > sel.selected.scores["cv"] + 100

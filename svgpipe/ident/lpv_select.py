@@ -6,22 +6,25 @@ Model: x' = (A0 + sum_i p_i A_i) x + (B0 + sum_i p_i B_i) u, y = (C0 + sum_i p_i
 over a library of candidate signals p_i (``ident.lpv_library``); a support says which of the blocks A_i, B_i,
 C_i, D_i are free (the rest zero), fitted by the output-error fit of ``ident.lpv_core``.
 
-Search, for each input candidate u and each state count n (every fit warm-started from its neighbour):
+Search, for each input candidate u and each state count n:
 
-1. forward over signals: from the best LTI model, every candidate signal is scored by one Gauss-Newton step
-   with all four of its blocks free (the cost that step predicts); the ``n_refit`` best are fitted and the best
-   fit is kept while it lowers the cost by at least ``thresholds.min()`` per added parameter, up to
-   ``max_signals`` signals;
-2. backward over blocks (sequential thresholding, STLSQ-like on block groups): the group with the smallest
-   importance (``lpv_criteria.group_importance``: relative cost increase per parameter when it is removed and
-   the rest re-optimised, to first order) is removed and the model refitted, down to the LTI model.
+1. forward over signals (greedy): from the best LTI model (screened multi-starts), the first signal is chosen
+   among the ``n_refit`` candidates with the best cost predicted by one Gauss-Newton step, each fitted with
+   all four blocks free from screened multi-starts; every later step gives every free signal a short warm run
+   from the current model and refines the ``n_refit`` best. Up to ``max_signals`` signals.
+2. backward over blocks (sequential thresholding, STLSQ-like on block groups), from the model of every
+   forward step: the group with the smallest importance (``lpv_criteria.group_importance``: relative cost
+   increase per parameter when it is set to zero and the rest re-optimised, to first order) is removed and the
+   model refitted (warm), until every group reaches the largest threshold.
 
-A threshold lambda selects, on that backward path, the first (largest) support all of whose groups have an
-importance >= lambda -- the analogue of STLSQ's threshold; with N_eff samples, lambda = 2 / N_eff is where
-the AIC would stop. Every distinct (n, support) of the threshold x state-count table is scored by the criteria
-of ``ident.lpv_criteria`` (leave-one-schedule-out cross-validation for ``cv``), and the minimum of the chosen
-criterion is selected. ``select_lpv`` works on arrays; ``select_lpv_records`` builds them from measured SVG
-records.
+A threshold lambda picks the table's model for n: each forward step's backward path is cut at lambda (its
+first model whose groups all have importance >= lambda), and lambda keeps forward step k only if the signal it
+added survives that cut and the cut model lowers the cost of step k - 1's cut by at least lambda per added
+parameter -- the analogue of STLSQ's threshold, for blocks and signals alike; with N_eff samples lambda =
+2 / N_eff is where the AIC would stop. The distinct models of the threshold x state-count table are scored
+by the criteria of ``ident.lpv_criteria``: every one in-sample, the contenders also by leave-one-schedule-out
+cross-validation after polishing (``select_lpv``); the minimum of the chosen criterion (default ``cv``) is
+selected. ``select_lpv`` works on arrays; ``select_lpv_records`` builds them from measured SVG records.
 """
 
 from __future__ import annotations

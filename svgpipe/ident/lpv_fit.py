@@ -51,9 +51,9 @@ from svgpipe.physics.lpv import (
 __all__ = [
     "CompanionParametrisation", "CompanionStructure", "LpvCase", "LpvFit", "LpvParametrisation",
     "ModalParametrisation", "ModalStructure", "candidate_poles", "fit_lpv", "fit_lpv_single_thread",
-    "frozen_pz_table", "lstsq_tall", "matrix_with_poles", "modal_a0_b0", "modal_form", "modal_params",
-    "n_free_params", "predict_lpv", "response_mismatches", "single_threaded_blas", "sweep_states", "sweep_table",
-    "to_modal",
+    "frozen_pz_per_signal", "frozen_pz_table", "lstsq_tall", "matrix_with_poles", "modal_a0_b0", "modal_form",
+    "modal_params", "n_free_params", "predict_lpv", "response_mismatches", "single_threaded_blas", "sweep_states",
+    "sweep_table", "to_modal",
 ]
 
 LpvCase = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]  # (t, p, u, y)
@@ -276,4 +276,20 @@ def frozen_pz_table(model: AnyLpvModel, p_values: Sequence[float] | np.ndarray) 
                 "rhp_zero": [fr.rhp_zero(i) for i in range(len(fr.zeros))],
             }
         )
+    return rows
+
+
+def frozen_pz_per_signal(model: AnyLpvModel, names: Sequence[str], P: np.ndarray, n: int = 41) -> list[dict]:
+    """The frozen-p pole/zero map along each scheduling signal: signal i swept over n values spanning its
+    observed range (column i of P, (n_samples, n_p), e.g. every fitted sample) with the other signals at their
+    median. Rows as ``frozen_pz_table`` plus ``signal`` (the swept signal's name) and ``value`` (its value)."""
+    P = np.asarray(P, dtype=float).reshape(len(P), -1)
+    if P.shape[1] != model.n_p or len(names) != model.n_p:
+        raise ValueError(f"{P.shape[1]} signal columns and {len(names)} names for a model with {model.n_p}")
+    rows = []
+    for i, name in enumerate(names):
+        points = np.repeat(np.median(P, axis=0)[None], n, axis=0)
+        points[:, i] = np.linspace(P[:, i].min(), P[:, i].max(), n)
+        for point, row in zip(points, frozen_pz_table(model, points), strict=True):
+            rows.append({"signal": name, "value": float(point[i]), **row})
     return rows

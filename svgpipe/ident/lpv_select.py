@@ -43,7 +43,15 @@ from svgpipe.ident.lpv_criteria import (
     group_importance,
     residual_series,
 )
-from svgpipe.ident.lpv_library import PAPER_REFERENCE, PAPER_SIGNAL, SvgRecord, available_signals, library_cases
+from svgpipe.ident.lpv_fit import to_modal
+from svgpipe.ident.lpv_library import (
+    PAPER_REFERENCE,
+    PAPER_SIGNAL,
+    SCHEDULING_SIGNALS,
+    SvgRecord,
+    available_signals,
+    library_cases,
+)
 from svgpipe.ident.lpv_problem import LpvSupport, OutputErrorProblem
 from svgpipe.ident.lpv_sensitivity import ScheduledCase
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
@@ -130,9 +138,17 @@ class LpvSelection:
 
     @property
     def model(self) -> MultiLpvModel:
-        """The selected model over its own signals only (``selected_signals``), in the fit's coordinates."""
+        """The selected model over its own signals only (``selected_signals``, in that order), in the real modal
+        coordinates of A0 as ``fit_lpv`` returns its models (``to_modal``; zero blocks stay zero)."""
         m, used = self.selected.fit.model, list(self.selected.fit.support.used())
-        return MultiLpvModel(m.A0, m.Ap[used], m.B0, m.Bp[used], m.C0, m.Cp[used], m.D0, m.Dp[used])
+        restricted = MultiLpvModel(m.A0, m.Ap[used], m.B0, m.Bp[used], m.C0, m.Cp[used], m.D0, m.Dp[used])
+        modal = to_modal(restricted)
+        return modal if isinstance(modal, MultiLpvModel) else restricted
+
+    @property
+    def selected_units(self) -> tuple[tuple[str, str], ...]:
+        """(name, unit) of each selected scheduling signal, then of the input: what the model file names."""
+        return tuple((n, SCHEDULING_SIGNALS[n].unit) for n in (*self.selected_signals, self.selected.input))
 
     def rows(self) -> list[dict]:
         """JSON-ready rows: input, n_states, threshold, support label, signals, n_params, errors, every

@@ -13,6 +13,7 @@ import pytest
 from svgpipe.ident.lpv_fit import (
     CompanionStructure,
     fit_lpv,
+    frozen_pz_per_signal,
     frozen_pz_table,
     modal_form,
     n_free_params,
@@ -137,3 +138,19 @@ def test_sweep_with_noise_reaches_the_noise_floor_at_two_states(cases):
     for f, row in zip(fits, table, strict=True):
         assert row["aic"] == pytest.approx(2 * np.log(np.mean(f.nrmse**2)) + 2 * n_free_params(f.n_states))
     assert min(r["delta_aic"] for r in table) == 0.0
+
+
+def test_frozen_pole_zero_map_along_each_signal():
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    model = heave_coupled_svg_truth().model
+    P = np.column_stack([np.linspace(0.0, 1.5, 50), np.linspace(-0.07, 0.0, 50) ** 2 - 0.07])
+    rows = frozen_pz_per_signal(model, ["z_K(theta_svg)", "h"], P, n=7)
+    assert [r["signal"] for r in rows] == ["z_K(theta_svg)"] * 7 + ["h"] * 7
+    along_z = [r for r in rows if r["signal"] == "z_K(theta_svg)"]
+    assert [r["value"] for r in along_z] == pytest.approx(np.linspace(0.0, 1.5, 7).tolist())
+    assert all(r["p"][1] == pytest.approx(float(np.median(P[:, 1]))) for r in along_z)  # h held at its median
+    # as the paper-like truth: right-half-plane zeros only beyond 20 deg of filtered deployment
+    assert [r["rhp_zero"][0] for r in along_z] == [v > np.deg2rad(20.0) for v in np.linspace(0.0, 1.5, 7)]
+    with pytest.raises(ValueError, match="names"):
+        frozen_pz_per_signal(model, ["h"], P)

@@ -22,7 +22,7 @@ from svgpipe.ident.lpv_library import SvgRecord, library_cases
 from svgpipe.ident.lpv_select import LpvSelection, SelectionOptions, select_lpv_records
 from svgpipe.io.tables import read_table
 from svgpipe.models.gust_file import gust_model_to_dict
-from svgpipe.physics.lpv import lpv_to_dict
+from svgpipe.physics.lpv import lpv_to_dict, simulate_lpv
 from svgpipe.synth.design import Design, SteadyCase, SvgCase, SvgSchedule, paper_design
 from svgpipe.synth.generate import CL0, CM0, synthesize
 from svgpipe.synth.paper_models import paper_eq14_model
@@ -176,6 +176,11 @@ def test_selection_smoke_on_two_candidates():
     assert sel.selected.cv_error < 1.5 * sel.selected.error  # the held-out schedules are predicted as well
     n_samples = sum(len(r.t[::4]) for r in records) * 2  # samples x outputs
     assert 0.6 * n_samples < sel.n_eff < 1.05 * n_samples  # residuals close to the white measurement noise
+    # the exported view: the selected signal only, modal coordinates, the same input-output behaviour
+    assert sel.model.n_p == 1 and sel.selected_units == (("z_K(theta_svg)", "rad"), ("z_K(theta_svg)", "rad"))
+    (t4, P, u, _), = library_cases(records[:1], ("theta_svg", "z_K(theta_svg)"), decimate=4)
+    np.testing.assert_allclose(simulate_lpv(sel.model, t4, P[:, 1:], u)[0],
+                               simulate_lpv(sel.selected.fit.model, t4, P, u)[0], rtol=1e-8, atol=1e-10)
 
 
 def test_the_input_is_chosen_from_the_library_too():

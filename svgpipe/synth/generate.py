@@ -48,7 +48,6 @@ from svgpipe.io.fluent_write import write_history_file, write_report_file
 from svgpipe.io.openfoam_write import COEFFICIENT_COLUMNS, write_coefficient_file
 from svgpipe.io.signals import transfer_moment
 from svgpipe.models.gust_file import gust_model_to_dict
-from svgpipe.physics.lpv import lpv_to_dict
 from svgpipe.synth.design import (
     Design,
     GustCase,
@@ -60,9 +59,9 @@ from svgpipe.synth.design import (
 )
 from svgpipe.synth.truth import (
     STRUCTURES,
-    SVG_SCHEDULING_FILTER,
     CaseSignals,
     Truth,
+    lpv_truth_dict,
     resolve_truth,
     simulate_cases,
 )
@@ -317,13 +316,7 @@ def _truth_dict(truth: Truth, design: Design, *, dt: float, noise: float, seed: 
                 case_rows: list[dict[str, str]], structure: str = "free", fmt: str = "fluent",
                 moment_point: float = 0.5, motions: dict[str, PrescribedMotion] | None = None) -> dict[str, Any]:
     ref = truth.reference
-    lpv = lpv_to_dict(truth.lpv)
-    lpv.setdefault("scheduling", {
-        "p": "kuessner(theta_svg)", "u": "kuessner(theta_svg)", "theta_svg_unit": "rad",
-        "kuessner": {"amplitudes": list(SVG_SCHEDULING_FILTER.amplitudes),
-                     "rates": list(SVG_SCHEDULING_FILTER.rates)},
-        "note": "p = u = theta_SVG (rad) * h_Kuessner (Duhamel, zero initial state at t = 0)",
-    })
+    lpv = lpv_truth_dict(truth)
     return {
         "schema": "svgpipe.synth-truth/1",
         "preset": truth.preset,

@@ -344,7 +344,7 @@ def test_a_datasets_truth_json_regenerates_it(tmp_path: Path, preset: str) -> No
 
 
 def test_no_half_dataset_is_left_when_writing_fails(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import svgpipe.synth.generate as gen
+    import svgpipe.synth.case_files as gen  # where the case files are written
 
     calls = {"n": 0}
     real = gen.write_report_file

@@ -395,3 +395,40 @@ def simulate(
         out["theta_ddot"][k] = e["acc_t"]
     return TextbookResult(t=t, nfev=nfev, **out)
 
+
+
+# ------------------------------------------------------------------------------------- SVG loads (Eq. 18)
+def smoothstep(x: float) -> float:
+    """The quintic smoothstep 10 x^3 - 15 x^4 + 6 x^5 on [0, 1], clipped outside (svgpipe.synth.design's SVG
+    schedules and prescribed motions are built from it)."""
+    x = min(max(x, 0.0), 1.0)
+    return x**3 * (10.0 - 15.0 * x + 6.0 * x * x)
+
+
+def svg_angle_deg(t: float, peak_deg: float, t_on: float, rise: float, hold: float, fall: float) -> float:
+    """SVG deployment angle (deg): 0 until t_on, smoothstep up to peak over ``rise`` s, held ``hold`` s,
+    smoothstep back to 0 over ``fall`` s."""
+    down = t_on + rise + hold
+    return peak_deg * (smoothstep((t - t_on) / rise) - smoothstep((t - down) / fall))
+
+
+def lpv_response(matrices: Mapping[str, Sequence[Sequence[float]]], dt: float, p: NDArray[np.float64],
+                 rtol: float = 1e-12, atol: float = 1e-15) -> NDArray[np.float64]:
+    """Eq. 18 with u = p, p (rad) linear between the samples p[k] at t = k dt, from x = 0 at t = 0:
+    x' = (A0 + p A1) x + (B0 + p B1) p, y = (C0 + p C1) x + (D0 + p D1) p. Returns y (n_t, n_y) on the samples.
+    Integrated sample interval by sample interval (p has a kink at every sample)."""
+    A0, A1, B0, B1, C0, C1, D0, D1 = (np.asarray(matrices[k], dtype=float)
+                                      for k in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1"))
+    n_x = A0.shape[0]
+    x = np.zeros((len(p), n_x))
+    for k in range(len(p) - 1):
+        p0, slope = float(p[k]), float(p[k + 1] - p[k]) / dt
+
+        def fun(tt: float, xx: NDArray, p0: float = p0, slope: float = slope, t0: float = k * dt) -> NDArray:
+            pk = p0 + slope * (tt - t0)
+            return (A0 + pk * A1) @ xx + (B0[:, 0] + pk * B1[:, 0]) * pk
+
+        sol = solve_ivp(fun, (k * dt, (k + 1) * dt), x[k], method="DOP853", rtol=rtol, atol=atol)
+        x[k + 1] = sol.y[:, -1]
+    pc = np.asarray(p, dtype=float)[:, None]
+    return x @ C0.T + pc * (x @ C1.T) + pc * D0[:, 0] + pc * pc * D1[:, 0]

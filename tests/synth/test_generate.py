@@ -15,7 +15,6 @@ from svgpipe.io.model_file import gust_model_to_dict, paper_eq14_model
 from svgpipe.physics.indicial import wagner_filter
 from svgpipe.physics.lpv import paper_like_svg_truth
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.structure import PAPER_STRUCTURE, structural_accelerations
 from svgpipe.synth.generate import CL0, CM0, WARTS, synthesize
 
 DT = 2e-3
@@ -63,7 +62,8 @@ def test_layout_and_case_table(clean: Path) -> None:
             assert float(r["gust_amplitude"]) == 0.0
     assert {int(r["first_step"]) for r in rows} >= {1, 20241}
     truth = json.loads((clean / "truth.json").read_text())
-    assert truth["preset"] == "paper-eq14" and truth["steady"] == {"CL": CL0, "CM": CM0}
+    assert truth["preset"] == "paper-eq14" and truth["steady"] == {"CL": 0.476, "CM": -0.0171}  # Table 3
+    assert (CL0, CM0) == (0.476, -0.0171)
     assert truth["gust_model"]["schema"] == "svgpipe.sindyc/1"
     assert truth["warts"] == {} and truth["noise"]["sigma"] == 0.0
     assert set(truth["lpv"]) >= {"A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1", "scheduling"}
@@ -77,7 +77,10 @@ def test_steady_case_is_constant(clean: Path) -> None:
 
 @pytest.mark.parametrize("which", [0, 1])
 def test_truth_reproduces_gust_loads_through_simulate_gust(clean: Path, which: int) -> None:
-    """Done-when: the gust model in truth.json through simulate_gust gives the written loads to 1e-6."""
+    """Done-when: the gust model in truth.json through simulate_gust gives the written loads to 1e-6.
+
+    A round trip through the public API (simulate_gust runs the same coupled_rom as the generator), not an
+    independent check: that is tests/synth/test_truth_textbook.py (textbook ROM, 1e-6 of the peak)."""
     from svgpipe.io.model_file import load_gust_model
     from svgpipe.simulate import simulate_gust
 
@@ -107,19 +110,29 @@ def _d4(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def test_written_motion_and_loads_satisfy_eq1(clean: Path) -> None:
-    """The loads in the files are the ones that drive the motion in the files (Eq. 1, independent check)."""
+    """The loads in the files are the ones that drive the motion in the files: Eq. 1 as written out in the
+    textbook reference (tests/support/textbook_rom.py, not svgpipe's structure code), with the velocities and
+    accelerations from 4th-order differences of the written heave and pitch. The bound, 1 % of the peak
+    acceleration, is the differencing error across the SVG steps' 20 ms transitions (10 samples at dt = 2 ms);
+    a wrong load (a sign, C_M about another point, the steady loads not subtracted) is far outside it."""
+    import textbook_rom as tb  # tests/support (on sys.path via tests/conftest.py)
+
+    section = tb.paper_section()
     for row in _cases(clean):
         if row["kind"] == "steady":
             continue
         t, cl, cm = _loads(clean, row)
         m = _motion(clean, row)
-        hb, th = m.column("heave") / REF.b, m.column("pitch")
+        hb, th = m.column("heave") / 1.77, m.column("pitch")
         hdb, thd = _d4(hb, DT), _d4(th, DT)
-        a_h, a_t = structural_accelerations(PAPER_STRUCTURE, REF, hb, th, hdb, thd, cl - CL0, cm - CM0)
+        acc = np.array([section.accelerations(*v) for v in zip(hb, th, hdb, thd, cl - 0.476, cm + 0.0171,
+                                                               strict=True)])
+        a_h, a_t = acc[:, 0], acc[:, 1]
         num_h, num_t = _d4(hdb, DT), _d4(thd, DT)
         sl = slice(5, -5)
         assert np.max(np.abs(a_h - num_h)[sl]) < 0.01 * np.max(np.abs(a_h)), row["case_id"]
         assert np.max(np.abs(a_t - num_t)[sl]) < 0.01 * np.max(np.abs(a_t)), row["case_id"]
+        assert np.max(np.abs(a_h)) > 0.1, row["case_id"]  # the wing really moves (1/s^2)
 
 
 def test_svg_loads_are_eq14_motion_response_plus_lpv_truth(clean: Path) -> None:

@@ -11,14 +11,10 @@ import pytest
 
 from svgpipe.errors import InputError
 from svgpipe.io.fluent_read import read_report_file
-from svgpipe.io.model_file import paper_eq14_model
 from svgpipe.io.tables import read_table
-from svgpipe.physics.gust import gust_1cos
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import coupled_rom
-from svgpipe.physics.rom_types import CaseForcing
-from svgpipe.synth.design import PrescribedMotion, default_prescribed_motion
-from svgpipe.synth.generate import CL0, synthesize
+from svgpipe.synth.design import PrescribedMotion
+from svgpipe.synth.generate import synthesize
 
 REF = Reference()
 
@@ -44,29 +40,50 @@ def _rows(folder: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(f))
 
 
+def _faded_sine(t: np.ndarray, amp: float, k: float, ramp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """amp S(t/ramp) sin(w t) and its first two time derivatives, S the quintic smoothstep 10x^3 - 15x^4 + 6x^5
+    (clipped to [0, 1]), w = k u_inf / b with u_inf = 70 m/s, b = 1.77 m: written out by hand."""
+    x = np.clip(t / ramp, 0.0, 1.0)
+    inside = (t > 0) & (t < ramp)
+    S = x**3 * (10 - 15 * x + 6 * x**2)
+    dS = np.where(inside, (30 * x**2 - 60 * x**3 + 30 * x**4) / ramp, 0.0)
+    ddS = np.where(inside, (60 * x - 180 * x**2 + 120 * x**3) / ramp**2, 0.0)
+    w = k * 70.0 / 1.77
+    sn, cs = np.sin(w * t), np.cos(w * t)
+    return amp * S * sn, amp * (dS * sn + S * w * cs), amp * (ddS * sn + 2 * dS * w * cs - S * w * w * sn)
+
+
 def test_prescribed_loads_are_eq14_driven_by_the_written_motion(tmp_path: Path) -> None:
+    """Independent re-simulation (tests/support/textbook_rom.py): Eq. 14 typed in from the paper, the gust of
+    Eq. 4 and the motion written out by hand from truth.json's case parameters, the Wagner/Kuessner lag states
+    of the textbook reference. Both sides are linear and exact for inputs linear between samples: the loads
+    agree to 1e-8 of their peak (the reference's solve_ivp tolerance, see tests/physics/test_rom_textbook.py)."""
+    import textbook_rom as tb  # tests/support (on sys.path via tests/conftest.py)
+
+    dt = 2e-3
     out = tmp_path / "ds"
-    synthesize("paper-eq14", out, design="reduced", dt=2e-3, structure="prescribed")
+    synthesize("paper-eq14", out, design="reduced", dt=dt, structure="prescribed")
     truth = json.loads((out / "truth.json").read_text())
     assert truth["structure_mode"] == "prescribed"
     row = next(r for r in _rows(out) if r["kind"] == "gust")
     loads = read_report_file(out / row["files"].split(";")[0])
     motion = read_report_file(out / row["files"].split(";")[1])
     spec = next(c for c in truth["design"]["cases"] if c["case_id"] == row["case_id"])
-    m = PrescribedMotion(**spec["prescribed_motion"])
-    assert m == default_prescribed_motion(0, REF.b)
+    m = spec["prescribed_motion"]
+    assert m == {"h_amp": 0.05 * 1.77, "k_h": 0.1, "theta_amp": np.deg2rad(1.0), "k_theta": 0.27, "ramp": 0.2}
     t = motion.column("flow-time")
-    sig = m.signals(t, REF.b, REF.u_inf)
-    np.testing.assert_allclose(motion.column("heave"), sig["h"], rtol=1e-15, atol=1e-17)
-    # independent re-simulation: Eq. 14 in prescribed mode fed with the closed-form motion
-    ug, ugd = gust_1cos(t, amplitude=float(row["gust_amplitude"]), H=float(row["gust_H"]),
-                        t0=float(row["gust_t0"]), ref=REF)
-    gm = paper_eq14_model()
-    res = coupled_rom(gm.model.terms, np.asarray(gm.model.coefficients)[None],
-                      [CaseForcing(t, np.asarray(ug), np.asarray(ugd), motion=sig)], structure=gm.structure,
-                      ref=REF, mode="prescribed")
-    np.testing.assert_allclose(loads.column("cl") - CL0, res.dCL[0, 0, :len(t)], rtol=0, atol=1e-12)
-    assert np.max(np.abs(sig["h_ddot"])) > 1.0  # the motion is not negligible
+    h, h_dot, h_ddot = _faded_sine(t, m["h_amp"], m["k_h"], m["ramp"])
+    th, th_dot, th_ddot = _faded_sine(t, m["theta_amp"], m["k_theta"], m["ramp"])
+    np.testing.assert_allclose(motion.column("heave"), h, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(motion.column("pitch"), th, rtol=0, atol=1e-15)
+    assert np.max(np.abs(h_ddot)) > 1.0  # the motion is not negligible
+    g = tb.gust_1cos_samples(t, spec["gust_amplitude"], tb.gust_H(spec["k"]), spec["gust_t0"])
+    ref = tb.simulate(tb.TermModel.from_dict(tb.PAPER_EQ14), t, section=tb.paper_section(),
+                      gust=tb.SampledInput(dt, g), mode="prescribed",
+                      motion=tb.SampledInput(dt, np.column_stack([th, th_dot, th_ddot, h_dot, h_ddot])))
+    for col, c0, expected in (("cl", 0.476, ref.dCL), ("cm", -0.0171, ref.dCM)):  # C_L^0, C_M^0: Table 3
+        err = np.max(np.abs(loads.column(col) - c0 - expected)) / np.max(np.abs(expected))
+        assert err < 1e-8, (col, err)
 
 
 def test_clamped_files_have_no_motion_columns_and_openfoam_layout(tmp_path: Path) -> None:

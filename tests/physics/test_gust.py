@@ -27,7 +27,7 @@ def test_1cos_shape():
     assert ug[i] == pytest.approx(7.62, rel=1e-8)
     assert sg[i] == pytest.approx(H, abs=REF.u_inf * 1e-5)
     np.testing.assert_allclose(ugd, np.gradient(ug, t), atol=1e-3 * np.abs(ugd).max())
-    # apparent angle of attack at the peak, paper: 6.21 deg
-    assert np.degrees(np.arctan(7.62 / 70.0)) == pytest.approx(6.21, abs=5e-3)
+    # apparent angle of attack at the peak of the EASA approach gust (A_g = 7.62 m/s), paper Sec. II.C: 6.21 deg
+    assert np.degrees(np.arctan(ug.max() / REF.u_inf)) == pytest.approx(6.21, abs=5e-3)
     ug_m, _ = gust_1cos(t, amplitude=-7.62, H=H, t0=t0, ref=REF)
     np.testing.assert_array_equal(ug_m, -ug)

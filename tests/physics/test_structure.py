@@ -13,13 +13,19 @@ def test_table3_eigenvalues_reproduced():
     np.testing.assert_allclose(PAPER_STRUCTURE.eigenvalues(), TABLE3, rtol=0, atol=1e-6)
     ev = np.linalg.eigvals(system_matrix(PAPER_STRUCTURE))
     np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(TABLE3), atol=1e-6)
-    # coupled damped frequencies of Table 3
-    assert 31.3 / (2 * np.pi) == pytest.approx(4.98, abs=5e-3)
-    assert 134 / (2 * np.pi) == pytest.approx(21.4, abs=0.1)
+    # coupled damped frequencies f* of Table 3 from the solved structure. Both f* (4.98, 21.4 Hz) and the
+    # eigenvalues' imaginary parts (31.3, 134 rad/s) are printed to 3 digits: |f - f*| <= half a unit of f*'s last
+    # digit + half a unit of Im(lambda)'s last digit / (2 pi). (134 / 2 pi = 21.33 Hz: docs/PHYSICS.md.)
+    f = np.abs(PAPER_STRUCTURE.eigenvalues().imag[[1, 3]]) / (2 * np.pi)
+    assert abs(f[0] - 4.98) <= 5e-3 + 0.05 / (2 * np.pi)
+    assert abs(f[1] - 21.4) <= 0.05 + 0.5 / (2 * np.pi)
 
 
 def test_solved_decoupled_parameters_physics_md():
+    """docs/PHYSICS.md: omega_h = 31.43, omega_theta = 125.2 rad/s, zeta_h = 0.0200, zeta_theta = 0.0201; and the
+    Table 3 values x_theta = 0.200, r^2 = 0.333, m = 50.0 kg, g = 9.81 m/s^2."""
     s = PAPER_STRUCTURE
+    assert (s.x_theta, s.r2, s.mass, s.g) == (0.2, 0.333, 50.0, 9.81)
     assert s.omega_h == pytest.approx(31.43, abs=5e-3)
     assert s.omega_theta == pytest.approx(125.2, abs=0.05)
     assert s.zeta_h == pytest.approx(0.0200, abs=5e-5)
@@ -27,7 +33,7 @@ def test_solved_decoupled_parameters_physics_md():
 
 
 def test_listed_zetas_give_other_eigenvalues():
-    """Table 3's zeta_h = 0.0185, zeta_theta = 0.0220 are inconsistent with its eigenvalues (PHYSICS.md)."""
+    """Table 3's zeta_h = 0.0185, zeta_theta = 0.0220 are inconsistent with its eigenvalues (docs/PHYSICS.md)."""
     s = dataclasses.replace(PAPER_STRUCTURE, zeta_h=0.0185, zeta_theta=0.0220)
     ev = s.eigenvalues()
     np.testing.assert_allclose(ev[1], -0.573 + 31.30j, atol=5e-3)

@@ -81,13 +81,23 @@ def test_products_and_powers() -> None:
 
 
 def test_mathtext_rows_render() -> None:
-    """The rows the report renders are valid matplotlib mathtext (no TeX needed)."""
+    """The rows the report renders are valid matplotlib mathtext (no TeX needed; an invalid row raises
+    ValueError) and render to real ink: a row of Eq. 16 (8 terms) is more than twice as wide as a row of
+    Eq. 14 (2 terms), and the fractions (h''/b, u_g/u_inf) make a row taller than a plain symbol."""
     parser = MathTextParser("agg")
-    for mf in (paper_eq14_model(), paper_eq16_model()):
+    plain = parser.parse("$x$", dpi=72)
+    widths = {}
+    for name, mf in (("eq14", paper_eq14_model()), ("eq16", paper_eq16_model())):
+        widths[name] = []
         for row in _eqs(mf).mathtext_rows:
-            parser.parse(row, dpi=72)
+            r = parser.parse(row, dpi=72)
+            assert np.asarray(r.image).max() > 0, row  # something was drawn
+            assert r.height + r.depth > 1.5 * (plain.height + plain.depth), row
+            widths[name].append(r.width)
+    assert min(widths["eq16"]) > 2 * max(widths["eq14"])
     for row in lpv_equations(paper_like_svg_truth()).mathtext_rows:
-        parser.parse(row, dpi=72)
+        r = parser.parse(row, dpi=72)
+        assert r.width > plain.width and np.asarray(r.image).max() > 0, row
 
 
 def test_lpv_text_matrices_parse_back() -> None:

@@ -1,8 +1,16 @@
-"""The report page rendered from a small run directory: every file exists, the page is self-contained."""
+"""The report page rendered from a small run directory: what the page and its figures show.
+
+The page must show the models' equations with their coefficients, one figure per report image, each a PNG
+that decodes to a real picture, and the selected grid point of the Delta-AIC heatmap (Fig. 5).
+"""
 
 from __future__ import annotations
 
+import html
+import io
 import json
+import math
+import re
 import struct
 from html.parser import HTMLParser
 from pathlib import Path
@@ -46,6 +54,56 @@ def _png_size(data: bytes) -> tuple[int, int]:
     return struct.unpack(">II", data[16:24])
 
 
+def _decoded(data: bytes) -> np.ndarray:
+    """The PNG decoded to an (h, w, channels) float array in [0, 1] (matplotlib's PNG reader)."""
+    import matplotlib.image
+
+    return matplotlib.image.imread(io.BytesIO(data), format="png")
+
+
+def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
+    """Decodes; the header size is the decoded size; a figure, not a placeholder nor a blank image: taller than
+    two placeholders (one placeholder is 1.2 in high), hundreds of distinct colours (lines, fills, anti-aliased
+    text) and ink on more than 2 % of the pixels (a placeholder's one line of text inks ~1 %)."""
+    img = _decoded(data)
+    w, h = _png_size(data)
+    assert img.shape[:2] == (h, w), name
+    rgb = img[..., :3].reshape(-1, 3)
+    n_colours = len(np.unique(np.round(rgb * 255).astype(int), axis=0))
+    ink = np.mean(np.any(rgb < 0.9, axis=1))
+    assert h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
+
+
+# printed symbols of the equations (svgpipe.equations' text form) -> term names, typed in
+_SYMBOLS = {"theta'": "theta_dot", "h''/b": "h_ddot_b", "theta''": "theta_ddot", "z_W'(theta)": "zW_dot_theta",
+            "z_W'(h'/b)": "zW_dot_hdot_b", "z_W'(theta')": "zW_dot_theta_dot", "u_g'/u_inf": "ug_dot_uinf",
+            "z_K'(u_g/u_inf)": "zK_dot_ug_uinf"}
+_TERM = re.compile(r"([+-]?)\s*(\d+(?:\.\d*)?(?:e[-+]?\d+)?)\s+(" + "|".join(
+    re.escape(k) for k in sorted(_SYMBOLS, key=len, reverse=True)) + r")(?=\s|$)")
+
+
+def printed_equations(page: str) -> list[dict[str, dict[str, float]]]:
+    """Every text-form gust model on the page: [{"dCL": {term: coefficient}, "dCM": {...}}, ...]."""
+    models = []
+    for block in re.findall(r"<pre>(.*?)</pre>", page, re.S):
+        text = html.unescape(block)
+        rows = dict(re.findall(r"^dC_([LM])' = (.*)$", text, re.M))
+        if set(rows) == {"L", "M"}:
+            models.append({f"dC{k}": {_SYMBOLS[sym]: float(sign + num) for sign, num, sym in _TERM.findall(v)}
+                           for k, v in rows.items()})
+    return models
+
+
+def assert_equations_show(printed: dict[str, dict[str, float]], model: dict) -> None:
+    """The printed equation has the model's non-zero terms, each coefficient to its 3 printed digits."""
+    for state, row in zip(("dCL", "dCM"), model["coefficients"], strict=True):
+        expected = {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0}
+        assert set(printed[state]) == set(expected), state
+        for t, c in expected.items():
+            half_unit = 0.5 * 10 ** (math.floor(math.log10(abs(c))) - 2)
+            assert abs(printed[state][t] - c) <= half_unit * (1 + 1e-9), (state, t, printed[state][t], c)
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A run with every artifact the report reads, including the export stage's outputs, rendered once by
@@ -77,16 +135,48 @@ def test_stage_writes_what_render_run_writes(run_dir: Path) -> None:
         assert (run_dir / "report" / name).read_bytes() == stage_files[f"report:{name}"], name
 
 
-def test_page_and_every_image_exist_and_are_non_empty(run_dir: Path) -> None:
-    for name in REPORT_FILES:
-        path = run_dir / "report" / name
-        assert path.exists() and path.stat().st_size > 0, name
-        if name.endswith(".png"):
-            w, h = _png_size(path.read_bytes())
-            assert w >= 300 and h >= 60, (name, w, h)
+def test_every_image_is_a_real_picture_and_shown_once(run_dir: Path) -> None:
+    report = run_dir / "report"
+    pngs = [n for n in REPORT_FILES if n.endswith(".png")]
+    assert len(pngs) == 8  # Fig. 5, the equations, Fig. 6, 7, 9, 10, 11, the pole-zero map
+    page = (report / "index.html").read_text(encoding="utf-8")
+    shown = re.findall(r'<img src="([^"]+)"', page)
+    assert sorted(shown) == sorted(pngs)  # each figure exactly once
+    for name in pngs:
+        data = (report / name).read_bytes()
+        w, h = _png_size(data)
+        assert w >= 300 and h >= 60, (name, w, h)
+        _assert_real_picture(data, name)
     # the multi-panel figures are not placeholders: they have one row of panels per k / per SVG case
-    _, h6 = _png_size((run_dir / "report" / "fig6_loads.png").read_bytes())
+    _, h6 = _png_size((report / "fig6_loads.png").read_bytes())
     assert h6 > 3 * 1.2 * 60  # three k rows, each taller than a whole placeholder figure (1.2 in at 60 dpi)
+
+
+def test_page_shows_the_models_equations(run_dir: Path) -> None:
+    """The text equations on the page are the model files' (min-AIC: Eq. 14 x 1.03; overfit: Eq. 16)."""
+    page = (run_dir / "report" / "index.html").read_text(encoding="utf-8")
+    art = fake_artifacts()
+    shown = printed_equations(page)
+    assert len(shown) == 2
+    assert_equations_show(shown[0], art["min_aic"])
+    assert_equations_show(shown[1], art["overfit"])
+    # and, typed in: Eq. 14 x 1.03 rounded to 3 digits
+    assert shown[0] == {"dCL": {"h_ddot_b": -0.102, "zK_dot_ug_uinf": 6.40},
+                        "dCM": {"zW_dot_hdot_b": -0.0500, "zK_dot_ug_uinf": 1.69}}
+
+
+def test_page_shows_the_selected_grid_point_of_the_heatmap(run_dir: Path) -> None:
+    """The 'selected grid point' table is the scores' minimum of mean AIC-hat (Delta AIC = 0): in the fake grid
+    (log10 threshold + 1.5)^2 + 0.3 (log10 alpha + 4)^2, + 3 with normalized columns -> threshold 10^-1.5,
+    alpha 10^-4, not normalized."""
+    page = (run_dir / "report" / "index.html").read_text(encoding="utf-8")
+    table = page[page.index("selected grid point"):]
+    cells = re.findall(r"<td>([^<]*)</td>", table[:table.index("</table>")])
+    assert cells == ["no", "0.0316", "0.0316", "0.0316", "0.000100", "0", "4"]
+    scores = fake_artifacts()["scores"]
+    sel = scores[scores["selected"]]
+    assert len(sel) == 1 and sel["delta_aic"].iloc[0] == 0.0
+    assert sel["threshold"].iloc[0] == pytest.approx(10**-1.5) and sel["alpha"].iloc[0] == pytest.approx(1e-4)
 
 
 def test_page_references_only_files_in_the_run_directory(run_dir: Path) -> None:
@@ -158,8 +248,21 @@ def test_missing_artifacts_give_placeholders(tmp_path: Path) -> None:
     page = (tmp_path / "report" / "index.html").read_text()
     assert "No SVG cases in this run." in page and "No run manifest available" in page
     assert "No gust predictions in this run." in page
+    # the models are still there: their equations are shown
+    art = fake_artifacts()
+    shown = printed_equations(page)
+    assert len(shown) == 2
+    assert_equations_show(shown[0], art["min_aic"])
+    # every figure whose data is missing is a placeholder: one small panel-less picture (1.2 in high)
     for name in REPORT_FILES:
-        assert (tmp_path / "report" / name).stat().st_size > 0
+        if not name.endswith(".png"):
+            continue
+        data = (tmp_path / "report" / name).read_bytes()
+        img = _decoded(data)
+        assert img.ndim == 3 and min(img.shape[:2]) > 10, name
+        if name in ("fig5_delta_aic.png", "fig6_loads.png", "fig7_load_rates.png", "fig9_lti_fit.png",
+                    "fig10_lpv_min_aic.png", "fig11_lpv_overfit.png", "fig_frozen_pole_zero.png"):
+            assert _png_size(data)[1] <= round(1.2 * 50) + 1, name
 
 
 def test_render_run_errors(tmp_path: Path) -> None:

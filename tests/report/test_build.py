@@ -75,7 +75,8 @@ def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
 
 
 # printed symbols of the equations (svgpipe.equations' text form) -> term names, typed in
-_SYMBOLS = {"theta'": "theta_dot", "h''/b": "h_ddot_b", "theta''": "theta_ddot", "z_W'(theta)": "zW_dot_theta",
+_SYMBOLS = {"dC_L": "dCL", "dC_M": "dCM", "theta'": "theta_dot", "h''/b": "h_ddot_b", "theta''": "theta_ddot",
+            "z_W'(theta)": "zW_dot_theta",
             "z_W'(h'/b)": "zW_dot_hdot_b", "z_W'(theta')": "zW_dot_theta_dot", "u_g'/u_inf": "ug_dot_uinf",
             "z_K'(u_g/u_inf)": "zK_dot_ug_uinf"}
 _TERM = re.compile(r"([+-]?)\s*(\d+(?:\.\d*)?(?:e[-+]?\d+)?)\s+(" + "|".join(

@@ -3,11 +3,19 @@
 - ``load_model`` on the exported min-AIC model simulates a gust exactly as the pipeline did
   (``predictions.parquet`` of sindy-grid, the ROM from zero initial condition).
 - The full run writes ``report/index.html`` and every figure, referencing only files in the run directory,
-  and ``svgpipe report RUN_DIR`` (render_run) reproduces them byte for byte.
+  and ``svgpipe report RUN_DIR`` (render_run) reproduces them byte for byte. The page shows what the run
+  produced: the exported models' equations, the selected grid point of the Delta-AIC heatmap (the minimum of
+  the scores, marked by the red square at the model's hyperparameters), one decodable figure per image.
 """
 
 from __future__ import annotations
 
+import html
+import io
+import json
+import math
+import re
+import struct
 import textwrap
 from html.parser import HTMLParser
 from pathlib import Path
@@ -18,9 +26,12 @@ import pytest
 
 from svgpipe.api import load_model
 from svgpipe.config import load_config
+from svgpipe.equations import format_number
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner
+from svgpipe.report import plots
 from svgpipe.report.build import REPORT_FILES, render_run
+from svgpipe.report.style import style
 from svgpipe.synth.generate import synthesize
 
 PIPELINE = """\
@@ -95,6 +106,49 @@ class _Refs(HTMLParser):
         self.refs += [v for k, v in attrs if k in ("src", "href") and v and not v.startswith("#")]
 
 
+_SYMBOLS = {"dC_L": "dCL", "dC_M": "dCM", "theta'": "theta_dot", "h''/b": "h_ddot_b", "theta''": "theta_ddot",
+            "z_W'(theta)": "zW_dot_theta",
+            "z_W'(h'/b)": "zW_dot_hdot_b", "z_W'(theta')": "zW_dot_theta_dot", "u_g'/u_inf": "ug_dot_uinf",
+            "z_K'(u_g/u_inf)": "zK_dot_ug_uinf"}
+"""printed symbols of the equations (text form) -> term names, typed in"""
+_TERM = re.compile(r"([+-]?)\s*(\d+(?:\.\d*)?(?:e[-+]?\d+)?)\s+(" + "|".join(
+    re.escape(k) for k in sorted(_SYMBOLS, key=len, reverse=True)) + r")(?=\s|$)")
+
+
+def _printed_models(text: str) -> list[dict[str, dict[str, float]]]:
+    """Every text-form gust model in ``text`` (HTML-escaped or not): [{"dCL": {term: coef}, "dCM": ...}]."""
+    out = []
+    for block in re.findall(r"<pre>(.*?)</pre>", text, re.S) or [text]:
+        rows = dict(re.findall(r"^dC_([LM])' = (.*)$", html.unescape(block), re.M))
+        if set(rows) == {"L", "M"}:
+            out.append({f"dC{k}": {_SYMBOLS[y]: float(sg + n) for sg, n, y in _TERM.findall(v)}
+                        for k, v in rows.items()})
+    return out
+
+
+def _assert_shows(printed: dict[str, dict[str, float]], model: dict) -> None:
+    """The model's non-zero terms, each coefficient to its 3 printed significant digits."""
+    for state, row in zip(("dCL", "dCM"), model["coefficients"], strict=True):
+        expected = {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0}
+        assert set(printed[state]) == set(expected), state
+        for t, c in expected.items():
+            assert abs(printed[state][t] - c) <= 0.5 * 10 ** (math.floor(math.log10(abs(c))) - 2) * (1 + 1e-9)
+
+
+def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
+    """A PNG that decodes to a figure: not a placeholder (1.2 in high, one line of text) nor blank."""
+    import matplotlib.image
+
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", name
+    w, h = struct.unpack(">II", data[16:24])
+    img = matplotlib.image.imread(io.BytesIO(data), format="png")
+    assert img.shape[:2] == (h, w), name
+    rgb = img[..., :3].reshape(-1, 3)
+    n_colours = len(np.unique(np.round(rgb * 255).astype(int), axis=0))
+    ink = np.mean(np.any(rgb < 0.9, axis=1))
+    assert w >= 300 and h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
+
+
 @pytest.mark.slow
 def test_full_run_writes_the_report(project: Path) -> None:
     cfg = load_config(project / "e2e.yaml")
@@ -110,6 +164,37 @@ def test_full_run_writes_the_report(project: Path) -> None:
         assert target.is_relative_to(run.resolve()) and target.is_file(), ref
     for name in ("index.json", "gust_min_aic.txt", "gust_min_aic.tex", "svg_lpv_min_aic.tex"):
         assert (run / "models" / name).stat().st_size > 0
+    page = before["index.html"].decode()
+    # one figure per image, each a real picture
+    pngs = sorted(n for n in REPORT_FILES if n.endswith(".png"))
+    assert len(pngs) == 8 and sorted(re.findall(r'<img src="([^"]+)"', page)) == pngs
+    for name in pngs:
+        _assert_real_picture(before[name], name)
+    # the equations on the page and in the exported .txt are the model files' (min-AIC first, then overfit)
+    models = {k: json.loads((run / "models" / f"gust_{k}.json").read_text()) for k in ("min_aic", "overfit")}
+    shown = _printed_models(page)
+    assert len(shown) == 2
+    _assert_shows(shown[0], models["min_aic"])
+    _assert_shows(shown[1], models["overfit"])
+    assert _printed_models((run / "models" / "gust_min_aic.txt").read_text()) == [shown[0]]
+    # the heatmap's selected cell: the scores' minimum (Delta AIC = 0), the model's hyperparameters, shown in
+    # the page's table and marked by the red square of Fig. 5
+    scores = pd.read_parquet(run / "artifacts" / "sindy-grid" / "scores.parquet")
+    sel = scores[scores["selected"].astype(bool)]
+    assert len(sel) == 1
+    sel = sel.iloc[0]
+    assert sel["delta_aic"] == 0.0 and sel["mean_aic_hat"] == scores["mean_aic_hat"].min()
+    hyper = models["min_aic"]["metadata"]["hyperparameters"]
+    assert (hyper["alpha"], hyper["threshold_CL"], hyper["threshold_CM"]) == pytest.approx(
+        (sel["alpha"], sel["threshold_CL"], sel["threshold_CM"]), rel=1e-12)
+    table = page[page.index("selected grid point"):]
+    cells = re.findall(r"<td>([^<]*)</td>", table[:table.index("</table>")])
+    assert cells[1] == format_number(float(sel["threshold"])) and cells[4] == format_number(float(sel["alpha"]))
+    with style():
+        fig = plots.fig_delta_aic(scores)
+    squares = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_marker() == "s"]
+    assert len(squares) == 1
+    assert (squares[0].get_xdata()[0], squares[0].get_ydata()[0]) == (sel["threshold"], sel["alpha"])
     render_run(run, dpi=60)
     for name in REPORT_FILES:
         assert (report / name).read_bytes() == before[name], name

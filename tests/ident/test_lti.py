@@ -8,11 +8,11 @@ import pytest
 from scipy.signal import cont2discrete
 
 from svgpipe.ident.lti import d2c, era, fit_lti, nrmse, okid_markov, response_mismatch, simulate_lti
-from svgpipe.physics.lpv import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
+from svgpipe.physics.lpv import SVG_SCHEDULES, frozen_statespace, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
 
 def test_era_on_jones_wagner_markov_parameters():
-    """PHYSICS.md: phi(s) = 1 - 0.165 e^{-0.0455 s} - 0.335 e^{-0.3 s} is exactly 2nd order: impulse response
+    """docs/PHYSICS.md: phi(s) = 1 - 0.165 e^{-0.0455 s} - 0.335 e^{-0.3 s} is exactly 2nd order: impulse response
     0.5 delta(s) + 0.0075075 e^{-0.0455 s} + 0.1005 e^{-0.3 s}. Markov parameters Y_0 = 0.5, Y_k = h g(k h)."""
     h = 0.1  # in units of s (reduced time)
     k = np.arange(0, 401)
@@ -110,7 +110,13 @@ def test_lti_diagnosis_of_the_lpv_truth():
         cases.append((tt, u, y))
     fit = fit_lti(cases, 2, n_observer=10, n_markov=150)
     worst = max(m.nrmse.max() for m in fit.mismatch)
+    mean = np.mean([m.nrmse for m in fit.mismatch])
     assert worst > 0.05  # clearly not an LTI system
+    # ... but a fit: on average at least as good as the truth's own LTI part (frozen at p = 0), a feasible LTI
+    # model of the same order; a fitter returning zeros (NRMSE 1) or -y (NRMSE 2) fails here
+    A0, B0, C0, D0 = frozen_statespace(model, 0.0)
+    frozen = np.mean([nrmse(y, simulate_lti(A0, B0, C0, D0, tt, u)) for tt, u, y in cases])
+    assert mean < frozen, (mean, frozen)
     assert np.all(np.linalg.eigvals(fit.A).real < 0)
     for m in fit.mismatch:
         assert np.all(np.isfinite(m.lag_s)) and np.all(m.amplitude_ratio > 0)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from svgpipe.ident.lti import nrmse, simulate_lti
 from svgpipe.ident.static_nl import (
     basis_functions,
     candidate_starts,
@@ -18,6 +19,7 @@ from svgpipe.ident.static_nl import (
 from svgpipe.physics.lpv import (
     SVG_SCHEDULES,
     LpvModel,
+    frozen_statespace,
     paper_like_svg_truth,
     simulate_lpv,
     svg_angle,
@@ -79,9 +81,16 @@ def test_static_nonlinearities_do_not_explain_the_lpv_truth(svg_inputs):
     fits = static_nonlinearity_checks(cases, 2, degree=3)
     rows = summary_table(fits)
     assert [r["model"] for r in rows] == ["LTI", "Hammerstein-poly3", "Hammerstein-trig3", "Wiener-poly3"]
-    assert rows[0]["mean_nrmse"] > 0.03
+    # the output-error LTI fit: not exact (an LPV system), but at least as good as the truth's own LTI part
+    # (frozen at p = 0), a feasible candidate of the same order
+    A0, B0, C0, D0 = frozen_statespace(paper_like_svg_truth(), 0.0)
+    frozen = np.mean([nrmse(y, simulate_lti(A0, B0, C0, D0, t, u)) for t, u, y in cases])
+    assert 0.03 < rows[0]["mean_nrmse"] < frozen, (rows[0], frozen)
     for r in rows[1:]:
-        assert r["improvement_vs_lti"] < 0.3, rows
-        assert r["mean_nrmse"] > 0.02
+        # each class contains the LTI model (poly: linear coefficient 1; Wiener: identity output; trig: sin u ~ u
+        # to a few % on |u| <= pi/2), so a working fit is not worse than the LTI fit by more than 5 %; it does
+        # not explain the LPV dynamics either
+        assert -0.05 < r["improvement_vs_lti"] < 0.3, rows
+        assert 0.02 < r["mean_nrmse"] < 1.05 * rows[0]["mean_nrmse"], rows
     for f in fits:
         assert np.all(f.poles.real < 0)

@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.svgpipe-installed
 
-.PHONY: install demo test bench lint clean
+.PHONY: install demo test bench lint clean mutants
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +27,10 @@ bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results
 
 lint: $(STAMP)
 	$(BIN)/ruff check .
+
+mutants: $(STAMP)  ## mutation testing (mutmut) of physics/, ident/, stages/, each module vs its own tests; not in CI
+	$(BIN)/python -m pip install --quiet -e ".[dev]"
+	$(BIN)/python tools/mutants.py $(MUTANTS)
 
 clean:
 	rm -rf runs/ .pytest_cache .ruff_cache

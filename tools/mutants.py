@@ -1,0 +1,206 @@
+"""Mutation testing of svgpipe's domain packages: each module against its OWN test files only (mutmut 2.5).
+
+    make mutants                                   # physics, ident, stages; the score per module at the end
+    .venv/bin/python tools/mutants.py physics      # one package
+    .venv/bin/python tools/mutants.py physics/indicial.py ident/aic.py --max-minutes 10
+    .venv/bin/python tools/mutants.py --list       # the modules and the test files each one is run against
+    .venv/bin/python tools/mutants.py --report     # the last figures again, from the saved caches
+
+Not part of CI (too slow: one pytest run per mutant). A mutant counts as killed when its test files fail
+(any non-zero pytest exit code, collection errors included; mutmut 2 alone counts only exit code 1), as
+survived when they pass. Results (mutmut's cache per module, the survivors' diffs) are kept under
+``runs/mutants/``; docs/MUTANTS.md lists the survivors judged equivalent, with the reason.
+
+mutmut mutates the source file IN PLACE while it runs; this script keeps a copy of the original and writes it
+back when the module is done, interrupted or over its time limit. Run it in a clean work tree.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = ROOT / "runs" / "mutants"
+PACKAGES = ("physics", "ident", "stages")
+PYTEST_ARGS = ("-x", "-q", "-p", "no:xdist", "-p", "no:cacheprovider", "-m", "not slow", "--no-header")
+
+# module -> test files, where the name alone does not say it (first the fast, sensitive ones: pytest -x stops
+# at the first failure, so a killed mutant costs one failing test)
+EXTRA_TESTS: dict[str, tuple[str, ...]] = {
+    "physics/indicial.py": ("tests/physics/test_literature.py", "tests/physics/test_indicial.py"),
+    "physics/reference.py": ("tests/physics/test_reference.py", "tests/physics/test_literature.py"),
+    "physics/potential_flow.py": ("tests/physics/test_literature.py", "tests/physics/test_potential_flow.py"),
+    "physics/structure.py": ("tests/physics/test_structure.py", "tests/physics/test_rom_textbook.py"),
+    "physics/rom_types.py": ("tests/physics/test_rom_textbook.py", "tests/physics/test_rom.py"),
+    "physics/rom_equations.py": ("tests/physics/test_rom_textbook.py", "tests/physics/test_rom.py"),
+    "physics/rom.py": ("tests/physics/test_rom_textbook.py", "tests/physics/test_rom.py"),
+}
+STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")
+
+
+def modules(package: str) -> list[str]:
+    """The modules of svgpipe/<package> (paths relative to svgpipe/), smallest first, without __init__."""
+    files = [p for p in (ROOT / "svgpipe" / package).rglob("*.py") if p.name != "__init__.py"]
+    return [str(p.relative_to(ROOT / "svgpipe")) for p in sorted(files, key=lambda p: (p.stat().st_size, p.name))]
+
+
+def tests_for(module: str) -> list[str]:
+    """The test files a module is checked against: EXTRA_TESTS, else tests/<package>/test_<name>.py."""
+    if module in EXTRA_TESTS:
+        return [t for t in EXTRA_TESTS[module] if (ROOT / t).is_file()]
+    package, name = Path(module).parent, Path(module).stem
+    candidate = ROOT / "tests" / package / f"test_{name}.py"
+    return [str(candidate.relative_to(ROOT))] if candidate.is_file() else []
+
+
+def run_pytest(tests: list[str]) -> int:
+    """The mutmut runner: 0 when the tests pass, 1 for ANY failure (collection errors and crashes too)."""
+    rc = subprocess.call([sys.executable, "-m", "pytest", *PYTEST_ARGS, *tests], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return 0 if rc == 0 else 1
+
+
+def cache_path(module: str) -> Path:
+    return OUT / (module.replace("/", ".").removesuffix(".py") + ".mutmut-cache")
+
+
+def counts(cache: Path) -> dict[str, int]:
+    """Mutants per status in a mutmut 2 cache (sqlite)."""
+    out = dict.fromkeys(STATUSES, 0)
+    if cache.is_file():
+        with sqlite3.connect(cache) as db:
+            for status, n in db.execute("select status, count(*) from Mutant group by status"):
+                out[status] = n
+    return out
+
+
+def score(c: dict[str, int]) -> float | None:
+    """(killed + timeout) / tested, in %; None when nothing was tested."""
+    tested = c["ok_killed"] + c["bad_timeout"] + c["ok_suspicious"] + c["bad_survived"]
+    return None if tested == 0 else 100.0 * (c["ok_killed"] + c["bad_timeout"]) / tested
+
+
+def survivors(cache: Path) -> list[int]:
+    with sqlite3.connect(cache) as db:
+        return [i for (i,) in db.execute("select id from Mutant where status = 'bad_survived' order by id")]
+
+
+def mutate(module: str, max_minutes: float) -> dict[str, int]:
+    """Run mutmut on one module (its cache restored from runs/mutants/, saved back there)."""
+    source = ROOT / "svgpipe" / module
+    tests = tests_for(module)
+    cache = cache_path(module)
+    work_cache = ROOT / ".mutmut-cache"
+    if not tests:
+        print(f"{module}: no test files, skipped", flush=True)
+        return dict.fromkeys(STATUSES, 0)
+    original = source.read_bytes()
+    if cache.is_file():
+        shutil.copy2(cache, work_cache)
+    elif work_cache.exists():
+        work_cache.unlink()
+    runner = " ".join([sys.executable, str(Path(__file__).resolve()), "--pytest", *tests])
+    cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--paths-to-mutate", f"svgpipe/{module}",
+           "--tests-dir", str(Path(tests[0]).parent), "--runner", runner, "--simple-output", "--no-progress"]
+    print(f"{module}: mutmut against {' '.join(tests)} (limit {max_minutes:g} min)", flush=True)
+    t0 = time.monotonic()
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        proc.wait(timeout=60 * max_minutes)
+    except subprocess.TimeoutExpired:
+        print(f"{module}: time limit reached, stopping (the untested mutants stay untested)", flush=True)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGTERM)
+            try:
+                proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, signal.SIGKILL)
+                proc.wait()
+        if source.read_bytes() != original:
+            source.write_bytes(original)
+            print(f"{module}: restored the original source", flush=True)
+        OUT.mkdir(parents=True, exist_ok=True)
+        if work_cache.is_file():
+            shutil.move(work_cache, cache)
+    c = counts(cache)
+    _write_survivors(module, cache)
+    print(f"{module}: {_line(c)} ({time.monotonic() - t0:.0f} s)", flush=True)
+    return c
+
+
+def _write_survivors(module: str, cache: Path) -> None:
+    """runs/mutants/<module>.survivors.txt: the diff of every surviving mutant."""
+    if not cache.is_file():
+        return
+    ids = survivors(cache)
+    text = []
+    work_cache = ROOT / ".mutmut-cache"
+    shutil.copy2(cache, work_cache)
+    try:
+        for i in ids:
+            show = subprocess.run([str(Path(sys.executable).with_name("mutmut")), "show", str(i)], cwd=ROOT,
+                                  capture_output=True, text=True)
+            text.append(f"# mutant {i}\n{show.stdout.strip()}\n")
+    finally:
+        work_cache.unlink()
+    cache.with_suffix(".survivors.txt").write_text("\n".join(text))
+
+
+def _line(c: dict[str, int]) -> str:
+    s = score(c)
+    return (f"killed {c['ok_killed']}, timeout {c['bad_timeout']}, survived {c['bad_survived']}, suspicious "
+            f"{c['ok_suspicious']}, untested {c['untested']}, score {'-' if s is None else f'{s:.1f} %'}")
+
+
+def report(mods: list[str]) -> None:
+    """The score per module and per package, from the saved caches."""
+    total: dict[str, dict[str, int]] = {}
+    print(f"\n{'module':34s} {'killed':>6s} {'timeout':>7s} {'survived':>8s} {'untested':>8s} {'score':>7s}")
+    for m in mods:
+        c = counts(cache_path(m))
+        s = score(c)
+        print(f"{m:34s} {c['ok_killed']:6d} {c['bad_timeout']:7d} {c['bad_survived']:8d} {c['untested']:8d} "
+              f"{'-' if s is None else f'{s:6.1f}%':>7s}")
+        pkg = total.setdefault(m.split("/")[0], dict.fromkeys(STATUSES, 0))
+        for k in STATUSES:
+            pkg[k] += c[k]
+    for pkg, c in total.items():
+        print(f"{pkg + '/ (all modules)':34s} {_line(c)}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("targets", nargs="*", help="packages (physics, ident, stages) or modules (physics/rom.py)")
+    ap.add_argument("--max-minutes", type=float, default=30.0, help="time limit per module (default 30)")
+    ap.add_argument("--list", action="store_true", help="list the modules and their test files, run nothing")
+    ap.add_argument("--report", action="store_true", help="print the saved figures, run nothing")
+    ap.add_argument("--pytest", nargs="+", metavar="TEST", help=argparse.SUPPRESS)  # mutmut's runner
+    args = ap.parse_args(argv)
+    if args.pytest:
+        return run_pytest(args.pytest)
+    mods: list[str] = []
+    for target in args.targets or PACKAGES:
+        mods += modules(target) if target in PACKAGES else [target.removeprefix("svgpipe/")]
+    if args.list:
+        for m in mods:
+            print(f"{m:34s} {' '.join(tests_for(m)) or '(no test files)'}")
+        return 0
+    if not args.report:
+        for m in mods:
+            mutate(m, args.max_minutes)
+    report(mods)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

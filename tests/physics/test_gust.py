@@ -5,6 +5,7 @@ from svgpipe.physics.gust import gust_1cos, gust_H_from_k, gust_k_from_H
 from svgpipe.physics.reference import Reference
 
 REF = Reference()
+# A_g = 7.62 m/s (EASA CS 25.345 approach gust) and Table 4 of the paper: docs/PHYSICS.md section 4
 
 
 def test_table4_half_lengths():

@@ -1,4 +1,4 @@
-"""Indicial functions and filters against closed forms, PHYSICS.md values and scipy.signal.lsim."""
+"""Indicial functions and filters against closed forms, docs/PHYSICS.md values and scipy.signal.lsim."""
 
 import numpy as np
 import pytest
@@ -26,7 +26,7 @@ def closed_form(fn: IndicialFunction, s):
 
 
 def test_approximations_against_exact_values_of_physics_md():
-    """PHYSICS.md lists the EXACT Wagner / Kuessner values (checked to 1e-4 against our Fourier inversion in
+    """docs/PHYSICS.md lists the EXACT Wagner / Kuessner values (checked to 1e-4 against our Fourier inversion in
     test_potential_flow.py); the exponential fits deviate from them by their known fit errors."""
     s = np.array([1.0, 2.0, 5.0, 10.0, 20.0])
     phi_exact = np.array([0.6006, 0.6693, 0.7882, 0.8750, 0.9367])
@@ -107,7 +107,7 @@ def test_statespace_step_response():
 
 
 def test_theodorsen_exact_values():
-    # PHYSICS.md, 5 decimals
+    # docs/PHYSICS.md, 5 decimals
     for k, c in [(0.1, 0.83192 - 0.17230j), (0.5, 0.59794 - 0.15071j), (1.0, 0.53943 - 0.10027j)]:
         v = theodorsen(k)
         assert abs(v.real - c.real) < 5e-6 and abs(v.imag - c.imag) < 5e-6
@@ -121,7 +121,7 @@ def test_jones_closed_form_and_accuracy():
     p = 1j * k
     rational = (0.5 * p**2 + 0.2807575 * p + 0.01365) / (p**2 + 0.3455 * p + 0.01365)
     np.testing.assert_allclose(jones_C(k), rational, rtol=1e-13)
-    # PHYSICS.md prints 0.28076 (rounded): that form agrees to its digits
+    # docs/PHYSICS.md prints 0.28076 (rounded): that form agrees to its digits
     printed = (0.5 * p**2 + 0.28076 * p + 0.01365) / (p**2 + 0.3455 * p + 0.01365)
     assert np.max(np.abs(jones_C(k) - printed)) < 1e-5
     # Jones vs exact Theodorsen: max |difference| 0.0145 (at k ~ 0.41) on (0, 5]

@@ -3,11 +3,10 @@
 Every expected value here is written out from its source, never built from svgpipe's own constants, so
 that a changed constant in svgpipe/physics (e.g. the Sears-Sparks rate 1.0 -> 1.1) fails a test:
 
-* R.T. Jones (1938, NACA Report 681; 1940, NACA Report 681/TR 667): Wagner's function
-  phi(s) ~ 1 - 0.165 e^{-0.0455 s} - 0.335 e^{-0.3 s};
-* Sears & Sparks (1941, J. Aero. Sci. 8): Kuessner's function psi(s) ~ 1 - 0.5 e^{-0.13 s} - 0.5 e^{-s};
+* R.T. Jones (1938, NACA Report 667): Wagner's function phi(s) ~ 1 - 0.165 e^{-0.0455 s} - 0.335 e^{-0.3 s};
+* Sears & Sparks (1941, J. Aeronautical Sciences): Kuessner's function psi(s) ~ 1 - 0.5 e^{-0.13 s} - 0.5 e^{-s};
 * Theodorsen (1935, NACA Report 496): C(k) = H1(2)(k) / (H1(2)(k) + i H0(2)(k)), and its real form in Bessel
-  functions F + i G (Bisplinghoff, Ashley & Halfman 1955, Eq. 5-311);
+  functions F + i G (Bisplinghoff, Ashley & Halfman 1955, ch. 5);
 * Lee, Price & Wong (1999, Prog. Aerospace Sci. 35): linear flutter speed U*_L = 6.2851 of their section;
 * docs/PHYSICS.md for the 3-term Kuessner fit and the rigid-airfoil 1-cos gust peaks.
 """
@@ -112,7 +111,7 @@ def test_statespace_poles_are_the_literature_rates(fn, rates) -> None:
 
 
 def test_era_on_the_jones_wagner_function_returns_its_poles() -> None:
-    """docs/PHYSICS.md: Jones' function is exactly second order. ERA (zero-order hold) on the step-response
+    """docs/PHYSICS.md section 3: Jones' function is exactly second order. ERA (zero-order hold) on the step-response
     increments of svgpipe's WAGNER_JONES must give the poles -0.0455, -0.3 (per unit s) and D = 0.5."""
     h = 0.1
     step = WAGNER_JONES(np.arange(401) * h)
@@ -123,7 +122,7 @@ def test_era_on_the_jones_wagner_function_returns_its_poles() -> None:
 
 
 def theodorsen_bessel(k: np.ndarray) -> np.ndarray:
-    """C(k) = F + i G in Bessel functions of the first and second kind (Bisplinghoff et al. Eq. 5-311)."""
+    """C(k) = F + i G in Bessel functions of the first and second kind (Bisplinghoff et al. 1955, ch. 5)."""
     J0, J1, Y0, Y1 = sp.j0(k), sp.j1(k), sp.y0(k), sp.y1(k)
     den = (J1 + Y0) ** 2 + (Y1 - J0) ** 2
     return (J1 * (J1 + Y0) + Y1 * (Y1 - J0)) / den - 1j * (Y1 * Y0 + J1 * J0) / den

@@ -16,7 +16,7 @@ from svgpipe.physics.potential_flow import (
 from svgpipe.physics.reference import Reference
 
 H_OVER_B = [2, np.pi, 5, 10, 8 * np.pi, 50, 100]
-EXACT_PEAK_RATIO = [0.462, 0.546, 0.634, 0.757, 0.881, 0.937, 0.968]  # PHYSICS.md, exact Kuessner
+EXACT_PEAK_RATIO = [0.462, 0.546, 0.634, 0.757, 0.881, 0.937, 0.968]  # docs/PHYSICS.md, exact Kuessner
 
 
 def test_lee_price_wong_flutter_speed():
@@ -57,7 +57,7 @@ def test_exact_wagner_kuessner_match_physics_md():
 
 
 def test_rigid_1cos_peak_ratios_exact_kuessner():
-    """Confirms the gust definition: exact Kuessner (tabulated, spline in sqrt(s)) reproduces PHYSICS.md."""
+    """Confirms the gust definition: exact Kuessner (tabulated, spline in sqrt(s)) reproduces docs/PHYSICS.md."""
     r = np.linspace(0, np.sqrt(230), 100)
     psi = CubicSpline(r, kuessner_exact(r**2))
     ds = 0.01

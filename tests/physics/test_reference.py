@@ -7,7 +7,7 @@ from svgpipe.physics.reference import Reference, physical_time, reduced_time
 def test_paper_reference_values():
     ref = Reference()
     assert ref.b == pytest.approx(1.77)
-    assert ref.q == pytest.approx(3001.25)  # PHYSICS.md
+    assert ref.q == pytest.approx(3001.25)  # docs/PHYSICS.md
     assert ref.S == pytest.approx(2.50632)
     assert ref.time_scale == pytest.approx(70.0 / 1.77)
 

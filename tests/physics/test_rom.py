@@ -22,6 +22,7 @@ TABLE4_K = [0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0]
 
 
 def gust_case(k: float, sign: int, dt: float = 1e-3, tail: float = 1.0, t0: float = 0.0) -> CaseForcing:
+    """A 1-cos gust of the paper's amplitude A_g = 7.62 m/s (docs/PHYSICS.md section 4), reduced frequency k."""
     H = gust_H_from_k(k, REF)
     n = int(round((t0 + 2 * H / REF.u_inf + tail) / dt)) + 1
     t = np.arange(n) * dt

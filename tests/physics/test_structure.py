@@ -6,6 +6,7 @@ import pytest
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.structure import PAPER_STRUCTURE, Structure, structural_accelerations, system_matrix
 
+# the paper's Table 3 eigenvalues of Eq. 3, 1/s (docs/PHYSICS.md section 2)
 TABLE3 = np.array([-0.619 - 31.3j, -0.619 + 31.3j, -2.95 - 134j, -2.95 + 134j])
 
 

@@ -47,15 +47,16 @@ from scipy.integrate import solve_ivp
 # ------------------------------------------------------------------------------------ literature constants
 WAGNER_JONES: tuple[tuple[float, float], ...] = ((0.165, 0.0455), (0.335, 0.3))
 """(A_i, beta_i) of R.T. Jones' Wagner approximation, phi(s) = 1 - 0.165 e^{-0.0455 s} - 0.335 e^{-0.3 s}
-(Jones 1938, NACA Report 681; Bisplinghoff, Ashley & Halfman 1955, Sec. 5-6)."""
+(Jones 1938, NACA Report 667; Bisplinghoff, Ashley & Halfman 1955, ch. 5)."""
 
 KUESSNER_SEARS_SPARKS: tuple[tuple[float, float], ...] = ((0.5, 0.13), (0.5, 1.0))
 """(A_i, beta_i) of the Sears-Sparks Kuessner approximation, psi(s) = 1 - 0.5 e^{-0.13 s} - 0.5 e^{-s}
-(Sears & Sparks 1941; Bisplinghoff, Ashley & Halfman 1955, Sec. 5-7); s = 0 when the gust front reaches the
+(Sears & Sparks 1941; Bisplinghoff, Ashley & Halfman 1955, ch. 5); s = 0 when the gust front reaches the
 leading edge."""
 
 GUST_AMPLITUDE = 7.62
-"""A_g in m/s, the EASA CS 25.341 design gust at approach quoted by the paper (Sec. II.C)."""
+"""A_g in m/s: the 1-cos gust of EASA CS 25.341(a) with the 7.62 m/s (25 ft/s) of CS 25.345(a) for high-lift
+devices extended (approach), quoted by the paper (Sec. II.C)."""
 
 PAPER_EQ14: dict[str, dict[str, float]] = {
     "dCL": {"h_ddot_b": -0.0992, "zK_dot_ug_uinf": 6.21},

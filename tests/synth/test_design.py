@@ -17,7 +17,7 @@ def test_gust_cases_are_table4_with_both_signs() -> None:
     d = paper_design()
     assert sorted((c.k, c.sign) for c in d.gust) == sorted((k, s) for k in PAPER_K for s in (1, -1))
     for case in d.gust:
-        assert case.amplitude == 7.62
+        assert case.amplitude == 7.62  # A_g, EASA CS 25.345 approach gust (docs/PHYSICS.md section 4)
         assert case.gust_t0 > 0
         H_printed = TABLE4_H[PAPER_K.index(case.k)]
         assert case.H(B) == pytest.approx(H_printed, rel=5e-3)  # Table 4 rounds H

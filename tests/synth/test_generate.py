@@ -57,7 +57,7 @@ def test_layout_and_case_table(clean: Path) -> None:
         if r["kind"] == "gust":
             k = float(r["k"])
             assert float(r["gust_H"]) == pytest.approx(np.pi * REF.b / k, rel=1e-15)
-            assert abs(float(r["gust_amplitude"])) == 7.62 and float(r["gust_t0"]) > 0
+            assert abs(float(r["gust_amplitude"])) == 7.62 and float(r["gust_t0"]) > 0  # A_g: docs/PHYSICS.md
         else:
             assert float(r["gust_amplitude"]) == 0.0
     assert {int(r["first_step"]) for r in rows} >= {1, 20241}

@@ -14,7 +14,7 @@ from svgpipe.synth.potential import PotentialFlowModel, potential_rom
 
 REF = Reference()
 
-# PHYSICS.md [computed]: rigid airfoil, 1-cos gust, EXACT Kuessner: peak C_L / (2 pi w0 / u_inf)
+# docs/PHYSICS.md [computed]: rigid airfoil, 1-cos gust, EXACT Kuessner: peak C_L / (2 pi w0 / u_inf)
 PEAK_RATIOS = {2.0: 0.462, np.pi: 0.546, 5.0: 0.634, 10.0: 0.757, 8 * np.pi: 0.881, 50.0: 0.937, 100.0: 0.968}
 
 

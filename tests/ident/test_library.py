@@ -20,7 +20,7 @@ from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term, term_name
 REF = Reference()  # c = 3.54 m, u_inf = 70 m/s
 B = 1.77
 U = 70.0
-# Jones' Wagner and Sears-Sparks' Kuessner functions, typed in from PHYSICS.md (not from the code)
+# Jones' Wagner and Sears-Sparks' Kuessner functions, typed in from docs/PHYSICS.md (not from the code)
 WAGNER = (0.5, (0.165, 0.335), (0.0455, 0.3))
 KUESSNER = (0.0, (0.5, 0.5), (0.13, 1.0))
 

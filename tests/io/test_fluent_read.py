@@ -1,4 +1,4 @@
-"""Readers against every variant of FLUENT_FORMATS.md (corpus files, exact values) and the broken ones."""
+"""Readers against every variant of docs/FLUENT_FORMATS.md (corpus files, exact values) and the broken ones."""
 
 from __future__ import annotations
 

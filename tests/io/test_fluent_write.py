@@ -1,4 +1,4 @@
-"""Writers: exact bytes against the formats of FLUENT_FORMATS.md, and read back by the readers."""
+"""Writers: exact bytes against the formats of docs/FLUENT_FORMATS.md, and read back by the readers."""
 
 from __future__ import annotations
 

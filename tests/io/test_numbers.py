@@ -1,4 +1,4 @@
-"""Numeric tokens, including every non-finite spelling of FLUENT_FORMATS.md section 6."""
+"""Numeric tokens, including every non-finite spelling of docs/FLUENT_FORMATS.md section 6."""
 
 from __future__ import annotations
 

@@ -32,3 +32,18 @@ def test_1cos_shape():
     assert np.degrees(np.arctan(ug.max() / REF.u_inf)) == pytest.approx(6.21, abs=5e-3)
     ug_m, _ = gust_1cos(t, amplitude=-7.62, H=H, t0=t0, ref=REF)
     np.testing.assert_array_equal(ug_m, -ug)
+
+
+def test_validation_boundaries_and_messages():
+    """k and H must be > 0: zero is rejected with a message naming the quantity, any positive value (also
+    below 1) is accepted."""
+    with pytest.raises(ValueError, match=r"^reduced frequency k must be > 0, got 0\.0$"):
+        gust_H_from_k(0.0, REF)
+    with pytest.raises(ValueError, match=r"^gust half length H must be > 0, got 0\.0$"):
+        gust_k_from_H(0.0, REF)
+    with pytest.raises(ValueError, match=r"^gust half length H must be > 0, got 0\.0$"):
+        gust_1cos(np.zeros(3), amplitude=7.62, H=0.0, t0=0.0, ref=REF)
+    assert gust_k_from_H(0.5, REF) == pytest.approx(np.pi * 1.77 / 0.5)
+    assert gust_H_from_k(0.5, REF) == pytest.approx(np.pi * 1.77 / 0.5)
+    ug, _ = gust_1cos(np.array([0.5 / 70.0 / 2]), amplitude=2.0, H=0.5, t0=0.0, ref=REF)  # a short gust, s_g = H/2
+    assert ug[0] == pytest.approx(1.0)

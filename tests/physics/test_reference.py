@@ -24,3 +24,19 @@ def test_rejects_nonpositive():
         Reference(chord=0.0)
     with pytest.raises(ValueError, match="u_inf"):
         Reference(u_inf=float("nan"))
+
+
+def test_reference_is_immutable_and_hashable():
+    """A frozen dataclass: shared by every model and cached computation, it must not be changed in place."""
+    import dataclasses
+
+    ref = Reference()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        ref.chord = 1.0  # type: ignore[misc]
+    assert hash(ref) == hash(Reference()) and ref == Reference(3.54, 0.708, 70.0, 1.225)
+
+
+@pytest.mark.parametrize("name", ["chord", "span", "u_inf", "rho"])
+def test_error_message_names_the_field(name):
+    with pytest.raises(ValueError, match=rf"^Reference\.{name} must be a positive finite number, got -1\.0$"):
+        Reference(**{name: -1.0})

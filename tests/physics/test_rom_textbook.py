@@ -173,25 +173,25 @@ def test_linear_interpolation_of_the_gust_is_second_order() -> None:
 CASES = [(0.05, 1), (0.4, -1), (0.4, 1), (1.0, 1), (2.0, -1), (2.0, 1)]
 
 
+@pytest.mark.parametrize(("k", "sign"), CASES, ids=[f"k{k:g}{'+' if s > 0 else '-'}" for k, s in CASES])
 @pytest.mark.parametrize("mode", ["free", "prescribed", "clamped"])
 @pytest.mark.parametrize("model", [EQ14, EQ16], ids=["eq14", "eq16"])
-def test_coupled_rom_equals_textbook_rom(model: tb.TermModel, mode: str) -> None:
+def test_coupled_rom_equals_textbook_rom(model: tb.TermModel, mode: str, k: float, sign: int) -> None:
     """Paper Eq. 14 and Eq. 16, k from 0.05 to 2, both gust signs, input option (b): loads (and in free mode
     the motion and accelerations) agree to NONLINEAR_TOL (free) / LINEAR_TOL (prescribed, clamped) of the peak."""
     tol = NONLINEAR_TOL if mode == "free" else LINEAR_TOL
     names = ("dCL", "dCM", "h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot") if mode == "free" \
         else ("dCL", "dCM")
-    for k, sign in CASES:
-        fast, slow, t = both(model, k, sign, mode, tail=0.3 if k > 0.1 else 0.1)
-        assert not fast.diverged.any()
-        for name in names:
-            got = getattr(fast, name)[0, 0]
-            assert np.max(np.abs(getattr(slow, name))) > 0, name
-            assert rel(got, getattr(slow, name)) < tol, (k, sign, name, rel(got, getattr(slow, name)))
-        # the response has the sign of the gust early on (the gust dominates the first load peak)
-        if mode != "prescribed":
-            i = int(np.argmax(np.abs(slow.dCL) > 0.5 * np.max(np.abs(slow.dCL))))
-            assert np.sign(slow.dCL[i]) == sign
+    fast, slow, t = both(model, k, sign, mode, tail=0.3 if k > 0.1 else 0.1)
+    assert not fast.diverged.any()
+    for name in names:
+        got = getattr(fast, name)[0, 0]
+        assert np.max(np.abs(getattr(slow, name))) > 0, name
+        assert rel(got, getattr(slow, name)) < tol, (name, rel(got, getattr(slow, name)))
+    # the response has the sign of the gust early on (the gust dominates the first load peak)
+    if mode != "prescribed":
+        i = int(np.argmax(np.abs(slow.dCL) > 0.5 * np.max(np.abs(slow.dCL))))
+        assert np.sign(slow.dCL[i]) == sign
 
 
 def test_coupled_rom_linear_structure_is_exact() -> None:

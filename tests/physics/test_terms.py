@@ -44,3 +44,47 @@ def test_evaluate_terms():
     np.testing.assert_allclose(out[..., 3], sig["zK_dot_ug_uinf"])
     with pytest.raises(ValueError, match="missing"):
         evaluate_terms(["dCL"], {"dCM": np.zeros(3)})
+
+
+def test_signal_names_are_the_eq13_inputs_in_order():
+    """docs/PHYSICS.md section 6: the states of Eq. 12 and the inputs of Eq. 13, in the paper's order."""
+    assert STATES == ("dCL", "dCM")
+    assert BASE_INPUTS == ("theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b",
+                           "zW_dot_theta_dot", "ug_dot_uinf", "zK_dot_ug_uinf")
+    assert SIGNALS == STATES + BASE_INPUTS
+
+
+@pytest.mark.parametrize(("name", "linear", "degree"), [("dCL", True, 1), ("zK_dot_ug_uinf", True, 1),
+                                                        ("dCL^2", False, 2), ("dCL*theta_dot", False, 2),
+                                                        ("h_ddot_b^3*dCM", False, 4), ("1", False, 0)])
+def test_is_linear_and_degree(name, linear, degree):
+    term = parse_term(name)
+    assert term.is_linear is linear
+    assert term.degree == degree
+
+
+def test_term_is_immutable():
+    import dataclasses
+
+    term = parse_term("dCL")
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        term.factors = ()  # type: ignore[misc]
+    assert {term: 1}[parse_term("dCL^1")] == 1  # hashable, equal terms are one key
+
+
+@pytest.mark.parametrize(("bad", "message"), [
+    (3, r"^term name must be a string, got int$"),
+    ("  ", r"^empty term name$"),
+    ("dCL**2", r"^cannot parse factor '' in term 'dCL\*\*2' \(expected NAME or NAME\^POWER joined by '\*'\)$"),
+    ("foo", r"^unknown signal 'foo' in term 'foo'; known: dCL, dCM, theta_dot, h_ddot_b, theta_ddot, "
+            r"zW_dot_theta, zW_dot_hdot_b, zW_dot_theta_dot, ug_dot_uinf, zK_dot_ug_uinf$"),
+    ("dCL^0", r"^power must be a positive integer in term 'dCL\^0'$"),
+])
+def test_error_messages_in_full(bad, message):
+    with pytest.raises(ValueError, match=message):
+        parse_term(bad)
+
+
+def test_missing_signals_are_named_in_full():
+    with pytest.raises(ValueError, match=r"^signals missing for the terms: dCL, theta_dot$"):
+        evaluate_terms(["theta_dot*dCL", "dCM"], {"dCM": np.zeros(3)})

@@ -129,6 +129,9 @@ def mutate(module: str, max_minutes: float) -> dict[str, int]:
         if source.read_bytes() != original:
             source.write_bytes(original)
             print(f"{module}: restored the original source", flush=True)
+        backup = source.with_name(source.name + ".bak")  # mutmut's own copy
+        if backup.is_file() and backup.read_bytes() == original:
+            backup.unlink()
         OUT.mkdir(parents=True, exist_ok=True)
         if work_cache.is_file():
             shutil.move(work_cache, cache)
@@ -178,7 +181,14 @@ def report(mods: list[str]) -> None:
         print(f"{pkg + '/ (all modules)':34s} {_line(c)}")
 
 
+def _stop(signum: int, _frame: object) -> None:
+    """SIGTERM/SIGHUP: unwind like Ctrl-C, so that the module being mutated is restored."""
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def main(argv: list[str] | None = None) -> int:
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGHUP, _stop)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("targets", nargs="*", help="packages (physics, ident, stages) or modules (physics/rom.py)")
     ap.add_argument("--max-minutes", type=float, default=30.0, help="time limit per module (default 30)")

@@ -9,7 +9,9 @@ from svgpipe.physics.indicial import (
     KUESSNER_SEARS_SPARKS,
     WAGNER_JONES,
     IndicialFunction,
+    foh_coefficients,
     indicial_filter,
+    indicial_from_lists,
     jones_C,
     kuessner_filter,
     theodorsen,
@@ -137,3 +139,90 @@ def test_invalid_indicial_function():
         IndicialFunction("bad", (0.5,), (-0.1,))
     with pytest.raises(ValueError, match="strictly increasing"):
         indicial_filter(WAGNER_JONES, [0.0, 0.0, 1.0], [1.0, 1.0, 1.0], REF)
+
+
+def _series(x: float, shift: int) -> float:
+    """sum_{n >= 0} (-x)^n / (n + shift)!: (1 - e^-x)/x for shift 1, (x - 1 + e^-x)/x^2 for shift 2."""
+    import math
+
+    return math.fsum((-x) ** n / math.factorial(n + shift) for n in range(40))
+
+
+@pytest.mark.parametrize("x", [1e-12, 1e-9, 5e-7, 1e-5, 5e-4, 9.9e-4, 1.1e-3, 0.1, 0.9])
+def test_foh_coefficients_against_their_series(x):
+    """The first-order-hold step of w' = -a w + v: e = exp(-x), g1 = h phi2(x), g0 = h phi1(x) - g1 with
+    phi1 = (1 - e^-x)/x, phi2 = (x - 1 + e^-x)/x^2, x = a h; both branches (series below 1e-3, closed form
+    above) to 1e-13 against the Taylor series summed exactly (40 terms, x < 1)."""
+    h = 2e-3
+    e, g0, g1 = foh_coefficients(np.asarray(x / h), np.asarray(h))
+    np.testing.assert_allclose(e, np.exp(-x), rtol=1e-15)
+    np.testing.assert_allclose(g1, h * _series(x, 2), rtol=1e-13)
+    np.testing.assert_allclose(g0, h * (_series(x, 1) - _series(x, 2)), rtol=1e-13)
+
+
+def test_foh_step_is_exact_for_a_linear_input():
+    """w(h) of w' = -a w + v, w(0) = w0, v linear from v0 to v1 over h, in closed form."""
+    a, h, w0, v0, v1 = 37.0, 4e-3, 0.3, -1.2, 2.5
+    e, g0, g1 = foh_coefficients(np.asarray(a), np.asarray(h))
+    slope = (v1 - v0) / h
+    # particular solution of w' = -a w + v0 + slope t: w_p = (v0 - slope/a)/a + slope t / a
+    wp = lambda t: (v0 - slope / a) / a + slope * t / a  # noqa: E731
+    exact = wp(h) + (w0 - wp(0.0)) * np.exp(-a * h)
+    assert e * w0 + g0 * v0 + g1 * v1 == pytest.approx(exact, rel=1e-14)
+
+
+def test_single_sample_and_default_derivative():
+    """One sample: z = phi0 y (the jump at t[0]), z_dot = phi0 y_dot + sum_i A_i a_i y (the lag states start
+    to fill); without y_dot the derivative is numpy.gradient's (zero for one sample)."""
+    lag = (0.165 * 0.0455 + 0.335 * 0.3) * 70.0 / 1.77 * 2.0  # sum_i A_i beta_i u_inf / b times y = 2
+    z, zd = indicial_filter(WAGNER_JONES, [0.0], [2.0], REF)
+    assert z.tolist() == [1.0] and zd[0] == pytest.approx(lag, rel=1e-14)
+    z, zd = indicial_filter(WAGNER_JONES, [0.0], [2.0], REF, y_dot=[4.0])
+    assert z.tolist() == [1.0] and zd[0] == pytest.approx(2.0 + lag, rel=1e-14)
+    t = np.linspace(0.0, 0.1, 11)
+    y = t**2
+    _, zd_default = indicial_filter(WAGNER_JONES, t, y, REF)
+    _, zd_given = indicial_filter(WAGNER_JONES, t, y, REF, y_dot=np.gradient(y, t))
+    np.testing.assert_allclose(zd_default, zd_given, rtol=0, atol=1e-15)
+    with pytest.raises(ValueError, match=r"^y must have shape \(n_t, \.\.\.\) matching t \(3,\), got \(2,\)$"):
+        indicial_filter(WAGNER_JONES, [0.0, 1.0, 2.0], [1.0, 2.0], REF)
+
+
+def test_nearly_uniform_grid_is_treated_as_uniform_and_a_jittered_one_is_not():
+    """A ramp y = t is piecewise linear on any grid, so z = t - sum_i A_i (1 - e^{-a_i t}) / a_i exactly: on a
+    grid with 1e-3 relative jitter (the general loop) and on one with 1e-13 (the uniform fast path)."""
+    rng = np.random.default_rng(5)
+    t = np.arange(400) * 1e-3
+    a = np.array([0.058, 0.364, 2.42]) * 70.0 / 1.77
+    amp = np.array([0.236, 0.513, 0.171])
+
+    def exact(tt):
+        return tt - sum(A * (1 - np.exp(-ai * tt)) / ai for A, ai in zip(amp, a, strict=True))
+
+    t_j = t + np.r_[0.0, rng.uniform(-1e-6, 1e-6, t.size - 1)]  # 1e-3 of dt
+    z_j, _ = indicial_filter(KUESSNER_3TERM, t_j, t_j, REF, y_dot=np.ones_like(t))
+    np.testing.assert_allclose(z_j, exact(t_j), rtol=0, atol=1e-13)
+    assert np.max(np.abs(exact(t_j) - exact(t))) > 1e-7  # the jitter matters
+    t_tiny = t * (1 + 1e-13)
+    z_tiny, _ = indicial_filter(KUESSNER_3TERM, t_tiny, t_tiny, REF, y_dot=np.ones_like(t))
+    np.testing.assert_allclose(z_tiny, exact(t_tiny), rtol=0, atol=1e-13)
+
+
+def test_theodorsen_limits_and_shapes():
+    assert theodorsen(0.0) == 1.0 + 0j
+    out = theodorsen(np.array([0.0, 0.1]))
+    assert out.shape == (2,) and out[0] == 1.0 and abs(out[1] - (0.83192 - 0.17230j)) < 1e-5
+    assert isinstance(theodorsen(0.5), complex) and isinstance(jones_C(0.5), complex)
+    assert jones_C(np.array([0.5, 1.0])).shape == (2,)
+
+
+def test_indicial_function_messages_and_lists():
+    with pytest.raises(ValueError, match=r"^bad: 1 amplitudes but 2 rates$"):
+        IndicialFunction("bad", (0.5,), (0.1, 0.2))
+    with pytest.raises(ValueError, match=r"^bad: rates must be positive and finite$"):
+        IndicialFunction("bad", (0.5,), (0.0,))
+    with pytest.raises(ValueError, match=r"^bad: amplitudes must be finite$"):
+        IndicialFunction("bad", (float("nan"),), (0.1,))
+    fn = indicial_from_lists("mine", [0.165, 0.335], [0.0455, 0.3])
+    assert fn == WAGNER_JONES.__class__("mine", (0.165, 0.335), (0.0455, 0.3))
+    assert fn.n_states == 2 and fn.amplitudes == (0.165, 0.335) and isinstance(fn.rates[0], float)

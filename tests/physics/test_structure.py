@@ -82,3 +82,43 @@ def test_accelerations_solve_eq1_directly():
 def test_invalid_structure():
     with pytest.raises(ValueError, match="r2"):
         dataclasses.replace(PAPER_STRUCTURE, r2=0.01)
+
+
+@pytest.mark.parametrize("name", ["x_theta", "r2", "mass", "g", "omega_h", "omega_theta", "zeta_h", "zeta_theta"])
+def test_every_parameter_must_be_finite(name):
+    with pytest.raises(ValueError, match=rf"^Structure\.{name} must be finite, got nan$"):
+        dataclasses.replace(PAPER_STRUCTURE, **{name: float("nan")})
+
+
+@pytest.mark.parametrize("name", ["mass", "omega_h", "omega_theta"])
+def test_mass_and_frequencies_must_be_positive(name):
+    with pytest.raises(ValueError, match=r"^Structure: mass, omega_h and omega_theta must be > 0$"):
+        dataclasses.replace(PAPER_STRUCTURE, **{name: 0.0})
+    assert getattr(dataclasses.replace(PAPER_STRUCTURE, **{name: 0.5}), name) == 0.5  # small but positive is fine
+
+
+def test_mass_matrix_must_be_positive_definite():
+    """det M = r2 - x_theta^2 > 0; r2 = x_theta^2 exactly is singular and rejected, just above is accepted."""
+    with pytest.raises(ValueError, match=r"^Structure: r2 must exceed x_theta\^2 \(positive-definite mass matrix\)$"):
+        dataclasses.replace(PAPER_STRUCTURE, x_theta=0.5, r2=0.25)
+    assert dataclasses.replace(PAPER_STRUCTURE, x_theta=0.5, r2=0.2501).r2 == 0.2501
+
+
+def test_matrices_of_eq2_written_out():
+    """M, C, K of Eq. 2 (paper) for the paper's section: [[1, x], [x, r2]], diag(2 zeta_h w_h, 2 zeta_t w_t r2),
+    diag(w_h^2, w_t^2 r2)."""
+    s = PAPER_STRUCTURE
+    np.testing.assert_array_equal(s.mass_matrix, [[1.0, 0.2], [0.2, 0.333]])
+    np.testing.assert_allclose(s.damping_matrix, np.diag([2 * s.zeta_h * s.omega_h,
+                                                          2 * s.zeta_theta * s.omega_theta * 0.333]), rtol=1e-15)
+    np.testing.assert_allclose(s.stiffness_matrix, np.diag([s.omega_h**2, s.omega_theta**2 * 0.333]), rtol=1e-15)
+    A = system_matrix(s)
+    np.testing.assert_array_equal(A[:2], [[0, 0, 1, 0], [0, 0, 0, 1]])
+
+
+def test_paper_structure_is_solved_once_and_unknown_names_raise():
+    import svgpipe.physics.structure as structure
+
+    assert structure.PAPER_STRUCTURE is structure.paper_structure()
+    with pytest.raises(AttributeError, match=r"has no attribute 'NOPE'"):
+        structure.NOPE  # noqa: B018

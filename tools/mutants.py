@@ -38,7 +38,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "physics/indicial.py": ("tests/physics/test_literature.py", "tests/physics/test_indicial.py"),
     "physics/reference.py": ("tests/physics/test_reference.py", "tests/physics/test_literature.py"),
     "physics/potential_flow.py": ("tests/physics/test_literature.py", "tests/physics/test_potential_flow.py"),
-    "physics/structure.py": ("tests/physics/test_structure.py", "tests/physics/test_rom_textbook.py"),
+    "physics/structure.py": ("tests/physics/test_structure.py",),  # Eq. 1 written out by hand there
     "physics/rom_types.py": ("tests/physics/test_rom_types.py", "tests/physics/test_rom_textbook.py",
                              "tests/physics/test_rom.py"),
     "physics/rom_equations.py": ("tests/physics/test_rom_textbook.py", "tests/physics/test_rom.py"),

@@ -41,8 +41,10 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "physics/structure.py": ("tests/physics/test_structure.py",),  # Eq. 1 written out by hand there
     "physics/rom_types.py": ("tests/physics/test_rom_types.py", "tests/physics/test_rom_textbook.py",
                              "tests/physics/test_rom.py"),
-    "physics/rom_equations.py": ("tests/physics/test_rom_textbook.py", "tests/physics/test_rom.py"),
-    "physics/rom.py": ("tests/physics/test_rom_textbook.py", "tests/physics/test_rom.py"),
+    "physics/rom_equations.py": ("tests/physics/test_rom_inputs.py", "tests/physics/test_rom_textbook.py",
+                                 "tests/physics/test_rom.py"),
+    "physics/rom.py": ("tests/physics/test_rom_inputs.py", "tests/physics/test_rom_textbook.py",
+                       "tests/physics/test_rom.py"),
 }
 STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")
 

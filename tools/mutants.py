@@ -65,8 +65,12 @@ def tests_for(module: str) -> list[str]:
 
 
 def run_pytest(tests: list[str]) -> int:
-    """The mutmut runner: 0 when the tests pass, 1 for ANY failure (collection errors and crashes too)."""
-    rc = subprocess.call([sys.executable, "-m", "pytest", *PYTEST_ARGS, *tests], cwd=ROOT,
+    """The mutmut runner: 0 when the tests pass, 1 for ANY failure (collection errors and crashes too).
+
+    No bytecode is written (PYTHONDONTWRITEBYTECODE): a .pyc of an earlier mutant with the same size and
+    modification second would otherwise be imported instead of the current mutant."""
+    env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
+    rc = subprocess.call([sys.executable, "-m", "pytest", *PYTEST_ARGS, *tests], cwd=ROOT, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return 0 if rc == 0 else 1
 

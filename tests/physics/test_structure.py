@@ -122,3 +122,28 @@ def test_paper_structure_is_solved_once_and_unknown_names_raise():
     assert structure.PAPER_STRUCTURE is structure.paper_structure()
     with pytest.raises(AttributeError, match=r"has no attribute 'NOPE'"):
         structure.NOPE  # noqa: B018
+
+
+def test_structure_is_immutable():
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        PAPER_STRUCTURE.omega_h = 1.0  # type: ignore[misc]
+
+
+def test_unknown_module_attribute_message():
+    import svgpipe.physics.structure as structure
+
+    with pytest.raises(AttributeError, match=r"^module 'svgpipe\.physics\.structure' has no attribute 'NOPE'$"):
+        structure.NOPE  # noqa: B018
+
+
+@pytest.mark.parametrize(("omega_h", "zeta_h", "zeta_theta"), [(0.5, 0.02, 0.02), (30.0, 0.02, -0.01),
+                                                               (30.0, -0.01, 0.02)])
+def test_from_eigenvalues_slow_or_negatively_damped_structures(omega_h, zeta_h, zeta_theta):
+    """Eigenvalues of a very slow heave (omega_h^2 < 1 rad^2/s^2) or of a negatively damped mode (a fluttering
+    section) are reproduced as well: nothing in Eq. 3 requires omega^2 > 1 or zeta > 0."""
+    s = Structure(x_theta=0.2, r2=0.333, mass=50.0, g=9.81, omega_h=omega_h, omega_theta=125.0, zeta_h=zeta_h,
+                  zeta_theta=zeta_theta)
+    ev = s.eigenvalues()
+    back = Structure.from_eigenvalues(ev[1], ev[3], x_theta=0.2, r2=0.333, mass=50.0, g=9.81)
+    np.testing.assert_allclose([back.omega_h, back.omega_theta, back.zeta_h, back.zeta_theta],
+                               [omega_h, 125.0, zeta_h, zeta_theta], rtol=1e-8)

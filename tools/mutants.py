@@ -213,8 +213,13 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{m:34s} {' '.join(tests_for(m)) or '(no test files)'}")
         return 0
     if not args.report:
-        for m in mods:
-            mutate(m, args.max_minutes)
+        try:
+            for m in mods:
+                mutate(m, args.max_minutes)
+        except KeyboardInterrupt:
+            print("interrupted: the module being mutated was restored; figures so far:", flush=True)
+            report(mods)
+            return 130
     report(mods)
     return 0
 

@@ -226,3 +226,15 @@ def test_indicial_function_messages_and_lists():
     fn = indicial_from_lists("mine", [0.165, 0.335], [0.0455, 0.3])
     assert fn == WAGNER_JONES.__class__("mine", (0.165, 0.335), (0.0455, 0.3))
     assert fn.n_states == 2 and fn.amplitudes == (0.165, 0.335) and isinstance(fn.rates[0], float)
+
+
+def test_indicial_function_is_frozen_and_normalizes_its_constants():
+    """Lists or ints given: stored as tuples of floats (hashable, comparable with the literature tuples)."""
+    import dataclasses
+
+    fn = IndicialFunction("x", [1, 0], [2, 3])  # type: ignore[arg-type]
+    assert fn.amplitudes == (1.0, 0.0) and type(fn.amplitudes) is tuple and type(fn.amplitudes[0]) is float
+    assert fn.rates == (2.0, 3.0) and type(fn.rates) is tuple and type(fn.rates[0]) is float
+    assert hash(fn) == hash(IndicialFunction("x", (1.0, 0.0), (2.0, 3.0)))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fn.rates = (1.0,)  # type: ignore[misc]

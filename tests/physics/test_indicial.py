@@ -238,3 +238,34 @@ def test_indicial_function_is_frozen_and_normalizes_its_constants():
     assert hash(fn) == hash(IndicialFunction("x", (1.0, 0.0), (2.0, 3.0)))
     with pytest.raises(dataclasses.FrozenInstanceError):
         fn.rates = (1.0,)  # type: ignore[misc]
+
+
+def test_names_of_the_literature_functions():
+    """The names written into model files next to the constants."""
+    assert (WAGNER_JONES.name, KUESSNER_SEARS_SPARKS.name, KUESSNER_3TERM.name) == (
+        "wagner_jones", "kuessner_sears_sparks", "kuessner_3term")
+
+
+def test_a_grid_off_uniform_by_1e7_takes_the_general_path():
+    """1e-7 relative jitter is far above the 1e-9 uniformity tolerance: the exact non-uniform recursion must be
+    used (treated as uniform, z would be off by ~z' dt 1e-7 = 4e-11 here)."""
+    t = np.arange(400) * 1e-3
+    t_j = t + np.r_[0.0, 1e-10 * (-1.0) ** np.arange(t.size - 1)]
+    a = np.array([0.13, 1.0]) * 70.0 / 1.77  # Sears-Sparks rates in 1/s
+    exact = t_j - sum(0.5 * (1 - np.exp(-ai * t_j)) / ai for ai in a)  # ramp response, as above
+    z, _ = indicial_filter(KUESSNER_SEARS_SPARKS, t_j, t_j, REF, y_dot=np.ones_like(t))
+    np.testing.assert_allclose(z, exact, rtol=0, atol=1e-13)
+
+
+def test_two_samples_default_derivative_is_the_slope():
+    """With two samples numpy.gradient is the slope: z_dot = phi0 slope + sum_i (-a_i w_i + A_i a_i y)."""
+    t, y = np.array([0.0, 0.01]), np.array([0.0, 1.0])
+    _, zd = indicial_filter(WAGNER_JONES, t, y, REF)
+    _, zd_given = indicial_filter(WAGNER_JONES, t, y, REF, y_dot=np.array([100.0, 100.0]))
+    np.testing.assert_allclose(zd, zd_given, rtol=1e-14)
+    assert zd[0] == pytest.approx(0.5 * 100.0, rel=1e-14)  # at t = 0: only the feed-through of the slope
+
+
+def test_decreasing_time_message():
+    with pytest.raises(ValueError, match=r"^t must be strictly increasing$"):
+        indicial_filter(WAGNER_JONES, [0.0, 2.0, 1.0], [1.0, 1.0, 1.0], REF)

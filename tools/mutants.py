@@ -67,8 +67,8 @@ def tests_for(module: str) -> list[str]:
 def run_pytest(tests: list[str]) -> int:
     """The mutmut runner: 0 when the tests pass, 1 for ANY failure (collection errors and crashes too).
 
-    No bytecode is written (PYTHONDONTWRITEBYTECODE): a .pyc of an earlier mutant with the same size and
-    modification second would otherwise be imported instead of the current mutant."""
+    No bytecode is written (PYTHONDONTWRITEBYTECODE, as mutmut sets it too), so that no .pyc of a mutant is
+    ever imported in place of the current one."""
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
     rc = subprocess.call([sys.executable, "-m", "pytest", *PYTEST_ARGS, *tests], cwd=ROOT, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)

@@ -63,3 +63,21 @@ def test_rom_result_defaults() -> None:
     r = RomResult(t=np.zeros(2), dCL=None, dCM=None, h=None, theta=None, h_dot=None, theta_dot=None, h_ddot=None,
                   theta_ddot=None, diverged=np.zeros((1, 1), dtype=bool))
     assert r.n_samples.dtype == np.int64 and r.n_samples.shape == (0,)
+
+
+def test_value_types_are_frozen_with_identity_equality() -> None:
+    """Frozen (no field can be rebound) and eq=False: they hold arrays, so they compare and hash by identity
+    (a field-wise __eq__ would compare arrays and a field-wise hash would fail on them)."""
+    import dataclasses
+
+    m = GustModel(("dCL",), np.zeros((2, 1)))
+    f = CaseForcing([0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+    r = RomResult(t=np.zeros(2), dCL=None, dCM=None, h=None, theta=None, h_dot=None, theta_dot=None, h_ddot=None,
+                  theta_ddot=None, diverged=np.zeros((1, 1), dtype=bool))
+    for obj, field in ((m, "terms"), (f, "t"), (r, "t")):
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(obj, field, None)
+        assert obj == obj and hash(obj) == hash(obj)
+    assert m != GustModel(("dCL",), np.zeros((2, 1)))
+    assert f != CaseForcing([0.0, 1.0], [0.0, 0.0], [0.0, 0.0])
+    assert len({m, GustModel(("dCL",), np.zeros((2, 1)))}) == 2

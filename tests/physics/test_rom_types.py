@@ -26,6 +26,7 @@ def test_gust_model_canonical_terms_and_read_only_coefficients() -> None:
     assert m.equations(precision=2) == ["d(dCL)/dt = -0.099 h_ddot_b +6.2 zK_dot_ug_uinf",
                                         "d(dCM)/dt = +1.6 zK_dot_ug_uinf +2 dCL*theta_dot"]
     assert GustModel(("dCL",), np.zeros((2, 1))).equations() == ["d(dCL)/dt = 0", "d(dCM)/dt = 0"]
+    assert GustModel(("dCL",), [[3.14159], [0.0]]).equations()[0] == "d(dCL)/dt = +3.142 dCL"  # 4 digits default
 
 
 @pytest.mark.parametrize(("terms", "coef", "message"), [

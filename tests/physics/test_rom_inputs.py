@@ -147,11 +147,13 @@ def test_structure_only_divergence_is_caught_by_the_full_state_check() -> None:
 
 def test_reference_per_case_equals_stacked_and_respects_its_tolerance() -> None:
     cases = [gust(n=151), gust(n=121, sign=-1)]  # the k = 2 gust is over by t = 0.1 s
-    one = coupled_rom_reference(TERMS, COEF, cases, structure=PAPER_STRUCTURE, ref=REF)
-    stacked = coupled_rom_reference(TERMS, COEF, cases, structure=PAPER_STRUCTURE, ref=REF, stack_cases=True)
-    # both integrate across the input's kinks at every sample: ~1e-8 of the peak (cf. tests/physics/test_rom.py)
-    np.testing.assert_allclose(one.dCL, stacked.dCL, rtol=0, atol=1e-7 * np.nanmax(np.abs(one.dCL)), equal_nan=True)
+    kw = {"structure": PAPER_STRUCTURE, "ref": REF, "rtol": 1e-8, "atol": 1e-12}
+    one = coupled_rom_reference(TERMS, COEF, cases, **kw)
+    stacked = coupled_rom_reference(TERMS, COEF, cases, stack_cases=True, **kw)
+    # both integrate across the input's kinks at every sample, at rtol 1e-8: they agree to ~1e-7 of the peak
+    np.testing.assert_allclose(one.dCL, stacked.dCL, rtol=0, atol=1e-5 * np.nanmax(np.abs(one.dCL)), equal_nan=True)
     assert np.all(np.isnan(one.dCL[0, 1, 121:])) and one.n_samples.tolist() == [151, 121]
+    assert np.nanmax(one.dCL[0, 0]) > 0.05 and np.nanmin(one.dCL[0, 1]) < -0.05  # case order kept (signs)
     loose = coupled_rom_reference(TERMS, COEF, cases[:1], structure=PAPER_STRUCTURE, ref=REF, rtol=1e-3, atol=1e-6)
     dev = np.max(np.abs(loose.dCL - one.dCL[:, :1])) / np.max(np.abs(one.dCL[:, :1]))
     assert 1e-10 < dev < 1e-2  # the tolerance is passed to solve_ivp

@@ -264,8 +264,23 @@ def test_two_samples_default_derivative_is_the_slope():
     _, zd_given = indicial_filter(WAGNER_JONES, t, y, REF, y_dot=np.array([100.0, 100.0]))
     np.testing.assert_allclose(zd, zd_given, rtol=1e-14)
     assert zd[0] == pytest.approx(0.5 * 100.0, rel=1e-14)  # at t = 0: only the feed-through of the slope
+    # and z itself: the ramp y = 100 t has z = 100 (t - sum_i A_i (1 - e^{-a_i t}) / a_i) (Jones' constants)
+    z, _ = indicial_filter(WAGNER_JONES, t, y, REF)
+    a = np.array([0.0455, 0.3]) * 70.0 / 1.77
+    assert z[1] == pytest.approx(100 * (0.01 - sum(A * (1 - np.exp(-ai * 0.01)) / ai
+                                                   for A, ai in zip((0.165, 0.335), a, strict=True))), rel=1e-13)
 
 
 def test_decreasing_time_message():
     with pytest.raises(ValueError, match=r"^t must be strictly increasing$"):
         indicial_filter(WAGNER_JONES, [0.0, 2.0, 1.0], [1.0, 1.0, 1.0], REF)
+
+
+def test_filter_is_time_invariant_on_a_grid_not_starting_at_zero():
+    """Zero states at t[0], whatever t[0] is: the same samples on t + 5 s give the same z (uniform fast path)."""
+    t = np.arange(300) * 1e-3
+    y = np.sin(25 * t) + t
+    z0, zd0 = indicial_filter(KUESSNER_3TERM, t, y, REF)
+    z5, zd5 = indicial_filter(KUESSNER_3TERM, t + 5.0, y, REF)
+    np.testing.assert_allclose(z5, z0, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(zd5, zd0, rtol=0, atol=1e-9)

@@ -157,3 +157,17 @@ def test_reference_per_case_equals_stacked_and_respects_its_tolerance() -> None:
     loose = coupled_rom_reference(TERMS, COEF, cases[:1], structure=PAPER_STRUCTURE, ref=REF, rtol=1e-3, atol=1e-6)
     dev = np.max(np.abs(loose.dCL - one.dCL[:, :1])) / np.max(np.abs(one.dCL[:, :1]))
     assert 1e-10 < dev < 1e-2  # the tolerance is passed to solve_ivp
+
+
+def test_grid_checks_at_their_tolerances() -> None:
+    """t[0] within 1e-12 of max(1, t[-1]) counts as 0; a repeated time or a 1e-7 relative jitter of the step
+    is not uniform (the tolerance is 1e-9 of the step)."""
+    c = gust(n=2001)  # t[-1] = 2 s
+    shifted = dataclasses.replace(c, t=c.t + 1.5e-12)  # 1.5e-12 <= 1e-12 * 2 s: accepted as a zero start
+    np.testing.assert_allclose(run([shifted]).dCL, run([c]).dCL, rtol=0, atol=1e-12)
+    repeated = c.t.copy()
+    repeated[5] = repeated[4]
+    jittered = c.t + np.r_[0.0, 1e-10 * (-1.0) ** np.arange(c.t.size - 1)]  # 1e-7 of dt = 1 ms
+    for t in (repeated, jittered):
+        with pytest.raises(ValueError, match=r"^case 0: t must be uniform$"):
+            run([dataclasses.replace(c, t=t)])

@@ -171,3 +171,11 @@ def test_grid_checks_at_their_tolerances() -> None:
     for t in (repeated, jittered):
         with pytest.raises(ValueError, match=r"^case 0: t must be uniform$"):
             run([dataclasses.replace(c, t=t)])
+
+
+def test_cases_whose_steps_differ_by_1e7_are_refused() -> None:
+    """The cases share one step to 1e-9 relative: 1 ms and 1.0000001 ms are two steps."""
+    c = gust(n=101)
+    other = dataclasses.replace(c, t=c.t * (1 + 1e-7))
+    with pytest.raises(ValueError, match=r"^all cases must share the same dt, got "):
+        run([c, other])

@@ -235,14 +235,12 @@ def report(
     run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder.")],
     debug: Debug = False,
 ) -> None:
-    """Regenerate a run's report (report/index.html and figures) from its artifacts, without recomputing."""
+    """Render a run's report again (report/index.html, figures, model copies) through the runner, from its artifacts."""
 
     def go() -> None:
-        from svgpipe.report.build import render_run
+        from svgpipe.commands.report import rerender_report
 
-        paths = render_run(run_dir)
-        index = next((p for p in paths if p.name == "index.html"), paths[0] if paths else run_dir)
-        print(f"wrote {len(paths)} files: {index}")
+        print(f"wrote {rerender_report(run_dir)}")
 
     _guard(debug, go)
 

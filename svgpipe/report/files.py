@@ -3,6 +3,8 @@ stage registry stays cheap to import)."""
 
 from __future__ import annotations
 
+from svgpipe.models.names import GUST_MODEL_FILES, LPV_MODEL_FILES
+
 #: artifact name -> input reference; ``?`` marks what a gust-only pipeline (no lti / lpv / export) lacks
 REPORT_INPUTS: dict[str, str] = {
     "cases": "ingest/cases.parquet",
@@ -21,7 +23,20 @@ REPORT_INPUTS: dict[str, str] = {
     "index": "export/models:index.json?",
     "control": "control/control.json?",
     "control_history": "control/closed_loop.parquet?",
+    "differentiate": "differentiate/differentiate.json",
 }
+
+#: the model files the page links, copied into report/models/ so that report/ stands on its own:
+#: report input name -> file name (the JSON models are inputs above; the equations come from ``export``)
+MODEL_COPIES: dict[str, str] = {
+    **{key: f"{stem}.json" for key, stem in GUST_MODEL_FILES.items()},
+    **{key: f"{stem}.json" for key, stem in LPV_MODEL_FILES.items()},
+    "index": "index.json",
+    **{f"{stem}_{ext}": f"{stem}.{ext}" for stem in (*GUST_MODEL_FILES.values(), *LPV_MODEL_FILES.values())
+       for ext in ("txt", "tex")},
+}
+REPORT_INPUTS.update({f"{stem}_{ext}": f"export/models:{stem}.{ext}?"
+                      for stem in (*GUST_MODEL_FILES.values(), *LPV_MODEL_FILES.values()) for ext in ("txt", "tex")})
 
 #: the control stage's own report page (it writes them: they exist only in runs with that stage)
 CONTROL_FILES: tuple[str, ...] = ("control.html", "fig_control_histories.png", "fig_control_preview.png")
@@ -37,4 +52,5 @@ REPORT_FILES: tuple[str, ...] = (
     "fig10_lpv_min_aic.png",
     "fig11_lpv_overfit.png",
     "fig_frozen_pole_zero.png",
+    "fig_indicial.png",
 )

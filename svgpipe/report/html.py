@@ -1,7 +1,7 @@
 """A tiny HTML page builder: escaped text, tables, figures; inline CSS, no scripts, no network.
 
 Images are referenced by file name relative to the page (they live next to it in ``report/``);
-links may point to other files of the run directory (``../models/...``).
+links point only to files inside ``report/`` (the model files are copied into ``report/models/``).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
-"""Stage ``report``: ``report/index.html`` and its figures from the run's artifacts (see :mod:`svgpipe.report`).
+"""Stage ``report``: ``report/index.html``, its figures and copies of the model files it links, from the run's
+artifacts (see :mod:`svgpipe.report`), so that ``report/`` can be mailed or published on its own.
 
-The same code renders the report from a finished run directory (``svgpipe report RUN_DIR`` ->
-:func:`svgpipe.report.build.render_run`); warnings and stage timings come from the run manifest
-(``ctx.globals["manifest"]``, optional).
+``svgpipe report RUN_DIR`` reruns this stage through the runner (its outputs stay in the manifest); warnings
+and stage timings come from the run manifest (``ctx.globals["manifest"]``, optional).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from typing import Any
 from pydantic import Field
 
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS
+from svgpipe.report.files import MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
 
 
 class ReportParams(Params):
@@ -25,7 +25,8 @@ class ReportParams(Params):
 @stage(
     name="report",
     inputs=dict(REPORT_INPUTS),
-    outputs=tuple(f"report:{name}" for name in REPORT_FILES),
+    outputs=(*(f"report:{name}" for name in REPORT_FILES),
+             *(f"report:models/{name}?" for name in MODEL_COPIES.values())),  # copies of what the run has
     params=ReportParams,
     uses=("manifest",),
 )
@@ -36,5 +37,7 @@ def report_stage(inputs: dict[str, Any], params: ReportParams, ctx: StageContext
         ctx.warn("no run manifest: the report shows no warnings or stage timings")
     from svgpipe.report.build import build_report  # lazy: matplotlib costs CLI start-up on every run
 
-    files = build_report(inputs, manifest, dpi=params.dpi)
-    return {f"report:{name}": content for name, content in files.items()}
+    copies = {name: inputs[key] for key, name in MODEL_COPIES.items() if inputs.get(key) is not None}
+    files = build_report(inputs, manifest, dpi=params.dpi, model_files=tuple(copies))
+    return {**{f"report:{name}": content for name, content in files.items()},
+            **{f"report:models/{name}": content for name, content in copies.items()}}

@@ -20,18 +20,12 @@ import numpy as np
 import pytest
 from report_fakes import fake_artifacts, write_fake_run  # tests/support (on sys.path via tests/conftest.py)
 
-from svgpipe.errors import InputError
+from svgpipe.ident.aic import nrmse
 from svgpipe.pipeline.store import encode, output_path
 from svgpipe.pipeline.testing import FakeContext
-from svgpipe.report.build import (
-    REPORT_FILES,
-    REPORT_INPUTS,
-    build_report,
-    gust_case_errors,
-    lpv_case_errors,
-    nrmse,
-    render_run,
-)
+from svgpipe.report.build import build_report
+from svgpipe.report.files import MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
+from svgpipe.report.tables import gust_case_errors, lpv_case_errors
 from svgpipe.stages.export import ExportParams, export_stage
 from svgpipe.stages.report import ReportParams, report_stage
 
@@ -105,10 +99,21 @@ def assert_equations_show(printed: dict[str, dict[str, float]], model: dict) -> 
             assert abs(printed[state][t] - c) <= half_unit * (1 + 1e-9), (state, t, printed[state][t], c)
 
 
+def _render(run: Path, art: dict, inputs: dict, manifest: dict | None, dpi: int) -> dict[str, bytes]:
+    """The report stage on in-memory artifacts, its outputs written as the runner writes them."""
+    ctx = FakeContext({"manifest": manifest} if manifest is not None else {})
+    files = report_stage(inputs, ReportParams(dpi=dpi), ctx)
+    for name, value in files.items():
+        path = output_path(run, "report", name)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(encode(name, value))
+    return files
+
+
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A run with every artifact the report reads, including the export stage's outputs, rendered once by
-    ``render_run`` (from disk) and once by the report stage (from the in-memory artifacts, as the runner would)."""
+    """A run with every artifact the report reads, including the export stage's outputs, its report rendered
+    twice by the report stage (the second time must give the same bytes)."""
     run = tmp_path_factory.mktemp("run")
     art = write_fake_run(run)
     out = export_stage({k: art[k] for k in ("min_aic", "overfit", "lpv_min_aic", "lpv_overfit")}, ExportParams(),
@@ -117,29 +122,32 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     for name, value in out.items():
         path = output_path(run, "export", name)
         path.write_bytes(encode(name, value))
-    written = render_run(run, dpi=60)
-    assert sorted(p.name for p in written) == sorted(REPORT_FILES)
     inputs = {k: art[k] for k in REPORT_INPUTS if k in art} | {"index": out["models:index.json"]}
-    ctx = FakeContext({"manifest": art["manifest"]})
-    stage_files = report_stage(inputs, ReportParams(dpi=60), ctx)
-    assert ctx.warnings == []
-    (run / "stage_output.json").write_text(json.dumps({k: v.hex() for k, v in stage_files.items()}))
+    inputs |= {k: out[f"models:{MODEL_COPIES[k]}"].encode() for k in MODEL_COPIES if k.endswith(("_txt", "_tex"))}
+    first = _render(run, art, inputs, art["manifest"], 60)
+    (run / "stage_output.json").write_text(json.dumps({k: encode(k, v).hex() for k, v in first.items()}))
+    _render(run, art, inputs, art["manifest"], 60)
     return run
 
 
-def test_stage_writes_what_render_run_writes(run_dir: Path) -> None:
-    """The report stage (artifacts in memory, manifest in run order) and `svgpipe report RUN_DIR` (artifacts and
-    manifest read back from disk, keys sorted) produce byte-identical files."""
-    stage_files = {k: bytes.fromhex(v) for k, v in json.loads((run_dir / "stage_output.json").read_text()).items()}
-    assert set(stage_files) == {f"report:{n}" for n in REPORT_FILES}
-    for name in REPORT_FILES:
-        assert (run_dir / "report" / name).read_bytes() == stage_files[f"report:{name}"], name
+def test_rendering_twice_gives_the_same_files_and_copies_the_models(run_dir: Path) -> None:
+    """The report is deterministic, and report/models/ holds byte-identical copies of the run's model files."""
+    first = {k: bytes.fromhex(v) for k, v in json.loads((run_dir / "stage_output.json").read_text()).items()}
+    assert {f"report:{n}" for n in REPORT_FILES} <= set(first)
+    for name, data in first.items():
+        assert output_path(run_dir, "report", name).read_bytes() == data, name
+    copies = sorted(p.name for p in (run_dir / "report" / "models").iterdir())
+    assert copies == sorted(MODEL_COPIES.values())
+    for name in copies:
+        original = run_dir / "models" / name
+        if original.exists():  # the fakes write the JSON models and export wrote the equations there
+            assert (run_dir / "report" / "models" / name).read_bytes() == original.read_bytes(), name
 
 
 def test_every_image_is_a_real_picture_and_shown_once(run_dir: Path) -> None:
     report = run_dir / "report"
     pngs = [n for n in REPORT_FILES if n.endswith(".png")]
-    assert len(pngs) == 8  # Fig. 5, the equations, Fig. 6, 7, 9, 10, 11, the pole-zero map
+    assert len(pngs) == 9  # Fig. 5, the equations, Fig. 6, 7, 9, 10, 11, the pole-zero map, the indicial functions
     page = (report / "index.html").read_text(encoding="utf-8")
     shown = re.findall(r'<img src="([^"]+)"', page)
     assert sorted(shown) == sorted(pngs)  # each figure exactly once
@@ -196,7 +204,8 @@ def test_page_references_only_files_in_the_run_directory(run_dir: Path) -> None:
         assert target.is_file(), ref
     images = {r for r in files if r.endswith(".png")}
     assert images == {n for n in REPORT_FILES if n.endswith(".png")}
-    assert "../models/gust_min_aic.tex" in files and "../models/index.json" in files
+    assert "models/gust_min_aic.tex" in files and "models/index.json" in files  # copies inside report/
+    assert not [r for r in files if r.startswith("..")]
 
 
 def test_page_content(run_dir: Path) -> None:
@@ -243,9 +252,8 @@ def test_case_errors_are_the_nrmse_of_the_predictions() -> None:
 def test_missing_artifacts_give_placeholders(tmp_path: Path) -> None:
     skip = ("lti", "lti_predictions", "lpv_sweep", "lpv_predictions", "lpv_frozen", "lpv_min_aic", "lpv_overfit",
             "scores", "grid", "predictions")
-    write_fake_run(tmp_path, skip=skip)
-    (tmp_path / "manifest.json").unlink()
-    render_run(tmp_path, dpi=50)
+    art = write_fake_run(tmp_path, skip=skip)
+    _render(tmp_path, art, {k: art[k] for k in REPORT_INPUTS if k in art and k not in skip}, None, 50)
     page = (tmp_path / "report" / "index.html").read_text()
     assert "No SVG cases in this run." in page and "No run manifest available" in page
     assert "No gust predictions in this run." in page
@@ -264,13 +272,6 @@ def test_missing_artifacts_give_placeholders(tmp_path: Path) -> None:
         if name in ("fig5_delta_aic.png", "fig6_loads.png", "fig7_load_rates.png", "fig9_lti_fit.png",
                     "fig10_lpv_min_aic.png", "fig11_lpv_overfit.png", "fig_frozen_pole_zero.png"):
             assert _png_size(data)[1] <= round(1.2 * 50) + 1, name
-
-
-def test_render_run_errors(tmp_path: Path) -> None:
-    with pytest.raises(InputError, match="not a run directory"):
-        render_run(tmp_path / "nope")
-    with pytest.raises(InputError, match="no artifacts"):
-        render_run(tmp_path)
 
 
 def test_static_nl_table_accepts_summary_rows() -> None:

@@ -2,8 +2,9 @@
 
 - ``load_model`` on the exported min-AIC model simulates a gust exactly as the pipeline did
   (``predictions.parquet`` of sindy-grid, the ROM from zero initial condition).
-- The full run writes ``report/index.html`` and every figure, referencing only files in the run directory,
-  and ``svgpipe report RUN_DIR`` (render_run) reproduces them byte for byte. The page shows what the run
+- The full run writes ``report/index.html`` and every figure, referencing only files inside ``report/`` (the
+  model files are copied into ``report/models/``), and ``svgpipe report RUN_DIR`` (the report stage rerun
+  through the runner) reproduces them byte for byte, recorded in the manifest. The page shows what the run
   produced: the exported models' equations, the selected grid point of the Delta-AIC heatmap (the minimum of
   the scores, marked by the red square at the model's hyperparameters), one decodable figure per image.
 """
@@ -24,13 +25,14 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from svgpipe.commands.report import rerender_report
 from svgpipe.config import load_config
 from svgpipe.models.equations import format_number
 from svgpipe.models.loaded import load_model
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner
 from svgpipe.report import plots
-from svgpipe.report.build import REPORT_FILES, render_run
+from svgpipe.report.files import REPORT_FILES
 from svgpipe.report.style import style
 from svgpipe.synth.generate import synthesize
 
@@ -75,6 +77,7 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("report-e2e")
 def test_exported_model_simulates_like_the_pipeline(project: Path) -> None:
     cfg = load_config(project / "e2e.yaml")
     Runner(cfg, Reporter(quiet=True)).run(until="sindy-grid")
@@ -149,25 +152,34 @@ def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
     assert w >= 300 and h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
 
 
-@pytest.mark.slow
-def test_full_run_writes_the_report(project: Path) -> None:
+@pytest.fixture(scope="module")
+def full_run(project: Path) -> Path:
+    """The whole e2e pipeline, run once for the module's tests."""
     cfg = load_config(project / "e2e.yaml")
     Runner(cfg, Reporter(quiet=True)).run()
-    run = cfg.output_dir
+    return cfg.output_dir
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-e2e")
+def test_full_run_writes_the_report(full_run: Path) -> None:
+    run = full_run
     report = run / "report"
     before = {name: (report / name).read_bytes() for name in REPORT_FILES}
     assert all(len(b) > 0 for b in before.values())
     parser = _Refs()
     parser.feed(before["index.html"].decode())
     for ref in parser.refs:
+        if ref.startswith("#"):
+            continue
         target = (report / ref).resolve()
-        assert target.is_relative_to(run.resolve()) and target.is_file(), ref
+        assert target.is_relative_to(report.resolve()) and target.is_file(), ref  # report/ stands on its own
     for name in ("index.json", "gust_min_aic.txt", "gust_min_aic.tex", "svg_lpv_min_aic.tex"):
         assert (run / "models" / name).stat().st_size > 0
     page = before["index.html"].decode()
     # one figure per image, each a real picture
     pngs = sorted(n for n in REPORT_FILES if n.endswith(".png"))
-    assert len(pngs) == 8 and sorted(re.findall(r'<img src="([^"]+)"', page)) == pngs
+    assert len(pngs) == 9 and sorted(re.findall(r'<img src="([^"]+)"', page)) == pngs
     for name in pngs:
         _assert_real_picture(before[name], name)
     # the equations on the page and in the exported .txt are the model files' (min-AIC first, then overfit)
@@ -195,6 +207,39 @@ def test_full_run_writes_the_report(project: Path) -> None:
     squares = [ln for ax in fig.axes for ln in ax.get_lines() if ln.get_marker() == "s"]
     assert len(squares) == 1
     assert (squares[0].get_xdata()[0], squares[0].get_ydata()[0]) == (sel["threshold"], sel["alpha"])
-    render_run(run, dpi=60)
+    assert rerender_report(run) == report / "index.html"
     for name in REPORT_FILES:
         assert (report / name).read_bytes() == before[name], name
+    manifest = json.loads((run / "manifest.json").read_text())
+    assert manifest["stages"]["report"]["status"] == "done"
+    assert Runner(load_config(run.parent / "e2e.yaml"), Reporter(quiet=True)).run().ran == []
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("report-e2e")
+def test_the_report_in_a_real_browser(full_run: Path, tmp_path: Path) -> None:
+    """report/ opened in headless Chromium (Debian's chromium and chromium-driver, installed by `make test`):
+    no console error, every image decodes (naturalWidth > 0), every link resolves -- after the folder is
+    copied somewhere else on its own, as when it is mailed or published."""
+    import shutil
+
+    from browser import open_page  # tests/support
+
+    copy = tmp_path / "mailed"
+    shutil.copytree(full_run / "report", copy)
+    with open_page(copy / "index.html") as driver:
+        assert driver.title == "svgpipe run report"
+        images = driver.execute_script(
+            "return Array.from(document.images).map(i => [i.getAttribute('src'), i.complete, i.naturalWidth])")
+        assert len(images) == 9 and all(done and width > 0 for _, done, width in images), images
+        links = driver.execute_script("return Array.from(document.links).map(a => a.getAttribute('href'))")
+        anchors = set(driver.execute_script("return Array.from(document.querySelectorAll('[id]')).map(e => e.id)"))
+        files = [h for h in links if not h.startswith("#")]
+        assert files and all((copy / h).is_file() for h in files), files
+        assert all(h[1:] in anchors for h in links if h.startswith("#"))
+        for href in files:  # each link loads in the browser too
+            driver.get((copy / href).resolve().as_uri())
+            assert "ERR_FILE_NOT_FOUND" not in driver.page_source, href
+        errors = [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
+        assert errors == []
+

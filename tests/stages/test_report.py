@@ -1,4 +1,4 @@
-"""Stage ``report``: the stage and ``svgpipe report RUN_DIR`` (render_run) write the same files."""
+"""Stage ``report``: its declaration, and what it writes without a manifest."""
 
 from __future__ import annotations
 
@@ -6,15 +6,15 @@ from report_fakes import fake_artifacts  # tests/support (on sys.path via tests/
 
 from svgpipe.pipeline.registry import REGISTRY
 from svgpipe.pipeline.testing import FakeContext
-from svgpipe.report.build import REPORT_FILES, REPORT_INPUTS
+from svgpipe.report.files import MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
 from svgpipe.stages.report import ReportParams, report_stage
 
 
 def test_stage_declaration() -> None:
     spec = REGISTRY["report"]
-    assert spec.outputs == tuple(f"report:{n}" for n in REPORT_FILES)
+    assert spec.required_outputs == tuple(f"report:{n}" for n in REPORT_FILES)
+    assert set(spec.outputs) - set(spec.required_outputs) == {f"report:models/{n}?" for n in MODEL_COPIES.values()}
     assert spec.inputs == REPORT_INPUTS and spec.uses == ("manifest",)
-    # byte identity of the stage's files with `svgpipe report RUN_DIR`: tests/report/test_build.py
 
 
 def test_stage_without_manifest_warns() -> None:
@@ -27,3 +27,5 @@ def test_stage_without_manifest_warns() -> None:
     assert "No run manifest available" in page and "No SVG cases in this run." in page
     assert "No gust predictions in this run." in page and "dC_L&#x27; = -0.102 h&#x27;&#x27;/b" in page
     assert all(len(out[f"report:{n}"]) > 0 for n in REPORT_FILES)
+    assert set(out) - {f"report:{n}" for n in REPORT_FILES} == {"report:models/gust_min_aic.json",
+                                                                 "report:models/gust_overfit.json"}

@@ -95,7 +95,7 @@ def test_eq16_min_aic_model_predicts_held_out_cases(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------------------- the demo
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # session: survives the worker switching modules in between
 def demo(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """configs/demo.yaml (bundled warts + noise data, the whole pipeline), into a temporary run folder."""
     tmp = tmp_path_factory.mktemp("demo")
@@ -234,7 +234,7 @@ def test_clamped_kuessner_truth_is_the_potential_preset_on_a_clamped_wing() -> N
     np.testing.assert_allclose(ours.dCM, pot.dCM[0, 0], atol=2e-5 * scale)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # session: survives the worker switching modules in between
 def clamped_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     """The clamped potential-flow data (3-term Kuessner truth, Fluent warts) run with indicial fixed and fit."""
     tmp = tmp_path_factory.mktemp("clamped")

@@ -24,7 +24,7 @@ control:
 """
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def run(identified, tmp_path_factory):
     """A copy of the session's identified run, taken through the control, export and report stages."""
     folder = tmp_path_factory.mktemp("control_e2e")

@@ -27,17 +27,20 @@ from svgpipe.models.lpv_file import LpvModelFile, lpv_model_from_dict, lpv_model
 from svgpipe.physics.lpv import frozen_poles_zeros, simulate_lpv
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("ident-lpv_fit")
+
 HELD_OUT = "fast_step"
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def cases():
     model = paper_like_svg_truth()
     t = np.arange(0.0, 2.0 + 1e-9, 2e-3)
     return {name: synthetic_svg_case(model, t, svg_angle(t, knots)) for name, knots in SVG_SCHEDULES.items()}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def loo_fits(cases):
     train = [c for name, c in cases.items() if name != HELD_OUT]
     return fit_lpv(train, 2), fit_lpv(train, 2, scheduled=False)

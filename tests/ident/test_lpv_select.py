@@ -34,6 +34,9 @@ from svgpipe.synth.svg_truth import (
 )
 from svgpipe.synth.truth import resolve_truth, simulate_cases, svg_loads
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("ident-lpv_select")
+
 DT = 1e-3
 DECIMATE = 4
 HELD_OUT = "svg_step45"
@@ -88,17 +91,17 @@ def _select(folder: Path, svg: SvgLpvTruth, states: tuple[int, ...]) -> tuple[Lp
     return sel, float(held.max()), records
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def truth_a(tmp_path_factory):
     return _select(tmp_path_factory.mktemp("a"), SvgLpvTruth(paper_like_svg_truth()), (1, 2, 3))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def truth_b(tmp_path_factory):
     return _select(tmp_path_factory.mktemp("b"), angle_scheduled_svg_truth(), (2, 3, 4))
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def truth_c(tmp_path_factory):
     return _select(tmp_path_factory.mktemp("c"), heave_coupled_svg_truth(), (1, 2, 3))
 

@@ -25,8 +25,11 @@ from svgpipe.synth.svg_truth import (
     synthetic_svg_case,
 )
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("ident-lpv_sensitivity")
 
-@pytest.fixture(scope="module")
+
+@pytest.fixture(scope="session")
 def cases():
     """Three SVG schedules of the paper-like truth at 4 ms, with a second (heave-like) scheduling column."""
     t = np.arange(0.0, 1.2, 4e-3)

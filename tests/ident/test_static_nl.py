@@ -19,6 +19,9 @@ from svgpipe.ident.static_nl import (
 from svgpipe.physics.lpv import LpvModel, frozen_statespace, simulate_lpv
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("ident-static_nl")
+
 NAMES = ("slow_ramp", "fast_step", "mid_45", "small_steps")
 A = np.diag([-8.0, -30.0])
 B = np.array([[8.0], [30.0]])
@@ -27,7 +30,7 @@ D = np.array([[0.0], [0.01]])
 LTI = LpvModel.from_lti(A, B, C, D)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def svg_inputs():
     t = np.arange(0.0, 2.0 + 1e-9, 4e-3)
     truth = paper_like_svg_truth()

@@ -29,6 +29,9 @@ from svgpipe.report.tables import gust_case_errors, lpv_case_errors
 from svgpipe.stages.export import ExportParams, export_stage
 from svgpipe.stages.report import ReportParams, report_stage
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("report-build")
+
 
 class _Refs(HTMLParser):
     def __init__(self) -> None:
@@ -110,7 +113,7 @@ def _render(run: Path, art: dict, inputs: dict, manifest: dict | None, dpi: int)
     return files
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A run with every artifact the report reads, including the export stage's outputs, its report rendered
     twice by the report stage (the second time must give the same bytes)."""

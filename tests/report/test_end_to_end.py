@@ -66,7 +66,7 @@ report:
 """
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")  # session: survives the worker switching modules in between
 def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
     root = tmp_path_factory.mktemp("e2e")
     (root / "pipelines").mkdir()
@@ -152,7 +152,7 @@ def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
     assert w >= 300 and h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def full_run(project: Path) -> Path:
     """The whole e2e pipeline, run once for the module's tests."""
     cfg = load_config(project / "e2e.yaml")

@@ -19,10 +19,13 @@ from svgpipe.pipeline.runner import Runner
 from svgpipe.stages.differentiate import DifferentiateParams, differentiate_case
 from svgpipe.synth.generate import synthesize
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("stages-differentiate_auto")
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def auto_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     tmp = tmp_path_factory.mktemp("auto")
     synthesize("paper-eq14", tmp / "data", design="reduced", noise=5e-4, dt=2e-3)

@@ -37,6 +37,9 @@ from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.lpv import LpvParams, lpv
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("stages-lpv")
+
 REF = Reference()
 TERMS = ("theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b", "zW_dot_theta_dot",
          "ug_dot_uinf", "zK_dot_ug_uinf")
@@ -102,12 +105,12 @@ def _run(inputs: dict[str, Any], globals_: dict[str, Any] | None = None, **param
     return out, ctx
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def data() -> dict[str, Any]:
     return _inputs()
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def run(data: dict[str, Any]) -> tuple[dict[str, Any], FakeContext]:
     return _run(data, **PARAMS)
 

@@ -26,6 +26,9 @@ from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.lti import LtiParams, lti
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("stages-lti")
+
 REF = Reference()
 DT = 5e-3
 TAU = np.arange(0.0, 1.0 + DT / 2, DT)
@@ -65,7 +68,7 @@ def _residuals() -> pd.DataFrame:
     return pd.concat(frames, ignore_index=True)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def run() -> tuple[dict[str, Any], FakeContext]:
     ctx = FakeContext()
     out = lti({"residuals": _residuals()}, PARAMS, ctx)

@@ -18,6 +18,9 @@ from svgpipe.synth.generate import CL0, CM0, WARTS, synthesize
 from svgpipe.synth.paper_models import paper_eq14_model
 from svgpipe.synth.svg_truth import paper_like_svg_truth
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("synth-generate")
+
 DT = 2e-3
 REF = Reference()
 
@@ -41,7 +44,7 @@ def _motion(folder: Path, row: dict[str, str]):
     return tab
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("clean") / "ds"
     synthesize("paper-eq14", out, design="reduced", dt=DT)

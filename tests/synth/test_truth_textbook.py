@@ -24,13 +24,16 @@ import textbook_rom as tb  # tests/support (on sys.path via tests/conftest.py)
 from svgpipe.io.fluent_read import read_report_file
 from svgpipe.synth.generate import synthesize
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("synth-truth_textbook")
+
 CL0, CM0 = 0.476, -0.0171  # paper, Table 3
 TOL = 1e-6
 SECTION = tb.paper_section()
 EQ14 = tb.TermModel.from_dict(tb.PAPER_EQ14)
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """What ``svgpipe synth paper-eq14 OUT --design reduced`` writes (default dt = 1 ms, no noise, no warts)."""
     out = tmp_path_factory.mktemp("eq14") / "ds"

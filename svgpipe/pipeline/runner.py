@@ -128,6 +128,9 @@ class Runner:
                 continue
             entry = manifest["stages"].get(producer, {})
             out = entry.get("outputs", {}).get(artifact)
+            if optional and entry.get("status") == "done" and out is None:
+                hashes[name] = "absent"  # the producer ran and did not make this optional output
+                continue
             if entry.get("status") != "done" or out is None:
                 raise SvgpipeError(f"stage '{stage.name}' needs '{ref}': run stage '{producer}' first "
                                    f"(e.g. svgpipe run {self.spec.source} --until {producer})")
@@ -304,7 +307,8 @@ class Runner:
             ref, optional = input_ref(ref)
             if ref.startswith("source:"):
                 inputs[name] = self.spec.data_dir
-            elif optional and ref.partition("/")[0] not in self.spec.pipeline.stage_names:
+            elif optional and (ref.partition("/")[0] not in self.spec.pipeline.stage_names
+                               or not store.artifact_path(self.run_dir, ref).exists()):
                 inputs[name] = None
             else:
                 inputs[name] = store.load(store.artifact_path(self.run_dir, ref))

@@ -6,7 +6,7 @@ k, both signs) on the plant ``control.plant``: ``rom`` (the run's coupled ROM, i
 ``truth`` (the dataset's ``truth.json`` of ``svgpipe synth``: a plant the controller was not designed on).
 Writes ``closed_loop.parquet`` (time histories, long format), ``control.json`` (metrics per gust and
 controller; the step times are the only numbers that change from run to run), ``models/controller.json``
-(what :func:`svgpipe.control.load_controller` reads) and the report page ``report/control.html`` with its figures
+(what :func:`svgpipe.control.load_controller` reads); the report stage renders ``report/control.html`` and its figures
 (the report stage's index page links to it; ``svgpipe report`` redoes it from the artifacts).
 """
 
@@ -38,7 +38,6 @@ from svgpipe.models.controller_file import (
 from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
 from svgpipe.models.lpv_file import lpv_model_from_dict
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.report.files import CONTROL_FILES
 from svgpipe.stages.common import jsonable
 
 _W, _L, _O, _S = Weights(), Limits(), OnOffSettings(), SolverSettings()
@@ -203,8 +202,7 @@ def _rows(gust: GustSpec, training: bool, runs: list[Any]) -> tuple[list[dict[st
         "min_aic": "sindy-grid/models:gust_min_aic.json",
         "lpv": "lpv/models:svg_lpv_min_aic.json",
     },
-    outputs=("closed_loop.parquet", "control.json", "models:controller.json",
-             *(f"report:{name}" for name in CONTROL_FILES)),
+    outputs=("closed_loop.parquet", "control.json", "models:controller.json"),
     params=ControlParams,
 )
 def control(inputs: dict[str, Any], params: ControlParams, ctx: StageContext) -> dict[str, Any]:
@@ -242,11 +240,8 @@ def control(inputs: dict[str, Any], params: ControlParams, ctx: StageContext) ->
                            "evaluated_on_plant": params.plant})
     body = jsonable({"plant": params.plant, "settings": controller_to_dict(spec), "runs": metrics,
                      "summary": summary})
-    from svgpipe.report.control_plots import control_page  # lazy: matplotlib costs CLI start-up
-
-    page = {f"report:{name}": content for name, content in control_page(history, body).items()}
     return {"closed_loop.parquet": history, "control.json": body,
-            "models:controller.json": jsonable(controller_to_dict(spec)), **page}
+            "models:controller.json": jsonable(controller_to_dict(spec))}
 
 
 def _summary(metrics: list[dict[str, Any]], step_times: list[float], s: ControllerSettings) -> dict[str, Any]:

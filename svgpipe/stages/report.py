@@ -12,7 +12,7 @@ from typing import Any
 from pydantic import Field
 
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.report.files import MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
+from svgpipe.report.files import CONTROL_FILES, MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
 
 
 class ReportParams(Params):
@@ -26,7 +26,8 @@ class ReportParams(Params):
     name="report",
     inputs=dict(REPORT_INPUTS),
     outputs=(*(f"report:{name}" for name in REPORT_FILES),
-             *(f"report:models/{name}?" for name in MODEL_COPIES.values())),  # copies of what the run has
+             *(f"report:models/{name}?" for name in MODEL_COPIES.values()),  # copies of what the run has
+             *(f"report:{name}?" for name in CONTROL_FILES)),  # the closed-loop page, in runs with control
     params=ReportParams,
     uses=("manifest",),
 )
@@ -36,8 +37,10 @@ def report_stage(inputs: dict[str, Any], params: ReportParams, ctx: StageContext
     if manifest is None:
         ctx.warn("no run manifest: the report shows no warnings or stage timings")
     from svgpipe.report.build import build_report  # lazy: matplotlib costs CLI start-up on every run
+    from svgpipe.report.control_plots import control_report
 
     copies = {name: inputs[key] for key, name in MODEL_COPIES.items() if inputs.get(key) is not None}
     files = build_report(inputs, manifest, dpi=params.dpi, model_files=tuple(copies))
+    files |= control_report(inputs, params.dpi)
     return {**{f"report:{name}": content for name, content in files.items()},
             **{f"report:models/{name}": content for name, content in copies.items()}}

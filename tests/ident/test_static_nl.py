@@ -6,7 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from svgpipe.ident.lti import nrmse, simulate_lti
+from svgpipe.ident.aic import nrmse_per_column as nrmse
+from svgpipe.ident.lti import simulate_lti
 from svgpipe.ident.static_nl import (
     basis_functions,
     candidate_starts,

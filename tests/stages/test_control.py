@@ -59,8 +59,13 @@ def test_outputs_of_one_short_run(tmp_path):
     spec = controller_from_dict(out["models:controller.json"])
     assert spec.settings.dt == 1e-3 and spec.gust_model == "gust_min_aic.json"
     assert json.dumps(out["models:controller.json"], sort_keys=True)  # plain JSON, deterministic
-    assert all(len(out[f"report:{n}"]) > 100 for n in CONTROL_FILES)
-    assert "k2+" in out["report:control.html"].decode() and "mpc_step_time_us" in ctx.notes
+    assert not [k for k in out if k.startswith("report:")]  # the report stage owns report/
+    assert "mpc_step_time_us" in ctx.notes
+    from svgpipe.report.control_plots import control_report
+
+    page = control_report({"control": body, "control_history": hist}, 60)
+    assert set(page) == set(CONTROL_FILES) and all(len(v) > 100 for v in page.values())
+    assert "k2+" in page["control.html"].decode()
 
 
 def test_default_gust_set_is_the_training_gusts_plus_unseen_k():

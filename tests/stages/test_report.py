@@ -6,14 +6,15 @@ from report_fakes import fake_artifacts  # tests/support (on sys.path via tests/
 
 from svgpipe.pipeline.registry import REGISTRY
 from svgpipe.pipeline.testing import FakeContext
-from svgpipe.report.files import MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
+from svgpipe.report.files import CONTROL_FILES, MODEL_COPIES, REPORT_FILES, REPORT_INPUTS
 from svgpipe.stages.report import ReportParams, report_stage
 
 
 def test_stage_declaration() -> None:
     spec = REGISTRY["report"]
     assert spec.required_outputs == tuple(f"report:{n}" for n in REPORT_FILES)
-    assert set(spec.outputs) - set(spec.required_outputs) == {f"report:models/{n}?" for n in MODEL_COPIES.values()}
+    assert set(spec.outputs) - set(spec.required_outputs) == {f"report:models/{n}?" for n in MODEL_COPIES.values()} | {
+        f"report:{n}?" for n in CONTROL_FILES}
     assert spec.inputs == REPORT_INPUTS and spec.uses == ("manifest",)
 
 

@@ -35,7 +35,8 @@ from svgpipe.ident.lpv_fit import (
     matrix_with_poles,
     single_threaded_blas,
 )
-from svgpipe.ident.series import as_columns
+from svgpipe.ident.lti import lti_state_responses
+from svgpipe.ident.series import as_columns, uniform_dt
 from svgpipe.physics.lpv import LpvModel, simulate_lpv
 
 Case = tuple[np.ndarray, np.ndarray, np.ndarray]  # (t, u, y)
@@ -86,6 +87,10 @@ class _Engine:
         self.w = [1.0 / np.sqrt(np.maximum(np.sum(y**2, axis=0), 1e-300) * n_terms) for *_, y in self.cases]
         self._cache: dict[tuple[bytes, int], list[np.ndarray]] = {}
         self.min_rate = 0.5 / float(self.cases[0][0][-1] - self.cases[0][0][0])
+        self.t_longest = max((t for t, _, _ in self.cases), key=len)
+        dts = [uniform_dt(t) for t, _, _ in self.cases]
+        self.uniform = all(d is not None and abs(d - dts[0]) <= 1e-9 * dts[0] for d in dts) and all(
+            abs(t[0] - self.t_longest[0]) <= 1e-12 for t, _, _ in self.cases)
 
     def mode_responses(self, theta_p: np.ndarray, inputs: list[np.ndarray], key: int) -> list[np.ndarray]:
         """Per case, r_i[v_j] for every mode i and input column j: (n_t, n, n_in). Cached on the poles."""
@@ -93,13 +98,25 @@ class _Engine:
         if ck in self._cache:
             return self._cache[ck]
         A0, B0 = self.structure.a0_b0(theta_p)
-        out = []
-        for (t, _, _), v in zip(self.cases, inputs, strict=True):
-            cols = []
-            for j in range(v.shape[1]):
+        lengths = [len(t) for t, _, _ in self.cases]
+        if self.n <= 3 and self.uniform:
+            # every case and input column in one exact FOH filter pass (cases zero-padded at the end: causal)
+            V = np.zeros((max(lengths), sum(v.shape[1] for v in inputs)))
+            col = 0
+            for v in inputs:
+                V[: len(v), col:col + v.shape[1]] = v
+                col += v.shape[1]
+            X = lti_state_responses(A0, B0[:, 0], self.t_longest, V)
+            out, col = [], 0
+            for n_t, v in zip(lengths, inputs, strict=True):
+                out.append(X[:n_t, :, col:col + v.shape[1]])
+                col += v.shape[1]
+        else:
+            out = []
+            for (t, _, _), v in zip(self.cases, inputs, strict=True):
                 m = LpvModel.from_lti(A0, B0, np.eye(self.n), np.zeros((self.n, 1)))
-                cols.append(simulate_lpv(m, t, np.zeros(len(t)), v[:, j])[1])
-            out.append(np.stack(cols, axis=-1))
+                out.append(np.stack([simulate_lpv(m, t, np.zeros(len(t)), v[:, j])[1] for j in range(v.shape[1])],
+                                    axis=-1))
         if len(self._cache) > 64:
             self._cache.clear()
         self._cache[ck] = out

@@ -46,6 +46,7 @@ def _heat(ax, frame: pd.DataFrame, x: str, y: str, norm: Normalize, title: str, 
     mesh = ax.pcolormesh(_edges_log(xs), _edges_log(ys), shown, norm=norm, cmap=cmap, shading="flat")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.minorticks_off()  # decade ticks suffice on a grid of decades; minor log ticks were 2/3 of the figure's time
     ax.grid(False)
     finite = np.isfinite(z)
     if finite.any() and star:

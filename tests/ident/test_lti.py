@@ -154,3 +154,21 @@ def test_diagnosis_tries_another_realisation_when_one_has_no_continuous_equivale
     assert all("negative real axis" in a for a in diag.attempts[:-1])
     np.testing.assert_allclose(diag.fit.poles, truth, rtol=1e-4)
     assert diagnose_lti(cases, "aic", decimate=5, max_order=3, n_markov=100).fit is not None
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_batched_state_responses_equal_the_lpv_simulation(n):
+    """lti_state_responses (exact FOH through scipy.signal.lfilter, all columns at once) against simulate_lpv
+    column by column; inputs that do not start at 0 (the free response of xi_0 = -G1 v_0) included."""
+    from svgpipe.ident.lti import lti_state_responses
+    from svgpipe.physics.lpv import LpvModel, simulate_lpv
+
+    rng = np.random.default_rng(n)
+    t = np.arange(0.0, 0.4, 1e-3)
+    A = rng.standard_normal((n, n)) * 30 - 40 * np.eye(n)
+    b = rng.standard_normal(n)
+    V = np.column_stack([np.sin(7 * t) + 0.3, rng.standard_normal(len(t)).cumsum() * 0.01, t**2])
+    X = lti_state_responses(A, b, t, V)
+    model = LpvModel.from_lti(A, b[:, None], np.eye(n), np.zeros((n, 1)))
+    ref = np.stack([simulate_lpv(model, t, np.zeros(len(t)), V[:, j])[1] for j in range(V.shape[1])], axis=-1)
+    np.testing.assert_allclose(X, ref, rtol=0, atol=1e-8 * np.max(np.abs(ref)))

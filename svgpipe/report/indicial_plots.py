@@ -10,6 +10,7 @@ each curve's difference to the exact function. A pure function of its arguments:
 from __future__ import annotations
 
 from collections.abc import Mapping
+from functools import cache
 
 import numpy as np
 from matplotlib.figure import Figure
@@ -29,6 +30,15 @@ CLASSICAL = {"wagner": (WAGNER_JONES, "R.T. Jones"), "kuessner": (KUESSNER_SEARS
 TITLES = {"wagner": r"Wagner $\phi(s)$", "kuessner": r"Kuessner $\psi(s)$"}
 
 
+@cache
+def _exact(s_max: float, n_points: int) -> dict[str, np.ndarray]:
+    """The exact Wagner and Kuessner functions on the figure's grid (quadratures: computed once per process)."""
+    s = np.linspace(0.0, s_max, n_points)
+    wagner, kuessner = wagner_exact(s), kuessner_exact(s)
+    wagner[0], kuessner[0] = 0.5, 0.0  # phi(0+) = 1/2, psi(0) = 0
+    return {"wagner": wagner, "kuessner": kuessner}
+
+
 def indicial_figure(
     functions: Mapping[str, IndicialFunction],
     *,
@@ -45,11 +55,11 @@ def indicial_figure(
     if not kinds:
         raise ValueError("no indicial function to plot (give 'wagner' and/or 'kuessner')")
     s = np.linspace(0.0, s_max, n_points)
+    exact_of = _exact(float(s_max), int(n_points))
     fig = new_figure(4.2 * len(kinds), 4.6)
     axes = fig.subplots(2, len(kinds), squeeze=False, sharex=True, height_ratios=[2.2, 1.0])
     for j, kind in enumerate(kinds):
-        exact = (wagner_exact if kind == "wagner" else kuessner_exact)(s)
-        exact[0] = 0.5 if kind == "wagner" else 0.0  # phi(0+) = 1/2, psi(0) = 0
+        exact = exact_of[kind].copy()
         classical, cname = CLASSICAL[kind]
         curves = [("exact", exact, {"color": "#111111", "lw": 1.6, "ls": "-"}),
                   (cname, classical(s), {"color": "#7f8c8d", "lw": 1.2, "ls": "--"})]

@@ -19,7 +19,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from svgpipe.models.names import GUST_MODELS
-from svgpipe.report.style import LABELS, SIGN_ALPHA, SOURCES, new_figure, placeholder
+from svgpipe.report.style import LABELS, SIGN_ALPHA, SOURCES, grid_figure, grid_legend, new_figure, placeholder
 
 LPV_SOURCES: tuple[str, ...] = ("measured", "rom_lpv", "rom_lti", "rom_lti_era")
 MODEL_TITLES = {"min_aic": "min-AIC gust model", "overfit": "overfit gust model"}
@@ -151,7 +151,7 @@ def fig_gust_histories(predictions: pd.DataFrame | None, cases: pd.DataFrame | N
         return placeholder("no gust cases in this run")
     signals = ("dCL_dot", "dCM_dot") if derivatives else ("dCL", "dCM")
     groups = _k_groups(gc)
-    fig = new_figure(10.0, 1.9 * len(groups) + 0.9)
+    fig = grid_figure(10.0, len(groups), 1.9, legend_rows=1)
     axes = fig.subplots(len(groups), 2, squeeze=False, sharex=False)
     by_case = {cid: g for cid, g in predictions.groupby(predictions["case_id"].astype(str))}
     for i, (k, g) in enumerate(groups):
@@ -185,7 +185,7 @@ def fig_gust_histories(predictions: pd.DataFrame | None, cases: pd.DataFrame | N
                       label=SOURCES[s]["label"]) for s in ("measured", *GUST_MODELS)]
     handles += [Line2D([], [], color="#111111", alpha=SIGN_ALPHA[s], lw=1.6, label=lab)
                 for s, lab in ((1, "+u_g (up gust): dark"), (-1, "-u_g (down gust): light"))]
-    fig.legend(handles=handles, loc="outside upper center", ncols=5)
+    grid_legend(fig, handles, ncols=5)
     return fig
 
 
@@ -197,7 +197,7 @@ def fig_lti_fit(lti_predictions: pd.DataFrame | None) -> Figure:
     p = lti_predictions
     keys = [(cid, gm) for cid in sorted(p["case_id"].astype(str).unique()) for gm in GUST_MODELS
             if ((p["case_id"].astype(str) == cid) & (p["gust_model"] == gm)).any()]
-    fig = new_figure(10.0, 1.9 * len(keys) + 0.8)
+    fig = grid_figure(10.0, len(keys), 1.9, legend_rows=1)
     axes = fig.subplots(len(keys), 2, squeeze=False)
     for i, (cid, gm) in enumerate(keys):
         rows = p[(p["case_id"].astype(str) == cid) & (p["gust_model"] == gm)]
@@ -214,7 +214,7 @@ def fig_lti_fit(lti_predictions: pd.DataFrame | None) -> Figure:
                 ax.set_xlabel(LABELS["t"])
     handles = [Line2D([], [], color=SOURCES[s]["color"], lw=SOURCES[s]["lw"], ls=SOURCES[s]["ls"],
                       label="CFD residual" if s == "measured" else SOURCES[s]["label"]) for s in ("measured", "lti")]
-    fig.legend(handles=handles, loc="outside upper center", ncols=2)
+    grid_legend(fig, handles, ncols=2)
     return fig
 
 
@@ -227,7 +227,7 @@ def fig_lpv(lpv_predictions: pd.DataFrame | None, gust_model: str) -> Figure:
     if p.empty:
         return placeholder(f"no LPV predictions for the {MODEL_TITLES.get(gust_model, gust_model)}")
     ids = sorted(p["case_id"].astype(str).unique())
-    fig = new_figure(11.0, 2.0 * len(ids) + 0.9)
+    fig = grid_figure(11.0, len(ids), 2.0, legend_rows=2)
     axes = fig.subplots(len(ids), 3, squeeze=False, width_ratios=[0.7, 1, 1])
     for i, cid in enumerate(ids):
         rows = p[p["case_id"].astype(str) == cid]
@@ -253,8 +253,8 @@ def fig_lpv(lpv_predictions: pd.DataFrame | None, gust_model: str) -> Figure:
                 ax.set_xlabel(LABELS["t"])
     handles = [Line2D([], [], color=SOURCES[s]["color"], lw=SOURCES[s]["lw"], ls=SOURCES[s]["ls"],
                       label=SOURCES[s]["label"]) for s in LPV_SOURCES if (p["source"] == s).any()]
-    fig.legend(handles=handles, loc="outside upper center", ncols=len(handles),
-               title=f"{MODEL_TITLES.get(gust_model, gust_model)} + SVG model, coupled ROM from zero initial condition")
+    title = f"{MODEL_TITLES.get(gust_model, gust_model)} + SVG model, coupled ROM from zero initial condition"
+    grid_legend(fig, handles, ncols=len(handles), title=title)
     return fig
 
 

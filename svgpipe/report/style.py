@@ -70,6 +70,26 @@ def new_figure(width: float, height: float) -> Figure:
     return fig
 
 
+def grid_figure(width: float, n_rows: int, row_height: float, *, legend_rows: int = 1) -> Figure:
+    """A figure (inches) for a grid of ``n_rows`` rows of history panels, laid out with fixed margins instead
+    of constrained layout: the grid figures of the report are many small panels alike, for which constrained
+    layout's extra measuring draw cost half of their rendering time. Margins in inches: a legend band on top
+    (``legend_rows`` lines), the panel titles, tick labels and axis labels."""
+    top = 0.30 + 0.18 * legend_rows
+    height = n_rows * row_height + top + 0.45
+    fig = Figure(figsize=(width, height), layout=None)
+    FigureCanvasAgg(fig)
+    fig.subplots_adjust(left=0.75 / width, right=1.0 - 0.15 / width, top=1.0 - top / height,
+                        bottom=0.45 / height, hspace=0.62 / (row_height - 0.62), wspace=0.85 / (width / 2 - 0.85))
+    return fig
+
+
+def grid_legend(fig: Figure, handles: list, ncols: int, title: str | None = None) -> None:
+    """The legend of a :func:`grid_figure`, centred in its top band."""
+    fig.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, 1.0), ncols=ncols, title=title,
+               frameon=False)
+
+
 def png_bytes(fig: Figure, dpi: int | None = None, *, tight: bool = False) -> bytes:
     """The figure as PNG bytes (no metadata: deterministic); ``tight`` crops to the drawn content."""
     buf = io.BytesIO()

@@ -46,6 +46,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from svgpipe.ident.series import checked_signals
 from svgpipe.physics.indicial import (
     KUESSNER_SEARS_SPARKS,
     WAGNER_JONES,
@@ -127,14 +128,7 @@ def integrated_inputs(
     u_g positive up). Units: theta_dot -> rad, h_ddot_b -> 1/s, theta_ddot -> rad/s, z_W(.) like its
     input, u_g terms dimensionless.
     """
-    tt = np.asarray(t, dtype=float)
-    missing = [s for s in INTEGRAL_REQUIRED_SIGNALS if s not in signals]
-    if missing:
-        raise KeyError(f"signals missing for the integral form: {', '.join(missing)}")
-    sig = {k: np.asarray(signals[k], dtype=float) for k in INTEGRAL_REQUIRED_SIGNALS}
-    for k, v in sig.items():
-        if v.shape != tt.shape:
-            raise ValueError(f"signal {k!r} has shape {v.shape}, t has {tt.shape}")
+    tt, sig = checked_signals(t, signals, INTEGRAL_REQUIRED_SIGNALS, "the integral form")
     b = ref.b
     # z itself does not depend on y_dot (only z' does); numpy.gradient's default is never used for z
     y_w = np.column_stack([sig["theta"], sig["h_dot"] / b, sig["theta_dot"]])

@@ -39,6 +39,7 @@ from svgpipe.ident.integral_form import (
     integral_features,
     integrated_inputs,
 )
+from svgpipe.ident.series import checked_signals
 from svgpipe.physics.indicial import (
     KUESSNER_SEARS_SPARKS,
     WAGNER_JONES,
@@ -70,14 +71,7 @@ def eq13_inputs(
     ``signals`` needs :data:`REQUIRED_SIGNALS` (SI units, h positive up). Raises ``KeyError`` for a
     missing signal, ``ValueError`` for a shape mismatch.
     """
-    tt = np.asarray(t, dtype=float)
-    missing = [s for s in REQUIRED_SIGNALS if s not in signals]
-    if missing:
-        raise KeyError(f"signals missing for the Eq. 13 inputs: {', '.join(missing)}")
-    sig = {k: np.asarray(signals[k], dtype=float) for k in REQUIRED_SIGNALS}
-    for k, v in sig.items():
-        if v.shape != tt.shape:
-            raise ValueError(f"signal {k!r} has shape {v.shape}, t has {tt.shape}")
+    tt, sig = checked_signals(t, signals, REQUIRED_SIGNALS, "the Eq. 13 inputs")
     b = ref.b
     # the three Wagner inputs in one column-wise call: theta, h'/b, theta'
     y_w = np.column_stack([sig["theta"], sig["h_dot"] / b, sig["theta_dot"]])

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -19,3 +21,17 @@ def as_columns(a: ArrayLike) -> NDArray[np.float64]:
     """``a`` as a float array of columns: a 1-D signal becomes one column (n, 1); 2-D arrays are kept."""
     arr = np.asarray(a, dtype=float)
     return arr[:, None] if arr.ndim == 1 else arr
+
+
+def checked_signals(t: ArrayLike, signals: Mapping[str, ArrayLike], required: Sequence[str], what: str
+                    ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    """(t, the required signals) as float arrays; KeyError naming missing signals, ValueError a shape mismatch."""
+    tt = np.asarray(t, dtype=float)
+    missing = [s for s in required if s not in signals]
+    if missing:
+        raise KeyError(f"signals missing for {what}: {', '.join(missing)}")
+    sig = {k: np.asarray(signals[k], dtype=float) for k in required}
+    for k, v in sig.items():
+        if v.shape != tt.shape:
+            raise ValueError(f"signal {k!r} has shape {v.shape}, t has {tt.shape}")
+    return tt, sig

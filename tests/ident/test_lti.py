@@ -124,29 +124,15 @@ def test_lti_diagnosis_of_the_lpv_truth():
         assert np.all(np.isfinite(m.lag_s)) and np.all(m.amplitude_ratio > 0)
 
 
-def _nyquist_mode_cases():
-    """A lightly damped mode exactly at the Nyquist frequency of every 5th sample (omega = pi / (5 dt)):
-    decimated by 5, its discrete poles sit on the negative real axis (no real logarithm); at the full rate
-    they do not. Inputs: smoothed random steps (rad), outputs [y, 0.3 y]."""
-    dt = 1e-3
-    t = np.arange(0.0, 1.0, dt)
-    w, zeta = np.pi / (5 * dt), 0.05
-    A = np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]])
-    B, C, D = np.array([[0.0], [w * w]]), np.array([[1.0, 0.0], [0.3, 0.0]]), np.zeros((2, 1))
-    rng = np.random.default_rng(1)
-    cases = []
-    for _ in range(2):
-        u = np.convolve(np.repeat(rng.standard_normal(20), len(t) // 20)[: len(t)] * 0.1, np.ones(3) / 3, "same")
-        cases.append((t, u, simulate_lti(A, B, C, D, t, u)))
-    return cases, np.array([-zeta * w - 1j * w * np.sqrt(1 - zeta**2), -zeta * w + 1j * w * np.sqrt(1 - zeta**2)])
-
-
 def test_diagnosis_tries_another_realisation_when_one_has_no_continuous_equivalent():
     """fit_lti fails on the decimated data (the issue-12 crash); diagnose_lti falls back to the full rate and
     finds the true poles."""
+    from nyquist_mode import TRUE_POLES as truth  # tests/support
+    from nyquist_mode import nyquist_mode_cases
+
     from svgpipe.ident.lti import diagnose_lti
 
-    cases, truth = _nyquist_mode_cases()
+    cases = nyquist_mode_cases()
     with pytest.raises(ValueError, match="negative real axis"):
         fit_lti(cases, 2, decimate=5, max_order=4, n_markov=100)
     diag = diagnose_lti(cases, 2, decimate=5, max_order=4, n_markov=100)

@@ -6,10 +6,8 @@ that decodes to a real picture, and the selected grid point of the Delta-AIC hea
 
 from __future__ import annotations
 
-import html
 import io
 import json
-import math
 import re
 import struct
 from html.parser import HTMLParser
@@ -18,6 +16,8 @@ from urllib.parse import urlparse
 
 import numpy as np
 import pytest
+from printed_equations import assert_shows as assert_equations_show  # tests/support
+from printed_equations import printed_models as printed_equations
 from report_fakes import fake_artifacts, write_fake_run  # tests/support (on sys.path via tests/conftest.py)
 
 from svgpipe.ident.aic import nrmse
@@ -69,37 +69,6 @@ def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
     n_colours = len(np.unique(np.round(rgb * 255).astype(int), axis=0))
     ink = np.mean(np.any(rgb < 0.9, axis=1))
     assert h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
-
-
-# printed symbols of the equations (svgpipe.equations' text form) -> term names, typed in
-_SYMBOLS = {"dC_L": "dCL", "dC_M": "dCM", "theta'": "theta_dot", "h''/b": "h_ddot_b", "theta''": "theta_ddot",
-            "z_W'(theta)": "zW_dot_theta",
-            "z_W'(h'/b)": "zW_dot_hdot_b", "z_W'(theta')": "zW_dot_theta_dot", "u_g'/u_inf": "ug_dot_uinf",
-            "z_K'(u_g/u_inf)": "zK_dot_ug_uinf"}
-_TERM = re.compile(r"([+-]?)\s*(\d+(?:\.\d*)?(?:e[-+]?\d+)?)\s+(" + "|".join(
-    re.escape(k) for k in sorted(_SYMBOLS, key=len, reverse=True)) + r")(?=\s|$)")
-
-
-def printed_equations(page: str) -> list[dict[str, dict[str, float]]]:
-    """Every text-form gust model on the page: [{"dCL": {term: coefficient}, "dCM": {...}}, ...]."""
-    models = []
-    for block in re.findall(r"<pre>(.*?)</pre>", page, re.S):
-        text = html.unescape(block)
-        rows = dict(re.findall(r"^dC_([LM])' = (.*)$", text, re.M))
-        if set(rows) == {"L", "M"}:
-            models.append({f"dC{k}": {_SYMBOLS[sym]: float(sign + num) for sign, num, sym in _TERM.findall(v)}
-                           for k, v in rows.items()})
-    return models
-
-
-def assert_equations_show(printed: dict[str, dict[str, float]], model: dict) -> None:
-    """The printed equation has the model's non-zero terms, each coefficient to its 3 printed digits."""
-    for state, row in zip(("dCL", "dCM"), model["coefficients"], strict=True):
-        expected = {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0}
-        assert set(printed[state]) == set(expected), state
-        for t, c in expected.items():
-            half_unit = 0.5 * 10 ** (math.floor(math.log10(abs(c))) - 2)
-            assert abs(printed[state][t] - c) <= half_unit * (1 + 1e-9), (state, t, printed[state][t], c)
 
 
 def _render(run: Path, art: dict, inputs: dict, manifest: dict | None, dpi: int) -> dict[str, bytes]:

@@ -11,10 +11,8 @@
 
 from __future__ import annotations
 
-import html
 import io
 import json
-import math
 import re
 import struct
 import textwrap
@@ -24,6 +22,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from printed_equations import assert_shows, printed_models  # tests/support
 
 from svgpipe.commands.report import rerender_report
 from svgpipe.config import load_config
@@ -64,6 +63,20 @@ lpv:
 report:
   dpi: 60
 """
+
+
+def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
+    """A PNG that decodes to a figure: not a placeholder (1.2 in high, one line of text) nor blank."""
+    import matplotlib.image
+
+    assert data[:8] == b"\x89PNG\r\n\x1a\n", name
+    w, h = struct.unpack(">II", data[16:24])
+    img = matplotlib.image.imread(io.BytesIO(data), format="png")
+    assert img.shape[:2] == (h, w), name
+    rgb = img[..., :3].reshape(-1, 3)
+    n_colours = len(np.unique(np.round(rgb * 255).astype(int), axis=0))
+    ink = np.mean(np.any(rgb < 0.9, axis=1))
+    assert w >= 300 and h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
 
 
 @pytest.fixture(scope="session")  # session: survives the worker switching modules in between
@@ -109,49 +122,6 @@ class _Refs(HTMLParser):
         self.refs += [v for k, v in attrs if k in ("src", "href") and v and not v.startswith("#")]
 
 
-_SYMBOLS = {"dC_L": "dCL", "dC_M": "dCM", "theta'": "theta_dot", "h''/b": "h_ddot_b", "theta''": "theta_ddot",
-            "z_W'(theta)": "zW_dot_theta",
-            "z_W'(h'/b)": "zW_dot_hdot_b", "z_W'(theta')": "zW_dot_theta_dot", "u_g'/u_inf": "ug_dot_uinf",
-            "z_K'(u_g/u_inf)": "zK_dot_ug_uinf"}
-"""printed symbols of the equations (text form) -> term names, typed in"""
-_TERM = re.compile(r"([+-]?)\s*(\d+(?:\.\d*)?(?:e[-+]?\d+)?)\s+(" + "|".join(
-    re.escape(k) for k in sorted(_SYMBOLS, key=len, reverse=True)) + r")(?=\s|$)")
-
-
-def _printed_models(text: str) -> list[dict[str, dict[str, float]]]:
-    """Every text-form gust model in ``text`` (HTML-escaped or not): [{"dCL": {term: coef}, "dCM": ...}]."""
-    out = []
-    for block in re.findall(r"<pre>(.*?)</pre>", text, re.S) or [text]:
-        rows = dict(re.findall(r"^dC_([LM])' = (.*)$", html.unescape(block), re.M))
-        if set(rows) == {"L", "M"}:
-            out.append({f"dC{k}": {_SYMBOLS[y]: float(sg + n) for sg, n, y in _TERM.findall(v)}
-                        for k, v in rows.items()})
-    return out
-
-
-def _assert_shows(printed: dict[str, dict[str, float]], model: dict) -> None:
-    """The model's non-zero terms, each coefficient to its 3 printed significant digits."""
-    for state, row in zip(("dCL", "dCM"), model["coefficients"], strict=True):
-        expected = {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0}
-        assert set(printed[state]) == set(expected), state
-        for t, c in expected.items():
-            assert abs(printed[state][t] - c) <= 0.5 * 10 ** (math.floor(math.log10(abs(c))) - 2) * (1 + 1e-9)
-
-
-def _assert_real_picture(data: bytes, name: str, dpi: int = 60) -> None:
-    """A PNG that decodes to a figure: not a placeholder (1.2 in high, one line of text) nor blank."""
-    import matplotlib.image
-
-    assert data[:8] == b"\x89PNG\r\n\x1a\n", name
-    w, h = struct.unpack(">II", data[16:24])
-    img = matplotlib.image.imread(io.BytesIO(data), format="png")
-    assert img.shape[:2] == (h, w), name
-    rgb = img[..., :3].reshape(-1, 3)
-    n_colours = len(np.unique(np.round(rgb * 255).astype(int), axis=0))
-    ink = np.mean(np.any(rgb < 0.9, axis=1))
-    assert w >= 300 and h > 2 * 1.2 * dpi and n_colours >= 200 and 0.02 < ink < 0.9, (name, h, n_colours, ink)
-
-
 @pytest.fixture(scope="session")
 def full_run(project: Path) -> Path:
     """The whole e2e pipeline, run once for the module's tests."""
@@ -184,11 +154,11 @@ def test_full_run_writes_the_report(full_run: Path) -> None:
         _assert_real_picture(before[name], name)
     # the equations on the page and in the exported .txt are the model files' (min-AIC first, then overfit)
     models = {k: json.loads((run / "models" / f"gust_{k}.json").read_text()) for k in ("min_aic", "overfit")}
-    shown = _printed_models(page)
+    shown = printed_models(page)
     assert len(shown) == 2
-    _assert_shows(shown[0], models["min_aic"])
-    _assert_shows(shown[1], models["overfit"])
-    assert _printed_models((run / "models" / "gust_min_aic.txt").read_text()) == [shown[0]]
+    assert_shows(shown[0], models["min_aic"])
+    assert_shows(shown[1], models["overfit"])
+    assert printed_models((run / "models" / "gust_min_aic.txt").read_text()) == [shown[0]]
     # the heatmap's selected cell: the scores' minimum (Delta AIC = 0), the model's hyperparameters, shown in
     # the page's table and marked by the red square of Fig. 5
     scores = pd.read_parquet(run / "artifacts" / "sindy-grid" / "scores.parquet")

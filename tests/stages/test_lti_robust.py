@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pandas as pd
+from nyquist_mode import nyquist_mode_cases  # tests/support
 
-from svgpipe.ident.lti import LtiDiagnosis, simulate_lti
+from svgpipe.ident.lti import LtiDiagnosis
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages import lti as lti_stage
 from svgpipe.stages.lti import LtiParams
@@ -13,16 +14,8 @@ from svgpipe.stages.lti import LtiParams
 
 def _residuals() -> pd.DataFrame:
     """Residual tables (both gust models) from a mode at the Nyquist frequency of every 5th sample."""
-    dt = 1e-3
-    t = np.arange(0.0, 1.0, dt)
-    w, zeta = np.pi / (5 * dt), 0.05
-    A = np.array([[0.0, 1.0], [-w * w, -2 * zeta * w]])
-    B, C, D = np.array([[0.0], [w * w]]), np.array([[1.0, 0.0], [0.3, 0.0]]), np.zeros((2, 1))
-    rng = np.random.default_rng(1)
     frames = []
-    for i in range(2):
-        u = np.convolve(np.repeat(rng.standard_normal(20), len(t) // 20)[: len(t)] * 0.1, np.ones(3) / 3, "same")
-        y = simulate_lti(A, B, C, D, t, u)
+    for i, (t, u, y) in enumerate(nyquist_mode_cases()):
         for gm in ("min_aic", "overfit"):
             frames.append(pd.DataFrame({"case_id": f"svg{i}", "gust_model": gm, "t": t, "p": u,
                                         "dCL_res": y[:, 0], "dCM_res": y[:, 1]}))

@@ -103,3 +103,25 @@ def test_startup_prints_no_deprecation_warning(tmp_path: Path) -> None:
         proc = subprocess.run([str(cli), *args], capture_output=True, text=True, env=env, cwd=tmp_path)
         assert proc.returncode == 0, proc.stderr
         assert "Warning" not in proc.stderr
+
+
+def test_the_package_metadata_uses_an_spdx_license() -> None:
+    """setuptools >= 77 deprecates the `license = {text = ...}` table (a warning at every install)."""
+    import tomllib
+
+    meta = tomllib.loads((Path(__file__).resolve().parents[1] / "pyproject.toml").read_text())
+    assert meta["project"]["license"] == "MIT"
+    assert any(r.startswith("setuptools>=77") for r in meta["build-system"]["requires"])
+
+
+def test_long_work_reports_counts_and_time_left_in_a_log(monkeypatch, capsys) -> None:
+    """Off a terminal, a long map prints a line every 5 s with the count and the time left, and a last line."""
+    from svgpipe.pipeline import progress
+
+    clock = iter(range(0, 1000, 3))  # each item takes 3 s
+    monkeypatch.setattr(progress.time, "monotonic", lambda: float(next(clock)))
+    reporter = progress.Reporter(interactive=False)
+    assert list(reporter.progress("sindy-grid", range(6), None, "ROM simulations")) == list(range(6))
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("  sindy-grid: ROM simulations: 2/6, about ") and lines[0].endswith(" s left")
+    assert lines[-1].startswith("  sindy-grid: ROM simulations: 6/6 done in ")

@@ -97,3 +97,21 @@ def test_lpv_and_pole_zero_figures() -> None:
     frozen = art["lpv_frozen"]
     assert n_points == int((frozen["gust_model"] == "min_aic").sum())
     assert len(empty.axes) == 1 and not empty.axes[0].axison
+
+
+def test_pole_zero_map_shows_p_in_the_unit_of_the_lpv_model_file() -> None:
+    """The colour bar says rad, as the model file's scheduling.units does (issue 12), and the colour range is
+    the frozen p values themselves (not converted to degrees)."""
+    import pandas as pd
+
+    from svgpipe.report import plots
+    from svgpipe.report.style import style
+
+    frozen = pd.DataFrame({"gust_model": "min_aic", "p": [0.1, 0.1, 1.2, 1.2], "kind": ["pole", "zero_dCL"] * 2,
+                           "re": [-10.0, -3.0, -12.0, 4.0], "im": [0.0, 0.0, 0.0, 0.0]})
+    with style():
+        fig = plots.fig_pole_zero(frozen, gust_models=("min_aic",))
+    labels = [ax.get_ylabel() for ax in fig.axes] + [ax.get_xlabel() for ax in fig.axes]
+    assert any("[rad]" in lab for lab in labels) and not any("[deg]" in lab for lab in labels)
+    limits = [coll.get_clim() for ax in fig.axes for coll in ax.collections if coll.get_array() is not None]
+    assert limits and all(lo == 0.1 and hi == 1.2 for lo, hi in limits)

@@ -37,8 +37,10 @@ def grid_table(grid: GridResult, scores: ModelScores) -> pd.DataFrame:
 
     Columns: normalize, threshold_CL, threshold_CM, alpha, fold, support_CL, support_CM, d, aic_hat,
     delta_aic (AIC-hat minus the fold's minimum; evaluation sets differ between folds), diverged,
-    converged, and ``eval_error:<case_id>`` (int |x - x_hat|^2 dt / int |x|^2 dt; NaN for a case not in
-    that fold's evaluation set).
+    converged, scoring ("nonlinear": simulated in the coupled ROM; "screened": a model that cannot win,
+    shown with its linear-part AIC-hat, raised to its lower bound where that is higher, see
+    :mod:`svgpipe.ident.grid_scoring`), and ``eval_error:<case_id>`` (int |x - x_hat|^2 dt / int |x|^2 dt;
+    NaN for a case not in that fold's evaluation set).
     """
     all_eval = [cid for ids in scores.eval_ids for cid in ids]
     all_eval = list(dict.fromkeys(all_eval))
@@ -58,6 +60,8 @@ def grid_table(grid: GridResult, scores: ModelScores) -> pd.DataFrame:
         df["delta_aic"] = delta_aic(aic)[idx]
         df["diverged"] = scores.diverged[f][idx]
         df["converged"] = grid.converged[f]
+        complete = np.ones(len(models), dtype=bool) if scores.complete is None else scores.complete[f]
+        df["scoring"] = np.where(complete, "nonlinear", "screened")[idx]
         for cid in all_eval:
             if cid in scores.eval_ids[f]:
                 df[f"eval_error:{cid}"] = scores.errors[f][idx, scores.eval_ids[f].index(cid)]
@@ -68,12 +72,15 @@ def grid_table(grid: GridResult, scores: ModelScores) -> pd.DataFrame:
 
 
 def summary_table(table: pd.DataFrame) -> pd.DataFrame:
-    """Per grid point: mean AIC-hat over folds (+inf if any fold diverged), mean d, any diverged, and
-    delta_mean_aic; in the grid's point order."""
+    """Per grid point: mean AIC-hat over folds (+inf if any fold diverged), mean d, any diverged, scoring
+    ("nonlinear" when every fold's model was simulated nonlinearly, else "screened") and delta_mean_aic; in
+    the grid's point order."""
     keys = ["normalize", "threshold_CL", "threshold_CM", "alpha"]
+    table = table.assign(_nl=table["scoring"] == "nonlinear") if "scoring" in table else table.assign(_nl=True)
     grp = table.groupby(keys, sort=False)
     out = grp.agg(mean_aic_hat=("aic_hat", "mean"), mean_d=("d", "mean"), diverged=("diverged", "any"),
-                  n_folds=("fold", "nunique")).reset_index()
+                  n_folds=("fold", "nunique"), _nl=("_nl", "all")).reset_index()
+    out["scoring"] = np.where(out.pop("_nl").to_numpy(dtype=bool), "nonlinear", "screened")
     out.loc[out["diverged"], "mean_aic_hat"] = np.inf
     out["delta_mean_aic"] = delta_aic(out["mean_aic_hat"].to_numpy())
     return out
@@ -169,6 +176,7 @@ def sindy_grid(
     per_sample: bool = True,
     per_state: bool = False,
     log_weight: float = 2.0,
+    screening: bool | None = None,
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
@@ -183,6 +191,9 @@ def sindy_grid(
     Without it, the refit on ALL cases (more samples than any fold's training set, so larger 2-norms)
     keeps terms that the same normalized threshold removed in every fold. Every fit is still exactly
     ``pysindy.STLSQ`` on the data scaled by 1/sqrt(n_samples).
+
+    ``screening``: screened scoring (only the models that can win are simulated nonlinearly; the same
+    selection) or full scoring, see :func:`~svgpipe.ident.grid_scoring.score_supports`.
     """
     data = case_lsq(features)
 
@@ -198,7 +209,7 @@ def sindy_grid(
                       max_iter=max_iter)
     scores = score_supports(grid, [[eval_cases[c] for c in fold.eval] for fold in folds], simulator,
                             map=map, chunk_size=chunk_size, per_state=per_state,
-                            log_weight=log_weight)
+                            log_weight=log_weight, screening=screening)
     table = grid_table(grid, scores)
     summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))

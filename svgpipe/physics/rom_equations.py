@@ -155,7 +155,8 @@ class FastRemainder:
     Rows 2-3 (accelerations) carry the structural nonlinearity delta_acc = acc(theta) - acc_linear;
     rows 4-5 (aero) carry the linear terms' response to delta_acc plus the nonlinear library terms,
     whose signals come from one model-independent 2-D matmul. Own code (not rhs) because it is ~5x
-    faster in the stepping loop; tests check it against solve_ivp of rhs.
+    faster in the stepping loop; tests check it against solve_ivp of rhs. Nonlinear terms whose
+    coefficients are zero in every model of the batch are left out (they add exactly zero).
     """
 
     def __init__(self, plant: Plant, coef: NDArray) -> None:
@@ -167,7 +168,8 @@ class FastRemainder:
         sig, _ = _core(plant, eye[:, :n_x], eye[:, n_x:], linear=True)  # each (n_x + n_U,)
         self.S = np.stack([sig[k] for k in SIGNAL_ORDER], axis=1)  # (n_x + n_U, n_sig)
         idx = {k: i for i, k in enumerate(SIGNAL_ORDER)}
-        self.nl = [(j, t) for j, t in enumerate(plant.terms) if t.factors and not t.is_linear]
+        self.nl = [(j, t) for j, t in enumerate(plant.terms)
+                   if t.factors and not t.is_linear and np.any(coef[..., j] != 0)]
         self.idx = idx
         phi0 = plant.wagner.phi0
         lin_coef = np.zeros_like(coef)

@@ -105,7 +105,9 @@ class RomResult:
 
     dCL, dCM (-); h (m, up), theta (rad, nose-up), h_dot (m/s), theta_dot (rad/s), h_ddot (m/s^2),
     theta_ddot (rad/s^2). Outputs not requested (``outputs=`` of :func:`coupled_rom`) are None.
-    diverged: (n_models, n_cases) bool.
+    diverged: (n_models, n_cases) bool. stopped_at: (n_models,) the step from which a model was no longer
+    simulated (every case diverged, or the caller's ``on_block`` dropped it; outputs NaN from there on),
+    n_t for a model simulated to the end; None from integrators that never stop a model early.
     """
 
     t: NDArray[np.float64]
@@ -119,3 +121,4 @@ class RomResult:
     theta_ddot: NDArray[np.float64] | None
     diverged: NDArray[np.bool_]
     n_samples: NDArray[np.int64] = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    stopped_at: NDArray[np.int64] | None = None

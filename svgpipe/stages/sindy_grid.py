@@ -92,6 +92,10 @@ class SindyGridParams(Params):
     per_sample: bool = True
     """fit the mean squared residual, so thresholds and alpha mean the same for a fold and for the
     refit on all cases (see svgpipe.ident.grid.sindy_grid)"""
+    scoring: Literal["screened", "full"] = "screened"
+    """screened: every model scored with the linear part of the ROM, only those that can still win simulated
+    nonlinearly (same selection, same AIC-hat for them); full: every model simulated nonlinearly
+    (see svgpipe.ident.grid_scoring)"""
 
 
 def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
@@ -160,18 +164,22 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     try:
         outcome = sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
                              normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
-                             max_iter=params.max_iter, map=lambda f, items: ctx.map(f, list(items),
-                                                                                    label="ROM simulations"),
+                             max_iter=params.max_iter, map=lambda f, items, label="ROM simulations":
+                             ctx.map(f, list(items), label=label),
                              chunk_size=params.chunk_size, per_sample=params.per_sample,
-                             per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight)
+                             per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight,
+                             screening=params.scoring == "screened")
     except AllDivergedError as exc:
         raise InputError(str(exc), key="sindy-grid") from None
     n_distinct = [len(m) for m in outcome.grid.models]
     ctx.note("grid_points", int(len(outcome.grid.points)))
     ctx.note("distinct_models_per_fold", n_distinct)
+    n_nonlinear = [int(c.sum()) for c in outcome.scores.complete or ()]
+    ctx.note("models_simulated_nonlinearly_per_fold", n_nonlinear)
     n_div = int(outcome.table["diverged"].sum())
     if n_div:
-        ctx.warn(f"{n_div} of {len(outcome.table)} (grid point, fold) models diverged in the coupled ROM "
+        how = " (screened models: its linear part)" if params.scoring == "screened" else ""
+        ctx.warn(f"{n_div} of {len(outcome.table)} (grid point, fold) models diverged in the coupled ROM{how} "
                  "(AIC-hat = +inf, kept in the grid table)")
 
     # -- predictions of both selected models on every case, and their per-case errors
@@ -201,6 +209,8 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
         "folds": common["folds"],
         "grid_points": int(len(outcome.grid.points)),
         "distinct_models_per_fold": n_distinct,
+        "scoring": params.scoring,
+        "models_simulated_nonlinearly_per_fold": n_nonlinear,
         "diverged": n_div,
         "min_aic": outcome.min_aic.to_dict() | {"aic_hat": float(best["mean_aic_hat"])},
         "overfit": outcome.overfit.to_dict(),

@@ -252,3 +252,82 @@ def test_nonlinear_terms_in_prescribed_and_clamped_modes_match_reference(mode):
         assert 3.0 < devs[0] / devs[1] < 5.0
     else:  # no motion: only dCL*h_ddot_b = 0 and theta_dot^2 = 0 -> linear, exact
         assert max(devs) < 1e-7
+
+
+def _candidates(n: int = 24, seed: int = 0) -> np.ndarray:
+    """(n, 2, 10) perturbations of Eq. 14 / Eq. 16 over BASE_INPUTS + (dCL, dCM), some unstable."""
+    rng = np.random.default_rng(seed)
+    terms = BASE_INPUTS + ("dCL", "dCM")
+    base = [np.concatenate([m().model.coefficients, np.zeros((2, 2))], axis=1)
+            for m in (paper_eq14_model, paper_eq16_model)]
+    out = np.stack([base[i % 2] * rng.lognormal(0.0, 0.3, size=(2, len(terms))) for i in range(n)])
+    out[:, 0, 8] = rng.uniform(-30.0, 5.0, n)  # d(dCL)/dt += c dCL: some of them blow up
+    return out
+
+
+def test_linear_rom_response_is_the_linear_part_of_coupled_rom():
+    """The screen's linear response = coupled_rom with the structure linearized and the nonlinear terms
+    dropped (same FOH, fewer zero terms in the sums), divergence flagged alike."""
+    from svgpipe.physics.rom_linear import linear_rom_response
+
+    terms = BASE_INPUTS + ("dCL", "dCM", "dCL*zK_dot_ug_uinf")
+    coef = np.concatenate([_candidates(), np.full((24, 2, 1), 3.0)], axis=2)
+    cases = [gust_case(0.4, 1, dt=2e-3, tail=0.5), gust_case(2.0, -1, dt=2e-3, tail=0.3, t0=0.05)]
+    lin = linear_rom_response(terms, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
+    ref = coupled_rom(terms[:-1], coef[..., :-1], cases, structure=PAPER_STRUCTURE, ref=REF,
+                      nonlinear_structure=False, outputs=("dCL", "dCM"))
+    assert 0 < ref.diverged.sum() < ref.diverged.size
+    np.testing.assert_array_equal(lin.diverged, ref.diverged)
+    for name in ("dCL", "dCM"):
+        a, b = getattr(lin, name), getattr(ref, name)
+        np.testing.assert_array_equal(np.isnan(a), np.isnan(b))
+        ok = ~np.isnan(b)
+        assert np.max(np.abs(a[ok] - b[ok])) <= 1e-12 * np.max(np.abs(b[ok]))
+    assert lin.h is None and lin.theta_ddot is None
+
+
+def test_dropping_models_leaves_the_others_bit_identical():
+    """on_block may drop models every 64 steps; the rest of the batch is unchanged to the bit."""
+    terms = BASE_INPUTS + ("dCL", "dCM")
+    coef = _candidates(12, seed=1)
+    cases = [gust_case(0.8, 1, dt=2e-3, tail=0.4), gust_case(2.0, -1, dt=2e-3, tail=0.2)]
+    whole = coupled_rom(terms, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
+    calls = []
+
+    def drop_odd(n0, n1, models, block):
+        calls.append((n0, n1, len(models)))
+        assert block["dCL"].shape == (len(models), 2, n1 - n0)
+        return models % 2 == 0 if n1 >= 128 else None
+
+    part = coupled_rom(terms, coef, cases, structure=PAPER_STRUCTURE, ref=REF, on_block=drop_odd)
+    assert calls[0] == (0, 64, 12) and all(n1 - n0 == 64 for n0, n1, _ in calls[:-1])
+    kept = np.arange(12) % 2 == 0
+    for name in ("dCL", "dCM", "theta", "h_ddot"):
+        np.testing.assert_array_equal(getattr(part, name)[kept], getattr(whole, name)[kept])
+        assert np.all(np.isnan(getattr(part, name)[~kept][:, :, 128:]))
+        np.testing.assert_array_equal(getattr(part, name)[~kept][:, :, :128], getattr(whole, name)[~kept][:, :, :128])
+    np.testing.assert_array_equal(part.diverged[kept], whole.diverged[kept])
+    n_t = whole.dCL.shape[-1]
+    gone = whole.diverged.all(axis=1)  # every case diverged: such a model leaves by itself
+    expected = np.where(kept, n_t, 128)
+    assert np.array_equal(part.stopped_at[~gone], expected[~gone]) and np.all(part.stopped_at[gone] <= expected[gone])
+
+
+def test_samples_at_rest_are_exactly_zero():
+    """Before the first non-zero input the ROM is exactly at rest; the bias term acts from t = 0."""
+    from svgpipe.physics.rom import samples_at_rest
+
+    terms = BASE_INPUTS + ("dCL", "dCL^2", "1")
+    coef = np.zeros((2, 2, len(terms)))
+    coef[:, :, :8] = paper_eq16_model().model.coefficients
+    coef[:, 0, 9] = 2.0
+    coef[1, 1, 10] = 1e-3  # model 1 has a bias
+    cases = [gust_case(0.4, 1, dt=1e-3, tail=0.2, t0=0.05), gust_case(2.0, -1, dt=1e-3, tail=0.2, t0=0.0)]
+    n0 = samples_at_rest(terms, coef, cases)
+    first = [int(np.flatnonzero(c.u_g != 0)[0]) for c in cases]
+    assert n0.tolist() == [first, [0, 0]] and first[0] == 51
+    res = coupled_rom(terms, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
+    for i, k in enumerate(first):
+        assert np.all(res.dCL[0, i, :k] == 0.0) and np.all(res.theta[0, i, :k] == 0.0)
+        assert res.dCL[0, i, k] != 0.0 or res.dCM[0, i, k] != 0.0
+    assert res.dCM[1, 0, 1] != 0.0

@@ -1,57 +1,82 @@
 """The ``svgpipe`` command line (Typer). Each command parses arguments and delegates; no logic here.
 
-Bad input ends with one line ``error: ...`` naming the file, line or key, and exit code 2.
-``--debug`` shows the traceback instead.
+Bad input ends with one line ``error: ...`` naming the file, line or key, and exit code 2; an internal
+error (a bug of ours inside a stage) with one line naming the stage, and exit code 1. ``--debug`` adds the
+traceback; the exit codes stay the same.
 """
 
 from __future__ import annotations
 
 import sys
+import traceback
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any
 
 import typer
 
-from svgpipe.errors import SvgpipeError
+from svgpipe._version import __version__
+from svgpipe.errors import StageError, SvgpipeError
 
 app = typer.Typer(
     help="Interpretable reduced-order models (SINDYc + LPV) of wing-gust and SVG loads from CFD histories.",
     no_args_is_help=True,
     add_completion=False,
     pretty_exceptions_enable=False,
+    rich_markup_mode=None,
+    context_settings={"help_option_names": ["-h", "--help"]},
 )
 
 Debug = Annotated[bool, typer.Option("--debug", help="Show the full traceback on errors.")]
 
 
+def _version(value: bool) -> None:
+    if value:
+        print(f"svgpipe {__version__}")
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _main(
+    version: Annotated[bool, typer.Option("--version", callback=_version, is_eager=True,
+                                          help="Print the version and exit.")] = False,
+) -> None:
+    """Interpretable reduced-order models (SINDYc + LPV) of wing-gust and SVG loads from CFD histories."""
+
+
 def _guard(debug: bool, func: Callable[[], Any]) -> Any:
-    """Run ``func``; user errors become one line on stderr and exit code 2."""
+    """Run ``func``; a user error becomes one line and exit code 2, an internal error one line and exit code 1
+    (with ``--debug`` the traceback is printed first; the exit codes are the same)."""
     try:
         return func()
     except SvgpipeError as exc:
         if debug:
-            raise
+            traceback.print_exc()
         print(f"error: {exc}", file=sys.stderr)
         raise typer.Exit(2) from None
     except KeyboardInterrupt:
         print("interrupted; the next run continues from the last complete stage", file=sys.stderr)
         raise typer.Exit(130) from None
+    except typer.Exit:
+        raise
+    except Exception as exc:  # a bug of ours: one line, the traceback only with --debug
+        if debug:
+            traceback.print_exc()
+        message = str(exc) if isinstance(exc, StageError) else f"internal error: {type(exc).__name__}: {exc}"
+        print(f"error: {message} (a bug in svgpipe; --debug shows the traceback)", file=sys.stderr)
+        raise typer.Exit(1) from None
 
 
 @app.command()
 def run(
-    config: Annotated[Path, typer.Argument(help="Run config (YAML).")],
-    until: Annotated[str | None, typer.Option(help="Run the stages up to and including STAGE.")] = None,
-    only: Annotated[str | None, typer.Option(help="Run only STAGE (its inputs must exist).")] = None,
-    force: Annotated[
-        str | None,
-        typer.Option(
-            "--force",
-            flag_value="all",
-            metavar="[STAGE]",
-            help="Rerun STAGE (or, without a value, every stage) even if cached.",
-        ),
+    config: Annotated[Path, typer.Argument(metavar="CONFIG", help="Run config (YAML).")],
+    until: Annotated[str | None, typer.Option(metavar="STAGE",
+                                              help="Run the stages up to and including STAGE.")] = None,
+    only: Annotated[str | None, typer.Option(metavar="STAGE", help="Run only STAGE (its inputs must exist).")] = None,
+    force: Annotated[bool, typer.Option("--force", help="Rerun every selected stage even if cached.")] = False,
+    force_stage: Annotated[
+        list[str] | None,
+        typer.Option("--force-stage", metavar="STAGE", help="Rerun STAGE even if cached (repeatable)."),
     ] = None,
     dry_run: Annotated[bool, typer.Option("--dry-run", help="Show what would run and why; write nothing.")] = False,
     quiet: Annotated[bool, typer.Option("--quiet", "-q", help="Print warnings and errors only.")] = False,
@@ -60,19 +85,24 @@ def run(
     """Run a pipeline config: every stage whose inputs, params or code changed since the last run."""
 
     def go() -> None:
+        from svgpipe.pipeline.fastpath import say_nothing_to_do
+
+        if not (until or only or force or force_stage or dry_run) and say_nothing_to_do(config, quiet=quiet):
+            return
         from svgpipe.config import load_config
         from svgpipe.pipeline.progress import Reporter
         from svgpipe.pipeline.runner import Runner
 
         cfg = load_config(config)
-        Runner(cfg, Reporter(quiet=quiet)).run(until=until, only=only, force=force, dry_run=dry_run)
+        Runner(cfg, Reporter(quiet=quiet)).run(until=until, only=only, force=force, force_stages=force_stage or (),
+                                               dry_run=dry_run)
 
     _guard(debug, go)
 
 
 @app.command()
 def inspect(
-    run_dir: Annotated[Path, typer.Argument(help="A run's output folder (holding manifest.json).")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder (holding manifest.json).")],
     debug: Debug = False,
 ) -> None:
     """Show a run's stages: status, hashes, timings, warnings and artifacts with row counts."""
@@ -102,8 +132,10 @@ def stages(debug: Debug = False) -> None:
 
 @app.command()
 def synth(
-    preset: Annotated[str, typer.Argument(help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
-    out_dir: Annotated[Path, typer.Argument(help="Folder to write the dataset into (must be empty or new).")],
+    preset: Annotated[str, typer.Argument(metavar="PRESET",
+                                          help="paper-eq14, paper-eq16, potential, or a truth JSON file.")],
+    out_dir: Annotated[Path, typer.Argument(metavar="OUT_DIR",
+                                            help="Folder to write the dataset into (must be empty or new).")],
     warts: Annotated[bool, typer.Option("--warts", help="Add real Fluent warts (restarts, junk rows, ...).")] = False,
     noise: Annotated[float, typer.Option(help="Gaussian noise (std) added to C_L and C_M.")] = 0.0,
     seed: Annotated[int, typer.Option(help="Seed of the noise.")] = 0,
@@ -138,7 +170,7 @@ def synth(
 
 @app.command()
 def simulate(
-    model: Annotated[Path, typer.Argument(help="A gust-model file (svgpipe.sindyc/1 JSON).")],
+    model: Annotated[Path, typer.Argument(metavar="MODEL", help="A gust-model file (svgpipe.sindyc/1 JSON).")],
     out: Annotated[Path, typer.Option("--out", help="Output table: .csv or .parquet.")],
     gust_k: Annotated[float | None, typer.Option("--gust-k", help="Gust reduced frequency k = pi b / H.")] = None,
     gust_sign: Annotated[str, typer.Option("--gust-sign", help="+ (up) or - (down).")] = "+",
@@ -169,8 +201,38 @@ def simulate(
 
 
 @app.command()
+def control(
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder (models/controller.json).")],
+    out: Annotated[Path, typer.Option("--out", help="Output table: .csv or .parquet.")],
+    gust_k: Annotated[float, typer.Option("--gust-k", help="Gust reduced frequency k = pi b / H.")],
+    gust_sign: Annotated[str, typer.Option("--gust-sign", help="+ (up) or - (down).")] = "+",
+    amplitude: Annotated[float, typer.Option(help="Gust amplitude A_g in m/s.")] = 7.62,
+    controller: Annotated[str, typer.Option(help="mpc, on-off, open-loop or optimal.")] = "mpc",
+    preview_distance: Annotated[float | None, typer.Option("--preview-distance", help="MPC gust preview, m "
+                                                           "(default: the controller file's).")] = None,
+    truth: Annotated[Path | None, typer.Option("--truth", help="A truth JSON as the plant (default: the run's "
+                                                              "coupled ROM).")] = None,
+    debug: Debug = False,
+) -> None:
+    """Closed-loop gust-load alleviation: the run's controller on the coupled ROM in a 1-cos gust."""
+
+    def go() -> None:
+        from svgpipe.commands.control import run_control
+
+        if gust_sign not in ("+", "-"):
+            raise SvgpipeError(f"--gust-sign {gust_sign}: expected + or -")
+        frame, m = run_control(run_dir, gust_k=gust_k, sign=1 if gust_sign == "+" else -1, out=out,
+                               amplitude=amplitude, controller=controller, preview_distance=preview_distance,
+                               truth=truth)
+        print(f"wrote {len(frame)} rows to {out}: peak |dCL| {m['peak_dCL']:.4g}, peak h {m['peak_h']:.4g} m, "
+              f"SVG travel {m['svg_travel_deg']:.0f} deg, {m['violations']} limit violations")
+
+    _guard(debug, go)
+
+
+@app.command()
 def report(
-    run_dir: Annotated[Path, typer.Argument(help="A run's output folder.")],
+    run_dir: Annotated[Path, typer.Argument(metavar="RUN_DIR", help="A run's output folder.")],
     debug: Debug = False,
 ) -> None:
     """Regenerate a run's report (report/index.html and figures) from its artifacts, without recomputing."""
@@ -186,7 +248,7 @@ def report(
 
 
 def main() -> None:
-    """Console-script entry point."""
+    """Entry point (the console script is :func:`svgpipe.__main__.main`, which answers a no-op rerun first)."""
     app()
 
 

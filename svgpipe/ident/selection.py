@@ -112,10 +112,11 @@ class SelectedModel:
 
 def best_point(summary: pd.DataFrame) -> pd.Series:
     """The row of ``summary`` with the lowest mean AIC-hat (ties: see the module docstring)."""
-    finite = np.isfinite(summary["mean_aic_hat"].to_numpy())
-    if not finite.any():
+    aic = summary["mean_aic_hat"].to_numpy()
+    usable = ~(np.isnan(aic) | np.isposinf(aic))  # -inf: the simulations match the data exactly, the best there is
+    if not usable.any():
         raise AllDivergedError("every grid point diverged in at least one fold: no model to select")
-    s = summary[finite]
+    s = summary[usable]
     order = np.lexsort((~s["normalize"].to_numpy(), -s["alpha"].to_numpy(), -s["threshold_CM"].to_numpy(),
                         -s["threshold_CL"].to_numpy(), s["mean_d"].to_numpy(), s["mean_aic_hat"].to_numpy()))
     return s.iloc[order[0]]
@@ -267,3 +268,24 @@ def prediction_table(models: Mapping[str, SelectedModel], cases: Sequence[EvalCa
     predictions["held_out"] = predictions["case_id"].isin(list(held_out))
     return predictions, per_case
 
+
+
+def divergence_summary(table: pd.DataFrame, terms: Sequence[str]) -> str | None:
+    """Why models of the grid table diverged, in words (None when none did): how many, and which feedback
+    terms of the state (``dCL``, ``dCM`` and terms built on them) were in their supports. Models with neither
+    diverged through the coupling with the structure (an aeroelastic instability of the coupled ROM)."""
+    diverged = table[table["diverged"]]
+    if diverged.empty:
+        return None
+    supports = (diverged["support_CL"] + " + " + diverged["support_CM"]).str.split(" + ", regex=False)
+    feedback = [t for t in terms if "dCL" in t or "dCM" in t]
+    counts = {t: int(supports.map(lambda s, t=t: t in s).sum()) for t in feedback}
+    with_feedback = int(supports.map(lambda s: any(t in s for t in feedback)).sum())
+    parts = [f"{t} in {n}" for t, n in counts.items() if n]
+    why = (f"{with_feedback} have state-feedback terms in their support ({', '.join(parts)})" if with_feedback
+           else "none has a state-feedback term")
+    rest = len(diverged) - with_feedback
+    if rest:
+        why += f"; {rest} diverged through the coupling with the structure"
+    return (f"{len(diverged)} of {len(table)} (grid point, fold) models diverged in the coupled ROM: {why} "
+            "(AIC-hat = +inf, kept in the grid table)")

@@ -36,6 +36,7 @@ from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.store import artifact_path
 from svgpipe.report import html as H
 from svgpipe.report import plots
+from svgpipe.report.control_plots import control_report, control_section
 from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS
 from svgpipe.report.style import png_bytes, style
 
@@ -417,6 +418,7 @@ def build_report(data: Mapping[str, Any], manifest: Mapping[str, Any] | None = N
     _gust_models(page, data)
     _gust_histories(page, data)
     _svg(page, data)
+    control_section(page, data)
     _run_log(page, manifest)
     files["index.html"] = page.render().encode("utf-8")
     return {name: files[name] for name in REPORT_FILES}
@@ -426,7 +428,7 @@ def load_artifacts(run_dir: Path) -> dict[str, Any]:
     """The report's inputs read from a run directory; missing artifacts are left out."""
     data: dict[str, Any] = {}
     for name, ref in REPORT_INPUTS.items():
-        path = artifact_path(run_dir, ref)
+        path = artifact_path(run_dir, ref.removesuffix("?"))
         if not path.exists():
             continue
         data[name] = pd.read_parquet(path) if path.suffix == ".parquet" else json.loads(path.read_text())
@@ -446,7 +448,7 @@ def render_run(run_dir: str | Path, *, dpi: int = 110) -> list[Path]:
     data = load_artifacts(run)
     if not data:
         raise InputError("no artifacts found: run the pipeline first (svgpipe run CONFIG)", file=run)
-    files = build_report(data, manifest, dpi=dpi)
+    files = {**build_report(data, manifest, dpi=dpi), **control_report(data, dpi)}  # the control stage's page too
     written = []
     for name, content in files.items():
         path = run / "report" / name

@@ -23,6 +23,7 @@ from svgpipe.ident.library import TARGETS
 from svgpipe.ident.selection import (
     AllDivergedError,
     SelectedModel,
+    divergence_summary,
     prediction_table,
     report_tables,
     sindy_grid,
@@ -36,7 +37,7 @@ from svgpipe.stages.common import (
     iter_cases,
     jsonable,
 )
-from svgpipe.stages.settings import reference_of, structure_of
+from svgpipe.stages.settings import reference_of, reference_settings, structure_of
 
 
 class GridAxis(Params):
@@ -99,10 +100,12 @@ class SindyGridParams(Params):
 
 
 def _model_file(model: SelectedModel, ctx: StageContext, metadata: dict[str, Any]) -> dict[str, Any]:
-    ref = reference_of(ctx.globals)
+    settings = reference_settings(ctx.globals)
     gm = GustModelFile(
         model=GustModel(model.terms, model.coefficients * model.support),
-        reference=ref,
+        reference=settings.reference,
+        cm_about=settings.elastic_axis,
+        reference_given=tuple(sorted(settings.model_fields_set)),
         structure=structure_of(ctx.globals).structure,
         wagner=WAGNER_JONES,
         kuessner=KUESSNER_SEARS_SPARKS,
@@ -177,10 +180,11 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     n_nonlinear = [int(c.sum()) for c in outcome.scores.complete or ()]
     ctx.note("models_simulated_nonlinearly_per_fold", n_nonlinear)
     n_div = int(outcome.table["diverged"].sum())
-    if n_div:
-        how = " (screened models: its linear part)" if params.scoring == "screened" else ""
-        ctx.warn(f"{n_div} of {len(outcome.table)} (grid point, fold) models diverged in the coupled ROM{how} "
-                 "(AIC-hat = +inf, kept in the grid table)")
+    why = divergence_summary(outcome.table, terms)
+    if why:
+        if params.scoring == "screened":
+            why += "; a screened model's divergence is that of its linear part"
+        ctx.warn(why)
 
     # -- predictions of both selected models on every case, and their per-case errors
     models = {"min_aic": outcome.min_aic, "overfit": outcome.overfit}

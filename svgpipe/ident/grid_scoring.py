@@ -381,15 +381,15 @@ def _error_bounds(grid: GridResult, f: int, lb: Sequence[NDArray], ub: float, lo
         return np.exp((thr + n_f * AIC_TOL - 2.0 * d) / log_weight)
 
 
-def _nonlinear_order(grid: GridResult, f: int, which: NDArray[np.int64]) -> NDArray[np.int64]:
-    """``which`` sorted so that a chunk's models share their nonlinear library terms (less work per step)."""
+def _batch_order(grid: GridResult, f: int, which: NDArray[np.int64], score: NDArray) -> NDArray[np.int64]:
+    """``which`` sorted so that a chunk's models share their nonlinear library terms (less work per step), and
+    by screening score (the likely survivors together: the other chunks end early)."""
     from svgpipe.physics.terms import parse_term
 
     cols = [j for j, t in enumerate(grid.terms) if (p := parse_term(t)).factors and not p.is_linear]
-    if not cols:
-        return which
-    keys = [grid.models[f][i].support[:, cols].any(axis=0).tobytes() for i in which]
-    return which[np.array(sorted(range(len(which)), key=lambda k: (keys[k], which[k])), dtype=np.int64)]
+    keys = [grid.models[f][i].support[:, cols].any(axis=0).tobytes() if cols else b"" for i in which]
+    return which[np.array(sorted(range(len(which)), key=lambda k: (keys[k], score[which[k]], which[k])),
+                          dtype=np.int64)]
 
 
 def _screened(grid: GridResult, eval_cases: list[tuple[EvalCase, ...]], map_fn: Callable[..., Iterable[Any]],
@@ -430,8 +430,8 @@ def _screened(grid: GridResult, eval_cases: list[tuple[EvalCase, ...]], map_fn: 
             bounds = _error_bounds(grid, f, lb, ub, w) if rnd else None
             which = np.flatnonzero(need[f] & np.isneginf(lb[f])) if short else np.flatnonzero(need[f])
             horizon = max(len(c.t) for c in eval_cases[f]) // 8 if short else None
-            tasks += _tasks(f, m, _nonlinear_order(grid, f, which), eval_cases[f], simulator, chunk, per_state, w,
-                            "bounded", bounds, horizon)
+            tasks += _tasks(f, m, _batch_order(grid, f, which, lin[0][f]), eval_cases[f], simulator, chunk,
+                            per_state, w, "bounded", bounds, horizon)
         label = "ROM simulations (nonlinear: " + ("best screened points)" if rnd == 0 else "contenders)")
         results = _mapped(map_fn, score_task, tasks, label)
         _store(results, aic, div, err, done)

@@ -1,29 +1,68 @@
-"""`make bench`: run every ``bench/bench_*.py`` in turn; each prints its figures and records them
-in ``bench/results.json`` (name, value, unit, and for comparisons baseline and ratio)."""
+"""`make bench`: run every ``bench/bench_*.py``, each in its own process and within a time budget.
+
+Each module records its figures through :func:`bench.results.record` into ``bench/results.json``: a timing is
+a ratio against a baseline measured in the same run (the naive or today's path, timed on a sample and
+extrapolated where running it whole would take minutes), and every record carries the machine load
+(``os.getloadavg``) and the id of the run. A full run starts a fresh results.json; ``python -m bench NAME ...``
+runs the modules whose names contain one of the NAMEs and replaces only their records.
+
+Budgets: a module learns its budget (s) from ``BENCH_BUDGET_S`` and should size its measurements to it; one that
+overruns twice its budget (+ 30 s) is stopped and reported as failed, so that one module cannot stall
+``make bench`` (target: < 5 min in all on the 2-core machine). A new ``bench_*.py`` runs with
+:data:`DEFAULT_BUDGET` unless it is listed in :data:`BUDGETS`.
+"""
 
 from __future__ import annotations
 
-import importlib
+import os
+import subprocess
 import sys
 import time
 from pathlib import Path
 
+HERE = Path(__file__).resolve().parent
+BUDGETS: dict[str, float] = {
+    "bench_engine": 30.0,  # a cold demo run first when runs/demo is missing, then no-op reruns
+    "bench_openfoam": 10.0,
+    "bench_ingest": 30.0,
+    "bench_lpv": 30.0,
+    "bench_control": 30.0,
+    "bench_rom": 20.0,
+    "bench_stlsq": 10.0,
+    "bench_synth": 15.0,
+    "bench_sindy_grid": 60.0,
+    "bench_scale": 45.0,
+}
+"""Seconds per module on the quiet 2-core machine; the sum stays under 5 min."""
+DEFAULT_BUDGET = 20.0
+
 
 def main() -> int:
-    names = sorted(p.stem for p in Path(__file__).parent.glob("bench_*.py"))
-    if len(sys.argv) > 1:
-        names = [n for n in names if any(arg in n for arg in sys.argv[1:])]
-    failed = []
-    for name in names:
-        print(f"== {name}", flush=True)
+    names = sorted(p.stem for p in HERE.glob("bench_*.py"))
+    selected = [n for n in names if any(arg in n for arg in sys.argv[1:])] if len(sys.argv) > 1 else names
+    results = HERE / "results.json"
+    if len(selected) == len(names) and results.exists():
+        results.unlink()  # a full run: every figure from this run
+    run_id = time.strftime("%Y-%m-%dT%H:%M:%S")
+    failed, total = [], time.perf_counter()
+    for name in selected:
+        budget = BUDGETS.get(name, DEFAULT_BUDGET)
+        print(f"== {name} (budget {budget:.0f} s, load {os.getloadavg()[0]:.1f})", flush=True)
+        env = {**os.environ, "BENCH_BUDGET_S": str(budget), "BENCH_RUN": run_id, "BENCH_MODULE": name}
         start = time.perf_counter()
         try:
-            importlib.import_module(f"bench.{name}").main()
-        except Exception as exc:  # a broken benchmark must not hide the others' figures
+            rc = subprocess.run([sys.executable, "-m", f"bench.{name}"], cwd=HERE.parent, env=env,
+                                timeout=2 * budget + 30).returncode
+        except subprocess.TimeoutExpired:
+            rc = "timeout"
+        took = time.perf_counter() - start
+        if rc != 0:  # a broken benchmark must not hide the others' figures
             failed.append(name)
-            print(f"!! {name} failed: {type(exc).__name__}: {exc}", flush=True)
-        print(f"   ({time.perf_counter() - start:.1f} s)", flush=True)
-    print(f"results: {Path(__file__).parent / 'results.json'}")
+            print(f"!! {name} failed ({rc})", flush=True)
+        over = " OVER BUDGET" if took > budget else ""
+        print(f"   ({took:.1f} s{over})", flush=True)
+    print(f"make bench: {time.perf_counter() - total:.0f} s; results: {results}"
+          + (f"; failed: {', '.join(failed)}" if failed else ""))
     return 1 if failed else 0
 
 

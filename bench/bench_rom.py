@@ -1,6 +1,6 @@
 """Batched coupled ROM vs one solve_ivp call per model and case.
 
-200 candidate gust models (perturbations of the paper's Eq. 14 / Eq. 16 coefficients and random sparse
+100 candidate gust models (perturbations of the paper's Eq. 14 / Eq. 16 coefficients and random sparse
 supports over the 8 Eq. 13 inputs + the 2 states; all with a linearized growth rate <= 0) x 16 Table-4
 gusts (+-k, dt = 1 ms, 2H/u_inf + 1 s each). The naive path (coupled_rom_reference, DOP853 rtol 1e-10,
 one call per model and case) is timed on a random subset of the 3200 pairs and extrapolated.
@@ -67,8 +67,8 @@ def candidate_models(n: int, seed: int = 0) -> np.ndarray:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--models", type=int, default=200)
-    ap.add_argument("--pairs", type=int, default=12, help="random model-case pairs timed on the naive path")
+    ap.add_argument("--models", type=int, default=100)
+    ap.add_argument("--pairs", type=int, default=4, help="random model-case pairs timed on the naive path")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 

@@ -4,10 +4,10 @@ Data of the demo's size: 16 gust cases (Table 4, both signs) generated from the 
 coupled ROM, 2000 samples each, the 10-term linear library, targets with 1 % noise (so that
 the grid crosses many supports); grid 26 thresholds x 17 alphas x 2 normalize x 2 folds (shared
 threshold, i.e. exactly what pysindy computes). Both paths run with one BLAS thread (small matrices;
-threaded BLAS only oversubscribes the cores). Checks that both give the same support at every point and
-reports the largest coefficient difference. Then the cost of a 10x larger grid, of the per-equation
-product grid, and of scoring (each distinct model simulated once through the batched ROM against a
-``solve_ivp`` simulation per model and evaluation case for every grid point, extrapolated from a sample).
+threaded BLAS only oversubscribes the cores). pysindy is timed on a seeded sample of the fits (SAMPLE_FRACTION)
+and extrapolated; at every sampled fit both must give the same support (the largest coefficient difference is
+reported). Then the cost of a 10x larger grid and of the per-equation product grid, each against the demo grid.
+The scoring of the grid is benchmarked in ``bench_sindy_grid``.
 
 Run: ``.venv/bin/python -m bench.bench_stlsq`` from the repo root.
 """
@@ -24,11 +24,11 @@ from threadpoolctl import threadpool_limits
 from bench.results import record
 from svgpipe.ident.cv import stratified_case_folds
 from svgpipe.ident.grid import case_lsq, fold_lsq, stlsq_grid
-from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase, score_supports
+from svgpipe.ident.grid_scoring import EvalCase
 from svgpipe.ident.library import case_features, library_terms
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom import coupled_rom, coupled_rom_reference
+from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE
 
@@ -75,22 +75,23 @@ def ours(features, folds, terms, thresholds, alphas, per_equation=False):
                       per_equation=per_equation)
 
 
-def naive(features, folds, thresholds, alphas):
-    """One pysindy STLSQ fit per (fold, normalize, threshold, alpha): coefficients in grid-point order."""
-    out = []
-    for fold in folds:
-        th = np.vstack([features[c][0] for c in fold.train])
-        y = np.vstack([features[c][1] for c in fold.train])
-        coefs = []
-        for norm in (False, True):
-            for thr in thresholds:
-                for a in alphas:
-                    opt = ps.STLSQ(threshold=thr, alpha=a, normalize_columns=norm, unbias=True)
-                    with warnings.catch_warnings():
-                        warnings.simplefilter("ignore")
-                        opt.fit(th, y)
-                    coefs.append(opt.coef_.copy())
-        out.append(np.array(coefs))
+def naive(features, folds, thresholds, alphas, picks):
+    """pysindy STLSQ fits at the grid positions ``picks`` (flat index fold-major, then normalize, threshold,
+    alpha, as in stlsq_grid's point order for shared thresholds): {pick: coefficients}."""
+    out, n_per_fold = {}, 2 * len(thresholds) * len(alphas)
+    stacked = {}
+    for pick in picks:
+        f, k = divmod(int(pick), n_per_fold)
+        norm, rest = divmod(k, len(thresholds) * len(alphas))
+        i_thr, i_al = divmod(rest, len(alphas))
+        if f not in stacked:
+            stacked[f] = (np.vstack([features[c][0] for c in folds[f].train]),
+                          np.vstack([features[c][1] for c in folds[f].train]))
+        opt = ps.STLSQ(threshold=thresholds[i_thr], alpha=alphas[i_al], normalize_columns=bool(norm), unbias=True)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            opt.fit(*stacked[f])
+        out[int(pick)] = opt.coef_.copy()
     return out
 
 
@@ -103,33 +104,36 @@ def timed(fn, *args, repeat: int = 1, **kw):
     return best, res
 
 
+SAMPLE_FRACTION = 0.1
+
+
 def main() -> None:
     terms, features, evals, folds, ref = demo_dataset()
     n_samples = sum(len(f[0]) for f in features.values())
     thresholds = np.logspace(-4, 1, 26)
     alphas = np.logspace(-8, 0, 17)
     n_fits = len(folds) * 2 * len(thresholds) * len(alphas)
+    picks = np.sort(np.random.default_rng(0).choice(n_fits, int(SAMPLE_FRACTION * n_fits), replace=False))
     print(f"{len(features)} cases, {n_samples} samples, {len(terms)} terms, {n_fits} fits", flush=True)
     with threadpool_limits(1):
         t_ours, grid = timed(ours, features, folds, terms, thresholds, alphas, repeat=3)
-        t_naive, ref_coefs = timed(naive, features, folds, thresholds, alphas)
-        # same supports everywhere, coefficient differences
+        t_sample, ref_coefs = timed(naive, features, folds, thresholds, alphas, picks)
+        t_naive = t_sample * n_fits / len(picks)
         worst, mismatches = 0.0, 0
-        for f in range(len(folds)):
-            for k in range(len(grid.points)):
-                m = grid.models[f][grid.model_index[f, k]]
-                rc = ref_coefs[f][k]
-                if not np.array_equal(m.support, rc != 0):
-                    mismatches += 1
-                    continue
-                s = rc != 0
-                if s.any():
-                    worst = max(worst, float(np.max(np.abs(m.coefficients[s] - rc[s]) / np.abs(rc[s]))))
-        distinct = grid.n_models
-        record("stlsq_grid_demo", t_ours, "s", baseline=t_naive, baseline_name="pysindy STLSQ per point",
-               note=f"{n_fits} fits, {distinct} distinct models, {mismatches} support mismatches, "
-                    f"max rel coef diff {worst:.1e}")
-
+        for pick, rc in ref_coefs.items():
+            f, k = divmod(pick, len(grid.points))
+            m = grid.models[f][grid.model_index[f, k]]
+            if not np.array_equal(m.support, rc != 0):
+                mismatches += 1
+                continue
+            s = rc != 0
+            if s.any():
+                worst = max(worst, float(np.max(np.abs(m.coefficients[s] - rc[s]) / np.abs(rc[s]))))
+        record("stlsq_grid_demo", t_ours, "s", baseline=t_naive, baseline_name="pysindy STLSQ per point (extrapolated)",
+               note=f"{n_fits} fits, {grid.n_models} distinct models; pysindy on {len(picks)} sampled fits: "
+                    f"{mismatches} support mismatches, max rel coef diff {worst:.1e}")
+        record("stlsq_grid_same_supports_as_pysindy", float(mismatches == 0), "bool",
+               note=f"{len(picks)} sampled grid points x folds")
         thr10 = np.logspace(-4, 1, 82)
         al10 = np.logspace(-8, 0, 54)
         t10, g10 = timed(ours, features, folds, terms, thr10, al10, repeat=3)
@@ -137,34 +141,9 @@ def main() -> None:
                note=f"{len(g10.points) * len(folds)} fits ({len(g10.points) / len(grid.points):.1f}x grid), "
                     f"{g10.n_models} distinct models; ratio < 1 means slower")
         t_pe, gpe = timed(ours, features, folds, terms, thresholds, alphas, per_equation=True, repeat=3)
-        record("stlsq_grid_per_equation", t_pe, "s",
+        record("stlsq_grid_per_equation", t_pe, "s", baseline=t_ours, baseline_name="shared-threshold demo grid",
                note=f"threshold_CL x threshold_CM product: {len(gpe.points)} points/fold, "
-                    f"{gpe.n_models} distinct models")
-
-    # scoring: distinct models once, batched, vs solve_ivp per grid point, model and eval case
-    sim = CoupledRomSimulator(tuple(terms), PAPER_STRUCTURE, ref)
-    ev = [[evals[c] for c in f.eval] for f in folds]
-    t_score, _ = timed(score_supports, grid, ev, sim)
-    sample = [(f, len(grid.points) // 3) for f in range(len(folds))]
-    t0 = time.perf_counter()
-    for f, k in sample:
-        m = grid.models[f][grid.model_index[f, k]]
-        coupled_rom_reference(terms, m.coefficients[None], [c.forcing for c in ev[f]],
-                              structure=PAPER_STRUCTURE, ref=ref, outputs=("dCL", "dCM"))
-    per_point = (time.perf_counter() - t0) / len(sample)
-    t_naive_score = per_point * n_fits
-    record("sindy_grid_scoring_demo", t_score, "s", baseline=t_naive_score,
-           baseline_name="solve_ivp per point (extrapolated)",
-           note=f"{grid.n_models} distinct models batched vs {n_fits} points x {len(ev[0])} cases, "
-                f"naive extrapolated from {len(sample)} points ({per_point:.3g} s each)")
-    total_ours = t_ours + t_score
-    total_naive = t_naive + t_naive_score
-    record("sindy_grid_total_demo", total_ours, "s", baseline=total_naive,
-           baseline_name="pysindy fits + solve_ivp per point (scoring extrapolated)")
-    t_score10, _ = timed(score_supports, g10, ev, sim)
-    record("sindy_grid_total_10x", t10 + t_score10, "s", baseline=total_ours, baseline_name="demo grid",
-           note=f"STLSQ + scoring of a 10x grid ({g10.n_models} vs {grid.n_models} distinct models); "
-                "ratio = demo/10x, target > 0.5")
+                    f"{gpe.n_models} distinct models; ratio < 1 means slower")
 
 
 if __name__ == "__main__":

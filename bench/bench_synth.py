@@ -6,7 +6,6 @@ Run from the repo root: ``.venv/bin/python -m bench.bench_synth``.
   compared with the naive way of simulating the same cases: one ``solve_ivp`` call per case
   (:func:`coupled_rom_reference`), timed on a subset of cases and extrapolated by sample count
   (the record's note says which), plus the file writing time measured in our run.
-- ``synth_potential_full``: wall time of the potential-flow preset (solve_ivp per case, no batched path).
 """
 
 from __future__ import annotations
@@ -24,7 +23,7 @@ from svgpipe.synth.generate import synthesize
 from svgpipe.synth.truth import _forcing, resolve_truth, simulate_cases
 
 DT = 1e-3
-N_NAIVE = 4  # cases timed with the naive path (extrapolated to all by sample count)
+N_NAIVE = 2  # cases timed with the naive path (extrapolated to all by sample count)
 
 
 def main() -> None:
@@ -61,13 +60,6 @@ def main() -> None:
            note=f"{len(s.case_ids)} cases, {s.n_rows} rows, dt=1 ms, warts+noise; naive timed on {N_NAIVE} cases "
                 f"({n_pick} of {n_all} samples) and extrapolated, plus the same file writing; "
                 f"max |dC| deviation batched vs solve_ivp {dev:.1e}")
-
-    with tempfile.TemporaryDirectory() as tmp:
-        t0 = time.perf_counter()
-        s = synthesize("potential", Path(tmp) / "ds", dt=DT)
-        pot = time.perf_counter() - t0
-    record("synth_potential_full", pot, "s", note=f"{len(s.case_ids)} cases, {s.n_rows} rows, dt=1 ms "
-                                                  "(solve_ivp DOP853 per case, rtol 1e-10)")
 
 
 if __name__ == "__main__":

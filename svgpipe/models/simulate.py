@@ -1,8 +1,10 @@
 """Simulate a saved gust model in a 1-cos gust, optionally with an SVG LPV model (``svgpipe simulate``).
 
 The ROM starts from zero initial condition at t = 0; the gust front reaches the leading edge at
-``gust_t0``. Outputs: t (s), dCL, dCM (-), h (m, positive up), theta (rad, nose-up), h_dot (m/s),
-theta_dot (rad/s), h_ddot (m/s^2), theta_ddot (rad/s^2) [, theta_svg (rad) with an SVG schedule].
+``gust_t0``. The 1-cos gust is integrated as the continuous signal it is (exact response of the ROM's linear
+part, :mod:`svgpipe.physics.rom_gust`), not as a piecewise-linear interpolation of its samples.
+Outputs: t (s), dCL, dCM (-), h (m, positive up), theta (rad, nose-up), h_dot (m/s), theta_dot (rad/s),
+h_ddot (m/s^2), theta_ddot (rad/s^2) [, theta_svg (rad) with an SVG schedule].
 An LPV model's loads (driven by p = u = Kuessner-filtered theta_SVG, independent of the wing state)
 are added to the gust model's loads and force the structure (``CaseForcing.extra_loads``).
 """
@@ -13,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from svgpipe.models.gust_file import GustModelFile
-from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.gust import OneMinusCosGust, gust_H_from_k
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import OUTPUTS, CaseForcing
 
@@ -58,8 +60,9 @@ def simulate_gust(
     if not (dt > 0 and duration > 0):
         raise ValueError("dt and duration must be > 0")
     t = time_grid(duration, dt)
-    u_g, u_g_dot = gust_1cos(t, amplitude=sign * amplitude, H=H, t0=gust_t0, ref=ref)
-    return simulate_forcing(model, t, u_g, u_g_dot, None)
+    gust = OneMinusCosGust(sign * amplitude, H, gust_t0, ref.u_inf)
+    u_g, u_g_dot = gust.velocity(t)
+    return simulate_forcing(model, t, u_g, u_g_dot, None, gust=gust)
 
 
 def time_grid(duration: float, dt: float) -> np.ndarray:
@@ -68,10 +71,13 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
 
 
 def simulate_forcing(model: GustModelFile, t: np.ndarray, u_g: np.ndarray, u_g_dot: np.ndarray,
-                     extra: np.ndarray | None, motion: dict[str, np.ndarray] | None = None) -> pd.DataFrame:
-    """The coupled ROM of ``model`` in its own mode on one forcing (``motion`` for mode prescribed)."""
+                     extra: np.ndarray | None, motion: dict[str, np.ndarray] | None = None,
+                     gust: OneMinusCosGust | None = None) -> pd.DataFrame:
+    """The coupled ROM of ``model`` in its own mode on one forcing (``motion`` for mode prescribed; ``gust``: the
+    analytic gust whose samples u_g, u_g_dot are, integrated exactly instead of piecewise linearly)."""
     res = coupled_rom(model.model.terms, model.model.coefficients[None],
-                      [CaseForcing(t, u_g, u_g_dot, extra_loads=extra, motion=motion)], structure=model.structure,
+                      [CaseForcing(t, u_g, u_g_dot, extra_loads=extra, motion=motion, gust=gust)],
+                      structure=model.structure,
                       ref=model.reference, wagner=model.wagner, kuessner=model.kuessner,
                       mode=model.mode)  # type: ignore[arg-type]
     data = {"t": t}

@@ -8,6 +8,8 @@ half length, m) and its reduced frequency is ``k = pi b / H``.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -50,3 +52,45 @@ def gust_1cos(
     u_g = np.where(inside, 0.5 * amplitude * (1.0 - np.cos(phase)), 0.0)
     u_g_dot = np.where(inside, 0.5 * amplitude * (np.pi * ref.u_inf / H) * np.sin(phase), 0.0)
     return u_g, u_g_dot
+
+
+@dataclass(frozen=True)
+class OneMinusCosGust:
+    """The 1-cos gust of Eq. 4 as an analytic signal: what an integrator needs to treat it exactly.
+
+    amplitude: A_g, the signed peak gust velocity (m/s, positive up); H: gust half length (m); t0: time the
+    gust front reaches the leading edge (s); u_inf: freestream speed (m/s). In time the gust is a constant plus
+    a harmonic on ``[t0, t0 + 2H/u_inf]``: ``u_g = A/2 (1 - cos(omega (t - t0)))``, ``omega = pi u_inf / H``
+    (rad/s), zero outside. :meth:`velocity` gives the same samples as :func:`gust_1cos`.
+    """
+
+    amplitude: float
+    H: float
+    t0: float
+    u_inf: float
+
+    def __post_init__(self) -> None:
+        for name in ("amplitude", "H", "t0", "u_inf"):
+            if not np.isfinite(getattr(self, name)):
+                raise ValueError(f"OneMinusCosGust.{name} must be finite, got {getattr(self, name)!r}")
+        if self.H <= 0 or self.u_inf <= 0:
+            raise ValueError(f"gust half length H and u_inf must be > 0, got H={self.H!r}, u_inf={self.u_inf!r}")
+
+    @classmethod
+    def from_k(cls, k: float, sign: int, amplitude: float, t0: float, ref: Reference) -> OneMinusCosGust:
+        """The gust of reduced frequency k (H = pi b / k), sign +1 (up) or -1 and peak speed ``amplitude`` > 0."""
+        return cls(sign * amplitude, float(gust_H_from_k(k, ref)), t0, ref.u_inf)
+
+    @property
+    def omega(self) -> float:
+        """Angular frequency of the harmonic, rad/s."""
+        return np.pi * self.u_inf / self.H
+
+    @property
+    def t_end(self) -> float:
+        """Time the gust's tail passes the leading edge, s."""
+        return self.t0 + 2.0 * self.H / self.u_inf
+
+    def velocity(self, t: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(u_g, u_g_dot)`` (m/s, m/s^2) at times t (s): Eq. 4, bit for bit as :func:`gust_1cos`."""
+        return gust_1cos(t, amplitude=self.amplitude, H=self.H, t0=self.t0, ref=Reference(u_inf=self.u_inf))

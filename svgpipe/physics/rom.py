@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.rom_equations import linear_part, outputs_from_state, prepare, rhs
+from svgpipe.physics.rom_equations import Plant, linear_part, outputs_from_state, prepare, rhs
+from svgpipe.physics.rom_gust import gust_increments, hold_inputs
 from svgpipe.physics.rom_stepping import (
     DIVERGENCE_BOUND,
     BlockCallback,
@@ -80,7 +81,8 @@ def coupled_rom(
     state_outputs = {"dCL", "dCM"} if mode != "free" else set(OUTPUTS)
     run = integrate_foh(plant, coef, foh, U, n_samples, store_names=[o for o in want if o in state_outputs],
                         need_acc=mode == "free" and ("h_ddot" in want or "theta_ddot" in want),
-                        bound=divergence_bound, on_block=on_block)
+                        bound=divergence_bound, on_block=on_block,
+                        forcing=gust_increments(A, B, cases, dt, ref.u_inf, n_t), U_hold=hold_inputs(U, cases))
     return finish_result(plant, cases, run.store, want, run.div_step, n_samples, n_m, n_t, dt, run.stop_step)
 
 
@@ -134,45 +136,25 @@ def coupled_rom_reference(
     """The same ROM integrated by ``scipy.integrate.solve_ivp`` (DOP853) for ONE model.
 
     Inputs are interpolated linearly between the samples, exactly as in :func:`coupled_rom`, so both
-    integrate the same ODE. ``stack_cases=False`` (default, the naive baseline): one solve_ivp call per
-    case; ``True``: all cases stacked into one ODE (one call, same error control per component; faster
-    for tests because the cases share the grid and so the input kinks). Returns n_models = 1.
+    integrate the same ODE; a case with an analytic gust (``CaseForcing.gust``) gets u_g, u_g' from the gust
+    function itself at every solver stage, the integration split at the gust's start and end (where u_g''
+    jumps). ``stack_cases=False`` (default, the naive baseline): one solve_ivp call per case; ``True``: all
+    cases stacked into one ODE (one call, same error control per component; faster for tests because the
+    cases share the grid and so the input kinks). Returns n_models = 1.
     """
-    from scipy.integrate import solve_ivp  # lazy: scipy.integrate costs CLI start-up on every run
-
     plant, coef = prepare(terms, coefficients, structure, ref, wagner, kuessner, mode, nonlinear_structure)
     if coef.shape[0] != 1:
         raise ValueError("coupled_rom_reference simulates one model")
     U, dt, n_samples = rom_inputs(plant, cases)
-    n_c, n_t, n_x = len(cases), U.shape[1], plant.n_x
+    n_c, n_t = len(cases), U.shape[1]
     want = [o for o in OUTPUTS if o in outputs]
     state_outputs = {"dCL", "dCM"} if mode != "free" else set(OUTPUTS)
     store = {o: np.full((1, n_c, n_t), np.nan) for o in want if o in state_outputs}
     div_step = np.full((1, n_c), n_t, dtype=np.int64)
     groups = [list(range(n_c))] if stack_cases else [[i] for i in range(n_c)]
     for group in groups:
-        n = int(n_samples[group].max())
-        Ug = U[group, :n]  # (g, n, n_U)
-
-        def u_at(t: float, Ug: NDArray = Ug, n: int = n) -> NDArray:
-            pos = min(max(t / dt, 0.0), n - 1.0)
-            k = min(int(pos), n - 2)
-            frac = pos - k
-            return Ug[:, k] + frac * (Ug[:, k + 1] - Ug[:, k])
-
-        def fun(t: float, y: NDArray, u_at=u_at, g: int = len(group)) -> NDArray:
-            dx, _, _ = rhs(plant, coef, y.reshape(1, g, n_x), u_at(t)[None], linear=False)
-            return dx.ravel()
-
-        def blowup(t: float, y: NDArray) -> float:
-            return divergence_bound - np.max(np.abs(y))
-
-        blowup.terminal = True  # type: ignore[attr-defined]
-        t_eval = np.arange(n) * dt
-        with np.errstate(all="ignore"):
-            sol = solve_ivp(fun, (0.0, t_eval[-1]), np.zeros(len(group) * n_x), method="DOP853",
-                            t_eval=t_eval, rtol=rtol, atol=atol, events=blowup)
-        ys = sol.y.T.reshape(-1, len(group), n_x)  # (m, g, n_x)
+        ys = _solve_group(plant, coef, U, dt, int(n_samples[group].max()), [cases[i] for i in group],
+                          group, (rtol, atol, divergence_bound))
         m = ys.shape[0]
         finite = np.all(np.isfinite(ys), axis=(1, 2))
         if not finite.all():
@@ -189,3 +171,50 @@ def coupled_rom_reference(
             for o, arr in store.items():
                 arr[0, i, :mi] = vals[o][0]
     return finish_result(plant, cases, store, want, div_step, n_samples, 1, n_t, dt)
+
+
+def _solve_group(plant: Plant, coef: NDArray, U: NDArray, dt: float, n: int, cases: Sequence[CaseForcing],
+                 group: Sequence[int], tol: tuple[float, float, float]) -> NDArray:
+    """solve_ivp (DOP853) of the cases ``group`` stacked: states at the samples 0 .. n-1 until a blow-up,
+    (n_done, len(group), n_x). Integrated piecewise between the starts and ends of the analytic gusts."""
+    from scipy.integrate import solve_ivp  # lazy: scipy.integrate costs CLI start-up on every run
+
+    rtol, atol, bound = tol
+    n_x, g, u_inf = plant.n_x, len(group), plant.ref.u_inf
+    Ug = U[list(group), :n]  # (g, n, n_U)
+    gusts = [(j, c.gust) for j, c in enumerate(cases) if c.gust is not None]
+
+    def u_at(t: float) -> NDArray:
+        pos = min(max(t / dt, 0.0), n - 1.0)
+        k = min(int(pos), n - 2)
+        u = Ug[:, k] + (pos - k) * (Ug[:, k + 1] - Ug[:, k])
+        for j, gust in gusts:
+            ug, ugd = gust.velocity(t)
+            u[j, 0], u[j, 1] = ug / u_inf, ugd / u_inf
+        return u
+
+    def fun(t: float, y: NDArray) -> NDArray:
+        dx, _, _ = rhs(plant, coef, y.reshape(1, g, n_x), u_at(t)[None], linear=False)
+        return dx.ravel()
+
+    def blowup(t: float, y: NDArray) -> float:
+        return bound - np.max(np.abs(y))
+
+    blowup.terminal = True  # type: ignore[attr-defined]
+    t_eval = np.arange(n) * dt
+    edges = sorted({e for _, gust in gusts for e in (gust.t0, gust.t_end) if 0.0 < e < t_eval[-1]})
+    bounds = [0.0, *edges, float(t_eval[-1])]
+    y0, out = np.zeros(g * n_x), [np.zeros((1, g * n_x))]
+    with np.errstate(all="ignore"):
+        for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+            pts = t_eval[(t_eval > a) & (t_eval <= b)]
+            ends_on_sample = pts.size > 0 and pts[-1] == b
+            sol = solve_ivp(fun, (a, b), y0, method="DOP853", t_eval=pts if ends_on_sample else np.append(pts, b),
+                            rtol=rtol, atol=atol, events=blowup)
+            ys = sol.y.T
+            done = sol.status == 0
+            out.append(ys[:len(pts)] if done else ys[:min(len(pts), len(ys))])
+            if not done:
+                break
+            y0 = ys[-1]
+    return np.concatenate(out).reshape(-1, g, n_x)

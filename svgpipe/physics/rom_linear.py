@@ -10,7 +10,8 @@ channels, say)::
 
 one product per model and step of (n_x + 2k) columns instead of n_x + 20, without the nonlinear remainder
 and its two evaluations per step of :func:`~svgpipe.physics.rom.coupled_rom`, and only the loads are kept.
-The two agree to round-off, not bit for bit (the sums run over fewer zero terms). Divergence is flagged
+The two agree to round-off, not bit for bit (the sums run over fewer zero terms); analytic gusts are integrated
+exactly in both (:mod:`svgpipe.physics.rom_gust`). Divergence is flagged
 as there (a load beyond the bound at any sample, the whole state every 64 steps); a model whose cases have
 all diverged leaves the batch.
 """
@@ -25,6 +26,7 @@ from numpy.typing import NDArray
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom_equations import N_INPUTS, linear_part, prepare
+from svgpipe.physics.rom_gust import gust_increments, hold_inputs
 from svgpipe.physics.rom_stepping import DIVERGENCE_BOUND, foh_system, rom_inputs
 from svgpipe.physics.rom_types import CaseForcing, Mode, RomResult
 from svgpipe.physics.structure import Structure
@@ -61,6 +63,8 @@ def linear_rom_response(
     n_m, n_c, n_t, n_x = coef.shape[0], U.shape[0], U.shape[1], plant.n_x
     A, B = linear_part(plant, coef)
     foh = foh_system(A, B, dt)
+    gusts = gust_increments(A, B, cases, dt, ref.u_inf, n_t)  # analytic gusts: exact (rom_gust)
+    U = hold_inputs(U, cases)
     ch = [j for j in range(N_INPUTS) if np.any(U[:, :, j] != 0) and np.any(B[:, :, j] != 0)]
     rows = list(range(n_x)) + [n_x + j for j in ch] + [n_x + N_INPUTS + j for j in ch]
     Wt = np.ascontiguousarray(foh.Wt[:, rows])  # (m, n_x + 2k, n_x): [Phi, Gam0 B, Gam1 B] on the used inputs
@@ -81,6 +85,8 @@ def linear_rom_response(
             for j in range(L):
                 cur[..., n_x:] = steps_u[s0 + j - 1]
                 np.matmul(cur, W_a, out=nxt[..., :n_x])
+                if gusts is not None and (q := gusts.at(s0 + j - 1, alive)) is not None:
+                    nxt[..., :n_x] += q
                 Y[j] = nxt[..., 4:6]
                 cur, nxt = nxt, cur
             bad = ~(np.abs(Y) <= divergence_bound).all(axis=-1)  # the loads at every sample: (L, m, c)

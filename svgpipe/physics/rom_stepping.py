@@ -26,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, Plant, rhs
+from svgpipe.physics.rom_gust import GustIncrements
 from svgpipe.physics.rom_types import MOTION_KEYS, OUTPUTS, CaseForcing, RomResult
 
 DIVERGENCE_BOUND = 1e8
@@ -155,13 +156,16 @@ class Integration:
 
 def integrate_foh(plant: Plant, coef: NDArray, foh: FohSystem, U: NDArray, n_samples: NDArray, *,
                   store_names: Sequence[str], need_acc: bool, bound: float = DIVERGENCE_BOUND,
-                  on_block: BlockCallback | None = None, forcing: NDArray | None = None) -> Integration:
+                  on_block: BlockCallback | None = None, forcing: GustIncrements | None = None,
+                  U_hold: NDArray | None = None) -> Integration:
     """Step all models on all cases (the loop of the module docstring).
 
     ``store_names``: outputs to keep (OUTPUTS names the mode provides); ``need_acc``: h_ddot/theta_ddot among
-    them (mode free); ``forcing``: optional (m, c, n_t - 1, n_x) exact increments added to each step (used for
-    an analytic gust whose channels are then zero in U).
+    them (mode free); ``forcing``: exact increments of analytic gusts added to each step
+    (:mod:`svgpipe.physics.rom_gust`), with ``U_hold`` the inputs of the first-order hold (their gust channels
+    zero for those cases); the remainder and the outputs always see U.
     """
+    Uh = U if U_hold is None else U_hold
     n_m, n_c, n_t, n_x = coef.shape[0], U.shape[0], U.shape[1], plant.n_x
     mode, b = plant.mode, plant.ref.b
     store = {o: np.empty((n_m, n_c, n_t)) for o in store_names}
@@ -226,11 +230,11 @@ def integrate_foh(plant: Plant, coef: NDArray, foh: FohSystem, U: NDArray, n_sam
         for n in range(n_t - 1):
             u_next = U[None, :, n + 1, :]
             buf[..., :n_x] = x
-            buf[..., n_x:n_x + N_INPUTS] = u_n
-            buf[..., n_x + N_INPUTS:] = u_next
+            buf[..., n_x:n_x + N_INPUTS] = Uh[None, :, n, :]
+            buf[..., n_x + N_INPUTS:] = Uh[None, :, n + 1, :]
             x = np.matmul(buf, batch.Wt)
-            if forcing is not None:
-                x += forcing[batch.idx, :, n] if len(batch.idx) < n_m else forcing[:, :, n]
+            if forcing is not None and (q := forcing.at(n, batch.idx if len(batch.idx) < n_m else None)) is not None:
+                x += q
             if batch.remainder is not None:
                 x += np.matmul(r_n, batch.G0t)
                 r_pred, _, _ = batch.remainder(x + np.matmul(r_n, batch.G1t), u_next)

@@ -15,6 +15,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import NDArray
 
+from svgpipe.physics.gust import OneMinusCosGust
 from svgpipe.physics.terms import term_name
 
 Mode = Literal["free", "prescribed", "clamped"]
@@ -64,6 +65,10 @@ class CaseForcing:
     extra_loads: optional (n_t, 2) additive [dCL, dCM] (e.g. an LPV SVG model's output);
     motion: for mode="prescribed", arrays on t for MOTION_KEYS: h (m, up), theta (rad, nose-up),
     h_dot, theta_dot, h_ddot, theta_ddot.
+    gust: optional analytic description of the gust (:class:`~svgpipe.physics.gust.OneMinusCosGust`) when
+    it is known as a function of time (simulations, synthetic data): the integrators then integrate it
+    exactly instead of interpolating u_g, u_g_dot linearly between the samples (which must be its samples).
+    Measured data have none.
     """
 
     t: NDArray[np.float64]
@@ -71,6 +76,7 @@ class CaseForcing:
     u_g_dot: NDArray[np.float64]
     extra_loads: NDArray[np.float64] | None = None
     motion: Mapping[str, NDArray[np.float64]] | None = None
+    gust: OneMinusCosGust | None = None
 
     def __post_init__(self) -> None:
         t = np.asarray(self.t, dtype=float)
@@ -95,6 +101,11 @@ class CaseForcing:
                     raise ValueError(f"CaseForcing.motion[{k!r}] must have shape ({n},), got {a.shape}")
                 motion[k] = a
             object.__setattr__(self, "motion", motion)
+        if self.gust is not None:
+            ug, ugd = self.gust.velocity(t)
+            scale = abs(self.gust.amplitude) * (1.0 + self.gust.omega)
+            if np.max(np.abs(ug - self.u_g)) + np.max(np.abs(ugd - self.u_g_dot)) > 1e-9 * scale:
+                raise ValueError("CaseForcing.u_g, u_g_dot are not the samples of CaseForcing.gust")
         object.__setattr__(self, "t", t)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from svgpipe.errors import InputError
 from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
-from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.gust import OneMinusCosGust, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, indicial_from_lists, kuessner_filter
 from svgpipe.physics.lpv import LpvModel, lpv_from_dict, simulate_lpv
 from svgpipe.physics.reference import Reference
@@ -163,10 +163,10 @@ def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase, dt: float,
     if prescribed:
         moving = (motion.signals(t, ref.b, ref.u_inf) if motion is not None
                   else {k: zeros for k in ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")})
-    if isinstance(case, GustCase):
-        H = gust_H_from_k(case.k, ref)
-        u_g, u_g_dot = gust_1cos(t, amplitude=case.sign * case.amplitude, H=H, t0=case.gust_t0, ref=ref)
-        return CaseForcing(t=t, u_g=np.asarray(u_g), u_g_dot=np.asarray(u_g_dot), motion=moving), svg_deg
+    if isinstance(case, GustCase):  # the analytic gust: integrated exactly (svgpipe.physics.rom_gust)
+        gust = OneMinusCosGust(case.sign * case.amplitude, float(gust_H_from_k(case.k, ref)), case.gust_t0, ref.u_inf)
+        u_g, u_g_dot = gust.velocity(t)
+        return CaseForcing(t=t, u_g=u_g, u_g_dot=u_g_dot, motion=moving, gust=gust), svg_deg
     if isinstance(case, SvgCase):
         svg_deg, svg_rate = case.schedule.angle(t)
         extra = svg_loads(truth, t, svg_deg, svg_rate)

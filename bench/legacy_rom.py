@@ -31,6 +31,7 @@ class LegacyRemainder(FastRemainder):
         super().__init__(plant, coef)
         self.nl = [(j, t) for j, t in enumerate(plant.terms) if t.factors and not t.is_linear]
         self.coef_nl = [coef[:, None, :, j] for j, _ in self.nl]
+        self.q_i = self.q_j = np.zeros(0, dtype=np.int64)  # one by one, as then
 
 
 @dataclass(frozen=True)

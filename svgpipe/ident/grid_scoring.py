@@ -1,29 +1,16 @@
 """Scoring the distinct models of the STLSQ grid: coupled-ROM simulations of each fold's evaluation cases and
-AIC-hat (Eq. 11, :mod:`svgpipe.ident.aic`).
+the selection criterion (Eq. 11 or an effective-sample criterion, :mod:`svgpipe.ident.aic`).
 
 Work items (:class:`ScoreTask`, picklable chunks of one fold's models) are mapped through an executor; a model
-whose simulation diverges gets AIC-hat = +inf. Loads dC_L, dC_M are dimensionless, t in s.
+whose simulation diverges gets AIC-hat = +inf. Loads dC_L, dC_M are dimensionless, t in s. Full scoring
+simulates every distinct model nonlinearly; screened scoring (:mod:`svgpipe.ident.grid_screening`, the default
+with :class:`CoupledRomSimulator`) gives the same selection and the same scores for the models that can win,
+simulating only those nonlinearly.
 
-Full scoring simulates every distinct model nonlinearly. Screened scoring (the default with
-:class:`CoupledRomSimulator`) gives the SAME selection for a fraction of the cost, by branch and bound:
-
-1. screen: every model's AIC-hat from the exact response of the LINEAR part of the coupled ROM
-   (:func:`svgpipe.physics.rom_linear.linear_rom_response`): cheap, and close to the nonlinear value when
-   the wing stays in the linear range, but not a bound;
-2. lower bounds: the error integrals of Eq. 11 only grow with time, so the error over a prefix of a case
-   (the rest of the case counted as error-free) bounds a model's AIC-hat from below. Before the first
-   non-zero input the ROM is exactly at rest for every model, which bounds every model's AIC-hat for free
-   (``2 d`` plus the log of the measured signal's energy before the gust);
-3. seeds: the few grid points with the best screening score are simulated nonlinearly: the best of them is
-   an upper bound UB on the minimum mean AIC-hat;
-4. contenders: every model of a grid point whose mean lower bound is <= UB is simulated nonlinearly, and
-   leaves its batch (:data:`svgpipe.physics.rom_stepping.BlockCallback`) as soon as its running error
-   makes every grid point it belongs to worse than UB. Repeat 4 while UB improves.
-
-A grid point that is not fully simulated then has a mean lower bound above the minimum found, so it cannot be
-(or tie with) the selected point: the min-AIC selection is exactly that of the full scoring, and every fully
-simulated model has exactly its full-scoring AIC-hat (the ROM's results do not depend on which models share a
-batch). Screened-only models keep ``max(screening AIC-hat, lower bound)``, flagged by ``complete = False``.
+Criteria enter through :mod:`svgpipe.ident.aic`'s functions. Screening needs two things of a criterion, which
+both hold for Eq. 11 and the effective-sample criteria: its score does not decrease when an error integral
+grows (so the error over a prefix of a case bounds the score from below), and a fold's effective-sample
+reference is the residual of the model with the smallest error per state.
 """
 
 from __future__ import annotations
@@ -36,14 +23,19 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.ident.aic import aic_from_errors, relative_errors
+from svgpipe.ident.aic import (
+    aic_from_errors,
+    criterion_scores,
+    relative_errors,
+    residual_samples,
+    resolution_floor,
+    state_energies,
+    state_squared_errors,
+)
 from svgpipe.ident.grid import GridResult
 
-N_SEED_POINTS = 3
-"""Grid points (best screening scores) simulated nonlinearly first, for the upper bound UB."""
-AIC_TOL = 1e-6
-"""Margin (AIC-hat units) by which a lower bound must exceed UB before a model is left unsimulated: covers
-the round-off between the running bound and :func:`svgpipe.ident.aic.relative_errors` (~1e-13)."""
+SAFETY = 1e-9
+"""Relative margin on running error integrals: they stay below the final ones despite a different summation."""
 
 
 @dataclass(frozen=True)
@@ -129,9 +121,10 @@ class CoupledRomSimulator:
 class ScoreTask:
     """A chunk of one fold's distinct models to simulate and score (a picklable work item).
 
-    ``kind``: "full" (nonlinear), "linear" (the screen) or "bounded" (nonlinear, a model stops as soon as its
-    mean relative error exceeds ``error_bounds[i]``, and every model after ``horizon`` samples); ``models``:
-    indices into the fold's models (default ``start, start + 1, ...``).
+    ``kind``: "full" (nonlinear), "linear" (the screen) or "bounded" (nonlinear; a model stops as soon as its
+    running score exceeds ``bounds[i]``, or, with ``eps_bounds`` (n_states,), as soon as its error exceeds them
+    in every state, and every model after ``horizon`` samples). ``reference``: the fold's effective samples per
+    state (effective-sample criteria with ``bounds``). ``models``: indices into the fold's models.
     """
 
     fold: int
@@ -142,137 +135,185 @@ class ScoreTask:
     simulator: Any
     per_state: bool = False
     log_weight: float = 2.0
+    criterion: str = "eq11"
+    """svgpipe.ident.aic.CRITERIA: Eq. 11 (with per_state / log_weight) or an effective-sample criterion"""
     kind: str = "full"
-    error_bounds: NDArray[np.float64] | None = None
+    bounds: NDArray[np.float64] | None = None
     models: NDArray[np.int64] | None = None
     horizon: int | None = None
+    eps_bounds: NDArray[np.float64] | None = None
+    reference: NDArray[np.float64] | None = None
+    d_state: NDArray[np.int64] | None = None
 
 
 @dataclass(frozen=True)
 class ChunkScores:
-    """AIC-hat, diverged flag and per-case errors of a task's models; ``complete`` False where the model was
-    stopped early (its aic_hat and errors are then lower bounds)."""
+    """A task's models: AIC-hat (NaN for an effective-sample criterion, scored per fold later), diverged flag,
+    per-case errors; ``complete`` False where the model was stopped early (errors, stats and aic_hat are then
+    lower bounds); ``stats`` (n_models, 3, n_states): per-state errors, NaN, resolution floor (effective-sample
+    criteria); ``best`` (2, n_states): smallest error of a complete model per state and its residual's
+    effective samples, ``best_model`` (n_states,) its index in the fold (-1: none)."""
 
     fold: int
     start: int
     aic_hat: NDArray[np.float64]
     diverged: NDArray[np.bool_]
     errors: NDArray[np.float64]
+    stats: NDArray[np.float64] | None = None
+    best: NDArray[np.float64] | None = None
     complete: NDArray[np.bool_] | None = None
     models: NDArray[np.int64] | None = None
+    best_model: NDArray[np.int64] | None = None
 
 
-class _RunningError:
-    """The ``on_block`` callback of a bounded task: running Eq.-11 error integrals over the samples simulated
-    so far (trapezoidal, as :func:`~svgpipe.ident.aic.relative_errors`), a model leaves when its mean
-    relative error exceeds its bound or one of its cases diverged (AIC-hat = inf either way)."""
+class _RunningScore:
+    """The ``on_block`` callback of a bounded task: running error integrals (trapezoidal, as in
+    :mod:`svgpipe.ident.aic`) over the samples simulated so far, scaled by 1 - SAFETY, and the task's stopping
+    rule on them (a diverged case stops a model too: its score is +inf)."""
 
-    def __init__(self, cases: Sequence[EvalCase], bounds: NDArray, per_state: bool, horizon: int | None) -> None:
-        self.cases, self.bounds, self.per_state = cases, np.asarray(bounds, dtype=float), per_state
-        self.horizon = horizon
-        self.num = np.zeros((len(bounds), len(cases), 2))
-        self.last = np.zeros((len(bounds), len(cases), 2))
-        self.den = [np.trapezoid(c.x**2, c.t, axis=0) for c in cases]  # per state
+    def __init__(self, task: ScoreTask) -> None:
+        self.task, n = task, task.coefficients.shape[0]
+        self.num = np.zeros((n, len(task.cases), 2))
+        self.last = np.zeros((n, len(task.cases), 2))
+        self.den = state_energies([c.t for c in task.cases], [c.x for c in task.cases])  # (c, 2)
+        self.floor = resolution_floor([c.t for c in task.cases], [c.x for c in task.cases])
 
     def __call__(self, n0: int, n1: int, models: NDArray, block: dict[str, NDArray]) -> NDArray[np.bool_]:
-        keep = np.ones(len(models), dtype=bool)
-        for i, case in enumerate(self.cases):
+        task, keep = self.task, np.ones(len(models), dtype=bool)
+        for i, case in enumerate(task.cases):
             n = min(n1, len(case.t))
             if n <= n0:
                 continue
             xh = np.stack([block["dCL"][:, i, :n - n0], block["dCM"][:, i, :n - n0]], axis=-1)
             keep &= np.isfinite(xh).all(axis=(1, 2))  # NaN inside the case: diverged
             sq = (case.x[None, n0:n] - xh) ** 2  # (m, L, 2)
-            if n0 > 0:
-                prev, cur = np.concatenate([self.last[models, i][:, None], sq[:, :-1]], axis=1), sq
-            else:
-                prev, cur = sq[:, :-1], sq[:, 1:]
+            prev = np.concatenate([self.last[models, i][:, None], sq[:, :-1]], axis=1) if n0 else sq[:, :-1]
             dt = np.diff(case.t[max(n0 - 1, 0):n])
-            self.num[models, i] += np.einsum("l,mls->ms", dt, prev + cur) / 2.0
+            self.num[models, i] += np.einsum("l,mls->ms", dt, prev + (sq if n0 else sq[:, 1:])) / 2.0
             self.last[models, i] = sq[:, -1]
-        num = self.num[models]  # (m, c, 2)
-        if self.per_state:
-            err = np.stack([(num[:, i] / d).mean(axis=1) for i, d in enumerate(self.den)], axis=1)
-        else:
-            err = np.stack([num[:, i].sum(axis=1) / d.sum() for i, d in enumerate(self.den)], axis=1)
-        with np.errstate(invalid="ignore"):
-            keep &= ~(np.nan_to_num(err, nan=np.inf).mean(axis=1) * (1.0 - 1e-9) > self.bounds[models])
-        return keep & (self.horizon is None or n1 < self.horizon)
+        num = np.nan_to_num(self.num[models], nan=np.inf) * (1.0 - SAFETY)
+        if task.eps_bounds is not None:  # the fold's reference: can this model still have the smallest error?
+            keep &= np.any((num / self.den).mean(axis=1) <= task.eps_bounds * (1.0 + SAFETY), axis=1)
+        elif task.bounds is not None:
+            keep &= ~(self._scores(num, models) > task.bounds[models])
+        return keep & (task.horizon is None or n1 < task.horizon)
+
+    def _scores(self, num: NDArray, models: NDArray) -> NDArray:
+        task = self.task
+        if task.criterion == "eq11":
+            err = (num / self.den).mean(axis=2) if task.per_state else num.sum(axis=2) / self.den.sum(axis=1)
+            return np.array([aic_from_errors(err[k], int(task.d[m]), task.log_weight) for k, m in enumerate(models)])
+        stats = np.stack([(num / self.den).mean(axis=1), np.full(num.shape[::2], np.nan),
+                          np.broadcast_to(self.floor, num.shape[::2])], axis=1)
+        return criterion_scores(task.criterion, stats, task.d_state[models], task.reference)
 
 
-def _screen_errors(task: ScoreTask, xhat: list[NDArray], diverged: NDArray) -> NDArray:
-    """The errors of :func:`~svgpipe.ident.aic.relative_errors` for every model of a chunk at once (the same
-    trapezoidal integrals, vectorized over the models; an adapter for the screen, whose values are only
-    shown). Validates the measurements through relative_errors itself."""
-    relative_errors([c.t for c in task.cases], [c.x for c in task.cases], [c.x for c in task.cases],
-                    per_state=task.per_state)
-    out = np.empty(diverged.shape)
-    for i, (c, xh) in enumerate(zip(task.cases, xhat, strict=True)):
-        sq = (c.x[None] - xh) ** 2  # (m, n_t, 2)
-        if task.per_state:
-            out[:, i] = np.mean(np.trapezoid(sq, c.t, axis=1) / np.trapezoid(c.x**2, c.t, axis=0), axis=1)
-        else:
-            out[:, i] = np.trapezoid(np.sum(sq, axis=2), c.t, axis=1) / np.trapezoid(np.sum(c.x**2, axis=1), c.t)
-        out[~np.isfinite(xh).all(axis=(1, 2)), i] = np.inf
-    out[diverged] = np.inf
-    return out
+def _squared_errors(task: ScoreTask, xhat: list[NDArray], diverged: NDArray, stopped: NDArray | None
+                    ) -> tuple[NDArray, NDArray[np.bool_]]:
+    """Per model, case and state ``int |x - x_hat|^2 dt`` (:func:`~svgpipe.ident.aic.state_squared_errors`; for the
+    screen all models at once, the same integrals vectorized); a model stopped early counts the samples it was
+    not simulated for as error-free (x_hat := x): lower bounds. Returns (num, complete)."""
+    n_models, ts, xs = diverged.shape[0], [c.t for c in task.cases], [c.x for c in task.cases]
+    complete = np.ones(n_models, dtype=bool)
+    num = np.empty((n_models, len(task.cases), 2))
+    if task.kind == "linear":
+        for i, (c, xh) in enumerate(zip(task.cases, xhat, strict=True)):
+            num[:, i] = np.trapezoid((c.x[None] - xh) ** 2, c.t, axis=1)
+            num[~np.isfinite(xh).all(axis=(1, 2)), i] = np.inf
+    else:
+        n_t = max(len(c.t) for c in task.cases)
+        for m in range(n_models):
+            xh_m = [xh[m] for xh in xhat]
+            if stopped is not None and stopped[m] < n_t and not diverged[m].any():
+                complete[m] = False
+                xh_m = [np.where(np.isnan(xh), c.x, xh) for xh, c in zip(xh_m, task.cases, strict=True)]
+            num[m] = state_squared_errors(ts, xs, xh_m)
+    num[diverged] = np.inf
+    return num, complete
 
 
 def score_task(task: ScoreTask) -> ChunkScores:
-    """Simulate one chunk of models on the fold's evaluation cases and compute AIC-hat (Eq. 11)."""
+    """Simulate one chunk of models on the fold's evaluation cases and score them (Eq. 11 here; the
+    effective-sample criteria per fold, from ``stats``)."""
     from threadpoolctl import threadpool_limits  # tiny matrices: threaded BLAS only oversubscribes the cores
 
-    n_models = task.coefficients.shape[0]
+    n_models, ts, xs = task.coefficients.shape[0], [c.t for c in task.cases], [c.x for c in task.cases]
     stopped = None
     with threadpool_limits(limits=1, user_api="blas"):
         if task.kind == "linear":
             xhat, diverged = task.simulator.linear(task.coefficients, task.cases)
         elif task.kind == "bounded":
-            bounds = np.full(n_models, np.inf) if task.error_bounds is None else task.error_bounds
-            xhat, diverged, stopped = task.simulator.bounded(
-                task.coefficients, task.cases, _RunningError(task.cases, bounds, task.per_state, task.horizon))
+            xhat, diverged, stopped = task.simulator.bounded(task.coefficients, task.cases, _RunningScore(task))
         else:
             xhat, diverged = task.simulator(task.coefficients, task.cases)
     diverged = np.asarray(diverged, dtype=bool).reshape(n_models, len(task.cases))
-    complete = np.ones(n_models, dtype=bool)
-    if task.kind == "linear":  # the screen: errors of all models at once
-        errors = _screen_errors(task, xhat, diverged)
-    else:
-        errors = np.empty((n_models, len(task.cases)))
+    aic, errors, stats, best, best_model = np.empty(n_models), np.empty((n_models, len(task.cases))), None, None, None
+    if task.criterion == "eq11" and task.kind != "linear":  # exactly as the full scoring always did
+        complete = np.ones(n_models, dtype=bool)
         n_t = max(len(c.t) for c in task.cases)
         for m in range(n_models):
             xh_m = [xh[m] for xh in xhat]
             if stopped is not None and stopped[m] < n_t and not diverged[m].any():
-                # stopped early: the samples not simulated count as error-free (x_hat := x), so the errors
-                # and the AIC-hat are lower bounds of the full ones
-                complete[m] = False
+                complete[m] = False  # the samples not simulated count as error-free: a lower bound
                 xh_m = [np.where(np.isnan(xh), c.x, xh) for xh, c in zip(xh_m, task.cases, strict=True)]
-            errors[m] = relative_errors([c.t for c in task.cases], [c.x for c in task.cases], xh_m,
-                                        per_state=task.per_state)
+            errors[m] = relative_errors(ts, xs, xh_m, per_state=task.per_state)
             errors[m, diverged[m]] = np.inf
-    aic = np.array([aic_from_errors(errors[m], int(task.d[m]), task.log_weight) for m in range(n_models)])
-    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, complete,
-                       task.models)
+            aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
+    else:
+        num, complete = _squared_errors(task, xhat, diverged, stopped)
+        den = state_energies(ts, xs)
+        errors = (num / den).mean(axis=2) if task.per_state else num.sum(axis=2) / den.sum(axis=1)
+        if task.criterion == "eq11":
+            aic = np.array([aic_from_errors(errors[m], int(task.d[m]), task.log_weight) for m in range(n_models)])
+        else:
+            floor = resolution_floor(ts, xs)
+            stats = np.stack([(num / den).mean(axis=1), np.full((n_models, 2), np.nan),
+                              np.broadcast_to(floor, (n_models, 2))], axis=1)
+            aic = np.where(np.isfinite(stats[:, 0]).all(axis=1), np.nan, np.inf)
+            best, best_model = _best_per_state(task, xhat, stats, complete)
+    return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, stats, best,
+                       complete, task.models, best_model)
+
+
+def _best_per_state(task: ScoreTask, xhat: list[NDArray], stats: NDArray, complete: NDArray
+                    ) -> tuple[NDArray, NDArray]:
+    """The chunk's complete model with the smallest finite error per state (the first of equal ones), and the
+    effective samples of its residual: the fold's reference candidate."""
+    best, best_model = np.full((2, stats.shape[2]), np.inf), np.full(stats.shape[2], -1, dtype=np.int64)
+    if task.kind == "linear":
+        return best, best_model
+    ts, xs = [c.t for c in task.cases], [c.x for c in task.cases]
+    for s in range(stats.shape[2]):
+        e = np.where(np.isfinite(stats[:, 0, s]) & complete, stats[:, 0, s], np.inf)
+        if np.isfinite(e).any():
+            k = int(np.argmin(e))
+            best[:, s] = e[k], residual_samples(ts, [x[:, s] for x in xs], [xh[k, :, s] for xh in xhat])[0]
+            best_model[s] = k if task.models is None else task.models[k]
+            best_model[s] += task.start if task.models is None else 0
+    return best, best_model
 
 
 @dataclass(frozen=True)
 class ModelScores:
     """Per fold: AIC-hat, diverged flag and per-eval-case relative errors of each distinct model.
 
-    ``complete[f][m]``: the model was simulated nonlinearly (its AIC-hat is the full scoring's); False for a
-    screened-only model, whose AIC-hat is max(linear-part AIC-hat, lower bound) and whose errors and diverged
-    flag are the linear part's. ``aic_hat_linear``: the screening scores (None without screening).
+    ``complete[f][m]``: the model was simulated nonlinearly (its score is the full scoring's); False for a
+    screened-only model, whose score is max(linear-part score, lower bound) and whose errors and diverged flag
+    are the linear part's. ``aic_hat_linear``: the screening scores (None without screening). ``stats``,
+    ``reference``: effective-sample criteria, per fold the residual statistics and the reference samples.
     """
 
     eval_ids: tuple[tuple[str, ...], ...]
     aic_hat: tuple[NDArray[np.float64], ...]
     diverged: tuple[NDArray[np.bool_], ...]
     errors: tuple[NDArray[np.float64], ...]
+    stats: tuple[NDArray[np.float64], ...] | None = None
+    reference: tuple[NDArray[np.float64], ...] | None = None
     complete: tuple[NDArray[np.bool_], ...] | None = None
     aic_hat_linear: tuple[NDArray[np.float64], ...] | None = None
 
 
-def _mapped(map_fn: Callable[..., Iterable[Any]], func: Callable, items: list, label: str) -> list:
+def mapped(map_fn: Callable[..., Iterable[Any]], func: Callable, items: list, label: str) -> list:
     """``map_fn(func, items)``, with ``label=`` when the map takes one (the stage context's map)."""
     try:
         takes_label = "label" in inspect.signature(map_fn).parameters
@@ -281,24 +322,18 @@ def _mapped(map_fn: Callable[..., Iterable[Any]], func: Callable, items: list, l
     return list(map_fn(func, items, label=label) if takes_label else map_fn(func, items))
 
 
-def _tasks(fold: int, models: Sequence[Any], which: NDArray[np.int64], cases: tuple[EvalCase, ...], simulator: Any,
-           chunk: int, per_state: bool, log_weight: float, kind: str, bounds: NDArray | None = None,
-           horizon: int | None = None) -> list[ScoreTask]:
+def make_tasks(fold: int, models: Sequence[Any], which: NDArray[np.int64], cases: tuple[EvalCase, ...],
+               simulator: Any, chunk: int, options: Mapping[str, Any], **extra: Any) -> list[ScoreTask]:
+    """Chunks of ``which`` (indices into ``models``) as tasks; ``extra`` per-model arrays are indexed too."""
     out = []
     for s0 in range(0, len(which), chunk):
         idx = which[s0:s0 + chunk]
+        kw = {k: (v[idx] if k in ("bounds",) and v is not None else v) for k, v in extra.items()}
+        d_state = np.array([models[i].support.sum(axis=1) for i in idx], dtype=np.int64)
         out.append(ScoreTask(fold, int(idx[0]), np.stack([models[i].coefficients for i in idx]),
-                             np.array([models[i].d for i in idx], dtype=np.int64), cases, simulator, per_state,
-                             log_weight, kind, None if bounds is None else bounds[idx], idx, horizon))
+                             np.array([models[i].d for i in idx], dtype=np.int64), cases, simulator,
+                             models=idx, d_state=d_state, **options, **kw))
     return out
-
-
-def _store(results: Iterable[ChunkScores], aic: list, div: list, err: list, done: list | None = None) -> None:
-    for r in results:
-        idx = r.models if r.models is not None else np.arange(r.start, r.start + len(r.aic_hat))
-        aic[r.fold][idx], div[r.fold][idx], err[r.fold][idx] = r.aic_hat, r.diverged, r.errors
-        if done is not None:
-            done[r.fold][idx] = True if r.complete is None else r.complete
 
 
 def score_supports(
@@ -310,17 +345,19 @@ def score_supports(
     chunk_size: int = 256,
     per_state: bool = False,
     log_weight: float = 2.0,
+    criterion: str = "eq11",
     screening: bool | None = None,
 ) -> ModelScores:
-    """Simulate each distinct model of each fold once on that fold's evaluation cases; AIC-hat per model.
+    """Simulate each distinct model of each fold once on that fold's evaluation cases; a score per model.
 
     ``eval_cases[f]``: fold f's evaluation cases. Work items (chunks of at most ``chunk_size`` models of
     one fold) go through ``map(score_task, items)`` (builtin map, or the stage context's executor map, which
     is also given a ``label``), results in item order. A model whose simulation diverges (or is not finite)
-    gets AIC-hat = +inf. ``per_state``: normalize each state's error by its own energy; ``log_weight``: the
-    factor of the log term (2 in Eq. 11); see :mod:`svgpipe.ident.aic`. ``screening``: True = screened
-    scoring (module docstring; the simulator must support it), False = every model simulated nonlinearly,
-    None = screened if the simulator supports it. Both select the same grid point.
+    gets +inf. ``per_state``: normalize each state's error by its own energy; ``log_weight``: the factor of
+    the log term (2 in Eq. 11); ``criterion``: :data:`svgpipe.ident.aic.CRITERIA`; see :mod:`svgpipe.ident.aic`.
+    ``screening``: True = screened scoring (:mod:`svgpipe.ident.grid_screening`; the simulator must support
+    it), False = every model simulated nonlinearly, None = screened if the simulator supports it. Both select
+    the same grid point with the same scores for it.
     """
     if len(eval_cases) != grid.n_folds:
         raise ValueError(f"{len(eval_cases)} evaluation sets for {grid.n_folds} folds")
@@ -330,120 +367,52 @@ def score_supports(
     screen = supports_screening(simulator) if screening is None else screening
     if screen and not supports_screening(simulator):
         raise ValueError(f"{type(simulator).__name__} cannot screen (needs linear, at_rest and bounded)")
-    ids = tuple(tuple(c.case_id for c in ec) for ec in eval_cases)
+    options = {"per_state": per_state, "log_weight": log_weight, "criterion": criterion}
+    if screen:
+        from svgpipe.ident.grid_screening import screened_scores
+
+        return screened_scores(grid, [tuple(c) for c in eval_cases], simulator, map, chunk_size, options)
+    tasks = [t for f, m in enumerate(grid.models)
+             for t in make_tasks(f, m, np.arange(len(m)), tuple(eval_cases[f]), simulator, chunk_size, options)]
+    results = mapped(map, score_task, tasks, "ROM simulations")
+    return assemble(grid, eval_cases, results, criterion)
+
+
+def assemble(grid: GridResult, eval_cases: Sequence[Sequence[EvalCase]], results: Iterable[ChunkScores],
+             criterion: str) -> ModelScores:
+    """The full scoring's ModelScores from every model's chunk results (the fold's reference samples: its
+    complete model with the smallest error per state, the first of equal ones)."""
     aic = [np.empty(len(m)) for m in grid.models]
     div = [np.empty(len(m), dtype=bool) for m in grid.models]
     err = [np.empty((len(m), len(eval_cases[f]))) for f, m in enumerate(grid.models)]
-    common = (simulator, chunk_size, per_state, log_weight)
-    if not screen:
-        tasks = [t for f, m in enumerate(grid.models)
-                 for t in _tasks(f, m, np.arange(len(m)), tuple(eval_cases[f]), simulator, chunk_size, per_state,
-                                 log_weight, "full")]
-        _store(_mapped(map, score_task, tasks, "ROM simulations"), aic, div, err)
-        return ModelScores(ids, tuple(aic), tuple(div), tuple(err), tuple(np.ones(len(m), dtype=bool)
-                                                                         for m in grid.models))
-    return _screened(grid, [tuple(c) for c in eval_cases], map, common, ids)
+    stats = [np.empty((len(m), 3, 2)) for m in grid.models]
+    best = [(np.full(2, np.inf), np.full(2, np.inf), np.full(2, -1)) for _ in grid.models]
+    for r in results:
+        idx = r.models
+        aic[r.fold][idx], div[r.fold][idx], err[r.fold][idx] = r.aic_hat, r.diverged, r.errors
+        if r.stats is not None:
+            stats[r.fold][idx] = r.stats
+            merge_best(best[r.fold], r)
+    if criterion == "eq11":
+        return ModelScores(tuple(tuple(c.case_id for c in ec) for ec in eval_cases), tuple(aic), tuple(div),
+                           tuple(err), complete=tuple(np.ones(len(m), dtype=bool) for m in grid.models))
+    reference = [reference_samples(b) for b in best]
+    for f, models in enumerate(grid.models):
+        d_state = np.array([m.support.sum(axis=1) for m in models])
+        aic[f] = criterion_scores(criterion, stats[f], d_state, reference[f])
+    return ModelScores(tuple(tuple(c.case_id for c in ec) for ec in eval_cases), tuple(aic), tuple(div),
+                       tuple(err), tuple(stats), tuple(reference), tuple(np.ones(len(m), dtype=bool)
+                                                                     for m in grid.models))
 
 
-def _rest_bounds(models: Sequence[Any], cases: tuple[EvalCase, ...], simulator: Any, per_state: bool,
-                 log_weight: float) -> NDArray[np.float64]:
-    """Lower bound of each model's AIC-hat from the samples at which the ROM is provably at rest (x_hat = 0
-    there, counted error-free elsewhere); -inf where there are none."""
-    coef = np.stack([m.coefficients for m in models])
-    n0 = np.asarray(simulator.at_rest(coef, cases), dtype=np.int64)
-    out = np.empty(len(models))
-    ts, xs = [c.t for c in cases], [c.x for c in cases]
-    for row in np.unique(n0, axis=0):
-        prefix = [np.where((np.arange(len(c.t)) < k)[:, None], 0.0, c.x) for c, k in zip(cases, row, strict=True)]
-        e = relative_errors(ts, xs, prefix, per_state=per_state)
-        for m in np.flatnonzero(np.all(n0 == row, axis=1)):
-            out[m] = aic_from_errors(e, int(models[m].d), log_weight)
-    return out
+def merge_best(best: tuple[NDArray, NDArray, NDArray], r: ChunkScores) -> None:
+    """Fold a chunk's per-state best (error, samples, model) into ``best``: smaller error, then lower index."""
+    e, n, k = best
+    for s in range(len(e)):
+        if r.best_model[s] >= 0 and (r.best[0, s] < e[s] or (r.best[0, s] == e[s] and r.best_model[s] < k[s])):
+            e[s], n[s], k[s] = r.best[0, s], r.best[1, s], r.best_model[s]
 
 
-def _point_means(grid: GridResult, values: Sequence[NDArray]) -> NDArray[np.float64]:  # per grid point
-    return np.mean([v[grid.model_index[f]] for f, v in enumerate(values)], axis=0)
-
-
-def _error_bounds(grid: GridResult, f: int, lb: Sequence[NDArray], ub: float, log_weight: float) -> NDArray:
-    """Per model of fold f: the mean relative error above which none of its grid points can reach ub (given
-    the other folds' lower bounds), the inverse of AIC-hat = w ln(error) + 2 d with a margin of AIC_TOL."""
-    n_f = grid.n_folds
-    if not np.isfinite(ub):
-        return np.full(len(grid.models[f]), np.inf)
-    others = np.sum([lb[g][grid.model_index[g]] for g in range(n_f) if g != f], axis=0)
-    with np.errstate(invalid="ignore"):
-        room = np.where(np.isposinf(others), -np.inf, n_f * ub - others)
-    thr = np.full(len(grid.models[f]), -np.inf)
-    np.maximum.at(thr, grid.model_index[f], room)
-    d = np.array([m.d for m in grid.models[f]], dtype=float)
-    with np.errstate(over="ignore"):
-        return np.exp((thr + n_f * AIC_TOL - 2.0 * d) / log_weight)
-
-
-def _batch_order(grid: GridResult, f: int, which: NDArray[np.int64], score: NDArray) -> NDArray[np.int64]:
-    """``which`` sorted so that a chunk's models share their nonlinear library terms (less work per step), and
-    by screening score (the likely survivors together: the other chunks end early)."""
-    from svgpipe.physics.terms import parse_term
-
-    cols = [j for j, t in enumerate(grid.terms) if (p := parse_term(t)).factors and not p.is_linear]
-    keys = [grid.models[f][i].support[:, cols].any(axis=0).tobytes() if cols else b"" for i in which]
-    return which[np.array(sorted(range(len(which)), key=lambda k: (keys[k], score[which[k]], which[k])),
-                          dtype=np.int64)]
-
-
-def _screened(grid: GridResult, eval_cases: list[tuple[EvalCase, ...]], map_fn: Callable[..., Iterable[Any]],
-              common: tuple[Any, int, bool, float], ids: tuple[tuple[str, ...], ...]) -> ModelScores:
-    """Screened scoring by branch and bound (module docstring, steps 1-4)."""
-    simulator, chunk, per_state, w = common
-    sizes = [len(m) for m in grid.models]
-    lin = ([np.empty(n) for n in sizes], [np.empty(n, dtype=bool) for n in sizes],
-           [np.empty((n, len(eval_cases[f]))) for f, n in enumerate(sizes)])
-    tasks = [t for f, m in enumerate(grid.models)
-             for t in _tasks(f, m, np.arange(len(m)), eval_cases[f], simulator, 4 * chunk, per_state, w, "linear")]
-    _store(_mapped(map_fn, score_task, tasks, "ROM screening (linear part)"), *lin)
-    lb = [_rest_bounds(m, eval_cases[f], simulator, per_state, w) for f, m in enumerate(grid.models)]
-    aic, div = [np.full(n, np.nan) for n in sizes], [np.zeros(n, dtype=bool) for n in sizes]
-    err = [np.full((n, len(eval_cases[f])), np.nan) for f, n in enumerate(sizes)]
-    done = [np.zeros(n, dtype=bool) for n in sizes]
-    lin_pt = _point_means(grid, lin[0])
-    seeds = [k for k in np.argsort(lin_pt, kind="stable")[:N_SEED_POINTS] if np.isfinite(lin_pt[k])]
-    need = [np.zeros(n, dtype=bool) for n in sizes]
-    for f in range(grid.n_folds):
-        need[f][grid.model_index[f, seeds]] = True
-    ub = np.inf
-    for rnd in range(8):
-        if rnd:
-            pt_lb = _point_means(grid, lb)
-            cand = pt_lb <= ub + AIC_TOL
-            need = [np.zeros(n, dtype=bool) for n in sizes]
-            for f in range(grid.n_folds):
-                need[f][grid.model_index[f, cand]] = True
-                need[f] &= ~done[f]
-        if not any(n.any() for n in need):
-            break
-        # a model without any finite lower bound yet (no samples at rest) first runs a short horizon only: the
-        # bounds of the other folds' models are what lets a grid point be given up
-        short = rnd == 1 and any(np.isneginf(lb[f][need[f]]).any() for f in range(grid.n_folds))
-        tasks = []
-        for f, m in enumerate(grid.models):
-            bounds = _error_bounds(grid, f, lb, ub, w) if rnd else None
-            which = np.flatnonzero(need[f] & np.isneginf(lb[f])) if short else np.flatnonzero(need[f])
-            horizon = max(len(c.t) for c in eval_cases[f]) // 8 if short else None
-            tasks += _tasks(f, m, _batch_order(grid, f, which, lin[0][f]), eval_cases[f], simulator, chunk,
-                            per_state, w, "bounded", bounds, horizon)
-        label = "ROM simulations (nonlinear: " + ("best screened points)" if rnd == 0 else "contenders)")
-        results = _mapped(map_fn, score_task, tasks, label)
-        _store(results, aic, div, err, done)
-        for f in range(grid.n_folds):
-            lb[f] = np.where(done[f], aic[f], np.fmax(lb[f], np.nan_to_num(aic[f], nan=-np.inf)))
-        full_pt = np.all([d[grid.model_index[f]] for f, d in enumerate(done)], axis=0)
-        if full_pt.any():
-            ub = float(np.min(_point_means(grid, aic)[full_pt]))
-    else:  # pragma: no cover - the bound argument ends the loop after the contenders' round
-        raise RuntimeError("screened scoring did not converge")
-    final = [np.where(done[f], aic[f], np.fmax(lin[0][f], lb[f])) for f in range(grid.n_folds)]
-    return ModelScores(ids, tuple(final),
-                       tuple(np.where(done[f], div[f], lin[1][f]) for f in range(grid.n_folds)),
-                       tuple(np.where(done[f][:, None], err[f], lin[2][f]) for f in range(grid.n_folds)),
-                       tuple(done), tuple(lin[0]))
+def reference_samples(best: tuple[NDArray, NDArray, NDArray]) -> NDArray[np.float64]:
+    """The fold's effective samples per state, as :func:`svgpipe.ident.aic.reference_samples` makes them."""
+    return np.maximum(np.where(np.isfinite(best[0]), best[1], 1.0), 1.0)

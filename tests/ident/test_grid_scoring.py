@@ -152,13 +152,19 @@ def _eq14_grid(t0: float, noise: float):
     return grid, [[evals[c] for c in f.eval] for f in folds], CoupledRomSimulator(tuple(terms), PAPER_STRUCTURE, ref)
 
 
+@pytest.mark.parametrize("criterion", ["eq11", "bic-eff", "aicc-eff"])
 @pytest.mark.parametrize("t0, noise", [(0.0, 0.0), (0.04, 1e-3)], ids=["no-rest-samples", "noisy-rest-samples"])
-def test_score_supports_screened_equals_full(t0: float, noise: float) -> None:
+def test_score_supports_screened_equals_full(t0: float, noise: float, criterion: str) -> None:
     """Without samples at rest (gust at t = 0, no noise) only the running bounds prune; with a noisy quiet
-    start the rest bound does most of it. Either way: same best point, same AIC-hat for simulated models."""
+    start the rest bound does most of it. Either way: same best point, same scores for simulated models; with
+    an effective-sample criterion the same reference (the fold's best model per state) too."""
     grid, ev, sim = _eq14_grid(t0, noise)
-    full = score_supports(grid, ev, sim, chunk_size=32, screening=False)
-    scr = score_supports(grid, ev, sim, chunk_size=32, screening=True)
+    full = score_supports(grid, ev, sim, chunk_size=32, screening=False, criterion=criterion)
+    scr = score_supports(grid, ev, sim, chunk_size=32, screening=True, criterion=criterion)
+    if criterion != "eq11":
+        for f in range(grid.n_folds):
+            np.testing.assert_array_equal(scr.reference[f], full.reference[f])
+            np.testing.assert_array_equal(scr.stats[f][scr.complete[f]], full.stats[f][scr.complete[f]])
     simulated = 0
     for f in range(grid.n_folds):
         done = scr.complete[f]
@@ -184,8 +190,9 @@ def test_a_stopped_model_gets_a_lower_bound_of_its_aic() -> None:
     exact = score_task(ScoreTask(0, 0, coef, d, tuple(ev[0]), sim, kind="bounded"))
     np.testing.assert_array_equal(exact.aic_hat, full.aic_hat)
     assert exact.complete.all()
-    tight = np.full(len(models), 1e-12)  # every model leaves after its first block
-    cut = score_task(ScoreTask(0, 0, coef, d, tuple(ev[0]), sim, kind="bounded", error_bounds=tight))
+    tight = np.full(len(models), -50.0)  # an AIC-hat below any model's: every model leaves after its first block
+    cut = score_task(ScoreTask(0, 0, coef, d, tuple(ev[0]), sim, kind="bounded", bounds=tight,
+                               models=np.arange(len(models))))
     stopped = ~cut.complete
     assert stopped.sum() >= len(models) - int(full.diverged.sum())
     assert np.all(cut.aic_hat[stopped] < full.aic_hat[stopped])

@@ -12,10 +12,15 @@ logspace(-4, 1, 26) per equation, alphas logspace(-8, 0, 17), normalize False/Tr
   work items and extrapolated;
 * TODAY: the integrator before this change (``bench/legacy_rom.py``, full scoring, every model to the end,
   every nonlinear term evaluated for every model), timed on a seeded sample of work items and extrapolated
-  by the number of items (its AIC-hat on the sample are checked bit for bit against ours);
+  by the number of items (its errors on the sample are checked against ours: equal at degree 1, to 1e-9 at
+  degree 2, where ours sums the quadratic terms in one product);
 * NAIVE: per grid point and fold a ``pysindy.STLSQ`` fit and per evaluation case a ``solve_ivp`` (DOP853,
-  rtol 1e-8) simulation, timed on a sample of (grid point, fold) and extrapolated; run completely on a tiny
-  shared-threshold grid to compare the selected models.
+  rtol 1e-8) simulation, run completely on a tiny shared-threshold grid (Eq. 11, the naive path's criterion)
+  to compare the selected models, and its time extrapolated to the demo grid.
+
+The criterion is the config's (``sindy-grid.criterion``) at degree 1 and Eq. 11 at degree 2 (issue 21's setting;
+an effective-sample criterion there first searches the fold's reference model among thousands of near-equal
+ones, ~4x the time, and would take most of ``make bench``'s budget).
 
 Every timing figure is a ratio against its baseline measured in the same run (``bench.results``).
 Run: ``.venv/bin/python -m bench.bench_sindy_grid`` from the repo root.
@@ -60,6 +65,7 @@ SAMPLE_ITEMS = 1  # work items (chunks of the stage's chunk_size models) per fol
 TINY_THRESHOLDS = np.array([1e-1, 10**-0.6])  # the complete naive comparison: values on the default axis
 TINY_ALPHAS = np.array([10**-3.5])
 RTOL, ATOL = 1e-8, 1e-10  # naive solve_ivp
+D2_CRITERION = "eq11"
 
 
 @dataclass(frozen=True)
@@ -115,7 +121,7 @@ def run_grid(demo: Demo, *, screening: bool, thresholds: np.ndarray | None = Non
     out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms,
                      p.threshold.array() if thresholds is None else thresholds, p.alpha.array(), demo.simulator,
                      normalize=tuple(p.normalize_columns), per_equation=p.per_equation, max_iter=p.max_iter,
-                     chunk_size=p.chunk_size, per_sample=p.per_sample, screening=screening)
+                     chunk_size=p.chunk_size, per_sample=p.per_sample, criterion=p.criterion, screening=screening)
     return time.perf_counter() - t0, out
 
 
@@ -144,12 +150,15 @@ def sampled_scoring(demo: Demo, simulators: dict[str, Any], seed: int = 0) -> di
         for item in rng.choice(n_items, size=min(SAMPLE_ITEMS, n_items), replace=False):
             chunk = models[item * p.chunk_size:(item + 1) * p.chunk_size]
             args = (f, 0, np.stack([m.coefficients for m in chunk]), np.array([m.d for m in chunk]), cases)
-            aic = []
+            errors = []
             for name, sim in simulators.items():
                 t0 = time.perf_counter()
-                aic.append(score_task(ScoreTask(*args, sim)).aic_hat)
+                errors.append(score_task(ScoreTask(*args, sim, criterion=p.criterion,
+                                                   models=np.arange(len(chunk)))).errors)
                 total[name] += (time.perf_counter() - t0) * n_items / min(SAMPLE_ITEMS, n_items)
-            assert all(np.array_equal(a, aic[0]) for a in aic), "sampled AIC-hat differ between the paths"
+            for e in errors[1:]:  # same simulations: equal errors (degree 2: the quadratic terms summed otherwise)
+                fin = np.isfinite(errors[0])
+                assert np.array_equal(fin, np.isfinite(e)) and np.allclose(e[fin], errors[0][fin], rtol=1e-9)
     return total
 
 
@@ -195,7 +204,7 @@ def naive_tiny(demo: Demo) -> tuple[float, int, bool, str]:
     t_naive = time.perf_counter() - t0
     ours = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, TINY_THRESHOLDS, TINY_ALPHAS,
                       demo.simulator, normalize=(True,), per_equation=False, max_iter=demo.params.max_iter,
-                      chunk_size=demo.params.chunk_size).min_aic.hyperparameters
+                      chunk_size=demo.params.chunk_size, criterion="eq11").min_aic.hyperparameters
     same = ours["alpha"] == best["alpha"] and ours["threshold_CL"] == best["threshold_CL"]
     return t_naive, aic.size, same, (f"{len(points)} points x {len(demo.folds)} folds; ours threshold "
                                      f"{ours['threshold_CL']:.3g}, naive {best['threshold_CL']:.3g}")
@@ -203,11 +212,13 @@ def naive_tiny(demo: Demo) -> tuple[float, int, bool, str]:
 
 PEAK_SCRIPT = """
 import json, resource, sys, time
+from dataclasses import replace
 from pathlib import Path
 from threadpoolctl import threadpool_limits
-from bench.bench_sindy_grid import load_demo, run_grid
+from bench.bench_sindy_grid import D2_CRITERION, load_demo, run_grid
 with threadpool_limits(1):
     demo, _ = load_demo(Path(sys.argv[1]))
+    demo = replace(demo, params=demo.params.model_copy(update={"criterion": D2_CRITERION}))
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     t, out = run_grid(demo, screening=True)
     after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
@@ -227,6 +238,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench_sindy_grid_") as tmp, threadpool_limits(1):
         d2, _ = load_demo(Path(tmp))
         d1 = d2.degree1()
+        d2 = replace(d2, params=d2.params.model_copy(update={"criterion": D2_CRITERION}))
         t1 = record_degree1(d1)
         record_degree2(d2, degree2_in_fresh_process(Path(tmp)))
         # a grid of 10x the points (per-equation: points = 2 n_thr^2 n_alpha, so both axes grow by 10^(1/3))
@@ -268,8 +280,8 @@ def record_degree1(demo: Demo) -> float:
 def record_degree2(demo: Demo, fresh: dict[str, Any]) -> None:
     """Degree 2: ours (measured in a fresh process) against full scoring and today's path (both sampled)."""
     sampled = sampled_scoring(demo, {"today": LegacySimulator(*_sim_args(demo)), "full": demo.simulator})
-    note = (f"{len(demo.terms)} terms, simulated nonlinearly per fold {fresh['n_nl']}; ours measured whole, the "
-            f"baselines on {SAMPLE_ITEMS} work item(s) per fold")
+    note = (f"{len(demo.terms)} terms, criterion {demo.params.criterion}, simulated nonlinearly per fold "
+            f"{fresh['n_nl']}; ours measured whole, the baselines on {SAMPLE_ITEMS} work item(s) per fold")
     record("sindy_grid.d2_vs_today", fresh["t"], "s", baseline=sampled["today"],
            baseline_name="full scoring through today's integrator (bench/legacy_rom.py), extrapolated", note=note)
     record("sindy_grid.d2_screened_vs_full", fresh["t"], "s", baseline=sampled["full"],
@@ -285,7 +297,8 @@ def _sim_args(demo: Demo) -> tuple[Any, ...]:
 
 
 def _note(demo: Demo, out: GridOutcome) -> str:
-    return (f"{len(demo.terms)} terms, {len(out.grid.points)} grid points, distinct models per fold "
+    return (f"{len(demo.terms)} terms, criterion {demo.params.criterion}, {len(out.grid.points)} grid points, "
+            "distinct models per fold "
             f"{[len(m) for m in out.grid.models]}, simulated nonlinearly {[int(c.sum()) for c in out.scores.complete]}")
 
 

@@ -13,6 +13,7 @@ import pytest
 from svgpipe.ident.lpv_fit import (
     CompanionStructure,
     fit_lpv,
+    frozen_pz_per_signal,
     frozen_pz_table,
     modal_form,
     n_free_params,
@@ -26,17 +27,20 @@ from svgpipe.models.lpv_file import LpvModelFile, lpv_model_from_dict, lpv_model
 from svgpipe.physics.lpv import frozen_poles_zeros, simulate_lpv
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, paper_like_svg_truth, svg_angle, synthetic_svg_case
 
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("ident-lpv_fit")
+
 HELD_OUT = "fast_step"
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def cases():
     model = paper_like_svg_truth()
     t = np.arange(0.0, 2.0 + 1e-9, 2e-3)
     return {name: synthetic_svg_case(model, t, svg_angle(t, knots)) for name, knots in SVG_SCHEDULES.items()}
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def loo_fits(cases):
     train = [c for name, c in cases.items() if name != HELD_OUT]
     return fit_lpv(train, 2), fit_lpv(train, 2, scheduled=False)
@@ -137,3 +141,19 @@ def test_sweep_with_noise_reaches_the_noise_floor_at_two_states(cases):
     for f, row in zip(fits, table, strict=True):
         assert row["aic"] == pytest.approx(2 * np.log(np.mean(f.nrmse**2)) + 2 * n_free_params(f.n_states))
     assert min(r["delta_aic"] for r in table) == 0.0
+
+
+def test_frozen_pole_zero_map_along_each_signal():
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    model = heave_coupled_svg_truth().model
+    P = np.column_stack([np.linspace(0.0, 1.5, 50), np.linspace(-0.07, 0.0, 50) ** 2 - 0.07])
+    rows = frozen_pz_per_signal(model, ["z_K(theta_svg)", "h"], P, n=7)
+    assert [r["signal"] for r in rows] == ["z_K(theta_svg)"] * 7 + ["h"] * 7
+    along_z = [r for r in rows if r["signal"] == "z_K(theta_svg)"]
+    assert [r["value"] for r in along_z] == pytest.approx(np.linspace(0.0, 1.5, 7).tolist())
+    assert all(r["p"][1] == pytest.approx(float(np.median(P[:, 1]))) for r in along_z)  # h held at its median
+    # as the paper-like truth: right-half-plane zeros only beyond 20 deg of filtered deployment
+    assert [r["rhp_zero"][0] for r in along_z] == [v > np.deg2rad(20.0) for v in np.linspace(0.0, 1.5, 7)]
+    with pytest.raises(ValueError, match="names"):
+        frozen_pz_per_signal(model, ["h"], P)

@@ -14,10 +14,12 @@ from svgpipe.io.fluent_read import read_history_file, read_report_file
 from svgpipe.models.gust_file import gust_model_to_dict
 from svgpipe.physics.indicial import wagner_filter
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.structure import PAPER_STRUCTURE, structural_accelerations
 from svgpipe.synth.generate import CL0, CM0, WARTS, synthesize
 from svgpipe.synth.paper_models import paper_eq14_model
 from svgpipe.synth.svg_truth import paper_like_svg_truth
+
+# the whole module on one worker (make test uses --dist loadgroup), so that its session fixtures are built once
+pytestmark = pytest.mark.xdist_group("synth-generate")
 
 DT = 2e-3
 REF = Reference()
@@ -42,7 +44,7 @@ def _motion(folder: Path, row: dict[str, str]):
     return tab
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope="session")
 def clean(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("clean") / "ds"
     synthesize("paper-eq14", out, design="reduced", dt=DT)
@@ -59,12 +61,13 @@ def test_layout_and_case_table(clean: Path) -> None:
         if r["kind"] == "gust":
             k = float(r["k"])
             assert float(r["gust_H"]) == pytest.approx(np.pi * REF.b / k, rel=1e-15)
-            assert abs(float(r["gust_amplitude"])) == 7.62 and float(r["gust_t0"]) > 0
+            assert abs(float(r["gust_amplitude"])) == 7.62 and float(r["gust_t0"]) > 0  # A_g: docs/PHYSICS.md
         else:
             assert float(r["gust_amplitude"]) == 0.0
     assert {int(r["first_step"]) for r in rows} >= {1, 20241}
     truth = json.loads((clean / "truth.json").read_text())
-    assert truth["preset"] == "paper-eq14" and truth["steady"] == {"CL": CL0, "CM": CM0}
+    assert truth["preset"] == "paper-eq14" and truth["steady"] == {"CL": 0.476, "CM": -0.0171}  # Table 3
+    assert (CL0, CM0) == (0.476, -0.0171)
     assert truth["gust_model"]["schema"] == "svgpipe.sindyc/1"
     assert truth["warts"] == {} and truth["noise"]["sigma"] == 0.0
     assert set(truth["lpv"]) >= {"A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1", "scheduling"}
@@ -78,7 +81,10 @@ def test_steady_case_is_constant(clean: Path) -> None:
 
 @pytest.mark.parametrize("which", [0, 1])
 def test_truth_reproduces_gust_loads_through_simulate_gust(clean: Path, which: int) -> None:
-    """Done-when: the gust model in truth.json through simulate_gust gives the written loads to 1e-6."""
+    """Done-when: the gust model in truth.json through simulate_gust gives the written loads to 1e-6.
+
+    A round trip through the public API (simulate_gust runs the same coupled_rom as the generator), not an
+    independent check: that is tests/synth/test_truth_textbook.py (textbook ROM, 1e-6 of the peak)."""
     from svgpipe.models.gust_file import load_gust_model
     from svgpipe.models.simulate import simulate_gust
 
@@ -108,19 +114,29 @@ def _d4(x: np.ndarray, dt: float) -> np.ndarray:
 
 
 def test_written_motion_and_loads_satisfy_eq1(clean: Path) -> None:
-    """The loads in the files are the ones that drive the motion in the files (Eq. 1, independent check)."""
+    """The loads in the files are the ones that drive the motion in the files: Eq. 1 as written out in the
+    textbook reference (tests/support/textbook_rom.py, not svgpipe's structure code), with the velocities and
+    accelerations from 4th-order differences of the written heave and pitch. The bound, 1 % of the peak
+    acceleration, is the differencing error across the SVG steps' 20 ms transitions (10 samples at dt = 2 ms);
+    a wrong load (a sign, C_M about another point, the steady loads not subtracted) is far outside it."""
+    import textbook_rom as tb  # tests/support (on sys.path via tests/conftest.py)
+
+    section = tb.paper_section()
     for row in _cases(clean):
         if row["kind"] == "steady":
             continue
         t, cl, cm = _loads(clean, row)
         m = _motion(clean, row)
-        hb, th = m.column("heave") / REF.b, m.column("pitch")
+        hb, th = m.column("heave") / 1.77, m.column("pitch")
         hdb, thd = _d4(hb, DT), _d4(th, DT)
-        a_h, a_t = structural_accelerations(PAPER_STRUCTURE, REF, hb, th, hdb, thd, cl - CL0, cm - CM0)
+        acc = np.array([section.accelerations(*v) for v in zip(hb, th, hdb, thd, cl - 0.476, cm + 0.0171,
+                                                               strict=True)])
+        a_h, a_t = acc[:, 0], acc[:, 1]
         num_h, num_t = _d4(hdb, DT), _d4(thd, DT)
         sl = slice(5, -5)
         assert np.max(np.abs(a_h - num_h)[sl]) < 0.01 * np.max(np.abs(a_h)), row["case_id"]
         assert np.max(np.abs(a_t - num_t)[sl]) < 0.01 * np.max(np.abs(a_t)), row["case_id"]
+        assert np.max(np.abs(a_h)) > 0.1, row["case_id"]  # the wing really moves (1/s^2)
 
 
 def test_svg_loads_are_eq14_motion_response_plus_lpv_truth(clean: Path) -> None:
@@ -344,7 +360,7 @@ def test_a_datasets_truth_json_regenerates_it(tmp_path: Path, preset: str) -> No
 
 
 def test_no_half_dataset_is_left_when_writing_fails(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    import svgpipe.synth.generate as gen
+    import svgpipe.synth.case_files as gen  # where the case files are written
 
     calls = {"n": 0}
     real = gen.write_report_file

@@ -127,3 +127,24 @@ def test_simulate_and_synthetic_truths_are_exact():
         ref = coupled_rom_reference(gm.model.terms, gm.model.coefficients, [CaseForcing(sig.t, ug, ugd, gust=g)],
                                     structure=gm.structure, ref=REF, **TIGHT)
         assert np.max(np.abs(sig.dCL - ref.dCL[0, 0])) < 1e-6 * np.max(np.abs(ref.dCL))
+
+
+@pytest.mark.parametrize("k", [0.05, 0.4, 2.0])
+def test_exact_gust_matches_the_independent_textbook_rom(k):
+    """Against tests/support/textbook_rom.py (its own Eq. 1, lag-state filters and term evaluator) with the gust
+    evaluated analytically at every stage (its option (a)): Eq. 14 and Eq. 16, nonlinear Eq. 1, dt = 1 ms."""
+    import textbook_rom as tb  # tests/support (on sys.path via tests/conftest.py)
+
+    t0, dt = 0.05, 1e-3
+    H = tb.gust_H(k)
+    t = np.arange(int(round((t0 + 2 * H / 70.0 + 0.3) / dt)) + 1) * dt
+    g = OneMinusCosGust(tb.GUST_AMPLITUDE, H, t0, 70.0)
+    case = CaseForcing(t, *g.velocity(t), gust=g)
+    for spec in (tb.PAPER_EQ14, tb.PAPER_EQ16):
+        model = tb.TermModel.from_dict(spec)
+        terms, coef = model.as_arrays()
+        fast = coupled_rom(terms, coef, [case], structure=PAPER_STRUCTURE, ref=REF)
+        slow = tb.simulate(model, t, section=tb.paper_section(), gust=tb.gust_1cos_input(tb.GUST_AMPLITUDE, H, t0))
+        for name in ("dCL", "dCM", "theta", "h_ddot"):
+            ref = getattr(slow, name)
+            assert np.max(np.abs(getattr(fast, name)[0, 0] - ref)) < 1e-6 * np.max(np.abs(ref)), name

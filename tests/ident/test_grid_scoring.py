@@ -46,7 +46,7 @@ def _run(tmp: Path, data: Path, degree: int, scoring: str) -> Path:
     path.write_text(textwrap.dedent(CONFIG.format(pipeline=ROOT / "svgpipe" / "pipelines" / "gust.yaml", data=data,
                                                   output=tmp / f"run-{scoring}", degree=degree, scoring=scoring)))
     cfg = load_config(path)
-    Runner(cfg, Reporter(quiet=True)).run()
+    Runner(cfg, Reporter(quiet=True)).run(until="sindy-grid")
     return cfg.output_dir
 
 

@@ -22,16 +22,16 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BUDGETS: dict[str, float] = {
-    "bench_engine": 25.0,  # a cold demo run first when runs/demo is missing, then no-op reruns
+    "bench_engine": 30.0,  # a cold demo run first when runs/demo is missing, then no-op reruns
     "bench_openfoam": 10.0,
-    "bench_ingest": 30.0,
+    "bench_ingest": 25.0,
     "bench_lpv": 30.0,
-    "bench_control": 25.0,
+    "bench_control": 15.0,
     "bench_accuracy": 25.0,
     "bench_rom": 20.0,
     "bench_stlsq": 10.0,
     "bench_synth": 10.0,
-    "bench_sindy_grid": 60.0,
+    "bench_sindy_grid": 70.0,
     "bench_scale": 40.0,
 }
 """Seconds per module on the quiet 2-core machine; the sum stays under 5 min."""

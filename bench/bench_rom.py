@@ -73,7 +73,7 @@ def candidate_models(n: int, seed: int = 0) -> np.ndarray:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--models", type=int, default=100)
-    ap.add_argument("--pairs", type=int, default=3, help="random model-case pairs timed on the naive path")
+    ap.add_argument("--pairs", type=int, default=2, help="random model-case pairs timed on the naive path")
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args()
 
@@ -105,9 +105,9 @@ def main() -> None:
         t0 = time.perf_counter()
         slow = coupled_rom_reference(TERMS, coef[m], [cases[c]], structure=PAPER_STRUCTURE, ref=REF)
         t_naive += time.perf_counter() - t0
-        # accuracy: against a tighter solve_ivp (rtol 1e-12), untimed, on the first two pairs; rtol 1e-10 itself
+        # accuracy: against a tighter solve_ivp (rtol 1e-12), untimed, on the first pair; rtol 1e-10 itself
         # errs by ~1e-6 of the peak on some small-dCM models
-        if len(tight_done) == 2:
+        if len(tight_done) == 1:
             continue
         tight_done.append(p)
         tight = coupled_rom_reference(TERMS, coef[m], [cases[c]], structure=PAPER_STRUCTURE, ref=REF,

@@ -2,7 +2,8 @@
 
 Data: ``svgpipe synth`` of the paper's Eq. 14 (the ``synthesize`` API with a design of 100 reduced frequencies
 k in [0.05, 2], log-spaced, both signs, front at 0.08 s, 0.5 s tail: about 10x the demo's samples), noise 5e-4;
-the gust pipeline up to ``library`` once, then ``sindy-grid`` (the demo's grid; each fold evaluates 26 cases) run
+the gust pipeline up to ``library`` once, then ``sindy-grid`` (a coarser grid than the demo's, 11 thresholds x 5
+alphas per equation, and Eq. 11, to stay within the budget; each fold evaluates 26 cases) run
 with ``executor: local``, ``processes:2`` and ``dask`` (a ``LocalCluster`` of 2 single-threaded workers), the
 stage's wall time from the run manifest (process-pool and cluster start-up included: what a user waits for).
 The three runs must select the same model (the executor never changes a result).
@@ -38,6 +39,10 @@ ingest:
   columns: {{CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}}
   units: {{h: m, theta: rad, theta_svg: deg}}
 steady: {{source: steady-case}}
+sindy-grid:
+  threshold: {{logspace: [-4, 1, 11]}}
+  alpha: {{logspace: [-8, 0, 5]}}
+  criterion: eq11
 """
 
 

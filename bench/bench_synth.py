@@ -41,8 +41,9 @@ def main() -> None:
     gm = truth.gust_model
     assert gm is not None
     active = [c for c in design.cases if c.case_id != "steady"]
-    # a spread of short and long cases for the naive timing
-    pick = [active[i] for i in np.linspace(0, len(active) - 1, N_NAIVE).round().astype(int)]
+    # the naive path is timed on the shortest cases (its cost per sample is about the same on every case) and
+    # extrapolated by sample count: within the module's budget
+    pick = sorted(active, key=lambda c: c.duration(truth.reference.b, truth.reference.u_inf))[:N_NAIVE]
     n_pick = n_all = 0
     dev = 0.0
     t2 = time.perf_counter()

@@ -3,15 +3,19 @@
 The ROM integrates a SINDYc gust-load model (Eq. 12-14, ``d/dt [dCL, dCM] = Xi Theta(x, u)``) from ZERO
 initial condition at ``t = 0`` together with the structure (Eq. 1, ``mode="free"``), or with a measured
 motion (``"prescribed"``), or with no motion at all (``"clamped"``). The known inputs are piecewise linear
-between the samples of the uniform grid.
+between the samples of the uniform grid, except a gust given analytically (``CaseForcing.gust``), which is
+integrated exactly (:mod:`svgpipe.physics.rom_gust`).
 
-:func:`coupled_rom` (the fast path) advances all models and all cases together: an exact first-order-hold
-discretization of the linear part per model (``scipy.linalg.expm`` of an augmented matrix, batched over
-models), one batched matmul per step for all cases, and the remainder r by a trapezoidal
-predictor-corrector (PECE, two evaluations per step, only when there is a remainder). Linear models are
-therefore exact to round-off for piecewise-linear inputs; the remainder is second-order accurate in dt.
-:func:`coupled_rom_reference` integrates the SAME equations (same interpolation of the inputs) with
-``solve_ivp`` (DOP853): the accuracy reference and the naive baseline.
+:func:`coupled_rom` (the fast path) advances all models and all cases together
+(:mod:`svgpipe.physics.rom_stepping`): an exact first-order-hold discretization of the linear part per model
+(``scipy.linalg.expm`` of an augmented matrix), one batched matmul per step for all cases, and the remainder r
+by a trapezoidal predictor-corrector (PECE, two evaluations per step, only when there is a remainder). Linear
+models are therefore exact to round-off; the remainder is second-order accurate in dt (2e-10 of the peak at
+dt = 1 ms for Eq. 14 with the nonlinear Eq. 1). Models leave the batch when all their cases diverged or when
+the caller's ``on_block`` drops them, without changing the others' results. :func:`coupled_rom_reference`
+integrates the SAME equations (same interpolation of the sampled inputs, the analytic gust evaluated at every
+stage) with ``solve_ivp`` (DOP853): the accuracy reference and the naive baseline. The linear part alone, for
+screening many models: :func:`svgpipe.physics.rom_linear.linear_rom_response`.
 
 Loads in the outputs are ``dCL = state dCL + extra dCL`` (same for dCM); the terms ``dCL``/``dCM`` of the
 gust model see the gust-model states only (the extra loads, e.g. an LPV SVG model, do not feed back

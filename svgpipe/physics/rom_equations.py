@@ -155,7 +155,10 @@ class FastRemainder:
     Rows 2-3 (accelerations) carry the structural nonlinearity delta_acc = acc(theta) - acc_linear;
     rows 4-5 (aero) carry the linear terms' response to delta_acc plus the nonlinear library terms,
     whose signals come from one model-independent 2-D matmul. Own code (not rhs) because it is ~5x
-    faster in the stepping loop; tests check it against solve_ivp of rhs.
+    faster in the stepping loop; tests check it against solve_ivp of rhs. The degree-2 terms (products of
+    two signals, the library's ``degree: 2``) enter through one product per model over ALL of the plant's
+    degree-2 terms (a fixed size, so a model's result does not depend on its batch); other nonlinear terms
+    one by one, left out where their coefficients are zero in every model of the batch (they add zero).
     """
 
     def __init__(self, plant: Plant, coef: NDArray) -> None:
@@ -167,7 +170,12 @@ class FastRemainder:
         sig, _ = _core(plant, eye[:, :n_x], eye[:, n_x:], linear=True)  # each (n_x + n_U,)
         self.S = np.stack([sig[k] for k in SIGNAL_ORDER], axis=1)  # (n_x + n_U, n_sig)
         idx = {k: i for i, k in enumerate(SIGNAL_ORDER)}
-        self.nl = [(j, t) for j, t in enumerate(plant.terms) if t.factors and not t.is_linear]
+        quad = [(j, t) for j, t in enumerate(plant.terms) if t.degree == 2 and t.factors]
+        self.q_i = np.array([idx[t.factors[0][0]] for _, t in quad], dtype=np.int64)
+        self.q_j = np.array([idx[t.factors[-1][0]] for _, t in quad], dtype=np.int64)
+        self.q_coef = np.ascontiguousarray(np.swapaxes(coef[:, :, [j for j, _ in quad]], 1, 2))  # (m, n_q, 2)
+        self.nl = [(j, t) for j, t in enumerate(plant.terms)
+                   if t.factors and not t.is_linear and t.degree != 2 and np.any(coef[..., j] != 0)]
         self.idx = idx
         phi0 = plant.wagner.phi0
         lin_coef = np.zeros_like(coef)
@@ -191,7 +199,7 @@ class FastRemainder:
         p, s = self.p, self.p.structure
         out = np.zeros(x.shape[:-1] + (len(self.rows),))
         acc_h = acc_t = None
-        need_signals = bool(self.nl)
+        need_signals = bool(self.nl) or self.q_i.size > 0
         if self.struct_nl:
             hb, th, hbd, thd = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
             f_h = self.kL * (x[..., 4] + u[..., 2]) - 2 * s.zeta_h * s.omega_h * hbd - s.omega_h**2 * hb
@@ -226,6 +234,8 @@ class FastRemainder:
                 sig[..., i["zW_dot_hdot_b"]] += phi0 * d_h
                 sig[..., i["zW_dot_theta_dot"]] += phi0 * d_t
             aero = out[..., -2:]
+            if self.q_i.size:
+                aero += np.matmul(sig[..., self.q_i] * sig[..., self.q_j], self.q_coef)
             for (_, term), c_nl in zip(self.nl, self.coef_nl, strict=True):
                 n0, p0 = term.factors[0]
                 v = sig[..., self.idx[n0]] ** p0

@@ -26,14 +26,14 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from svgpipe.errors import InputError
-from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, scheduling_signal
+from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, scheduling_inputs
 from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, indicial_from_lists, kuessner_filter
@@ -42,13 +42,14 @@ from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
+from svgpipe.physics.svg_coupling import COUPLING_TOLERANCE, MAX_COUPLING_PASSES, FixedPointError, svg_fixed_point
 from svgpipe.synth.design import GustCase, PrescribedMotion, SteadyCase, SvgCase
 from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom
 from svgpipe.synth.svg_truth import SvgLpvTruth, paper_like_svg_truth
 
-__all__ = ["PRESETS", "STRUCTURES", "CaseSignals", "Truth", "lpv_truth_dict", "resolve_truth", "simulate_cases",
-           "svg_loads", "time_grid"]
+__all__ = ["COUPLING_TOLERANCE", "MAX_COUPLING_PASSES", "PRESETS", "STRUCTURES", "CaseSignals", "Truth",
+           "lpv_truth_dict", "resolve_truth", "simulate_cases", "svg_loads", "time_grid"]
 
 PRESETS: tuple[str, ...] = ("paper-eq14", "paper-eq16", "potential")
 
@@ -225,9 +226,9 @@ def svg_loads(truth: Truth, t: np.ndarray, theta_svg_deg: np.ndarray, theta_svg_
     zeros = np.zeros_like(rad)
     record = SvgRecord(t, np.zeros((len(t), 2)), rad, np.deg2rad(theta_svg_rate), zeros if h is None else h,
                        zeros if theta is None else theta)
-    kw = {"ref": truth.reference, "kuessner": SVG_SCHEDULING_FILTER}
-    P = np.column_stack([scheduling_signal(n, record, **kw) for n in truth.lpv_scheduling])
-    y, _ = simulate_lpv(truth.lpv, t, P, scheduling_signal(truth.lpv_input, record, **kw))
+    P, u = scheduling_inputs(truth.lpv_scheduling, truth.lpv_input, record, ref=truth.reference,
+                             kuessner=SVG_SCHEDULING_FILTER)
+    y, _ = simulate_lpv(truth.lpv, t, P, u)
     return np.asarray(y, dtype=float)
 
 
@@ -257,11 +258,6 @@ STRUCTURES = ("free", "prescribed", "clamped")
 """How a synthetic wing moves: free (Eq. 1), prescribed (given motion), clamped (fixed)."""
 
 
-COUPLING_TOLERANCE = 1e-11
-"""Largest change of the SVG loads (coefficient units) between two passes of the coupled fixed point."""
-MAX_COUPLING_PASSES = 60
-
-
 def _run(truth: Truth, cf: list[CaseForcing], mode: str) -> Any:
     """One batched simulation of the truth's wing on the forcings (RomResult-like: dCL, dCM, h, theta)."""
     if truth.gust_model is not None:
@@ -288,25 +284,31 @@ def _store(res: Any, cases: Sequence[Any], idx: Sequence[int], cf: list[CaseForc
 def _couple_svg_cases(truth: Truth, cases: Sequence[Any], forcings: list[tuple[CaseForcing, np.ndarray]],
                       results: dict[int, tuple[np.ndarray, ...]], mode: str) -> int:
     """Fixed point of an LPV truth scheduled by the wing's own motion (free wing): the SVG loads forcing Eq. 1
-    must equal the LPV output for the heave and pitch they produce. Each pass recomputes the SVG loads from
-    the last pass's motion and re-flies the SVG cases, until the loads change by at most
-    ``COUPLING_TOLERANCE`` (coefficient units; the change shrinks ~10x per pass for the heave-coupled truth).
-    Updates ``forcings`` and ``results`` of the SVG cases; returns the number of extra passes."""
+    must equal the LPV output for the heave and pitch they produce (``physics.svg_coupling.svg_fixed_point``,
+    from the first flight's motion, until the loads change by at most ``COUPLING_TOLERANCE`` coefficient units
+    between passes; the change shrinks ~10x per pass for the heave-coupled truth). Updates ``forcings`` and
+    ``results`` of the SVG cases; returns the number of extra passes."""
     idx = [i for i, c in enumerate(cases) if isinstance(c, SvgCase)]
-    change = 0.0
-    for passes in range(MAX_COUPLING_PASSES + 1):
-        change = 0.0
-        for i in idx:
-            f, svg_deg = forcings[i]
-            extra = svg_loads(truth, f.t, svg_deg, cases[i].schedule.angle(f.t)[1], results[i][2], results[i][3])
-            change = max(change, float(np.max(np.abs(extra - f.extra_loads))))
-            forcings[i] = (replace(f, extra_loads=extra), svg_deg)
-        if change <= COUPLING_TOLERANCE or not idx:
-            return passes
-        cf = [forcings[i][0] for i in idx]
-        _store(_run(truth, cf, mode), cases, idx, cf, results)
-    raise InputError(f"the SVG truth scheduled by {', '.join(truth.lpv_scheduling)} does not settle with the "
-                     f"wing motion in {MAX_COUPLING_PASSES} passes (last change {change:.1e})", key="lpv")
+
+    def fly(cf: list[CaseForcing]) -> Any:
+        res = _run(truth, cf, mode)
+        _store(res, cases, idx, cf, results)
+        return res
+
+    def loads(j: int, h: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        i = idx[j]
+        t = forcings[i][0].t
+        return svg_loads(truth, t, forcings[i][1], cases[i].schedule.angle(t)[1], h, theta)
+
+    try:
+        point = svg_fixed_point(fly, [forcings[i][0] for i in idx], loads, motion=[results[i][2:4] for i in idx],
+                                tol=COUPLING_TOLERANCE, max_passes=MAX_COUPLING_PASSES)
+    except FixedPointError as exc:
+        raise InputError(f"the SVG truth scheduled by {', '.join(truth.lpv_scheduling)} does not settle with the "
+                         f"wing motion in {exc.passes} passes (last change {exc.change:.1e})", key="lpv") from None
+    for i, f in zip(idx, point.forcings, strict=True):
+        forcings[i] = (f, forcings[i][1])
+    return point.passes
 
 
 def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase], dt: float, *,

@@ -42,6 +42,9 @@ sindy-grid:
   criterion: bic-eff            # BIC with effective samples per state (README); eq11: AIC-hat as printed
 
 lpv:
-  states: 2
-  sweep: [1, 2, 3, 4]
-  holdout: [svg_step45]
+  scheduling: auto              # scheduling signals, input u and scheduled blocks chosen by the data (issue 14);
+                                #   paper: Eq. 18 as printed, p = u = z_K(theta_SVG), every block scheduled
+  states: auto                  # hidden states chosen from sweep by the criterion; or a number (the paper: 2)
+  sweep: [1, 2, 3, 4]           #   searched in this order, until a state count does not improve the criterion
+  criterion: bic-eff            # BIC with effective samples; aic-eff, cv (leave one schedule out), eq11, eq11-cv
+  holdout: [svg_step45]         # SVG cases kept for the coupled-ROM validation only

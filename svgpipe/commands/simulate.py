@@ -7,18 +7,20 @@ command line's options and files into their inputs and writes the result.
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pandas as pd
 
 from svgpipe.errors import InputError, SvgpipeError
 from svgpipe.io.files import atomic_write
-from svgpipe.models.gust_file import load_gust_model
-from svgpipe.models.loaded import load_model
+from svgpipe.models.gust_file import GustModelFile, load_gust_model
+from svgpipe.models.loaded import LoadedLpvModel, load_model
 from svgpipe.models.simulate import DEFAULT_DT, default_dt, simulate_forcing, time_grid
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
-from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.lpv import simulate_lpv
+from svgpipe.physics.rom_types import CaseForcing
+from svgpipe.physics.svg_coupling import FixedPointError, svg_fixed_point
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle
 
 SVG_ALIASES = {"ramp": "slow_ramp", "step": "fast_step"}
@@ -72,7 +74,8 @@ def run_simulate(
     simulation runs on its time grid.
 
     Without ``gust_k`` there is no gust (then ``lpv`` and ``svg`` are needed). ``svg``: "ramp", "step", a
-    name of ``synth.svg_truth.SVG_SCHEDULES`` or a CSV file with columns t (s), theta_svg (deg). Default
+    name of ``synth.svg_truth.SVG_SCHEDULES`` or a CSV file with columns t (s), theta_svg (deg). An LPV model
+    scheduled by the wing's heave or pitch is flown to its fixed point with the free wing (``_with_lpv``). Default
     duration: the longer of the gust (gust_t0 + 2H/u_inf + 1 s) and the SVG schedule; default dt as
     :func:`simulate_gust`. User errors raise SvgpipeError / InputError.
     """
@@ -117,27 +120,58 @@ def run_simulate(
         u_g, u_g_dot = gust_1cos(t, amplitude=sign * amplitude, H=H, t0=gust_t0, ref=ref)
     else:
         u_g = u_g_dot = np.zeros_like(t)
-    extra = None
     theta_svg = None
-    if lpv is not None:
-        loaded = load_model(lpv)
-        if getattr(loaded, "kind", None) != "lpv":
-            raise InputError("expected an LPV model file (schema svgpipe.lpv/1)", file=lpv, key="schema")
-        theta_svg = svg_angle(t, knots)
-        p, _ = kuessner_filter(t, theta_svg, loaded.reference, fn=loaded.kuessner)
-        y, _ = simulate_lpv(loaded.model, t, p, p)
-        if y.shape[1] != 2:
-            raise InputError(f"the LPV model must have 2 outputs (dCL, dCM), has {y.shape[1]}", file=lpv)
-        extra = y
     motion_on_t = None
     if measured is not None:
         motion_on_t = {k: np.interp(t, measured["t"] - measured["t"][0], v) for k, v in measured.items() if k != "t"}
-    df = simulate_forcing(gm, t, u_g, u_g_dot, extra, motion_on_t)
+    if lpv is not None:
+        theta_svg = svg_angle(t, knots)
+        df = _with_lpv(gm, lpv, t, u_g, u_g_dot, theta_svg, motion_on_t)
+    else:
+        df = simulate_forcing(gm, t, u_g, u_g_dot, None, motion_on_t)
     if theta_svg is not None:
         df["theta_svg"] = theta_svg
     if out is not None:
         write_table(df, out)
     return df
+
+
+def _with_lpv(gm: GustModelFile, lpv: str | Path, t: np.ndarray, u_g: np.ndarray, u_g_dot: np.ndarray,
+              theta_svg: np.ndarray, motion: dict[str, np.ndarray] | None) -> pd.DataFrame:
+    """The gust model's ROM with the LPV model's SVG loads on the SVG angle ``theta_svg`` (rad) on t (s).
+
+    A model scheduled by the angle alone (the paper's p = u = z_K(theta_SVG)) gives its loads once; one scheduled
+    by the wing's heave or pitch takes the measured motion in mode prescribed, zero motion in mode clamped, and
+    in mode free the motion its loads cause: the fixed point of loads and flight
+    (``physics.svg_coupling.svg_fixed_point``, from zero motion)."""
+    loaded = load_model(lpv)
+    if not isinstance(loaded, LoadedLpvModel):
+        raise InputError("expected an LPV model file (schema svgpipe.lpv/1)", file=lpv, key="schema")
+    if loaded.model.n_y != 2:
+        raise InputError(f"the LPV model must have 2 outputs (dCL, dCM), has {loaded.model.n_y}", file=lpv)
+    rate = np.gradient(theta_svg, t)
+    zeros = np.zeros_like(t)
+
+    def loads(h: np.ndarray, theta: np.ndarray) -> np.ndarray:
+        y, _ = simulate_lpv(loaded.model, t, *loaded.schedule(t, theta_svg, theta_svg_dot=rate, h=h, theta=theta))
+        return np.asarray(y, dtype=float)
+
+    if not loaded.needs_motion or gm.mode != "free":
+        wing = (motion["h"], motion["theta"]) if motion is not None else (zeros, zeros)
+        return simulate_forcing(gm, t, u_g, u_g_dot, loads(*wing), motion)
+    frames: list[pd.DataFrame] = []
+
+    def fly(forcings: list[CaseForcing]) -> SimpleNamespace:
+        frames.append(simulate_forcing(gm, t, u_g, u_g_dot, forcings[0].extra_loads, motion))
+        f = frames[-1]
+        return SimpleNamespace(h=f["h"].to_numpy()[None, None], theta=f["theta"].to_numpy()[None, None])
+
+    start = CaseForcing(t, u_g, u_g_dot, extra_loads=loads(zeros, zeros))
+    try:
+        svg_fixed_point(fly, [start], lambda _, h, theta: loads(h, theta))
+    except FixedPointError as exc:
+        raise SvgpipeError(f"--lpv {lpv}: {exc} (a model scheduled by {', '.join(loaded.signals)})") from None
+    return frames[-1]
 
 
 def _motion_table(path: str | Path) -> dict[str, np.ndarray]:

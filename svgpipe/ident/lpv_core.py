@@ -37,7 +37,9 @@ def single_threaded_blas() -> contextlib.AbstractContextManager:
 class SupportFit:
     """Result of ``fit_support``: the model over all candidate signals (zero blocks outside the support), the
     state parameters theta of its problem, cost = mean over cases and outputs of sum |y - yhat|^2 / sum |y|^2
-    plus the stability penalty, and the optimiser's counters (residual and Jacobian evaluations)."""
+    plus the stability penalty, and the optimiser's counters (residual and Jacobian evaluations). ``offset``:
+    the constant output offset (n_y,) fitted with the output matrices (zeros unless the problem has one; not part
+    of ``model``)."""
 
     n_states: int
     support: LpvSupport
@@ -49,6 +51,7 @@ class SupportFit:
     n_evals: int
     n_jacobians: int
     problem: OutputErrorProblem = field(repr=False)
+    offset: np.ndarray | None = None
 
 
 def _least_squares(problem: OutputErrorProblem, theta0: np.ndarray, max_nfev: int, tol: float):
@@ -91,6 +94,8 @@ def fit_support(
     tol: float = 1e-10,
     parametrisation: str = "companion",
     lti_kw: dict | None = None,
+    offset: bool = False,
+    start_poles: Sequence[np.ndarray] | None = None,
 ) -> SupportFit:
     """Output-error fit of the LPV model with ``n_states`` states and the free blocks of ``support``.
 
@@ -100,9 +105,11 @@ def fit_support(
     supports free, new blocks at zero; one run of up to ``max_nfev``), from ``init_A`` (its poles), or from
     the screened starts (module docstring). ``max_nfev``/``screen_nfev`` count residual evaluations of
     least_squares; every iteration also costs one exact Jacobian (about four residual evaluations).
+    ``offset``: fit a constant output offset shared by all cases (``ident.lpv_problem``); ``start_poles``: the
+    candidate pole sets of the screened starts (default ``lpv_starts.candidate_poles`` of the cases).
     """
     base = OutputErrorProblem(cases, CompanionParametrisation(n_states, 1.0), support, p_points,
-                              stability_margin, stability_weight)
+                              stability_margin, stability_weight, offset)
     runs: list[tuple[OutputErrorProblem, np.ndarray]]
     if warm is not None:
         prob = base.reparametrised(warm.problem.param)
@@ -110,8 +117,8 @@ def fit_support(
     elif init_A is not None:
         runs = [_start(base, np.asarray(init_A, dtype=float), parametrisation)]
     else:
-        screen = OutputErrorProblem(cases, base.param, support, p_points, 0.0, 10.0)
-        starts = screened_starts(screen, cases, dict(lti_kw or {}), n_starts)
+        screen = OutputErrorProblem(cases, base.param, support, p_points, 0.0, 10.0, offset)
+        starts = screened_starts(screen, cases, dict(lti_kw or {}), n_starts, start_poles)
         runs = [_start(base, A, parametrisation) for A in starts]
     best = None
     n_evals = n_jac = 0
@@ -126,8 +133,9 @@ def fit_support(
         prob.n_evals = prob.n_jacobians = 0
         sol = _least_squares(prob, sol.x, max_nfev, tol)
         n_evals, n_jac = n_evals + prob.n_evals, n_jac + prob.n_jacobians
+    _, coef = prob.outputs(prob.simulate(sol.x).x)
     return SupportFit(n_states, support, prob.model(sol.x), sol.x.copy(), float(2.0 * sol.cost),
-                      bool(sol.success), str(sol.message), n_evals, n_jac, prob)
+                      bool(sol.success), str(sol.message), n_evals, n_jac, prob, prob.output_offset(coef))
 
 
 def transfer_theta(warm: SupportFit, problem: OutputErrorProblem) -> np.ndarray:

@@ -8,9 +8,11 @@ rest, on the case's own samples.
 Criteria, with d the number of free parameters (``LpvSupport.n_params``: the scheduled blocks and the hidden
 states counted, as the paper's future work proposes) and N_eff the effective sample count:
 
-- ``"cv"`` (default): N_eff ln(E_cv) + 2 d with E_cv the leave-one-schedule-out error (each case simulated by
-  the model fitted to the others);
-- ``"aic-eff"``: N_eff ln(E) + 2 d with the in-sample error;
+- ``"bic-eff"`` (the selection's default): N_eff ln(E) + d ln(N_eff), BIC with the effective sample count and the
+  in-sample error (as ``sindy-grid``'s default for the gust model);
+- ``"aic-eff"``: N_eff ln(E) + 2 d;
+- ``"cv"``: N_eff ln(E_cv) + 2 d with E_cv the leave-one-schedule-out error (each case simulated by the model
+  fitted to the others);
 - ``"eq11"``: 2 ln(E) + 2 d, the form of the paper's Eq. 11 (no sample count: its 2 d dominates, so it prefers
   too few states, issue 14); ``"eq11-cv"``: 2 ln(E_cv) + 2 d.
 
@@ -29,23 +31,36 @@ from svgpipe.ident.lpv_core import SupportFit
 from svgpipe.ident.lpv_sensitivity import ScheduledCase, state_sensitivities
 from svgpipe.physics.lpv import AnyLpvModel, simulate_lpv
 
-CRITERIA: tuple[str, ...] = ("cv", "aic-eff", "eq11", "eq11-cv")
+CRITERIA: tuple[str, ...] = ("bic-eff", "aic-eff", "cv", "eq11", "eq11-cv")
+CROSS_VALIDATED: tuple[str, ...] = ("cv", "eq11-cv")
+"""The criteria that need the leave-one-schedule-out refits."""
 
 
-def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase]) -> np.ndarray:
-    """(n_cases, n_y) relative errors e_ko of the model simulated from rest on each case (inf if not finite)."""
+def in_sample_companion(name: str) -> str:
+    """The in-sample criterion that ranks like ``name`` without cross-validation (cv -> aic-eff, eq11-cv -> eq11;
+    the others are in-sample)."""
+    return {"cv": "aic-eff", "eq11-cv": "eq11"}.get(name, name)
+
+
+def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
+                ) -> np.ndarray:
+    """(n_cases, n_y) relative errors e_ko of the model simulated from rest on each case (inf if not finite),
+    plus the constant output ``offset`` (n_y,) of its fit when it has one."""
     out = []
     for t, P, u, y in cases:
         yh, _ = simulate_lpv(model, t, P, u)
+        yh = yh if offset is None else yh + offset
         y2 = np.asarray(y, dtype=float).reshape(len(t), -1)
         e = np.sum((yh - y2) ** 2, axis=0) / np.maximum(np.sum(y2**2, axis=0), 1e-300)
         out.append(np.where(np.isfinite(e), e, np.inf))
     return np.array(out)
 
 
-def residual_series(model: AnyLpvModel, cases: Sequence[ScheduledCase]) -> list[np.ndarray]:
-    """y - yhat per case, (n_t, n_y)."""
-    return [np.asarray(y, float).reshape(len(t), -1) - simulate_lpv(model, t, P, u)[0] for t, P, u, y in cases]
+def residual_series(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
+                    ) -> list[np.ndarray]:
+    """y - yhat per case, (n_t, n_y) (yhat with the fit's constant output ``offset`` when given)."""
+    c = 0.0 if offset is None else offset
+    return [np.asarray(y, float).reshape(len(t), -1) - simulate_lpv(model, t, P, u)[0] - c for t, P, u, y in cases]
 
 
 def integrated_autocorrelation_time(e: np.ndarray, window: float = 5.0) -> float:
@@ -78,12 +93,13 @@ def criterion(name: str, error: float, cv_error: float, d: int, n_eff: float) ->
     """The criterion ``name`` (``CRITERIA``) from the mean in-sample and cross-validated errors."""
     if name not in CRITERIA:
         raise ValueError(f"unknown criterion {name!r}; expected one of {', '.join(CRITERIA)}")
-    e = cv_error if name in ("cv", "eq11-cv") else error
+    e = cv_error if name in CROSS_VALIDATED else error
     if not np.isfinite(e):
         return float("inf")
-    weight = n_eff if name in ("cv", "aic-eff") else 2.0
+    weight = n_eff if name in ("cv", "aic-eff", "bic-eff") else 2.0
+    penalty = np.log(max(n_eff, 1.0)) if name == "bic-eff" else 2.0
     with np.errstate(divide="ignore"):
-        return float(weight * np.log(e) + 2.0 * d)
+        return float(weight * np.log(e) + penalty * d)
 
 
 def group_importance(fit: SupportFit) -> dict[tuple[int, str], float]:

@@ -8,13 +8,15 @@ Model (``physics.lpv``): x' = (A0 + sum_i p_i A_i) x + (B0 + sum_i p_i B_i) u, y
   (``ident.lpv_param``), then the entries of every free A_i (n^2) and B_i (n).
 - Output parameters C0, D0 and the free C_i, D_i are eliminated by variable projection: for given state
   matrices the simulated states x(t) are fixed and y is linear in them, so they are solved by weighted linear
-  least squares inside the residual (Golub-Pereyra).
+  least squares inside the residual (Golub-Pereyra). With ``offset`` a constant c (n_y,) shared by all cases is
+  solved with them, y = ... + c: what the residual loads carry that no model from rest can produce (the error of
+  the steady C_L^0, C_M^0 subtracted from every case); it is not part of the model.
 - Residuals are weighted per case and output by 1/sqrt(n_cases n_y sum y^2), so the cost (sum of squares) is
   the Eq.-11 mean of sum |y - yhat|^2 / sum |y|^2; a hinge penalty on max Re eig(A0 + sum_i p_i A_i) at the
   given scheduling points keeps the frozen A(p) stable (with a margin).
 - Jacobian: the exact derivative of the variable-projection residual (Golub-Pereyra) built from the exact
   state sensitivities of the discretised recursion (``ident.lpv_sensitivity``); the penalty rows (a few small
-  eigenvalue problems, no simulation) by forward differences.
+  eigenvalue problems, no simulation) by forward differences where the hinge is active (zero elsewhere).
 """
 
 from __future__ import annotations
@@ -106,12 +108,15 @@ class OutputErrorProblem:
     """Residuals and Jacobian of the output-error fit for one parametrisation and support (module docstring).
 
     cases: (t, P (n_t, n_p), u (n_t,), y (n_t, n_y)), P holding all n_p candidate signals of ``support``;
-    p_points (k, n_p): where the frozen-stability penalty is evaluated.
+    p_points (k, n_p): where the frozen-stability penalty is evaluated; ``offset``: solve a constant output
+    offset shared by all cases with the output matrices (module docstring).
     """
 
     def __init__(self, cases: Sequence[ScheduledCase], param: LpvParametrisation, support: LpvSupport,
-                 p_points: np.ndarray, stability_margin: float, stability_weight: float) -> None:
+                 p_points: np.ndarray, stability_margin: float, stability_weight: float, offset: bool = False
+                 ) -> None:
         self.param = param
+        self.offset = offset
         self.support = support
         self.n = param.n_states
         self.used = support.used()
@@ -169,11 +174,18 @@ class OutputErrorProblem:
         return A0, Ap, B0, Bp
 
     def regressors(self, x: np.ndarray) -> np.ndarray:
-        """Output regressors [x, p_i x (free C_i), u, p_i u (free D_i)], (N, q)."""
+        """Output regressors [x, p_i x (free C_i), u, p_i u (free D_i)] and, with ``offset``, a column of ones
+        last: (N, q)."""
         P, u = self.data.P, self.data.u
         cols = [x, *(P[:, i, None] * x for i, s in enumerate(self.local.blocks) if "C" in s), u,
                 *(P[:, i, None] * u for i, s in enumerate(self.local.blocks) if "D" in s)]
+        if self.offset:
+            cols.append(np.ones((len(x), 1)))
         return np.concatenate(cols, axis=1)
+
+    def output_offset(self, coef: np.ndarray) -> np.ndarray:
+        """The constant output offset c (n_y,) of the output coefficients (zeros without ``offset``)."""
+        return coef[:, -1].copy() if self.offset else np.zeros(self.n_y)
 
     def outputs(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(Phi (N, q), coefficients (n_y, q)) of the weighted least-squares output fit per output."""
@@ -212,16 +224,18 @@ class OutputErrorProblem:
         """stab_w * max(max Re eig(A(p)) + margin, 0) / max(max |A0|, 1) at each scheduling point."""
         return self._penalties(theta[None])[0]
 
-    def _penalties(self, thetas: np.ndarray) -> np.ndarray:
-        """``penalty`` for a stack of parameter vectors (r, n_theta) in one batched eigenvalue call: (r, k)."""
+    def _penalties(self, thetas: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
+        """``penalty`` for a stack of parameter vectors (r, n_theta) in one batched eigenvalue call: (r, k), or
+        (r, len(points)) at the scheduling points selected by ``points`` (a boolean mask or indices)."""
         mats = [self.state_matrices(th) for th in thetas]
         A0 = np.stack([m[0] for m in mats])
+        p_points = self.p_points if points is None else self.p_points[points]
         if any(b == "A" for _, b in self.state_blocks):
             Ap = np.stack([m[1] for m in mats])
-            A = A0[:, None] + np.einsum("ki,riab->rkab", self.p_points, Ap)
+            A = A0[:, None] + np.einsum("ki,riab->rkab", p_points, Ap)
             alpha = np.linalg.eigvals(A).real.max(axis=-1)
         else:
-            alpha = np.repeat(np.linalg.eigvals(A0).real.max(axis=-1)[:, None], len(self.p_points), axis=1)
+            alpha = np.repeat(np.linalg.eigvals(A0).real.max(axis=-1)[:, None], len(p_points), axis=1)
         scale = np.maximum(np.abs(A0).max(axis=(1, 2)), 1.0)
         return self.stab_w * np.maximum(alpha + self.margin, 0.0) / scale[:, None]
 
@@ -275,9 +289,12 @@ class OutputErrorProblem:
             for k, (_, p) in enumerate(pc):
                 V[self.n * (k + 1) : self.n * (k + 2)] = np.einsum("taj,t->aj", S, p * wr)
             rows[:, o, :] = Z - M @ lstsq_tall_normal(M, M.T @ Z + V)
-        steps = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(theta))
-        pen = self._penalties(np.vstack([theta, theta + np.diag(steps)]))
-        J[self.data.y.size :] = ((pen[1:] - pen[0]) / steps[:, None]).T
+        # penalty rows by forward differences, at the points where the hinge is active (elsewhere it is flat)
+        active = np.flatnonzero(self.penalty(theta) > 0)
+        if len(active):
+            steps = np.sqrt(np.finfo(float).eps) * np.maximum(1.0, np.abs(theta))
+            pen = self._penalties(np.vstack([theta, theta + np.diag(steps)]), active)
+            J[self.data.y.size + active] = ((pen[1:] - pen[0]) / steps[:, None]).T
         return J
 
 

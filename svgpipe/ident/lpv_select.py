@@ -3,34 +3,41 @@ states -- chosen by the data (the paper's future work: "LPV system in combinatio
 fashion").
 
 Model: x' = (A0 + sum_i p_i A_i) x + (B0 + sum_i p_i B_i) u, y = (C0 + sum_i p_i C_i) x + (D0 + sum_i p_i D_i) u
-over a library of candidate signals p_i (``ident.lpv_library``); a support says which of the blocks A_i, B_i,
-C_i, D_i are free (the rest zero), fitted by the output-error fit of ``ident.lpv_core``.
+(+ a constant output offset c shared by all cases, ``SelectionOptions.offset``, not part of the model) over a
+library of candidate signals p_i (``ident.lpv_library``); a support says which of the blocks A_i, B_i, C_i, D_i
+are free (the rest zero), fitted by the output-error fit of ``ident.lpv_core``.
 
-Search, for each input candidate u and each state count n:
+Search, for each input candidate u and each state count n (increasing; ``patience``: the search stops after a
+state count whose best model does not improve the criterion on the smaller ones):
 
-1. forward over signals (greedy): from the best LTI model (screened multi-starts), the first signal is chosen
-   among the ``n_refit`` candidates with the best cost predicted by one Gauss-Newton step, each fitted with
-   all four blocks free from screened multi-starts; every later step gives every free signal a short warm run
-   from the current model and refines the ``n_refit`` best. Up to ``max_signals`` signals.
+1. forward over signals (greedy): from the best LTI model (screened multi-starts; the candidate pole sets are
+   computed once per n), the first signal is chosen among the ``n_refit`` candidates with the best cost
+   predicted by one Gauss-Newton step, each fitted with all four blocks free from screened multi-starts; every
+   later step gives every free signal a short warm run from the current model and refines the ``n_refit``
+   best. Up to ``max_signals`` signals.
 2. backward over blocks (sequential thresholding, STLSQ-like on block groups), from the model of every
    forward step: the group with the smallest importance (``lpv_criteria.group_importance``: relative cost
    increase per parameter when it is set to zero and the rest re-optimised, to first order) is removed and the
-   model refitted (warm), until every group reaches the largest threshold.
+   model refitted (warm), until every group reaches the largest threshold. Not with ``fixed_blocks``.
 
 A threshold lambda picks the table's model for n: each forward step's backward path is cut at lambda (its
 first model whose groups all have importance >= lambda), and lambda keeps forward step k only if the signal it
 added survives that cut and the cut model lowers the cost of step k - 1's cut by at least lambda per added
 parameter -- the analogue of STLSQ's threshold, for blocks and signals alike; with N_eff samples lambda =
 2 / N_eff is where the AIC would stop. The distinct models of the threshold x state-count table are scored
-by the criteria of ``ident.lpv_criteria``: every one in-sample, the contenders also by leave-one-schedule-out
-cross-validation after polishing (``select_lpv``); the minimum of the chosen criterion (default ``cv``) is
-selected. ``select_lpv`` works on arrays; ``select_lpv_records`` builds them from measured SVG records.
+by the criteria of ``ident.lpv_criteria``: every one in-sample, the contenders (per input and state count the
+best, and the ``n_contenders`` best overall) after polishing, and by leave-one-schedule-out cross-validation when
+the criterion needs it; the minimum of the chosen criterion (default ``bic-eff``) is selected.
+
+The search is a generator of progress events (one short text per fit: ``select_lpv_steps``), so a caller can
+show progress inside it; ``select_lpv`` runs it to the end. ``select_lpv`` works on arrays;
+``select_lpv_records`` builds them from measured SVG records.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+from collections.abc import Generator, Sequence
+from typing import TypeVar
 
 import numpy as np
 
@@ -41,221 +48,119 @@ from svgpipe.ident.lpv_criteria import (
     criterion,
     effective_sample_count,
     group_importance,
+    in_sample_companion,
     residual_series,
 )
-from svgpipe.ident.lpv_fit import to_modal
 from svgpipe.ident.lpv_library import (
     PAPER_REFERENCE,
     PAPER_SIGNAL,
-    SCHEDULING_SIGNALS,
     SvgRecord,
     available_signals,
     library_cases,
 )
 from svgpipe.ident.lpv_problem import LpvSupport, OutputErrorProblem
 from svgpipe.ident.lpv_sensitivity import ScheduledCase
+from svgpipe.ident.lpv_starts import candidate_poles
+from svgpipe.ident.lpv_table import DEFAULT_THRESHOLDS, LpvSelection, ScoredFit, SelectionOptions
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
-from svgpipe.physics.lpv import MultiLpvModel
 from svgpipe.physics.reference import Reference
 
-DEFAULT_THRESHOLDS = tuple(float(v) for v in np.logspace(-3.5, -1, 6))
+__all__ = ["CRITERIA", "DEFAULT_THRESHOLDS", "LpvSelection", "ScoredFit", "SelectionOptions", "Steps",
+           "fit_with_support", "run_steps", "select_lpv", "select_lpv_records", "select_lpv_records_steps",
+           "select_lpv_steps"]
+
+T = TypeVar("T")
+Steps = Generator[str, None, T]
+"""A computation that yields a short text after each fit and returns its result (``run_steps``)."""
 
 
-@dataclass(frozen=True)
-class SelectionOptions:
-    """Settings of the search (module docstring). ``max_nfev`` bounds every warm-started refit (residual
-    evaluations), ``cv_nfev`` every cross-validation refit, ``polish_nfev`` every polishing refit, ``screen_nfev``
-    the short warm runs that rank the forward candidates.
-    ``search_tol`` is the least-squares tolerance (ftol, xtol, gtol) of the search's refits; the contenders
-    (``select_lpv``) are polished to ``score_tol`` before they are compared and cross-validated (a criterion
-    moves by about N_eff * tol: the search only has to rank, the final scores must compare).
-    ``stability_weight`` as in ``fit_lpv``."""
-
-    states: tuple[int, ...] = (1, 2, 3, 4)
-    thresholds: tuple[float, ...] = DEFAULT_THRESHOLDS
-    criterion: str = "cv"
-    max_signals: int = 2
-    n_refit: int = 2
-    max_nfev: int = 40
-    cv_nfev: int = 20
-    polish_nfev: int = 30
-    screen_nfev: int = 10
-    n_contenders: int = 3
-    search_tol: float = 1e-5
-    score_tol: float = 1e-9
-    stability_weight: float = 10.0
-
-    def __post_init__(self) -> None:
-        if self.criterion not in CRITERIA:
-            raise ValueError(f"unknown criterion {self.criterion!r}; expected one of {', '.join(CRITERIA)}")
-        if not self.states or min(self.states) < 1 or not self.thresholds or min(self.thresholds) <= 0:
-            raise ValueError("states must be >= 1 and thresholds > 0 (both non-empty)")
-
-
-@dataclass(frozen=True)
-class ScoredFit:
-    """One distinct (input, n_states, support) of the table, fitted to all training cases: per-case errors
-    (in-sample and, for ``cv``, of the fold fits), their means, d and the criteria."""
-
-    input: str
-    fit: SupportFit = field(repr=False)
-    errors: np.ndarray
-    cv_errors: np.ndarray
-    n_params: int
-    importance: dict[tuple[int, str], float]
-    scores: dict[str, float]
-
-    @property
-    def n_states(self) -> int:
-        return self.fit.n_states
-
-    @property
-    def error(self) -> float:
-        return float(np.mean(self.errors))
-
-    @property
-    def cv_error(self) -> float:
-        return float(np.mean(self.cv_errors)) if len(self.cv_errors) else float("nan")
-
-
-@dataclass(frozen=True)
-class LpvSelection:
-    """Result of ``select_lpv``: the candidate names, the threshold x state-count table per input (rows with an
-    index into ``candidates``), N_eff, and the selected model (minimum of ``criterion``)."""
-
-    signals: tuple[str, ...]
-    inputs: tuple[str, ...]
-    options: SelectionOptions
-    n_eff: float
-    candidates: tuple[ScoredFit, ...]
-    table: tuple[dict, ...]
-    selected: ScoredFit
-
-    @property
-    def selected_signals(self) -> tuple[str, ...]:
-        """Names of the scheduling signals the selected model uses, in matrix order."""
-        return tuple(self.signals[i] for i in self.selected.fit.support.used())
-
-    @property
-    def model(self) -> MultiLpvModel:
-        """The selected model over its own signals only (``selected_signals``, in that order), in the real modal
-        coordinates of A0 as ``fit_lpv`` returns its models (``to_modal``; zero blocks stay zero)."""
-        m, used = self.selected.fit.model, list(self.selected.fit.support.used())
-        restricted = MultiLpvModel(m.A0, m.Ap[used], m.B0, m.Bp[used], m.C0, m.Cp[used], m.D0, m.Dp[used])
-        modal = to_modal(restricted)
-        return modal if isinstance(modal, MultiLpvModel) else restricted
-
-    @property
-    def selected_units(self) -> tuple[tuple[str, str], ...]:
-        """(name, unit) of each selected scheduling signal, then of the input: what the model file names."""
-        return tuple((n, SCHEDULING_SIGNALS[n].unit) for n in (*self.selected_signals, self.selected.input))
-
-    def rows(self) -> list[dict]:
-        """JSON-ready rows: input, n_states, threshold, support label, signals, n_params, errors, every
-        criterion and its delta to the table minimum, and whether the row is the selected model."""
-        best = {c: min(s.scores[c] for s in self.candidates) for c in CRITERIA}
-        out = []
-        for row in self.table:
-            sf = self.candidates[row["candidate"]]
-            out.append({
-                "input": sf.input, "n_states": sf.n_states, "threshold": row["threshold"],
-                "support": sf.fit.support.label(self.signals),
-                "signals": [self.signals[i] for i in sf.fit.support.used()], "n_params": sf.n_params,
-                "error": sf.error, "cv_error": sf.cv_error,
-                **{c: sf.scores[c] for c in CRITERIA}, **{f"delta_{c}": sf.scores[c] - best[c] for c in CRITERIA},
-                "selected": sf is self.selected,
-            })
-        return out
-
-    def delta_map(self, name: str | None = None, input_name: str | None = None
-                  ) -> tuple[tuple[int, ...], tuple[float, ...], np.ndarray]:
-        """(states, thresholds, Delta (n_states x n_thresholds)) of criterion ``name`` (default: the selection's)
-        for one input (default: the selected one): the Delta-AIC map over threshold x state count (Fig. 5)."""
-        name = name or self.options.criterion
-        input_name = input_name or self.selected.input
-        best = min(s.scores[name] for s in self.candidates)
-        grid = np.full((len(self.options.states), len(self.options.thresholds)), np.inf)
-        for row in self.table:
-            sf = self.candidates[row["candidate"]]
-            if sf.input == input_name:
-                grid[self.options.states.index(sf.n_states), self.options.thresholds.index(row["threshold"])] = (
-                    sf.scores[name] - best)
-        return self.options.states, self.options.thresholds, grid
-
-
-# --------------------------------------------------------------------------------------------------
-# the search
-# --------------------------------------------------------------------------------------------------
+def run_steps(steps: Steps[T]) -> T:
+    """Run a generator of progress events to its end and return its result."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
 
 
 class _Search:
     """Fits of one input's cases, with the fit settings shared by all of them."""
 
-    def __init__(self, cases: Sequence[ScheduledCase], n_signals: int, opts: SelectionOptions) -> None:
-        self.cases, self.n_signals, self.opts = list(cases), n_signals, opts
+    def __init__(self, cases: Sequence[ScheduledCase], signals: Sequence[str], opts: SelectionOptions) -> None:
+        self.cases, self.names, self.n_signals, self.opts = list(cases), tuple(signals), len(signals), opts
+        n_signals = self.n_signals
         P = np.concatenate([np.asarray(c[1], float).reshape(len(c[0]), -1) for c in cases])
         step = max(1, len(P) // 64)
         extremes = [P[np.argmin(P[:, i])] for i in range(n_signals)] + [P[np.argmax(P[:, i])] for i in range(n_signals)]
         self.p_points = np.vstack([P[::step], *extremes]) if n_signals else np.zeros((1, 0))
         self.margin = 0.5 / max(float(np.ptp(np.asarray(c[0], float))) for c in cases)
+        self._poles: dict[int, list[np.ndarray]] = {}
 
     def fit(self, n: int, support: LpvSupport, warm: SupportFit | None = None,
             cases: Sequence[ScheduledCase] | None = None, max_nfev: int | None = None,
             tol: float | None = None) -> SupportFit:
+        if warm is None and n not in self._poles:  # the screened starts' pole sets depend only on the cases and n
+            self._poles[n] = candidate_poles(self.cases, n, {})
         return fit_support(cases or self.cases, n, support, p_points=self.p_points, stability_margin=self.margin,
                            stability_weight=self.opts.stability_weight, warm=warm,
-                           max_nfev=max_nfev or self.opts.max_nfev, tol=tol or self.opts.search_tol)
+                           max_nfev=max_nfev or self.opts.max_nfev, tol=tol or self.opts.search_tol,
+                           offset=self.opts.offset, start_poles=None if warm is not None else self._poles[n])
 
     def predicted_cost(self, current: SupportFit, i: int) -> float:
         """Cost after one Gauss-Newton step from ``current`` with all blocks of signal i free (new blocks 0):
         the ranking of the forward step (only the ``n_refit`` best are fitted)."""
         support = current.support.with_block(i, "ABCD") if current.support.blocks[i] == "" else current.support
         prob = OutputErrorProblem(self.cases, current.problem.param, support, self.p_points, self.margin,
-                                  self.opts.stability_weight)
+                                  self.opts.stability_weight, self.opts.offset)
         theta = transfer_theta(current, prob)
         r, J = prob.residuals(theta), prob.jacobian(theta)
         step = np.linalg.lstsq(J, r, rcond=None)[0]
         return float(np.sum((r - J @ step) ** 2))
 
-    def forward(self, n: int) -> list[tuple[SupportFit, float]]:
+    def polish(self, fit: SupportFit) -> SupportFit:
+        """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
+        return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
+
+    def forward(self, n: int) -> Steps[list[tuple[SupportFit, float]]]:
         """The greedy forward sequence from the best LTI model: (fit, gain) per step, gain = relative cost
         decrease per added parameter of that step (inf for the LTI start). Stops at ``max_signals`` signals or
-        when a step gains less than the smallest threshold.
+        when a step gains less than the smallest threshold (not with ``fixed_blocks``).
 
         First step (the big change from LTI): the ``n_refit`` signals with the best predicted cost
         (``predicted_cost``) get screened multi-start fits, as fit_lpv. Later steps: every free signal gets a
         warm start of ``screen_nfev`` evaluations from the current model (aliases of a coupled effect, e.g.
         heave against the angle's square, are too close for a one-step prediction), the ``n_refit`` best are
         refined. The kept model of every step is converged to ``score_tol``, so that gains compare."""
-        current = self.polish(fit_support(self.cases, n, LpvSupport(("",) * self.n_signals), p_points=self.p_points,
-                                          stability_margin=self.margin, stability_weight=self.opts.stability_weight,
-                                          max_nfev=self.opts.max_nfev, tol=self.opts.search_tol))
+        current = self.fit(n, LpvSupport(("",) * self.n_signals))
+        yield f"{n} states: LTI start"
         sequence = [(current, float("inf"))]
         for _ in range(self.opts.max_signals):
             free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
             if not free:
                 break
+            trials = []
             if not current.support.used():
                 ranked = sorted(free, key=lambda i: (self.predicted_cost(current, i), i))[: self.opts.n_refit]
-                trials = [self.fit(n, current.support.with_block(i, "ABCD")) for i in ranked]
+                for i in ranked:
+                    trials.append(self.fit(n, current.support.with_block(i, "ABCD")))
+                    yield f"{n} states: + {self.names[i]}"
             else:
-                short = [self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
-                                  max_nfev=self.opts.screen_nfev) for i in free]
-                trials = sorted(short, key=lambda f: f.cost)[: self.opts.n_refit]
-            best = min((self.polish(f) for f in trials), key=lambda f: f.cost)
+                for i in free:
+                    trials.append(self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
+                                           max_nfev=self.opts.screen_nfev))
+                    yield f"{n} states: screening + {self.names[i]}"
+                trials = sorted(trials, key=lambda f: f.cost)[: self.opts.n_refit]
+            best = self.polish(min(trials, key=lambda f: f.cost))
+            yield f"{n} states: polish {best.support.label(self.names)}"
             added = best.support.n_params(n) - current.support.n_params(n)
             gain = (current.cost - best.cost) / (max(best.cost, 1e-300) * added)
-            if gain < min(self.opts.thresholds):
+            if gain < min(self.opts.thresholds) and not self.opts.fixed_blocks:
                 break
             current = best
             sequence.append((current, gain))
         return sequence
 
-    def polish(self, fit: SupportFit) -> SupportFit:
-        """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
-        return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
-
-    def backward(self, start: SupportFit) -> list[tuple[SupportFit, dict[tuple[int, str], float]]]:
+    def backward(self, start: SupportFit) -> Steps[list[tuple[SupportFit, dict[tuple[int, str], float]]]]:
         """The backward path from ``start``: (fit, importance of its groups) per step, removing the least
         important group and refitting until every group's importance reaches the largest threshold."""
         path, current = [], start
@@ -266,17 +171,17 @@ class _Search:
                 return path
             i, block = min(importance, key=lambda g: (importance[g], g))
             current = self.fit(start.n_states, current.support.without(i, block), warm=current)
+            yield f"{start.n_states} states: - {self.names[i]}:{block}"
 
-    def cross_validate(self, fit: SupportFit) -> np.ndarray:
+    def cross_validate(self, fit: SupportFit) -> Steps[np.ndarray]:
         """Leave-one-schedule-out errors (n_cases,): each case simulated by the fit to the other cases."""
-        if len(self.cases) < 2:
-            return np.array([])
         out = []
-        for k in range(len(self.cases)):
+        for k in range(len(self.cases) if len(self.cases) >= 2 else 0):
             train = [c for j, c in enumerate(self.cases) if j != k]
             fold = self.fit(fit.n_states, fit.support, warm=fit, cases=train, max_nfev=self.opts.cv_nfev,
                             tol=self.opts.score_tol)
-            out.append(float(np.mean(case_errors(fold.model, [self.cases[k]]))))
+            out.append(float(np.mean(case_errors(fold.model, [self.cases[k]], fold.offset))))
+            yield f"{fit.n_states} states: cross-validation {k + 1}/{len(self.cases)}"
         return np.array(out)
 
 
@@ -289,14 +194,21 @@ def _step_pays(before: SupportFit, after: SupportFit, lam: float) -> bool:
     return (before.cost - after.cost) / (max(after.cost, 1e-300) * added) >= lam
 
 
-def _paths(search: _Search, n: int) -> list[tuple[float, SupportFit, dict]]:
+def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]]]:
     """For each threshold lambda the model of the table. The backward path of every forward endpoint k (the
     model after k greedy steps) is cut at lambda (its first model whose groups all have importance >= lambda);
     lambda takes the largest k for which every step j <= k still pays on the cut models: the signal added in
     step j survives the cut of path j, and that cut lowers the cost of the cut of path j - 1 by at least lambda
-    per added parameter. Returns (lambda, fit, importance) per threshold; each backward path is computed once."""
-    sequence = search.forward(n)
-    backward = [search.backward(fit) for fit, _ in sequence]
+    per added parameter. Returns (lambda, fit, importance) per threshold; each backward path is computed once.
+    With ``fixed_blocks`` every threshold takes the last forward model."""
+    sequence = yield from search.forward(n)
+    if search.opts.fixed_blocks:
+        last = sequence[-1][0]
+        importance = group_importance(last)
+        return [(lam, last, importance) for lam in search.opts.thresholds]
+    backward = []
+    for fit, _ in sequence:
+        backward.append((yield from search.backward(fit)))
     out = []
     for lam in search.opts.thresholds:
         cuts = [next((f, imp) for f, imp in path if min(imp.values(), default=np.inf) >= lam) for path in backward]
@@ -313,11 +225,78 @@ def _paths(search: _Search, n: int) -> list[tuple[float, SupportFit, dict]]:
 
 def _scored(name: str, fit: SupportFit, importance: dict, cases: Sequence[ScheduledCase],
             cv_errors: np.ndarray, n_eff: float) -> ScoredFit:
-    errors = np.mean(case_errors(fit.model, cases), axis=1)
-    d = fit.support.n_params(fit.n_states)
+    errors = np.mean(case_errors(fit.model, cases, fit.offset), axis=1)
+    d = fit.support.n_params(fit.n_states) + (fit.problem.n_y if fit.problem.offset else 0)
     cv = float(np.mean(cv_errors)) if len(cv_errors) else float("nan")
     scores = {c: criterion(c, float(np.mean(errors)), cv, d, n_eff) for c in CRITERIA}
     return ScoredFit(name, fit, errors, cv_errors, d, importance, scores)
+
+
+def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[str, Sequence[ScheduledCase]]
+           ) -> float:
+    """N_eff from the residuals of the lowest-error model among ``found``."""
+    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0).error, k)
+              for k, (nm, f, imp) in enumerate(found)]
+    name, fit, _ = found[min(scored)[1]]
+    return effective_sample_count(residual_series(fit.model, cases_by_input[name], fit.offset))
+
+
+def _stalled(found: Sequence[tuple[str, SupportFit, dict]], name: str, searched: Sequence[int],
+             cases: Sequence[ScheduledCase], opts: SelectionOptions, n_eff: float) -> bool:
+    """True when none of the last ``patience`` searched state counts of input ``name`` improved the in-sample
+    criterion (``in_sample_companion``) on the smaller ones."""
+    if opts.patience <= 0 or len(searched) <= opts.patience:
+        return False
+    rank = in_sample_companion(opts.criterion)
+    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff).scores[rank]
+                   for nm, f, imp in found if nm == name and f.n_states == n) for n in searched}
+    before = min(best[n] for n in searched[: -opts.patience])
+    return all(best[n] >= before for n in searched[-opts.patience:])
+
+
+def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequence[str],
+                     options: SelectionOptions | None = None) -> Steps[LpvSelection]:
+    """``select_lpv`` as a generator of progress events (one per fit; ``run_steps`` runs it)."""
+    opts = options or SelectionOptions()
+    found: list[tuple[str, SupportFit, dict]] = []
+    table: list[dict] = []
+    searched_states: set[int] = set()
+    with single_threaded_blas():
+        searches = {name: _Search(cases, signals, opts) for name, cases in cases_by_input.items()}
+        for name, search in searches.items():
+            searched: list[int] = []
+            for n in opts.states:
+                index: dict[int, int] = {}
+                for lam, fit, importance in (yield from _paths(search, n)):
+                    if id(fit) not in index:
+                        index[id(fit)] = len(found)
+                        found.append((name, fit, importance))
+                    table.append({"candidate": index[id(fit)], "threshold": lam})
+                searched.append(n)
+                if _stalled(found, name, searched, cases_by_input[name], opts, _n_eff(found, cases_by_input)):
+                    break
+            searched_states.update(searched)
+        n_eff = _n_eff(found, cases_by_input)
+        rank = in_sample_companion(opts.criterion)
+        provisional = [_scored(nm, f, imp, cases_by_input[nm], np.array([]), n_eff).scores[rank]
+                       for nm, f, imp in found]
+        contenders = set(sorted(range(len(found)), key=lambda k: (provisional[k], k))[: opts.n_contenders])
+        for name in searches:
+            for n in sorted({f.n_states for nm, f, _ in found if nm == name}):
+                group = [k for k, (nm, f, _) in enumerate(found) if nm == name and f.n_states == n]
+                contenders.add(min(group, key=lambda k: (provisional[k], k)))
+        final = []
+        for k, (name, fit, importance) in enumerate(found):
+            cv = np.array([])
+            if k in contenders:
+                fit = searches[name].polish(fit)
+                yield f"{fit.n_states} states: polish contender {fit.support.label(signals)}"
+                if opts.cross_validated:
+                    cv = yield from searches[name].cross_validate(fit)
+            final.append(_scored(name, fit, importance, cases_by_input[name], cv, n_eff))
+    chosen = min(final, key=lambda s: (s.scores[opts.criterion], s.n_params, s.n_states))
+    return LpvSelection(tuple(signals), tuple(cases_by_input), opts, n_eff, tuple(final), tuple(table), chosen,
+                        tuple(sorted(searched_states)))
 
 
 def select_lpv(cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequence[str],
@@ -329,44 +308,35 @@ def select_lpv(cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequ
     cases for the cross-validated criteria.
 
     Scoring: every distinct model of the table gets the in-sample criteria from its search fit; the
-    contenders -- per input and state count the best by ``aic-eff``, and the ``n_contenders`` best overall --
-    are polished to ``score_tol`` and cross-validated (leave one schedule out), the others keep
-    cv_error = NaN (their ``cv`` criteria are inf). N_eff is taken from the residuals of the lowest-error model.
-    Deterministic.
+    contenders -- per input and state count the best by the criterion's in-sample companion, and the
+    ``n_contenders`` best overall -- are polished to ``score_tol`` (and cross-validated, leave one schedule out,
+    for "cv" and "eq11-cv"); the others keep cv_error = NaN (their cross-validated criteria are inf). N_eff is
+    taken from the residuals of the lowest-error model. Deterministic.
     """
+    return run_steps(select_lpv_steps(cases_by_input, signals, options))
+
+
+def fit_with_support(cases: Sequence[ScheduledCase], signals: Sequence[str], n_states: int, blocks: Sequence[str],
+                     options: SelectionOptions | None = None, max_nfev: int = 400) -> SupportFit:
+    """One fit of a given support (``blocks``, one entry per signal) and state count with the search's settings
+    (screened multi-starts, the stability penalty on the same scheduling points, the constant output offset),
+    converged to ``score_tol`` within ``max_nfev`` residual evaluations: a structure selected on other data refitted
+    to these cases."""
     opts = options or SelectionOptions()
-    found: list[tuple[str, SupportFit, dict]] = []
-    table: list[dict] = []
     with single_threaded_blas():
-        searches = {name: _Search(cases, len(signals), opts) for name, cases in cases_by_input.items()}
-        for name, search in searches.items():
-            for n in opts.states:
-                index: dict[int, int] = {}
-                for lam, fit, importance in _paths(search, n):
-                    if id(fit) not in index:
-                        index[id(fit)] = len(found)
-                        found.append((name, fit, importance))
-                    table.append({"candidate": index[id(fit)], "threshold": lam})
-        provisional = [_scored(name, fit, imp, cases_by_input[name], np.array([]), 1.0)
-                       for name, fit, imp in found]
-        best_fit = min(provisional, key=lambda s: s.error)
-        n_eff = effective_sample_count(residual_series(best_fit.fit.model, cases_by_input[best_fit.input]))
-        aic = [criterion("aic-eff", s.error, s.cv_error, s.n_params, n_eff) for s in provisional]
-        contenders = set(sorted(range(len(found)), key=lambda k: (aic[k], k))[: opts.n_contenders])
-        for name in searches:
-            for n in opts.states:
-                group = [k for k, (nm, f, _) in enumerate(found) if nm == name and f.n_states == n]
-                contenders.add(min(group, key=lambda k: (aic[k], k)))
-        final = []
-        for k, (name, fit, importance) in enumerate(found):
-            if k in contenders:
-                fit = searches[name].polish(fit)
-                final.append(_scored(name, fit, importance, cases_by_input[name],
-                                     searches[name].cross_validate(fit), n_eff))
-            else:
-                final.append(_scored(name, fit, importance, cases_by_input[name], np.array([]), n_eff))
-    chosen = min(final, key=lambda s: (s.scores[opts.criterion], s.n_params, s.n_states))
-    return LpvSelection(tuple(signals), tuple(cases_by_input), opts, n_eff, tuple(final), tuple(table), chosen)
+        return _Search(cases, signals, opts).fit(n_states, LpvSupport(tuple(blocks)), max_nfev=max_nfev,
+                                                  tol=opts.score_tol)
+
+
+def select_lpv_records_steps(records: Sequence[SvgRecord], *, signals: Sequence[str] | None = None,
+                             inputs: Sequence[str] = (PAPER_SIGNAL,), options: SelectionOptions | None = None,
+                             decimate: int = 1, ref: Reference = PAPER_REFERENCE,
+                             kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS) -> Steps[LpvSelection]:
+    """``select_lpv_records`` as a generator of progress events (``run_steps`` runs it)."""
+    names = tuple(signals) if signals is not None else available_signals(records)
+    by_input = {u: library_cases(records, names, u, ref=ref, kuessner=kuessner, decimate=decimate)
+                for u in inputs}
+    return (yield from select_lpv_steps(by_input, names, options))
 
 
 def select_lpv_records(records: Sequence[SvgRecord], *, signals: Sequence[str] | None = None,
@@ -377,7 +347,5 @@ def select_lpv_records(records: Sequence[SvgRecord], *, signals: Sequence[str] |
     measured, heave and pitch): the candidate signals default to every one the records provide
     (``available_signals``), the input to the paper's u = z_K(theta_SVG); every ``decimate``-th sample is
     fitted (the signals are computed on the full grid first)."""
-    names = tuple(signals) if signals is not None else available_signals(records)
-    by_input = {u: library_cases(records, names, u, ref=ref, kuessner=kuessner, decimate=decimate)
-                for u in inputs}
-    return select_lpv(by_input, names, options)
+    return run_steps(select_lpv_records_steps(records, signals=signals, inputs=inputs, options=options,
+                                              decimate=decimate, ref=ref, kuessner=kuessner))

@@ -52,12 +52,16 @@ def expm_frechet_rows(M: np.ndarray, z: np.ndarray, n_rows: int, tol: float = 1e
     Y = np.zeros((K, N, n_rows + 1, N))  # Y[:, :, 0] = E, Y[:, :, c + 1] = dE_c
     Y[:, :, 0] = eye + X / order
     Y[:, rows, rows + 1, :] = zs[:, None, :] / order
-    for k in range(order - 1, 0, -1):
+    diagonal = np.arange(N) * ((n_rows + 1) * N + 1)  # E's diagonal in the flattened (N, n_rows + 1, N) block
+    spare = np.empty_like(Y)
+    for k in range(order - 1, 0, -1):  # the same operations as before, without temporaries or fancy indexing
         zE = np.einsum("ka,kab->kb", zs, Y[:, :, 0])
-        Y = (X @ Y.reshape(K, N, -1)).reshape(K, N, n_rows + 1, N)
-        Y[:, rows, rows + 1, :] += zE[:, None, :]
+        np.matmul(X, Y.reshape(K, N, -1), out=spare.reshape(K, N, -1))
+        Y, spare = spare, Y
+        for c in rows:
+            Y[:, c, c + 1, :] += zE
         Y *= 1.0 / k
-        Y[:, :, 0] += eye
+        Y.reshape(K, -1)[:, diagonal] += 1.0
     for _ in range(squarings):  # d(E E) = E dE + dE E
         E = Y[:, :, 0].copy()
         right = Y[:, :, 1:].swapaxes(1, 2) @ E[:, None]  # (K, n_rows, N, N)

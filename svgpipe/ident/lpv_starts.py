@@ -71,15 +71,16 @@ def candidate_poles(cases: Sequence[ScheduledCase], n_states: int, lti_kw: dict)
     return cands
 
 
-def screened_starts(problem: OutputErrorProblem, cases: Sequence[ScheduledCase], lti_kw: dict, n_starts: int
-                    ) -> list[np.ndarray]:
-    """The ``n_starts`` candidate pole sets (``candidate_poles``) with the lowest cost after one residual
-    evaluation of ``problem`` (reparametrised around each) with its scheduled state blocks zero, as A matrices.
-    The caller's problem should have no stability margin (as the screening always had)."""
+def screened_starts(problem: OutputErrorProblem, cases: Sequence[ScheduledCase], lti_kw: dict, n_starts: int,
+                    poles: Sequence[np.ndarray] | None = None) -> list[np.ndarray]:
+    """The ``n_starts`` candidate pole sets (``poles``, default ``candidate_poles``: they depend only on the cases
+    and the state count, so a caller fitting many supports computes them once) with the lowest cost after one
+    residual evaluation of ``problem`` (reparametrised around each) with its scheduled state blocks zero, as A
+    matrices. The caller's problem should have no stability margin (as the screening always had)."""
     scored = []
     n = problem.n
-    for poles in candidate_poles(cases, n, lti_kw):
-        A = matrix_with_poles(poles)
+    for poles_k in candidate_poles(cases, n, lti_kw) if poles is None else poles:
+        A = matrix_with_poles(poles_k)
         param = CompanionParametrisation.for_matrix(A)
         prob = problem.reparametrised(param)
         theta = np.concatenate([param.params(A), np.zeros(prob.n_theta - n)])

@@ -7,7 +7,9 @@ Two kinds of model are written out:
   ``d/dt z_K(u_g/u_inf)``, ...). Primes are time derivatives in physical time (1/s). h positive UP,
   theta positive nose-up, C_M about the elastic axis, positive nose-up (the model file's convention).
 - an LPV model of the SVG-induced residual loads (paper Eq. 18): ``x' = (A_LTI + p A_LPV) x + ...``, the
-  matrices written out; ``u = p = theta_SVG * h_Kuessner`` in rad, t in s.
+  matrices written out; ``u = p = theta_SVG * h_Kuessner`` in rad, t in s. A model with other or several
+  scheduling signals names them: ``x' = (A0 + z_K(theta_SVG) A1 + h A2) x + ...``, each signal with its unit
+  and the unit of every matrix (``lpv_equations(..., signals=, input=)``, ``lpv_file_equations``).
 
 Coefficients are rounded to ``digits`` significant digits, as the paper prints them (-0.0992, 6.21, 57.8).
 The LaTeX strings use only what matplotlib's mathtext also understands (``\\frac``, ``\\dot``, ``\\left(``),
@@ -24,7 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from svgpipe.physics.lpv import LpvModel
+from svgpipe.models.lpv_file import lpv_model_from_dict
+from svgpipe.physics.lpv import AnyLpvModel, LpvModel
+from svgpipe.physics.svg_coupling import PAPER_SIGNAL, SCHEDULING_SIGNALS
 from svgpipe.physics.terms import Term, parse_term
 
 #: signal name -> (plain text, LaTeX). Plain text uses primes for d/dt (physical time).
@@ -205,12 +209,26 @@ _LPV_MATRICES = (("A0", "A_{LTI}"), ("A1", "A_{LPV}"), ("B0", "B_{LTI}"), ("B1",
                  ("C0", "C_{LTI}"), ("C1", "C_{LPV}"), ("D0", "D_{LTI}"), ("D1", "D_{LPV}"))
 
 
-def lpv_equations(model: LpvModel, *, name: str = "LPV model", digits: int = 3) -> EquationSet:
-    """Eq. 18-style equations of an LPV model: the structure, then the eight matrices.
+def lpv_equations(model: AnyLpvModel, *, name: str = "LPV model", digits: int = 3,
+                  signals: Sequence[tuple[str, str]] | None = None, input: tuple[str, str] | None = None
+                  ) -> EquationSet:
+    """Eq. 18-style equations of an LPV model: the structure, then the matrices.
 
-    Units: t in s, p = u = theta_SVG * h_Kuessner in rad, y = [dC_L, dC_M] (residual loads, dimensionless);
-    A in 1/s, the ``*_LPV`` matrices carry an extra 1/rad.
+    signals: (name, unit) of each scheduling signal in matrix order and ``input`` (name, unit) of u, as the model
+    file's ``scheduling.signals`` / ``scheduling.input`` (names of ``physics.svg_coupling.SCHEDULING_SIGNALS``);
+    default (and for the paper's p = u = z_K(theta_svg)): the paper's notation, x' = (A_LTI + p A_LPV) x + ...,
+    p = u = theta_SVG * h_Kuessner in rad, the ``*_LPV`` matrices carrying an extra 1/rad. Otherwise the signals
+    are named in the equations, x' = (A0 + z_K(theta_SVG) A1 + h A2) x + ..., with each matrix's unit.
+    t in s, y = [dC_L, dC_M] (residual loads, dimensionless).
     """
+    paper = ((PAPER_SIGNAL, "rad"),)
+    if (signals is not None and tuple(map(tuple, signals)) != paper) or (
+            input is not None and tuple(input) != paper[0]) or model.n_p != 1:
+        if signals is None or len(signals) != model.n_p:
+            raise ValueError(f"the model has {model.n_p} scheduling signals: name each (signals=)")
+        return _scheduled_equations(model, tuple(map(tuple, signals)), tuple(input or paper[0]), name, digits)
+    if not isinstance(model, LpvModel):
+        model = model.single()
     lines = [
         f"# {name}: LPV model of the SVG-induced residual loads (paper Eq. 18 notation), t in s",
         "x' = (A_LTI + p A_LPV) x + (B_LTI + p B_LPV) u ;  u = p = theta_SVG * h_Kuessner  (rad)",
@@ -242,3 +260,88 @@ def lpv_equations(model: LpvModel, *, name: str = "LPV model", digits: int = 3) 
         r"$y = (C_{LTI} + p\,C_{LPV})\,x + (D_{LTI} + p\,D_{LPV})\,u,\quad u = p = \theta_{SVG} * h_{K}$",
     )
     return EquationSet(name=name, text=text, latex=latex, mathtext_rows=mathtext)
+
+
+#: scheduling signal name -> (plain text, LaTeX) in the equations
+SCHEDULING_SYMBOLS: dict[str, tuple[str, str]] = {
+    "z_K(theta_svg)": ("z_K(theta_SVG)", r"z_K(\theta_{SVG})"),
+    "theta_svg": ("theta_SVG", r"\theta_{SVG}"),
+    "theta_svg^2": ("theta_SVG^2", r"\theta_{SVG}^2"),
+    "sin(theta_svg)": ("sin(theta_SVG)", r"\sin\theta_{SVG}"),
+    "|theta_svg'|": ("|theta_SVG'|", r"|\dot{\theta}_{SVG}|"),
+    "h": ("h", "h"),
+    "theta": ("theta", r"\theta"),
+}
+
+
+def _per(*units: str) -> str:
+    """``1/(s rad m)``-style unit text from the non-dimensionless parts (a repeated unit as a power: rad^2)."""
+    counts: dict[str, int] = {}
+    for u in units:
+        if u not in ("1", ""):
+            counts[u] = counts.get(u, 0) + 1
+    parts = [u if k == 1 else f"{u}^{k}" for u, k in counts.items()]
+    return "1" if not parts else f"1/{parts[0]}" if len(parts) == 1 else f"1/({' '.join(parts)})"
+
+
+def _scheduled_equations(model: AnyLpvModel, signals: tuple[tuple[str, str], ...], input: tuple[str, str],
+                         name: str, digits: int) -> EquationSet:
+    """The equations of a model with named scheduling signals (``lpv_equations``)."""
+    m = model.as_multi()
+    sym = [SCHEDULING_SYMBOLS.get(n, (n, n)) for n, _ in signals]
+    u_sym = SCHEDULING_SYMBOLS.get(input[0], (input[0], input[0]))
+
+    def affine(block: str, latex: bool) -> str:
+        k = 1 if latex else 0
+        head = f"\\mathbf{{{block}}}_0" if latex else f"{block}0"
+        terms = [f"{s[k]}\\,\\mathbf{{{block}}}_{i + 1}" if latex else f"{s[k]} {block}{i + 1}"
+                 for i, s in enumerate(sym)]
+        return "(" + " + ".join([head, *terms]) + ")"
+
+    u_unit = input[1]
+    units = {"A0": "1/s", "B0": _per("s", u_unit), "C0": "1", "D0": _per(u_unit)}
+    for i, (_, unit) in enumerate(signals, 1):
+        units.update({f"A{i}": _per("s", unit), f"B{i}": _per("s", u_unit, unit), f"C{i}": _per(unit),
+                      f"D{i}": _per(u_unit, unit)})
+    legend = "; ".join(f"p{i} = {s[0]} [{unit}] ({SCHEDULING_SIGNALS[n].meaning if n in SCHEDULING_SIGNALS else n})"
+                       for i, ((n, unit), s) in enumerate(zip(signals, sym, strict=True), 1))
+    lines = [
+        f"# {name}: LPV model of the SVG-induced residual loads (paper Eq. 18 form), t in s",
+        f"x' = {affine('A', False)} x + {affine('B', False)} u ;  u = {u_sym[0]}  ({u_unit})",
+        f"y  = {affine('C', False)} x + {affine('D', False)} u ;  y = [dC_L, dC_M]",
+        f"# scheduling: {legend}",
+        f"# {m.n_x} hidden states x; matrix units: " + ", ".join(f"{k} [{v}]" for k, v in units.items()),
+    ]
+    mats = {f"{b}0": getattr(m, b + "0") for b in "ABCD"}
+    mats.update({f"{b}{i + 1}": getattr(m, b + "p")[i] for b in "ABCD" for i in range(m.n_p)})
+    order = [f"{b}{i}" for b in "ABCD" for i in range(m.n_p + 1)]
+    for key in order:
+        lines.append(f"{key} =" + ("  (zero)" if not np.any(mats[key]) else ""))
+        lines.append(_matrix_text(mats[key], digits))
+    latex_mats = ",\\quad\n".join(f"\\mathbf{{{k[0]}}}_{k[1:]} = {_matrix_latex(mats[k], digits)}" for k in order)
+    u_tex = u_sym[1]
+    latex = (
+        f"% {name}: LPV model of the SVG-induced residual loads (paper Eq. 18 form), t in s; {legend}\n"
+        "\\begin{equation}\n\\begin{aligned}\n"
+        f"\\dot{{\\mathbf{{x}}}} &= {affine('A', True)}\\mathbf{{x}} + {affine('B', True)}u \\quad ; \\quad "
+        f"u = {u_tex} \\\\\n"
+        f"\\mathbf{{y}} &= {affine('C', True)}\\mathbf{{x}} + {affine('D', True)}u \\quad ; \\quad "
+        "\\mathbf{y} = [\\Delta C_L, \\Delta C_M]^\\top\n"
+        "\\end{aligned}\n\\end{equation}\n"
+        "\\begin{equation*}\n\\begin{gathered}\n" + latex_mats + "\n\\end{gathered}\n\\end{equation*}\n"
+    )
+    mathtext = (
+        "$\\dot{x} = (" + " + ".join(["A_0", *(f"{s[1]}\\,A_{i + 1}" for i, s in enumerate(sym))]) + ")\\,x + ("
+        + " + ".join(["B_0", *(f"{s[1]}\\,B_{i + 1}" for i, s in enumerate(sym))]) + ")\\,u$",
+        "$y = (" + " + ".join(["C_0", *(f"{s[1]}\\,C_{i + 1}" for i, s in enumerate(sym))]) + ")\\,x + ("
+        + " + ".join(["D_0", *(f"{s[1]}\\,D_{i + 1}" for i, s in enumerate(sym))]) + f")\\,u,\\quad u = {u_tex}$",
+    )
+    return EquationSet(name=name, text="\n".join(lines) + "\n", latex=latex, mathtext_rows=mathtext)
+
+
+def lpv_file_equations(data: dict, *, name: str = "LPV model", digits: int = 3) -> EquationSet:
+    """``lpv_equations`` of an LPV-model file's dict (``models.lpv_file``: its matrices, every scheduling signal
+    and the input named in ``scheduling``); InputError for a file the reader refuses."""
+    f = lpv_model_from_dict(data)
+    sch = f.scheduling
+    return lpv_equations(f.model, name=name, digits=digits, signals=sch.signals or None, input=sch.input)

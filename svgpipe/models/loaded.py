@@ -10,7 +10,9 @@
 
     lpv = svgpipe.load_model("runs/demo/models/svg_lpv_min_aic.json")
     y = lpv.simulate(t, theta_svg)                # Eq. 18 driven by p = u = Kuessner-filtered theta_SVG (rad)
-    sys_p = lpv.to_statespace(p=0.5)              # frozen-p LTI system
+    sys_p = lpv.to_statespace(p=0.5)              # frozen-p LTI system (one value per scheduling signal)
+    lpv.signals, lpv.input                        # e.g. ("z_K(theta_svg)", "h"), "z_K(theta_svg)"
+    y = lpv.simulate(t, theta_svg, h=h)           # a model scheduled by the heave needs it (m, up)
 
 Gust models (schema ``svgpipe.sindyc/1``) and LPV models (``svgpipe.lpv/1``) are told apart by their
 ``schema`` key. Conventions are those of the model file: t in s, h in m positive up, theta in rad
@@ -19,6 +21,7 @@ positive nose-up, loads are increments dC_L, dC_M from the steady state, C_M abo
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -37,9 +40,10 @@ from svgpipe.models.lpv_file import SCHEMA as LPV_SCHEMA
 from svgpipe.models.lpv_file import LpvModelFile, lpv_model_from_dict
 from svgpipe.models.simulate import simulate_gust
 from svgpipe.models.statespace import linear_rom_statespace
-from svgpipe.physics.indicial import IndicialFunction, kuessner_filter
-from svgpipe.physics.lpv import LpvModel, frozen_statespace, simulate_lpv
+from svgpipe.physics.indicial import IndicialFunction
+from svgpipe.physics.lpv import AnyLpvModel, frozen_statespace, simulate_lpv
 from svgpipe.physics.reference import Reference
+from svgpipe.physics.svg_coupling import PAPER_SIGNAL, SvgRecord, needs_motion, scheduling_inputs
 from svgpipe.physics.terms import STATES
 
 EquationFormat = Literal["text", "latex"]
@@ -106,7 +110,15 @@ class LoadedGustModel:
 
 @dataclass(frozen=True, eq=False)
 class LoadedLpvModel:
-    """An LPV model (Eq. 18) loaded for use; its file's ``scheduling.filter`` and ``reference`` define p."""
+    """An LPV model (Eq. 18) loaded for use; its file's ``scheduling`` (signals, input, Kuessner ``filter``) and
+    ``reference`` define p and u.
+
+    The paper's model has one scheduling signal, p = u = z_K(theta_svg) (rad). A model selected by the pipeline
+    may have others or several (``signals``, each in its unit: ``physics.svg_coupling.SCHEDULING_SIGNALS``); one
+    scheduled by the wing's heave h (m, up) or pitch theta (rad, nose-up) needs that motion (``needs_motion``):
+    pass it, or simulate the model coupled with its gust model (``svgpipe simulate GUST --lpv THIS --svg ...``),
+    where the loads and the motion they cause are iterated to their fixed point.
+    """
 
     path: Path | None
     file: LpvModelFile
@@ -115,7 +127,7 @@ class LoadedLpvModel:
     kind = "lpv"
 
     @property
-    def model(self) -> LpvModel:
+    def model(self) -> AnyLpvModel:
         return self.file.model
 
     @property
@@ -127,6 +139,29 @@ class LoadedLpvModel:
         return self.file.scheduling.filter
 
     @property
+    def signals(self) -> tuple[str, ...]:
+        """Names of the scheduling signals p_1..p_n_p in matrix order (the paper's: ``("z_K(theta_svg)",)``)."""
+        return tuple(n for n, _ in self.file.scheduling.signals) or (PAPER_SIGNAL,)
+
+    @property
+    def input(self) -> str:
+        """Name of the input u (the paper's: ``"z_K(theta_svg)"``)."""
+        sch = self.file.scheduling
+        return sch.input[0] if sch.input is not None else PAPER_SIGNAL
+
+    @property
+    def units(self) -> dict[str, str]:
+        """Unit of every scheduling signal and of the input, by name."""
+        sch = self.file.scheduling
+        named = dict(sch.signals) | ({sch.input[0]: sch.input[1]} if sch.input is not None else {})
+        return {n: named.get(n, "rad") for n in (*self.signals, self.input)}
+
+    @property
+    def needs_motion(self) -> bool:
+        """True when p or u is the wing's heave or pitch (see the class docstring)."""
+        return needs_motion((*self.signals, self.input))
+
+    @property
     def name(self) -> str:
         return self.file.name or (self.path.stem if self.path else "LPV model")
 
@@ -135,33 +170,81 @@ class LoadedLpvModel:
         return dict(self.file.metrics)
 
     def equation_set(self, digits: int = 3) -> EquationSet:
-        return lpv_equations(self.model, name=self.name, digits=digits)
+        sch = self.file.scheduling
+        return lpv_equations(self.model, name=self.name, digits=digits, signals=sch.signals or None, input=sch.input)
 
     def equations(self, fmt: EquationFormat = "text", digits: int = 3) -> str:
         """The model's equations in the paper's notation (Eq. 18): ``fmt`` "text" or "latex"."""
         return _pick(self.equation_set(digits), fmt)
 
-    def scheduling(self, t: ArrayLike, theta_svg: ArrayLike) -> NDArray[np.float64]:
-        """p = u = theta_SVG * h_Kuessner (rad): the SVG angle (rad) filtered by the Kuessner impulse response."""
-        p, _ = kuessner_filter(t, theta_svg, self.reference, fn=self.kuessner)
-        return np.asarray(p, dtype=float)
+    def schedule(self, t: ArrayLike, theta_svg: ArrayLike, *, theta_svg_dot: ArrayLike | None = None,
+                 h: ArrayLike | None = None, theta: ArrayLike | None = None
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """(P (n_t, n_p), u (n_t,)): the scheduling signals and the input on t (s) from the SVG angle (rad; its
+        rate in rad/s, default ``numpy.gradient``) and, when the model needs them, the wing's heave h (m, up) and
+        pitch theta (rad, nose-up); z_K is the Kuessner filter of the file from zero state at t[0]. ValueError
+        when a needed motion is missing."""
+        missing = [n for n, v in (("h", h), ("theta", theta)) if v is None and n in (*self.signals, self.input)]
+        if missing:
+            raise ValueError(f"this LPV model is scheduled by the wing's {' and '.join(missing)} "
+                             f"({', '.join(self.units[n] for n in missing)}): pass {', '.join(missing)}=..., or "
+                             "simulate it coupled with its gust model (svgpipe simulate GUST --lpv THIS --svg ...)")
+        record = SvgRecord(np.asarray(t, dtype=float), np.zeros((len(np.asarray(t)), 0)),
+                           np.asarray(theta_svg, dtype=float),
+                           None if theta_svg_dot is None else np.asarray(theta_svg_dot, dtype=float),
+                           None if h is None else np.asarray(h, dtype=float),
+                           None if theta is None else np.asarray(theta, dtype=float))
+        return scheduling_inputs(self.signals, self.input, record, ref=self.reference, kuessner=self.kuessner)
 
-    def simulate(self, t: ArrayLike, theta_svg: ArrayLike, *, degrees: bool = False) -> pd.DataFrame:
+    def scheduling(self, t: ArrayLike, theta_svg: ArrayLike, **motion: ArrayLike) -> NDArray[np.float64]:
+        """The scheduling signals on t: p (n_t,) for a one-signal model (the paper's p = theta_SVG * h_Kuessner,
+        rad, from the SVG angle in rad), else (n_t, n_p); ``motion`` as ``schedule``."""
+        P, _ = self.schedule(t, theta_svg, **motion)
+        return P[:, 0].copy() if P.shape[1] == 1 else P
+
+    def simulate(self, t: ArrayLike, theta_svg: ArrayLike, *, degrees: bool = False,
+                 theta_svg_dot: ArrayLike | None = None, h: ArrayLike | None = None,
+                 theta: ArrayLike | None = None) -> pd.DataFrame:
         """Residual loads of Eq. 18 for an SVG angle history, from zero initial state.
 
-        t: time (s), strictly increasing; theta_svg: SVG rotation angle on t (rad, or deg with ``degrees=True``).
-        Returns a DataFrame ``t, theta_svg (rad), p (rad), dCL, dCM``.
+        t: time (s), strictly increasing; theta_svg: SVG rotation angle on t (rad, or deg with ``degrees=True``,
+        which applies to ``theta_svg_dot`` too); h, theta: the wing's motion when the model is scheduled by it.
+        Returns a DataFrame ``t, theta_svg (rad), p, dCL, dCM`` (p in its unit) for one scheduling signal, or
+        ``t, theta_svg, p1 .. pn, u, dCL, dCM`` for several.
         """
         t_arr = np.asarray(t, dtype=float)
         th = np.asarray(theta_svg, dtype=float)
         th = np.deg2rad(th) if degrees else th
-        p = self.scheduling(t_arr, th)
-        y, _ = simulate_lpv(self.model, t_arr, p, p)
-        return pd.DataFrame({"t": t_arr, "theta_svg": th, "p": p, "dCL": y[:, 0], "dCM": y[:, 1]})
+        rate = None if theta_svg_dot is None else np.asarray(theta_svg_dot, dtype=float)
+        rate = np.deg2rad(rate) if degrees and rate is not None else rate
+        P, u = self.schedule(t_arr, th, theta_svg_dot=rate, h=h, theta=theta)
+        y, _ = simulate_lpv(self.model, t_arr, P, u)
+        cols: dict[str, Any] = {"t": t_arr, "theta_svg": th}
+        if P.shape[1] == 1 and self.input == self.signals[0]:
+            cols["p"] = P[:, 0]
+        else:
+            cols.update({f"p{i + 1}": P[:, i] for i in range(P.shape[1])})
+            cols["u"] = u
+        return pd.DataFrame({**cols, "dCL": y[:, 0], "dCM": y[:, 1]})
 
-    def to_statespace(self, p: float) -> control.StateSpace:
-        """The frozen-p LTI system (p in rad): input ``u`` (rad), outputs ``dCL``, ``dCM``, time in s."""
-        A, B, C, D = frozen_statespace(self.model, float(p))
+    def to_statespace(self, p: float | Sequence[float] | Mapping[str, float]) -> control.StateSpace:
+        """The frozen-p LTI system: p one value per scheduling signal (a number for a one-signal model, the
+        paper's p in rad; a sequence in matrix order, or a mapping by signal name), each in its unit (``units``).
+        Input ``u`` (in its unit), outputs ``dCL``, ``dCM``, time in s. ValueError for a wrong number of values
+        or an unknown name."""
+        names = self.signals
+        if isinstance(p, Mapping):
+            unknown = sorted(set(p) - set(names))
+            if unknown or len(p) != len(names):
+                raise ValueError(f"to_statespace needs one value per scheduling signal ({', '.join(names)}), got "
+                                 f"{', '.join(map(str, p))}")
+            values = [float(p[n]) for n in names]
+        else:
+            values = [float(v) for v in np.atleast_1d(np.asarray(p, dtype=float))]
+        if len(values) != len(names):
+            raise ValueError(f"to_statespace needs {len(names)} values of p, one per scheduling signal "
+                             f"({', '.join(f'{n} [{self.units[n]}]' for n in names)}), got {len(values)}")
+        A, B, C, D = frozen_statespace(self.model, values[0] if len(values) == 1 else values)
         return control.ss(A, B, C, D, states=[f"x{i}" for i in range(self.model.n_x)],
                           inputs=["u"] if self.model.n_u == 1 else [f"u{i}" for i in range(self.model.n_u)],
                           outputs=["dCL", "dCM"][: self.model.n_y] if self.model.n_y <= 2 else None)

@@ -24,20 +24,14 @@ import pandas as pd
 from svgpipe.errors import InputError
 from svgpipe.ident.aic import nrmse
 from svgpipe.io.files import atomic_write
-from svgpipe.models.equations import (
-    EquationSet,
-    format_number,
-    gust_model_equations,
-    lpv_equations,
-    term_text,
-)
+from svgpipe.models.equations import EquationSet, format_number, gust_model_equations, lpv_file_equations, term_text
 from svgpipe.models.names import GUST_MODELS
-from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.store import artifact_path
 from svgpipe.report import html as H
 from svgpipe.report import plots
 from svgpipe.report.control_plots import control_report, control_section
 from svgpipe.report.files import REPORT_FILES, REPORT_INPUTS
+from svgpipe.report.lpv_selection_plots import lpv_selection_figures, lpv_selection_section
 from svgpipe.report.style import png_bytes, style
 
 #: artifact name -> input reference (``<stage>/<file>``) of everything the report reads
@@ -135,7 +129,7 @@ def gust_equation_set(model: Mapping[str, Any], name: str) -> EquationSet:
 
 
 def lpv_equation_set(model: Mapping[str, Any], name: str) -> EquationSet:
-    return lpv_equations(lpv_from_dict({k: model[k] for k in MATRIX_KEYS}), name=name)
+    return lpv_file_equations(dict(model), name=name)  # every scheduling signal, named
 
 
 # --------------------------------------------------------------------------------------------------
@@ -161,7 +155,7 @@ def _figures(data: Mapping[str, Any], dpi: int) -> dict[str, bytes]:
         out["fig10_lpv_min_aic.png"] = png_bytes(plots.fig_lpv(data.get("lpv_predictions"), "min_aic"), dpi)
         out["fig11_lpv_overfit.png"] = png_bytes(plots.fig_lpv(data.get("lpv_predictions"), "overfit"), dpi)
         out["fig_frozen_pole_zero.png"] = png_bytes(plots.fig_pole_zero(data.get("lpv_frozen")), dpi)
-    return out
+    return {**out, **lpv_selection_figures(data, dpi)}
 
 
 def _overview(page: H.Page, data: Mapping[str, Any], manifest: Mapping[str, Any] | None) -> None:
@@ -418,6 +412,7 @@ def build_report(data: Mapping[str, Any], manifest: Mapping[str, Any] | None = N
     _gust_models(page, data)
     _gust_histories(page, data)
     _svg(page, data)
+    lpv_selection_section(page, data)
     control_section(page, data)
     _run_log(page, manifest)
     files["index.html"] = page.render().encode("utf-8")

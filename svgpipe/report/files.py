@@ -16,6 +16,8 @@ REPORT_INPUTS: dict[str, str] = {
     "lpv_sweep": "lpv/sweep.parquet?",
     "lpv_predictions": "lpv/predictions.parquet?",
     "lpv_frozen": "lpv/frozen.parquet?",
+    "lpv_selection": "lpv/selection.parquet?",
+    "lpv_frozen_signals": "lpv/frozen_signals.parquet?",
     "lpv_min_aic": "lpv/models:svg_lpv_min_aic.json?",
     "lpv_overfit": "lpv/models:svg_lpv_overfit.json?",
     "index": "export/models:index.json?",
@@ -37,4 +39,6 @@ REPORT_FILES: tuple[str, ...] = (
     "fig10_lpv_min_aic.png",
     "fig11_lpv_overfit.png",
     "fig_frozen_pole_zero.png",
+    "fig_lpv_selection.png",  # report.lpv_selection_plots.LPV_SELECTION_FILES
+    "fig_lpv_frozen_signals.png",
 )

@@ -3,7 +3,8 @@
 On a gust-only pipeline (no ``lpv`` stage) only the gust models are exported.
 
 For each exported model (the min-AIC and overfit SINDYc gust models, the LPV SVG models built on each),
-its equations in the paper's notation as plain text (``.txt``) and LaTeX (``.tex``, like Eq. 14 / Eq. 18),
+its equations in the paper's notation as plain text (``.txt``) and LaTeX (``.tex``, like Eq. 14 / Eq. 18; an LPV
+model with other or several scheduling signals names each, with its unit),
 and ``models/index.json`` listing every model with its metrics and provenance (the model file's sha256,
 the input-data hashes recorded by the stage that made it, the config hash and the svgpipe version).
 Deterministic: the same models give byte-identical files.
@@ -19,8 +20,8 @@ from pydantic import Field
 from svgpipe._version import __version__
 from svgpipe.errors import InputError
 from svgpipe.models.equations import gust_model_equations, lpv_equations
+from svgpipe.models.lpv_file import lpv_model_from_dict
 from svgpipe.models.names import GUST_MODEL_FILES, LPV_MODEL_FILES
-from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.pipeline.registry import Params, StageContext, stage
 
 INDEX_SCHEMA = "svgpipe.model-index/1"
@@ -144,13 +145,10 @@ def export_stage(inputs: dict[str, Any], params: ExportParams, ctx: StageContext
         model = inputs.get(key)
         if model is None:  # a gust-only pipeline: no LPV models
             continue
-        try:
-            lpv = lpv_from_dict({k: model[k] for k in MATRIX_KEYS})
-        except (KeyError, ValueError) as exc:
-            raise InputError(f"cannot read the LPV matrices: {exc}", file=f"models/{name}.json") from None
+        lpv = lpv_model_from_dict(model, file=f"models/{name}.json")  # every scheduling signal, named
         gm = model.get("gust_model")
-        eq = lpv_equations(lpv, name=f"{name} (residual loads of the {gm} gust model)" if gm else name,
-                           digits=params.digits)
+        eq = lpv_equations(lpv.model, name=f"{name} (residual loads of the {gm} gust model)" if gm else name,
+                           digits=params.digits, signals=lpv.scheduling.signals or None, input=lpv.scheduling.input)
         out[f"models:{name}.txt"] = eq.text
         out[f"models:{name}.tex"] = eq.latex
         entries.append(_lpv_entry(key, name, model, hashes.get(key)))

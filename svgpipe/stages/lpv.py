@@ -1,49 +1,112 @@
-"""Stage ``lpv``: the LPV model of Eq. 18 on the SVG residual loads, its frozen-p analysis and validation.
+"""Stage ``lpv``: the LPV model (Eq. 18) of the SVG residual loads, its frozen-p analysis and validation.
 
-x' = (A0 + p A1) x + (B0 + p B1) u,  y = (C0 + p C1) x + (D0 + p D1) u,  u = p = z_K(theta_SVG) (rad),
-y = residual [dC_L, dC_M]. Fitted by output-error least squares started from the LTI fit, for each
-gust model's residuals; a sweep over 1..4 hidden states is scored by an AIC of Eq. 11's form. The
-validation is the paper's: the coupled ROM (Eq. 1 + gust model + LPV) driven only by the SVG
-schedule, from zero initial condition, against the measured TOTAL dC_L, dC_M -- on the held-out
-cases (``holdout``) that the fit never saw. The best LTI model gets the same validation.
+x' = (A0 + sum_i p_i A_i) x + (B0 + sum_i p_i B_i) u,  y = (C0 + sum_i p_i C_i) x + (D0 + sum_i p_i D_i) u,
+y = residual [dC_L, dC_M], per gust model (``ident.lpv_identify``):
+
+- ``scheduling: paper``: the paper's form, p = u = z_K(theta_SVG) (rad), every block scheduled; ``states: N``
+  is ``fit_lpv`` with N states (the paper: 2); ``states: auto`` chooses N from ``sweep`` by ``criterion``.
+- ``scheduling: auto`` (default): the sparse selection (``ident.lpv_select``) of the scheduling signals (the
+  candidates of ``ident.lpv_library``, every measured one unless ``signals`` lists them; no heave or pitch on a
+  clamped wing), the input (``inputs``), the scheduled blocks and, with ``states: auto`` (default), the state
+  count from ``sweep``, by ``criterion`` (``bic-eff``, BIC with the effective sample count, by default).
+
+The gust models in ``sweep_models`` get the search; the others get the structure it found, refitted to their
+residuals. The validation is the paper's: the coupled ROM (Eq. 1 + gust model + LPV) driven only by the SVG
+schedule, from zero initial condition, against the measured TOTAL dC_L, dC_M -- on the held-out cases
+(``holdout``) that the fit never saw (``ident.lpv_validate``: a model scheduled by the wing's heave or pitch is
+iterated to its fixed point with the free wing). The output-error LTI model of the same size and the ERA model
+of the ``lti`` stage get the same validation.
 """
 
 from __future__ import annotations
 
+import time
 from typing import Any, Literal
 
 import numpy as np
 import pandas as pd
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from svgpipe.errors import InputError
 from svgpipe.ident.aic import nrmse
-from svgpipe.ident.lpv_fit import fit_lpv, sweep_states, sweep_table
-from svgpipe.models.gust_file import gust_model_from_dict
+from svgpipe.ident.lpv_criteria import CRITERIA
+from svgpipe.ident.lpv_identify import (
+    LpvIdentification,
+    LpvSettings,
+    LpvStructure,
+    fit_structure,
+    frozen_rows,
+    identify_lpv_steps,
+    lti_baseline,
+)
+from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord
+from svgpipe.ident.lpv_validate import SvgModel, coupled_totals
+from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
 from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
 from svgpipe.models.names import GUST_MODELS
-from svgpipe.physics.lpv import LpvModel, frozen_poles_zeros, simulate_lpv
+from svgpipe.physics.lpv import LpvModel
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import case_forcing, iter_cases, jsonable, residual_cases
+from svgpipe.stages.common import case_forcing, iter_cases, jsonable
 from svgpipe.stages.settings import reference_of, structure_of
+
+SOURCES = ("measured", "rom_lpv", "rom_lti", "rom_lti_era")
 
 
 class LpvParams(Params):
     """Config section ``lpv``."""
 
-    states: int | Literal["auto"] = 2
-    """hidden states of the exported model; ``auto`` takes the minimum-AIC size of the sweep"""
+    scheduling: Literal["auto", "paper"] = "auto"
+    """``paper``: p = u = z_K(theta_SVG), all blocks (Eq. 18); ``auto``: signals, input and blocks selected"""
+    states: int | Literal["auto"] = "auto"
+    """hidden states of the exported model; ``auto``: chosen from ``sweep`` by ``criterion``"""
     sweep: list[int] = Field(default_factory=lambda: [1, 2, 3, 4])
+    """the state counts ``states: auto`` chooses from (searched in increasing order, stopping at the first that
+    does not improve the criterion)"""
+    criterion: Literal[CRITERIA] = "bic-eff"  # type: ignore[valid-type]
+    """of the selection: bic-eff, aic-eff, cv (leave-one-schedule-out), eq11 (the paper's form), eq11-cv"""
+    signals: list[str] | None = None
+    """candidate scheduling signals of ``scheduling: auto`` (default: every one the data has)"""
+    inputs: list[str] = Field(default_factory=lambda: [PAPER_SIGNAL])
+    """candidate inputs u of ``scheduling: auto`` (the paper: z_K(theta_svg))"""
     holdout: list[str] = Field(default_factory=list)
     """SVG case ids kept out of the fit and used only for validation"""
     sweep_models: list[Literal["min_aic", "overfit"]] = Field(default_factory=lambda: ["min_aic"])
-    """the gust models whose residuals get the state sweep (the other gets the chosen size only)"""
+    """the gust models whose residuals get the search (the others get the structure it found)"""
     decimate: int = Field(4, ge=1)
     """fit on every k-th sample (the LPV time constants span tens of ms; validation uses every sample)"""
     max_nfev: int = Field(400, ge=10)
     n_p_grid: int = Field(41, ge=3)
-    """frozen-p analysis: number of p values over the observed range"""
+    """frozen-p analysis: number of values along each scheduling signal over its observed range"""
+
+    @field_validator("states")
+    @classmethod
+    def _positive_states(cls, value: int | str) -> int | str:
+        if value != "auto" and int(value) < 1:
+            raise ValueError("expected auto or a number of states >= 1")
+        return value
+
+    @field_validator("sweep")
+    @classmethod
+    def _sweep(cls, value: list[int]) -> list[int]:
+        if not value or min(value) < 1:
+            raise ValueError("expected a non-empty list of state counts >= 1")
+        return sorted(set(value))
+
+    @field_validator("signals", "inputs")
+    @classmethod
+    def _known(cls, value: list[str] | None) -> list[str] | None:
+        for name in value or []:
+            if name not in SCHEDULING_SIGNALS:
+                raise ValueError(f"unknown scheduling signal {name!r} (known: {', '.join(SCHEDULING_SIGNALS)})")
+        if value is not None and not value:
+            raise ValueError("expected at least one signal")
+        return value
+
+    def settings(self) -> LpvSettings:
+        return LpvSettings(self.scheduling, self.states, tuple(self.sweep), self.criterion,
+                           None if self.signals is None else tuple(self.signals), tuple(self.inputs), self.decimate,
+                           self.max_nfev)
 
 
 def _check_holdout(params: LpvParams, case_ids: list[str]) -> None:
@@ -55,14 +118,106 @@ def _check_holdout(params: LpvParams, case_ids: list[str]) -> None:
         raise InputError("every SVG case is held out: nothing left to fit", key="lpv.holdout")
 
 
-def _validate(model: LpvModel, gust: Any, measured: pd.DataFrame, case: tuple, ref: Any, mode: str) -> np.ndarray:
-    """Total [dC_L, dC_M] of the coupled ROM: structure + gust model + this SVG model, SVG schedule only."""
-    _, t, p, _ = case
-    y, _ = simulate_lpv(model, t, p, p)
-    forcing = case_forcing(measured, mode=mode, extra_loads=y)  # with the measured motion in mode prescribed
-    sim = coupled_rom(gust.model.terms, gust.model.coefficients[None], [forcing], structure=gust.structure,
-                      ref=ref, wagner=gust.wagner, kuessner=gust.kuessner, mode=mode)
-    return np.column_stack([sim.dCL[0, 0, : len(t)], sim.dCM[0, 0, : len(t)]])
+def _records(residuals: pd.DataFrame, gust_model: str, mode: str) -> dict[str, SvgRecord]:
+    """Per SVG case (sorted) the measured record on the residual time base (t from 0); no heave or pitch on a
+    clamped wing (they are not candidates there)."""
+    out = {}
+    for cid, g in iter_cases(residuals[residuals["gust_model"] == gust_model]):
+        t = g["t"].to_numpy(dtype=float)
+        col = {k: g[k].to_numpy(dtype=float) if k in g else None for k in ("theta_svg_dot", "h", "theta")}
+        motion = {} if mode == "clamped" else {"h": col["h"], "theta": col["theta"]}
+        out[cid] = SvgRecord(t - t[0], g[["dCL_res", "dCM_res"]].to_numpy(dtype=float),
+                             g["theta_svg"].to_numpy(dtype=float), col["theta_svg_dot"], **motion)
+    return out
+
+
+def _drive(ctx: StageContext, steps: Any, label: str) -> Any:
+    """Run a generator of progress events through ``ctx.progress`` and return its result."""
+    box: list[Any] = []
+
+    def items() -> Any:
+        box.append((yield from steps))
+
+    for _ in ctx.progress(items(), label=label):
+        pass
+    return box[0]
+
+
+def _scheduling(structure: LpvStructure, gust: GustModelFile) -> Scheduling:
+    if structure.paper:
+        return Scheduling("kuessner(theta_svg)", "rad", gust.kuessner)
+    units = structure.units
+    return Scheduling(", ".join(n for n, _ in units[:-1]), ", ".join(u for _, u in units[:-1]), gust.kuessner,
+                      signals=units[:-1], input=units[-1])
+
+
+def _validate(ident: LpvIdentification, lti: LpvModel, era: LpvModel | None, gust: GustModelFile,
+              records: dict[str, SvgRecord], derivatives: pd.DataFrame, ref: Any, mode: str, ctx: StageContext
+              ) -> dict[str, list[np.ndarray]]:
+    """Totals of the coupled ROM (structure + gust model + each SVG model) per source and case, and measured."""
+    s = ident.structure
+    measured = dict(iter_cases(derivatives, list(records)))
+    forcings = [case_forcing(measured[cid], mode=mode) for cid in records]
+    models = [SvgModel(ident.model, s.signals, s.input), SvgModel(lti, (s.input,), s.input)]
+    if era is not None:
+        models.append(SvgModel(era, (PAPER_SIGNAL,), PAPER_SIGNAL))
+
+    def fly(cases: list) -> Any:
+        return coupled_rom(gust.model.terms, gust.model.coefficients[None], cases, structure=gust.structure,
+                           ref=ref, wagner=gust.wagner, kuessner=gust.kuessner, mode=mode)
+
+    totals, problems = coupled_totals(models, list(records.values()), forcings, fly, couple=mode == "free",
+                                      ref=ref, kuessner=gust.kuessner)
+    for problem in problems:
+        ctx.warn(problem)
+    out = {"measured": [measured[cid][["dCL", "dCM"]].to_numpy(float) for cid in records]}
+    out.update(zip(SOURCES[1 : 1 + len(models)], totals, strict=True))
+    return out
+
+
+def _tables(name: str, ident: LpvIdentification, frozen: list[dict]) -> dict[str, pd.DataFrame]:
+    """sweep (per state count), selection (threshold x state count) and frozen (first signal / every signal)."""
+    rows = [{"gust_model": name, **r} for r in ident.table]
+    if ident.selection is not None:
+        best: dict[int, dict] = {}
+        for r in ident.table:
+            key = ident.selection.options.criterion
+            if r["n_states"] not in best or r[key] < best[r["n_states"]][key]:
+                best[r["n_states"]] = r
+        sweep = [{"gust_model": name, **{k: v for k, v in r.items() if k not in ("signals", "threshold")}}
+                 for _, r in sorted(best.items())]
+        selection = [{**r, "signals": " ".join(r["signals"])} for r in rows]
+    else:
+        sweep, selection = rows, []
+    long = [{"gust_model": name, "signal": r["signal"], "unit": r["unit"], "p": r["value"], "kind": kind,
+             "re": z[0], "im": z[1]}
+            for r in frozen for kind, zs in (("pole", r["poles"]), ("zero_dCL", r["zeros"][0]),
+                                             ("zero_dCM", r["zeros"][1])) for z in zs]
+    first = ident.structure.signals[0]
+    return {"sweep": pd.DataFrame(sweep), "selection": pd.DataFrame(selection),
+            "frozen": pd.DataFrame([{k: r[k] for k in ("gust_model", "p", "kind", "re", "im")} for r in long
+                                    if r["signal"] == first]),
+            "frozen_signals": pd.DataFrame(long)}
+
+
+def _metrics(ident: LpvIdentification, frozen: list[dict], errors: dict) -> dict[str, Any]:
+    s, sel = ident.structure, ident.selection
+    first = [r["value"] for r in frozen if r["signal"] == s.signals[0] and r["rhp_zero"][0]]
+    metrics: dict[str, Any] = {
+        "n_states": s.n_states, "aic": ident.aic, "train_nrmse": ident.train_nrmse,
+        "frozen_stable": ident.stable, "p_range": list(ident.p_range[0]), "validation": errors,
+        "rhp_zero_dCL_from_p": min(first) if first else None, "n_function_evals": ident.n_function_evals,
+        "scheduling": {"mode": "paper" if s.paper else "auto", "signals": list(s.signals), "input": s.input,
+                       "blocks": dict(zip(s.signals, s.blocks, strict=True)),
+                       "p_ranges": {n: list(r) for n, r in zip(s.signals, ident.p_range, strict=True)}},
+    }
+    if not s.paper:  # the residuals' constant part the fit took out (e.g. the error of the steady C_L^0, C_M^0)
+        metrics["output_offset"] = ident.offset
+    if sel is not None:
+        metrics["selection"] = {"criterion": sel.options.criterion, "n_eff": sel.n_eff,
+                                "searched_states": list(sel.searched_states), "n_candidates": len(sel.candidates),
+                                "support": sel.selected.fit.support.label(sel.signals)}
+    return metrics
 
 
 @stage(
@@ -74,79 +229,73 @@ def _validate(model: LpvModel, gust: Any, measured: pd.DataFrame, case: tuple, r
         "min_aic": "sindy-grid/models:gust_min_aic.json",
         "overfit": "sindy-grid/models:gust_overfit.json",
     },
-    outputs=("sweep.parquet", "predictions.parquet", "frozen.parquet", "lpv.json",
-             "models:svg_lpv_min_aic.json", "models:svg_lpv_overfit.json"),
+    outputs=("sweep.parquet", "selection.parquet", "predictions.parquet", "frozen.parquet",
+             "frozen_signals.parquet", "lpv.json", "models:svg_lpv_min_aic.json", "models:svg_lpv_overfit.json"),
     params=LpvParams,
     uses=("reference", "structure", "provenance"),
 )
 def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[str, Any]:
-    """Output-error LPV fit (Eq. 18) per gust model, state sweep, frozen-p poles/zeros, coupled validation."""
+    """LPV model per gust model (paper form or sparse selection), frozen-p poles/zeros, coupled validation."""
     ref = reference_of(ctx.globals)
     mode = structure_of(ctx.globals).mode
     provenance = ctx.globals.get("provenance", {})
-    sweeps, preds, frozen, models, summary = [], [], [], {}, {}
-    for name in ctx.progress(GUST_MODELS, label="gust models"):
+    settings = params.settings()
+    tables: dict[str, list[pd.DataFrame]] = {k: [] for k in ("sweep", "selection", "frozen", "frozen_signals")}
+    preds, models, summary, timings = [], {}, {}, {}
+    structure: LpvStructure | None = None
+    for name in sorted(GUST_MODELS, key=lambda g: g not in params.sweep_models):
         gust = gust_model_from_dict(inputs[name])
-        cases = residual_cases(inputs["residuals"], name)
-        ids = [c[0] for c in cases]
-        _check_holdout(params, ids)
-        train = [c for c in cases if c[0] not in params.holdout]
-        k = params.decimate
-        data = [(t[::k], p[::k], p[::k], y[::k]) for _, t, p, y in train]
-        sizes = params.sweep if name in params.sweep_models else (
-            [int(params.states)] if params.states != "auto" else params.sweep)
-        fits = sweep_states(data, sizes, max_nfev=params.max_nfev)
-        for row in sweep_table(fits):
-            sweeps.append({"gust_model": name, **row})
-        n_states = min(fits, key=lambda f: f.aic).n_states if params.states == "auto" else int(params.states)
-        fit = next((f for f in fits if f.n_states == n_states), None) or fit_lpv(data, n_states,
-                                                                                  max_nfev=params.max_nfev)
-        lti_fit = inputs["lti"].get(name) or {}
-        lti_model = (LpvModel.from_lti(*(np.array(lti_fit[k], dtype=float) for k in ("A", "B", "C", "D")))
-                     if "A" in lti_fit else None)  # the ERA diagnosis may be empty: it is not needed here
-        lti_oe = fit_lpv(data, n_states, scheduled=False, max_nfev=params.max_nfev)
-        measured = dict(iter_cases(inputs["derivatives"], ids))
+        records = _records(inputs["residuals"], name, mode)
+        _check_holdout(params, list(records))
+        train = [r for cid, r in records.items() if cid not in params.holdout]
+        kw = {"ref": ref, "kuessner": gust.kuessner}
+        clock = time.perf_counter()
+        if name in params.sweep_models or structure is None:
+            ident = _drive(ctx, identify_lpv_steps(train, settings, **kw), f"{name}: LPV fits")
+            structure = ident.structure
+        else:
+            ident = fit_structure(train, structure, settings, **kw)
+        timings[f"{name}_fit"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        lti = lti_baseline(train, ident.structure, settings, **kw)
+        era_fit = inputs["lti"].get(name) or {}
+        era = (LpvModel.from_lti(*(np.array(era_fit[k], dtype=float) for k in ("A", "B", "C", "D")))
+               if "A" in era_fit else None)  # the ERA diagnosis may be empty: it is not needed here
+        timings[f"{name}_lti_baseline"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        out = _validate(ident, lti, era, gust, records, inputs["derivatives"], ref, mode, ctx)
+        timings[f"{name}_validation"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         errors: dict[str, dict[str, Any]] = {}
-        for case in cases:
-            cid, t = case[0], case[1]
-            rows = measured[cid]
-            total = rows[["dCL", "dCM"]].to_numpy(float)
-            out = {"measured": total,
-                   "rom_lpv": _validate(fit.model, gust, rows, case, ref, mode),
-                   "rom_lti": _validate(lti_oe.model, gust, rows, case, ref, mode)}
-            if lti_model is not None:
-                out["rom_lti_era"] = _validate(lti_model, gust, rows, case, ref, mode)
+        for j, (cid, record) in enumerate(records.items()):
             for source, values in out.items():
-                preds.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": t, "source": source,
-                                           "dCL": values[:, 0], "dCM": values[:, 1],
-                                           "theta_svg": rows["theta_svg"].to_numpy(float),
-                                           "held_out": cid in params.holdout}))
-            errors[cid] = {f"{src}_{k}": nrmse(total[:, i], out[src][:, i])
+                preds.append(pd.DataFrame({"case_id": cid, "gust_model": name, "t": record.t, "source": source,
+                                           "dCL": values[j][:, 0], "dCM": values[j][:, 1],
+                                           "theta_svg": record.theta_svg, "held_out": cid in params.holdout}))
+            total = out["measured"][j]
+            errors[cid] = {f"{src}_{k}": nrmse(total[:, i], out[src][j][:, i])
                            for src in out if src != "measured" for i, k in enumerate(("dCL", "dCM"))}
             errors[cid]["held_out"] = cid in params.holdout
-        p_all = np.concatenate([c[2] for c in cases])
-        p_grid = np.linspace(float(p_all.min()), float(p_all.max()), params.n_p_grid)
-        for pz in frozen_poles_zeros(fit.model, p_grid):
-            for kind, values in (("pole", pz.poles), ("zero_dCL", pz.zeros[0]), ("zero_dCM", pz.zeros[1])):
-                for z in values:
-                    frozen.append({"gust_model": name, "p": pz.p, "kind": kind, "re": z.real, "im": z.imag})
-        rhp = [pz.p for pz in frozen_poles_zeros(fit.model, p_grid) if pz.rhp_zero(0)]
-        metrics = {"n_states": n_states, "aic": fit.aic, "train_nrmse": fit.nrmse, "frozen_stable": fit.stable,
-                   "p_range": list(fit.p_range), "validation": errors,
-                   "rhp_zero_dCL_from_p": min(rhp) if rhp else None, "n_function_evals": fit.n_function_evals}
-        if not fit.stable:
-            ctx.warn(f"LPV model on '{name}' residuals: frozen A(p) is not stable over p in {fit.p_range}")
+        frozen = frozen_rows(ident, list(records.values()), n=params.n_p_grid, **kw)
+        for key, frame in _tables(name, ident, frozen).items():
+            tables[key].append(frame)
+        timings[f"{name}_frozen"] = time.perf_counter() - clock
+        metrics = _metrics(ident, frozen, errors)
+        if not ident.stable:
+            ctx.warn(f"LPV model on '{name}' residuals: frozen A(p) is not stable over the observed "
+                     f"{', '.join(ident.structure.signals)}")
         models[name] = lpv_model_to_dict(LpvModelFile(
-            model=fit.model, scheduling=Scheduling("kuessner(theta_svg)", "rad", gust.kuessner), reference=ref,
-            gust_model=f"gust_{name}.json", metrics=metrics,
+            model=ident.model, scheduling=_scheduling(ident.structure, gust), reference=ref,
+            inputs=(f"u = {ident.structure.input}",), gust_model=f"gust_{name}.json", metrics=metrics,
             provenance={"data_hashes": provenance.get("inputs", {}), "config_hash": provenance.get("config_hash"),
                         "svgpipe_version": provenance.get("svgpipe_version"),
-                        "trained_on": [c[0] for c in train], "held_out": list(params.holdout)}))
+                        "trained_on": [cid for cid in records if cid not in params.holdout],
+                        "held_out": list(params.holdout)}))
         summary[name] = metrics
+    ctx.note("timings_s", {k: round(v, 3) for k, v in timings.items()})
     return {
-        "sweep.parquet": pd.DataFrame(sweeps),
+        **{f"{key}.parquet": pd.concat(frames, ignore_index=True) for key, frames in tables.items()},
         "predictions.parquet": pd.concat(preds, ignore_index=True),
-        "frozen.parquet": pd.DataFrame(frozen),
         "lpv.json": jsonable(summary),
         "models:svg_lpv_min_aic.json": jsonable(models["min_aic"]),
         "models:svg_lpv_overfit.json": jsonable(models["overfit"]),

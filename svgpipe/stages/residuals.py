@@ -3,8 +3,13 @@
 For each SVG case and each gust model (min-AIC and overfit) the loads caused by the wing's own
 measured motion are predicted by integrating the gust model driven by the measured motion (the
 ROM in ``prescribed`` mode, with the case's gust if it has one) from zero initial condition, and
-subtracted from the measured dC_L, dC_M. The scheduling signal p = u = z_K(theta_SVG), the
-Kuessner-filtered SVG angle in rad (Eq. 18), is computed here too.
+subtracted from the measured dC_L, dC_M. The paper's scheduling signal p = u = z_K(theta_SVG), the SVG angle
+in rad filtered by that gust model's Kuessner function (Eq. 18), is computed here too, and the table carries
+what the LPV scheduling library (``ident.lpv_library``) is built from, on the same samples: theta_svg (rad),
+theta_svg_dot (rad/s), h (m, positive up) and theta (rad, positive nose-up) as measured (zero on a clamped wing).
+
+Columns: case_id, gust_model, t (s, the measured time), dCL, dCM (measured), dCL_wing, dCM_wing (the gust model's
+loads for the measured motion), dCL_res, dCM_res (the residual), theta_svg, theta_svg_dot, h, theta, p (rad).
 """
 
 from __future__ import annotations
@@ -22,6 +27,11 @@ from svgpipe.physics.rom import coupled_rom
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import case_forcing, iter_cases
 from svgpipe.stages.settings import reference_of
+
+
+def _column(rows: pd.DataFrame, name: str) -> np.ndarray:
+    """A measured signal of the case (zeros when the table has no such column, as for a clamped wing's motion)."""
+    return rows[name].to_numpy(dtype=float) if name in rows else np.zeros(len(rows))
 
 
 class ResidualsParams(Params):
@@ -60,7 +70,7 @@ def residuals(inputs: dict[str, Any], params: ResidualsParams, ctx: StageContext
             t = rows["t"].to_numpy(dtype=float)
             n = len(t)
             theta_svg = rows["theta_svg"].to_numpy(dtype=float)
-            p, _ = kuessner_filter(t - t[0], theta_svg, ref)
+            p, _ = kuessner_filter(t - t[0], theta_svg, ref, fn=model.kuessner)
             cl_wing, cm_wing = sim.dCL[0, j, :n], sim.dCM[0, j, :n]
             if not (np.isfinite(cl_wing).all() and np.isfinite(cm_wing).all()):
                 ctx.warn(f"{cid}: gust model '{name}' diverged when driven by the measured motion")
@@ -69,6 +79,6 @@ def residuals(inputs: dict[str, Any], params: ResidualsParams, ctx: StageContext
                 "dCL": rows["dCL"].to_numpy(), "dCM": rows["dCM"].to_numpy(),
                 "dCL_wing": cl_wing, "dCM_wing": cm_wing,
                 "dCL_res": rows["dCL"].to_numpy() - cl_wing, "dCM_res": rows["dCM"].to_numpy() - cm_wing,
-                "theta_svg": theta_svg, "p": p,
+                "theta_svg": theta_svg, **{k: _column(rows, k) for k in ("theta_svg_dot", "h", "theta")}, "p": p,
             }))
     return {"residuals.parquet": pd.concat(frames, ignore_index=True)}

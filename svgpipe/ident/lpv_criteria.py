@@ -16,6 +16,12 @@ states counted, as the paper's future work proposes) and N_eff the effective sam
 - ``"eq11"``: 2 ln(E) + 2 d, the form of the paper's Eq. 11 (no sample count: its 2 d dominates, so it prefers
   too few states, issue 14); ``"eq11-cv"``: 2 ln(E_cv) + 2 d.
 
+Error floor (the effective-sample criteria only): E + f with f the relative squared error below which a better fit
+is no evidence (``SelectionOptions.error_floor``, default 1e-6, i.e. 0.1 % NRMSE). Without it, data with no noise
+reward any systematic improvement: on noise-free synthetic SVG data the residuals keep the error of the gust model
+driven by the differentiated motion at fast SVG steps (NRMSE ~2e-4), and |theta_SVG'| as a second scheduling signal
+absorbs a third of it; with noise 5e-4 (E ~ 1e-4) the floor changes the criteria by 1 %.
+
 N_eff = sum over cases and outputs of n_t / tau, tau = 1 + 2 sum_k rho_k the integrated autocorrelation time of
 the residual (Sokal's automatic window), so that correlated residuals count as fewer independent samples; white
 noise gives N_eff = the number of samples x outputs.
@@ -89,23 +95,27 @@ def effective_sample_count(residuals: Sequence[np.ndarray]) -> float:
     return total
 
 
-def criterion(name: str, error: float, cv_error: float, d: int, n_eff: float) -> float:
-    """The criterion ``name`` (``CRITERIA``) from the mean in-sample and cross-validated errors."""
+def criterion(name: str, error: float, cv_error: float, d: int, n_eff: float, floor: float = 0.0) -> float:
+    """The criterion ``name`` (``CRITERIA``) from the mean in-sample and cross-validated errors; ``floor`` is added
+    to the error of the effective-sample criteria (bic-eff, aic-eff, cv; not Eq. 11's forms), so that fitting
+    below it is no evidence (module docstring)."""
     if name not in CRITERIA:
         raise ValueError(f"unknown criterion {name!r}; expected one of {', '.join(CRITERIA)}")
     e = cv_error if name in CROSS_VALIDATED else error
     if not np.isfinite(e):
         return float("inf")
-    weight = n_eff if name in ("cv", "aic-eff", "bic-eff") else 2.0
+    effective = name in ("cv", "aic-eff", "bic-eff")
+    weight = n_eff if effective else 2.0
     penalty = np.log(max(n_eff, 1.0)) if name == "bic-eff" else 2.0
     with np.errstate(divide="ignore"):
-        return float(weight * np.log(e) + penalty * d)
+        return float(weight * np.log(e + (floor if effective else 0.0)) + penalty * d)
 
 
-def group_importance(fit: SupportFit) -> dict[tuple[int, str], float]:
+def group_importance(fit: SupportFit, floor: float = 0.0) -> dict[tuple[int, str], float]:
     """For every free (signal, block) group of a fit: the relative cost increase per parameter if the group
     were set to zero and every other parameter (state and output) re-optimised, to first order (the Wald
-    statistic of the group, theta_G^T [(J^T J)^-1]_GG^-1 theta_G, divided by the cost and the group's size).
+    statistic of the group, theta_G^T [(J^T J)^-1]_GG^-1 theta_G, divided by the cost plus the error ``floor``
+    and by the group's size).
 
     J is the Jacobian of the weighted residuals with respect to all parameters, the output matrices included
     (without variable projection): the state columns are the output map applied to the exact state
@@ -134,7 +144,7 @@ def group_importance(fit: SupportFit) -> dict[tuple[int, str], float]:
     for group, cols in _group_columns(fit, q).items():
         block = cov[np.ix_(cols, cols)]
         wald = float(phi[cols] @ np.linalg.pinv(block, rcond=1e-12, hermitian=True) @ phi[cols])
-        out[group] = wald / (cost * len(cols))
+        out[group] = wald / ((cost + floor) * len(cols))
     return out
 
 

@@ -23,7 +23,8 @@ state count whose best model does not improve the criterion on the smaller ones)
 A threshold lambda picks the table's model for n: each forward step's backward path is cut at lambda (its
 first model whose groups all have importance >= lambda), and lambda keeps forward step k only if the signal it
 added survives that cut and the cut model lowers the cost of step k - 1's cut by at least lambda per added
-parameter -- the analogue of STLSQ's threshold, for blocks and signals alike; with N_eff samples lambda =
+parameter -- the analogue of STLSQ's threshold, for blocks and signals alike (costs relative to the cost plus
+``error_floor``); with N_eff samples lambda =
 2 / N_eff is where the AIC would stop. The distinct models of the threshold x state-count table are scored
 by the criteria of ``ident.lpv_criteria``: every one in-sample, the contenders (per input and state count the
 best, and the ``n_contenders`` best overall) after polishing, and by leave-one-schedule-out cross-validation when
@@ -153,7 +154,7 @@ class _Search:
             best = self.polish(min(trials, key=lambda f: f.cost))
             yield f"{n} states: polish {best.support.label(self.names)}"
             added = best.support.n_params(n) - current.support.n_params(n)
-            gain = (current.cost - best.cost) / (max(best.cost, 1e-300) * added)
+            gain = (current.cost - best.cost) / (max(best.cost + self.opts.error_floor, 1e-300) * added)
             if gain < min(self.opts.thresholds) and not self.opts.fixed_blocks:
                 break
             current = best
@@ -165,7 +166,7 @@ class _Search:
         important group and refitting until every group's importance reaches the largest threshold."""
         path, current = [], start
         while True:
-            importance = group_importance(current)
+            importance = group_importance(current, self.opts.error_floor)
             path.append((current, importance))
             if min(importance.values(), default=np.inf) >= max(self.opts.thresholds):
                 return path
@@ -185,13 +186,13 @@ class _Search:
         return np.array(out)
 
 
-def _step_pays(before: SupportFit, after: SupportFit, lam: float) -> bool:
-    """True when ``after`` lowers the cost of ``before`` by at least lambda per added parameter (or by anything
-    with no more parameters)."""
+def _step_pays(before: SupportFit, after: SupportFit, lam: float, floor: float) -> bool:
+    """True when ``after`` lowers the cost of ``before`` by at least lambda per added parameter, relative to its
+    cost plus the error floor (or by anything with no more parameters)."""
     added = after.support.n_params(after.n_states) - before.support.n_params(before.n_states)
     if added <= 0:
         return after.cost < before.cost
-    return (before.cost - after.cost) / (max(after.cost, 1e-300) * added) >= lam
+    return (before.cost - after.cost) / (max(after.cost + floor, 1e-300) * added) >= lam
 
 
 def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]]]:
@@ -204,7 +205,7 @@ def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]
     sequence = yield from search.forward(n)
     if search.opts.fixed_blocks:
         last = sequence[-1][0]
-        importance = group_importance(last)
+        importance = group_importance(last, search.opts.error_floor)
         return [(lam, last, importance) for lam in search.opts.thresholds]
     backward = []
     for fit, _ in sequence:
@@ -216,7 +217,7 @@ def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]
         while k + 1 < len(sequence):
             added = set(sequence[k + 1][0].support.used()) - set(sequence[k][0].support.used())
             if not (all(cuts[k + 1][0].support.blocks[i] for i in added)
-                    and _step_pays(cuts[k][0], cuts[k + 1][0], lam)):
+                    and _step_pays(cuts[k][0], cuts[k + 1][0], lam, search.opts.error_floor)):
                 break
             k += 1
         out.append((lam, *cuts[k]))
@@ -224,18 +225,18 @@ def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]
 
 
 def _scored(name: str, fit: SupportFit, importance: dict, cases: Sequence[ScheduledCase],
-            cv_errors: np.ndarray, n_eff: float) -> ScoredFit:
+            cv_errors: np.ndarray, n_eff: float, floor: float) -> ScoredFit:
     errors = np.mean(case_errors(fit.model, cases, fit.offset), axis=1)
     d = fit.support.n_params(fit.n_states) + (fit.problem.n_y if fit.problem.offset else 0)
     cv = float(np.mean(cv_errors)) if len(cv_errors) else float("nan")
-    scores = {c: criterion(c, float(np.mean(errors)), cv, d, n_eff) for c in CRITERIA}
+    scores = {c: criterion(c, float(np.mean(errors)), cv, d, n_eff, floor) for c in CRITERIA}
     return ScoredFit(name, fit, errors, cv_errors, d, importance, scores)
 
 
 def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[str, Sequence[ScheduledCase]]
            ) -> float:
     """N_eff from the residuals of the lowest-error model among ``found``."""
-    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0).error, k)
+    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0, 0.0).error, k)
               for k, (nm, f, imp) in enumerate(found)]
     name, fit, _ = found[min(scored)[1]]
     return effective_sample_count(residual_series(fit.model, cases_by_input[name], fit.offset))
@@ -248,7 +249,7 @@ def _stalled(found: Sequence[tuple[str, SupportFit, dict]], name: str, searched:
     if opts.patience <= 0 or len(searched) <= opts.patience:
         return False
     rank = in_sample_companion(opts.criterion)
-    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff).scores[rank]
+    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff, opts.error_floor).scores[rank]
                    for nm, f, imp in found if nm == name and f.n_states == n) for n in searched}
     before = min(best[n] for n in searched[: -opts.patience])
     return all(best[n] >= before for n in searched[-opts.patience:])
@@ -278,7 +279,7 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
             searched_states.update(searched)
         n_eff = _n_eff(found, cases_by_input)
         rank = in_sample_companion(opts.criterion)
-        provisional = [_scored(nm, f, imp, cases_by_input[nm], np.array([]), n_eff).scores[rank]
+        provisional = [_scored(nm, f, imp, cases_by_input[nm], np.array([]), n_eff, opts.error_floor).scores[rank]
                        for nm, f, imp in found]
         contenders = set(sorted(range(len(found)), key=lambda k: (provisional[k], k))[: opts.n_contenders])
         for name in searches:
@@ -293,7 +294,7 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
                 yield f"{fit.n_states} states: polish contender {fit.support.label(signals)}"
                 if opts.cross_validated:
                     cv = yield from searches[name].cross_validate(fit)
-            final.append(_scored(name, fit, importance, cases_by_input[name], cv, n_eff))
+            final.append(_scored(name, fit, importance, cases_by_input[name], cv, n_eff, opts.error_floor))
     chosen = min(final, key=lambda s: (s.scores[opts.criterion], s.n_params, s.n_states))
     return LpvSelection(tuple(signals), tuple(cases_by_input), opts, n_eff, tuple(final), tuple(table), chosen,
                         tuple(sorted(searched_states)))

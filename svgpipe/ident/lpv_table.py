@@ -36,8 +36,9 @@ class SelectionOptions:
     are compared (a criterion moves by about N_eff * tol: the search only has to rank, the final scores must
     compare). ``stability_weight`` as in ``fit_lpv``. ``offset``: fit a constant output offset shared by all
     cases (the residual loads carry the error of the steady C_L^0, C_M^0, which no model from rest can produce;
-    without it an extra state imitates it). ``fixed_blocks``: no backward search, every signal that enters has
-    all four blocks (the paper's form for one signal)."""
+    without it an extra state imitates it). ``error_floor``: the relative squared error below which fitting is no
+    evidence (``lpv_criteria``). ``fixed_blocks``: no backward search, every signal that enters has all four blocks
+    (the paper's form for one signal)."""
 
     states: tuple[int, ...] = (1, 2, 3, 4)
     thresholds: tuple[float, ...] = DEFAULT_THRESHOLDS
@@ -53,6 +54,7 @@ class SelectionOptions:
     score_tol: float = 1e-9
     stability_weight: float = 10.0
     offset: bool = True
+    error_floor: float = 1e-6
     patience: int = 1
     fixed_blocks: bool = False
 

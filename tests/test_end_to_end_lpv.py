@@ -1,0 +1,137 @@
+"""End to end (issue 14's done list): ``svgpipe synth`` an LPV truth with Fluent warts and noise 5e-4, then
+``svgpipe run`` with the default ``lpv`` settings (``scheduling: auto``, ``states: auto``), up to the ``lpv`` stage.
+
+Truths (``svgpipe.synth.svg_truth``, through a truth JSON with its ``lpv.scheduling`` keys, the gust model the
+paper's Eq. 14): (a) p = u = z_K(theta_SVG), 2 states (the paper's form, ``paper_like_svg_truth``); (b) p =
+theta_SVG, u = z_K(theta_SVG), 3 states, B_1 = 0 (``angle_scheduled_svg_truth``); (c) p = (z_K(theta_SVG), heave
+h), 2 states, coupled with the free wing (``heave_coupled_svg_truth``). The full design's four SVG schedules, the
+45 deg step held out; a small STLSQ grid and a second-order LTI diagnosis keep each run short.
+
+References, none produced by the pipeline: the truth's own scheduling signals and state count, and its clean
+(noise-free) total loads of the held-out case (``synth.truth.simulate_cases``, the coupled truth at its fixed
+point), against which the coupled ROM of the stage's validation (structure + identified gust model + identified
+LPV model, SVG schedule only, zero initial condition) must have NRMSE < 1 % in dC_L and dC_M. Against the
+measured (noisy) totals the stage's own NRMSE includes the noise floor (5e-4 of a dC_M of ~0.02: ~2 %).
+"""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from svgpipe.config import load_config
+from svgpipe.ident.aic import nrmse
+from svgpipe.models.gust_file import gust_model_to_dict
+from svgpipe.models.lpv_file import lpv_model_from_dict
+from svgpipe.physics.lpv import lpv_to_dict
+from svgpipe.pipeline.progress import Reporter
+from svgpipe.pipeline.runner import Runner
+from svgpipe.synth.design import paper_design
+from svgpipe.synth.generate import synthesize
+from svgpipe.synth.paper_models import paper_eq14_model
+from svgpipe.synth.svg_truth import (
+    SvgLpvTruth,
+    angle_scheduled_svg_truth,
+    heave_coupled_svg_truth,
+    paper_like_svg_truth,
+)
+from svgpipe.synth.truth import resolve_truth, simulate_cases
+
+ROOT = Path(__file__).resolve().parents[1]
+HELD_OUT = "svg_step45"
+DT = 1e-3
+TRUTHS = {
+    "a": (lambda: SvgLpvTruth(paper_like_svg_truth()), ("z_K(theta_svg)",), 2),
+    "b": (angle_scheduled_svg_truth, ("theta_svg",), 3),
+    "c": (heave_coupled_svg_truth, ("z_K(theta_svg)", "h"), 2),
+}
+CONFIG = """\
+pipeline: {pipeline}
+data: {data}
+output: {output}
+reference: {{chord: 3.54, span: 0.708, u_inf: 70.0, rho: 1.225}}
+ingest:
+  columns: {{CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}}
+  units: {{h: m, theta: rad, theta_svg: deg}}
+steady: {{source: steady-case}}
+sindy-grid:
+  threshold: {{logspace: [-4, 1, 11]}}
+  alpha: {{logspace: [-8, 0, 5]}}
+lti: {{order: 2, static_nl_states: 1}}
+lpv:
+  holdout: [{held_out}]
+"""
+
+
+def _truth_file(path: Path, svg: SvgLpvTruth) -> Path:
+    lpv = {**lpv_to_dict(svg.model), "scheduling": {"p": list(svg.scheduling), "u": svg.input}}
+    path.write_text(json.dumps({"gust_model": gust_model_to_dict(paper_eq14_model()), "lpv": lpv}))
+    return path
+
+
+def _run(tmp: Path, svg: SvgLpvTruth) -> Path:
+    truth = _truth_file(tmp / "truth_in.json", svg)
+    synthesize(truth, tmp / "data", warts=True, noise=5e-4, dt=DT)
+    cfg_path = tmp / "config.yaml"
+    cfg_path.write_text(textwrap.dedent(CONFIG.format(pipeline=ROOT / "pipelines" / "gust-svg.yaml",
+                                                      data=tmp / "data", output=tmp / "run", held_out=HELD_OUT)))
+    cfg = load_config(cfg_path)
+    Runner(cfg, Reporter(quiet=True)).run(until="lpv")
+    return cfg.output_dir
+
+
+@pytest.fixture(scope="module", params=sorted(TRUTHS))
+def truth_run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path, Path]:
+    tmp = tmp_path_factory.mktemp(f"lpv_truth_{request.param}")
+    return request.param, _run(tmp, TRUTHS[request.param][0]()), tmp / "data"
+
+
+def _held_out_against_truth(run: Path, data: Path) -> dict[str, float]:
+    """NRMSE of the stage's coupled ROM (min-AIC gust model + LPV) on the held-out case against the truth's
+    clean total loads on the same samples."""
+    pred = pd.read_parquet(run / "artifacts" / "lpv" / "predictions.parquet")
+    rom = pred[(pred["case_id"] == HELD_OUT) & (pred["gust_model"] == "min_aic") & (pred["source"] == "rom_lpv")]
+    truth = resolve_truth(data / "truth.json")
+    case = next(c for c in paper_design().svg if c.case_id == HELD_OUT)
+    clean = simulate_cases(truth, [case], DT)[0]
+    n = len(rom)
+    assert n > 0.95 * len(clean.t)  # the warts cost a few samples at most
+    np.testing.assert_allclose(rom["t"].to_numpy(), clean.t[:n], rtol=0, atol=1e-9)
+    return {k: nrmse(getattr(clean, k)[:n], rom[k].to_numpy()) for k in ("dCL", "dCM")}
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("lpv_truths")
+def test_default_settings_select_the_true_signals_and_state_count(truth_run: tuple[str, Path, Path]) -> None:
+    """lpv.json and the exported model file of the min-AIC gust model's residuals name the truth's scheduling
+    signals (matrix order) and input, and have its state count; the overfit model gets the same structure."""
+    name, run, _ = truth_run
+    _, signals, n_states = TRUTHS[name]
+    summary = json.loads((run / "artifacts" / "lpv" / "lpv.json").read_text())
+    for gm in ("min_aic", "overfit"):
+        sch = summary[gm]["scheduling"]
+        assert (tuple(sch["signals"]), sch["input"], summary[gm]["n_states"]) == (signals, "z_K(theta_svg)",
+                                                                                   n_states), (gm, sch)
+        model = lpv_model_from_dict(json.loads((run / "models" / f"svg_lpv_{gm}.json").read_text()))
+        assert tuple(n for n, _ in model.scheduling.signals) == signals and model.n_states == n_states
+    assert summary["min_aic"]["selection"]["criterion"] == "bic-eff"
+
+
+@pytest.mark.slow
+@pytest.mark.xdist_group("lpv_truths")
+def test_held_out_schedule_is_reproduced_by_the_coupled_rom(truth_run: tuple[str, Path, Path]) -> None:
+    """The held-out 45 deg step: the coupled ROM with the identified models against the truth's clean total loads,
+    NRMSE < 1 % in both loads; against the measured loads the stage's NRMSE is at the noise floor (< 3 %), and
+    the output-error LTI model of the same size is worse than the LPV model."""
+    _, run, data = truth_run
+    errors = _held_out_against_truth(run, data)
+    assert errors["dCL"] < 0.01 and errors["dCM"] < 0.01, errors
+    val = json.loads((run / "artifacts" / "lpv" / "lpv.json").read_text())["min_aic"]["validation"][HELD_OUT]
+    assert val["held_out"] is True
+    assert val["rom_lpv_dCL"] < 0.03 and val["rom_lpv_dCM"] < 0.03, val
+    assert val["rom_lti_dCL"] > val["rom_lpv_dCL"] and val["rom_lti_dCM"] > val["rom_lpv_dCM"], val

@@ -24,7 +24,8 @@ Several scheduling signals (same schema, compatible: a file without them reads a
                     "input": {"name": "z_K(theta_svg)", "units": "rad"}}
 
 x' = (A0 + sum_i p_i A_i) x + (B0 + sum_i p_i B_i) u, y likewise; ``signals`` (one per p_i, in matrix order)
-is required when there is more than one, the names are those of ``svgpipe.ident.lpv_library``. The model is a
+is required when there is more than one, the names are those of ``physics.svg_coupling.SCHEDULING_SIGNALS``
+(re-exported by ``svgpipe.ident.lpv_library``; another name is refused). The model is a
 :class:`~svgpipe.physics.lpv.LpvModel` for one signal and a :class:`~svgpipe.physics.lpv.MultiLpvModel` for more.
 """
 
@@ -40,6 +41,7 @@ from svgpipe.io.files import read_json_file
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
 from svgpipe.physics.lpv import AnyLpvModel, lpv_from_dict, lpv_to_dict, matrix_keys, n_scheduling_blocks
 from svgpipe.physics.reference import Reference
+from svgpipe.physics.svg_coupling import SCHEDULING_SIGNALS
 
 SCHEMA = "svgpipe.lpv/1"
 _REFERENCE_KEYS = ("chord", "span", "u_inf", "rho")
@@ -153,6 +155,9 @@ def _named(value: Any, file: Path | None, key: str) -> tuple[str, str]:
     if not isinstance(value, dict) or set(value) != {"name", "units"} or not all(
             isinstance(v, str) for v in value.values()):
         raise _fail(file, key, f"expected {{name: ..., units: ...}} (strings), got {value!r}")
+    if value["name"] not in SCHEDULING_SIGNALS:
+        raise _fail(file, f"{key}.name", f"unknown scheduling signal {value['name']!r} (known: "
+                                         f"{', '.join(SCHEDULING_SIGNALS)})")
     return value["name"], value["units"]
 
 

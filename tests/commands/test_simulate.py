@@ -148,3 +148,36 @@ def test_prescribed_model_needs_and_uses_a_measured_motion(tmp_path):
     save_gust_model(paper_eq14_model(), free)
     with pytest.raises(SvgpipeError, match="--motion is for models in mode 'prescribed'"):
         run_simulate(free, gust_k=0.4, motion=csv)
+
+
+def test_run_simulate_with_a_heave_scheduled_lpv_flies_to_the_fixed_point(tmp_path):
+    """--lpv with a model scheduled by z_K(theta_SVG) and the heave h (the heave-coupled truth), free wing: the
+    output is the fixed point -- the LPV loads recomputed here from the output's own heave, flown once through
+    the ROM (simulate_forcing), give the output back (1e-9) -- and not the flight with the loads of a still
+    wing (off by more than 1e-4)."""
+    from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
+    from svgpipe.models.simulate import simulate_forcing
+    from svgpipe.physics.lpv import simulate_lpv
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    svg = heave_coupled_svg_truth()
+    lpv_path = tmp_path / "lpv_h.json"
+    sch = Scheduling(signals=(("z_K(theta_svg)", "rad"), ("h", "m")), input=("z_K(theta_svg)", "rad"))
+    lpv_path.write_text(json.dumps(lpv_model_to_dict(LpvModelFile(svg.model, scheduling=sch))))
+    model_path = tmp_path / "m.json"
+    save_gust_model(paper_eq14_model(), model_path)
+    df = run_simulate(model_path, lpv=lpv_path, svg="step", dt=2e-3)
+    t, theta = df.t.to_numpy(), df.theta_svg.to_numpy()
+    p, _ = kuessner_filter(t, theta, paper_eq14_model().reference)
+    zeros = np.zeros_like(t)
+
+    def flight(h):
+        y, _ = simulate_lpv(svg.model, t, np.column_stack([p, h]), p)
+        return simulate_forcing(paper_eq14_model(), t, zeros, zeros, y)
+
+    again = flight(df.h.to_numpy())
+    np.testing.assert_allclose(again[["dCL", "dCM", "h"]].to_numpy(), df[["dCL", "dCM", "h"]].to_numpy(), rtol=0,
+                               atol=1e-9)
+    still = flight(zeros)
+    assert np.max(np.abs(still.dCL.to_numpy() - df.dCL.to_numpy())) > 1e-4
+    assert np.ptp(df.h) > 0.01

@@ -113,10 +113,10 @@ def test_truth_a_paper_form_is_selected(truth_a):
     assert sel.selected_signals == ("z_K(theta_svg)",) and sel.selected.n_states == 2
     assert _blocks(sel) == {"z_K(theta_svg)": "ABCD"}
     assert held < 0.01
-    # the in-sample criterion with the effective sample count agrees; Eq. 11's form (no sample count) does not
-    # pay for the scheduling of the truth and picks a smaller model (issue 14)
+    # the default bic-eff and aic-eff agree; Eq. 11's form (no sample count) does not pay for the scheduling of
+    # the truth and picks a smaller model (issue 14)
     by = {c: min(sel.candidates, key=lambda s, c=c: s.scores[c]) for c in CRITERIA}
-    assert by["aic-eff"] is sel.selected
+    assert sel.options.criterion == "bic-eff" and by["aic-eff"] is sel.selected
     assert by["eq11"].n_params < sel.selected.n_params
 
 
@@ -148,6 +148,7 @@ def test_selection_table_is_a_threshold_by_state_map(truth_a):
     states, thresholds, delta = sel.delta_map("aic-eff")
     assert delta.shape == (len(states), len(thresholds)) and np.min(delta) == 0.0
     assert delta[states.index(2)].min() == 0.0
+    assert sel.searched_states == (1, 2, 3)  # 3 states did not improve on 2: the search stopped there
     # each row's model is the first on its backward path whose groups all reach the threshold
     for row in sel.table:
         imp = sel.candidates[row["candidate"]].importance
@@ -167,7 +168,7 @@ def test_selection_smoke_on_two_candidates():
         theta = svg_angle(t, SVG_SCHEDULES[name])
         _, _, _, y = synthetic_svg_case(truth, t, theta)
         records.append(SvgRecord(t, y + 5e-4 * rng.normal(size=y.shape), theta))
-    opts = SelectionOptions(states=(1, 2), thresholds=(1e-3, 1e-2), max_signals=1)
+    opts = SelectionOptions(states=(1, 2), thresholds=(1e-3, 1e-2), max_signals=1, criterion="cv")
     sel = select_lpv_records(records, signals=("theta_svg", "z_K(theta_svg)"), decimate=4, options=opts)
     assert sel.selected_signals == ("z_K(theta_svg)",) and sel.selected.n_states == 2
     assert sel.selected.fit.support.blocks == ("", "ABCD")
@@ -199,4 +200,75 @@ def test_the_input_is_chosen_from_the_library_too():
                              decimate=4, options=opts)
     assert sel.inputs == ("theta_svg", "z_K(theta_svg)") and sel.selected.input == "z_K(theta_svg)"
     other = next(s for s in sel.candidates if s.input == "theta_svg")
-    assert other.scores["cv"] > sel.selected.scores["cv"] + 100
+    assert other.scores["bic-eff"] > sel.selected.scores["bic-eff"] + 100
+
+
+def _paper_records(seed: int, noise: float, extra=None) -> list[SvgRecord]:
+    """The paper-like truth on three schedules, 2 s at 1 ms, with noise (and ``extra(theta, u, y)`` added)."""
+    from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle, synthetic_svg_case
+
+    t = np.arange(0.0, 2.0, 1e-3)
+    rng = np.random.default_rng(seed)
+    records = []
+    for name in ("fast_step", "mid_45", "step60_slow_retract"):
+        theta = svg_angle(t, SVG_SCHEDULES[name])
+        _, _, u, y = synthetic_svg_case(paper_like_svg_truth(), t, theta)
+        y = y + (0.0 if extra is None else extra(t, theta, u, y)) + noise * rng.normal(size=y.shape)
+        records.append(SvgRecord(t, y, theta))
+    return records
+
+
+def test_the_error_floor_keeps_processing_error_out_of_the_model():
+    """Noise-free data with a small systematic error that a second signal can represent exactly (a D block of
+    |theta_SVG'|: 2e-4 of the loads' scale times |theta_SVG'| u / max): without the error floor the selection
+    takes |theta_SVG'| in; with the default floor (1e-6: the paper's form leaves an error below 1e-8) it stays out."""
+    def extra(t, theta, u, y):
+        rate = np.abs(np.gradient(theta, t))
+        return 2e-4 * np.max(np.abs(y), axis=0) * (rate * u / np.max(rate * u))[:, None]
+
+    records = _paper_records(3, 0.0, extra)
+    names = ("z_K(theta_svg)", "|theta_svg'|")
+    base = {"states": (2,), "thresholds": (1e-4, 1e-3, 1e-2), "max_signals": 2}
+    plain = select_lpv_records(records, signals=names, decimate=4, options=SelectionOptions(**base, error_floor=0.0))
+    floored = select_lpv_records(records, signals=names, decimate=4, options=SelectionOptions(**base))
+    assert plain.selected_signals == names
+    assert floored.selected_signals == ("z_K(theta_svg)",) and floored.selected.n_states == 2
+    assert floored.options.error_floor == 1e-6 and floored.selected.error < 1e-2 * 1e-6
+
+
+def test_the_constant_offset_of_the_residuals_is_fitted_not_modelled():
+    """A constant in the residual loads (an error of the steady C_L^0, C_M^0: here 2e-3 and -1e-3, four times
+    the noise) is the fit's output offset, recovered to 1e-4; the model stays the truth's (2 states, z_K) and its
+    errors are those of the noise."""
+    offset = np.array([2e-3, -1e-3])
+    records = _paper_records(4, 5e-4, lambda t, theta, u, y: np.broadcast_to(offset, y.shape))
+    opts = SelectionOptions(states=(1, 2), thresholds=(1e-3,), max_signals=1)
+    sel = select_lpv_records(records, signals=("z_K(theta_svg)",), decimate=4, options=opts)
+    assert sel.selected_signals == ("z_K(theta_svg)",) and sel.selected.n_states == 2
+    np.testing.assert_allclose(sel.offset, offset, rtol=0, atol=1e-4)
+    assert sel.selected.n_params == sel.selected.fit.support.n_params(2) + 2  # the offset counted in d
+
+
+def test_the_search_is_a_generator_of_progress_events_and_stops_early():
+    """select_lpv_records_steps yields one text per fit and returns what select_lpv_records returns; with
+    patience 1 the state counts after the first that does not improve the criterion are not searched (and have
+    no rows), with patience 0 every one is."""
+    from svgpipe.ident.lpv_select import run_steps, select_lpv_records_steps
+
+    records = _paper_records(5, 5e-4)
+    opts = SelectionOptions(states=(1, 2, 3, 4), thresholds=(1e-3,), max_signals=1, max_nfev=15, polish_nfev=10)
+    steps = select_lpv_records_steps(records, signals=("z_K(theta_svg)",), decimate=8, options=opts)
+    events = []
+    while True:
+        try:
+            events.append(next(steps))
+        except StopIteration as stop:
+            sel = stop.value
+            break
+    assert len(events) >= 6 and all(isinstance(e, str) and "states" in e for e in events)
+    assert sel.searched_states == (1, 2, 3) and sorted({r["n_states"] for r in sel.rows()}) == [1, 2, 3]
+    again = run_steps(select_lpv_records_steps(records, signals=("z_K(theta_svg)",), decimate=8, options=opts))
+    assert again.selected.scores == sel.selected.scores  # deterministic
+    every = select_lpv_records(records, signals=("z_K(theta_svg)",), decimate=8,
+                               options=SelectionOptions(**{**opts.__dict__, "patience": 0}))
+    assert every.searched_states == (1, 2, 3, 4)

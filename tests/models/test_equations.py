@@ -108,3 +108,41 @@ def test_lpv_text_matrices_parse_back() -> None:
 def test_shape_mismatch_is_an_error() -> None:
     with pytest.raises(ValueError, match="shape"):
         gust_model_equations(STATES, ["theta_dot"], [[1.0, 2.0], [0.0, 0.0]])
+
+
+def test_lpv_equations_name_several_scheduling_signals() -> None:
+    """A model scheduled by z_K(theta_SVG) (rad) and the heave h (m): the structure line names them, each
+    matrix (A0..D2) is printed and parses back, the units are per signal (A2 in 1/(s m), B1 in 1/(s rad^2)),
+    zero blocks are marked, the LaTeX has one bmatrix per matrix and the mathtext rows render."""
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    m = heave_coupled_svg_truth().model
+    eq = lpv_equations(m, digits=6, signals=(("z_K(theta_svg)", "rad"), ("h", "m")), input=("z_K(theta_svg)", "rad"))
+    assert "x' = (A0 + z_K(theta_SVG) A1 + h A2) x + (B0 + z_K(theta_SVG) B1 + h B2) u" in eq.text
+    assert "y  = (C0 + z_K(theta_SVG) C1 + h C2) x + (D0 + z_K(theta_SVG) D1 + h D2) u" in eq.text
+    assert "A2 [1/(s m)]" in eq.text and "B1 [1/(s rad^2)]" in eq.text and "D0 [1/rad]" in eq.text
+    assert "B2 =  (zero)" in eq.text and "A2 =\n" in eq.text
+    blocks = re.split(r"^([ABCD]\d) =.*$", eq.text, flags=re.M)[1:]
+    parsed = {blocks[i]: blocks[i + 1] for i in range(0, len(blocks), 2)}
+    mats = {f"{b}0": getattr(m, b + "0") for b in "ABCD"} | {f"{b}{i + 1}": getattr(m, b + "p")[i]
+                                                             for b in "ABCD" for i in range(2)}
+    assert sorted(parsed) == sorted(mats)
+    for key, value in mats.items():
+        rows = [[float(v) for v in ln.strip().strip("[]").split(",")] for ln in parsed[key].strip().splitlines()]
+        np.testing.assert_allclose(rows, value, rtol=1e-5, atol=1e-12)
+    assert eq.latex.count(r"\begin{bmatrix}") == 12 and r"h\,\mathbf{A}_2" in eq.latex
+    parser = MathTextParser("agg")
+    for row in eq.mathtext_rows:
+        parser.parse(row, dpi=72)
+
+
+def test_lpv_equations_of_the_papers_form_keep_the_paper_notation() -> None:
+    """Naming the paper's own p = u = z_K(theta_svg) gives exactly the unnamed (paper) equations; a model with
+    several signals and no names is refused."""
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    truth = paper_like_svg_truth()
+    named = lpv_equations(truth, signals=(("z_K(theta_svg)", "rad"),), input=("z_K(theta_svg)", "rad"))
+    assert named == lpv_equations(truth) and "A_LTI" in named.text
+    with pytest.raises(ValueError, match="name each"):
+        lpv_equations(heave_coupled_svg_truth().model)

@@ -188,3 +188,74 @@ def test_bad_files(tmp_path: Path) -> None:
     lpv.write_text('{"schema": "svgpipe.lpv/1", "A0": [[1]]}')
     with pytest.raises(InputError, match="missing key"):
         load_model(lpv)
+
+
+def _multi_file(tmp_path: Path, svg, signals, input_) -> Path:
+    from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
+
+    path = tmp_path / "svg_lpv_multi.json"
+    doc = lpv_model_to_dict(LpvModelFile(svg.model, scheduling=Scheduling(signals=signals, input=input_)))
+    path.write_text(json.dumps(doc))
+    return path
+
+
+def test_lpv_model_scheduled_by_the_heave_needs_it_and_uses_it(tmp_path: Path) -> None:
+    """A model scheduled by z_K(theta_SVG) (rad) and the heave h (m): its signals, input and units come from the
+    file; simulate without h is refused naming h and the coupled alternative; with h it is Eq. 18 with
+    P = (p, h), u = p built here from the angle (p = kuessner_filter, the file's filter) and the given h."""
+    from svgpipe.physics.indicial import kuessner_filter
+    from svgpipe.physics.lpv import simulate_lpv
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    svg = heave_coupled_svg_truth()
+    model = load_model(_multi_file(tmp_path, svg, (("z_K(theta_svg)", "rad"), ("h", "m")), ("z_K(theta_svg)", "rad")))
+    assert isinstance(model, LoadedLpvModel)
+    assert model.signals == ("z_K(theta_svg)", "h") and model.input == "z_K(theta_svg)" and model.needs_motion
+    assert model.units == {"z_K(theta_svg)": "rad", "h": "m"}
+    t = np.arange(0.0, 1.0, 1e-3)
+    theta = np.deg2rad(60.0) * np.clip((t - 0.1) / 0.2, 0.0, 1.0)
+    with pytest.raises(ValueError, match=r"scheduled by the wing's h \(m\).*svgpipe simulate"):
+        model.simulate(t, theta)
+    h = -0.05 * np.sin(7.0 * t) ** 2
+    sim = model.simulate(t, theta, h=h)
+    p, _ = kuessner_filter(t, theta, model.reference)
+    y, _ = simulate_lpv(svg.model, t, np.column_stack([p, h]), p)
+    np.testing.assert_allclose(sim[["dCL", "dCM"]].to_numpy(), y, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(sim[["p1", "p2", "u"]].to_numpy(), np.column_stack([p, h, p]), rtol=0, atol=1e-15)
+    assert "h A2" in model.equations() and "p2 = h [m]" in model.equations()
+
+
+def test_lpv_frozen_statespace_takes_one_value_per_signal(tmp_path: Path) -> None:
+    """to_statespace: a mapping by name or a sequence in matrix order, each signal in its unit; the poles are
+    those of A0 + p1 A1 + p2 A2; a wrong count or an unknown name is a ValueError naming the signals."""
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+
+    svg = heave_coupled_svg_truth()
+    model = load_model(_multi_file(tmp_path, svg, (("z_K(theta_svg)", "rad"), ("h", "m")), ("z_K(theta_svg)", "rad")))
+    m = svg.model
+    expected = np.sort_complex(np.linalg.eigvals(m.A0 + 0.5 * m.Ap[0] - 0.05 * m.Ap[1]))
+    for p in ({"h": -0.05, "z_K(theta_svg)": 0.5}, [0.5, -0.05], (0.5, -0.05)):
+        np.testing.assert_allclose(np.sort_complex(model.to_statespace(p).poles()), expected, rtol=1e-12)
+    with pytest.raises(ValueError, match=r"2 values of p.*z_K\(theta_svg\) \[rad\], h \[m\]"):
+        model.to_statespace(0.5)
+    with pytest.raises(ValueError, match="one value per scheduling signal"):
+        model.to_statespace({"z_K(theta_svg)": 0.5, "theta": 0.1})
+
+
+def test_lpv_model_scheduled_by_the_angle_itself(tmp_path: Path) -> None:
+    """One signal that is not the input (p = theta_SVG, u = z_K(theta_SVG)): columns p1 and u, Eq. 18 with them."""
+    from svgpipe.physics.indicial import kuessner_filter
+    from svgpipe.physics.lpv import simulate_lpv
+    from svgpipe.synth.svg_truth import angle_scheduled_svg_truth
+
+    svg = angle_scheduled_svg_truth()
+    model = load_model(_multi_file(tmp_path, svg, (("theta_svg", "rad"),), ("z_K(theta_svg)", "rad")))
+    assert not model.needs_motion
+    t = np.arange(0.0, 1.0, 1e-3)
+    theta = np.deg2rad(45.0) * np.clip((t - 0.1) / 0.05, 0.0, 1.0)
+    sim = model.simulate(t, np.rad2deg(theta), degrees=True)
+    p, _ = kuessner_filter(t, theta, model.reference)
+    y, _ = simulate_lpv(svg.model, t, theta, p)
+    np.testing.assert_allclose(sim[["dCL", "dCM"]].to_numpy(), y, rtol=0, atol=1e-14)
+    assert list(sim.columns) == ["t", "theta_svg", "p1", "u", "dCL", "dCM"]
+    np.testing.assert_allclose(model.scheduling(t, theta), theta, rtol=0, atol=0)

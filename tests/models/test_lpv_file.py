@@ -60,3 +60,12 @@ def test_bad_multi_signal_files_name_the_key(edit, key):
     with pytest.raises(InputError) as err:
         lpv_model_from_dict(doc, file="m.json")
     assert err.value.key == key
+
+
+def test_an_unknown_signal_name_is_refused():
+    """A file may only name the scheduling signals the library defines (a reader could not compute another)."""
+    doc = _multi_doc()
+    doc["scheduling"]["signals"][1]["name"] = "alpha"
+    with pytest.raises(InputError, match="unknown scheduling signal 'alpha'") as err:
+        lpv_model_from_dict(doc)
+    assert err.value.key == "scheduling.signals[1].name"

@@ -1,4 +1,5 @@
-"""Stage ``lpv``: the Eq. 18 fit on residuals of the paper-like LPV truth, validated on a held-out case.
+"""Stage ``lpv`` in the paper's fixed form (``scheduling: paper``): the Eq. 18 fit on residuals of the paper-like
+LPV truth, validated on a held-out case. The default (``scheduling: auto``) is tested in ``test_lpv_auto.py``.
 
 Data (built here, small: three SVG schedules, 5 ms steps, 1.2 s): the residual loads of the min-AIC gust
 model are the 2-state paper-like truth (``synth.svg_truth.paper_like_svg_truth``, p = u = z_K(theta_SVG) in
@@ -24,6 +25,7 @@ from scipy.signal import lsim
 from stage_inputs import EQ14, EQ16, SEARS_SPARKS_TERMS, U_INF, B, cases_table, coefficient_rows, nrmse, ramp_wing_loads
 
 from svgpipe.errors import InputError
+from svgpipe.ident.lpv_fit import fit_lpv
 from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
 from svgpipe.models.lpv_file import lpv_model_from_dict, lpv_model_to_dict
 from svgpipe.physics.indicial import kuessner_filter
@@ -48,7 +50,8 @@ TRAIN, HELD_OUT = ("fast_step", "slow_ramp"), "mid_45"
 P0 = np.deg2rad(20.0)  # the truth's dC_L zero crosses into the right half-plane there
 TRUTHS = {"min_aic": paper_like_svg_truth(), "overfit": paper_like_svg_truth(lift_gain=0.2, moment_gain=-0.04)}
 LTI_AT = {"min_aic": 0.0, "overfit": 0.8}  # the given LTI models: the truths frozen at this p (rad)
-PARAMS = {"states": 2, "sweep": [2], "holdout": [HELD_OUT], "decimate": 2, "max_nfev": 40, "n_p_grid": 9}
+PARAMS = {"scheduling": "paper", "states": 2, "holdout": [HELD_OUT], "decimate": 2, "max_nfev": 40,
+          "n_p_grid": 9}
 GLOBALS = {"reference": {"chord": 2 * B, "u_inf": U_INF}, "structure": {"mode": "free"}}
 
 
@@ -220,7 +223,8 @@ def test_frozen_analysis_is_that_of_the_exported_model(run: tuple[dict[str, Any]
 
 
 def test_sweep_table_lists_the_fitted_sizes(run: tuple[dict[str, Any], FakeContext]) -> None:
-    """sweep.parquet: one row per gust model and swept size (here [2]), with the AIC of the exported model."""
+    """sweep.parquet: with an integer state count one row per gust model (the fitted size), with the AIC of the
+    exported model."""
     sweep = run[0]["sweep.parquet"]
     assert sweep[["gust_model", "n_states"]].values.tolist() == [["min_aic", 2], ["overfit", 2]]
     for name in GUST:
@@ -229,18 +233,44 @@ def test_sweep_table_lists_the_fitted_sizes(run: tuple[dict[str, Any], FakeConte
         assert row["delta_aic"] == 0.0
 
 
-def test_states_auto_takes_the_minimum_aic_size_of_the_sweep(data: dict[str, Any]) -> None:
-    """``states: auto`` exports, per gust model, the size with the lowest sweep AIC (Eq. 11's form), whatever
-    that is; the sweep covers both gust models (the overfit one is not in ``sweep_models`` but has no fixed
-    size). Cheap settings: only the choice is checked, not the fit quality."""
-    out, _ = _run(data, states="auto", sweep=[1, 2], holdout=[HELD_OUT], decimate=6, max_nfev=10, n_p_grid=3)
+def test_paper_form_is_fit_lpv_on_the_decimated_cases(run: tuple[dict[str, Any], FakeContext]) -> None:
+    """``scheduling: paper, states: 2`` is today's fit: the exported matrices are ``fit_lpv`` with 2 states on the
+    training cases (t from 0, every ``decimate``-th sample, p = u = z_K(theta_SVG) computed here from the angle)
+    with the stage's budget, to round-off; the file names no scheduling signals (the paper's layout)."""
+    out = run[0]
+    for name in GUST:
+        data = []
+        for cid in TRAIN:
+            theta, p, y = _case(cid, name)
+            k = PARAMS["decimate"]
+            data.append((TAU[::k], p[::k], p[::k], y[::k]))
+        expected = fit_lpv(data, 2, max_nfev=PARAMS["max_nfev"]).model
+        doc = out[f"models:svg_lpv_{name}.json"]
+        got = lpv_model_from_dict(doc)
+        for key in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1"):
+            np.testing.assert_allclose(getattr(got.model, key), getattr(expected, key), rtol=1e-9, atol=1e-12)
+        assert "signals" not in doc["scheduling"] and doc["scheduling"]["definition"] == "kuessner(theta_svg)"
+        assert doc["metrics"]["scheduling"]["mode"] == "paper" and "output_offset" not in doc["metrics"]
+    assert out["selection.parquet"].empty  # no search in the paper's fixed form
+
+
+def test_paper_form_with_states_auto_chooses_by_the_criterion(data: dict[str, Any]) -> None:
+    """``scheduling: paper, states: auto``: p = u = z_K(theta_SVG) with every block, the state count from the
+    sweep by ``criterion``; sweep.parquet has the best row of each state count searched, and the exported size is
+    the one with the lowest criterion there (whatever that is: cheap settings, the choice is checked)."""
+    out, _ = _run(data, scheduling="paper", states="auto", sweep=[1, 2], criterion="aic-eff", holdout=[HELD_OUT],
+                  decimate=6, max_nfev=40, n_p_grid=3)
     sweep = out["sweep.parquet"]
     for name in GUST:
-        rows = sweep[sweep["gust_model"] == name]
-        assert sorted(rows["n_states"]) == [1, 2]
-        best = int(rows.loc[rows["aic"].idxmin(), "n_states"])
-        assert out["lpv.json"][name]["n_states"] == best
-        assert lpv_model_from_dict(out[f"models:svg_lpv_{name}.json"]).n_states == best
+        doc = out[f"models:svg_lpv_{name}.json"]
+        assert doc["metrics"]["scheduling"]["signals"] == ["z_K(theta_svg)"]
+        assert doc["metrics"]["scheduling"]["blocks"] == {"z_K(theta_svg)": "ABCD"}
+    rows = sweep[sweep["gust_model"] == "min_aic"]
+    assert sorted(rows["n_states"]) == [1, 2] and set(rows["support"]) == {"z_K(theta_svg):ABCD"}
+    best = int(rows.loc[rows["aic-eff"].idxmin(), "n_states"])
+    assert out["lpv.json"]["min_aic"]["n_states"] == best == out["lpv.json"]["overfit"]["n_states"]
+    sel = out["selection.parquet"]
+    assert set(sel["threshold"].round(12)) == {round(v, 12) for v in np.logspace(-3.5, -1, 6)}
 
 
 def test_holdout_errors(data: dict[str, Any]) -> None:
@@ -273,7 +303,7 @@ def test_prescribed_structure_mode_validates_with_the_measured_motion(data: dict
     ``rom_lti_era`` error is that of (Eq. 14's loads for the motion + the given LTI model's output) against
     the measured totals (written out here: closed-form wing loads + scipy lsim)."""
     inputs = _prescribed_inputs(data)
-    out, _ = _run(inputs, {**GLOBALS, "structure": {"mode": "prescribed"}}, states=2, sweep=[2],
+    out, _ = _run(inputs, {**GLOBALS, "structure": {"mode": "prescribed"}}, scheduling="paper", states=2,
                   holdout=[HELD_OUT], decimate=8, max_nfev=10, n_p_grid=3)
     wing = ramp_wing_loads(EQ14, TAU, r_theta=0.2, r_h=1.5, r_g=0.0)
     der = inputs["derivatives"]

@@ -164,3 +164,36 @@ def test_no_svg_case_is_an_input_error() -> None:
     inputs["cases"] = inputs["cases"].assign(kind="gust")
     with pytest.raises(InputError, match="no 'svg' case"):
         _run(inputs)
+
+
+def test_the_table_carries_the_scheduling_library_signals() -> None:
+    """What the LPV scheduling library is built from, on the residual samples: theta_svg, theta_svg_dot, h and
+    theta as measured (the derivatives table's own columns), for every gust model."""
+    inputs = _closed_form_inputs()
+    der = inputs["derivatives"]
+    der["theta_svg_dot"] = np.sin(np.arange(len(der)))  # any distinct values: they must be carried, not recomputed
+    res = _run(inputs)
+    for cid in ("svg_a", "svg_b"):
+        measured = der[der["case_id"] == cid].sort_values("t")
+        for model in ("min_aic", "overfit"):
+            rows = _rows(res, cid, model)
+            for col in ("theta_svg", "theta_svg_dot", "h", "theta"):
+                np.testing.assert_array_equal(rows[col].to_numpy(), measured[col].to_numpy())
+        assert np.ptp(measured["h"]) > 0 and np.ptp(measured["theta"]) > 0
+
+
+def test_p_uses_each_gust_models_kuessner_function() -> None:
+    """p = z_K(theta_SVG) with the Kuessner function of THAT gust model (the LPV model file says so): a model
+    file with another (typed-in, two-term) Kuessner function gives p of its closed form, the other the
+    Sears-Sparks one."""
+    from svgpipe.physics.indicial import IndicialFunction
+
+    inputs = _closed_form_inputs()
+    other = ((0.6, 0.2), (0.4, 2.0))  # psi(s) = 1 - 0.6 exp(-0.2 s) - 0.4 exp(-2 s)
+    gm = GustModelFile(GustModel(TERMS, coefficient_rows(EQ16, TERMS)),
+                       kuessner=IndicialFunction("kuessner", (0.6, 0.4), (0.2, 2.0)))
+    inputs["overfit"] = gust_model_to_dict(gm)
+    res = _run(inputs)
+    for model, terms in (("min_aic", SEARS_SPARKS_TERMS), ("overfit", other)):
+        rows = _rows(res, "svg_a", model)
+        np.testing.assert_allclose(rows["p"], R_SVG * indicial_integral(terms, TAU), rtol=0, atol=1e-12)

@@ -13,9 +13,16 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
   ``--repeat`` runs for 2 states, one run for 3; the wall-time ratio (and in the note the CPU-time ratio, which
   the load of a shared machine disturbs less), both fits' evaluations, and the largest difference of their
   held-out predictions (the same optimum within fit tolerance);
-- with ``--selection``: ``select_lpv_records`` over all candidate signals and 1..3 states (the new search).
+- with ``--selection``: ``select_lpv_records`` over all candidate signals and 1..3 states (the new search);
+- the whole ``lpv`` stage on the demo's artifacts (``svgpipe run configs/demo.yaml --until lti`` into a temporary
+  folder): today's stage (the code of ``STAGE_BASELINE_COMMIT``, extracted by ``git archive`` and imported in a
+  subprocess with its own svgpipe) with the demo's lpv section of that commit (states 2, sweep 1..4) against ours
+  with ``scheduling: paper, states: 2`` (the same model), each in a fresh subprocess, interleaved, median of
+  ``--repeat``; wall and CPU time of the stage call only (no imports), its parts, the largest difference of the
+  exported matrices and validation errors; and ours with the defaults (``scheduling: auto, states: auto``).
 
-    .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--selection]
+    .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--selection] [--no-stage]
+    .venv/bin/python -m bench.bench_lpv --stage-only      # just the stage comparison
 """
 
 from __future__ import annotations
@@ -45,6 +52,10 @@ from svgpipe.synth.svg_truth import paper_like_svg_truth
 
 BASELINE_COMMIT = "acd1851"
 """The last commit before the exact Jacobians and the stacked simulation (issue 14 / 17)."""
+STAGE_BASELINE_COMMIT = "c501223"
+"""The last commit before the stage was wired to the selection (its lpv stage and ident code: "today")."""
+STAGE_BASELINE_PARAMS = {"states": 2, "sweep": [1, 2, 3, 4], "holdout": ["svg_step45"]}
+"""configs/demo.yaml's lpv section at ``STAGE_BASELINE_COMMIT``."""
 HELD_OUT = "svg_step45"
 DECIMATE = 4
 ROOT = Path(__file__).resolve().parent.parent
@@ -202,18 +213,132 @@ def _selection(cases: dict, load: str) -> None:
                 f"states; {load}")
 
 
+def _stage_worker(run: Path, params: str) -> None:
+    """In a subprocess: the ``lpv`` stage (whichever svgpipe is on the path) on the run's artifacts, timed
+    without imports; prints one JSON line (times, parts, models, validation)."""
+    import json
+
+    import pandas as pd
+    import yaml
+
+    import svgpipe.stages.lpv as mod
+    from svgpipe.pipeline.testing import FakeContext
+
+    parts: dict[str, float] = {}
+
+    def timed(func, name):
+        def call(*a, **k):
+            t0 = time.perf_counter()
+            try:
+                return func(*a, **k)
+            finally:
+                parts[name] = parts.get(name, 0.0) + time.perf_counter() - t0
+        return call
+
+    for name in ("sweep_states", "fit_lpv", "_validate", "frozen_poles_zeros"):  # today's stage's parts
+        if hasattr(mod, name):
+            setattr(mod, name, timed(getattr(mod, name), name))
+    a = run / "artifacts"
+    inputs = {"residuals": pd.read_parquet(a / "residuals" / "residuals.parquet"),
+              "derivatives": pd.read_parquet(a / "differentiate" / "derivatives.parquet"),
+              "lti": json.loads((a / "lti" / "lti.json").read_text()),
+              **{k: json.loads((run / "models" / f"gust_{k}.json").read_text()) for k in ("min_aic", "overfit")}}
+    cfg = yaml.safe_load((ROOT / "configs" / "demo.yaml").read_text())
+    ctx = FakeContext({"reference": cfg["reference"], "structure": cfg["structure"]})
+    t0, c0 = time.perf_counter(), time.process_time()
+    out = mod.lpv(inputs, mod.LpvParams(**json.loads(params)), ctx)
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    models = {k: {m: out[f"models:svg_lpv_{k}.json"][m] for m in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1")
+                  if m in out[f"models:svg_lpv_{k}.json"]} for k in ("min_aic", "overfit")}
+    summary = out["lpv.json"]
+    print(json.dumps({"wall": wall, "cpu": cpu, "parts": ctx.notes.get("timings_s") or parts, "models": models,
+                      "validation": {k: v["validation"] for k, v in summary.items()},
+                      "scheduling": {k: [v.get("scheduling", {}).get("signals"), v["n_states"]]
+                                     for k, v in summary.items()}}))
+
+
+def _stage_runs(tree: Path | None, run: Path, params: dict) -> dict:
+    """``_stage_worker`` in a fresh python whose svgpipe is the one in ``tree`` (default: ours) -- first on the
+    path, before this checkout (which provides ``bench``) and the installed package."""
+    import json
+
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+    env.pop("PYTHONPATH", None)
+    code = (f"import sys; sys.path[:0] = [{str(tree or ROOT)!r}, {str(ROOT)!r}]; import svgpipe; "
+            f"assert svgpipe.__file__.startswith({str(tree or ROOT)!r}), svgpipe.__file__; "
+            "from bench.bench_lpv import _stage_worker; from pathlib import Path; "
+            f"_stage_worker(Path({str(run)!r}), {json.dumps(params)!r})")
+    out = subprocess.run([sys.executable, "-c", code], cwd=run, env=env, capture_output=True, text=True, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def _stage(repeat: int) -> None:
+    """Today's lpv stage against ours on the demo's artifacts (module docstring)."""
+    import yaml
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_lpv_stage_"))
+    raw = yaml.safe_load((ROOT / "configs" / "demo.yaml").read_text())
+    raw.update(pipeline=str(ROOT / "svgpipe" / "pipelines" / "gust-svg.yaml"),
+               data=str((ROOT / "configs" / raw["data"]).resolve()), output=str(tmp / "run"))
+    (tmp / "demo.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
+    cli = str(Path(sys.executable).parent / "svgpipe")
+    subprocess.run([cli, "run", str(tmp / "demo.yaml"), "--until", "lti", "-q"], check=True)
+    tree = tmp / "baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", STAGE_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    paper = {"scheduling": "paper", "states": 2, "holdout": ["svg_step45"]}
+    base, ours = [], []
+    for _ in range(repeat):  # interleaved, so that both see the same machine load
+        base.append(_stage_runs(tree, tmp / "run", STAGE_BASELINE_PARAMS))
+        ours.append(_stage_runs(None, tmp / "run", paper))
+    auto = _stage_runs(None, tmp / "run", {"holdout": ["svg_step45"]})
+    load = "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
+    med = {k: float(np.median([r[k] for r in rs])) for k, rs in (("wall", base), ("cpu", base))}
+    mine = {k: float(np.median([r[k] for r in ours])) for k in ("wall", "cpu")}
+    diff = max(float(np.max(np.abs(np.array(v) - np.array(base[0]["models"][g][m])) /
+                               max(np.max(np.abs(np.array(base[0]["models"][g][m]))), 1e-300)))
+               for g in ours[0]["models"] for m, v in ours[0]["models"][g].items())
+    vdiff = max(abs(v - base[0]["validation"][g][c][k]) for g in ours[0]["validation"]
+                for c, e in ours[0]["validation"][g].items() for k, v in e.items() if k.startswith("rom_"))
+
+    def parts(r: dict) -> str:
+        return ", ".join(f"{k} {v:.2f} s" for k, v in sorted(r["parts"].items()))
+
+    record("lpv_stage_demo_paper_form", mine["wall"], "s", baseline=med["wall"],
+           baseline_name=f"lpv stage at {STAGE_BASELINE_COMMIT} (demo: states 2, sweep 1..4)",
+           note=f"scheduling: paper, states: 2 on the demo's artifacts, median of {repeat} interleaved subprocess "
+                f"runs, stage call only; CPU {mine['cpu']:.2f} s vs {med['cpu']:.2f} s (ratio "
+                f"{med['cpu'] / mine['cpu']:.1f}x); ours: {parts(ours[0])}; today's: {parts(base[0])}; exported "
+                f"matrices differ by {diff:.1e} relative, validation NRMSE by {vdiff:.1e}; {load}")
+    record("lpv_stage_demo_auto", auto["wall"], "s", baseline=med["wall"],
+           baseline_name=f"lpv stage at {STAGE_BASELINE_COMMIT} (demo: states 2, sweep 1..4)",
+           note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff); selected "
+                f"{auto['scheduling']['min_aic']}; CPU {auto['cpu']:.2f} s; {parts(auto)}; {load}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--selection", action="store_true")
+    ap.add_argument("--no-stage", action="store_true")
+    ap.add_argument("--stage-only", action="store_true")
+    ap.add_argument("--stage-worker", nargs=2, metavar=("RUN", "PARAMS"))
     args, _ = ap.parse_known_args()
-    cases = demo_cases(args.dt)
-    load = "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
-    _kernels(cases, load)
-    _fits(cases, args.repeat, load)
-    if args.selection:
-        _selection(cases, load)
+    if args.stage_worker:
+        _stage_worker(Path(args.stage_worker[0]), args.stage_worker[1])
+        return
+    if not args.stage_only:
+        cases = demo_cases(args.dt)
+        load = "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
+        _kernels(cases, load)
+        _fits(cases, args.repeat, load)
+        if args.selection:
+            _selection(cases, load)
+    if not args.no_stage:
+        _stage(args.repeat)
 
 
 if __name__ == "__main__":

@@ -18,11 +18,12 @@ refits a structure found on one gust model's residuals to another's.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
+from svgpipe.ident.lpv_criteria import case_errors
 from svgpipe.ident.lpv_fit import LpvFit, fit_lpv, frozen_pz_per_signal, sweep_table, to_modal
 from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, available_signals, library_cases
 from svgpipe.ident.lpv_problem import LpvSupport
@@ -55,7 +56,7 @@ class LpvSettings:
         kw = {"states": states, "criterion": self.criterion}
         if self.scheduling == "paper":
             kw.update(fixed_blocks=True, max_signals=1)
-        return SelectionOptions(**{**self.selection.__dict__, **kw})
+        return replace(self.selection, **kw)
 
 
 @dataclass(frozen=True)
@@ -104,8 +105,6 @@ def _ranges(cases: Sequence[tuple]) -> tuple[tuple[float, float], ...]:
 
 
 def _nrmse(model: AnyLpvModel, cases: Sequence[tuple], offset: np.ndarray | None = None) -> np.ndarray:
-    from svgpipe.ident.lpv_criteria import case_errors
-
     return np.sqrt(case_errors(model, cases, offset))
 
 

@@ -8,11 +8,19 @@ rest, on the case's own samples.
 Criteria, with d the number of free parameters (``LpvSupport.n_params``: the scheduled blocks and the hidden
 states counted, as the paper's future work proposes) and N_eff the effective sample count:
 
-- ``"cv"`` (default): N_eff ln(E_cv) + 2 d with E_cv the leave-one-schedule-out error (each case simulated by
-  the model fitted to the others);
-- ``"aic-eff"``: N_eff ln(E) + 2 d with the in-sample error;
+- ``"bic-eff"`` (the selection's default): N_eff ln(E) + d ln(N_eff), BIC with the effective sample count and the
+  in-sample error (as ``sindy-grid``'s default for the gust model);
+- ``"aic-eff"``: N_eff ln(E) + 2 d;
+- ``"cv"``: N_eff ln(E_cv) + 2 d with E_cv the leave-one-schedule-out error (each case simulated by the model
+  fitted to the others);
 - ``"eq11"``: 2 ln(E) + 2 d, the form of the paper's Eq. 11 (no sample count: its 2 d dominates, so it prefers
   too few states, issue 14); ``"eq11-cv"``: 2 ln(E_cv) + 2 d.
+
+Error floor (the effective-sample criteria only): E + f with f the relative squared error below which a better fit
+is no evidence (``SelectionOptions.error_floor``, default 1e-6, i.e. 0.1 % NRMSE). Without it, data with no noise
+reward any systematic improvement: on noise-free synthetic SVG data the residuals keep the error of the gust model
+driven by the differentiated motion at fast SVG steps (NRMSE ~2e-4), and |theta_SVG'| as a second scheduling signal
+absorbs a third of it; with noise 5e-4 (E ~ 1e-4) the floor changes the criteria by 1 %.
 
 N_eff = sum over cases and outputs of n_t / tau, tau = 1 + 2 sum_k rho_k the integrated autocorrelation time of
 the residual (Sokal's automatic window), so that correlated residuals count as fewer independent samples; white
@@ -29,23 +37,36 @@ from svgpipe.ident.lpv_core import SupportFit
 from svgpipe.ident.lpv_sensitivity import ScheduledCase, state_sensitivities
 from svgpipe.physics.lpv import AnyLpvModel, simulate_lpv
 
-CRITERIA: tuple[str, ...] = ("cv", "aic-eff", "eq11", "eq11-cv")
+CRITERIA: tuple[str, ...] = ("bic-eff", "aic-eff", "cv", "eq11", "eq11-cv")
+CROSS_VALIDATED: tuple[str, ...] = ("cv", "eq11-cv")
+"""The criteria that need the leave-one-schedule-out refits."""
 
 
-def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase]) -> np.ndarray:
-    """(n_cases, n_y) relative errors e_ko of the model simulated from rest on each case (inf if not finite)."""
+def in_sample_companion(name: str) -> str:
+    """The in-sample criterion that ranks like ``name`` without cross-validation (cv -> aic-eff, eq11-cv -> eq11;
+    the others are in-sample)."""
+    return {"cv": "aic-eff", "eq11-cv": "eq11"}.get(name, name)
+
+
+def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
+                ) -> np.ndarray:
+    """(n_cases, n_y) relative errors e_ko of the model simulated from rest on each case (inf if not finite),
+    plus the constant output ``offset`` (n_y,) of its fit when it has one."""
     out = []
     for t, P, u, y in cases:
         yh, _ = simulate_lpv(model, t, P, u)
+        yh = yh if offset is None else yh + offset
         y2 = np.asarray(y, dtype=float).reshape(len(t), -1)
         e = np.sum((yh - y2) ** 2, axis=0) / np.maximum(np.sum(y2**2, axis=0), 1e-300)
         out.append(np.where(np.isfinite(e), e, np.inf))
     return np.array(out)
 
 
-def residual_series(model: AnyLpvModel, cases: Sequence[ScheduledCase]) -> list[np.ndarray]:
-    """y - yhat per case, (n_t, n_y)."""
-    return [np.asarray(y, float).reshape(len(t), -1) - simulate_lpv(model, t, P, u)[0] for t, P, u, y in cases]
+def residual_series(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
+                    ) -> list[np.ndarray]:
+    """y - yhat per case, (n_t, n_y) (yhat with the fit's constant output ``offset`` when given)."""
+    c = 0.0 if offset is None else offset
+    return [np.asarray(y, float).reshape(len(t), -1) - simulate_lpv(model, t, P, u)[0] - c for t, P, u, y in cases]
 
 
 def integrated_autocorrelation_time(e: np.ndarray, window: float = 5.0) -> float:
@@ -74,22 +95,27 @@ def effective_sample_count(residuals: Sequence[np.ndarray]) -> float:
     return total
 
 
-def criterion(name: str, error: float, cv_error: float, d: int, n_eff: float) -> float:
-    """The criterion ``name`` (``CRITERIA``) from the mean in-sample and cross-validated errors."""
+def criterion(name: str, error: float, cv_error: float, d: int, n_eff: float, floor: float = 0.0) -> float:
+    """The criterion ``name`` (``CRITERIA``) from the mean in-sample and cross-validated errors; ``floor`` is added
+    to the error of the effective-sample criteria (bic-eff, aic-eff, cv; not Eq. 11's forms), so that fitting
+    below it is no evidence (module docstring)."""
     if name not in CRITERIA:
         raise ValueError(f"unknown criterion {name!r}; expected one of {', '.join(CRITERIA)}")
-    e = cv_error if name in ("cv", "eq11-cv") else error
+    e = cv_error if name in CROSS_VALIDATED else error
     if not np.isfinite(e):
         return float("inf")
-    weight = n_eff if name in ("cv", "aic-eff") else 2.0
+    effective = name in ("cv", "aic-eff", "bic-eff")
+    weight = n_eff if effective else 2.0
+    penalty = np.log(max(n_eff, 1.0)) if name == "bic-eff" else 2.0
     with np.errstate(divide="ignore"):
-        return float(weight * np.log(e) + 2.0 * d)
+        return float(weight * np.log(e + (floor if effective else 0.0)) + penalty * d)
 
 
-def group_importance(fit: SupportFit) -> dict[tuple[int, str], float]:
+def group_importance(fit: SupportFit, floor: float = 0.0) -> dict[tuple[int, str], float]:
     """For every free (signal, block) group of a fit: the relative cost increase per parameter if the group
     were set to zero and every other parameter (state and output) re-optimised, to first order (the Wald
-    statistic of the group, theta_G^T [(J^T J)^-1]_GG^-1 theta_G, divided by the cost and the group's size).
+    statistic of the group, theta_G^T [(J^T J)^-1]_GG^-1 theta_G, divided by the cost plus the error ``floor``
+    and by the group's size).
 
     J is the Jacobian of the weighted residuals with respect to all parameters, the output matrices included
     (without variable projection): the state columns are the output map applied to the exact state
@@ -118,7 +144,7 @@ def group_importance(fit: SupportFit) -> dict[tuple[int, str], float]:
     for group, cols in _group_columns(fit, q).items():
         block = cov[np.ix_(cols, cols)]
         wald = float(phi[cols] @ np.linalg.pinv(block, rcond=1e-12, hermitian=True) @ phi[cols])
-        out[group] = wald / (cost * len(cols))
+        out[group] = wald / ((cost + floor) * len(cols))
     return out
 
 

@@ -17,6 +17,7 @@ from svgpipe.report import html as H
 from svgpipe.report import plots
 from svgpipe.report.control_plots import control_section
 from svgpipe.report.files import REPORT_FILES
+from svgpipe.report.lpv_selection_plots import lpv_selection_figures, lpv_selection_section
 from svgpipe.report.sections import (
     _gust_histories,
     _gust_models,
@@ -50,7 +51,7 @@ def _figures(data: Mapping[str, Any], dpi: int) -> dict[str, bytes]:
         out["fig11_lpv_overfit.png"] = png_bytes(plots.fig_lpv(data.get("lpv_predictions"), "overfit"), dpi)
         out["fig_frozen_pole_zero.png"] = png_bytes(plots.fig_pole_zero(data.get("lpv_frozen")), dpi)
         out["fig_indicial.png"] = png_bytes(_indicial(data.get("min_aic")), dpi)
-    return out
+    return {**out, **lpv_selection_figures(data, dpi)}
 
 
 def _indicial(model: Mapping[str, Any] | None) -> Any:
@@ -84,6 +85,7 @@ def build_report(data: Mapping[str, Any], manifest: Mapping[str, Any] | None = N
     _indicial_and_differentiation(page, data)
     _gust_histories(page, data)
     _svg(page, data)
+    lpv_selection_section(page, data)
     control_section(page, data)
     _run_log(page, manifest)
     files["index.html"] = page.render().encode("utf-8")

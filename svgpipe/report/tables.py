@@ -15,9 +15,8 @@ import numpy as np
 import pandas as pd
 
 from svgpipe.ident.aic import nrmse
-from svgpipe.models.equations import EquationSet, format_number, gust_model_equations, lpv_equations
+from svgpipe.models.equations import EquationSet, format_number, gust_model_equations, lpv_file_equations
 from svgpipe.models.names import GUST_MODELS
-from svgpipe.physics.lpv import MATRIX_KEYS, lpv_from_dict
 from svgpipe.report.plots import LPV_SOURCES
 
 
@@ -102,4 +101,4 @@ def gust_equation_set(model: Mapping[str, Any], name: str) -> EquationSet:
 
 
 def lpv_equation_set(model: Mapping[str, Any], name: str) -> EquationSet:
-    return lpv_equations(lpv_from_dict({k: model[k] for k in MATRIX_KEYS}), name=name)
+    return lpv_file_equations(dict(model), name=name)  # every scheduling signal, named

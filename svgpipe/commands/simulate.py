@@ -17,7 +17,7 @@ from svgpipe.io.files import atomic_write
 from svgpipe.models.gust_file import GustModelFile, load_gust_model
 from svgpipe.models.loaded import LoadedLpvModel, load_model
 from svgpipe.models.simulate import DEFAULT_DT, default_dt, simulate_forcing, time_grid
-from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.gust import OneMinusCosGust, gust_H_from_k
 from svgpipe.physics.lpv import simulate_lpv
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.svg_coupling import FixedPointError, svg_fixed_point
@@ -116,8 +116,10 @@ def run_simulate(
         knots = _svg_schedule(svg)
         ends.append(max(k[0] for k in knots))
     t = time_grid(duration if duration is not None else max(ends), dt if dt is not None else min(steps))
-    if gust_k is not None:
-        u_g, u_g_dot = gust_1cos(t, amplitude=sign * amplitude, H=H, t0=gust_t0, ref=ref)
+    gust = None
+    if gust_k is not None:  # integrated as the continuous signal it is (physics.rom_gust)
+        gust = OneMinusCosGust(sign * amplitude, H, gust_t0, ref.u_inf)
+        u_g, u_g_dot = gust.velocity(t)
     else:
         u_g = u_g_dot = np.zeros_like(t)
     theta_svg = None
@@ -126,9 +128,9 @@ def run_simulate(
         motion_on_t = {k: np.interp(t, measured["t"] - measured["t"][0], v) for k, v in measured.items() if k != "t"}
     if lpv is not None:
         theta_svg = svg_angle(t, knots)
-        df = _with_lpv(gm, lpv, t, u_g, u_g_dot, theta_svg, motion_on_t)
+        df = _with_lpv(gm, lpv, t, (u_g, u_g_dot, gust), theta_svg, motion_on_t)
     else:
-        df = simulate_forcing(gm, t, u_g, u_g_dot, None, motion_on_t)
+        df = simulate_forcing(gm, t, u_g, u_g_dot, None, motion_on_t, gust=gust)
     if theta_svg is not None:
         df["theta_svg"] = theta_svg
     if out is not None:
@@ -136,9 +138,12 @@ def run_simulate(
     return df
 
 
-def _with_lpv(gm: GustModelFile, lpv: str | Path, t: np.ndarray, u_g: np.ndarray, u_g_dot: np.ndarray,
-              theta_svg: np.ndarray, motion: dict[str, np.ndarray] | None) -> pd.DataFrame:
+def _with_lpv(gm: GustModelFile, lpv: str | Path, t: np.ndarray,
+              gust: tuple[np.ndarray, np.ndarray, OneMinusCosGust | None], theta_svg: np.ndarray,
+              motion: dict[str, np.ndarray] | None) -> pd.DataFrame:
     """The gust model's ROM with the LPV model's SVG loads on the SVG angle ``theta_svg`` (rad) on t (s).
+
+    gust: (u_g, u_g_dot) sampled on t and the analytic gust (None without one), as :func:`simulate_forcing`.
 
     A model scheduled by the angle alone (the paper's p = u = z_K(theta_SVG)) gives its loads once; one scheduled
     by the wing's heave or pitch takes the measured motion in mode prescribed, zero motion in mode clamped, and
@@ -151,6 +156,7 @@ def _with_lpv(gm: GustModelFile, lpv: str | Path, t: np.ndarray, u_g: np.ndarray
         raise InputError(f"the LPV model must have 2 outputs (dCL, dCM), has {loaded.model.n_y}", file=lpv)
     rate = np.gradient(theta_svg, t)
     zeros = np.zeros_like(t)
+    u_g, u_g_dot, exact = gust
 
     def loads(h: np.ndarray, theta: np.ndarray) -> np.ndarray:
         y, _ = simulate_lpv(loaded.model, t, *loaded.schedule(t, theta_svg, theta_svg_dot=rate, h=h, theta=theta))
@@ -158,15 +164,15 @@ def _with_lpv(gm: GustModelFile, lpv: str | Path, t: np.ndarray, u_g: np.ndarray
 
     if not loaded.needs_motion or gm.mode != "free":
         wing = (motion["h"], motion["theta"]) if motion is not None else (zeros, zeros)
-        return simulate_forcing(gm, t, u_g, u_g_dot, loads(*wing), motion)
+        return simulate_forcing(gm, t, u_g, u_g_dot, loads(*wing), motion, gust=exact)
     frames: list[pd.DataFrame] = []
 
     def fly(forcings: list[CaseForcing]) -> SimpleNamespace:
-        frames.append(simulate_forcing(gm, t, u_g, u_g_dot, forcings[0].extra_loads, motion))
+        frames.append(simulate_forcing(gm, t, u_g, u_g_dot, forcings[0].extra_loads, motion, gust=exact))
         f = frames[-1]
         return SimpleNamespace(h=f["h"].to_numpy()[None, None], theta=f["theta"].to_numpy()[None, None])
 
-    start = CaseForcing(t, u_g, u_g_dot, extra_loads=loads(zeros, zeros))
+    start = CaseForcing(t, u_g, u_g_dot, extra_loads=loads(zeros, zeros), gust=exact)
     try:
         svg_fixed_point(fly, [start], lambda _, h, theta: loads(h, theta))
     except FixedPointError as exc:

@@ -16,10 +16,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.control.discretize import foh
 from svgpipe.control.plant import rom_inputs
 from svgpipe.control.svg import SvgStepper
 from svgpipe.models.gust_file import GustModelFile
+from svgpipe.physics.discretize import foh
 from svgpipe.physics.rom_equations import linearized_rom
 
 

@@ -16,9 +16,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.control.discretize import foh
 from svgpipe.control.svg import SvgStepper, SvgSubsystem
 from svgpipe.models.gust_file import GustModelFile
+from svgpipe.physics.discretize import foh
 from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, linear_part, prepare
 
 MEASURED: tuple[str, ...] = ("h", "theta", "h_dot", "theta_dot", "dCL", "dCM")

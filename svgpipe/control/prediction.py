@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.control.discretize import foh
 from svgpipe.control.svg import FrozenSteps, SvgSubsystem
 from svgpipe.models.gust_file import GustModelFile
+from svgpipe.physics.discretize import foh
 from svgpipe.physics.rom_equations import linearized_rom
 
 N_Z = 4

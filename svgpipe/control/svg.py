@@ -68,7 +68,7 @@ class FrozenSteps:
     """Step maps of the LPV state equation with A, B frozen at a step's midpoint p (rad), tabulated.
 
     For ``x' = A(p) x + v`` with v linear over a step h (s): ``x1 = Phi x0 + Gam0 v0 + Gam1 v1`` (FOH,
-    :mod:`svgpipe.control.discretize`). The maps are smooth in p, so they are computed once on ``n`` points of
+    :mod:`svgpipe.physics.discretize`). The maps are smooth in p, so they are computed once on ``n`` points of
     [p_min, p_max] and interpolated linearly (error ~ (A1 h dp)^2 / 8, about 1e-8 here); p outside is clipped.
     This is the MPC's own (second-order) scheme; the plant uses the fourth-order Magnus steps of
     :func:`~svgpipe.physics.lpv.lpv_step_maps`.

@@ -35,7 +35,7 @@ from svgpipe.ident.lpv_fit import (
     matrix_with_poles,
     single_threaded_blas,
 )
-from svgpipe.ident.lti import lti_state_responses
+from svgpipe.ident.lti_responses import lti_state_responses
 from svgpipe.ident.series import as_columns, uniform_dt
 from svgpipe.physics.lpv import LpvModel, simulate_lpv
 

@@ -54,7 +54,7 @@ def rom_inputs(plant: Plant, cases: Sequence[CaseForcing]) -> tuple[NDArray, flo
         dts.append((case.t[-1] - case.t[0]) / (len(case.t) - 1))
     dt = float(dts[0])
     if any(abs(d - dt) > 1e-9 * dt for d in dts):
-        raise ValueError(f"all cases must share the same dt, got {sorted(set(dts))}")
+        raise ValueError(f"all cases must share the same dt, got [{', '.join(f'{d:g}' for d in sorted(set(dts)))}]")
     n_samples = np.array([len(c.t) for c in cases], dtype=np.int64)
     U = np.zeros((len(cases), int(n_samples.max()), N_INPUTS))
     u_inf, b = plant.ref.u_inf, plant.ref.b

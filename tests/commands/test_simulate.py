@@ -33,9 +33,12 @@ def test_clamped_model_equals_kuessner_closed_form():
     model = dataclasses.replace(paper_eq14_model(), mode="clamped")
     df = simulate_gust(model, k=1.0, sign=-1, gust_t0=0.1, duration=0.6, dt=1e-3)
     ref = model.reference
-    ug, _ = gust_1cos(df.t.to_numpy(), amplitude=-7.62, H=gust_H_from_k(1.0, ref), t0=0.1, ref=ref)
-    zK, _ = kuessner_filter(df.t.to_numpy(), ug / ref.u_inf, ref)
-    np.testing.assert_allclose(df.dCL, 6.21 * zK, atol=1e-12)
+    # the simulation integrates the continuous gust exactly; the closed form's Kuessner filter takes its input
+    # linear between samples, so it is evaluated on a 50x finer grid (FOH error ~ (dt/50)^2) and sampled
+    fine = np.arange(0, 50 * (len(df) - 1) + 1) * (1e-3 / 50)
+    ug, _ = gust_1cos(fine, amplitude=-7.62, H=gust_H_from_k(1.0, ref), t0=0.1, ref=ref)
+    zK, _ = kuessner_filter(fine, ug / ref.u_inf, ref)
+    np.testing.assert_allclose(df.dCL, 6.21 * zK[::50], rtol=0, atol=1e-7 * np.max(np.abs(df.dCL)))
     assert df.dCL.min() < -0.2 and np.all(df.h == 0)
 
 

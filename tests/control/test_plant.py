@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from svgpipe.control.discretize import foh, foh_batched
 from svgpipe.control.plant import CoupledPlant
 from svgpipe.control.svg import FrozenSteps, SvgStepper, SvgSubsystem
+from svgpipe.physics.discretize import foh, foh_batched
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing

@@ -146,7 +146,7 @@ def test_diagnosis_tries_another_realisation_when_one_has_no_continuous_equivale
 def test_batched_state_responses_equal_the_lpv_simulation(n):
     """lti_state_responses (exact FOH through scipy.signal.lfilter, all columns at once) against simulate_lpv
     column by column; inputs that do not start at 0 (the free response of xi_0 = -G1 v_0) included."""
-    from svgpipe.ident.lti import lti_state_responses
+    from svgpipe.ident.lti_responses import lti_state_responses
     from svgpipe.physics.lpv import LpvModel, simulate_lpv
 
     rng = np.random.default_rng(n)

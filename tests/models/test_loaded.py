@@ -7,6 +7,7 @@ form, the paper's Table 3 eigenvalues, and closed-form LPV steady states.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -19,7 +20,7 @@ from svgpipe.errors import InputError
 from svgpipe.models.gust_file import GustModelFile, dumps_gust_model
 from svgpipe.models.loaded import LoadedGustModel, LoadedLpvModel, load_model
 from svgpipe.models.statespace import linear_rom_statespace
-from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.gust import OneMinusCosGust, gust_1cos, gust_H_from_k
 from svgpipe.physics.lpv import LpvModel, lpv_to_dict
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
@@ -51,10 +52,14 @@ def test_simulate_matches_the_pipelines_own_simulation(tmp_path: Path) -> None:
     t = 3.0 + np.arange(len(sim)) * dt
     ug, ugd = _gust(mf, k, sign, t - 3.0, t0)
     rows = pd.DataFrame({"t": t, "u_g": ug, "u_g_dot": ugd})
-    ref = coupled_rom(mf.model.terms, mf.model.coefficients, [case_forcing(rows, mode="free")],
-                      structure=mf.structure, ref=mf.reference)
-    for col in ("dCL", "dCM", "h", "theta"):
+    sampled = case_forcing(rows, mode="free")  # the measured gust, linear between its samples
+    exact = dataclasses.replace(sampled, gust=OneMinusCosGust.from_k(k, sign, 7.62, t0, mf.reference))
+    ref, ref_sampled = (coupled_rom(mf.model.terms, mf.model.coefficients, [f], structure=mf.structure,
+                                    ref=mf.reference) for f in (exact, sampled))
+    for col in ("dCL", "dCM", "h", "theta"):  # model.simulate integrates the known 1-cos gust exactly
         np.testing.assert_allclose(sim[col].to_numpy(), getattr(ref, col)[0, 0], rtol=0, atol=1e-12)
+        peak = np.max(np.abs(sim[col]))  # and the samples' piecewise-linear gust is within 2e-4 of the peak
+        assert 1e-9 * peak < np.max(np.abs(sim[col].to_numpy() - getattr(ref_sampled, col)[0, 0])) < 2e-4 * peak
     assert np.max(np.abs(sim["dCL"])) > 0.1  # a real response, not zeros
 
 

@@ -114,8 +114,6 @@ def test_divergence_flag_and_nan_from_the_divergent_step_on() -> None:
     assert ref.diverged.tolist() == [[True]]
 
 
-@pytest.mark.xfail(strict=True, reason="bug: svgpipe/physics/rom.py _inputs prints the dts as [np.float64(0.001), "
-                   "np.float64(0.002)] (numpy >= 2 repr) in its user-facing 'same dt' message")
 def test_same_dt_message_prints_plain_numbers() -> None:
     with pytest.raises(ValueError, match=r"^all cases must share the same dt, got \[0\.001, 0\.002\]$"):
         run([gust(), gust(dt=2e-3)])

@@ -119,7 +119,9 @@ def test_rendering_twice_gives_the_same_files_and_copies_the_models(run_dir: Pat
 def test_every_image_is_a_real_picture_and_shown_once(run_dir: Path) -> None:
     report = run_dir / "report"
     pngs = [n for n in REPORT_FILES if n.endswith(".png")]
-    assert len(pngs) == 9  # Fig. 5, the equations, Fig. 6, 7, 9, 10, 11, the pole-zero map, the indicial functions
+    # Fig. 5, the equations, Fig. 6, 7, 9, 10, 11, the pole-zero map, the indicial functions, the LPV selection
+    # map and the per-signal frozen pole-zero map
+    assert len(pngs) == 11
     page = (report / "index.html").read_text(encoding="utf-8")
     shown = re.findall(r'<img src="([^"]+)"', page)
     assert sorted(shown) == sorted(pngs)  # each figure exactly once

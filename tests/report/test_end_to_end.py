@@ -108,7 +108,9 @@ def test_exported_model_simulates_like_the_pipeline(project: Path) -> None:
         assert len(sim) == len(rows)
         for sig in ("dCL", "dCM"):
             expected = rows[sig].to_numpy()
-            np.testing.assert_allclose(sim[sig].to_numpy(), expected, rtol=0, atol=1e-6 * np.abs(expected).max())
+            # the file's model integrates the known 1-cos gust exactly, the pipeline the measured gust linear
+            # between its samples (measured data stay as they are): second order in dt, <= 2e-4 of the peak at k = 2
+            np.testing.assert_allclose(sim[sig].to_numpy(), expected, rtol=0, atol=3e-4 * np.abs(expected).max())
         checked += 1
     assert checked == 2
 
@@ -149,7 +151,7 @@ def test_full_run_writes_the_report(full_run: Path) -> None:
     page = before["index.html"].decode()
     # one figure per image, each a real picture
     pngs = sorted(n for n in REPORT_FILES if n.endswith(".png"))
-    assert len(pngs) == 9 and sorted(re.findall(r'<img src="([^"]+)"', page)) == pngs
+    assert len(pngs) == 11 and sorted(re.findall(r'<img src="([^"]+)"', page)) == pngs
     for name in pngs:
         _assert_real_picture(before[name], name)
     # the equations on the page and in the exported .txt are the model files' (min-AIC first, then overfit)
@@ -201,7 +203,7 @@ def test_the_report_in_a_real_browser(full_run: Path, tmp_path: Path) -> None:
         assert driver.title == "svgpipe run report"
         images = driver.execute_script(
             "return Array.from(document.images).map(i => [i.getAttribute('src'), i.complete, i.naturalWidth])")
-        assert len(images) == 9 and all(done and width > 0 for _, done, width in images), images
+        assert len(images) == 11 and all(done and width > 0 for _, done, width in images), images
         links = driver.execute_script("return Array.from(document.links).map(a => a.getAttribute('href'))")
         anchors = set(driver.execute_script("return Array.from(document.querySelectorAll('[id]')).map(e => e.id)"))
         files = [h for h in links if not h.startswith("#")]

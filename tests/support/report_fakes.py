@@ -161,6 +161,19 @@ def _artifacts() -> dict[str, Any]:
                 "svg_step45": {"rom_lpv_dCL": 0.05, "rom_lpv_dCM": 0.07, "held_out": True}}},
             "provenance": {"data_hashes": {"residuals": "ef" * 32}, "config_hash": "cd" * 32,
                            "svgpipe_version": "0.1.0"}}
+    # the LPV selection: criterion Delta over threshold x state count (selected: 2 states, lambda 1e-2), and the
+    # frozen pole/zero map along the one scheduling signal (the lpv stage's selection / frozen_signals columns)
+    selection = pd.DataFrame([
+        {"gust_model": gm, "input": "z_K(theta_svg)", "n_states": n, "threshold": lam,
+         "support": "z_K(theta_svg):ABCD", "signals": "z_K(theta_svg)", "n_params": 10 * n,
+         "delta_bic-eff": 40.0 * (2 - n) ** 2 + 5.0 * i, "selected": n == 2 and i == 1}
+        for gm in ("min_aic", "overfit") for n in (1, 2, 3) for i, lam in enumerate((1e-3, 1e-2, 1e-1))])
+    frozen_signals = pd.DataFrame(
+        [{"gust_model": gm, "signal": "z_K(theta_svg)", "unit": "rad", "p": p, "kind": kind,
+          "re": re, "im": im}
+         for gm in ("min_aic", "overfit") for p in np.linspace(0.0, 1.5, 7)
+         for kind, re, im in (("pole", -8.0 - 2.0 * p, 3.0 + p), ("pole", -8.0 - 2.0 * p, -3.0 - p),
+                              ("zero_dCL", 2.0 - 4.0 * p, 0.0), ("zero_dCM", -20.0 + p, 0.0))])
     manifest = {
         "schema": "svgpipe.manifest/1", "svgpipe_version": "0.1.0", "config": "configs/fake.yaml",
         "stages": {
@@ -179,7 +192,8 @@ def _artifacts() -> dict[str, Any]:
         "min_aic": model_dicts["min_aic"], "overfit": model_dicts["overfit"],
         "lti": lti_json, "lti_predictions": pd.concat(lti_rows, ignore_index=True),
         "lpv_sweep": sweep, "lpv_predictions": pd.concat(lpv_rows, ignore_index=True),
-        "lpv_frozen": pd.DataFrame(frozen_rows), **lpv_models, "manifest": manifest,
+        "lpv_frozen": pd.DataFrame(frozen_rows), "lpv_selection": selection, "lpv_frozen_signals": frozen_signals,
+        **lpv_models, "manifest": manifest,
     }
 
 
@@ -195,7 +209,8 @@ LOCATIONS = {
     "min_aic": ("sindy-grid", "models:gust_min_aic.json"), "overfit": ("sindy-grid", "models:gust_overfit.json"),
     "lti": ("lti", "lti.json"), "lti_predictions": ("lti", "predictions.parquet"),
     "lpv_sweep": ("lpv", "sweep.parquet"), "lpv_predictions": ("lpv", "predictions.parquet"),
-    "lpv_frozen": ("lpv", "frozen.parquet"), "lpv_min_aic": ("lpv", "models:svg_lpv_min_aic.json"),
+    "lpv_frozen": ("lpv", "frozen.parquet"), "lpv_selection": ("lpv", "selection.parquet"),
+    "lpv_frozen_signals": ("lpv", "frozen_signals.parquet"), "lpv_min_aic": ("lpv", "models:svg_lpv_min_aic.json"),
     "lpv_overfit": ("lpv", "models:svg_lpv_overfit.json"),
 }
 

@@ -77,9 +77,9 @@ def test_prescribed_loads_are_eq14_driven_by_the_written_motion(tmp_path: Path) 
     np.testing.assert_allclose(motion.column("heave"), h, rtol=0, atol=1e-15)
     np.testing.assert_allclose(motion.column("pitch"), th, rtol=0, atol=1e-15)
     assert np.max(np.abs(h_ddot)) > 1.0  # the motion is not negligible
-    g = tb.gust_1cos_samples(t, spec["gust_amplitude"], tb.gust_H(spec["k"]), spec["gust_t0"])
+    gust = tb.gust_1cos_input(spec["gust_amplitude"], tb.gust_H(spec["k"]), spec["gust_t0"])  # Eq. 4 exactly
     ref = tb.simulate(tb.TermModel.from_dict(tb.PAPER_EQ14), t, section=tb.paper_section(),
-                      gust=tb.SampledInput(dt, g), mode="prescribed",
+                      gust=gust, mode="prescribed",
                       motion=tb.SampledInput(dt, np.column_stack([th, th_dot, th_ddot, h_dot, h_ddot])))
     for col, c0, expected in (("cl", 0.476, ref.dCL), ("cm", -0.0171, ref.dCM)):  # C_L^0, C_M^0: Table 3
         err = np.max(np.abs(loads.column(col) - c0 - expected)) / np.max(np.abs(expected))

@@ -6,10 +6,11 @@ Wagner/Kuessner lag states written out in the textbook reference, the 1-cos gust
 schedule (quintic smoothstep) by hand from the case parameters in truth.json, the LPV truth (Eq. 18) from
 its matrices in truth.json by solve_ivp. C_L^0 = 0.476 and C_M^0 = -0.0171 are Table 3's.
 
-Tolerance: the textbook ROM takes the inputs linear between samples (input option (b)) as the generator does,
-so the only differences are coupled_rom's predictor-corrector error on the O(theta^2) structural remainder and
-the generator's 4th-order LPV scheme (<= 2e-9 of the peak at dt = 1 ms, tests/physics/test_lpv.py):
-TOL = 1e-6 of each signal's peak (see tests/physics/test_rom_textbook.py for the budget).
+Tolerance: the gust is the continuous 1-cos signal in both (the generator integrates it exactly, the textbook
+ROM evaluates Eq. 4 at every solver stage, input option (a)); the SVG cases' inputs are linear between samples
+in both (option (b)). So the only differences are coupled_rom's predictor-corrector error on the O(theta^2)
+structural remainder and the generator's 4th-order LPV scheme (<= 2e-9 of the peak at dt = 1 ms,
+tests/physics/test_lpv.py): TOL = 1e-6 of each signal's peak (see tests/physics/test_rom_textbook.py for the budget).
 """
 
 from __future__ import annotations
@@ -87,8 +88,8 @@ def test_gust_cases_are_eq14_through_eq1_recomputed_independently(dataset: Path)
         np.testing.assert_allclose(t, np.arange(len(t)) * dt, rtol=0, atol=1e-12)
         H = tb.gust_H(spec["k"])
         assert spec["gust_H"] == pytest.approx(H, rel=1e-14)
-        g = tb.gust_1cos_samples(t, spec["sign"] * tb.GUST_AMPLITUDE, H, spec["gust_t0"])
-        ref = tb.simulate(EQ14, t, section=SECTION, gust=tb.SampledInput(dt, g))
+        gust = tb.gust_1cos_input(spec["sign"] * tb.GUST_AMPLITUDE, H, spec["gust_t0"])  # Eq. 4 at every stage
+        ref = tb.simulate(EQ14, t, section=SECTION, gust=gust)
         _assert_close(cols["cl"] - CL0, ref.dCL, f"{spec['case_id']} dCL")
         _assert_close(cols["cm"] - CM0, ref.dCM, f"{spec['case_id']} dCM")
         _assert_close(cols["heave"], ref.h, f"{spec['case_id']} h")

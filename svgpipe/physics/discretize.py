@@ -6,7 +6,8 @@ For ``x' = A x + B u`` with ``u`` linear over a step of length ``h`` from ``u_0`
     Phi = e^{A h},  G1 = (1/h) int_0^h e^{A s} (h - s) ds B,  G0 = int_0^h e^{A s} ds B - G1,
 
 read off one matrix exponential of the augmented matrix ``[[A, B, 0], [0, 0, I], [0, 0, 0]] h`` (Van Loan).
-This is the scheme of :func:`svgpipe.physics.rom.coupled_rom` (which inlines it); units follow A (1/s) and h (s).
+This is the scheme of the coupled ROM (:mod:`svgpipe.physics.rom_stepping`, batched there); units follow
+A (1/s) and h (s).
 """
 
 from __future__ import annotations

@@ -1,0 +1,114 @@
+"""The house rules of the layout (README "Where things live"): imports flow one way, and modules stay small.
+
+Every ``import`` of every module of the package is read from its source (including imports inside
+functions, which are imports all the same), and each package may import only the packages listed for it.
+"""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "svgpipe"
+
+#: package (first part below svgpipe) -> the svgpipe packages it may import (itself always allowed)
+ALLOWED: dict[str, set[str]] = {
+    "physics": set(),
+    "ident": {"physics", "errors"},
+    "io": {"physics", "errors"},
+    "models": {"physics", "io", "errors"},
+    "synth": {"physics", "io", "ident", "models", "errors"},
+    "control": {"physics", "models", "errors"},
+    "report": {"models", "ident", "io", "physics", "errors", "_version"},
+    "pipeline": {"io", "errors", "_version"},
+    "stages": {"pipeline.registry", "ident", "io", "models", "physics", "synth", "report", "control", "errors",
+               "_version"},
+    "commands": {"models", "synth", "ident", "io", "physics", "control", "report", "config", "pipeline", "errors"},
+    "pipelines": set(),
+    "config": {"pipeline", "stages", "io", "errors"},
+    "errors": set(),
+    "_version": set(),
+    "__init__": {"models", "_version"},
+    "__main__": {"cli", "pipeline.fastpath"},
+}
+MAX_FILE_LINES = 450
+MAX_FUNCTION_LINES = 120
+
+
+def _modules() -> list[Path]:
+    return sorted(p for p in PACKAGE.rglob("*.py"))
+
+
+def _package_of(path: Path) -> str:
+    rel = path.relative_to(PACKAGE)
+    return rel.parts[0] if len(rel.parts) > 1 else rel.stem
+
+
+def _svgpipe_imports(path: Path) -> set[str]:
+    """Dotted names below ``svgpipe`` that the module imports (absolute and relative imports)."""
+    return _imports_in(path.read_text(encoding="utf-8"), path.relative_to(PACKAGE.parent).with_suffix("").parts)
+
+
+def _imports_in(source: str, rel_pkg: tuple[str, ...]) -> set[str]:
+    """The svgpipe imports of ``source``, the module ``rel_pkg`` (e.g. ``("svgpipe", "physics", "rom")``)."""
+    tree = ast.parse(source)
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.startswith("svgpipe."))
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = rel_pkg[: len(rel_pkg) - node.level]
+                name = ".".join([*base, node.module] if node.module else base)
+            else:
+                name = node.module or ""
+            if name == "svgpipe" or name.startswith("svgpipe."):
+                # the imported names too: `from svgpipe.pipeline import registry` imports pipeline.registry
+                found.update(f"{name}.{a.name}" for a in node.names)
+    return {n.removeprefix("svgpipe.") for n in found}
+
+
+def _allowed(package: str, target: str) -> bool:
+    top = target.split(".")[0]
+    if package == "cli" or top == package:
+        return True
+    return any(target == rule or target.startswith(rule + ".") for rule in ALLOWED[package])
+
+
+def test_every_package_has_a_rule() -> None:
+    packages = {_package_of(p) for p in _modules()} - {"cli"}
+    assert packages <= set(ALLOWED), f"no import rule for {sorted(packages - set(ALLOWED))}"
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_imports_flow_one_way(path: Path) -> None:
+    package = _package_of(path)
+    bad = sorted(t for t in _svgpipe_imports(path) if not _allowed(package, t))
+    assert not bad, f"{path.relative_to(PACKAGE)} ({package}) imports {bad}; allowed: {sorted(ALLOWED[package])}"
+
+
+def test_the_import_walker_sees_lazy_and_relative_imports() -> None:
+    """The walker itself: imports inside functions, relative imports and ``from svgpipe import x`` are all found,
+    and the rules refuse what they should."""
+    src = ("import numpy\n"
+           "from . import rom_types\n"
+           "from ..ident.aic import nrmse\n"
+           "from svgpipe import errors\n"
+           "def f():\n    from svgpipe.stages import lpv\n")
+    assert _imports_in(src, ("svgpipe", "physics", "rom")) == {"physics.rom_types", "ident.aic.nrmse", "errors",
+                                                                "stages.lpv"}
+    assert "physics.rom_equations.linear_part" in _svgpipe_imports(PACKAGE / "physics" / "rom.py")
+    assert not _allowed("physics", "stages.lpv") and _allowed("stages", "pipeline.registry")
+    assert not _allowed("stages", "pipeline.runner") and not _allowed("pipeline", "config")
+
+
+@pytest.mark.parametrize("path", _modules(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_modules_and_functions_stay_small(path: Path) -> None:
+    text = path.read_text(encoding="utf-8")
+    assert len(text.splitlines()) <= MAX_FILE_LINES, f"{path.name}: over {MAX_FILE_LINES} lines"
+    long = [(n.name, n.end_lineno - n.lineno + 1) for n in ast.walk(ast.parse(text))
+            if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
+            and n.end_lineno - n.lineno + 1 > MAX_FUNCTION_LINES]
+    assert not long, f"{path.name}: functions over {MAX_FUNCTION_LINES} lines: {long}"

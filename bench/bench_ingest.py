@@ -18,6 +18,11 @@ ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recor
   one); ``ingest_read_restart_header_s``: the clean rows with a repeated header block in the middle;
 - ``ingest_read_python_MBps``: the naive line-by-line Python parser on 50,000 rows, to show why the
   fast path exists;
+- ``ingest_process_s``: the whole ``svgpipe run --until ingest`` process (start-up, hashing, the stage, the
+  Parquet artifacts written) on 4 cases of the 1e6-row file, against two bare ``python`` + ``pyarrow``
+  processes on the same files: reading them (``pyarrow.csv.read_csv``, the goal "within 2x"), and reading
+  them and writing one Parquet file (the same work minus svgpipe's checks, repairs, gust and time base);
+  best of 3 interleaved rounds;
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
   ``--cases`` cases of 50,000 rows (serial FakeContext).
 """
@@ -27,6 +32,8 @@ from __future__ import annotations
 import argparse
 import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
@@ -115,7 +122,7 @@ def _load() -> str:
 def bench_reader(clean: Path, variants: dict[str, Path], n_rows: int) -> None:
     """Our reader against pyarrow.csv, per file variant (see the module doc)."""
     tb = read_report_file(clean)
-    assert tb.n_rows == n_rows and tb.warnings == ()
+    assert tb.n_rows == n_rows and all("Time Step 0" in w for w in tb.warnings)  # Fluent writes step 0
     cases = [
         ("ingest_read_s", clean, lambda: pyarrow_read(clean), "pyarrow.csv same file"),
         ("ingest_read_tabs_s", variants["tabs"], lambda: pyarrow_read(variants["tabs"], "\t"),
@@ -163,6 +170,53 @@ def bench_stage(folder: Path, proto: Path, n_cases: int) -> None:
            note=f"whole ingest stage, {n_cases} cases x 50000 rows, serial; {_load()}")
 
 
+BARE = """
+import sys
+from pathlib import Path
+import pyarrow as pa, pyarrow.csv as c, pyarrow.parquet as pq
+tables = []
+for f in sorted(Path(sys.argv[1]).glob("*.out")):
+    names = ["step"] + [s.strip('"') for s in f.open().readlines()[2].strip("()\\n").split('" "')][1:]
+    tables.append(c.read_csv(f, read_options=c.ReadOptions(skip_rows=3, column_names=names),
+                             parse_options=c.ParseOptions(delimiter=" ")))
+if sys.argv[2] == "write":
+    pq.write_table(pa.concat_tables(tables), Path(sys.argv[3]) / "bare.parquet", compression="zstd")
+"""
+
+
+def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
+    """``svgpipe run --until ingest`` as a process against bare python + pyarrow processes (module doc)."""
+    data = folder / "data"
+    data.mkdir(parents=True, exist_ok=True)
+    lines = ["case_id,kind,files,gust_amplitude,gust_H,gust_t0"]
+    for i in range(n_cases):
+        f = data / f"case{i}.out"
+        if not f.exists():
+            os.link(clean, f) if clean.stat().st_dev == data.stat().st_dev else shutil.copyfile(clean, f)
+        lines.append(f"c{i},gust,{f.name},{7.62 if i % 2 else -7.62},27.8,1.0")
+    (data / "cases.csv").write_text("\n".join(lines) + "\n")
+    (folder / "run.yaml").write_text(
+        "pipeline: gust\ndata: data\noutput: run\ningest:\n  columns: {CL: cl(wing), CM: cm(wing), h: heave, "
+        "theta: pitch}\n")
+    exe = Path(sys.executable).with_name("svgpipe")
+
+    def ours() -> None:
+        shutil.rmtree(folder / "run", ignore_errors=True)
+        subprocess.run([str(exe), "run", str(folder / "run.yaml"), "--until", "ingest", "-q"], check=True,
+                       stdout=subprocess.DEVNULL)
+
+    def bare(mode: str) -> Callable[[], None]:
+        return lambda: subprocess.run([sys.executable, "-c", BARE, str(data), mode, str(folder)], check=True)
+
+    t_ours, t_read = interleaved(ours, bare("read"), repeat=3)
+    _, t_write = interleaved(lambda: None, bare("write"), repeat=3)
+    best, read, write = float(t_ours.min()), float(t_read.min()), float(t_write.min())
+    mb = sum(f.stat().st_size for f in data.glob("*.out")) / 1e6
+    record("ingest_process_s", best, "s", baseline=read, baseline_name="python + pyarrow.csv reading the files",
+           note=f"svgpipe run --until ingest / bare read = {best / read:.2f}x (goal <= 2x), / bare read + Parquet "
+           f"write ({write:.2f} s) = {best / write:.2f}x; {n_cases} cases, {mb:.0f} MB; best of 3; {_load()}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--rows", type=int, default=1_000_000)
@@ -178,6 +232,7 @@ def main() -> None:
     bench_reader(clean, variants, args.rows)
     bench_python_path(clean)
     bench_stage(folder / f"stage-{args.cases}", small, args.cases)
+    bench_process(folder / "process", clean)
 
 
 if __name__ == "__main__":

@@ -207,13 +207,16 @@ def _window_mask(case: _Case, options: CaseOptions, t: np.ndarray) -> np.ndarray
     return mask
 
 
-def _non_finite(tb: RawTable, values: np.ndarray, rows: np.ndarray, col: str) -> None:
-    bad = ~np.isfinite(values)
-    if bad.any():
-        k = int(np.argmax(bad))
-        file, line = tb.where(int(rows[k]))
-        raise InputError(f"non-finite value {float(values[k])!r} inside the analysed window", file=file, line=line,
-                         column=col)
+def _non_finite(tb: RawTable, values: np.ndarray, rows: np.ndarray | None, mask: np.ndarray | slice, col: str
+                ) -> None:
+    """InputError at the first non-finite value; ``values`` = column[rows][mask] (rows None: every row)."""
+    if np.isfinite(values).all():
+        return
+    k = int(np.argmax(~np.isfinite(values)))
+    rows = (np.arange(tb.n_rows) if rows is None else rows)[mask]
+    file, line = tb.where(int(rows[k]))
+    raise InputError(f"non-finite value {float(values[k])!r} inside the analysed window", file=file, line=line,
+                     column=col)
 
 
 def _interpolated(case: _Case, tb: RawTable, col: str, tw: np.ndarray, t_factor: float, method: str) -> np.ndarray:
@@ -225,7 +228,7 @@ def _interpolated(case: _Case, tb: RawTable, col: str, tw: np.ndarray, t_factor:
                          f"column; columns: {', '.join(tb.columns)}", file=tb.file)
     own_t = tb.column(own_t_col) * t_factor
     inside = (own_t >= tw[0]) & (own_t <= tw[-1])
-    _non_finite(tb, np.where(inside, v, 0.0), np.arange(len(v)), col)
+    _non_finite(tb, np.where(inside, v, 0.0), None, slice(None), col)
     if own_t[0] > tw[0] + 1e-9 * max(1.0, abs(tw[0])) or own_t[-1] < tw[-1] - 1e-9 * max(1.0, abs(tw[-1])):
         raise InputError(f"covers flow time [{own_t[0]:g}, {own_t[-1]:g}] s but case {case.row.case_id!r} "
                          f"needs [{tw[0]:g}, {tw[-1]:g}] s", file=tb.file, column=col)
@@ -243,10 +246,14 @@ def _signals(case: _Case, where: dict[str, tuple[int, str]], picks: dict[int, np
     for sig, (i, col) in where.items():
         tb = case.tables[i]
         if i in picks or (i == base_table and not stepped):
-            r = picks.get(i, np.arange(tb.n_rows))
-            vals = tb.column(col)[r][mask]
-            _non_finite(tb, vals, r[mask], col)
-            signals[sig] = vals
+            r = picks.get(i)
+            vals = tb.column(col)
+            if r is not None and len(r) != tb.n_rows:  # the join dropped rows (r is sorted and unique)
+                vals = vals[r]
+            if not mask.all():
+                vals = vals[mask]
+            _non_finite(tb, vals, r, mask, col)
+            signals[sig] = vals  # a view of the file's column when nothing was dropped
         else:
             signals[sig] = _interpolated(case, tb, col, tw, t_factor, method)
     return signals
@@ -259,7 +266,9 @@ def _convert(signals: dict[str, np.ndarray], options: CaseOptions, ref: Referenc
             factor = unit_factor(sig, options.units.get(sig), ref)
         except ValueError as exc:
             raise InputError(str(exc), key=f"ingest.units.{sig}") from None
-        signals[sig] = signals[sig] * (factor * options.signs.get(sig, 1))
+        scale = factor * options.signs.get(sig, 1)
+        if scale != 1.0:  # (x * 1.0 is x: no copy of a column already in SI units)
+            signals[sig] = signals[sig] * scale
 
 
 def _moment_transfer(signals: dict[str, np.ndarray], points: MomentPoints) -> dict[str, Any] | None:
@@ -275,36 +284,39 @@ def _moment_transfer(signals: dict[str, np.ndarray], points: MomentPoints) -> di
             "formula": "CM(to) = CM(from) + (to - from) * (CL cos(theta) + CD sin(theta))"}
 
 
-def _time_base(case: _Case, options: CaseOptions, tw: np.ndarray, idx: np.ndarray, Y: np.ndarray
-               ) -> tuple[np.ndarray, np.ndarray, dict[str, Any]]:
-    """(t, signals on t, how the time base was made)."""
+def _time_base(case: _Case, options: CaseOptions, tw: np.ndarray, idx: np.ndarray, signals: dict[str, np.ndarray]
+               ) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, Any]]:
+    """(t, signals on t, how the time base was made); the signals as given when no resampling is needed."""
     tbase = regular_time(tw, idx)
     if options.resample_dt is None or (options.resample_dt == "auto" and tbase.uniform):
         if tbase.uniform:
-            return tbase.t, Y, {"method": "uniform step: time rebuilt from the step index", "dt": tbase.dt,
+            return tbase.t, signals, {"method": "uniform step: time rebuilt from the step index", "dt": tbase.dt,
                                 "max_print_jitter": tbase.max_jitter}
         case.warnings.append(f"case {case.row.case_id}: non-uniform time step kept as read (resample_dt: null)")
-        return tw, Y, {"method": "non-uniform, kept as read (resample_dt: null)", "dt": float(np.median(np.diff(tw)))}
+        return tw, signals, {"method": "non-uniform, kept as read (resample_dt: null)",
+                             "dt": float(np.median(np.diff(tw)))}
     t_in = tbase.t if tbase.uniform else tw
     dt = auto_dt(t_in) if options.resample_dt == "auto" else float(options.resample_dt)
+    names = list(signals)
+    Y = np.column_stack([signals[s] for s in names]) if names else np.empty((len(tw), 0))
     t_out, Y_out = resample(t_in, Y, dt, options.resample_method)
     d = np.diff(tw)
     if not tbase.uniform:
         case.warnings.append(f"case {case.row.case_id}: non-uniform time step ({d.min():.6g} .. {d.max():.6g} s) "
                              f"resampled onto dt = {dt:.6g} s ({options.resample_method} interpolation)")
-    return t_out, Y_out, {"method": f"resampled onto a uniform grid on flow time ({options.resample_method} "
-                                    "interpolation, scipy)", "dt": dt, "source_dt_min": float(d.min()),
-                          "source_dt_max": float(d.max()), "n_source": len(tw)}
+    info = {"method": f"resampled onto a uniform grid on flow time ({options.resample_method} interpolation, scipy)",
+            "dt": dt, "source_dt_min": float(d.min()), "source_dt_max": float(d.max()), "n_source": len(tw)}
+    return t_out, {s: Y_out[:, j] for j, s in enumerate(names)}, info
 
 
-def _canonical_frame(row: CaseRow, names: list[str], t_out: np.ndarray, Y_out: np.ndarray, ref: Reference
+def _canonical_frame(row: CaseRow, t_out: np.ndarray, signals: dict[str, np.ndarray], ref: Reference
                      ) -> tuple[dict[str, np.ndarray], str]:
-    """(canonical columns on t_out with the gust of Eq. 4, where u_g came from)."""
+    """(canonical columns on t_out with the gust of Eq. 4, where u_g came from); signals: name -> values on t_out."""
     out: dict[str, np.ndarray] = {"t": t_out}
     n = len(t_out)
     for s in CANONICAL:
-        out[s] = Y_out[:, names.index(s)] if s in names else np.zeros(n)
-    if "u_g" in names:
+        out[s] = signals[s] if s in signals else np.zeros(n)
+    if "u_g" in signals:
         ug_source = "column"
         out["u_g_dot"] = np.full(n, np.nan)
     elif row.has_gust:
@@ -314,9 +326,9 @@ def _canonical_frame(row: CaseRow, names: list[str], t_out: np.ndarray, Y_out: n
     else:
         ug_source = "none"
         out["u_g_dot"] = np.zeros(n)
-    for s in names:
+    for s, v in signals.items():
         if s not in CANONICAL:
-            out[s] = Y_out[:, names.index(s)]
+            out[s] = v
     return out, ug_source
 
 
@@ -372,11 +384,9 @@ def read_case(row: CaseRow, options: CaseOptions, ref: Reference, cases_file: Pa
         if moving:
             case.warnings.append(f"case {row.case_id}: structure: clamped, but {', '.join(moving)} is not zero in "
                                  "the files; the ROM ignores the motion (use structure: prescribed for a moving wing)")
-    names = list(signals)
-    Y = np.column_stack([signals[s] for s in names]) if names else np.empty((len(tw), 0))
     idx = (np.arange(len(t)) if base_steps is None else base_steps)[mask]
-    t_out, Y_out, time_info = _time_base(case, options, tw, idx, Y)
-    out, ug_source = _canonical_frame(row, names, t_out, Y_out, ref)
+    t_out, on_t_out, time_info = _time_base(case, options, tw, idx, signals)
+    out, ug_source = _canonical_frame(row, t_out, on_t_out, ref)
     info = {
         "files": [f.name for f in row.files], "formats": [tb.fmt for tb in tables],
         "replaced_steps": sum(tb.replaced_steps for tb in tables),

@@ -31,6 +31,9 @@ def join_steps(steps: Sequence[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray
 
     Returns the common steps and, for each input, the row indices that pick them.
     """
+    if all(len(s) == len(steps[0]) for s in steps[1:]) and all(np.array_equal(s, steps[0]) for s in steps[1:]):
+        rows = np.arange(len(steps[0]))  # the usual case (files of one run): no join to do
+        return steps[0], [rows] * len(steps)
     common = steps[0]
     for s in steps[1:]:
         common = np.intersect1d(common, s, assume_unique=True)

@@ -48,9 +48,11 @@ def gust_1cos(
     t_arr = np.asarray(t, dtype=float)
     s_g = ref.u_inf * (t_arr - t0)
     inside = (s_g >= 0.0) & (s_g <= 2.0 * H)
-    phase = np.pi * s_g / H
-    u_g = np.where(inside, 0.5 * amplitude * (1.0 - np.cos(phase)), 0.0)
-    u_g_dot = np.where(inside, 0.5 * amplitude * (np.pi * ref.u_inf / H) * np.sin(phase), 0.0)
+    u_g = np.zeros(t_arr.shape)
+    u_g_dot = np.zeros(t_arr.shape)
+    phase = np.pi * s_g[inside] / H  # the trigonometry only where the gust is (a long record is mostly outside)
+    u_g[inside] = 0.5 * amplitude * (1.0 - np.cos(phase))
+    u_g_dot[inside] = 0.5 * amplitude * (np.pi * ref.u_inf / H) * np.sin(phase)
     return u_g, u_g_dot
 
 

@@ -40,11 +40,18 @@ def encode(name: str, value: Any) -> bytes:
         import pyarrow as pa
         import pyarrow.parquet as pq
 
-        if not isinstance(value, pd.DataFrame):
-            raise TypeError(f"{name}: a .parquet output needs a DataFrame, got {type(value).__name__}")
-        table = pa.Table.from_pandas(value, preserve_index=False)
+        if isinstance(value, pd.DataFrame):
+            table = pa.Table.from_pandas(value, preserve_index=False)
+        elif isinstance(value, pa.Table):  # a stage that assembles a large table without pandas (ingest)
+            table = value
+        else:
+            raise TypeError(f"{name}: a .parquet output needs a DataFrame or a pyarrow Table, "
+                            f"got {type(value).__name__}")
         sink = pa.BufferOutputStream()
-        pq.write_table(table, sink, compression="zstd")
+        # dictionary-encode only the text columns (case ids, model names): on float columns the dictionary
+        # attempt costs ~40 % of the write and makes the file larger
+        text = [f.name for f in table.schema if not pa.types.is_floating(f.type) and not pa.types.is_integer(f.type)]
+        pq.write_table(table, sink, compression="zstd", use_dictionary=text)
         return sink.getvalue().to_pybytes()
     if name.endswith(".json"):
         return (json.dumps(value, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()

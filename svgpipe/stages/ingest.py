@@ -11,7 +11,7 @@ columns), and records what was repaired in ``ingest.json``.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pandas as pd
@@ -22,6 +22,9 @@ from svgpipe.io.cases import read_cases
 from svgpipe.io.repair_report import grouped_case_warnings, repair_warnings
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.settings import reference_of, reference_settings, structure_of
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 __all__ = ["IngestParams", "ingest"]
 
@@ -63,6 +66,30 @@ def _metadata_column(texts: list[str]) -> np.ndarray:
         return np.array(texts, dtype=object)
 
 
+def _long_table(results: list[CaseResult]) -> pa.Table:
+    """One row per case and sample: ``case_id`` and the cases' columns (first-seen order; NaN where a case
+    lacks one), as an arrow table whose float columns are the cases' arrays, chunk by chunk, without a copy.
+
+    (Own assembly rather than ``pd.concat`` of per-case frames: that copied every value twice, and even one
+    concatenation into contiguous columns costs more than parsing the files, ~1 s of a 4 x 1e6-row ingest;
+    the Parquet file and what the next stages read from it are the same.)
+    """
+    import pyarrow as pa
+
+    names: dict[str, None] = {}
+    for res in results:
+        names.update(dict.fromkeys(res.frame))
+    lengths = [len(res.frame["t"]) for res in results]
+    ids = pa.array([str(res.row["case_id"]) for res in results], pa.large_string())
+    index = pa.array(np.repeat(np.arange(len(results), dtype=np.int32), lengths))
+    columns = {"case_id": pa.DictionaryArray.from_arrays(index, ids).cast(pa.large_string())}
+    for name in names:
+        columns[name] = pa.chunked_array(
+            [pa.array(np.ascontiguousarray(res.frame[name], dtype=float)) if name in res.frame
+             else pa.array(np.full(n, np.nan)) for res, n in zip(results, lengths, strict=True)], pa.float64())
+    return pa.table(columns)
+
+
 def _options(params: IngestParams) -> CaseOptions:
     return CaseOptions(**params.model_dump(exclude={"cases"}))
 
@@ -94,12 +121,7 @@ def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> d
     repairs = {res.row["case_id"]: res.info["repairs"] for res in results}
     for w in repair_warnings(repairs) + grouped_case_warnings({r.row["case_id"]: r.warnings for r in results}):
         ctx.warn(w)
-    frames = []
-    for res in results:
-        frame = pd.DataFrame(res.frame)
-        frame.insert(0, "case_id", res.row["case_id"])
-        frames.append(frame)
-    timeseries = pd.concat(frames, ignore_index=True)
+    timeseries = _long_table(results)  # a pyarrow Table (the store writes it as it writes DataFrames)
     cases = pd.DataFrame([res.row for res in results])
     renamed: dict[str, str] = {}
     for c in rows[0].metadata:  # every row has the header's extra columns, in header order
@@ -132,6 +154,6 @@ def ingest(inputs: dict[str, Any], params: IngestParams, ctx: StageContext) -> d
                        "CL up, CD downstream, theta the pitch angle (rad, nose-up; trim incidence neglected)"},
         "renamed_metadata": renamed,
         "n_cases": len(results),
-        "n_rows": len(timeseries),
+        "n_rows": timeseries.num_rows,
     }
     return {"timeseries.parquet": timeseries, "cases.parquet": cases, "ingest.json": report}

@@ -6,6 +6,7 @@ import math
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pytest
 from pydantic import ValidationError
 
@@ -14,12 +15,20 @@ from svgpipe.io.fluent_write import write_history_file, write_motion_file, write
 from svgpipe.io.tables import read_table
 from svgpipe.pipeline import store
 from svgpipe.pipeline.testing import FakeContext
-from svgpipe.stages.ingest import IngestParams, ingest
+from svgpipe.stages.ingest import IngestParams
+from svgpipe.stages.ingest import ingest as ingest_stage
 
 REF = {"chord": 3.54, "span": 0.708, "u_inf": 70.0, "rho": 1.225}
 Q, S, C = 3001.25, 3.54 * 0.708, 3.54
 HEAD = "case_id,kind,files,gust_amplitude,gust_H,gust_t0,campaign,k\n"
 CORPUS = Path(__file__).parents[1] / "io" / "corpus"
+
+
+def ingest(inputs: dict, params: IngestParams, ctx: FakeContext) -> dict:
+    """The stage, its timeseries (a pyarrow Table, written to Parquet as it is) as the DataFrame a reader sees."""
+    out = ingest_stage(inputs, params, ctx)
+    assert isinstance(out["timeseries.parquet"], pa.Table)
+    return {**out, "timeseries.parquet": out["timeseries.parquet"].to_pandas()}
 
 
 def run(folder: Path, **params):

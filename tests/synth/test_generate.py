@@ -341,7 +341,7 @@ def test_ingest_accepts_the_dataset_with_the_expected_warnings(tmp_path: Path) -
     assert {r["replaced_steps"] for r in repairs[by_wart["restart"]].values()} == {n_rep}
     assert f"{by_wart['restart']}/" in text and "repeated time steps (restart) replaced" in text
     assert f"{by_wart['truncate_last']}/" in text and "truncated last lines dropped" in text
-    ts = res["timeseries.parquet"]
+    ts = res["timeseries.parquet"].to_pandas()
     gust = ts[ts.case_id == next(r["case_id"] for r in _cases(out) if r["kind"] == "gust")]
     assert np.isfinite(gust[["CL", "CM", "h", "theta"]].to_numpy()).all()
 

@@ -16,7 +16,12 @@ $(STAMP): pyproject.toml | $(BIN)/python
 
 install: $(STAMP)  ## create .venv and install svgpipe with its test extras
 
+# byte-compile svgpipe up front: where PYTHONDONTWRITEBYTECODE is set (CI images) every process would
+# otherwise compile all its modules again (~0.3 s per process); a no-op when the .pyc files are current
+PYC := $(BIN)/python -m compileall -q svgpipe bench > /dev/null
+
 demo: $(STAMP)  ## run the whole pipeline on the bundled dataset -> runs/demo/
+	$(PYC)
 	$(BIN)/svgpipe run configs/demo.yaml
 
 # BLAS on one thread, as `svgpipe` itself runs it (svgpipe/__main__.py): small matrices, deterministic results
@@ -31,10 +36,12 @@ $(CHROMIUM):
 	  ($(SUDO) apt-get update -q && $(SUDO) apt-get install -y -q chromium chromium-driver)
 
 test: $(STAMP) $(CHROMIUM)  ## the test suite (what CI runs)
+	$(PYC)
 	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
 
 bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results.json
 	$(BIN)/python -m pip install --quiet -e ".[test,bench]"
+	$(PYC)
 	$(BIN)/python -m bench
 
 lint: $(STAMP)

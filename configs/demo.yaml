@@ -4,7 +4,7 @@ pipeline: gust-svg
 data: ../data/demo
 output: ../runs/demo
 seed: 0
-executor: local                 # or processes:2, dask, dask:tcp://scheduler:8786
+executor: processes:2           # or local, dask, dask:tcp://scheduler:8786 (README: which executor)
 
 reference: {chord: 3.54, span: 0.708, u_inf: 70.0, rho: 1.225}   # SI; C_M about the elastic axis (50% c)
 structure:

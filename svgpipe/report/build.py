@@ -10,14 +10,15 @@ of the page, so rerendering the same artifacts gives byte-identical files.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from functools import partial
 from typing import Any
 
 from svgpipe.report import html as H
 from svgpipe.report import plots
 from svgpipe.report.control_plots import control_section
 from svgpipe.report.files import REPORT_FILES
-from svgpipe.report.lpv_selection_plots import lpv_selection_figures, lpv_selection_section
+from svgpipe.report.lpv_selection_plots import lpv_selection_jobs, lpv_selection_section
 from svgpipe.report.sections import (
     _gust_histories,
     _gust_models,
@@ -30,28 +31,50 @@ from svgpipe.report.sections import (
 from svgpipe.report.style import png_bytes, style
 from svgpipe.report.tables import gust_equation_set
 
+MapFn = Callable[[Callable[[Any], Any], list[Any]], list[Any]]
 
-def _figures(data: Mapping[str, Any], dpi: int) -> dict[str, bytes]:
-    out: dict[str, bytes] = {}
+FigureJob = tuple[str, Callable[..., Any], tuple[Any, ...], bool]
+"""(file name, a module-level function building the Figure, its arguments, crop to the content)."""
+
+
+def _figure_jobs(data: Mapping[str, Any]) -> list[FigureJob]:
+    """Every figure of the page as a job that a worker process can run (each gets only the artifacts it draws)."""
+    eq_rows = []
+    for key, title in (("min_aic", "min-AIC model (cf. paper Eq. 14)"), ("overfit", "overfit model (cf. Eq. 16)")):
+        if data.get(key):
+            eq_rows.append((title, gust_equation_set(data[key], key).mathtext_rows))
+    pred, cases, lpv_pred = data.get("predictions"), data.get("cases"), data.get("lpv_predictions")
+    return [
+        ("fig5_delta_aic.png", plots.fig_delta_aic, (data.get("scores"),), False),
+        ("eq_gust_models.png", plots.fig_equations, (eq_rows,), True) if eq_rows else
+        ("eq_gust_models.png", plots.placeholder, ("no gust models in this run",), False),
+        ("fig6_loads.png", plots.fig_gust_histories, (pred, cases), False),
+        ("fig7_load_rates.png", partial(plots.fig_gust_histories, derivatives=True), (pred, cases), False),
+        ("fig9_lti_fit.png", plots.fig_lti_fit, (data.get("lti_predictions"),), False),
+        ("fig10_lpv_min_aic.png", plots.fig_lpv, (lpv_pred, "min_aic"), False),
+        ("fig11_lpv_overfit.png", plots.fig_lpv, (lpv_pred, "overfit"), False),
+        ("fig_frozen_pole_zero.png", plots.fig_pole_zero, (data.get("lpv_frozen"),), False),
+        ("fig_indicial.png", _indicial, (data.get("min_aic"),), False),
+        *lpv_selection_jobs(data),
+    ]
+
+
+def render_figure(job: tuple[FigureJob, int]) -> bytes:
+    """One figure job's PNG at ``dpi`` (the work item of the executor's map)."""
+    (_, build, args, tight), dpi = job
     with style():
-        out["fig5_delta_aic.png"] = png_bytes(plots.fig_delta_aic(data.get("scores")), dpi)
-        eq_rows = []
-        for key, title in (("min_aic", "min-AIC model (cf. paper Eq. 14)"), ("overfit", "overfit model (cf. Eq. 16)")):
-            if data.get(key):
-                eq_rows.append((title, gust_equation_set(data[key], key).mathtext_rows))
-        if eq_rows:
-            out["eq_gust_models.png"] = png_bytes(plots.fig_equations(eq_rows), dpi, tight=True)
-        else:
-            out["eq_gust_models.png"] = png_bytes(plots.placeholder("no gust models in this run"), dpi)
-        out["fig6_loads.png"] = png_bytes(plots.fig_gust_histories(data.get("predictions"), data.get("cases")), dpi)
-        out["fig7_load_rates.png"] = png_bytes(
-            plots.fig_gust_histories(data.get("predictions"), data.get("cases"), derivatives=True), dpi)
-        out["fig9_lti_fit.png"] = png_bytes(plots.fig_lti_fit(data.get("lti_predictions")), dpi)
-        out["fig10_lpv_min_aic.png"] = png_bytes(plots.fig_lpv(data.get("lpv_predictions"), "min_aic"), dpi)
-        out["fig11_lpv_overfit.png"] = png_bytes(plots.fig_lpv(data.get("lpv_predictions"), "overfit"), dpi)
-        out["fig_frozen_pole_zero.png"] = png_bytes(plots.fig_pole_zero(data.get("lpv_frozen")), dpi)
-        out["fig_indicial.png"] = png_bytes(_indicial(data.get("min_aic")), dpi)
-    return {**out, **lpv_selection_figures(data, dpi)}
+        return png_bytes(build(*args), dpi, tight=tight)
+
+
+def _figures(data: Mapping[str, Any], dpi: int, map: MapFn | None = None) -> dict[str, bytes]:
+    """The page's figures, rendered through ``map`` (the run's executor: in parallel with ``processes:N``)."""
+    jobs = _figure_jobs(data)
+    rendered = (map or _serial)(render_figure, [(job, dpi) for job in jobs])
+    return {job[0]: png for job, png in zip(jobs, rendered, strict=True)}
+
+
+def _serial(func: Callable[[Any], Any], items: list[Any]) -> list[Any]:
+    return [func(item) for item in items]
 
 
 def _indicial(model: Mapping[str, Any] | None) -> Any:
@@ -66,14 +89,15 @@ def _indicial(model: Mapping[str, Any] | None) -> Any:
 
 
 def build_report(data: Mapping[str, Any], manifest: Mapping[str, Any] | None = None, *, dpi: int = 110,
-                 model_files: tuple[str, ...] = ()) -> dict[str, bytes]:
+                 model_files: tuple[str, ...] = (), map: MapFn | None = None) -> dict[str, bytes]:
     """The report files (name -> bytes, names of :data:`REPORT_FILES`) from artifacts.
 
     data: artifact name (keys of :data:`REPORT_INPUTS`) -> DataFrame / dict, or absent/None when missing.
     manifest: the run manifest (``manifest.json`` as a dict) for warnings and timings; optional.
     model_files: the model files copied next to the page (``models/<name>``), which the page links.
+    map: ``map(func, items) -> list`` that renders the figures (the stage passes its executor's; default serial).
     """
-    files = _figures(data, dpi)
+    files = _figures(data, dpi, map)
     version = (manifest or {}).get("svgpipe_version") or ((data.get("index") or {}).get("provenance") or {}).get(
         "svgpipe_version", "?")
     page = H.Page("svgpipe run report",

@@ -136,15 +136,24 @@ def fig_lpv_frozen_signals(frozen: pd.DataFrame | None) -> Figure:
     return fig
 
 
-def lpv_selection_figures(data: Mapping[str, Any], dpi: int) -> dict[str, bytes]:
-    """The two figures (:data:`LPV_SELECTION_FILES`) from the report's inputs ``lpv_selection``,
-    ``lpv_frozen_signals`` and the LPV model files (for the criterion)."""
-    selection = data.get("lpv_selection")
-    models = {k: data.get(k) for k in ("lpv_min_aic", "lpv_overfit")}
+def _selection_figure(selection: pd.DataFrame | None, models: Mapping[str, Any]) -> Figure:
     crit = _criterion(selection, models) if selection is not None and not selection.empty else "bic-eff"
+    return fig_lpv_selection(selection, crit)
+
+
+def lpv_selection_jobs(data: Mapping[str, Any]) -> list[tuple[str, Any, tuple[Any, ...], bool]]:
+    """The two figures (:data:`LPV_SELECTION_FILES`) as figure jobs of :func:`svgpipe.report.build.render_figure`,
+    from the report's inputs ``lpv_selection``, ``lpv_frozen_signals`` and the LPV model files (the criterion)."""
+    models = {k: data.get(k) for k in ("lpv_min_aic", "lpv_overfit")}
+    return [("fig_lpv_selection.png", _selection_figure, (data.get("lpv_selection"), models), False),
+            ("fig_lpv_frozen_signals.png", fig_lpv_frozen_signals, (data.get("lpv_frozen_signals"),), False)]
+
+
+def lpv_selection_figures(data: Mapping[str, Any], dpi: int) -> dict[str, bytes]:
+    """The two figures' PNGs (serial; the report renders them with its other figures)."""
     with style():
-        return {"fig_lpv_selection.png": png_bytes(fig_lpv_selection(selection, crit), dpi),
-                "fig_lpv_frozen_signals.png": png_bytes(fig_lpv_frozen_signals(data.get("lpv_frozen_signals")), dpi)}
+        return {name: png_bytes(build(*args), dpi, tight=tight)
+                for name, build, args, tight in lpv_selection_jobs(data)}
 
 
 def _num(v: Any) -> str:

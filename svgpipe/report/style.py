@@ -93,8 +93,9 @@ def grid_legend(fig: Figure, handles: list, ncols: int, title: str | None = None
 def png_bytes(fig: Figure, dpi: int | None = None, *, tight: bool = False) -> bytes:
     """The figure as PNG bytes (no metadata: deterministic); ``tight`` crops to the drawn content."""
     buf = io.BytesIO()
+    # zlib level 1: a third of the default level's encoding time (~0.3 s of the report), files ~25 % larger
     fig.savefig(buf, format="png", dpi=dpi or RC["savefig.dpi"], metadata={"Software": None},
-                bbox_inches="tight" if tight else None, pad_inches=0.1)
+                bbox_inches="tight" if tight else None, pad_inches=0.1, pil_kwargs={"compress_level": 1})
     return buf.getvalue()
 
 

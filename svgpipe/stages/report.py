@@ -40,7 +40,8 @@ def report_stage(inputs: dict[str, Any], params: ReportParams, ctx: StageContext
     from svgpipe.report.control_plots import control_report
 
     copies = {name: inputs[key] for key, name in MODEL_COPIES.items() if inputs.get(key) is not None}
-    files = build_report(inputs, manifest, dpi=params.dpi, model_files=tuple(copies))
+    files = build_report(inputs, manifest, dpi=params.dpi, model_files=tuple(copies),
+                         map=lambda f, items: ctx.map(f, items, label="report figures"))
     files |= control_report(inputs, params.dpi)
     return {**{f"report:{name}": content for name, content in files.items()},
             **{f"report:models/{name}": content for name, content in copies.items()}}

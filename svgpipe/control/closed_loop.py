@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.control.plant import MEASURED, CoupledPlant
-from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.gust import OneMinusCosGust, gust_1cos, gust_H_from_k
 from svgpipe.physics.reference import Reference
 
 EASA_AMPLITUDE = 7.62
@@ -49,6 +49,10 @@ class GustSpec:
     def t_end(self, ref: Reference) -> float:
         """Time (s) at which the gust has passed the leading edge: t0 + 2 H / u_inf."""
         return self.t0 + 2.0 * float(gust_H_from_k(self.k, ref)) / ref.u_inf
+
+    def exact(self, ref: Reference) -> OneMinusCosGust:
+        """The gust as the analytic signal the plant integrates exactly (:mod:`svgpipe.physics.rom_gust`)."""
+        return OneMinusCosGust.from_k(self.k, self.sign, self.amplitude, self.t0, ref)
 
     def signal(self, t: NDArray, ref: Reference) -> tuple[NDArray, NDArray]:
         """(u_g, u_g') in m/s, m/s^2 at the leading edge on t (s)."""
@@ -94,9 +98,9 @@ def simulate_closed_loop(controller: Any, plant: CoupledPlant, gust: GustSpec) -
         theta = np.zeros(n_t)
         for n in range(n_t - 1):
             theta[n + 1] = controller.step(None, u_g[n:n + n_p])
-        out = plant.simulate_schedule(theta, u_g[:n_t], u_g_dot[:n_t])
+        out = plant.simulate_schedule(theta, u_g[:n_t], u_g_dot[:n_t], gust.exact(ref))
         return ClosedLoopResult(t, out, theta, u_g[:n_t], controller.stats)
-    plant.reset(u_g[0], u_g_dot[0])
+    plant.reset(u_g[0], u_g_dot[0], gust=gust.exact(ref), n_steps=n_t - 1)
     out = {k: np.empty(n_t) for k in MEASURED}
     theta = np.empty(n_t)
     for n in range(n_t):

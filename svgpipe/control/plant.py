@@ -19,7 +19,10 @@ from numpy.typing import NDArray
 from svgpipe.control.svg import SvgStepper, SvgSubsystem
 from svgpipe.models.gust_file import GustModelFile
 from svgpipe.physics.discretize import foh
+from svgpipe.physics.gust import OneMinusCosGust
 from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, linear_part, prepare
+from svgpipe.physics.rom_gust import GUST_CHANNELS, gust_increments
+from svgpipe.physics.rom_types import CaseForcing
 
 MEASURED: tuple[str, ...] = ("h", "theta", "h_dot", "theta_dot", "dCL", "dCM")
 """What a controller measures (see :meth:`CoupledPlant.measure`)."""
@@ -39,6 +42,7 @@ class RomStepper:
         self.plant, coef = prepare(m.terms, m.coefficients, gust.structure, gust.reference, gust.wagner,
                                    gust.kuessner, gust.mode, nonlinear_structure)
         A, B = linear_part(self.plant, coef)
+        self._AB = (A, B)
         Phi, G0, G1 = foh(A[0], np.eye(self.plant.n_x), dt)
         self._W = np.concatenate([Phi, G0 @ B[0], G1 @ B[0]], axis=1).T  # (n_x + 2 n_U, n_x)
         self.remainder = FastRemainder(self.plant, coef) if self.plant.has_remainder else None
@@ -52,16 +56,39 @@ class RomStepper:
     def n_x(self) -> int:
         return self.plant.n_x
 
-    def reset(self, u0: NDArray | None = None) -> None:
-        """Zero state (the steady state) at the first time level with inputs ``u0`` (bias input set)."""
+    def reset(self, u0: NDArray | None = None, *, gust: OneMinusCosGust | None = None, n_steps: int = 0) -> None:
+        """Zero state (the steady state) at the first time level with inputs ``u0`` (bias input set).
+
+        gust: the analytic gust the inputs' u_g channels sample, integrated exactly over the next ``n_steps``
+        steps (:mod:`svgpipe.physics.rom_gust`, as :func:`~svgpipe.physics.rom.coupled_rom` does); beyond them,
+        or without it, the inputs are linear between the time levels."""
         self.x = np.zeros((1, 1, self.n_x))
         self.u = np.zeros((1, 1, N_INPUTS)) if u0 is None else np.asarray(u0, dtype=float).reshape(1, 1, -1)
         self.u[..., 9] = 1.0
         self._r = self.remainder(self.x, self.u)[0] if self.remainder is not None else None
+        self._n = 0
+        self._gust = None
+        if gust is not None and n_steps > 0:
+            t = np.arange(n_steps + 1) * self.dt
+            self._gust = gust_increments(*self._AB, [CaseForcing(t, *gust.velocity(t), gust=gust)], self.dt,
+                                         self.plant.ref.u_inf, n_steps + 1)
+
+    def _held(self, u: NDArray) -> NDArray:
+        """The inputs of the first-order hold: without the gust channels while the exact gust is added."""
+        if self._gust is None or self._n >= len(self._gust.active):
+            return u
+        held = u.copy()
+        held[..., list(GUST_CHANNELS)] = 0.0
+        return held
 
     def step(self, u_next: NDArray) -> None:
         u1 = np.asarray(u_next, dtype=float).reshape(1, 1, N_INPUTS)
-        x = np.concatenate([self.x, self.u, u1], axis=-1) @ self._W
+        x = np.concatenate([self.x, self._held(self.u), self._held(u1)], axis=-1) @ self._W
+        if self._gust is not None and self._n < len(self._gust.active):
+            q = self._gust.at(self._n)
+            if q is not None:
+                x += q
+        self._n += 1
         if self.remainder is not None:
             x += self._r @ self._G0r
             r_pred = self.remainder(x + self._r @ self._G1r, u1)[0]
@@ -99,9 +126,12 @@ class CoupledPlant:
         self.u_inf = gust.reference.u_inf
         self.dt = float(dt)
 
-    def reset(self, u_g: float = 0.0, u_g_dot: float = 0.0) -> None:
+    def reset(self, u_g: float = 0.0, u_g_dot: float = 0.0, *, gust: OneMinusCosGust | None = None,
+              n_steps: int = 0) -> None:
+        """At rest with the gust (m/s, m/s^2) at the first level; ``gust``: its analytic form for the next
+        ``n_steps`` steps (see :meth:`RomStepper.reset`)."""
         self.svg.reset()
-        self.rom.reset(rom_inputs(self.u_inf, u_g, u_g_dot, self.svg.loads()))
+        self.rom.reset(rom_inputs(self.u_inf, u_g, u_g_dot, self.svg.loads()), gust=gust, n_steps=n_steps)
 
     def measure(self) -> dict[str, float]:
         """h [m, up], theta [rad, nose-up], h_dot [m/s], theta_dot [rad/s], dCL, dCM (total increments) now."""
@@ -117,7 +147,8 @@ class CoupledPlant:
         self.svg.step(theta_svg_next)
         self.rom.step(rom_inputs(self.u_inf, u_g_next, u_g_dot_next, self.svg.loads()))
 
-    def simulate_schedule(self, theta_svg: NDArray, u_g: NDArray, u_g_dot: NDArray) -> dict[str, NDArray]:
+    def simulate_schedule(self, theta_svg: NDArray, u_g: NDArray, u_g_dot: NDArray,
+                          gust: OneMinusCosGust | None = None) -> dict[str, NDArray]:
         """The same plant driven by a KNOWN angle history (rad, on the time levels 0, dt, ...) in one batch:
         :func:`~svgpipe.physics.indicial.kuessner_filter`, :func:`~svgpipe.physics.lpv.simulate_lpv` and
         :func:`~svgpipe.physics.rom.coupled_rom` give the same numbers as stepping (to round-off), much faster.
@@ -125,13 +156,13 @@ class CoupledPlant:
         from svgpipe.physics.indicial import kuessner_filter
         from svgpipe.physics.lpv import simulate_lpv
         from svgpipe.physics.rom import coupled_rom
-        from svgpipe.physics.rom_types import CaseForcing
 
         g, svg = self.gust_model, self.svg_subsystem
         t = np.arange(len(theta_svg)) * self.dt
         p, _ = kuessner_filter(t, theta_svg, svg.ref, fn=svg.kuessner)
         y, _ = simulate_lpv(svg.lpv, t, p, p)
-        res = coupled_rom(g.model.terms, g.model.coefficients[None], [CaseForcing(t, u_g, u_g_dot, extra_loads=y)],
+        forcing = CaseForcing(t, u_g, u_g_dot, extra_loads=y, gust=gust)
+        res = coupled_rom(g.model.terms, g.model.coefficients[None], [forcing],
                           structure=g.structure, ref=g.reference, wagner=g.wagner, kuessner=g.kuessner,
                           mode=g.mode, outputs=MEASURED)  # type: ignore[arg-type]
         return {k: np.asarray(getattr(res, k)[0, 0]) for k in MEASURED}

@@ -9,7 +9,7 @@ import pytest
 from svgpipe.control.plant import CoupledPlant
 from svgpipe.control.svg import FrozenSteps, SvgStepper, SvgSubsystem
 from svgpipe.physics.discretize import foh, foh_batched
-from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.gust import OneMinusCosGust, gust_1cos, gust_H_from_k
 from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle
@@ -28,14 +28,21 @@ def forcing(n: int = 900):
     return t, ug, ugd, theta
 
 
-def test_stepping_the_plant_reproduces_coupled_rom_with_svg_loads_to_round_off():
+GUST = OneMinusCosGust(7.62, float(gust_H_from_k(0.6, REF)), 0.05, REF.u_inf)  # the gust of forcing()
+
+
+@pytest.mark.parametrize("exact", [False, True], ids=["sampled gust", "exact gust"])
+def test_stepping_the_plant_reproduces_coupled_rom_with_svg_loads_to_round_off(exact):
+    """Stepping = coupled_rom, with the gust linear between the samples and with the analytic gust integrated
+    exactly (physics.rom_gust, steps cut by the gust's start and end included)."""
     t, ug, ugd, theta = forcing()
     extra = svg_loads(TRUTH, t, np.degrees(theta), np.gradient(np.degrees(theta), t))
     gm = TRUTH.gust_model
-    ref = coupled_rom(gm.model.terms, gm.model.coefficients[None], [CaseForcing(t, ug, ugd, extra_loads=extra)],
-                      structure=gm.structure, ref=REF)
+    gust = GUST if exact else None
+    ref = coupled_rom(gm.model.terms, gm.model.coefficients[None],
+                      [CaseForcing(t, ug, ugd, extra_loads=extra, gust=gust)], structure=gm.structure, ref=REF)
     plant = CoupledPlant(gm, SVG, DT)
-    plant.reset(ug[0], ugd[0])
+    plant.reset(ug[0], ugd[0], gust=gust, n_steps=len(t) - 1)
     got = {k: [] for k in ("dCL", "dCM", "h", "theta")}
     for n in range(len(t)):
         y = plant.measure()
@@ -49,16 +56,28 @@ def test_stepping_the_plant_reproduces_coupled_rom_with_svg_loads_to_round_off()
     assert np.max(np.abs(extra[:, 0])) > 0.3  # the SVG did act
 
 
-def test_batch_schedule_equals_stepping():
+@pytest.mark.parametrize("exact", [False, True], ids=["sampled gust", "exact gust"])
+def test_batch_schedule_equals_stepping(exact):
     t, ug, ugd, theta = forcing(600)
+    gust = GUST if exact else None
     plant = CoupledPlant(TRUTH.gust_model, SVG, DT)
-    batch = plant.simulate_schedule(theta, ug, ugd)
-    plant.reset(ug[0], ugd[0])
+    batch = plant.simulate_schedule(theta, ug, ugd, gust)
+    plant.reset(ug[0], ugd[0], gust=gust, n_steps=len(t) - 1)
     for n in range(len(t) - 1):
         plant.step(theta[n + 1], ug[n + 1], ugd[n + 1])
     last = plant.measure()
     for k, v in last.items():
         assert v == pytest.approx(batch[k][-1], rel=1e-11, abs=1e-15), k
+
+
+def test_the_exact_gust_is_not_the_sampled_one():
+    """The two differ by the sampled gust's second-order error (~1e-5 of the peak at k = 0.6, dt = 1 ms), so the
+    tests above can tell whether the analytic gust reached the plant."""
+    t, ug, ugd, theta = forcing(600)
+    plant = CoupledPlant(TRUTH.gust_model, SVG, DT)
+    exact, sampled = plant.simulate_schedule(theta, ug, ugd, GUST), plant.simulate_schedule(theta, ug, ugd)
+    rel = np.max(np.abs(exact["dCL"] - sampled["dCL"])) / np.max(np.abs(exact["dCL"]))
+    assert 1e-7 < rel < 1e-4
 
 
 def test_frozen_midpoint_svg_steps_are_close_to_the_magnus_steps():

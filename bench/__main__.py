@@ -22,17 +22,17 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BUDGETS: dict[str, float] = {
-    "bench_engine": 30.0,  # a cold demo run first when runs/demo is missing, then no-op reruns
-    "bench_openfoam": 10.0,
-    "bench_ingest": 25.0,
-    "bench_lpv": 30.0,
-    "bench_control": 15.0,
-    "bench_accuracy": 25.0,
+    "bench_engine": 25.0,  # a cold demo run first when runs/demo is missing, then no-op reruns
+    "bench_openfoam": 8.0,
+    "bench_ingest": 32.0,
+    "bench_lpv": 70.0,  # today's lpv stage at its commit (~17 s) is timed once, beside ours
+    "bench_control": 10.0,
+    "bench_accuracy": 20.0,
     "bench_rom": 20.0,
-    "bench_stlsq": 10.0,
-    "bench_synth": 10.0,
-    "bench_sindy_grid": 70.0,
-    "bench_scale": 40.0,
+    "bench_stlsq": 8.0,
+    "bench_synth": 5.0,
+    "bench_sindy_grid": 60.0,
+    "bench_scale": 32.0,
 }
 """Seconds per module on the quiet 2-core machine; the sum stays under 5 min."""
 DEFAULT_BUDGET = 20.0

@@ -22,7 +22,7 @@ ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recor
   Parquet artifacts written) on 4 cases of the 1e6-row file, against two bare ``python`` + ``pyarrow``
   processes on the same files: reading them (``pyarrow.csv.read_csv``, the goal "within 2x"), and reading
   them and writing one Parquet file (the same work minus svgpipe's checks, repairs, gust and time base);
-  best of 3 interleaved rounds;
+  best of 2 interleaved rounds;
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
   ``--cases`` cases of 50,000 rows (serial FakeContext).
 """
@@ -208,13 +208,13 @@ def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
     def bare(mode: str) -> Callable[[], None]:
         return lambda: subprocess.run([sys.executable, "-c", BARE, str(data), mode, str(folder)], check=True)
 
-    t_ours, t_read = interleaved(ours, bare("read"), repeat=3)
-    _, t_write = interleaved(lambda: None, bare("write"), repeat=3)
+    t_ours, t_read = interleaved(ours, bare("read"), repeat=2)
+    _, t_write = interleaved(lambda: None, bare("write"), repeat=2)
     best, read, write = float(t_ours.min()), float(t_read.min()), float(t_write.min())
     mb = sum(f.stat().st_size for f in data.glob("*.out")) / 1e6
     record("ingest_process_s", best, "s", baseline=read, baseline_name="python + pyarrow.csv reading the files",
            note=f"svgpipe run --until ingest / bare read = {best / read:.2f}x (goal <= 2x), / bare read + Parquet "
-           f"write ({write:.2f} s) = {best / write:.2f}x; {n_cases} cases, {mb:.0f} MB; best of 3; {_load()}")
+           f"write ({write:.2f} s) = {best / write:.2f}x; {n_cases} cases, {mb:.0f} MB; best of 2; {_load()}")
 
 
 def main() -> None:

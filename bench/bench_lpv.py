@@ -18,10 +18,11 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
   folder): today's stage (the code of ``STAGE_BASELINE_COMMIT``, extracted by ``git archive`` and imported in a
   subprocess with its own svgpipe) with the demo's lpv section of that commit (states 2, sweep 1..4) against ours
   with ``scheduling: paper, states: 2`` (the same model), each in a fresh subprocess, interleaved, median of
-  ``--repeat``; wall and CPU time of the stage call only (no imports), its parts, the largest difference of the
-  exported matrices and validation errors; and ours with the defaults (``scheduling: auto, states: auto``).
+  ``--stage-repeat`` (default 1); wall and CPU time of the stage call only (no imports), its parts, the largest
+  difference of the exported matrices and validation errors; and ours with the defaults (``scheduling: auto,
+  states: auto``).
 
-    .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--selection] [--no-stage]
+    .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--stage-repeat 1] [--selection] [--no-stage]
     .venv/bin/python -m bench.bench_lpv --stage-only      # just the stage comparison
 """
 
@@ -322,6 +323,7 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--stage-repeat", type=int, default=1, help="runs of each stage (today's takes ~17 s)")
     ap.add_argument("--selection", action="store_true")
     ap.add_argument("--no-stage", action="store_true")
     ap.add_argument("--stage-only", action="store_true")
@@ -338,7 +340,7 @@ def main() -> None:
         if args.selection:
             _selection(cases, load)
     if not args.no_stage:
-        _stage(args.repeat)
+        _stage(args.stage_repeat)
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 Flow: :func:`case_lsq` (QR factor of [Theta | Y] per case) -> :func:`fold_lsq` (combined over a fold's
 training cases: one Gram and one factor per fold, computed once) ->
 :func:`stlsq_grid` (STLSQ at every grid point and fold, distinct supports deduplicated; this module) ->
-:func:`~svgpipe.ident.grid_scoring.score_supports` (each distinct model of each fold simulated ONCE on the
+:func:`~svgpipe.ident.grid_scores.score_supports` (each distinct model of each fold simulated ONCE on the
 fold's evaluation cases, in chunks mapped through an executor) ->
 :func:`~svgpipe.ident.selection.grid_table` / :func:`~svgpipe.ident.selection.summary_table` ->
 :func:`~svgpipe.ident.selection.select_min_aic` (lowest mean AIC-hat over folds, refit on all cases) and

@@ -3,9 +3,10 @@ the selection criterion (Eq. 11 or an effective-sample criterion, :mod:`svgpipe.
 
 Work items (:class:`ScoreTask`, picklable chunks of one fold's models) are mapped through an executor; a model
 whose simulation diverges gets AIC-hat = +inf. Loads dC_L, dC_M are dimensionless, t in s. Full scoring
-simulates every distinct model nonlinearly; screened scoring (:mod:`svgpipe.ident.grid_screening`, the default
-with :class:`CoupledRomSimulator`) gives the same selection and the same scores for the models that can win,
-simulating only those nonlinearly.
+simulates every distinct model nonlinearly (:func:`full_scores`); screened scoring
+(:mod:`svgpipe.ident.grid_screening`, the default with :class:`CoupledRomSimulator`; the choice is
+:func:`svgpipe.ident.grid_scores.score_supports`) gives the same selection and the same scores for the models
+that can win, simulating only those nonlinearly.
 
 Criteria enter through :mod:`svgpipe.ident.aic`'s functions. Screening needs two things of a criterion, which
 both hold for Eq. 11 and the effective-sample criteria: its score does not decrease when an error integral
@@ -336,46 +337,15 @@ def make_tasks(fold: int, models: Sequence[Any], which: NDArray[np.int64], cases
     return out
 
 
-def score_supports(
-    grid: GridResult,
-    eval_cases: Sequence[Sequence[EvalCase]],
-    simulator: Simulator,
-    *,
-    map: Callable[..., Iterable[ChunkScores]] = map,  # noqa: A002 - the executor's map
-    chunk_size: int = 256,
-    per_state: bool = False,
-    log_weight: float = 2.0,
-    criterion: str = "eq11",
-    screening: bool | None = None,
-) -> ModelScores:
-    """Simulate each distinct model of each fold once on that fold's evaluation cases; a score per model.
-
-    ``eval_cases[f]``: fold f's evaluation cases. Work items (chunks of at most ``chunk_size`` models of
-    one fold) go through ``map(score_task, items)`` (builtin map, or the stage context's executor map, which
-    is also given a ``label``), results in item order. A model whose simulation diverges (or is not finite)
-    gets +inf. ``per_state``: normalize each state's error by its own energy; ``log_weight``: the factor of
-    the log term (2 in Eq. 11); ``criterion``: :data:`svgpipe.ident.aic.CRITERIA`; see :mod:`svgpipe.ident.aic`.
-    ``screening``: True = screened scoring (:mod:`svgpipe.ident.grid_screening`; the simulator must support
-    it), False = every model simulated nonlinearly, None = screened if the simulator supports it. Both select
-    the same grid point with the same scores for it.
-    """
-    if len(eval_cases) != grid.n_folds:
-        raise ValueError(f"{len(eval_cases)} evaluation sets for {grid.n_folds} folds")
-    for f, cases in enumerate(eval_cases):
-        if not cases:
-            raise ValueError(f"fold {f} has no evaluation case")
-    screen = supports_screening(simulator) if screening is None else screening
-    if screen and not supports_screening(simulator):
-        raise ValueError(f"{type(simulator).__name__} cannot screen (needs linear, at_rest and bounded)")
-    options = {"per_state": per_state, "log_weight": log_weight, "criterion": criterion}
-    if screen:
-        from svgpipe.ident.grid_screening import screened_scores
-
-        return screened_scores(grid, [tuple(c) for c in eval_cases], simulator, map, chunk_size, options)
+def full_scores(grid: GridResult, eval_cases: Sequence[Sequence[EvalCase]], simulator: Simulator,
+                map: Callable[..., Iterable[ChunkScores]], chunk_size: int,  # noqa: A002 - the executor's map
+                options: Mapping[str, Any]) -> ModelScores:
+    """Full scoring: every distinct model of every fold simulated nonlinearly on the fold's evaluation cases
+    (``options``: per_state, log_weight, criterion; see :func:`svgpipe.ident.grid_scores.score_supports`)."""
     tasks = [t for f, m in enumerate(grid.models)
              for t in make_tasks(f, m, np.arange(len(m)), tuple(eval_cases[f]), simulator, chunk_size, options)]
     results = mapped(map, score_task, tasks, "ROM simulations")
-    return assemble(grid, eval_cases, results, criterion)
+    return assemble(grid, eval_cases, results, str(options["criterion"]))
 
 
 def assemble(grid: GridResult, eval_cases: Sequence[Sequence[EvalCase]], results: Iterable[ChunkScores],

@@ -18,7 +18,8 @@ from numpy.typing import ArrayLike, NDArray
 from svgpipe.ident.aic import delta_aic
 from svgpipe.ident.cv import Fold
 from svgpipe.ident.grid import EQUATIONS, GridResult, case_lsq, fold_lsq, stlsq_grid
-from svgpipe.ident.grid_scoring import ChunkScores, EvalCase, ModelScores, Simulator, score_supports
+from svgpipe.ident.grid_scores import score_supports
+from svgpipe.ident.grid_scoring import ChunkScores, EvalCase, ModelScores, Simulator
 from svgpipe.ident.stlsq import LsqData, least_squares_gram, stlsq_gram
 
 
@@ -195,7 +196,7 @@ def sindy_grid(
     ``pysindy.STLSQ`` on the data scaled by 1/sqrt(n_samples).
 
     ``screening``: screened scoring (only the models that can win are simulated nonlinearly; the same
-    selection) or full scoring, see :func:`~svgpipe.ident.grid_scoring.score_supports`.
+    selection) or full scoring, see :func:`~svgpipe.ident.grid_scores.score_supports`.
     """
     data = case_lsq(features)
 

@@ -17,7 +17,8 @@ from svgpipe.ident.aic import (
     resolution_floor,
 )
 from svgpipe.ident.grid import GridModel, GridResult, grid_points
-from svgpipe.ident.grid_scoring import EvalCase, score_supports
+from svgpipe.ident.grid_scores import score_supports
+from svgpipe.ident.grid_scoring import EvalCase
 
 
 def test_effective_samples_of_white_noise_is_about_n():

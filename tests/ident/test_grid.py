@@ -12,7 +12,8 @@ import pytest
 from svgpipe.ident.aic import relative_errors
 from svgpipe.ident.cv import stratified_case_folds
 from svgpipe.ident.grid import GridModel, GridResult, case_lsq, fold_lsq, grid_points, stlsq_grid
-from svgpipe.ident.grid_scoring import EvalCase, ScoreTask, score_supports, score_task
+from svgpipe.ident.grid_scores import score_supports
+from svgpipe.ident.grid_scoring import EvalCase, ScoreTask, score_task
 from svgpipe.ident.selection import AllDivergedError, grid_table, sindy_grid, summary_table
 from svgpipe.ident.stlsq import gram, refit_support, stlsq_gram
 

@@ -17,7 +17,8 @@ import pytest
 from svgpipe.config import load_config
 from svgpipe.ident.cv import stratified_case_folds
 from svgpipe.ident.grid import case_lsq, fold_lsq, stlsq_grid
-from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase, ScoreTask, score_supports, score_task
+from svgpipe.ident.grid_scores import score_supports
+from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase, ScoreTask, score_task
 from svgpipe.ident.selection import grid_table, summary_table
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner

@@ -54,13 +54,26 @@ def hash_file(path: Path) -> str:
 
 
 def hash_tree(root: Path) -> str:
-    """Hash of every file below ``root`` (relative path and content), in sorted order."""
-    h = hashlib.sha256()
+    """Hash of every file below ``root`` (relative path and content), in sorted order.
+
+    The files are hashed by two threads (hashlib releases the GIL on large blocks): a dataset of a few large
+    exports hashes in about half the time on two cores; the result does not depend on the order of work.
+    """
+    from concurrent.futures import ThreadPoolExecutor
+
+    files = []
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = path.relative_to(root).as_posix()
-        if any(part.startswith(".") for part in Path(rel).parts):
-            continue
-        h.update(rel.encode() + b"\0" + hash_file(path).encode() + b"\n")
+        if not any(part.startswith(".") for part in Path(rel).parts):
+            files.append((rel, path))
+    if len(files) > 1:
+        with ThreadPoolExecutor(max_workers=2) as pool:
+            digests = list(pool.map(hash_file, [p for _, p in files]))
+    else:
+        digests = [hash_file(p) for _, p in files]
+    h = hashlib.sha256()
+    for (rel, _), digest in zip(files, digests, strict=True):
+        h.update(rel.encode() + b"\0" + digest.encode() + b"\n")
     return h.hexdigest()
 
 

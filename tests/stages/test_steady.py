@@ -60,7 +60,7 @@ def data():
 
 
 def test_auto_window_per_case():
-    out = steady(data(), SteadyParams(), FakeContext())
+    out = steady(data(), SteadyParams(source="window"), FakeContext())
     for name, value in out.items():
         store.encode(name, value)
     d = out["deltas.parquet"]
@@ -83,7 +83,7 @@ def test_values_and_steady_case():
 
 
 def test_explicit_window():
-    out = steady(data(), SteadyParams(window=(0.55, 0.95)), FakeContext())
+    out = steady(data(), SteadyParams(source="window", window=(0.55, 0.95)), FakeContext())
     assert out["steady.json"]["cases"]["g1"]["CL0"] == pytest.approx(1.5)
 
 
@@ -95,8 +95,23 @@ def test_errors():
     d = data()
     d["cases"].loc[0, "gust_amplitude"] = 0.0
     with pytest.raises(InputError, match="steady.window: case 'g1' has no gust front"):
-        steady(d, SteadyParams(), FakeContext())
+        steady(d, SteadyParams(source="window"), FakeContext())
     with pytest.raises(InputError, match="only 0 samples"):
-        steady(data(), SteadyParams(window=(5.0, 6.0)), FakeContext())
+        steady(data(), SteadyParams(source="window", window=(5.0, 6.0)), FakeContext())
+
+
+def test_the_default_takes_the_one_steady_case_and_else_the_pre_gust_windows():
+    """source: auto (the default) = steady-case when the dataset has exactly one kind: steady case (the paper's
+    C_L^0, C_M^0; SVG cases have no gust front to average before), else window."""
+    out = steady(data(), SteadyParams(), FakeContext())
+    assert out["steady.json"]["source"] == "steady-case" and out["steady.json"]["requested"] == "auto"
+    assert out["steady.json"]["cases"]["g1"]["CL0"] == pytest.approx(0.476)
+    assert out["steady.json"]["cases"]["g2"]["CM0"] == pytest.approx(-0.0171)
+    d = data()
+    d["cases"] = d["cases"][d["cases"]["kind"] != "steady"]
+    d["timeseries"] = d["timeseries"][d["timeseries"]["case_id"].isin(d["cases"]["case_id"])]
+    out = steady(d, SteadyParams(), FakeContext())
+    assert out["steady.json"]["source"] == "window"
+    assert out["steady.json"]["cases"]["g2"]["CL0"] == pytest.approx(0.4)
     with pytest.raises(InputError, match="steady.case"):
         steady(data(), SteadyParams(source="steady-case", case="g1"), FakeContext())

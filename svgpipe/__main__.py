@@ -28,11 +28,8 @@ def main() -> None:
     if _plain_rerun(args):
         from svgpipe.pipeline.fastpath import say_nothing_to_do
 
-        try:
-            if say_nothing_to_do(args[1], quiet=len(args) == 3):
-                return
-        except Exception:  # noqa: BLE001, S110 - any doubt: the full decision in svgpipe.cli answers, with its errors
-            pass
+        if say_nothing_to_do(args[1], quiet=len(args) == 3):  # any doubt is "no": svgpipe.cli decides then
+            return
     from svgpipe.cli import app
 
     app(prog_name="svgpipe")

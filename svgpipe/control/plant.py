@@ -18,10 +18,10 @@ from numpy.typing import NDArray
 
 from svgpipe.control.svg import SvgStepper, SvgSubsystem
 from svgpipe.models.gust_file import GustModelFile
-from svgpipe.physics.discretize import foh
 from svgpipe.physics.gust import OneMinusCosGust
 from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, linear_part, prepare
 from svgpipe.physics.rom_gust import GUST_CHANNELS, gust_increments
+from svgpipe.physics.rom_stepping import foh_system
 from svgpipe.physics.rom_types import CaseForcing
 
 MEASURED: tuple[str, ...] = ("h", "theta", "h_dot", "theta_dot", "dCL", "dCM")
@@ -43,12 +43,12 @@ class RomStepper:
                                    gust.kuessner, gust.mode, nonlinear_structure)
         A, B = linear_part(self.plant, coef)
         self._AB = (A, B)
-        Phi, G0, G1 = foh(A[0], np.eye(self.plant.n_x), dt)
-        self._W = np.concatenate([Phi, G0 @ B[0], G1 @ B[0]], axis=1).T  # (n_x + 2 n_U, n_x)
+        step = foh_system(A, B, dt)  # the coupled ROM's own FOH step (physics.rom_stepping)
+        self._W = step.Wt[0]  # (n_x + 2 n_U, n_x)
         self.remainder = FastRemainder(self.plant, coef) if self.plant.has_remainder else None
         if self.remainder is not None:
             rows = self.remainder.rows
-            self._G0r, self._G1r = G0[:, rows].T.copy(), G1[:, rows].T.copy()
+            self._G0r, self._G1r = step.Gam0[0][:, rows].T.copy(), step.Gam1[0][:, rows].T.copy()
         self.dt = float(dt)
         self.reset()
 

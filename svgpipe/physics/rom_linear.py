@@ -27,13 +27,10 @@ from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, Indici
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom_equations import N_INPUTS, linear_part, prepare
 from svgpipe.physics.rom_gust import gust_increments, hold_inputs
-from svgpipe.physics.rom_stepping import DIVERGENCE_BOUND, foh_system, rom_inputs
+from svgpipe.physics.rom_stepping import BLOCK, DIVERGENCE_BOUND, finish_result, foh_system, rom_inputs
 from svgpipe.physics.rom_types import CaseForcing, Mode, RomResult
 from svgpipe.physics.structure import Structure
 from svgpipe.physics.terms import Term, parse_term
-
-BLOCK = 64
-"""Steps per block: divergence is checked, outputs are written and diverged models leave, once a block."""
 
 
 def linear_rom_response(
@@ -103,13 +100,7 @@ def linear_rom_response(
                 alive, cur = alive[live], np.ascontiguousarray(cur[live])
     out["dCL"][:, :, 0] = U[None, :, 0, 2]
     out["dCM"][:, :, 0] = U[None, :, 0, 3]
-    steps = np.arange(n_t)[None, None, :]
-    invalid = (steps >= n_samples[None, :, None]) | (steps >= div_step[:, :, None])
-    for arr in out.values():
-        arr[invalid] = np.nan
-    diverged = div_step < np.minimum(n_samples[None, :], n_t)
-    return RomResult(t=np.arange(n_t) * dt, dCL=out["dCL"], dCM=out["dCM"], h=None, theta=None, h_dot=None,
-                     theta_dot=None, h_ddot=None, theta_ddot=None, diverged=diverged, n_samples=n_samples)
+    return finish_result(plant, cases, out, ["dCL", "dCM"], div_step, n_samples, n_m, n_t, dt)
 
 
 def _mark(div_step: NDArray, alive: NDArray, bad: NDArray[np.bool_], step: int | NDArray) -> None:

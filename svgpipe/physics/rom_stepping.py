@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from svgpipe.physics.discretize import foh
 from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, Plant, rhs
 from svgpipe.physics.rom_gust import GustIncrements
 from svgpipe.physics.rom_types import MOTION_KEYS, OUTPUTS, CaseForcing, RomResult
@@ -92,26 +93,17 @@ class FohSystem:
 
 
 def foh_system(A: NDArray, B: NDArray, dt: float) -> FohSystem:
-    """Exact FOH discretization, ``expm([[A, I, 0], [0, 0, I], [0, 0, 0]] dt)`` per model (scipy.linalg.expm)."""
-    import scipy.linalg  # lazy: importing scipy.linalg costs CLI start-up on every run
-
+    """Exact FOH discretization per model (:func:`svgpipe.physics.discretize.foh` with B = I, then times B)."""
     n_m, n_x = A.shape[0], A.shape[1]
-    G = np.zeros((3 * n_x, 3 * n_x))
-    G[:n_x, n_x:2 * n_x] = np.eye(n_x)
-    G[n_x:2 * n_x, 2 * n_x:] = np.eye(n_x)
+    eye = np.eye(n_x)
     Phi = np.empty((n_m, n_x, n_x))
     Gam0 = np.empty((n_m, n_x, n_x))
     Gam1 = np.empty((n_m, n_x, n_x))
     finite = np.all(np.isfinite(A), axis=(1, 2)) & np.all(np.isfinite(B), axis=(1, 2))
     with np.errstate(all="ignore"):
         for m in range(n_m):
-            if not finite[m]:
-                continue
-            G[:n_x, :n_x] = A[m]
-            E = scipy.linalg.expm(G * dt)
-            Phi[m] = E[:n_x, :n_x]
-            Gam1[m] = E[:n_x, 2 * n_x:] / dt
-            Gam0[m] = E[:n_x, n_x:2 * n_x] - Gam1[m]
+            if finite[m]:
+                Phi[m], Gam0[m], Gam1[m] = foh(A[m], eye, dt)  # the FOH of x' = A x + u, per model
         W = np.concatenate([Phi, Gam0 @ B, Gam1 @ B], axis=2)  # (m, n_x, n_x + 2 n_U)
     finite &= np.all(np.isfinite(W), axis=(1, 2))
     W[~finite] = 0.0
@@ -270,10 +262,11 @@ def integrate_foh(plant: Plant, coef: NDArray, foh: FohSystem, U: NDArray, n_sam
     return Integration(store, div_step, stop_step)
 
 
-def motion_outputs(plant: Plant, cases: Sequence[CaseForcing], n_models: int, n_t: int) -> dict[str, NDArray]:
-    """Outputs of prescribed / clamped modes that do not depend on the model (n_models, n_cases, n_t)."""
+def motion_outputs(plant: Plant, cases: Sequence[CaseForcing], n_models: int, n_t: int,
+                   keys: Sequence[str] = MOTION_KEYS) -> dict[str, NDArray]:
+    """Outputs ``keys`` of prescribed / clamped modes, which do not depend on the model (n_models, n_cases, n_t)."""
     out = {}
-    for key in MOTION_KEYS:
+    for key in keys:
         arr = np.full((n_models, len(cases), n_t), np.nan)
         for i, case in enumerate(cases):
             n = len(case.t)
@@ -288,8 +281,7 @@ def finish_result(plant: Plant, cases: Sequence[CaseForcing], store: dict[str, N
     """Arrays in ``store`` are (n_models, n_cases, n_t); NaN past each case's end / from divergence on / from
     the step a model stopped being simulated (``stop_step``, (n_models,))."""
     if plant.mode != "free":
-        motion = motion_outputs(plant, cases, n_m, n_t)
-        store.update({k: v for k, v in motion.items() if k in want})
+        store.update(motion_outputs(plant, cases, n_m, n_t, [k for k in MOTION_KEYS if k in want]))
     steps = np.arange(n_t)[None, None, :]
     invalid = (steps >= n_samples[None, :, None]) | (steps >= div_step[:, :, None])
     if stop_step is not None:

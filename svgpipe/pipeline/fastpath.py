@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -52,23 +52,29 @@ def pipeline_source_text(source: str) -> str:
     return Path(source).read_text(encoding="utf-8")
 
 
-def _code_hash(modules: Iterable[str]) -> str | None:
+def _code_hash(modules: Iterable[str], source: Callable[[str], tuple[str, str] | None]) -> str | None:
     parts = []
     for name in sorted(modules):
-        found = module_source(name)
+        found = source(name)
         if found is None:
             return None
         parts.append(name + "\0" + found[1])
     return hash_text("\n".join(parts))
 
 
-def run_key(config_text: str, pipeline_text: str, data_dir: Path, modules: Iterable[str]) -> str | None:
-    """The run key of a config (see the module docstring); None when a module's source cannot be read."""
-    code = _code_hash(modules)
+def run_key(config_text: str, pipeline_text: str, data_dir: Path, modules: Iterable[str], *,
+            data_hash: str | None = None,
+            source: Callable[[str], tuple[str, str] | None] = module_source) -> str | None:
+    """The run key of a config (see the module docstring); None when a module's source cannot be read.
+
+    ``data_hash``: the data folder's :func:`hash_tree` when already known (the runner's); ``source``: how a
+    module's source is read (the runner passes the cached reader its stage keys used, so that the key records
+    the code that ran, not an edit made meanwhile)."""
+    code = _code_hash(modules, source)
     if code is None:
         return None
     return hash_obj({"config": hash_text(config_text), "pipeline": hash_text(pipeline_text),
-                     "data": hash_tree(data_dir), "code": code, "version": __version__})
+                     "data": data_hash or hash_tree(data_dir), "code": code, "version": __version__})
 
 
 def _config_paths(config_path: Path) -> tuple[str, Path, Path, str] | None:
@@ -99,8 +105,17 @@ def _outputs_intact(run_dir: Path, stages: dict[str, Any], names: list[str]) -> 
 
 
 def nothing_to_do(config_path: str | Path) -> tuple[Path, list[str]] | None:
-    """``(run directory, stage names)`` when a rerun of the config would find every stage cached, else None."""
-    config_path = Path(config_path)
+    """``(run directory, stage names)`` when a rerun of the config would find every stage cached, else None.
+
+    Any doubt, a damaged manifest included, is None: the full decision of the runner then answers, with its
+    errors."""
+    try:
+        return _nothing_to_do(Path(config_path))
+    except Exception:  # noqa: BLE001 - see the docstring
+        return None
+
+
+def _nothing_to_do(config_path: Path) -> tuple[Path, list[str]] | None:
     found = _config_paths(config_path)
     if found is None:
         return None
@@ -120,10 +135,19 @@ def nothing_to_do(config_path: str | Path) -> tuple[Path, list[str]] | None:
     return run_dir, list(names)
 
 
+_ANSWERED_NO: set[Path] = set()
+"""Configs this process already found something to do for (the console script asks before the CLI loads)."""
+
+
 def say_nothing_to_do(config_path: str | Path, *, quiet: bool = False) -> bool:
-    """True, after saying so on stderr (unless ``quiet``), when a plain rerun of the config has nothing to do."""
-    done = nothing_to_do(config_path)
+    """True, after saying so on stderr (unless ``quiet``), when a plain rerun of the config has nothing to do.
+    Asked once per config and process: the answer "no" is remembered (the check hashes the whole dataset)."""
+    path = Path(config_path).resolve()
+    if path in _ANSWERED_NO:
+        return False
+    done = nothing_to_do(path)
     if done is None:
+        _ANSWERED_NO.add(path)
         return False
     if not quiet:
         index = done[0] / "report" / "index.html"

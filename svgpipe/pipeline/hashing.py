@@ -109,6 +109,11 @@ _IMPORT = re.compile(r"^[ \t]*import[ \t]+([\w.]+(?:[ \t]*,[ \t]*[\w.]+)*)", re.
 _module_source = cache(_read_module_source)
 
 
+def cached_module_source(module: str) -> tuple[str, str] | None:
+    """(file, source) of a module as first read in this process (what the stage code hashes were made of)."""
+    return _module_source(module)
+
+
 def module_source(module: str) -> tuple[str, str] | None:
     """(file, source) of a module of svgpipe or of a plugin package, read from disk now (not cached) without
     importing it."""

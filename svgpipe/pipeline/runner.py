@@ -25,7 +25,7 @@ from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
 from svgpipe.pipeline.fastpath import RUN_KEY, pipeline_source_text, run_key
-from svgpipe.pipeline.hashing import code_closure, hash_code, hash_file, hash_obj, hash_tree
+from svgpipe.pipeline.hashing import cached_module_source, code_closure, hash_code, hash_file, hash_obj, hash_tree
 from svgpipe.pipeline.lock import LOCK_NAME, run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
 from svgpipe.pipeline.progress import Reporter
@@ -117,9 +117,7 @@ class Runner:
         hashes: dict[str, str] = {}
         for name, ref in stage.inputs.items():
             if ref.startswith("source:"):
-                if self._source_hash is None:
-                    self._source_hash = hash_tree(self.spec.data_dir)
-                hashes[name] = self._source_hash
+                hashes[name] = self._data_hash()
                 continue
             ref, optional = input_ref(ref)
             producer, _, artifact = ref.partition("/")
@@ -164,13 +162,19 @@ class Runner:
                          "globals": {k: _json(v) for k, v in self.spec.globals.items()},
                          "params": {k: v.model_dump(mode="json") for k, v in self.spec.params.items()}})
 
+    def _data_hash(self) -> str:
+        """The data folder's hash, computed once per run."""
+        if self._source_hash is None:
+            self._source_hash = hash_tree(self.spec.data_dir)
+        return self._source_hash
+
     def _stage_globals(self, stage: Stage, inputs: dict[str, str], manifest: dict[str, Any]) -> dict[str, Any]:
         """What ``ctx.globals`` holds: config sections, plus ``provenance`` and ``manifest`` on request."""
         out: dict[str, Any] = {}
         for name in stage.uses:
             if name == "provenance":
                 out[name] = {"config_hash": self._config_hash(), "svgpipe_version": __version__,
-                             "data_hash": self._source_hash or hash_tree(self.spec.data_dir),
+                             "data_hash": self._data_hash(),
                              "inputs": dict(inputs)}
             elif name == "manifest":
                 out[name] = json.loads(json.dumps(manifest))
@@ -184,9 +188,9 @@ class Runner:
             if out is None and name not in stage.required_outputs:
                 continue  # an optional output the stage did not make
             path = store.output_path(self.run_dir, stage.name, name)
-            if out is None or not path.exists() or path.stat().st_size != out["bytes"]:
-                return False
-            if hash_file(path) != out["sha256"]:
+            if not isinstance(out, dict) or not path.exists() or path.stat().st_size != out.get("bytes"):
+                return False  # (a damaged record counts as a changed output: the stage runs again)
+            if hash_file(path) != out.get("sha256"):
                 return False
         return True
 
@@ -274,7 +278,8 @@ class Runner:
             return
         modules = sorted({m for s in self.spec.pipeline.stages for m in code_closure(s.module)})
         key = run_key(self.spec.source.read_text(encoding="utf-8"),
-                      pipeline_source_text(self.spec.pipeline.source), self.spec.data_dir, modules)
+                      pipeline_source_text(self.spec.pipeline.source), self.spec.data_dir, modules,
+                      data_hash=self._data_hash(), source=cached_module_source)
         if key is not None:
             manifest[RUN_KEY] = {"key": key, "modules": modules}
             save_manifest(self.run_dir, manifest)

@@ -66,3 +66,40 @@ def test_the_no_op_rerun_imports_no_stage_module_nor_pandas(toy: Path) -> None:
     assert "nothing to do: all 2 stages cached" in proc.stderr
     imported = {line.split("|")[-1].strip() for line in proc.stderr.splitlines() if line.startswith("import time")}
     assert not {"pandas", "numpy", "typer", "pydantic", "toypkg.make", "svgpipe.stages"} & imported
+
+
+def test_a_damaged_manifest_is_a_doubt_not_a_crash(toy: Path) -> None:
+    """An output record without its size: the no-op check says "not sure" (None), and the runner decides."""
+    import json
+
+    cfg = toy / "toy.yaml"
+    _run(toy)
+    manifest_path = toy / "runs" / "toy" / "manifest.json"
+    manifest = json.loads(manifest_path.read_text())
+    for entry in manifest["stages"].values():
+        for out in entry["outputs"].values():
+            del out["bytes"]
+    manifest_path.write_text(json.dumps(manifest))
+    assert nothing_to_do(cfg) is None
+    summary = _run(toy)
+    assert summary.ran == ["toy-make", "toy-square"]  # the records could not be trusted: the stages reran
+    assert nothing_to_do(cfg) is not None
+
+
+def test_the_run_key_records_the_data_hash_the_run_used(toy: Path) -> None:
+    """The runner's run key is the fastpath's key of the same config, data and code."""
+    import json
+
+    from svgpipe.pipeline.fastpath import RUN_KEY, pipeline_source_text, run_key
+    from svgpipe.pipeline.hashing import hash_tree
+
+    _run(toy)
+    manifest = json.loads((toy / "runs" / "toy" / "manifest.json").read_text())
+    recorded = manifest[RUN_KEY]
+    cfg = load_config(toy / "toy.yaml")
+
+    text = (toy / "toy.yaml").read_text(encoding="utf-8")
+    key = run_key(text, pipeline_source_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"])
+    assert key == recorded["key"]
+    assert run_key(text, pipeline_source_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"],
+                   data_hash=hash_tree(cfg.data_dir)) == key

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from svgpipe.physics.gust import K_RTOL, k_class  # noqa: F401 - re-exported: the CV strata
+
 
 @dataclass(frozen=True)
 class Fold:
@@ -33,16 +35,6 @@ class Fold:
 
     train: tuple[str, ...]
     eval: tuple[str, ...]
-
-
-K_RTOL = 1e-3
-"""Relative tolerance of the k-class boundary: Table 4 lists H to 3 digits, and the k = 0.4 case's
-``pi b / H = pi * 1.77 / 13.9 = 0.40004`` must still be "low" (k <= 0.4) as the paper intends."""
-
-
-def k_class(k: float, k_split: float = 0.4, rtol: float = K_RTOL) -> str:
-    """``"low"`` for reduced frequency ``k <= k_split (1 + rtol)`` (paper: k <= 0.4), else ``"high"``."""
-    return "low" if k <= k_split * (1.0 + rtol) else "high"
 
 
 def _sign_label(s: Hashable) -> str:

@@ -42,10 +42,8 @@ from svgpipe.io.fluent_read import RawTable, columns_listing
 from svgpipe.io.signals import CANONICAL, MOTION, transfer_moment, unit_factor
 from svgpipe.io.tables import read_table
 from svgpipe.io.timebase import auto_dt, interpolator, join_steps, regular_time, resample
-from svgpipe.physics.gust import gust_1cos, gust_k_from_H
+from svgpipe.physics.gust import gust_1cos, gust_k_from_H, k_class
 from svgpipe.physics.reference import Reference
-
-K_SPLIT = 0.4  # CV strata: k <= 0.4 "low", k > 0.4 "high" (docs/PHYSICS.md, the paper's section III.A)
 
 
 @dataclass(frozen=True)
@@ -341,7 +339,7 @@ def _case_row(row: CaseRow, t_out: np.ndarray, ug_source: str, ref: Reference) -
         "gust_H": np.nan if row.gust_H is None else row.gust_H,
         "gust_t0": np.nan if row.gust_t0 is None else row.gust_t0,
         "k": k, "sign": int(np.sign(row.gust_amplitude)),
-        "k_class": "" if not row.has_gust else ("low" if k <= K_SPLIT else "high"),
+        "k_class": "" if not row.has_gust else k_class(k),  # the CV strata's own rule (ident.cv)
         "n_samples": n, "dt": float(t_out[1] - t_out[0]) if n > 1 else float("nan"),
         "t_start": float(t_out[0]), "t_end": float(t_out[-1]), "u_g_source": ug_source,
         "files": ";".join(f.name for f in row.files),

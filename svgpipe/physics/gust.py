@@ -34,6 +34,19 @@ def gust_k_from_H(H: float | ArrayLike, ref: Reference) -> float | NDArray[np.fl
     return float(out) if out.ndim == 0 else out
 
 
+K_SPLIT = 0.4
+"""The paper's split of the gust cases (section III.A): reduced frequency k <= 0.4 "low", else "high"."""
+
+K_RTOL = 1e-3
+"""Relative tolerance of the k-class boundary: Table 4 lists H to 3 digits, and the k = 0.4 case's
+``pi b / H = pi * 1.77 / 13.9 = 0.40004`` must still be "low" (k <= 0.4) as the paper intends."""
+
+
+def k_class(k: float, k_split: float = K_SPLIT, rtol: float = K_RTOL) -> str:
+    """``"low"`` for reduced frequency ``k <= k_split (1 + rtol)`` (paper: k <= 0.4), else ``"high"``."""
+    return "low" if k <= k_split * (1.0 + rtol) else "high"
+
+
 def gust_1cos(
     t: ArrayLike, *, amplitude: float, H: float, t0: float, ref: Reference
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -558,3 +558,17 @@ def test_repairs_are_warned_once_per_kind_and_listed_in_full_in_ingest_json(tmp_
         total = sum(r[kind] for fs in repairs.values() for r in fs.values() if r.get(kind))
         assert len(said) == 1 and said[0].startswith(f"{total} {what} in {len(files)} file")
         assert all(f in said[0] for f in files[:3]) and ("more)" in said[0]) == (len(files) > 3)
+
+
+def test_the_k_class_in_cases_parquet_is_the_cv_strata_rule(tmp_path: Path) -> None:
+    """Table 4's H = 13.9 m gives k = pi 1.77 / 13.9 = 0.40004: "low" in cases.parquet, as in the CV folds."""
+    from svgpipe.ident.cv import k_class
+
+    write_report_file(tmp_path / "g.out", name="g", columns=("cl", "cm", "flow-time"), steps=np.arange(1, 11),
+                      data=np.column_stack([np.arange(10.0), -np.arange(10.0), np.arange(1, 11) * 0.01]))
+    (tmp_path / "cases.csv").write_text("case_id,kind,files,gust_amplitude,gust_H,gust_t0\n"
+                                        "g,gust,g.out,7.62,13.9,0.0\n")
+    out, _ = run(tmp_path)
+    row = out["cases.parquet"].iloc[0]
+    assert row["k"] == pytest.approx(math.pi * 1.77 / 13.9) and row["k"] > 0.4
+    assert row["k_class"] == "low" == k_class(row["k"])

@@ -16,7 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.control.plant import MEASURED, CoupledPlant
-from svgpipe.physics.gust import OneMinusCosGust, gust_1cos, gust_H_from_k
+from svgpipe.models.simulate import time_grid as uniform_grid
+from svgpipe.physics.gust import OneMinusCosGust
 from svgpipe.physics.reference import Reference
 
 EASA_AMPLITUDE = 7.62
@@ -48,7 +49,7 @@ class GustSpec:
 
     def t_end(self, ref: Reference) -> float:
         """Time (s) at which the gust has passed the leading edge: t0 + 2 H / u_inf."""
-        return self.t0 + 2.0 * float(gust_H_from_k(self.k, ref)) / ref.u_inf
+        return self.exact(ref).t_end
 
     def exact(self, ref: Reference) -> OneMinusCosGust:
         """The gust as the analytic signal the plant integrates exactly (:mod:`svgpipe.physics.rom_gust`)."""
@@ -56,9 +57,7 @@ class GustSpec:
 
     def signal(self, t: NDArray, ref: Reference) -> tuple[NDArray, NDArray]:
         """(u_g, u_g') in m/s, m/s^2 at the leading edge on t (s)."""
-        H = float(gust_H_from_k(self.k, ref))
-        u, ud = gust_1cos(t, amplitude=self.sign * self.amplitude, H=H, t0=self.t0, ref=ref)
-        return np.asarray(u), np.asarray(ud)
+        return self.exact(ref).velocity(t)
 
 
 @dataclass(frozen=True)
@@ -74,9 +73,8 @@ class ClosedLoopResult:
 
 
 def time_grid(gust: GustSpec, ref: Reference, dt: float) -> NDArray:
-    """0, dt, ... up to ``gust.tail`` s after the gust has passed."""
-    n = int(math.floor((gust.t_end(ref) + gust.tail) / dt + 1e-9)) + 1
-    return np.arange(n) * dt
+    """0, dt, ... up to ``gust.tail`` s after the gust has passed (the grid rule of ``svgpipe simulate``)."""
+    return uniform_grid(gust.t_end(ref) + gust.tail, dt)
 
 
 def simulate_closed_loop(controller: Any, plant: CoupledPlant, gust: GustSpec) -> ClosedLoopResult:

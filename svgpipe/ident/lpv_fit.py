@@ -38,6 +38,7 @@ from svgpipe.ident.lpv_param import (
 from svgpipe.ident.lpv_problem import LpvSupport, lstsq_tall
 from svgpipe.ident.lpv_starts import candidate_poles
 from svgpipe.ident.lti import ResponseMismatch, response_mismatch
+from svgpipe.ident.series import as_columns
 from svgpipe.physics.lpv import (
     AnyLpvModel,
     LpvModel,
@@ -113,11 +114,6 @@ def n_free_params(n_states: int, n_y: int = 2, scheduled: bool = True) -> int:
     return LpvSupport(("ABCD",) if scheduled else ()).n_params(n_states, n_y)
 
 
-def _as_2d(a: np.ndarray) -> np.ndarray:
-    a = np.asarray(a, dtype=float)
-    return a[:, None] if a.ndim == 1 else a
-
-
 def fit_lpv(cases: Sequence[LpvCase], n_states: int = 2, **kw) -> LpvFit:
     """Fit Eq. 18 with ``n_states`` hidden states by output-error least squares (module docstring); keyword
     arguments as ``fit_lpv_single_thread``, which this calls with BLAS limited to one thread."""
@@ -158,7 +154,7 @@ def fit_lpv_single_thread(
     if not cases:
         raise ValueError("fit_lpv needs at least one case")
     data = [(np.asarray(t, float), np.asarray(p, float).reshape(-1, 1), np.asarray(u, float).reshape(-1),
-             _as_2d(y)) for t, p, u, y in cases]
+             as_columns(y)) for t, p, u, y in cases]
     if p_range is None:
         p_all = np.concatenate([P[:, 0] for _, P, _, _ in data])
         p_range = (float(p_all.min()), float(p_all.max()))
@@ -220,7 +216,7 @@ def predict_lpv(fit_or_model: LpvFit | AnyLpvModel, cases: Sequence[LpvCase]) ->
     yhats, errs = [], []
     for t, p, u, y in cases:
         yh = simulate_lpv(model, t, p, u)[0]
-        y2 = _as_2d(y)
+        y2 = as_columns(y)
         yhats.append(yh)
         errs.append(np.sqrt(np.sum((yh - y2) ** 2, axis=0) / np.maximum(np.sum(y2**2, axis=0), 1e-300)))
     return yhats, np.array(errs)
@@ -258,7 +254,7 @@ def response_mismatches(fit_or_model: LpvFit | AnyLpvModel, cases: Sequence[LpvC
     """Per case: NRMSE, amplitude ratio and lag (s) of the model's simulated response against the data (the
     Fig.-9 diagnosis; use it with the ``scheduled=False`` fit for the best LTI model)."""
     yhats, _ = predict_lpv(fit_or_model, cases)
-    return [response_mismatch(t, _as_2d(y), yh) for (t, _, _, y), yh in zip(cases, yhats, strict=True)]
+    return [response_mismatch(t, as_columns(y), yh) for (t, _, _, y), yh in zip(cases, yhats, strict=True)]
 
 
 def frozen_pz_table(model: AnyLpvModel, p_values: Sequence[float] | np.ndarray) -> list[dict]:

@@ -126,6 +126,8 @@ def scheduling_inputs(signals: Sequence[str], input_name: str, record: SvgRecord
     kw = {"ref": ref, "kuessner": kuessner}
     n = len(record.t)
     P = (np.column_stack([scheduling_signal(s, record, **kw) for s in signals]) if signals else np.zeros((n, 0)))
+    if input_name in signals:  # the paper's u = p: the same signal, not filtered twice
+        return P, P[:, list(signals).index(input_name)].copy()
     return P, scheduling_signal(input_name, record, **kw)
 
 

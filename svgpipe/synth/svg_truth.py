@@ -19,6 +19,7 @@ from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS
 from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.lpv import AnyLpvModel, LpvModel, MultiLpvModel, simulate_lpv
 from svgpipe.physics.reference import Reference
+from svgpipe.physics.svg_coupling import needs_motion
 
 #: b / u_inf of the paper's section (b = 1.77 m, u_inf = 70 m/s): one convective time, in s.
 CONVECTIVE_TIME = 1.77 / 70.0
@@ -85,7 +86,7 @@ class SvgLpvTruth:
     @property
     def needs_motion(self) -> bool:
         """True when a scheduling signal or the input is the wing's heave or pitch (coupled with Eq. 1)."""
-        return any(n in ("h", "theta") for n in (*self.scheduling, self.input))
+        return needs_motion((*self.scheduling, self.input))
 
 
 def angle_scheduled_svg_truth(

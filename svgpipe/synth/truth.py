@@ -35,7 +35,8 @@ import numpy as np
 from svgpipe.errors import InputError
 from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, scheduling_inputs
 from svgpipe.models.gust_file import GustModelFile, gust_model_from_dict
-from svgpipe.physics.gust import OneMinusCosGust, gust_H_from_k
+from svgpipe.models.simulate import time_grid
+from svgpipe.physics.gust import OneMinusCosGust
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, indicial_from_lists, kuessner_filter
 from svgpipe.physics.lpv import AnyLpvModel, lpv_from_dict, lpv_to_dict, simulate_lpv
 from svgpipe.physics.reference import Reference
@@ -207,13 +208,6 @@ def lpv_truth_dict(truth: Truth) -> dict[str, Any]:
     return lpv
 
 
-def time_grid(duration: float, dt: float) -> np.ndarray:
-    """Uniform grid ``0, dt, ..., (n-1) dt`` with n = floor(duration / dt) + 1 (s), the rule of
-    :func:`svgpipe.models.simulate.simulate_gust`, so that its default grid is the same."""
-    n = int(np.floor(duration / dt + 1e-9)) + 1
-    return np.arange(n) * dt
-
-
 def svg_loads(truth: Truth, t: np.ndarray, theta_svg_deg: np.ndarray, theta_svg_rate: np.ndarray,
               h: np.ndarray | None = None, theta: np.ndarray | None = None) -> np.ndarray:
     """LPV output y (n_t, 2) = [dC_L, dC_M] for the SVG angle (deg, deg/s) on ``t``, and the wing's heave h (m)
@@ -244,7 +238,7 @@ def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase, dt: float,
         moving = (motion.signals(t, ref.b, ref.u_inf) if motion is not None
                   else {k: zeros for k in ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")})
     if isinstance(case, GustCase):  # the analytic gust: integrated exactly (svgpipe.physics.rom_gust)
-        gust = OneMinusCosGust(case.sign * case.amplitude, float(gust_H_from_k(case.k, ref)), case.gust_t0, ref.u_inf)
+        gust = OneMinusCosGust.from_k(case.k, case.sign, case.amplitude, case.gust_t0, ref)
         u_g, u_g_dot = gust.velocity(t)
         return CaseForcing(t=t, u_g=u_g, u_g_dot=u_g_dot, motion=moving, gust=gust), svg_deg
     if isinstance(case, SvgCase):

@@ -141,5 +141,4 @@ def load_config(path: str | Path) -> RunSpec:
             raise _validation_error(exc, stage.params, (stage.name,), path, lines) from None
     return RunSpec(pipeline=pipeline, params=params,
                    globals={"reference": glob.reference, "structure": glob.structure, "seed": glob.seed},
-                   data_dir=glob.data, output_dir=glob.output, executor=glob.executor, source=path.resolve(),
-                   raw=raw)
+                   data_dir=glob.data, output_dir=glob.output, executor=glob.executor, source=path.resolve())

@@ -339,9 +339,10 @@ def _scheduled_equations(model: AnyLpvModel, signals: tuple[tuple[str, str], ...
     return EquationSet(name=name, text="\n".join(lines) + "\n", latex=latex, mathtext_rows=mathtext)
 
 
-def lpv_file_equations(data: dict, *, name: str = "LPV model", digits: int = 3) -> EquationSet:
+def lpv_file_equations(data: dict, *, name: str = "LPV model", digits: int = 3, file: str | None = None
+                       ) -> EquationSet:
     """``lpv_equations`` of an LPV-model file's dict (``models.lpv_file``: its matrices, every scheduling signal
-    and the input named in ``scheduling``); InputError for a file the reader refuses."""
-    f = lpv_model_from_dict(data)
+    and the input named in ``scheduling``); InputError (naming ``file``) for a file the reader refuses."""
+    f = lpv_model_from_dict(data, file=file)
     sch = f.scheduling
     return lpv_equations(f.model, name=name, digits=digits, signals=sch.signals or None, input=sch.input)

@@ -12,7 +12,7 @@ from __future__ import annotations
 import difflib
 import importlib
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -55,7 +55,6 @@ class RunSpec:
     output_dir: Path
     executor: str = "local"
     source: Path | None = None
-    raw: Mapping[str, Any] = field(default_factory=dict, repr=False)
 
 
 def suggest(word: str, options: list[str]) -> str:

@@ -22,12 +22,12 @@ from matplotlib.figure import Figure
 
 from svgpipe.models.names import GUST_MODELS
 from svgpipe.report import html as H
+from svgpipe.report.plots import MODEL_TITLES
 from svgpipe.report.style import new_figure, placeholder, png_bytes, style
 
 LPV_SELECTION_FILES: tuple[str, ...] = ("fig_lpv_selection.png", "fig_lpv_frozen_signals.png")
 """The figure files of this part (listed in ``report.files.REPORT_FILES``)."""
 
-MODEL_TITLES = {"min_aic": "min-AIC gust model", "overfit": "overfit gust model"}
 SYMBOLS = {"z_K(theta_svg)": r"$z_K(\theta_{SVG})$", "theta_svg": r"$\theta_{SVG}$",
            "theta_svg^2": r"$\theta_{SVG}^2$", "sin(theta_svg)": r"$\sin\theta_{SVG}$",
            "|theta_svg'|": r"$|\dot{\theta}_{SVG}|$", "h": "$h$", "theta": r"$\theta$"}

@@ -30,7 +30,6 @@ from svgpipe.models.controller_file import (
     ControllerSettings,
     Limits,
     OnOffSettings,
-    SolverSettings,
     Weights,
     controller_to_dict,
     settings_from_dict,
@@ -40,9 +39,8 @@ from svgpipe.models.lpv_file import lpv_model_from_dict
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import jsonable
 
-_W, _L, _O, _S = Weights(), Limits(), OnOffSettings(), SolverSettings()
+_W, _L, _O = Weights(), Limits(), OnOffSettings()
 _D = ControllerSettings()
-HISTORY_SIGNALS = ("u_g", "dCL", "dCM", "h", "theta", "theta_svg")
 
 
 class WeightsParams(Params):

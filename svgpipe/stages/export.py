@@ -19,8 +19,7 @@ from pydantic import Field
 
 from svgpipe._version import __version__
 from svgpipe.errors import InputError
-from svgpipe.models.equations import gust_model_equations, lpv_equations
-from svgpipe.models.lpv_file import lpv_model_from_dict
+from svgpipe.models.equations import gust_model_equations, lpv_file_equations
 from svgpipe.models.names import GUST_MODEL_FILES, LPV_MODEL_FILES
 from svgpipe.pipeline.registry import Params, StageContext, stage
 
@@ -145,10 +144,9 @@ def export_stage(inputs: dict[str, Any], params: ExportParams, ctx: StageContext
         model = inputs.get(key)
         if model is None:  # a gust-only pipeline: no LPV models
             continue
-        lpv = lpv_model_from_dict(model, file=f"models/{name}.json")  # every scheduling signal, named
         gm = model.get("gust_model")
-        eq = lpv_equations(lpv.model, name=f"{name} (residual loads of the {gm} gust model)" if gm else name,
-                           digits=params.digits, signals=lpv.scheduling.signals or None, input=lpv.scheduling.input)
+        eq = lpv_file_equations(model, name=f"{name} (residual loads of the {gm} gust model)" if gm else name,
+                                digits=params.digits, file=f"models/{name}.json")  # every scheduling signal, named
         out[f"models:{name}.txt"] = eq.text
         out[f"models:{name}.tex"] = eq.latex
         entries.append(_lpv_entry(key, name, model, hashes.get(key)))

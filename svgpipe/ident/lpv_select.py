@@ -243,11 +243,13 @@ def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[s
 
 
 def _stalled(found: Sequence[tuple[str, SupportFit, dict]], name: str, searched: Sequence[int],
-             cases: Sequence[ScheduledCase], opts: SelectionOptions, n_eff: float) -> bool:
+             cases_by_input: dict[str, Sequence[ScheduledCase]], opts: SelectionOptions) -> bool:
     """True when none of the last ``patience`` searched state counts of input ``name`` improved the in-sample
-    criterion (``in_sample_companion``) on the smaller ones."""
+    criterion (``in_sample_companion``) on the smaller ones (N_eff, which simulates every model found so far,
+    only once there is something to compare)."""
     if opts.patience <= 0 or len(searched) <= opts.patience:
         return False
+    cases, n_eff = cases_by_input[name], _n_eff(found, cases_by_input)
     rank = in_sample_companion(opts.criterion)
     best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff, opts.error_floor).scores[rank]
                    for nm, f, imp in found if nm == name and f.n_states == n) for n in searched}
@@ -274,7 +276,7 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
                         found.append((name, fit, importance))
                     table.append({"candidate": index[id(fit)], "threshold": lam})
                 searched.append(n)
-                if _stalled(found, name, searched, cases_by_input[name], opts, _n_eff(found, cases_by_input)):
+                if _stalled(found, name, searched, cases_by_input, opts):
                     break
             searched_states.update(searched)
         n_eff = _n_eff(found, cases_by_input)

@@ -15,27 +15,27 @@ import numpy as np
 from svgpipe.ident.lpv_param import CompanionParametrisation, matrix_with_poles
 from svgpipe.ident.lpv_problem import OutputErrorProblem
 from svgpipe.ident.lpv_sensitivity import ScheduledCase
-from svgpipe.ident.lti import fit_lti
+from svgpipe.ident.lti import era_state_matrices
 
 
 def lti_start(cases: Sequence[ScheduledCase], n_states: int, **lti_kw) -> tuple[np.ndarray, ...]:
     """A starting LTI (A, B, C, D); only its poles are used by the fit.
 
-    OKID/ERA (``fit_lti``) of order n_states, else of the highest lower order that gives a stable real
-    continuous model, padded with faster real poles; each tried on the full grid and then on grids decimated
-    by 2, 5, 10 (noise makes OKID on a fine grid fit Nyquist-frequency poles). Last resort: real poles with
-    time constants of 1/4, 1/12, ... of the record length."""
+    OKID/ERA (``lti.era_state_matrices``: one OKID run per grid) of order n_states, else of the highest lower
+    order that gives a stable real continuous model, padded with faster real poles; each tried on the full grid
+    and then on grids decimated by 2, 5, 10 (noise makes OKID on a fine grid fit Nyquist-frequency poles). Last
+    resort: real poles with time constants of 1/4, 1/12, ... of the record length."""
     lti_cases = [(t, u, y) for t, _, u, y in cases]
     n_y = np.atleast_2d(np.asarray(cases[0][3]).T).shape[0]
     ladder = [lti_kw.pop("decimate")] if "decimate" in lti_kw else [1, 2, 5, 10]
     poles: np.ndarray | None = None
     for dec in ladder:
-        for r in range(n_states, 0, -1):
-            try:
-                f = fit_lti(lti_cases, r, decimate=dec, refine=False, **lti_kw)
-            except (ValueError, np.linalg.LinAlgError):
-                continue
-            lam = np.linalg.eigvals(f.A)
+        try:
+            realizations = list(era_state_matrices(lti_cases, range(n_states, 0, -1), decimate=dec, **lti_kw))
+        except (ValueError, np.linalg.LinAlgError):
+            continue
+        for r, A_r in realizations:
+            lam = np.linalg.eigvals(A_r)
             if np.max(lam.real) < 0:
                 fastest = float(np.max(np.abs(lam)))
                 poles = np.concatenate([lam, -fastest * 2.0 ** np.arange(1, n_states - r + 1)])

@@ -21,7 +21,7 @@ Steps:
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -197,8 +197,11 @@ def era(
     size = hankel_size or (markov.shape[0] - 1) // 2
     import control  # lazy: importing python-control costs ~0.4 s of CLI start-up
 
-    _, sv = control.eigensys_realization(YY, 1, m=size, n=size)
-    r = order if order is not None else order_from_singular_values(sv, sv_rel_tol, max_order)
+    if order is None:  # the Hankel singular values first, to choose the order from
+        _, sv = control.eigensys_realization(YY, 1, m=size, n=size)
+        r = order_from_singular_values(sv, sv_rel_tol, max_order)
+    else:
+        r = order
     sysd, sv = control.eigensys_realization(YY, r, m=size, n=size)
     Ad, Bd, Cd, Dd = (np.asarray(M, dtype=float) for M in (sysd.A, sysd.B, sysd.C, sysd.D))
     A, B, C, D = d2c(Ad, Bd, Cd, Dd, dt, hold)
@@ -326,6 +329,25 @@ def lti_n_params(n_x: int, n_u: int, n_y: int) -> int:
 
 def _decimated(cases: Sequence[Case], decimate: int) -> list[tuple[np.ndarray, np.ndarray]]:
     return [(as_columns(u)[::decimate], as_columns(y)[::decimate]) for _, u, y in cases]
+
+
+def era_state_matrices(cases: Sequence[Case], orders: Sequence[int], *, n_observer: int = 10, n_markov: int = 200,
+                       decimate: int = 1, hold: Hold = "foh", sv_rel_tol: float = 1e-3, max_order: int = 6
+                       ) -> Iterator[tuple[int, np.ndarray]]:
+    """``(order, A)`` of the continuous ERA realization of each of ``orders`` (1/s), from ONE OKID run: what
+    ``fit_lti(cases, order, refine=False).A`` gives, without its simulations and scores (the LPV fit's starts
+    need only the poles). Orders without a real continuous equivalent are left out; ``sv_rel_tol`` and
+    ``max_order`` are accepted as ``fit_lti`` takes them (unused: the orders are given)."""
+    dt = _uniform_dt(cases[0][0])
+    for t, _, _ in cases[1:]:
+        if abs(_uniform_dt(t) - dt) > 1e-9 * dt:
+            raise ValueError("all cases must share one sample step")
+    markov = okid_markov(_decimated(cases, decimate), n_observer, n_markov)
+    for r in orders:
+        try:
+            yield r, era(markov, dt * decimate, r, hold=hold, hankel_size=n_markov // 2).A
+        except (ValueError, np.linalg.LinAlgError):
+            continue
 
 
 def fit_lti(

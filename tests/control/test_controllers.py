@@ -99,7 +99,7 @@ def test_filter_estimator_reproduces_the_plants_own_rom_state():
             model_k.step(theta[n + 1])
     assert worst[0] < 1e-12  # motion and load states: measured (minus the same SVG model's loads)
     assert worst[1] < 1e-3  # lag states: the same filters on the sampled motion (the ROM integrates it exactly)
-    assert worst[2] < 1e-3  # the Kalman filter tracks the load states to the measurement-noise level
+    assert worst[2] < 1e-7  # the Kalman filter tracks the load states (noise-free: to its model's error, ~4e-9)
 
 
 def test_on_off_deploys_at_the_rate_limit_while_the_gust_exceeds_the_threshold():

@@ -74,7 +74,9 @@ def test_integrated_autocorrelation_time():
         ar[k] = phi * ar[k - 1] + white[k]
     assert integrated_autocorrelation_time(ar) == pytest.approx((1 + phi) / (1 - phi), rel=0.15)
     n_eff = effective_sample_count([np.column_stack([white[:1000], ar[:1000]]), white[1000:3000]])
-    assert 1000 + 2000 * 0.9 < n_eff < 1000 + 2000 * 1.1 + 1000 / 4
+    # summed over the outputs and cases: 1000 (white) + 1000 / tau_AR + 2000 (white); dropping a column or a
+    # case moves it by >= 111
+    assert n_eff == pytest.approx(1000 + 1000 / ((1 + phi) / (1 - phi)) + 2000, rel=0.02)
 
 
 def test_criteria_and_case_errors():

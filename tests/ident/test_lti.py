@@ -139,7 +139,9 @@ def test_diagnosis_tries_another_realisation_when_one_has_no_continuous_equivale
     assert diag.fit is not None and diag.attempts[-1] == "order 2, decimate 1: ok"
     assert all("negative real axis" in a for a in diag.attempts[:-1])
     np.testing.assert_allclose(diag.fit.poles, truth, rtol=1e-4)
-    assert diagnose_lti(cases, "aic", decimate=5, max_order=3, n_markov=100).fit is not None
+    by_aic = diagnose_lti(cases, "aic", decimate=5, max_order=3, n_markov=100).fit
+    assert by_aic is not None and by_aic.order == 2
+    np.testing.assert_allclose(np.sort_complex(by_aic.poles), np.sort_complex(truth), rtol=1e-4)
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])

@@ -39,6 +39,11 @@ def test_gust_samples_and_validation():
     ug, ugd = gust_1cos(t, amplitude=-7.62, H=float(gust_H_from_k(0.4, REF)), t0=0.1, ref=REF)
     np.testing.assert_array_equal(g.velocity(t)[0], ug)
     np.testing.assert_array_equal(g.velocity(t)[1], ugd)
+    assert g.H == pytest.approx(np.pi * 1.77 / 0.4) and g.amplitude == -7.62  # H = pi b / k, the sign in A_g
+    tau = t - 0.1
+    inside = (tau >= 0) & (tau <= 2 * g.H / REF.u_inf)  # Eq. 4 typed in: A/2 (1 - cos(omega tau)) in the gust
+    np.testing.assert_allclose(ug, np.where(inside, -7.62 / 2 * (1 - np.cos(np.pi * REF.u_inf / g.H * tau)), 0.0),
+                               rtol=0, atol=1e-12)
     assert g.t_end == pytest.approx(0.1 + 2 * g.H / REF.u_inf) and g.omega == pytest.approx(np.pi * REF.u_inf / g.H)
     with pytest.raises(ValueError, match="samples"):
         CaseForcing(t, ug * 1.001, ugd, gust=g)

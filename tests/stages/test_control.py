@@ -12,7 +12,7 @@ import pytest
 
 from svgpipe.config import load_config
 from svgpipe.errors import InputError
-from svgpipe.models.controller_file import controller_from_dict
+from svgpipe.models.controller_file import controller_from_dict, controller_to_dict
 from svgpipe.models.gust_file import gust_model_to_dict
 from svgpipe.models.lpv_file import LpvModelFile, lpv_model_to_dict
 from svgpipe.pipeline.registry import REGISTRY
@@ -58,7 +58,8 @@ def test_outputs_of_one_short_run(tmp_path):
                                                                   & (hist.preview_distance == 30.0)]) - 1
     spec = controller_from_dict(out["models:controller.json"])
     assert spec.settings.dt == 1e-3 and spec.gust_model == "gust_min_aic.json"
-    assert json.dumps(out["models:controller.json"], sort_keys=True)  # plain JSON, deterministic
+    # plain JSON that reads back to the same controller, and the same file as the model file's own writer
+    assert json.loads(json.dumps(out["models:controller.json"], sort_keys=True)) == controller_to_dict(spec)
     assert not [k for k in out if k.startswith("report:")]  # the report stage owns report/
     assert "mpc_step_time_us" in ctx.notes
     from svgpipe.report.control_plots import control_report

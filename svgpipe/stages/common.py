@@ -8,16 +8,24 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from svgpipe.ident.grid_scoring import EvalCase
 from svgpipe.physics.rom_types import CaseForcing
 
 MOTION_SIGNALS = ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")
 
 
 def iter_cases(frame: pd.DataFrame, case_ids: list[str] | None = None) -> Iterator[tuple[str, pd.DataFrame]]:
-    """``(case_id, rows sorted by t)`` in sorted case-id order (or the order of ``case_ids``)."""
-    groups = {str(cid): g.sort_values("t", kind="stable") for cid, g in frame.groupby("case_id", sort=True)}
+    """``(case_id, rows sorted by t)`` in sorted case-id order (or the order of ``case_ids``); only the cases
+    yielded are sorted."""
+    groups = {str(cid): g for cid, g in frame.groupby("case_id", sort=True)}
     for cid in case_ids if case_ids is not None else sorted(groups):
-        yield cid, groups[cid]
+        yield cid, groups[cid].sort_values("t", kind="stable")
+
+
+def eval_case(case_id: str, rows: pd.DataFrame, mode: str) -> EvalCase:
+    """A gust case as the grid scores it: its measured dC_L, dC_M and its ROM forcing (t from 0)."""
+    forcing = case_forcing(rows, mode=mode)
+    return EvalCase(case_id, forcing.t, rows[["dCL", "dCM"]].to_numpy(dtype=float), forcing)
 
 
 def case_forcing(rows: pd.DataFrame, *, mode: str, extra_loads: np.ndarray | None = None) -> CaseForcing:

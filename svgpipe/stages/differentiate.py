@@ -171,17 +171,17 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
     """``method: auto``: score the candidates on the gust cases (module docstring)."""
     # domain code of the other stages' kind, imported here so that a plain run does not load it
     from svgpipe.ident.cv import stratified_case_folds
-    from svgpipe.ident.grid_scoring import CoupledRomSimulator, EvalCase
+    from svgpipe.ident.grid_scoring import CoupledRomSimulator
     from svgpipe.ident.library import case_features, library_terms, negligible_columns
     from svgpipe.ident.selection import AllDivergedError, best_point, sindy_grid
-    from svgpipe.stages.common import case_forcing
+    from svgpipe.stages.common import eval_case, iter_cases
     from svgpipe.stages.settings import reference_of, structure_of
 
     if "cases" not in inputs:
         raise InputError("method auto needs the case table (ingest/cases.parquet)", key="differentiate.method")
     cases = inputs["cases"].set_index("case_id")
     gust = sorted(str(c) for c in cases.index[cases["kind"] == "gust"] if str(c) not in params.exclude)
-    frames = {str(cid): g.sort_values("t", kind="stable") for cid, g in deltas.groupby("case_id", sort=True)}
+    frames = dict(iter_cases(deltas))
     gust = [c for c in gust if c in frames]
     if len(gust) < 2:
         raise InputError(f"method auto needs at least 2 gust cases to cross-validate, found {len(gust)}",
@@ -213,9 +213,7 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
         keep = [j for j, name in enumerate(terms) if name not in dropped]
         used = tuple(terms[j] for j in keep)
         feats = {cid: (th[:, keep], y) for cid, (th, y) in feats.items()}
-        evals = {cid: EvalCase(cid, d["t"].to_numpy(dtype=float) - d["t"].to_numpy(dtype=float)[0],
-                               d[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(d, mode=structure.mode))
-                 for cid, d in derivs.items()}
+        evals = {cid: eval_case(cid, d, structure.mode) for cid, d in derivs.items()}
         sim = CoupledRomSimulator(used, structure.structure, ref, {"mode": structure.mode,
                                                                    "outputs": ("dCL", "dCM")})
         try:

@@ -46,6 +46,7 @@ from svgpipe.models.lpv_file import LpvModelFile, Scheduling, lpv_model_to_dict
 from svgpipe.models.names import GUST_MODELS
 from svgpipe.physics.lpv import LpvModel
 from svgpipe.physics.rom import coupled_rom
+from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import case_forcing, iter_cases, jsonable
 from svgpipe.stages.settings import reference_of, structure_of
@@ -151,13 +152,20 @@ def _scheduling(structure: LpvStructure, gust: GustModelFile) -> Scheduling:
                       signals=units[:-1], input=units[-1])
 
 
+def _measured(derivatives: pd.DataFrame, case_ids: tuple[str, ...], mode: str
+              ) -> tuple[dict[str, pd.DataFrame], list[CaseForcing]]:
+    """The SVG cases' measured rows and ROM forcings (the same for every gust model's residuals)."""
+    measured = dict(iter_cases(derivatives, list(case_ids)))
+    return measured, [case_forcing(measured[cid], mode=mode) for cid in case_ids]
+
+
 def _validate(ident: LpvIdentification, lti: LpvModel, era: LpvModel | None, gust: GustModelFile,
-              records: dict[str, SvgRecord], derivatives: pd.DataFrame, ref: Any, mode: str, ctx: StageContext
-              ) -> dict[str, list[np.ndarray]]:
-    """Totals of the coupled ROM (structure + gust model + each SVG model) per source and case, and measured."""
+              records: dict[str, SvgRecord], measured_cases: tuple[dict[str, pd.DataFrame], list[CaseForcing]],
+              ref: Any, mode: str, ctx: StageContext) -> dict[str, list[np.ndarray]]:
+    """Totals of the coupled ROM (structure + gust model + each SVG model) per source and case, and measured
+    (``measured_cases``: :func:`_measured` of the records' cases)."""
     s = ident.structure
-    measured = dict(iter_cases(derivatives, list(records)))
-    forcings = [case_forcing(measured[cid], mode=mode) for cid in records]
+    measured, forcings = measured_cases
     models = [SvgModel(ident.model, s.signals, s.input), SvgModel(lti, (s.input,), s.input)]
     if era is not None:
         models.append(SvgModel(era, (PAPER_SIGNAL,), PAPER_SIGNAL))
@@ -243,6 +251,7 @@ def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[st
     tables: dict[str, list[pd.DataFrame]] = {k: [] for k in ("sweep", "selection", "frozen", "frozen_signals")}
     preds, models, summary, timings = [], {}, {}, {}
     structure: LpvStructure | None = None
+    measured_cases: dict[tuple[str, ...], tuple[dict[str, pd.DataFrame], list[CaseForcing]]] = {}
     for name in sorted(GUST_MODELS, key=lambda g: g not in params.sweep_models):
         gust = gust_model_from_dict(inputs[name])
         records = _records(inputs["residuals"], name, mode)
@@ -263,7 +272,10 @@ def lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[st
                if "A" in era_fit else None)  # the ERA diagnosis may be empty: it is not needed here
         timings[f"{name}_lti_baseline"] = time.perf_counter() - clock
         clock = time.perf_counter()
-        out = _validate(ident, lti, era, gust, records, inputs["derivatives"], ref, mode, ctx)
+        ids = tuple(records)
+        if ids not in measured_cases:
+            measured_cases[ids] = _measured(inputs["derivatives"], ids, mode)
+        out = _validate(ident, lti, era, gust, records, measured_cases[ids], ref, mode, ctx)
         timings[f"{name}_validation"] = time.perf_counter() - clock
         clock = time.perf_counter()
         errors: dict[str, dict[str, Any]] = {}

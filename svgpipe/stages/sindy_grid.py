@@ -33,11 +33,7 @@ from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.rom_types import GustModel
 from svgpipe.pipeline.registry import Params, StageContext, stage
-from svgpipe.stages.common import (
-    case_forcing,
-    iter_cases,
-    jsonable,
-)
+from svgpipe.stages.common import eval_case, iter_cases, jsonable
 from svgpipe.stages.settings import reference_of, reference_settings, structure_of
 
 
@@ -168,9 +164,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     features = {cid: (rows[columns].to_numpy(dtype=float), rows[targets].to_numpy(dtype=float))
                 for cid, rows in iter_cases(inputs["features"], case_ids)}
     measured = dict(iter_cases(inputs["derivatives"], all_ids))
-    eval_cases = {cid: EvalCase(cid, rows["t"].to_numpy() - rows["t"].to_numpy()[0],
-                                rows[["dCL", "dCM"]].to_numpy(dtype=float), case_forcing(rows, mode=mode))
-                  for cid, rows in measured.items()}
+    eval_cases = {cid: eval_case(cid, rows, mode) for cid, rows in measured.items()}
     try:
         folds = stratified_case_folds(case_ids, cases["sign"].tolist(), cases["k"].tolist(), folds=params.folds,
                                       eval_fraction=params.eval_fraction, seed=int(ctx.globals.get("seed", 0)),

@@ -82,6 +82,13 @@ def relative_errors(
     return out
 
 
+def aic_from_nrmse(nrmse: ArrayLike, d: int) -> float:
+    """``2 ln(mean(nrmse^2)) + 2 d``: Eq. 11's form from the NRMSE of each case and output (the LTI and LPV
+    fits' criterion; a NaN error gives NaN, unlike :func:`aic_from_errors`)."""
+    err = np.asarray(nrmse, dtype=float)
+    return float(2.0 * np.log(np.mean(err**2)) + 2.0 * d)
+
+
 def aic_from_errors(errors: ArrayLike, d: int, log_weight: float = 2.0) -> float:
     """``w ln(mean(errors)) + 2 d`` from per-case relative errors, w = ``log_weight`` (2: Eq. 11 exactly);
     +inf if any error is not finite.

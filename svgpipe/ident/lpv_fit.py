@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from svgpipe.ident.aic import aic_from_nrmse
 from svgpipe.ident.lpv_core import fit_support, single_threaded_blas
 from svgpipe.ident.lpv_param import (
     CompanionParametrisation,
@@ -183,7 +184,7 @@ def fit_lpv_single_thread(
         n_states=n_states,
         scheduled=scheduled,
         nrmse=err,
-        aic=float(2.0 * np.log(np.mean(err**2)) + 2.0 * d),
+        aic=aic_from_nrmse(err, d),
         n_params=d,
         stable=is_frozen_stable(model, p_range[0], p_range[1], n=201),
         p_range=(float(p_range[0]), float(p_range[1])),

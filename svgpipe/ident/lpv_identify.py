@@ -23,6 +23,7 @@ from typing import Literal
 
 import numpy as np
 
+from svgpipe.ident.aic import aic_from_nrmse
 from svgpipe.ident.lpv_criteria import case_errors
 from svgpipe.ident.lpv_fit import LpvFit, fit_lpv, frozen_pz_per_signal, sweep_table, to_modal
 from svgpipe.ident.lpv_library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, available_signals, library_cases
@@ -184,7 +185,7 @@ def fit_structure(records: Sequence[SvgRecord], structure: LpvStructure, setting
     err = _nrmse(model, cases, offset)
     return LpvIdentification(
         model, structure, err,
-        float(2.0 * np.log(np.mean(err**2)) + 2.0 * d), offset, [], None, _stable(model, ranges), ranges,
+        aic_from_nrmse(err, d), offset, [], None, _stable(model, ranges), ranges,
         fit.n_evals)
 
 

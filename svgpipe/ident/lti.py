@@ -27,7 +27,7 @@ from typing import Literal
 
 import numpy as np
 
-from svgpipe.ident.aic import nrmse_per_column
+from svgpipe.ident.aic import aic_from_nrmse, nrmse_per_column
 from svgpipe.ident.series import as_columns, uniform_dt
 from svgpipe.physics.lpv import LpvModel, simulate_lpv
 
@@ -317,8 +317,8 @@ class LtiFit:
 
 def aic_of_fit(cases_y: Sequence[np.ndarray], cases_yhat: Sequence[np.ndarray], n_params: int) -> float:
     """Eq.-11 form: 2 log( mean over cases and outputs of int |y - yhat|^2 / int |y|^2 ) + 2 d."""
-    ratios = [nrmse_per_column(y, yh) ** 2 for y, yh in zip(cases_y, cases_yhat, strict=True)]
-    return float(2.0 * np.log(np.mean(np.concatenate(ratios))) + 2.0 * n_params)
+    return aic_from_nrmse(np.concatenate([nrmse_per_column(y, yh) for y, yh in zip(cases_y, cases_yhat, strict=True)]),
+                          n_params)
 
 
 def lti_n_params(n_x: int, n_u: int, n_y: int) -> int:

@@ -27,7 +27,7 @@ from typing import Literal
 
 import numpy as np
 
-from svgpipe.ident.aic import nrmse_per_column
+from svgpipe.ident.aic import aic_from_nrmse, nrmse_per_column
 from svgpipe.ident.lpv_fit import (
     CompanionStructure,
     candidate_poles,
@@ -147,10 +147,6 @@ class _Engine:
         return np.sort_complex(np.linalg.eigvals(self.structure.a0_b0(theta_p)[0]))
 
 
-def _aic(err: np.ndarray, d: int) -> float:
-    return float(2.0 * np.log(np.mean(err**2)) + 2.0 * d)
-
-
 Starts = tuple[CompanionStructure, list[np.ndarray]]
 
 
@@ -204,7 +200,7 @@ def fit_lti_oe(
     yhat = model(theta)
     err = eng.nrmse(yhat)
     d = n_states + eng.n_y * (n_states + 1)
-    return StaticNlFit("LTI", err, _aic(err, d), d, eng.poles(theta), np.zeros(0), tuple(yhat))
+    return StaticNlFit("LTI", err, aic_from_nrmse(err, d), d, eng.poles(theta), np.zeros(0), tuple(yhat))
 
 
 def fit_hammerstein(
@@ -238,7 +234,8 @@ def fit_hammerstein(
     yhat, c = model(theta)
     err = eng.nrmse(yhat)
     d = n + (degree - 1) + eng.n_y * (n + 1)
-    return StaticNlFit(f"Hammerstein-{basis}{degree}", err, _aic(err, d), d, eng.poles(theta[:n]), c, tuple(yhat))
+    return StaticNlFit(f"Hammerstein-{basis}{degree}", err, aic_from_nrmse(err, d), d, eng.poles(theta[:n]), c,
+                       tuple(yhat))
 
 
 def fit_wiener(
@@ -282,7 +279,7 @@ def fit_wiener(
     yhat, g = model(theta)
     err = eng.nrmse(yhat)
     d = n + n_y * (n + 1) + n_y * (degree - 1)
-    return StaticNlFit(f"Wiener-poly{degree}", err, _aic(err, d), d, eng.poles(theta[:n]), g, tuple(yhat))
+    return StaticNlFit(f"Wiener-poly{degree}", err, aic_from_nrmse(err, d), d, eng.poles(theta[:n]), g, tuple(yhat))
 
 
 def static_nonlinearity_checks(

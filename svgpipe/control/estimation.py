@@ -19,14 +19,6 @@ from numpy.typing import NDArray
 
 from svgpipe.control.svg import SvgStepper
 from svgpipe.models.gust_file import GustModelFile
-from svgpipe.physics.indicial import IndicialFunction, foh_coefficients
-
-
-def _filter_coefficients(fn: IndicialFunction, time_scale: float, dt: float) -> tuple[NDArray, NDArray, NDArray]:
-    a = np.asarray(fn.rates) * time_scale
-    e, g0, g1 = foh_coefficients(a, np.asarray(dt))
-    c = np.asarray(fn.amplitudes) * a
-    return e, c * g0, c * g1
 
 
 class FilterEstimator:
@@ -37,8 +29,8 @@ class FilterEstimator:
         self.b, self.u_inf = ref.b, ref.u_inf
         self.free = gust.mode == "free"
         self.nW = gust.wagner.n_states
-        cw = _filter_coefficients(gust.wagner, ref.time_scale, dt)
-        ck = _filter_coefficients(gust.kuessner, ref.time_scale, dt)
+        cw = gust.wagner.foh_step(ref.time_scale, dt)
+        ck = gust.kuessner.foh_step(ref.time_scale, dt)
         # filters of [theta, h'/b, theta'] (Wagner) and u_g/u_inf (Kuessner), in the ROM's state order
         self._e = np.concatenate([cw[0]] * 3 + [ck[0]])
         self._c0 = np.concatenate([cw[1]] * 3 + [ck[1]])

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.physics.indicial import IndicialFunction, foh_coefficients
+from svgpipe.physics.indicial import IndicialFunction
 from svgpipe.physics.lpv import LpvModel, batched_expm, lpv_step_maps
 from svgpipe.physics.reference import Reference
 
@@ -48,10 +48,7 @@ class SvgSubsystem:
 
     def filter_step(self, h: float | NDArray) -> tuple[NDArray, NDArray, NDArray]:
         """FOH coefficients of the Kuessner filter states over a step h (s): ``w1 = e w0 + c0 th0 + c1 th1``."""
-        a = np.asarray(self.kuessner.rates) * self.ref.time_scale
-        amp = np.asarray(self.kuessner.amplitudes)
-        e, g0, g1 = foh_coefficients(a, np.asarray(h, dtype=float))
-        return e, amp * a * g0, amp * a * g1
+        return self.kuessner.foh_step(self.ref.time_scale, h)
 
     def p_of(self, w: NDArray, theta: NDArray | float) -> NDArray:
         """p = sum(w) + phi0 theta (rad); w (..., n_w)."""

@@ -71,6 +71,15 @@ class IndicialFunction:
             out = out + a * r / (p_arr + r)
         return out
 
+    def foh_step(self, time_scale: float, h: ArrayLike) -> tuple[NDArray, NDArray, NDArray]:
+        """``(e, c0, c1)`` of the filter's lag states over a step h (s) with the input linear over it:
+        ``w_i(t + h) = e_i w_i(t) + c0_i y(t) + c1_i y(t + h)``; ``time_scale`` = u_inf / b (1/s) turns the
+        rates (per unit s) into 1/s. The recursion :func:`indicial_filter` runs (:func:`foh_coefficients`)."""
+        a = np.asarray(self.rates) * time_scale
+        e, g0, g1 = foh_coefficients(a, np.asarray(h, dtype=float))
+        c = np.asarray(self.amplitudes) * a
+        return e, c * g0, c * g1
+
     def statespace(self, ref: Reference) -> tuple[NDArray, NDArray, NDArray, NDArray]:
         """``(A, B, C, D)`` of the PHYSICAL-time LTI filter whose step response is ``phi(u_inf t / b)``.
 

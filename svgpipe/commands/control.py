@@ -41,12 +41,10 @@ def run_control(run_dir: str | Path, *, gust_k: float, sign: int, out: str | Pat
                 controller: str = "mpc", preview_distance: float | None = None, gust_t0: float = 0.5,
                 truth: str | Path | None = None) -> tuple[pd.DataFrame, dict[str, Any]]:
     """Run the closed loop and write ``out`` (.csv or .parquet); returns the table and the run's metrics."""
-    from svgpipe.control.baselines import OnOffController, OpenLoopController, ScheduleController
     from svgpipe.control.build import svg_subsystem
+    from svgpipe.control.campaign import make_controller
     from svgpipe.control.closed_loop import GustSpec, simulate_closed_loop
     from svgpipe.control.metrics import closed_loop_metrics
-    from svgpipe.control.mpc import MpcController
-    from svgpipe.control.optimal import offline_optimum
     from svgpipe.control.plant import CoupledPlant
 
     out = Path(out)
@@ -72,16 +70,7 @@ def run_control(run_dir: str | Path, *, gust_k: float, sign: int, out: str | Pat
     if gust_file.mode == "prescribed" or plant_gust.mode == "prescribed":
         raise InputError("closed loop needs a free or clamped wing model, not mode 'prescribed'", file=path)
     gust = GustSpec(gust_k, sign, amplitude, gust_t0)
-    u_inf = plant_gust.reference.u_inf
-    ctrl: Any
-    if controller == "mpc":
-        ctrl = MpcController(gust_file, svg, s)
-    elif controller == "on-off":
-        ctrl = OnOffController(s, u_inf)
-    elif controller == "open-loop":
-        ctrl = OpenLoopController(s, u_inf)
-    else:
-        ctrl = ScheduleController(s, u_inf, offline_optimum(plant_gust, plant_svg, s, gust).commands)
+    ctrl, _ = make_controller(controller, s, (gust_file, svg), (plant_gust, plant_svg), gust)
     res = simulate_closed_loop(ctrl, CoupledPlant(plant_gust, plant_svg, s.dt), gust)
     frame = pd.DataFrame({"t": res.t, "u_g": res.u_g, **{k: res.signals[k] for k in ("dCL", "dCM", "h", "theta")},
                           "theta_svg": res.theta_svg})

@@ -5,8 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from svgpipe.control.baselines import OnOffController, OpenLoopController
-from svgpipe.control.mpc import MpcController
+from svgpipe.control.campaign import make_controller
 from svgpipe.control.svg import SvgSubsystem
 from svgpipe.models.controller_file import ControllerSettings
 from svgpipe.models.gust_file import GustModelFile
@@ -20,10 +19,7 @@ def svg_subsystem(lpv: LpvModelFile) -> SvgSubsystem:
 
 def build_controller(kind: str, settings: ControllerSettings, gust: GustModelFile, lpv: LpvModelFile) -> Any:
     """``mpc`` (designed on ``gust`` + ``lpv``), ``on-off`` or ``open-loop``."""
-    if kind == "mpc":
-        return MpcController(gust, svg_subsystem(lpv), settings)
-    if kind == "on-off":
-        return OnOffController(settings, gust.reference.u_inf)
-    if kind == "open-loop":
-        return OpenLoopController(settings, gust.reference.u_inf)
-    raise ValueError(f"unknown controller kind {kind!r}")
+    if kind not in ("mpc", "on-off", "open-loop"):
+        raise ValueError(f"unknown controller kind {kind!r}")
+    models = (gust, svg_subsystem(lpv))
+    return make_controller(kind, settings, models, models)[0]

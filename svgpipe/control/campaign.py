@@ -50,18 +50,25 @@ class Run:
     metrics: dict[str, Any]
 
 
-def _controller(c: Campaign, name: str, gust: GustSpec, distance: float) -> tuple[Any, dict[str, Any]]:
-    s, u_inf = c.settings, c.plant_gust.reference.u_inf
+def make_controller(name: str, settings: ControllerSettings, design: tuple[GustModelFile, SvgSubsystem],
+                    plant: tuple[GustModelFile, SvgSubsystem], gust: GustSpec | None = None
+                    ) -> tuple[Any, dict[str, Any]]:
+    """Controller ``name`` of :data:`CONTROLLERS` and its extra metrics: the MPC designed on the ``design``
+    models, the baselines at the plant's u_inf, the offline optimum computed on the ``plant`` models for
+    ``gust`` (which only it needs)."""
+    u_inf = plant[0].reference.u_inf
     if name == "open-loop":
-        return OpenLoopController(s, u_inf), {}
+        return OpenLoopController(settings, u_inf), {}
     if name == "on-off":
-        return OnOffController(s, u_inf), {}
+        return OnOffController(settings, u_inf), {}
     if name == "optimal":
-        opt = offline_optimum(c.plant_gust, c.plant_svg, s, gust)
-        return ScheduleController(s, u_inf, opt.commands), {"sqp_iterations": opt.sqp_iterations,
-                                                            "optimum_model_cost": opt.costs[-1]}
+        if gust is None:
+            raise ValueError("the offline optimum needs the gust it is computed for")
+        opt = offline_optimum(*plant, settings, gust)
+        return ScheduleController(settings, u_inf, opt.commands), {"sqp_iterations": opt.sqp_iterations,
+                                                                   "optimum_model_cost": opt.costs[-1]}
     if name == "mpc":
-        return MpcController(c.design_gust, c.design_svg, s.with_preview(distance)), {}
+        return MpcController(*design, settings), {}
     raise ValueError(f"unknown controller {name!r} (known: {', '.join(CONTROLLERS)})")
 
 
@@ -77,7 +84,8 @@ def run_gust(c: Campaign, gust: GustSpec) -> list[Run]:
             jobs.append((name, s.on_off.preview_distance if name == "on-off" else math.nan))
     runs = []
     for name, distance in jobs:
-        ctrl, extra = _controller(c, name, gust, distance)
+        ctrl, extra = make_controller(name, c.settings.with_preview(distance) if name == "mpc" else c.settings,
+                                      (c.design_gust, c.design_svg), (c.plant_gust, c.plant_svg), gust)
         res = simulate_closed_loop(ctrl, plant, gust)
         m = closed_loop_metrics(res, gust, c.plant_gust.reference, s.limits, s.weights)
         runs.append(Run(name, float(distance), res, {**m, **extra}))

@@ -21,35 +21,21 @@ from __future__ import annotations
 import json
 import sys
 from collections.abc import Callable, Iterable
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from svgpipe._version import __version__
 from svgpipe.pipeline.hashing import hash_file, hash_obj, hash_text, hash_tree, module_source
+from svgpipe.pipeline.sources import locate_pipeline, pipeline_text
 
 RUN_KEY = "run_key"
 
 
 def _pipeline_text(name: str, config_path: Path) -> str | None:
-    """The text of the pipeline the config names (the same search as :func:`svgpipe.pipeline.spec.find_pipeline`)."""
-    if name.endswith((".yaml", ".yml")):
-        path = (config_path.parent / name).resolve()
-        return path.read_text(encoding="utf-8") if path.is_file() else None
-    for folder in [config_path.parent.resolve(), *config_path.parent.resolve().parents]:
-        path = folder / "pipelines" / f"{name}.yaml"
-        if path.is_file():
-            return path.read_text(encoding="utf-8")
-    builtin = resources.files("svgpipe.pipelines") / f"{name}.yaml"
-    return builtin.read_text(encoding="utf-8") if builtin.is_file() else None
+    """The text of the pipeline the config names (:func:`svgpipe.pipeline.sources.locate_pipeline`), or None."""
+    found = locate_pipeline(name, config_path)
+    return None if found is None else pipeline_text(found)
 
-
-def pipeline_source_text(source: str) -> str:
-    """The text of a :class:`~svgpipe.pipeline.spec.PipelineSpec`'s ``source`` (a path or ``builtin:<name>``)."""
-    if source.startswith("builtin:"):
-        return (resources.files("svgpipe.pipelines") / f"{source.removeprefix('builtin:')}.yaml").read_text(
-            encoding="utf-8")
-    return Path(source).read_text(encoding="utf-8")
 
 
 def _code_hash(modules: Iterable[str], source: Callable[[str], tuple[str, str] | None]) -> str | None:

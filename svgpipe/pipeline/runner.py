@@ -24,13 +24,13 @@ from svgpipe.errors import InputError, StageError, SvgpipeError
 from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
-from svgpipe.pipeline.fastpath import RUN_KEY, pipeline_source_text, run_key
+from svgpipe.pipeline.fastpath import RUN_KEY, run_key
 from svgpipe.pipeline.hashing import cached_module_source, code_closure, hash_code, hash_file, hash_obj, hash_tree
 from svgpipe.pipeline.lock import LOCK_NAME, run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.registry import Stage, input_ref
-from svgpipe.pipeline.spec import RunSpec
+from svgpipe.pipeline.spec import RunSpec, pipeline_text
 
 T = TypeVar("T")
 R = TypeVar("R")
@@ -278,7 +278,7 @@ class Runner:
             return
         modules = sorted({m for s in self.spec.pipeline.stages for m in code_closure(s.module)})
         key = run_key(self.spec.source.read_text(encoding="utf-8"),
-                      pipeline_source_text(self.spec.pipeline.source), self.spec.data_dir, modules,
+                      pipeline_text(self.spec.pipeline.source), self.spec.data_dir, modules,
                       data_hash=self._data_hash(), source=cached_module_source)
         if key is not None:
             manifest[RUN_KEY] = {"key": key, "modules": modules}

@@ -20,8 +20,7 @@ from typing import Any
 from svgpipe.errors import InputError
 from svgpipe.io.yaml_file import load_yaml, parse_yaml
 from svgpipe.pipeline.registry import REGISTRY, Params, Stage, input_ref
-
-BUILTIN_PACKAGE = "svgpipe.pipelines"
+from svgpipe.pipeline.sources import BUILTIN_PACKAGE, locate_pipeline, pipeline_text
 
 
 @dataclass(frozen=True)
@@ -69,20 +68,13 @@ def builtin_pipelines() -> list[str]:
 
 
 def find_pipeline(name: str, config_path: Path) -> Path | str:
-    """Where pipeline ``name`` of the config ``config_path`` is: a path (``name`` may be a ``.yaml`` path relative
-    to the config), ``pipelines/<name>.yaml`` beside or above the config, else ``"builtin:<name>"``."""
+    """:func:`locate_pipeline`, or an InputError naming the config and what was searched."""
+    found = locate_pipeline(name, config_path)
+    if found is not None:
+        return found
     if name.endswith((".yaml", ".yml")):
-        candidate = (config_path.parent / name).resolve()
-        if candidate.is_file():
-            return candidate
         raise InputError(f"pipeline file '{name}' not found (relative to the config's folder)", file=config_path,
                          key="pipeline")
-    for folder in [config_path.parent.resolve(), *config_path.parent.resolve().parents]:
-        candidate = folder / "pipelines" / f"{name}.yaml"
-        if candidate.is_file():
-            return candidate
-    if name in builtin_pipelines():
-        return f"builtin:{name}"
     raise InputError(f"pipeline '{name}' not found: not a built-in one ({', '.join(builtin_pipelines())}) and no "
                      f"pipelines/{name}.yaml beside or above the config; 'pipeline:' may also be the path of a "
                      "pipeline file", file=config_path, key="pipeline")
@@ -91,9 +83,7 @@ def find_pipeline(name: str, config_path: Path) -> Path | str:
 def _read(source: Path | str) -> tuple[Any, dict[tuple[str, ...], int]]:
     if isinstance(source, Path):
         return load_yaml(source)
-    name = source.removeprefix("builtin:")
-    text = (resources.files(BUILTIN_PACKAGE) / f"{name}.yaml").read_text(encoding="utf-8")
-    return parse_yaml(text, source)
+    return parse_yaml(pipeline_text(source), source)
 
 
 def load_pipeline(source: Path | str) -> PipelineSpec:

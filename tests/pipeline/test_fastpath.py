@@ -90,8 +90,9 @@ def test_the_run_key_records_the_data_hash_the_run_used(toy: Path) -> None:
     """The runner's run key is the fastpath's key of the same config, data and code."""
     import json
 
-    from svgpipe.pipeline.fastpath import RUN_KEY, pipeline_source_text, run_key
+    from svgpipe.pipeline.fastpath import RUN_KEY, run_key
     from svgpipe.pipeline.hashing import hash_tree
+    from svgpipe.pipeline.sources import pipeline_text
 
     _run(toy)
     manifest = json.loads((toy / "runs" / "toy" / "manifest.json").read_text())
@@ -99,7 +100,7 @@ def test_the_run_key_records_the_data_hash_the_run_used(toy: Path) -> None:
     cfg = load_config(toy / "toy.yaml")
 
     text = (toy / "toy.yaml").read_text(encoding="utf-8")
-    key = run_key(text, pipeline_source_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"])
+    key = run_key(text, pipeline_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"])
     assert key == recorded["key"]
-    assert run_key(text, pipeline_source_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"],
+    assert run_key(text, pipeline_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"],
                    data_hash=hash_tree(cfg.data_dir)) == key

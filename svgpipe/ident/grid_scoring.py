@@ -202,11 +202,38 @@ class _RunningScore:
     def _scores(self, num: NDArray, models: NDArray) -> NDArray:
         task = self.task
         if task.criterion == "eq11":
-            err = (num / self.den).mean(axis=2) if task.per_state else num.sum(axis=2) / self.den.sum(axis=1)
-            return np.array([aic_from_errors(err[k], int(task.d[m]), task.log_weight) for k, m in enumerate(models)])
-        stats = np.stack([(num / self.den).mean(axis=1), np.full(num.shape[::2], np.nan),
-                          np.broadcast_to(self.floor, num.shape[::2])], axis=1)
-        return criterion_scores(task.criterion, stats, task.d_state[models], task.reference)
+            return eq11_scores(mean_errors(num, self.den, task.per_state), task.d[models], task.log_weight)
+        return criterion_scores(task.criterion, state_stats(num, self.den, self.floor), task.d_state[models],
+                                task.reference)
+
+
+def mean_errors(num: NDArray, den: NDArray, per_state: bool) -> NDArray:
+    """Per model and case the relative error from the error integrals ``num`` (models, cases, states) and the
+    measured energies ``den`` (cases, states): the mean over states of each state's, or the pooled one."""
+    return (num / den).mean(axis=2) if per_state else num.sum(axis=2) / den.sum(axis=1)
+
+
+def eq11_scores(errors: NDArray, d: NDArray, log_weight: float) -> NDArray:
+    """Eq. 11 (AIC-hat) per model from its per-case errors and term counts."""
+    return np.array([aic_from_errors(errors[k], int(d[k]), log_weight) for k in range(len(errors))])
+
+
+def state_stats(num: NDArray, den: NDArray, floor: NDArray) -> NDArray:
+    """The effective-sample criteria's statistics per model (models, 3, states): the per-state relative error
+    (mean over cases), N_eff (NaN: the fold's reference sets it) and the resolution floor."""
+    shape = (num.shape[0], num.shape[2])
+    return np.stack([(num / den).mean(axis=1), np.full(shape, np.nan), np.broadcast_to(floor, shape)], axis=1)
+
+
+def _filled(task: ScoreTask, xhat: list[NDArray], m: int, diverged: NDArray, stopped: NDArray | None,
+            n_t: int) -> tuple[list[NDArray], bool]:
+    """Model m's simulated states per case, and whether it was simulated to the end: a model stopped early (and
+    not diverged) counts the samples not simulated as error-free (x_hat := x), which makes its error a lower
+    bound."""
+    xh_m = [xh[m] for xh in xhat]
+    if stopped is not None and stopped[m] < n_t and not diverged[m].any():
+        return [np.where(np.isnan(xh), c.x, xh) for xh, c in zip(xh_m, task.cases, strict=True)], False
+    return xh_m, True
 
 
 def _squared_errors(task: ScoreTask, xhat: list[NDArray], diverged: NDArray, stopped: NDArray | None
@@ -224,10 +251,7 @@ def _squared_errors(task: ScoreTask, xhat: list[NDArray], diverged: NDArray, sto
     else:
         n_t = max(len(c.t) for c in task.cases)
         for m in range(n_models):
-            xh_m = [xh[m] for xh in xhat]
-            if stopped is not None and stopped[m] < n_t and not diverged[m].any():
-                complete[m] = False
-                xh_m = [np.where(np.isnan(xh), c.x, xh) for xh, c in zip(xh_m, task.cases, strict=True)]
+            xh_m, complete[m] = _filled(task, xhat, m, diverged, stopped, n_t)
             num[m] = state_squared_errors(ts, xs, xh_m)
     num[diverged] = np.inf
     return num, complete
@@ -253,23 +277,18 @@ def score_task(task: ScoreTask) -> ChunkScores:
         complete = np.ones(n_models, dtype=bool)
         n_t = max(len(c.t) for c in task.cases)
         for m in range(n_models):
-            xh_m = [xh[m] for xh in xhat]
-            if stopped is not None and stopped[m] < n_t and not diverged[m].any():
-                complete[m] = False  # the samples not simulated count as error-free: a lower bound
-                xh_m = [np.where(np.isnan(xh), c.x, xh) for xh, c in zip(xh_m, task.cases, strict=True)]
+            xh_m, complete[m] = _filled(task, xhat, m, diverged, stopped, n_t)
             errors[m] = relative_errors(ts, xs, xh_m, per_state=task.per_state)
             errors[m, diverged[m]] = np.inf
             aic[m] = aic_from_errors(errors[m], int(task.d[m]), task.log_weight)
     else:
         num, complete = _squared_errors(task, xhat, diverged, stopped)
         den = state_energies(ts, xs)
-        errors = (num / den).mean(axis=2) if task.per_state else num.sum(axis=2) / den.sum(axis=1)
+        errors = mean_errors(num, den, task.per_state)
         if task.criterion == "eq11":
-            aic = np.array([aic_from_errors(errors[m], int(task.d[m]), task.log_weight) for m in range(n_models)])
+            aic = eq11_scores(errors, task.d, task.log_weight)
         else:
-            floor = resolution_floor(ts, xs)
-            stats = np.stack([(num / den).mean(axis=1), np.full((n_models, 2), np.nan),
-                              np.broadcast_to(floor, (n_models, 2))], axis=1)
+            stats = state_stats(num, den, resolution_floor(ts, xs))
             aic = np.where(np.isfinite(stats[:, 0]).all(axis=1), np.nan, np.inf)
             best, best_model = _best_per_state(task, xhat, stats, complete)
     return ChunkScores(task.fold, task.start, aic, diverged.any(axis=1) | np.isposinf(aic), errors, stats, best,

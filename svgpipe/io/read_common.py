@@ -14,6 +14,7 @@ import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -70,6 +71,19 @@ class Parsed:
 # ----------------------------------------------------------------------------------------------
 # files and headers
 
+
+
+def table_columns(table: Any, first: int = 0) -> np.ndarray:
+    """Columns ``first..`` of a pyarrow table as one float64 Fortran-order array (n_rows, n_columns - first),
+    copied chunk by chunk into contiguous columns (about 3x faster than filling a C-order array column by
+    column; memory from :func:`empty_columns`)."""
+    values = empty_columns(table.num_rows, table.num_columns - first)
+    for j in range(first, table.num_columns):
+        o = 0
+        for chunk in table.column(j).chunks:
+            values[o : o + len(chunk), j - first] = chunk.to_numpy()
+            o += len(chunk)
+    return values
 
 def split_lines(body: bytes) -> list[str]:
     """``body`` decoded (undecodable bytes replaced) and split at ``\\n``, ``\\r\\n`` or ``\\r``."""

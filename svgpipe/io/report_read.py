@@ -31,7 +31,7 @@ import numpy as np
 from svgpipe.errors import InputError
 from svgpipe.io.numbers import parse_number
 from svgpipe.io.raw_table import RawTable
-from svgpipe.io.read_common import QUOTED, clean_steps, empty_columns, no_rows, read_bytes
+from svgpipe.io.read_common import QUOTED, clean_steps, no_rows, read_bytes, table_columns
 from svgpipe.io.report_repair import Repaired, ReportHeader, read_repaired
 
 if TYPE_CHECKING:
@@ -147,19 +147,8 @@ def _read_clean(path: Path, head: bytes, size: int, header: ReportHeader, delimi
 
 
 def _columns(table: pa.Table) -> tuple[np.ndarray, np.ndarray]:
-    """``(steps, values)`` of a pyarrow table: column 0, and the others as one Fortran-order array.
-
-    (Fortran order: each column is copied chunk by chunk into contiguous memory, about 3x faster
-    than filling a C-order array column by column; see :func:`empty_columns`.)
-    """
-    n, ncol = table.num_rows, table.num_columns
-    values = empty_columns(n, ncol - 1)
-    for j in range(1, ncol):
-        o = 0
-        for chunk in table.column(j).chunks:
-            values[o : o + len(chunk), j - 1] = chunk.to_numpy()
-            o += len(chunk)
-    return table.column(0).to_numpy(), values
+    """``(steps, values)`` of a pyarrow table: column 0, and the others as one Fortran-order array."""
+    return table.column(0).to_numpy(), table_columns(table, first=1)
 
 
 def _read_start(path: Path) -> tuple[bytes, int, ReportHeader]:

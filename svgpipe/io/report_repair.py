@@ -25,7 +25,7 @@ import numpy as np
 
 from svgpipe.errors import InputError, excerpt
 from svgpipe.io.numbers import NON_FINITE_SPELLINGS, parse_number
-from svgpipe.io.read_common import QUOTED, empty_columns
+from svgpipe.io.read_common import QUOTED, table_columns
 from svgpipe.io.report_body import Body, prepare_body
 
 __all__ = ["ReportHeader", "Repaired", "read_repaired"]
@@ -261,13 +261,7 @@ def _parse_rows(path: Path, raw: bytes, start: int, body: Body, rows: np.ndarray
         return _values_from_strings(path, raw, start, body, rows, cut, names)
     if table.num_rows != len(rows):
         raise RuntimeError(f"{path}: pyarrow read {table.num_rows} rows where the body has {len(rows)}")
-    cols = empty_columns(table.num_rows, len(names)).T
-    for j in range(len(names)):
-        o = 0
-        for chunk in table.column(j).chunks:
-            cols[j, o : o + len(chunk)] = chunk.to_numpy()
-            o += len(chunk)
-    return cols
+    return table_columns(table).T
 
 
 def _blank_out(body: Body, ks: Sequence[int]) -> None:

@@ -130,11 +130,20 @@ def test_refit_and_least_squares_match_lstsq():
         coef = refit_support(g, b, sup, lsq=lsq)
         for e in range(2):
             s = sup[e]
-            ref = np.linalg.lstsq(x[:, s] / n[s], y[:, e], rcond=None)[0] / n[s]
-            np.testing.assert_allclose(coef[e, sup[e]], ref, rtol=rtol)
+            ref = np.linalg.lstsq(x[:, s] / n[s], y[:, e], rcond=None)[0]
+            _assert_close_normwise(coef[e, sup[e]] * n[s], ref, rtol)
             assert not coef[e, ~sup[e]].any()
         full = least_squares_gram(g, b, lsq=lsq)
-        np.testing.assert_allclose(full, (np.linalg.lstsq(x / n, y, rcond=None)[0] / n[:, None]).T, rtol=rtol)
+        ref = np.linalg.lstsq(x / n, y, rcond=None)[0].T
+        for e in range(2):
+            _assert_close_normwise(full[e] * n, ref[e], rtol)
+
+
+def _assert_close_normwise(actual: np.ndarray, desired: np.ndarray, rtol: float) -> None:
+    """Equal to ``rtol`` of the solution's largest entry, in the equilibrated variables: the accuracy a
+    backward-stable solve promises (a per-entry rtol on a coefficient 1e-6 of the largest fails on the BLAS's
+    rounding, 2e-16 absolute, from one machine to the next)."""
+    np.testing.assert_allclose(actual, desired, rtol=rtol, atol=rtol * np.abs(desired).max())
 
 
 def test_lsq_data_combines_like_stacked_data():

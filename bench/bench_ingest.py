@@ -20,9 +20,11 @@ ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recor
   fast path exists;
 - ``ingest_process_s``: the whole ``svgpipe run --until ingest`` process (start-up, hashing, the stage, the
   Parquet artifacts written) on 4 cases of the 1e6-row file, against two bare ``python`` + ``pyarrow``
-  processes on the same files: reading them (``pyarrow.csv.read_csv``, the goal "within 2x"), and reading
-  them and writing one Parquet file (the same work minus svgpipe's checks, repairs, gust and time base);
-  best of 2 interleaved rounds;
+  processes on the same files: reading them (the column names from the third line, ``pyarrow.csv.read_csv``
+  with float64 columns as above; the goal "within 2x"), and reading them and writing one Parquet file as
+  svgpipe writes its artifacts (LZ4, no dictionary on float columns: the same work minus svgpipe's checks,
+  repairs, gust, time base, hashes and manifest); best of 3 interleaved rounds. (Until 2026-12-23 the bare script read every line of each file in Python for its header and had
+  pyarrow infer the column types: a baseline 1.6x slower than it should be, which flattered the ratio.)
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
   ``--cases`` cases of 50,000 rows (serial FakeContext).
 """
@@ -176,11 +178,15 @@ from pathlib import Path
 import pyarrow as pa, pyarrow.csv as c, pyarrow.parquet as pq
 tables = []
 for f in sorted(Path(sys.argv[1]).glob("*.out")):
-    names = ["step"] + [s.strip('"') for s in f.open().readlines()[2].strip("()\\n").split('" "')][1:]
+    with f.open() as fh:
+        columns = [fh.readline() for _ in range(3)][2]
+    names = ["step"] + [s.strip('"') for s in columns.strip("()\\n").split('" "')][1:]
     tables.append(c.read_csv(f, read_options=c.ReadOptions(skip_rows=3, column_names=names),
-                             parse_options=c.ParseOptions(delimiter=" ")))
+                             parse_options=c.ParseOptions(delimiter=" "),
+                             convert_options=c.ConvertOptions(column_types=dict.fromkeys(names, pa.float64()))))
 if sys.argv[2] == "write":
-    pq.write_table(pa.concat_tables(tables), Path(sys.argv[3]) / "bare.parquet", compression="zstd")
+    pq.write_table(pa.concat_tables(tables), Path(sys.argv[3]) / "bare.parquet", compression="lz4",
+                   use_dictionary=False)
 """
 
 
@@ -208,13 +214,13 @@ def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
     def bare(mode: str) -> Callable[[], None]:
         return lambda: subprocess.run([sys.executable, "-c", BARE, str(data), mode, str(folder)], check=True)
 
-    t_ours, t_read = interleaved(ours, bare("read"), repeat=2)
-    _, t_write = interleaved(lambda: None, bare("write"), repeat=2)
+    t_ours, t_read = interleaved(ours, bare("read"), repeat=3)
+    _, t_write = interleaved(lambda: None, bare("write"), repeat=3)
     best, read, write = float(t_ours.min()), float(t_read.min()), float(t_write.min())
     mb = sum(f.stat().st_size for f in data.glob("*.out")) / 1e6
     record("ingest_process_s", best, "s", baseline=read, baseline_name="python + pyarrow.csv reading the files",
            note=f"svgpipe run --until ingest / bare read = {best / read:.2f}x (goal <= 2x), / bare read + Parquet "
-           f"write ({write:.2f} s) = {best / write:.2f}x; {n_cases} cases, {mb:.0f} MB; best of 2; {_load()}")
+           f"write ({write:.2f} s) = {best / write:.2f}x; {n_cases} cases, {mb:.0f} MB; best of 3; {_load()}")
 
 
 def main() -> None:

@@ -16,12 +16,17 @@ from typing import Any
 from svgpipe.errors import InputError
 
 
-def atomic_write(path: str | Path, data: bytes | Callable[[Path], None]) -> None:
+def atomic_write(path: str | Path, data: bytes | memoryview | Callable[[Path], None], *, durable: bool = True) -> None:
     """Write ``data`` to ``path`` atomically (temp file in the same folder + fsync + rename).
 
-    ``data`` is the file's bytes, or a function that writes the temp file given its path (for writers
-    such as ``DataFrame.to_parquet`` that want a path). The folder is created if needed; on any error
-    the temp file is removed and ``path`` is left as it was.
+    ``data`` is the file's bytes (or a buffer of them), or a function that writes the temp file given its path
+    (for writers such as ``DataFrame.to_parquet`` that want a path). The folder is created if needed; on any
+    error the temp file is removed and ``path`` is left as it was.
+
+    ``durable=False`` skips the fsync: the rename is still atomic for every reader and against a killed
+    process, but after a power cut the file may be empty or short. For files whose hash is recorded and checked
+    before reuse (the run's artifacts: the runner hashes a cached output again before trusting it), where the
+    fsync of a large file is a tenth of a second for nothing.
     """
     p = Path(path)
     p.parent.mkdir(parents=True, exist_ok=True)
@@ -31,13 +36,15 @@ def atomic_write(path: str | Path, data: bytes | Callable[[Path], None]) -> None
         if callable(data):
             os.close(fd)
             data(tmp)
-            with open(tmp, "rb+") as fh:
-                os.fsync(fh.fileno())
+            if durable:
+                with open(tmp, "rb+") as fh:
+                    os.fsync(fh.fileno())
         else:
             with os.fdopen(fd, "wb") as fh:
                 fh.write(data)
                 fh.flush()
-                os.fsync(fh.fileno())
+                if durable:
+                    os.fsync(fh.fileno())
         os.replace(tmp, p)
     except BaseException:
         tmp.unlink(missing_ok=True)

@@ -28,4 +28,6 @@ def load_manifest(run_dir: Path) -> dict[str, Any]:
 def save_manifest(run_dir: Path, manifest: dict[str, Any]) -> None:
     manifest["svgpipe_version"] = __version__
     text = json.dumps(manifest, indent=2, sort_keys=True, allow_nan=False) + "\n"
-    atomic_write(run_dir / "manifest.json", text.encode())
+    # not fsync-ed, like the artifacts (store.write): a manifest cut short by a power failure reads as none
+    # (load_manifest) and the stages run again; its fsync would also flush every artifact written before it
+    atomic_write(run_dir / "manifest.json", text.encode(), durable=False)

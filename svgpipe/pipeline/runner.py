@@ -8,7 +8,6 @@ config sections it uses, and the hashes of its input artifacts (as DVC does).
 
 from __future__ import annotations
 
-import hashlib
 import json
 import os
 import time
@@ -21,7 +20,6 @@ from pydantic import BaseModel
 
 from svgpipe._version import __version__
 from svgpipe.errors import InputError, StageError, SvgpipeError
-from svgpipe.io.files import atomic_write
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
 from svgpipe.pipeline.fastpath import RUN_KEY, run_key
@@ -341,19 +339,13 @@ class Runner:
             if isinstance(exc, Exception):
                 raise StageError(stage.name, exc) from exc
             raise
-        encoded = {name: store.encode(name, outputs[name]) for name in stage.output_names if name in outputs}
+        prepared = {name: store.prepare(name, outputs[name]) for name in stage.output_names if name in outputs}
         for name in set(stage.output_names) - set(outputs):  # an optional output not made this time
             store.output_path(self.run_dir, stage.name, name).unlink(missing_ok=True)
         records = {}
-        for name, data in encoded.items():
+        for name, ready in prepared.items():
             path = store.output_path(self.run_dir, stage.name, name)
-            atomic_write(path, data)
-            records[name] = {
-                "path": path.relative_to(self.run_dir).as_posix(),
-                "sha256": hashlib.sha256(data).hexdigest(),
-                "bytes": len(data),
-                "rows": store.row_count(name, data),
-            }
+            records[name] = {"path": path.relative_to(self.run_dir).as_posix(), **store.write(path, ready)}
         wall = time.perf_counter() - started
         if os.environ.get(CRASH_ENV) == stage.name:
             os._exit(137)

@@ -10,11 +10,18 @@ Layout of a run directory::
 
 from __future__ import annotations
 
+import hashlib
+import io
 import json
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from svgpipe.errors import InputError
+from svgpipe.io.files import atomic_write
+from svgpipe.pipeline.hashing import hash_file
+
+if TYPE_CHECKING:
+    import pyarrow as pa
 
 PREFIXES = {"models:": "models", "report:": "report"}
 
@@ -33,26 +40,20 @@ def artifact_path(run_dir: Path, ref: str) -> Path:
     return output_path(run_dir, stage, name)
 
 
-def encode(name: str, value: Any) -> bytes:
-    """Serialise one output by its file name; deterministic for equal values."""
+def prepare(name: str, value: Any) -> bytes | pa.Table:
+    """One output made ready to write, by its file name: a Parquet output as an arrow table, anything else
+    as the file's bytes. Everything that can fail on the value fails here, before the runner writes any of a
+    stage's outputs."""
     if name.endswith(".parquet"):
-        import pandas as pd  # lazy, as below: a no-op rerun never needs pandas/pyarrow (~0.4 s)
         import pyarrow as pa
-        import pyarrow.parquet as pq
+
+        if isinstance(value, pa.Table):  # a stage that assembles a large table without pandas (ingest)
+            return value
+        import pandas as pd  # lazy, as below: a no-op rerun never needs pandas/pyarrow (~0.4 s)
 
         if isinstance(value, pd.DataFrame):
-            table = pa.Table.from_pandas(value, preserve_index=False)
-        elif isinstance(value, pa.Table):  # a stage that assembles a large table without pandas (ingest)
-            table = value
-        else:
-            raise TypeError(f"{name}: a .parquet output needs a DataFrame or a pyarrow Table, "
-                            f"got {type(value).__name__}")
-        sink = pa.BufferOutputStream()
-        # dictionary-encode only the text columns (case ids, model names): on float columns the dictionary
-        # attempt costs ~40 % of the write and makes the file larger
-        text = [f.name for f in table.schema if not pa.types.is_floating(f.type) and not pa.types.is_integer(f.type)]
-        pq.write_table(table, sink, compression="zstd", use_dictionary=text)
-        return sink.getvalue().to_pybytes()
+            return pa.Table.from_pandas(value, preserve_index=False)
+        raise TypeError(f"{name}: a .parquet output needs a DataFrame or a pyarrow Table, got {type(value).__name__}")
     if name.endswith(".json"):
         return (json.dumps(value, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
     if isinstance(value, str):
@@ -60,6 +61,46 @@ def encode(name: str, value: Any) -> bytes:
     if isinstance(value, bytes):
         return value
     raise TypeError(f"{name}: expected bytes or str, got {type(value).__name__}")
+
+
+def _write_parquet(table: pa.Table, where: Any) -> None:
+    """The one Parquet writer of artifacts; deterministic for equal tables.
+
+    Dictionary encoding only for the text columns (case ids, model names): on float columns the dictionary
+    attempt costs ~40 % of the write and makes the file larger. LZ4 (LZ4_RAW, read by pyarrow, polars and
+    duckdb) rather than zstd: float histories barely compress either way (the demo's artifacts are 14 %
+    larger), and it writes in ~0.6x the time.
+    """
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    text = [f.name for f in table.schema if not pa.types.is_floating(f.type) and not pa.types.is_integer(f.type)]
+    pq.write_table(table, where, compression="lz4", use_dictionary=text)
+
+
+def write(path: Path, prepared: bytes | pa.Table) -> dict[str, Any]:
+    """Write a :func:`prepare`-d output to ``path`` atomically; its record: ``sha256``, ``bytes``, ``rows``
+    (rows of a Parquet output, else None).
+
+    Not fsync-ed: the runner hashes a cached output again before it reuses it, so a file cut short by a power
+    failure is made again, not trusted. A table is written by pyarrow straight into the temp file (no copy of
+    it in memory; for a 4 x 1e6-row table that copy, on fresh memory, cost more than the encoding).
+    """
+    if isinstance(prepared, bytes):
+        atomic_write(path, prepared, durable=False)
+        return {"sha256": hashlib.sha256(prepared).hexdigest(), "bytes": len(prepared), "rows": None}
+    atomic_write(path, lambda tmp: _write_parquet(prepared, str(tmp)), durable=False)
+    return {"sha256": hash_file(path), "bytes": path.stat().st_size, "rows": prepared.num_rows}
+
+
+def encode(name: str, value: Any) -> bytes:
+    """The bytes :func:`write` would put on disk for this output (for tests)."""
+    prepared = prepare(name, value)
+    if isinstance(prepared, bytes):
+        return prepared
+    sink = io.BytesIO()
+    _write_parquet(prepared, sink)
+    return sink.getvalue()
 
 
 def load(path: Path) -> Any:
@@ -73,13 +114,3 @@ def load(path: Path) -> Any:
     if path.suffix == ".json":
         return json.loads(path.read_text())
     return path.read_bytes()
-
-
-def row_count(name: str, data: bytes) -> int | None:
-    """Rows of a Parquet output (from its footer), None for other files."""
-    if not name.endswith(".parquet"):
-        return None
-    import pyarrow as pa
-    import pyarrow.parquet as pq
-
-    return pq.ParquetFile(pa.BufferReader(data)).metadata.num_rows

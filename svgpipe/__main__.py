@@ -26,9 +26,10 @@ def _plain_rerun(args: list[str]) -> bool:
 def main() -> None:
     args = sys.argv[1:]
     if _plain_rerun(args):
-        from svgpipe.pipeline.fastpath import say_nothing_to_do
+        from svgpipe.pipeline.fastpath import say_nothing_to_do, start_data_hash
 
-        if say_nothing_to_do(args[1], quiet=len(args) == 3):  # any doubt is "no": svgpipe.cli decides then
+        data_hash = start_data_hash(args[1], keep=True)  # kept for svgpipe.cli's run if there is work to do
+        if say_nothing_to_do(args[1], quiet=len(args) == 3, data_hash=data_hash):  # any doubt is "no": the CLI decides
             return
     from svgpipe.cli import app
 

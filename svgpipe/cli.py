@@ -85,17 +85,19 @@ def run(
     """Run a pipeline config: every stage whose inputs, params or code changed since the last run."""
 
     def go() -> None:
-        from svgpipe.pipeline.fastpath import say_nothing_to_do
+        from svgpipe.pipeline.fastpath import say_nothing_to_do, take_data_hash
 
-        if not (until or only or force or force_stage or dry_run) and say_nothing_to_do(config, quiet=quiet):
+        data_hash = take_data_hash(config)  # the dataset hashed on a second core while the stages import
+        plain = not (until or only or force or force_stage or dry_run)
+        if plain and say_nothing_to_do(config, quiet=quiet, data_hash=data_hash):
             return
         from svgpipe.config import load_config
         from svgpipe.pipeline.progress import Reporter
         from svgpipe.pipeline.runner import Runner
 
         cfg = load_config(config)
-        Runner(cfg, Reporter(quiet=quiet)).run(until=until, only=only, force=force, force_stages=force_stage or (),
-                                               dry_run=dry_run)
+        runner = Runner(cfg, Reporter(quiet=quiet), data_hash=data_hash)
+        runner.run(until=until, only=only, force=force, force_stages=force_stage or (), dry_run=dry_run)
 
     _guard(debug, go)
 

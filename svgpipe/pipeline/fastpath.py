@@ -25,7 +25,7 @@ from pathlib import Path
 from typing import Any
 
 from svgpipe._version import __version__
-from svgpipe.pipeline.hashing import hash_file, hash_obj, hash_text, hash_tree, module_source
+from svgpipe.pipeline.hashing import TreeHashInBackground, hash_file, hash_obj, hash_text, hash_tree, module_source
 from svgpipe.pipeline.sources import locate_pipeline, pipeline_text
 
 RUN_KEY = "run_key"
@@ -90,18 +90,19 @@ def _outputs_intact(run_dir: Path, stages: dict[str, Any], names: list[str]) -> 
     return True
 
 
-def nothing_to_do(config_path: str | Path) -> tuple[Path, list[str]] | None:
+def nothing_to_do(config_path: str | Path, data_hash: TreeHashInBackground | None = None
+                  ) -> tuple[Path, list[str]] | None:
     """``(run directory, stage names)`` when a rerun of the config would find every stage cached, else None.
 
     Any doubt, a damaged manifest included, is None: the full decision of the runner then answers, with its
-    errors."""
+    errors. ``data_hash``: the data folder's hash under way (:func:`start_data_hash`)."""
     try:
-        return _nothing_to_do(Path(config_path))
+        return _nothing_to_do(Path(config_path), data_hash)
     except Exception:  # noqa: BLE001 - see the docstring
         return None
 
 
-def _nothing_to_do(config_path: Path) -> tuple[Path, list[str]] | None:
+def _nothing_to_do(config_path: Path, data_hash: TreeHashInBackground | None) -> tuple[Path, list[str]] | None:
     found = _config_paths(config_path)
     if found is None:
         return None
@@ -115,23 +116,51 @@ def _nothing_to_do(config_path: Path) -> tuple[Path, list[str]] | None:
     if not isinstance(recorded, dict) or pipeline_text is None or not data_dir.is_dir():
         return None
     names = manifest.get("order") or []
-    key = run_key(text, pipeline_text, data_dir, recorded.get("modules") or [])
-    if key is None or key != recorded.get("key") or not _outputs_intact(run_dir, manifest.get("stages", {}), names):
+    # the outputs first: their hashes overlap the data hash running in the background
+    if not _outputs_intact(run_dir, manifest.get("stages", {}), names):
+        return None
+    key = run_key(text, pipeline_text, data_dir, recorded.get("modules") or [],
+                  data_hash=data_hash.result(data_dir) if data_hash else None)
+    if key is None or key != recorded.get("key"):
         return None
     return run_dir, list(names)
 
+
+def start_data_hash(config_path: str | Path, *, keep: bool = False) -> TreeHashInBackground | None:
+    """The hash of the config's data folder, started in the background (:class:`TreeHashInBackground`), or
+    None when the config does not name a data folder plainly (the runner then hashes it, or reports the error).
+
+    ``keep``: for the console script, which asks :func:`say_nothing_to_do` before the CLI loads; the CLI's run
+    then takes this hash (:func:`take_data_hash`) instead of hashing the data again."""
+    found = _config_paths(Path(config_path))
+    if found is None or not found[1].is_dir():
+        return None
+    started = TreeHashInBackground(found[1])
+    if keep:
+        _KEPT[Path(config_path).resolve()] = started
+    return started
+
+
+def take_data_hash(config_path: str | Path) -> TreeHashInBackground | None:
+    """The data hash the console script kept for this config (taken once), or one started now."""
+    return _KEPT.pop(Path(config_path).resolve(), None) or start_data_hash(config_path)
+
+
+_KEPT: dict[Path, TreeHashInBackground] = {}
+"""Data hashes started by the console script (``keep=True``), each for one run of the CLI to take."""
 
 _ANSWERED_NO: set[Path] = set()
 """Configs this process already found something to do for (the console script asks before the CLI loads)."""
 
 
-def say_nothing_to_do(config_path: str | Path, *, quiet: bool = False) -> bool:
+def say_nothing_to_do(config_path: str | Path, *, quiet: bool = False,
+                      data_hash: TreeHashInBackground | None = None) -> bool:
     """True, after saying so on stderr (unless ``quiet``), when a plain rerun of the config has nothing to do.
     Asked once per config and process: the answer "no" is remembered (the check hashes the whole dataset)."""
     path = Path(config_path).resolve()
     if path in _ANSWERED_NO:
         return False
-    done = nothing_to_do(path)
+    done = nothing_to_do(path, data_hash)
     if done is None:
         _ANSWERED_NO.add(path)
         return False

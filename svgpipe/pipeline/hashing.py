@@ -77,6 +77,41 @@ def hash_tree(root: Path) -> str:
     return h.hexdigest()
 
 
+class TreeHashInBackground:
+    """:func:`hash_tree` of ``root`` computed by a daemon thread, started at once.
+
+    The CLI starts one for the config's data folder before it imports the stages, so that hashing the dataset
+    (file reads and hashlib, which release the GIL) overlaps the ~0.6 s of imports on a second core; the
+    no-op check and the runner then take the same result (one hash of the data per process). A daemon thread:
+    a run stopped by a config error does not wait for the hash of a large dataset before it exits.
+    """
+
+    def __init__(self, root: Path) -> None:
+        import threading
+
+        self.root = root.resolve()
+        self._digest: str | None = None
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._work, name="svgpipe-data-hash", daemon=True)
+        self._thread.start()
+
+    def _work(self) -> None:
+        try:
+            self._digest = hash_tree(self.root)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the caller's thread by result()
+            self._error = exc
+
+    def result(self, root: Path) -> str | None:
+        """The hash, if ``root`` is the folder being hashed (else None: the caller hashes its own); an error
+        of the hashing (an unreadable file) is raised here, as :func:`hash_tree` would have raised it."""
+        if root.resolve() != self.root:
+            return None
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._digest
+
+
 @cache
 def _package_dirs(top: str) -> tuple[Path, ...]:
     """Folders of a top-level package (found without importing anything below it)."""

@@ -23,7 +23,15 @@ from svgpipe.errors import InputError, StageError, SvgpipeError
 from svgpipe.pipeline import store
 from svgpipe.pipeline.executors import Executor, make_executor
 from svgpipe.pipeline.fastpath import RUN_KEY, run_key
-from svgpipe.pipeline.hashing import cached_module_source, code_closure, hash_code, hash_file, hash_obj, hash_tree
+from svgpipe.pipeline.hashing import (
+    TreeHashInBackground,
+    cached_module_source,
+    code_closure,
+    hash_code,
+    hash_file,
+    hash_obj,
+    hash_tree,
+)
 from svgpipe.pipeline.lock import LOCK_NAME, run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
 from svgpipe.pipeline.progress import Reporter
@@ -90,11 +98,14 @@ class RunSummary:
 class Runner:
     """Runs a validated config's pipeline in its output folder."""
 
-    def __init__(self, spec: RunSpec, reporter: Reporter | None = None) -> None:
+    def __init__(self, spec: RunSpec, reporter: Reporter | None = None, *,
+                 data_hash: TreeHashInBackground | None = None) -> None:
+        """``data_hash``: the data folder's hash, already under way (the CLI starts it before the imports)."""
         self.spec = spec
         self.reporter = reporter or Reporter()
         self.run_dir = spec.output_dir
         self._source_hash: str | None = None
+        self._pending_hash = data_hash
 
     # -- selection -------------------------------------------------------------------------
     def _select(self, until: str | None, only: str | None) -> list[Stage]:
@@ -163,7 +174,8 @@ class Runner:
     def _data_hash(self) -> str:
         """The data folder's hash, computed once per run."""
         if self._source_hash is None:
-            self._source_hash = hash_tree(self.spec.data_dir)
+            pending = self._pending_hash.result(self.spec.data_dir) if self._pending_hash else None
+            self._source_hash = pending or hash_tree(self.spec.data_dir)
         return self._source_hash
 
     def _stage_globals(self, stage: Stage, inputs: dict[str, str], manifest: dict[str, Any]) -> dict[str, Any]:

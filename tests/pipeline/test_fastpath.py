@@ -104,3 +104,75 @@ def test_the_run_key_records_the_data_hash_the_run_used(toy: Path) -> None:
     assert key == recorded["key"]
     assert run_key(text, pipeline_text(cfg.pipeline.source), cfg.data_dir, recorded["modules"],
                    data_hash=hash_tree(cfg.data_dir)) == key
+
+
+def test_the_background_data_hash_is_hash_tree_of_that_folder(toy: Path, monkeypatch) -> None:
+    from svgpipe.pipeline import hashing
+
+    pending = hashing.TreeHashInBackground(toy / "data")
+    assert pending.result(toy / "data" / ".") == hashing.hash_tree(toy / "data")
+    assert pending.result(toy) is None  # another folder: the caller hashes its own
+
+    def unreadable(path: Path) -> str:
+        raise PermissionError(f"cannot read {path}")
+
+    monkeypatch.setattr(hashing, "hash_file", unreadable)
+    failed = hashing.TreeHashInBackground(toy / "data")
+    try:
+        failed.result(toy / "data")
+    except PermissionError as exc:
+        assert "values.csv" in str(exc)  # raised in the caller's thread, as hash_tree would have
+    else:
+        raise AssertionError("the hashing error was lost")
+
+
+def _count_data_hashes(monkeypatch) -> list[Path]:
+    """Every hash_tree of the run, wherever it is called from (the background thread, the runner, the key)."""
+    from svgpipe.pipeline import fastpath, hashing, runner
+
+    calls: list[Path] = []
+    real = hashing.hash_tree
+
+    def counting(root: Path) -> str:
+        calls.append(root)
+        return real(root)
+
+    for module in (hashing, fastpath, runner):
+        monkeypatch.setattr(module, "hash_tree", counting)
+    return calls
+
+
+def test_a_rerun_with_work_to_do_hashes_the_data_once(toy: Path, monkeypatch) -> None:
+    """The no-op check, the stage keys and the run key share one hash of the dataset (it was hashed twice)."""
+    from typer.testing import CliRunner
+
+    from svgpipe.cli import app
+
+    cfg = toy / "toy.yaml"
+    _run(toy)
+    data = toy / "data" / "values.csv"
+    data.write_text(data.read_text() + "4\n")
+    calls = _count_data_hashes(monkeypatch)
+    res = CliRunner().invoke(app, ["run", str(cfg), "-q"])
+    assert res.exit_code == 0, res.output
+    assert len(calls) == 1
+    assert nothing_to_do(cfg) is not None  # and the key it recorded is that of the changed data
+
+
+def test_the_console_script_hands_its_data_hash_to_the_cli(toy: Path, monkeypatch) -> None:
+    import pytest
+
+    from svgpipe import __main__ as console
+    from svgpipe.pipeline import fastpath
+
+    cfg = toy / "toy.yaml"
+    _run(toy)
+    data = toy / "data" / "values.csv"
+    data.write_text(data.read_text() + "5\n")
+    calls = _count_data_hashes(monkeypatch)
+    monkeypatch.setattr(sys, "argv", ["svgpipe", "run", str(cfg), "-q"])
+    with pytest.raises(SystemExit) as done:
+        console.main()
+    assert done.value.code == 0
+    assert len(calls) == 1 and not fastpath._KEPT  # taken once, not left for a later command
+    assert nothing_to_do(cfg) is not None

@@ -10,10 +10,25 @@ import json
 import os
 import tempfile
 from collections.abc import Callable
+from functools import cache
 from pathlib import Path
 from typing import Any
 
 from svgpipe.errors import InputError
+
+
+@cache
+def _umask() -> int:
+    """The process's umask, read once (from /proc on Linux: setting it to read it back is not thread-safe)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def atomic_write(path: str | Path, data: bytes | memoryview | Callable[[Path], None], *, durable: bool = True) -> None:
@@ -33,6 +48,7 @@ def atomic_write(path: str | Path, data: bytes | memoryview | Callable[[Path], N
     fd, tmp_name = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
     tmp = Path(tmp_name)
     try:
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes it 0600: the file gets the mode open() would give it
         if callable(data):
             os.close(fd)
             data(tmp)

@@ -42,7 +42,15 @@ def join_steps(steps: Sequence[np.ndarray]) -> tuple[np.ndarray, list[np.ndarray
 
 def _print_resolution(t: np.ndarray) -> float:
     """Worst-case rounding step of flow time printed with 7 significant digits (s)."""
-    tmax = float(np.max(np.abs(t)))
+    return _resolution_of(_abs_max(t))
+
+
+def _abs_max(t: np.ndarray) -> float:
+    """max |t| without an |t| array (two reductions instead of a 1e6-element temporary)."""
+    return max(-float(np.min(t)), float(np.max(t))) if len(t) else 0.0
+
+
+def _resolution_of(tmax: float) -> float:
     return 10.0 ** (np.floor(np.log10(tmax)) - 6) if tmax > 0 else 0.0
 
 
@@ -65,31 +73,51 @@ def regular_time(t: np.ndarray, index: np.ndarray | None = None) -> TimeBase:
     largest |t_read - t_rebuilt|). Otherwise ``t`` is returned as read with ``uniform=False``.
     ``index`` defaults to the row number.
     """
+    # Written with few temporaries (in-place operations, reused buffers): on a 1e6-row case each fresh
+    # 8 MB array costs a few ms of page faults; the values are those of the plain expressions in the comments
     t = np.asarray(t, dtype=float)
     n = len(t)
-    idx = np.arange(n, dtype=float) if index is None else np.asarray(index, dtype=float)
     if n < 3:
         dt = float(t[1] - t[0]) if n == 2 else 0.0
         return TimeBase(True, t.copy(), dt, 0.0)
-    di = np.diff(idx)
-    dt_read = np.diff(t)
+    if index is None:
+        idx = np.arange(n, dtype=float)
+        di0 = 1.0
+    else:
+        steps = np.asarray(index)
+        di = np.diff(steps)
+        di0 = float(di[0])
+        if not np.all(di == di[0]):  # np.all(np.diff(idx) == di[0])
+            return TimeBase(False, t.copy(), float((t[-1] - t[0]) / (n - 1)), 0.0)
+        idx = np.asarray(steps, dtype=float)
     # the mean increment (np.median is ~10x slower here: selection on near-constant data)
     med = float((t[-1] - t[0]) / (n - 1))
-    tol = _print_resolution(t) + 1e-9 * abs(med)
-    if not (np.all(di == di[0]) and np.all(np.abs(dt_read - med) <= tol)):
+    tmax = _abs_max(t)
+    tol = _resolution_of(tmax) + 1e-9 * abs(med)
+    work = np.diff(t)
+    work -= med
+    np.abs(work, out=work)
+    if not work.max() <= tol:  # np.all(np.abs(np.diff(t) - med) <= tol), NaN included
         return TimeBase(False, t.copy(), med, 0.0)
     # least squares t = a + c * idx, centred for conditioning (steps can be ~1e5)
     ic = idx - idx.mean()
+    ic0 = float(ic[0])
+    tc = t - t.mean()
     # (sums of products, not np.dot: a BLAS call costs 10-20 ms here when other processes hold the cores)
-    c = float(np.sum(ic * (t - t.mean())) / np.sum(ic * ic))
-    t_first = float(t.mean() + c * ic[0])
+    tc *= ic  # ic * (t - t.mean())
+    c = float(np.sum(tc) / np.sum(np.square(ic, out=ic)))
+    t_first = float(t.mean() + c * ic0)
     # round step and start to 12 significant digits (of the largest |t|), far below any print
     # resolution, so that a run written as t = k * 0.001 comes back as exactly that, not 1e-17 off
-    scale = 10.0 ** np.floor(np.log10(max(float(np.max(np.abs(t))), 1e-300)))
+    scale = 10.0 ** np.floor(np.log10(max(tmax, 1e-300)))
     c = float(f"{c:.12g}")
     t_first = round(t_first / scale, 12) * scale
-    t_fit = t_first + c * (idx - idx[0])
-    return TimeBase(True, t_fit, c * float(di[0]), float(np.max(np.abs(t - t_fit))))
+    t_fit = idx - idx[0] if index is not None else idx
+    t_fit *= c
+    t_fit += t_first  # t_first + c * (idx - idx[0])
+    np.subtract(t, t_fit, out=tc)
+    np.abs(tc, out=tc)
+    return TimeBase(True, t_fit, c * di0, float(tc.max()))
 
 
 def auto_dt(t: np.ndarray) -> float:

@@ -142,17 +142,21 @@ def _count_data_hashes(monkeypatch) -> list[Path]:
     return calls
 
 
+def _data_changed_after_a_run(toy: Path, monkeypatch) -> tuple[Path, list[Path]]:
+    """A complete run, then a changed data file (a rerun has work to do); the hash counter from then on."""
+    _run(toy)
+    data = toy / "data" / "values.csv"
+    data.write_text(data.read_text() + "4\n")
+    return toy / "toy.yaml", _count_data_hashes(monkeypatch)
+
+
 def test_a_rerun_with_work_to_do_hashes_the_data_once(toy: Path, monkeypatch) -> None:
     """The no-op check, the stage keys and the run key share one hash of the dataset (it was hashed twice)."""
     from typer.testing import CliRunner
 
     from svgpipe.cli import app
 
-    cfg = toy / "toy.yaml"
-    _run(toy)
-    data = toy / "data" / "values.csv"
-    data.write_text(data.read_text() + "4\n")
-    calls = _count_data_hashes(monkeypatch)
+    cfg, calls = _data_changed_after_a_run(toy, monkeypatch)
     res = CliRunner().invoke(app, ["run", str(cfg), "-q"])
     assert res.exit_code == 0, res.output
     assert len(calls) == 1
@@ -165,11 +169,7 @@ def test_the_console_script_hands_its_data_hash_to_the_cli(toy: Path, monkeypatc
     from svgpipe import __main__ as console
     from svgpipe.pipeline import fastpath
 
-    cfg = toy / "toy.yaml"
-    _run(toy)
-    data = toy / "data" / "values.csv"
-    data.write_text(data.read_text() + "5\n")
-    calls = _count_data_hashes(monkeypatch)
+    cfg, calls = _data_changed_after_a_run(toy, monkeypatch)
     monkeypatch.setattr(sys, "argv", ["svgpipe", "run", str(cfg), "-q"])
     with pytest.raises(SystemExit) as done:
         console.main()

@@ -1,7 +1,8 @@
 """Writing and reading whole files safely: the one atomic write, and the one JSON-file reader.
 
 :func:`atomic_write` is used by the run store (artifacts), the model files and the CLI's output tables:
-readers see the old file or the new one, never half of it (temp file in the same folder, fsync, rename).
+readers see the old file or the new one, never half of it (temp file in the same folder, fsync unless
+the caller re-checks the file by its hash, rename).
 """
 
 from __future__ import annotations

@@ -87,7 +87,9 @@ def run(
     def go() -> None:
         from svgpipe.pipeline.fastpath import say_nothing_to_do, take_data_hash
 
-        data_hash = take_data_hash(config)  # the dataset hashed on a second core while the stages import
+        # the dataset hashed on a second core while the stages import (not for --only: a later stage alone
+        # may not need the data's hash, and a large dataset would be read for nothing)
+        data_hash = take_data_hash(config) if only is None else None
         plain = not (until or only or force or force_stage or dry_run)
         if plain and say_nothing_to_do(config, quiet=quiet, data_hash=data_hash):
             return

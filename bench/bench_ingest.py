@@ -23,8 +23,9 @@ ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recor
   processes on the same files: reading them (the column names from the third line, ``pyarrow.csv.read_csv``
   with float64 columns as above; the goal "within 2x"), and reading them and writing one Parquet file as
   svgpipe writes its artifacts (LZ4, no dictionary on float columns: the same work minus svgpipe's checks,
-  repairs, gust, time base, hashes and manifest); best of 3 interleaved rounds. (Until 2026-12-23 the bare script read every line of each file in Python for its header and had
-  pyarrow infer the column types: a baseline 1.6x slower than it should be, which flattered the ratio.)
+  repairs, gust, time base, hashes and manifest); best of 3 interleaved rounds. (Until 2026-12-23 the bare
+  script read every line of each file in Python for its header and had pyarrow infer the column types: a
+  baseline 1.6x slower than it should be, which flattered the ratio.)
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
   ``--cases`` cases of 50,000 rows (serial FakeContext).
 """

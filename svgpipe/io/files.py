@@ -32,10 +32,10 @@ def _umask() -> int:
     return mask
 
 
-def atomic_write(path: str | Path, data: bytes | memoryview | Callable[[Path], None], *, durable: bool = True) -> None:
+def atomic_write(path: str | Path, data: bytes | Callable[[Path], None], *, durable: bool = True) -> None:
     """Write ``data`` to ``path`` atomically (temp file in the same folder + fsync + rename).
 
-    ``data`` is the file's bytes (or a buffer of them), or a function that writes the temp file given its path
+    ``data`` is the file's bytes, or a function that writes the temp file given its path
     (for writers such as ``DataFrame.to_parquet`` that want a path). The folder is created if needed; on any
     error the temp file is removed and ``path`` is left as it was.
 

@@ -80,18 +80,17 @@ def regular_time(t: np.ndarray, index: np.ndarray | None = None) -> TimeBase:
     if n < 3:
         dt = float(t[1] - t[0]) if n == 2 else 0.0
         return TimeBase(True, t.copy(), dt, 0.0)
+    # the mean increment (np.median is ~10x slower here: selection on near-constant data)
+    med = float((t[-1] - t[0]) / (n - 1))
     if index is None:
         idx = np.arange(n, dtype=float)
         di0 = 1.0
     else:
-        steps = np.asarray(index)
-        di = np.diff(steps)
-        di0 = float(di[0])
+        di = np.diff(index)
         if not np.all(di == di[0]):  # np.all(np.diff(idx) == di[0])
-            return TimeBase(False, t.copy(), float((t[-1] - t[0]) / (n - 1)), 0.0)
-        idx = np.asarray(steps, dtype=float)
-    # the mean increment (np.median is ~10x slower here: selection on near-constant data)
-    med = float((t[-1] - t[0]) / (n - 1))
+            return TimeBase(False, t.copy(), med, 0.0)
+        di0 = float(di[0])
+        idx = np.asarray(index, dtype=float)
     tmax = _abs_max(t)
     tol = _resolution_of(tmax) + 1e-9 * abs(med)
     work = np.diff(t)

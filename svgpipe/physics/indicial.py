@@ -327,3 +327,89 @@ def kuessner_exact(s: ArrayLike) -> NDArray[np.float64]:
         return 1.0 / (-x * (k0 + k1))  # e^{-p} / (p (K0 + K1)) with e^{-p} absorbed in the scaling
 
     return _step_from_branch_cut(s_on_cut, s)
+
+
+def _dq1(x: NDArray) -> NDArray:
+    """d/dx of ``q1(x) = (x - 1 + e^-x)/x``: ``(1 - e^-x (1 + x))/x^2`` (series below 1e-3)."""
+    small = np.abs(x) < 1e-3
+    xs = np.where(small, 1.0, x)
+    series = 0.5 - x / 3.0 + x**2 / 8.0 - x**3 / 30.0
+    return np.where(small, series, -np.expm1(-xs) / xs**2 - np.exp(-xs) / xs)
+
+
+def _unit_lag(e: NDArray, c0: NDArray, c1: NDArray, u: NDArray) -> NDArray:
+    """``w[n+1] = e_n w[n] + c0_n u[n] + c1_n u[n+1]``, ``w[0] = 0`` (axis 0; scalars e, c0, c1 on a uniform
+    grid run in scipy.signal.lfilter, per-step arrays (n_t - 1,) in a Python loop)."""
+    w = np.zeros_like(u)
+    if u.shape[0] < 2:
+        return w
+    if np.ndim(e) == 0:
+        from scipy.signal import lfilter  # lazy: scipy.signal costs CLI start-up
+
+        w[1:] = lfilter([1.0], [1.0, -float(e)], c0 * u[:-1] + c1 * u[1:], axis=0)
+        return w
+    for n in range(u.shape[0] - 1):
+        w[n + 1] = e[n] * w[n] + c0[n] * u[n] + c1[n] * u[n + 1]
+    return w
+
+
+def indicial_filter_sensitivities(
+    fn: IndicialFunction,
+    t: ArrayLike,
+    y: ArrayLike,
+    ref: Reference,
+    *,
+    y_dot: ArrayLike | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """:func:`indicial_filter` and its exact derivatives with respect to the amplitudes and rates of ``fn``.
+
+    Returns ``(z, z_dot, dz, dz_dot)``: z, z_dot shaped ``(n_t, n_signals)``; dz, dz_dot shaped
+    ``(2 n, n_t, n_signals)`` (n = ``fn.n_states``), the derivatives of the same discrete recursion with
+    respect to ``A_1 .. A_n`` (phi0 = 1 - sum A follows) then ``beta_1 .. beta_n`` (per unit reduced time).
+    ``y`` is (n_t,) or (n_t, n_signals); a 1-D y gives n_signals = 1.
+
+    The filters are linear in their inputs: with ``u_i`` the unit-amplitude lag state
+    (``z = phi0 y + sum A_i u_i``), ``dz/dA_i = u_i - y`` and ``dz/dbeta_i = A_i (u_u/b) du_i/da_i``, where
+    ``du_i/da_i`` obeys the recursion of ``u_i`` differentiated with respect to its rate: one extra filter
+    pass per rate, with the same pole. Used by the variable-projection fit of ``library.indicial: fit``.
+    """
+    t_arr = np.asarray(t, dtype=float)
+    y2 = np.asarray(y, dtype=float).reshape(len(t_arr), -1)
+    if y_dot is None:
+        yd2 = np.gradient(y2, t_arr, axis=0) if len(t_arr) > 1 else np.zeros_like(y2)
+    else:
+        yd2 = np.asarray(y_dot, dtype=float).reshape(y2.shape)
+    dt = np.diff(t_arr)
+    if np.any(dt <= 0):
+        raise ValueError("t must be strictly increasing")
+    h = np.asarray((t_arr[-1] - t_arr[0]) / max(len(t_arr) - 1, 1)) if _is_uniform(dt) else dt
+    tau = ref.time_scale
+    n = fn.n_states
+    z = fn.phi0 * y2
+    z_dot = fn.phi0 * yd2
+    dz = np.empty((2 * n, *y2.shape))
+    dz_dot = np.empty_like(dz)
+    hh = h if np.ndim(h) == 0 else h[:, None]
+    for i, (amp, beta) in enumerate(zip(fn.amplitudes, fn.rates, strict=True)):
+        a = beta * tau
+        x = a * hh
+        e = np.exp(-x)
+        c1 = a * hh * _phi2(x)
+        c0 = a * hh * _phi1(x) - c1
+        de, dc1 = -hh * e, hh * _dq1(x)
+        dc0 = hh * e - dc1
+        if np.ndim(h) != 0:  # per-step coefficients, broadcast over the signals in the loop
+            e, c0, c1, de, dc0, dc1 = (v[:, 0] for v in (e, c0, c1, de, dc0, dc1))
+        u = _unit_lag(e, c0, c1, y2)
+        # du/da: v[n+1] = e v[n] + de u[n] + dc0 y[n] + dc1 y[n+1]; the u and y parts as one forcing
+        g = np.zeros_like(y2)
+        g[1:] = (de if np.ndim(de) == 0 else de[:, None]) * u[:-1]
+        v = _unit_lag(e, dc0, dc1, y2) + _unit_lag(e, np.zeros_like(e), np.ones_like(e), g)
+        z = z + amp * u
+        z_dot = z_dot + amp * a * (y2 - u)
+        dz[i] = u - y2
+        dz_dot[i] = -yd2 + a * (y2 - u)
+        dz[n + i] = amp * tau * v
+        dz_dot[n + i] = amp * tau * ((y2 - u) - a * v)
+    return z, z_dot, dz, dz_dot
+

@@ -9,13 +9,19 @@ and both classical approximations have them; monotone: A_i > 0)::
     A_i = (1 - phi(0)) softmax(a)_i,   beta_i = exp(b_i)        (2 n - 1 free parameters for n terms)
 
 Variable projection (Golub and Pereyra): for given indicial parameters the coefficients Xi on the selected
-support are linear, so they are projected out by least squares on the regression of the library's
-formulation (the inner problem, the unbiased STLSQ refit on a fixed support), and the outer problem over
-(a, b) minimises the SIMULATION error of the resulting model, the quantity the model-selection criterion
-scores: the coupled ROM simulated from zero initial condition on every fitting case, each state's error
-normalized by its energy (so sum r^2 = the mean per-state relative error, like ``aic_errors: per-state``).
-``scipy.optimize.least_squares`` (trust region reflective, finite-difference Jacobian) does the outer
-problem; only the functions whose filtered terms are in the support are fitted.
+support are linear, so they are projected out by weighted least squares, and the outer problem over (a, b)
+minimises the residual of the INTEGRAL form of the regression on that support
+(:mod:`svgpipe.ident.sindy.indicial_varpro`: each case's and state's error normalized by its energy, so
+sum r^2 is the mean per-state relative error, like ``aic_errors: per-state``), whatever the library's
+formulation: derivative-free, and for a stable model the integral-form error is the simulation error
+without a simulation. ``scipy.optimize.least_squares`` (trust region reflective) runs the outer problem with
+the EXACT Jacobian (the filters are linear in their inputs: forward sensitivities cost one extra filter pass
+per rate); only the functions whose filtered terms are in the support are fitted.
+
+Identifiable steady gain: phi(inf) = psi(inf) = 1 by the form, so a filtered term's coefficient IS its steady
+gain; and the rates stay within what the data resolve (:func:`resolved_rates`): no time constant longer
+than the longest fitting case (a slower mode never settles in the data, so its amplitude would trade off
+against the coefficient: the steady gain would be an extrapolation), none shorter than the time step.
 
 Start: a 2-term fit starts from the classical approximation; a 3-term (or longer) fit from the best
 n-term least-squares approximation of the EXACT function (Wagner from Theodorsen's C(k), Kuessner from
@@ -24,7 +30,7 @@ Sears' function; :func:`exact_approximation`), so no start depends on the data's
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from typing import Any
@@ -46,7 +52,9 @@ __all__ = [
     "exact_approximation",
     "fit_indicial",
     "from_parameters",
+    "parameter_jacobian",
     "refine_indicial",
+    "resolved_rates",
     "reselect_with_fitted_indicial",
     "to_parameters",
     "uses_filter",
@@ -129,23 +137,55 @@ class IndicialFitResult:
     record: dict[str, Any] = field(default_factory=dict)
 
 
+def parameter_jacobian(p: NDArray[np.float64], n_terms: int, phi0: float | None
+                       ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(dA/dp (n, m), dbeta/dp (n, m))`` of :func:`from_parameters` at ``p`` (m = :func:`n_parameters`)."""
+    p = np.asarray(p, dtype=float)
+    m = n_parameters(n_terms, phi0)
+    logits = np.concatenate([[0.0], p[: n_terms - 1]])
+    w = np.exp(logits - logits.max())
+    w = w / w.sum()
+    f0 = float(1.0 / (1.0 + np.exp(-p[2 * n_terms - 1]))) if phi0 is None else phi0
+    amps = (1.0 - f0) * w
+    d_amp = np.zeros((n_terms, m))
+    for j in range(1, n_terms):  # A_i = (1 - f0) softmax_i: dA_i/da_j = A_i (delta_ij - w_j)
+        d_amp[:, j - 1] = amps * ((np.arange(n_terms) == j) - w[j])
+    if phi0 is None:
+        d_amp[:, m - 1] = -w * f0 * (1.0 - f0)
+    d_rate = np.zeros((n_terms, m))
+    d_rate[np.arange(n_terms), n_terms - 1 + np.arange(n_terms)] = np.exp(p[n_terms - 1:2 * n_terms - 1])
+    return d_amp, d_rate
+
+
+def resolved_rates(durations_s: Sequence[float], dt: float, time_scale: float) -> tuple[float, float]:
+    """``(beta_min, beta_max)`` (per unit reduced time) the data resolve: the slowest mode's time constant no
+    longer than the longest case (``1 / s_max``, s_max its reduced duration), the fastest no shorter than
+    the time step (``1 / (time_scale dt)``, s per step); within the optimizer's 1e-4 .. 1e2."""
+    s_max = max(float(d) for d in durations_s) * time_scale
+    return max(1e-4, 1.0 / s_max), min(1e2, 1.0 / (time_scale * dt))
+
+
 def fit_indicial(
-    residual_model: Callable[[IndicialFunction, IndicialFunction], tuple[NDArray[np.float64], NDArray[np.float64]]],
+    residual_model: Callable[[IndicialFunction, IndicialFunction], tuple],
     *,
     fit: Sequence[str],
     n_terms: Mapping[str, int],
     ends: Mapping[str, float | None] = END_VALUES,
     start: Mapping[str, IndicialFunction] | None = None,
     max_nfev: int = 60,
+    rates: tuple[float, float] = (1e-4, 1e2),
+    progress: Callable[[int, int], None] | None = None,
 ) -> IndicialFitResult:
     """Outer least squares over the indicial parameters of the functions named in ``fit``.
 
-    ``residual_model(wagner, kuessner)`` -> ``(r, xi)``: the normalized simulation residual vector of the
-    model whose coefficients xi (2, n_terms) are the inner least-squares fit with those functions (the
-    caller builds the library, projects xi out and simulates; a diverged simulation returns a large finite
-    residual). ``n_terms[kind]``: exponential terms per fitted function; ``ends[kind]``: phi(0+) held at
-    that value (default the physical :data:`END_VALUES`) or fitted (None); ``start``: initial functions
-    (default :func:`exact_approximation`). Returns the fitted functions and errors.
+    ``residual_model(wagner, kuessner)`` -> ``(r, xi)`` or ``(r, xi, jac)``: the residual vector of the
+    model whose coefficients xi (2, n_terms) are the inner least-squares fit with those functions, and
+    optionally ``jac = {kind: dr/d(amplitudes, rates)}`` (n_residuals, 2 n) of each fitted function (then the
+    outer problem uses the exact Jacobian, else finite differences). ``n_terms[kind]``: exponential terms
+    per fitted function; ``ends[kind]``: phi(0+) held at that value (default the physical
+    :data:`END_VALUES`) or fitted (None); ``start``: initial functions (default :func:`exact_approximation`,
+    its rates clipped into ``rates``); ``rates``: (min, max) of every fitted rate (:func:`resolved_rates`);
+    ``progress(done, to_do)``: called after every residual evaluation. Returns the fitted functions and errors.
     """
     from scipy.optimize import least_squares  # lazy: scipy.optimize costs CLI start-up
 
@@ -153,7 +193,7 @@ def fit_indicial(
     fns = {k: (start or {}).get(k) or (exact_approximation(k, n_terms[k]) if k in kinds else CLASSICAL[k])
            for k in ("wagner", "kuessner")}
     if not kinds:
-        r, xi = residual_model(fns["wagner"], fns["kuessner"])
+        r, xi = residual_model(fns["wagner"], fns["kuessner"])[:2]
         err = float(r @ r)
         return IndicialFitResult(fns["wagner"], fns["kuessner"], xi, err, err, (), {"nfev": 1})
     sizes = [n_parameters(n_terms[k], ends[k]) for k in kinds]
@@ -167,23 +207,53 @@ def fit_indicial(
             pos += m
         return out
 
-    def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
-        f = unpack(p)
-        return residual_model(f["wagner"], f["kuessner"])[0]
+    cache: dict[bytes, tuple] = {}
+    calls = [0]
 
-    r0 = fun(p0)
-    # rates live on a log scale, logits on a unit scale; bounds keep rates within 1e-4..1e2 per semichord
+    def evaluate(p: NDArray[np.float64]) -> tuple:
+        key = np.asarray(p, dtype=float).tobytes()
+        if key not in cache:
+            cache.clear()
+            f = unpack(p)
+            cache[key] = tuple(residual_model(f["wagner"], f["kuessner"]))
+            calls[0] += 1
+            if progress is not None:
+                progress(calls[0], max_nfev)
+        return cache[key]
+
+    def fun(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        return evaluate(p)[0]
+
+    def jac(p: NDArray[np.float64]) -> NDArray[np.float64]:
+        raw = evaluate(p)[2]
+        parts, pos = [], 0
+        for k, m in zip(kinds, sizes, strict=True):
+            d_amp, d_rate = parameter_jacobian(p[pos:pos + m], n_terms[k], ends[k])
+            n = n_terms[k]
+            parts.append(raw[k][:, :n] @ d_amp + raw[k][:, n:] @ d_rate)
+            pos += m
+        return np.concatenate(parts, axis=1)
+
+    first = evaluate(p0)
+    analytic = len(first) > 2
+
+    # logits on a unit scale, rates on a log scale within ``rates``
     def box(k: str, side: float) -> NDArray[np.float64]:
-        parts = [np.full(n_terms[k] - 1, 20.0 * side), np.full(n_terms[k], np.log(1e2 if side > 0 else 1e-4))]
+        parts = [np.full(n_terms[k] - 1, 20.0 * side), np.full(n_terms[k], np.log(rates[1] if side > 0 else rates[0]))]
         return np.concatenate(parts + ([np.array([20.0 * side])] if ends[k] is None else []))
 
     lo = np.concatenate([box(k, -1.0) for k in kinds])
     hi = np.concatenate([box(k, 1.0) for k in kinds])
-    res = least_squares(fun, np.clip(p0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf",
-                        diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev, ftol=1e-10, xtol=1e-10, gtol=1e-12)
+    x0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
+    r0 = first[0] if np.array_equal(x0, p0) else fun(x0)
+    res = least_squares(fun, x0, jac=jac if analytic else "2-point", bounds=(lo, hi), method="trf",
+                        diff_step=None if analytic else 1e-4, x_scale=1.0, max_nfev=max_nfev, ftol=1e-10,
+                        xtol=1e-10, gtol=1e-12)
     best = unpack(res.x)
-    r1, xi = residual_model(best["wagner"], best["kuessner"])
-    record = {"nfev": int(res.nfev), "status": int(res.status), "message": str(res.message),
+    r1, xi = evaluate(res.x)[:2]
+    record = {"nfev": int(res.nfev), "njev": int(res.njev or 0), "evaluations": calls[0], "status": int(res.status),
+              "message": str(res.message), "jacobian": "exact" if analytic else "finite differences",
+              "rate_bounds": [float(rates[0]), float(rates[1])],
               "start": {k: {"amplitudes": list(fns[k].amplitudes), "rates": list(fns[k].rates)} for k in kinds}}
     return IndicialFitResult(best["wagner"], best["kuessner"], xi, float(r0 @ r0), float(r1 @ r1),
                              tuple(kinds), record)
@@ -192,42 +262,39 @@ def fit_indicial(
 def refine_indicial(
     support: NDArray[np.bool_],
     terms: Sequence[str],
-    features_of: Callable[[IndicialFunction, IndicialFunction], Mapping[str, tuple[NDArray, NDArray]]],
-    simulate: Callable[[NDArray[np.float64], IndicialFunction, IndicialFunction], tuple[list[NDArray], NDArray]],
-    measured: Sequence[NDArray[np.float64]],
+    signals: Mapping[str, Mapping[str, NDArray[np.float64]]],
+    ref: Any,
     *,
     n_terms: Mapping[str, int],
     ends: Mapping[str, float | None] = END_VALUES,
+    rates: tuple[float, float] | None = None,
+    start: Mapping[str, IndicialFunction] | None = None,
     max_nfev: int = 60,
+    progress: Callable[[int, int], None] | None = None,
 ) -> IndicialFitResult:
     """Variable projection around a fixed support (module docstring).
 
-    ``features_of(wagner, kuessner)`` -> ``{case_id: (Theta, Y)}`` of the fitting cases (the library's
-    formulation, columns over ``terms``); ``simulate(coefficients (2, n_terms), wagner, kuessner)`` ->
-    ``(xhat list (n_t_i, 2) per case, diverged (n_cases,))`` with the same cases in the order of
-    ``measured`` (the measured [dC_L, dC_M] (n_t_i, 2)). Fits the functions whose filtered terms are in
-    ``support``; the inner fit is the unbiased least squares on ``support``.
+    ``signals``: ``{case_id: {signal: (n_t,) array}}`` of the fitting cases (the derivatives table's
+    columns, ``t`` in s; dC_L, dC_M, h_dot, theta, theta_dot, u_g, u_g_dot, and the second derivatives
+    when a product with a filtered factor is in the support); ``support`` (2, n_terms) over ``terms``.
+    Fits the functions whose filtered terms are in ``support``; ``rates`` default :func:`resolved_rates` of
+    the cases. The inner fit is the weighted least squares on ``support`` of the integral form.
     """
-    from svgpipe.ident.sindy.stlsq import LsqData, refit_support
+    from svgpipe.ident.sindy.indicial_varpro import EquationError
 
     sup = np.asarray(support, dtype=bool)
-    scale = [np.sqrt(np.sum(np.asarray(x, dtype=float) ** 2, axis=0)) for x in measured]
-    n_res = sum(np.asarray(x).size for x in measured)
-    norm = np.sqrt(len(measured) * 2.0)
-
-    def residual_model(w: IndicialFunction, k: IndicialFunction) -> tuple[NDArray, NDArray]:
-        feats = features_of(w, k)
-        lsq = LsqData.combine([LsqData.from_arrays(th, y) for th, y in feats.values()])
-        xi = refit_support(*lsq.gram, sup, lsq=lsq)
-        xhat, diverged = simulate(xi, w, k)
-        if np.any(diverged) or not all(np.isfinite(xh).all() for xh in xhat):
-            return np.full(n_res, 1e3 / np.sqrt(n_res)), xi
-        parts = [((np.asarray(x, dtype=float) - xh) / np.where(sc > 0, sc, 1.0)).ravel() / norm
-                 for x, xh, sc in zip(measured, xhat, scale, strict=True)]
-        return np.concatenate(parts), xi
-
+    if rates is None:
+        ts = [np.asarray(sig["t"], dtype=float) for sig in signals.values()]
+        rates = resolved_rates([t[-1] - t[0] for t in ts], float(min(np.median(np.diff(t)) for t in ts)),
+                               ref.time_scale)
+    error = EquationError(signals, ref, terms, sup)
     fit = [k for k in ("wagner", "kuessner") if uses_filter(terms, sup, k)]
-    return fit_indicial(residual_model, fit=fit, n_terms=n_terms, ends=ends, max_nfev=max_nfev)
+
+    def residual_model(w: IndicialFunction, k: IndicialFunction) -> tuple[NDArray, NDArray, dict]:
+        return error({"wagner": w, "kuessner": k}, fit)
+
+    return fit_indicial(residual_model, fit=fit, n_terms=n_terms, ends=ends, start=start, max_nfev=max_nfev,
+                        rates=rates, progress=progress)
 
 
 @dataclass(frozen=True)
@@ -250,37 +317,51 @@ def reselect_with_fitted_indicial(
     structure: Any,
     rom: Mapping[str, Any],
     run_grid: Callable[[Mapping[str, tuple[NDArray, NDArray]], Any], Any],
+    progress: Callable[..., Iterator[Any]] | None = None,
 ) -> Reselection:
     """The sindy-grid step of ``library.indicial: fit``: fit the indicial functions around the min-AIC
     support of ``outcome`` (:func:`refine_indicial` on every training case: ``signals`` per case id, with
     ``fit_cases`` their :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then
     ``run_grid(features, simulator)`` again with the library and the coupled ROM (``rom`` keyword
-    arguments) on the fitted functions. ``library`` is the library stage's ``library.json``."""
+    arguments) on the fitted functions. ``library`` is the library stage's ``library.json``; ``progress``
+    the stage's ``ctx.progress`` (the fit's residual evaluations done / at most to do, and the time left)."""
     from svgpipe.ident.sindy.library import features_of_cases
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
 
     spec = library.get("indicial", {})
     formulation = str(library.get("formulation", "derivative"))
     ids = list(signals)
+    max_nfev = 60
 
     def make_sim(w: IndicialFunction, k: IndicialFunction) -> Any:
         return CoupledRomSimulator(tuple(terms), structure, ref, dict(rom) | {"wagner": w, "kuessner": k})
-
-    def simulate(xi: NDArray, w: IndicialFunction, k: IndicialFunction) -> tuple[list[NDArray], NDArray]:
-        xhat, diverged = make_sim(w, k)(xi[None], list(fit_cases))
-        return [x[0] for x in xhat], np.asarray(diverged)[0]
 
     def features(w: IndicialFunction, k: IndicialFunction) -> dict[str, tuple[NDArray, NDArray]]:
         return features_of_cases({c: signals[c] for c in ids}, ref, terms, formulation=formulation,
                                  wagner=w, kuessner=k)
 
-    fit = refine_indicial(outcome.min_aic.support, terms, features, simulate, [c.x for c in fit_cases],
+    ticks = iter(progress(range(max_nfev), total=max_nfev, label="indicial fit (residual evaluations)")) \
+        if progress is not None else None
+
+    def tick(done: int, to_do: int) -> None:
+        if ticks is not None:
+            next(ticks, None)
+
+    rates = resolved_rates([c.t[-1] - c.t[0] for c in fit_cases],
+                           float(min(np.median(np.diff(c.t)) for c in fit_cases)), ref.time_scale)
+    fit = refine_indicial(outcome.min_aic.support, terms, {c: signals[c] for c in ids}, ref,
                           n_terms={"wagner": int(spec.get("wagner_terms", 2)),
                                    "kuessner": int(spec.get("kuessner_terms", 3))},
                           ends={"wagner": spec.get("wagner_phi0", END_VALUES["wagner"]),
-                                "kuessner": spec.get("kuessner_psi0", END_VALUES["kuessner"])})
+                                "kuessner": spec.get("kuessner_psi0", END_VALUES["kuessner"])},
+                          rates=rates, max_nfev=max_nfev, progress=tick)
+    if ticks is not None:
+        for _ in ticks:  # the fit converged before max_nfev: close the bar
+            pass
     note = {"fitted": list(fit.fitted), "mean_relative_error_start": fit.error_start,
-            "mean_relative_error_end": fit.error_end, "nfev": fit.record.get("nfev"),
+            "mean_relative_error_end": fit.error_end, "error": "integral-form equation error, per state",
+            "nfev": fit.record.get("nfev"), "jacobian": fit.record.get("jacobian"),
+            "rate_bounds": list(rates),
             "wagner": {"amplitudes": list(fit.wagner.amplitudes), "rates": list(fit.wagner.rates)},
             "kuessner": {"amplitudes": list(fit.kuessner.amplitudes), "rates": list(fit.kuessner.rates)}}
     if not fit.fitted:

@@ -1,0 +1,189 @@
+"""The inner problem of ``library.indicial: fit``: the equation error of the integral form and its exact Jacobian.
+
+For indicial functions (Wagner W, Kuessner K) and a fixed support S_e per equation e (dC_L, dC_M), the
+integral form of the regression (:mod:`svgpipe.ident.sindy.integral_form`) is
+
+    dC_e(t) ~ I[Theta_S_e](t; W, K) xi_e
+
+(``I`` the running integral from the case's start; the Eq. 13 inputs filtered by W or K enter as their exact
+integrals z_W(y), z_K(y)). Variable projection (Golub and Pereyra 1973): xi_e is the weighted least-squares
+solution for the given functions, and the residual ``r(p) = w (dC_e - I[Theta_S_e] xi_e(p))`` is a function of
+the functions' parameters p alone. Each case's and state's rows are weighted by ``1 / (||dC_e|| sqrt(2 n))``
+(n cases), so ``r @ r`` is the mean per-state relative error of the integral-form fit, the quantity the
+simulation error measures for a stable model, at no simulation's cost.
+
+Jacobian: the filters are linear in their inputs, so the filtered columns' derivatives with respect to the
+amplitudes and rates are exact (one extra filter pass per rate,
+:func:`svgpipe.physics.indicial.indicial_filter_sensitivities`); a product term's by the product rule, then the
+same running integral. With ``A = w I[Theta_S]`` and ``dA_k`` its derivative,
+``dr/dp_k = -(I - A A^+) dA_k xi - (A^+)^T dA_k^T r`` (the full Golub-Pereyra form).
+
+Only the columns of the support are built, and the columns that do not depend on the functions (states,
+unfiltered inputs) once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from svgpipe.ident.sindy.integral_form import INTEGRAL_TARGETS, integrated_inputs, running_integral
+from svgpipe.physics.indicial import IndicialFunction, indicial_filter_sensitivities
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.terms import STATES, parse_term
+
+__all__ = ["FILTERED", "EquationError", "filter_kind"]
+
+FILTERED: dict[str, tuple[str, str, str, float]] = {
+    "zW_dot_theta": ("wagner", "theta", "theta_dot", 0.0),
+    "zW_dot_hdot_b": ("wagner", "h_dot", "h_ddot", 1.0),
+    "zW_dot_theta_dot": ("wagner", "theta_dot", "theta_ddot", 0.0),
+    "zK_dot_ug_uinf": ("kuessner", "u_g", "u_g_dot", 2.0),
+}
+"""Filtered Eq. 13 input -> (function, input signal y, its derivative, scale code: 0 none, 1 by 1/b, 2 by
+1/u_inf)."""
+
+UNFILTERED = {"theta_dot": ("theta_dot", 0.0), "h_ddot_b": ("h_ddot", 1.0), "theta_ddot": ("theta_ddot", 0.0),
+              "ug_dot_uinf": ("u_g_dot", 2.0)}
+"""Unfiltered Eq. 13 input -> (its signal, scale code as in :data:`FILTERED`), derivative form."""
+
+
+def filter_kind(signal: str) -> str | None:
+    """``"wagner"``, ``"kuessner"`` or None: the function a library signal is filtered by."""
+    return FILTERED[signal][0] if signal in FILTERED else None
+
+
+def _scale(code: float, ref: Reference) -> float:
+    return {0.0: 1.0, 1.0: 1.0 / ref.b, 2.0: 1.0 / ref.u_inf}[code]
+
+
+@dataclass
+class _Case:
+    t: NDArray[np.float64]
+    y: NDArray[np.float64]  # (n_t, 2) integral targets
+    fixed: dict[str, NDArray[np.float64]]  # derivative-form values of the states and unfiltered inputs
+    exact: dict[str, NDArray[np.float64]]  # integral-form values of the unfiltered linear inputs
+    inputs: dict[str, tuple[NDArray, NDArray]]  # filtered: scaled (y, y_dot)
+
+
+class EquationError:
+    """The weighted integral-form equation error of the support ``support`` (2, n_terms) over ``terms`` on the
+    cases ``signals`` (``{case_id: {signal: (n_t,) array}}``, the derivatives table's columns, ``t`` in s),
+    its projected coefficients and its Jacobian with respect to the functions' amplitudes and rates."""
+
+    def __init__(self, signals: Mapping[str, Mapping[str, NDArray]], ref: Reference, terms: Sequence[str],
+                 support: NDArray[np.bool_]) -> None:
+        self.ref = ref
+        self.terms = list(terms)
+        self.support = np.asarray(support, dtype=bool)
+        used = self.support.any(axis=0)
+        self.columns = [j for j in range(len(self.terms)) if used[j]]
+        self.parsed = {j: parse_term(self.terms[j]) for j in self.columns}
+        names = {name for j in self.columns for name, _ in self.parsed[j].factors}
+        self.filtered = sorted(n for n in names if n in FILTERED)
+        self.cases: list[_Case] = []
+        for sig in signals.values():
+            t = np.asarray(sig["t"], dtype=float)
+            t = t - t[0]
+            exact = {}
+            if any(self.parsed[j].is_linear and self.parsed[j].factors[0][0] in UNFILTERED for j in self.columns):
+                exact = integrated_inputs(t, sig, ref)
+            fixed = {s: np.asarray(sig[s], dtype=float) for s in STATES if s in sig}
+            for name, (col, code) in UNFILTERED.items():
+                if name in names and col in sig:
+                    fixed[name] = np.asarray(sig[col], dtype=float) * _scale(code, ref)
+            inputs = {}
+            for name in self.filtered:
+                _, y, yd, code = FILTERED[name]
+                c = _scale(code, ref)
+                yd_arr = np.asarray(sig[yd], dtype=float) if yd in sig else np.gradient(np.asarray(sig[y]), t)
+                inputs[name] = (np.asarray(sig[y], dtype=float) * c, yd_arr * c)
+            self.cases.append(_Case(t, np.column_stack([np.asarray(sig[k], dtype=float) for k in INTEGRAL_TARGETS]),
+                                    fixed, {k: exact[k] for k in exact if k in names}, inputs))
+        n = len(self.cases)
+        energy = np.array([np.sqrt(np.sum(c.y ** 2, axis=0)) for c in self.cases])  # (n_cases, 2)
+        self.weights = np.where(energy > 0, 1.0 / np.where(energy > 0, energy, 1.0), 0.0) / np.sqrt(2.0 * n)
+        self.n_residuals = int(sum(c.t.size for c in self.cases)) * 2
+
+    def _columns(self, fns: Mapping[str, IndicialFunction], kinds: Sequence[str]
+                 ) -> tuple[list[NDArray], dict[str, list[NDArray]]]:
+        """Per case the integral-form columns (n_t, n_columns) and per fitted kind their derivatives
+        (2 n_states, n_t, n_columns) with respect to that function's (amplitudes, rates)."""
+        cols, sens = [], {k: [] for k in kinds}
+        for case in self.cases:
+            z: dict[str, tuple[NDArray, NDArray, NDArray, NDArray]] = {}
+            for name in self.filtered:
+                kind = FILTERED[name][0]
+                y, yd = case.inputs[name]
+                zz, zd, dz, dzd = indicial_filter_sensitivities(fns[kind], case.t, y, self.ref, y_dot=yd)
+                z[name] = (zz[:, 0] - zz[0, 0], zd[:, 0], dz[:, :, 0] - dz[:, :1, 0], dzd[:, :, 0])
+            n_t = case.t.size
+            out = np.zeros((n_t, len(self.columns)))
+            d_out = {k: np.zeros((2 * fns[k].n_states, n_t, len(self.columns))) for k in kinds}
+            for m, j in enumerate(self.columns):
+                term = self.parsed[j]
+                if term.is_linear:
+                    name = term.factors[0][0]
+                    if name in z:
+                        out[:, m] = z[name][0]
+                        kind = FILTERED[name][0]
+                        if kind in d_out:
+                            d_out[kind][:, :, m] = z[name][2]
+                    elif name in case.exact:
+                        out[:, m] = case.exact[name]
+                    else:  # a state: its running integral
+                        out[:, m] = running_integral(case.fixed[name], case.t)
+                    continue
+                # a product (or the bias): derivative-form value, product rule, then the running integral
+                values = {n: (z[n][1] if n in z else case.fixed[n]) for n, _ in term.factors}
+                col = np.ones(n_t)
+                for n, p in term.factors:
+                    col = col * values[n] ** p
+                out[:, m] = running_integral(col, case.t)
+                for n, _ in term.factors:
+                    kind = filter_kind(n)
+                    if kind not in d_out:
+                        continue
+                    rest = np.ones(n_t)
+                    for n2, p2 in term.factors:
+                        rest = rest * (values[n2] ** (p2 - 1) * p2 if n2 == n else values[n2] ** p2)
+                    d_out[kind][:, :, m] += running_integral((z[n][3] * rest).T, case.t).T
+            cols.append(out)
+            for k in kinds:
+                sens[k].append(d_out[k])
+        return cols, sens
+
+    def __call__(self, fns: Mapping[str, IndicialFunction], kinds: Sequence[str]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, NDArray[np.float64]]]:
+        """``(r, xi (2, n_terms), {kind: dr/d(amplitudes, rates) (n_residuals, 2 n_states)})`` for the
+        functions ``fns`` (``{"wagner": ..., "kuessner": ...}``), derivatives for the ``kinds`` fitted."""
+        cols, sens = self._columns(fns, kinds)
+        xi = np.zeros((2, len(self.terms)))
+        r_parts, j_parts = [], {k: [] for k in kinds}
+        for e in range(2):
+            on = [m for m, j in enumerate(self.columns) if self.support[e, j]]
+            w = self.weights[:, e]
+            b = np.concatenate([c.y[:, e] * wc for c, wc in zip(self.cases, w, strict=True)])
+            if not on:
+                r_parts.append(b)
+                for k in kinds:
+                    j_parts[k].append(np.zeros((b.size, 2 * fns[k].n_states)))
+                continue
+            a = np.concatenate([c[:, on] * wc for c, wc in zip(cols, w, strict=True)])
+            q, rr = np.linalg.qr(a)
+            sol = np.linalg.lstsq(rr, q.T @ b, rcond=None)[0]
+            res = b - a @ sol
+            xi[e, [self.columns[m] for m in on]] = sol
+            r_parts.append(res)
+            for k in kinds:
+                da = np.concatenate([s[:, :, on] * wc for s, wc in zip(sens[k], w, strict=True)], axis=1)
+                dax = da @ sol  # (n_par, N)
+                kauf = dax - (dax @ q) @ q.T  # (I - Q Q^T) dA xi
+                gp = np.linalg.lstsq(rr.T, (da.transpose(0, 2, 1) @ res).T, rcond=None)[0]  # R^-T dA^T r
+                second = (q @ gp).T  # (A^+)^T dA^T r
+                j_parts[k].append(-(kauf + second).T)
+        r = np.concatenate(r_parts)
+        return r, xi, {k: np.concatenate(j_parts[k]) for k in kinds}

@@ -257,7 +257,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
         signals = {c: {k: measured[c][k].to_numpy(dtype=float) for k in measured[c].columns if k != "case_id"}
                    for c in case_ids}
         refined = reselect_with_fitted_indicial(outcome, inputs["library"], signals, [eval_cases[c] for c in case_ids],
-                                                terms, ref, structure, rom, run_grid)
+                                                terms, ref, structure, rom, run_grid, progress=ctx.progress)
         outcome, wagner, kuessner = refined.outcome, refined.fit.wagner, refined.fit.kuessner
         ctx.note("indicial_fit", refined.note)
         if not refined.fit.fitted:

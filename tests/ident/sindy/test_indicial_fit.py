@@ -14,11 +14,12 @@ from svgpipe.ident.sindy.indicial_fit import (
     fit_indicial,
     from_parameters,
     n_parameters,
+    parameter_jacobian,
     refine_indicial,
+    resolved_rates,
     to_parameters,
     uses_filter,
 )
-from svgpipe.ident.sindy.library import features_of_cases
 from svgpipe.ident.sindy.simulator import CoupledRomSimulator, EvalCase
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
 from svgpipe.physics.indicial import (
@@ -130,39 +131,104 @@ def test_uses_filter():
     assert uses_filter(terms, sup, "kuessner")
 
 
-def test_refine_recovers_the_kuessner_function_of_clamped_gust_loads():
-    """Clamped wing, loads from dC' = xi z_K'(u_g/u_inf) with the 3-term Kuessner function through the
-    coupled ROM: variable projection from the exact-theory start gives the function and xi back."""
+K_OUTSIDE = IndicialFunction("k_outside", (0.30, 0.42, 0.28), (0.035, 0.22, 1.6))
+"""A 3-term Kuessner function of our own (psi(0) = 0): not the library's Sears-Sparks, not KUESSNER_3TERM, not the
+start (the 3-term approximation of the exact function)."""
+
+
+def _clamped_signals(kuessner, gain, ks=(0.1, 0.2, 0.6, 1.5), noise=0.0):
+    """Clamped wing, loads dC' = xi z_K'(u_g/u_inf) (xi = gain (2 pi, pi/2)) simulated through the coupled ROM."""
     ref = Reference()
     dt = 2e-3
-    truth = np.array([[0.9 * 2 * np.pi], [0.9 * np.pi / 2]])
+    truth = np.array([[gain * 2 * np.pi], [gain * np.pi / 2]])
     terms = ["zK_dot_ug_uinf"]
+    rng = np.random.default_rng(0)
     signals, cases = {}, []
-    for k, sign in ((0.2, 1), (0.6, -1), (1.5, 1)):
+    for i, k in enumerate(ks):
+        sign = 1 if i % 2 == 0 else -1
         t = np.arange(0.0, 0.05 + 2 * gust_H_from_k(k, ref) / ref.u_inf + 0.3, dt)
         ug, ugd = gust_1cos(t, amplitude=sign * 7.62, H=gust_H_from_k(k, ref), t0=0.05, ref=ref)
         forcing = CaseForcing(t=t, u_g=np.asarray(ug), u_g_dot=np.asarray(ugd))
-        rom = CoupledRomSimulator(tuple(terms), paper_structure(), ref, {"mode": "clamped", "kuessner": KUESSNER_3TERM})
+        rom = CoupledRomSimulator(tuple(terms), paper_structure(), ref, {"mode": "clamped", "kuessner": kuessner})
         xhat, _ = rom(truth[None], [EvalCase("c", t, np.zeros((t.size, 2)), forcing)])
-        x = xhat[0][0]
+        x = xhat[0][0] + noise * rng.normal(size=(t.size, 2))
         z = np.zeros_like(t)
         signals[f"k{k}"] = {"t": t, "dCL": x[:, 0], "dCM": x[:, 1], "u_g": np.asarray(ug), "u_g_dot": np.asarray(ugd),
-                            "h_dot": z, "theta": z, "theta_dot": z}
+                            "h_dot": z, "h_ddot": z, "theta": z, "theta_dot": z, "theta_ddot": z}
         cases.append(EvalCase(f"k{k}", t, x, forcing))
+    return ref, terms, truth, signals, cases
 
-    def simulate(xi, w, kk):
-        sim = CoupledRomSimulator(tuple(terms), paper_structure(), ref, {"mode": "clamped", "kuessner": kk})
-        xh, div = sim(xi[None], cases)
-        return [v[0] for v in xh], div[0]
 
+def test_parameter_jacobian_matches_finite_differences():
+    rng = np.random.default_rng(3)
+    for n, phi0 in ((3, 0.0), (2, 0.5), (3, None)):
+        p = rng.normal(0, 1, n_parameters(n, phi0))
+        d_amp, d_rate = parameter_jacobian(p, n, phi0)
+        for j in range(p.size):
+            dp = np.zeros_like(p)
+            dp[j] = 1e-6
+            hi, lo = from_parameters(p + dp, n, phi0, "x"), from_parameters(p - dp, n, phi0, "x")
+            np.testing.assert_allclose((np.array(hi.amplitudes) - lo.amplitudes) / 2e-6, d_amp[:, j], atol=1e-8)
+            np.testing.assert_allclose((np.array(hi.rates) - lo.rates) / 2e-6, d_rate[:, j], atol=1e-8)
+
+
+def test_resolved_rates_bound_the_time_constants_by_the_data():
+    lo, hi = resolved_rates([0.5, 2.0], 2e-3, 40.0)
+    assert lo == pytest.approx(1.0 / 80.0) and hi == pytest.approx(12.5)
+    assert resolved_rates([1e6], 1e-9, 40.0) == (1e-4, 1e2)
+
+
+def test_refine_recovers_the_kuessner_function_of_clamped_gust_loads():
+    """Clamped wing, loads from dC' = xi z_K'(u_g/u_inf) with the 3-term Kuessner function through the
+    coupled ROM: variable projection from the exact-theory start gives the function and xi back."""
+    ref, terms, truth, signals, _ = _clamped_signals(KUESSNER_3TERM, 0.9, ks=(0.2, 0.6, 1.5))
     sup = np.ones((2, 1), bool)
-    fit = refine_indicial(sup, terms, lambda w, kk: features_of_cases(signals, ref, terms, formulation="integral",
-                                                                      wagner=w, kuessner=kk),
-                          simulate, [c.x for c in cases], n_terms={"wagner": 2, "kuessner": 3},
-                          ends={"wagner": 0.5, "kuessner": None}, max_nfev=80)
-    assert fit.fitted == ("kuessner",)
+    calls = []
+    fit = refine_indicial(sup, terms, signals, ref, n_terms={"wagner": 2, "kuessner": 3},
+                          ends={"wagner": 0.5, "kuessner": None}, max_nfev=80,
+                          progress=lambda done, to_do: calls.append((done, to_do)))
+    assert fit.fitted == ("kuessner",) and fit.record["jacobian"] == "exact"
     s = np.linspace(0.0, 20.0, 401)
     assert np.abs(fit.kuessner(s) - KUESSNER_3TERM(s)).max() < 2e-3
     np.testing.assert_allclose(fit.coefficients, truth, rtol=2e-3)
     assert fit.error_end < 1e-3 * fit.error_start
     assert isinstance(fit.wagner, IndicialFunction) and fit.wagner is WAGNER_JONES
+    assert calls and calls[-1] == (fit.record["evaluations"], 80)
+    assert [c[0] for c in calls] == list(range(1, len(calls) + 1))
+
+
+@pytest.mark.parametrize("noise", [0.0, 5e-4])
+def test_steady_gain_of_an_outside_kuessner_function_within_one_percent(noise):
+    """psi(inf) = 1 by the form, so the coefficient of z_K' is the steady lift slope: on a clamped truth whose
+    Kuessner function is 3-term and outside the library (a slow mode of time constant ~29 semichords), the
+    fitted coefficient is the truth's 2 pi x 0.98 within 1 % (the fixed Sears-Sparks function: far off)."""
+    ref, terms, truth, signals, _ = _clamped_signals(K_OUTSIDE, 0.98, noise=noise)
+    sup = np.ones((2, 1), bool)
+    fit = refine_indicial(sup, terms, signals, ref, n_terms={"wagner": 2, "kuessner": 3})
+    assert fit.coefficients[0, 0] == pytest.approx(truth[0, 0], rel=0.01)
+    assert fit.coefficients[1, 0] == pytest.approx(truth[1, 0], rel=0.01)
+    lo, hi = fit.record["rate_bounds"]
+    assert all(lo <= r <= hi for r in fit.kuessner.rates) and fit.kuessner.phi0 == pytest.approx(0.0, abs=1e-12)
+    fixed = refine_indicial(sup, terms, signals, ref, n_terms={"kuessner": 2}, max_nfev=1)  # fitted from Sears-Sparks
+    assert fixed.error_start > 10 * fit.error_end
+
+
+def test_refine_fits_through_a_product_with_a_filtered_factor():
+    """The support holds a product with a filtered factor: the exact Jacobian (product rule) drives the fit to
+    the truth's function as well."""
+    ref, terms, truth, signals, _ = _clamped_signals(K_OUTSIDE, 0.98, ks=(0.2, 0.6, 1.5))
+    for sig in signals.values():  # add a small quadratic gust-load term to the truth's dC_L
+        from svgpipe.physics.indicial import kuessner_filter
+
+        _, zk = kuessner_filter(sig["t"] - sig["t"][0], sig["u_g"] / ref.u_inf, ref, y_dot=sig["u_g_dot"] / ref.u_inf,
+                                fn=K_OUTSIDE)
+        from svgpipe.ident.sindy.integral_form import running_integral
+
+        sig["dCL"] = sig["dCL"] + 30.0 * running_integral(zk ** 2, sig["t"])
+    terms2 = ["zK_dot_ug_uinf", "zK_dot_ug_uinf^2"]
+    sup = np.array([[True, True], [True, False]])
+    fit = refine_indicial(sup, terms2, signals, ref, n_terms={"wagner": 2, "kuessner": 3}, max_nfev=100)
+    assert fit.coefficients[0, 0] == pytest.approx(truth[0, 0], rel=0.01)
+    assert fit.coefficients[0, 1] == pytest.approx(30.0, rel=0.02)
+    s = np.linspace(0.0, 30.0, 301)
+    assert np.abs(fit.kuessner(s) - K_OUTSIDE(s)).max() < 5e-3

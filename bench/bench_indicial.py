@@ -1,0 +1,91 @@
+"""Benchmark: what ``library.indicial: fit`` costs against the fixed functions, and against its previous path.
+
+Dataset: a clamped wing whose loads follow a 3-term Kuessner function outside the library (amplitudes 0.30,
+0.42, 0.28; rates 0.035, 0.22, 1.6; psi(0) = 0) with the steady lift slope 2 pi x 0.98, written as a gust-model
+truth and synthesized with Fluent warts (8 gust cases k = 0.1 ... 2, dt 2 ms; ``bench_accuracy``'s design),
+run through the gust pipeline on ``bench_accuracy``'s 9 x 9 x 3 grid three times in one process:
+
+* ``indicial: fixed`` (the baseline time);
+* ``indicial: fit`` today: variable projection on the integral-form equation error with the exact Jacobian
+  (:mod:`svgpipe.ident.sindy.indicial_varpro`);
+* ``indicial: fit`` with the previous implementation (``bench/legacy_indicial_fit.py``: the outer problem on
+  the coupled-ROM simulation error, finite-difference Jacobian) patched into the stage.
+
+Figures: the sindy-grid stage's wall time of each; ``indicial_fit_vs_fixed`` (ratio fixed / fit, goal >= 0.5,
+i.e. fit within 2x), ``indicial_fit_vs_legacy`` (legacy / today), and the steady gain's error of both fits.
+Run: ``python -m bench indicial``.
+"""
+
+from __future__ import annotations
+
+import json
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import svgpipe.stages.sindy_grid as sindy_grid_stage
+from bench import legacy_indicial_fit
+from bench.bench_accuracy import GRID, bench_design, held_out_nrmse, run
+from bench.results import record
+from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
+from svgpipe.physics.indicial import IndicialFunction
+from svgpipe.physics.rom_types import GustModel
+from svgpipe.synth.generate import synthesize
+
+K_OUTSIDE = IndicialFunction("k_outside", (0.30, 0.42, 0.28), (0.035, 0.22, 1.6))
+GAIN = 0.98 * 2 * np.pi
+
+
+def truth_file(path: Path) -> Path:
+    gm = GustModelFile(GustModel(("zK_dot_ug_uinf",), np.array([[GAIN], [GAIN / 4]])), kuessner=K_OUTSIDE,
+                       mode="clamped")
+    path.write_text(json.dumps(gust_model_to_dict(gm)))
+    return path
+
+
+def legacy_reselect(*args: Any, progress: Any = None, **kwargs: Any) -> Any:
+    """The previous step (it printed no progress)."""
+    return legacy_indicial_fit.reselect_with_fitted_indicial(*args, **kwargs)
+
+
+def gain_error(model: dict) -> float:
+    coef = dict(zip(model["terms"], model["coefficients"][0], strict=True))
+    return (coef.get("zK_dot_ug_uinf", 0.0) + coef.get("ug_dot_uinf", 0.0)) / GAIN - 1.0
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory(prefix="bench-indicial-") as tmp:
+        base = Path(tmp)
+        data = base / "data"
+        synthesize(truth_file(base / "truth.json"), data, warts=True, dt=2e-3, design=bench_design(),
+                   structure="clamped")
+        fit = {"sindy-grid": GRID, "library": {"indicial": "fit"}}
+        fixed, m_fixed = run(data, base / "fixed", {"sindy-grid": GRID})
+        today, m_today = run(data, base / "fit", fit)
+        current = sindy_grid_stage.reselect_with_fitted_indicial
+        sindy_grid_stage.reselect_with_fitted_indicial = legacy_reselect
+        try:
+            start = time.perf_counter()
+            legacy, m_legacy = run(data, base / "legacy", fit)
+            print(f"   legacy run {time.perf_counter() - start:.1f} s")
+        finally:
+            sindy_grid_stage.reselect_with_fitted_indicial = current
+        t_fixed, t_fit, t_old = (s["sindy-grid"]["wall_time_s"] for s in (fixed, today, legacy))
+        note = today["sindy-grid"]["notes"].get("indicial_fit", {})
+        old_note = legacy["sindy-grid"]["notes"].get("indicial_fit", {})
+        common = "sindy-grid stage, clamped wing, 3-term Kuessner truth outside the library, 8 gust cases, dt 2 ms"
+        record("indicial_fit_vs_fixed", t_fit, "s", baseline=t_fixed, baseline_name="indicial fixed",
+               note=f"{common}; fit {t_fit / t_fixed:.2f}x the fixed time ({note.get('nfev')} residual evaluations, "
+                    f"{note.get('jacobian')} Jacobian); held-out NRMSE fixed {held_out_nrmse(m_fixed):.2e}, "
+                    f"fit {held_out_nrmse(m_today):.2e}; steady gain error {gain_error(m_today):+.2%}")
+        record("indicial_fit_vs_legacy", t_fit, "s", baseline=t_old, baseline_name="fit at 456c6e4",
+               note=f"{common}; today {t_fit:.2f} s, previous path {t_old:.2f} s ({old_note.get('nfev')} "
+                    f"simulation-error evaluations, finite differences), {t_old / t_fixed:.2f}x the fixed time; "
+                    f"steady gain error today {gain_error(m_today):+.2%}, previous {gain_error(m_legacy):+.2%}")
+
+
+if __name__ == "__main__":
+    main()

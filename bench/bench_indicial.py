@@ -3,7 +3,7 @@
 Dataset: a clamped wing whose loads follow a 3-term Kuessner function outside the library (amplitudes 0.30,
 0.42, 0.28; rates 0.035, 0.22, 1.6; psi(0) = 0) with the steady lift slope 2 pi x 0.98, written as a gust-model
 truth and synthesized with Fluent warts (8 gust cases k = 0.1 ... 2, dt 2 ms; ``bench_accuracy``'s design),
-run through the gust pipeline on ``bench_accuracy``'s 9 x 9 x 3 grid three times in one process:
+run through the gust pipeline (up to sindy-grid) on ``bench_accuracy``'s 9 x 9 x 3 grid three times in one process:
 
 * ``indicial: fixed`` (the baseline time);
 * ``indicial: fit`` today: variable projection on the integral-form equation error with the exact Jacobian
@@ -25,14 +25,18 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import yaml
 
 import svgpipe.stages.sindy_grid as sindy_grid_stage
 from bench import legacy_indicial_fit
-from bench.bench_accuracy import GRID, bench_design, held_out_nrmse, run
+from bench.bench_accuracy import GRID, ROOT, bench_design, held_out_nrmse
 from bench.results import record
+from svgpipe.config import load_config
 from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
 from svgpipe.physics.indicial import IndicialFunction
 from svgpipe.physics.rom_types import GustModel
+from svgpipe.pipeline.progress import Reporter
+from svgpipe.pipeline.runner import Runner
 from svgpipe.synth.generate import synthesize
 
 K_OUTSIDE = IndicialFunction("k_outside", (0.30, 0.42, 0.28), (0.035, 0.22, 1.6))
@@ -44,6 +48,19 @@ def truth_file(path: Path) -> Path:
                        mode="clamped")
     path.write_text(json.dumps(gust_model_to_dict(gm)))
     return path
+
+
+def run(data: Path, out: Path, sections: dict) -> tuple[dict, dict]:
+    """The gust pipeline on ``data`` up to sindy-grid; (manifest stages, min-AIC model file)."""
+    truth = json.loads((data / "truth.json").read_text())
+    cfg = {"pipeline": str(ROOT / "pipelines" / "gust.yaml"), "data": str(data), "output": str(out),
+           "ingest": truth["ingest"], "steady": {"source": "steady-case"},
+           "structure": {"mode": truth["structure_mode"]}, **sections}
+    path = out.parent / f"{out.name}.yaml"
+    path.write_text(yaml.safe_dump(cfg))
+    Runner(load_config(path), Reporter(quiet=True)).run(until="sindy-grid")
+    stages = json.loads((out / "manifest.json").read_text())["stages"]
+    return stages, json.loads((out / "models" / "gust_min_aic.json").read_text())
 
 
 def legacy_reselect(*args: Any, progress: Any = None, **kwargs: Any) -> Any:

@@ -252,8 +252,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
            **({"scored": scored} if lift_only else {})}
     simulator = CoupledRomSimulator(tuple(terms), structure, ref, rom)
     fit_indicial = inputs["library"].get("indicial", {}).get("mode") == "fit"
-    outcome = run_grid(features, simulator, every=2 if fit_indicial else 1)
-    wagner, kuessner = WAGNER_JONES, KUESSNER_SEARS_SPARKS
+    outcome, wagner, kuessner = run_grid(features, simulator, 1 + fit_indicial), WAGNER_JONES, KUESSNER_SEARS_SPARKS
     if fit_indicial:
         signals = {c: {k: measured[c][k].to_numpy(dtype=float) for k in measured[c].columns if k != "case_id"}
                    for c in case_ids}

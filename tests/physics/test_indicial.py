@@ -284,3 +284,30 @@ def test_filter_is_time_invariant_on_a_grid_not_starting_at_zero():
     z5, zd5 = indicial_filter(KUESSNER_3TERM, t + 5.0, y, REF)
     np.testing.assert_allclose(z5, z0, rtol=0, atol=1e-12)
     np.testing.assert_allclose(zd5, zd0, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("uniform", [True, False])
+def test_filter_sensitivities_are_the_derivatives_of_the_filter(uniform):
+    """indicial_filter_sensitivities: (z, z') equal indicial_filter's, and their derivatives with respect to every
+    amplitude and rate equal central differences of indicial_filter (the same discrete recursion) to 1e-6."""
+    from svgpipe.physics.indicial import indicial_filter_sensitivities
+
+    ref = Reference()
+    t = np.linspace(0, 0.5, 301) if uniform else np.sort(np.random.default_rng(0).uniform(0, 0.5, 300))
+    y = np.column_stack([np.sin(20 * t) ** 2, t * np.exp(-3 * t)])
+    yd = np.gradient(y, t, axis=0)
+    fn = IndicialFunction("f", (0.2, 0.5, 0.1), (0.04, 0.3, 2.0))
+    z, zd, dz, dzd = indicial_filter_sensitivities(fn, t, y, ref, y_dot=yd)
+    z0, zd0 = indicial_filter(fn, t, y, ref, y_dot=yd)
+    np.testing.assert_allclose(z, z0, atol=1e-14)
+    np.testing.assert_allclose(zd, zd0, atol=1e-12)
+    p = np.array(fn.amplitudes + fn.rates)
+    for k in range(6):
+        h = 1e-6 * p[k]
+        hi, lo = p.copy(), p.copy()
+        hi[k] += h
+        lo[k] -= h
+        (a, ad), (b, bd) = (indicial_filter(IndicialFunction("f", tuple(q[:3]), tuple(q[3:])), t, y, ref, y_dot=yd)
+                            for q in (hi, lo))
+        np.testing.assert_allclose(dz[k], (a - b) / (2 * h), atol=1e-6 * np.abs(dz[k]).max())
+        np.testing.assert_allclose(dzd[k], (ad - bd) / (2 * h), atol=1e-6 * np.abs(dzd[k]).max())

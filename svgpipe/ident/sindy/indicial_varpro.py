@@ -115,11 +115,15 @@ class EquationError:
         cols, sens = [], {k: [] for k in kinds}
         for case in self.cases:
             z: dict[str, tuple[NDArray, NDArray, NDArray, NDArray]] = {}
-            for name in self.filtered:
-                kind = FILTERED[name][0]
-                y, yd = case.inputs[name]
+            for kind in ("wagner", "kuessner"):  # the inputs of one function filtered column-wise in one pass
+                names = [n for n in self.filtered if FILTERED[n][0] == kind]
+                if not names:
+                    continue
+                y = np.column_stack([case.inputs[n][0] for n in names])
+                yd = np.column_stack([case.inputs[n][1] for n in names])
                 zz, zd, dz, dzd = indicial_filter_sensitivities(fns[kind], case.t, y, self.ref, y_dot=yd)
-                z[name] = (zz[:, 0] - zz[0, 0], zd[:, 0], dz[:, :, 0] - dz[:, :1, 0], dzd[:, :, 0])
+                for c, name in enumerate(names):
+                    z[name] = (zz[:, c] - zz[0, c], zd[:, c], dz[:, :, c] - dz[:, :1, c], dzd[:, :, c])
             n_t = case.t.size
             out = np.zeros((n_t, len(self.columns)))
             d_out = {k: np.zeros((2 * fns[k].n_states, n_t, len(self.columns))) for k in kinds}
@@ -134,8 +138,8 @@ class EquationError:
                             d_out[kind][:, :, m] = z[name][2]
                     elif name in case.exact:
                         out[:, m] = case.exact[name]
-                    else:  # a state: its running integral
-                        out[:, m] = running_integral(case.fixed[name], case.t)
+                    else:  # a state: its running integral (computed once)
+                        out[:, m] = case.exact.setdefault(name, running_integral(case.fixed[name], case.t))
                     continue
                 # a product (or the bias): derivative-form value, product rule, then the running integral
                 values = {n: (z[n][1] if n in z else case.fixed[n]) for n, _ in term.factors}
@@ -160,6 +164,8 @@ class EquationError:
                  ) -> tuple[NDArray[np.float64], NDArray[np.float64], dict[str, NDArray[np.float64]]]:
         """``(r, xi (2, n_terms), {kind: dr/d(amplitudes, rates) (n_residuals, 2 n_states)})`` for the
         functions ``fns`` (``{"wagner": ..., "kuessner": ...}``), derivatives for the ``kinds`` fitted."""
+        from scipy.linalg import qr  # lazy: scipy.linalg costs CLI start-up
+
         cols, sens = self._columns(fns, kinds)
         xi = np.zeros((2, len(self.terms)))
         r_parts, j_parts = [], {k: [] for k in kinds}
@@ -173,7 +179,7 @@ class EquationError:
                     j_parts[k].append(np.zeros((b.size, 2 * fns[k].n_states)))
                 continue
             a = np.concatenate([c[:, on] * wc for c, wc in zip(cols, w, strict=True)])
-            q, rr = np.linalg.qr(a)
+            q, rr = qr(a, mode="economic")  # (numpy's qr of a tall matrix is 100x slower on a loaded machine)
             sol = np.linalg.lstsq(rr, q.T @ b, rcond=None)[0]
             res = b - a @ sol
             xi[e, [self.columns[m] for m in on]] = sol

@@ -320,18 +320,21 @@ def reselect_with_fitted_indicial(
     progress: Callable[..., Iterator[Any]] | None = None,
 ) -> Reselection:
     """The sindy-grid step of ``library.indicial: fit``: fit the indicial functions around the min-AIC
-    support of ``outcome`` (:func:`refine_indicial` on every training case: ``signals`` per case id, with
-    ``fit_cases`` their :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then
-    ``run_grid(features, simulator)`` again with the library and the coupled ROM (``rom`` keyword
-    arguments) on the fitted functions. ``library`` is the library stage's ``library.json``; ``progress``
-    the stage's ``ctx.progress`` (the fit's residual evaluations done / at most to do, and the time left)."""
+    support of ``outcome`` (the first grid pass, on the classical functions; :func:`refine_indicial` on every
+    training case: ``signals`` per case id, with ``fit_cases`` their
+    :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then ``run_grid(features, simulator)``
+    with the library and the coupled ROM (``rom`` keyword arguments) on the fitted functions; while that grid's
+    min-AIC support differs from every support fitted around so far, fit again around it (warm-started from the
+    last functions) and rerun the grid, at most ``max_rounds`` (3) fits in all. The note records each round.
+    ``library`` is the library stage's ``library.json``; ``progress`` the stage's ``ctx.progress`` (each fit's
+    residual evaluations done / at most to do, and the time left)."""
     from svgpipe.ident.sindy.library import features_of_cases
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
 
     spec = library.get("indicial", {})
     formulation = str(library.get("formulation", "derivative"))
     ids = list(signals)
-    max_nfev = 60
+    max_nfev, max_rounds = 60, 3
 
     def make_sim(w: IndicialFunction, k: IndicialFunction) -> Any:
         return CoupledRomSimulator(tuple(terms), structure, ref, dict(rom) | {"wagner": w, "kuessner": k})
@@ -340,30 +343,46 @@ def reselect_with_fitted_indicial(
         return features_of_cases({c: signals[c] for c in ids}, ref, terms, formulation=formulation,
                                  wagner=w, kuessner=k)
 
-    ticks = iter(progress(range(max_nfev), total=max_nfev, label="indicial fit (residual evaluations)")) \
-        if progress is not None else None
-
-    def tick(done: int, to_do: int) -> None:
-        if ticks is not None:
-            next(ticks, None)
-
     rates = resolved_rates([c.t[-1] - c.t[0] for c in fit_cases],
                            float(min(np.median(np.diff(c.t)) for c in fit_cases)), ref.time_scale)
-    fit = refine_indicial(outcome.min_aic.support, terms, {c: signals[c] for c in ids}, ref,
-                          n_terms={"wagner": int(spec.get("wagner_terms", 2)),
-                                   "kuessner": int(spec.get("kuessner_terms", 3))},
-                          ends={"wagner": spec.get("wagner_phi0", END_VALUES["wagner"]),
-                                "kuessner": spec.get("kuessner_psi0", END_VALUES["kuessner"])},
-                          rates=rates, max_nfev=max_nfev, progress=tick)
-    if ticks is not None:
-        for _ in ticks:  # the fit converged before max_nfev: close the bar
+    n_terms = {"wagner": int(spec.get("wagner_terms", 2)), "kuessner": int(spec.get("kuessner_terms", 3))}
+    ends = {"wagner": spec.get("wagner_phi0", END_VALUES["wagner"]),
+            "kuessner": spec.get("kuessner_psi0", END_VALUES["kuessner"])}
+    support, seen, start = outcome.min_aic.support, [outcome.min_aic.support], None
+    rounds: list[dict[str, Any]] = []
+    fit, settled = None, False
+    for r in range(max_rounds):
+        ticks = iter(progress(range(max_nfev), total=max_nfev, label=f"indicial fit {r + 1} (residual evaluations)")) \
+            if progress is not None else None
+        this = refine_indicial(support, terms, {c: signals[c] for c in ids}, ref, n_terms=n_terms, ends=ends,
+                               rates=rates, start=start, max_nfev=max_nfev,
+                               progress=(lambda done, to_do, it=ticks: next(it, None)) if ticks is not None else None)
+        for _ in ticks or ():  # the fit converged before max_nfev: close the bar
             pass
-    note = {"fitted": list(fit.fitted), "mean_relative_error_start": fit.error_start,
+        if not this.fitted and fit is not None:
+            settled = True  # the last grid's support uses no filtered term: its outcome and functions stand
+            break
+        fit = this
+        rounds.append({"fitted": list(fit.fitted), "nfev": fit.record.get("nfev"),
+                       "error_start": fit.error_start, "error_end": fit.error_end,
+                       "support_terms": int(np.asarray(support).sum())})
+        if not fit.fitted:  # nothing to fit: the full grid with the classical functions (the first pass was coarse)
+            outcome, settled = run_grid(features(fit.wagner, fit.kuessner), make_sim(fit.wagner, fit.kuessner)), True
+            break
+        outcome = run_grid(features(fit.wagner, fit.kuessner), make_sim(fit.wagner, fit.kuessner))
+        support = outcome.min_aic.support
+        if any(np.array_equal(support, s) for s in seen):
+            settled = True  # the support the functions were fitted around (or an earlier one) again
+            break
+        seen.append(support)
+        start = {"wagner": fit.wagner, "kuessner": fit.kuessner}  # warm start of the next round
+    if fit is None:  # max_rounds < 1
+        raise ValueError("reselect_with_fitted_indicial needs at least one round")
+    note = {"fitted": list(fit.fitted), "mean_relative_error_start": rounds[0]["error_start"],
             "mean_relative_error_end": fit.error_end, "error": "integral-form equation error, per state",
-            "nfev": fit.record.get("nfev"), "jacobian": fit.record.get("jacobian"),
-            "rate_bounds": list(rates),
+            "nfev": sum(int(x["nfev"] or 0) for x in rounds), "jacobian": fit.record.get("jacobian"),
+            "rate_bounds": list(rates), "rounds": rounds,
+            "settled": settled,
             "wagner": {"amplitudes": list(fit.wagner.amplitudes), "rates": list(fit.wagner.rates)},
             "kuessner": {"amplitudes": list(fit.kuessner.amplitudes), "rates": list(fit.kuessner.rates)}}
-    if not fit.fitted:
-        return Reselection(outcome, fit, note)
-    return Reselection(run_grid(features(fit.wagner, fit.kuessner), make_sim(fit.wagner, fit.kuessner)), fit, note)
+    return Reselection(outcome, fit, note)

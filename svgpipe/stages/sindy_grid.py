@@ -235,9 +235,9 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
         ctx.note(f"fold_{i}_eval", list(fold.eval))
     thresholds, alphas = params.threshold.array(), params.alpha.array()
 
-    def run_grid(features: dict, simulator: CoupledRomSimulator, every: int = 1) -> Any:
-        try:  # every: the grid's every other point (the first pass of indicial: fit finds a support only)
-            return sindy_grid(features, folds, eval_cases, terms, thresholds[::every], alphas[::every], simulator,
+    def run_grid(features: dict, simulator: CoupledRomSimulator) -> Any:
+        try:
+            return sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
                               normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
                               max_iter=params.max_iter, map=lambda f, items, label="ROM simulations":
                               ctx.map(f, list(items), label=label),
@@ -251,9 +251,9 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     rom = {"mode": mode, "outputs": ("dCL", "dCM"), "admissibility_dt": dt,  # inadmissible poles: diverged
            **({"scored": scored} if lift_only else {})}
     simulator = CoupledRomSimulator(tuple(terms), structure, ref, rom)
-    fit_indicial = inputs["library"].get("indicial", {}).get("mode") == "fit"
-    outcome, wagner, kuessner = run_grid(features, simulator, 1 + fit_indicial), WAGNER_JONES, KUESSNER_SEARS_SPARKS
-    if fit_indicial:
+    fit_fn = inputs["library"].get("indicial", {}).get("mode") == "fit"
+    wagner, kuessner, outcome = WAGNER_JONES, KUESSNER_SEARS_SPARKS, None if fit_fn else run_grid(features, simulator)
+    if fit_fn:
         signals = {c: {k: measured[c][k].to_numpy(dtype=float) for k in measured[c].columns if k != "case_id"}
                    for c in case_ids}
         refined = reselect_with_fitted_indicial(outcome, inputs["library"], signals, [eval_cases[c] for c in case_ids],

@@ -50,6 +50,7 @@ __all__ = [
     "END_VALUES",
     "IndicialFitResult",
     "exact_approximation",
+    "filtered_support",
     "fit_indicial",
     "from_parameters",
     "parameter_jacobian",
@@ -307,6 +308,15 @@ class Reselection:
     note: dict[str, Any]
 
 
+def filtered_support(terms: Sequence[str]) -> NDArray[np.bool_]:
+    """The support (2, n_terms) of every linear filtered term (``zW_*``, ``zK_*``) in both equations: the first
+    support the functions are fitted around, the aerodynamics that carry them and nothing the classical
+    functions' model-form error would add (a grid on the classical functions selects terms that make up for
+    their shape, and around such a support the functions are not identifiable)."""
+    row = np.array([t.startswith(("zW_", "zK_")) and "*" not in t and "^" not in t for t in terms], dtype=bool)
+    return np.vstack([row, row])
+
+
 def reselect_with_fitted_indicial(
     outcome: Any,
     library: Mapping[str, Any],
@@ -320,7 +330,8 @@ def reselect_with_fitted_indicial(
     progress: Callable[..., Iterator[Any]] | None = None,
 ) -> Reselection:
     """The sindy-grid step of ``library.indicial: fit``: fit the indicial functions around the min-AIC
-    support of ``outcome`` (the first grid pass, on the classical functions; :func:`refine_indicial` on every
+    support of ``outcome`` (a grid pass on the classical functions) or, when ``outcome`` is None, around
+    :func:`filtered_support` (:func:`refine_indicial` on every
     training case: ``signals`` per case id, with ``fit_cases`` their
     :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then ``run_grid(features, simulator)``
     with the library and the coupled ROM (``rom`` keyword arguments) on the fitted functions; while that grid's
@@ -348,7 +359,8 @@ def reselect_with_fitted_indicial(
     n_terms = {"wagner": int(spec.get("wagner_terms", 2)), "kuessner": int(spec.get("kuessner_terms", 3))}
     ends = {"wagner": spec.get("wagner_phi0", END_VALUES["wagner"]),
             "kuessner": spec.get("kuessner_psi0", END_VALUES["kuessner"])}
-    support, seen, start = outcome.min_aic.support, [outcome.min_aic.support], None
+    first = filtered_support(terms) if outcome is None else np.asarray(outcome.min_aic.support, dtype=bool)
+    support, seen, start = first, [first], None
     rounds: list[dict[str, Any]] = []
     fit, settled = None, False
     for r in range(max_rounds):

@@ -63,9 +63,18 @@ def run(data: Path, out: Path, sections: dict) -> tuple[dict, dict]:
     return stages, json.loads((out / "models" / "gust_min_aic.json").read_text())
 
 
-def legacy_reselect(*args: Any, progress: Any = None, **kwargs: Any) -> Any:
-    """The previous step (it printed no progress)."""
-    return legacy_indicial_fit.reselect_with_fitted_indicial(*args, **kwargs)
+def legacy_reselect(outcome: Any, library: dict, signals: dict, fit_cases: list, terms: list, ref: Any,
+                    structure: Any, rom: dict, run_grid: Any, progress: Any = None) -> Any:
+    """The previous step (it printed no progress), with the first grid pass on the classical functions the stage
+    ran before it (today's stage runs none)."""
+    from svgpipe.ident.sindy.library import features_of_cases
+    from svgpipe.ident.sindy.simulator import CoupledRomSimulator
+
+    if outcome is None:
+        features = features_of_cases(signals, ref, terms, formulation=str(library.get("formulation", "derivative")))
+        outcome = run_grid(features, CoupledRomSimulator(tuple(terms), structure, ref, rom))
+    return legacy_indicial_fit.reselect_with_fitted_indicial(outcome, library, signals, fit_cases, terms, ref,
+                                                             structure, rom, run_grid)
 
 
 def gain_error(model: dict) -> float:

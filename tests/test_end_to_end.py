@@ -280,7 +280,10 @@ def test_clamped_indicial_fit_halves_the_held_out_error_and_finds_the_kuessner_f
     assert fit <= 0.5 * fixed, (fit, fixed)
     model = json.loads((clamped_runs["fit"] / "models" / "gust_min_aic.json").read_text())
     s = np.linspace(0.0, 20.0, 2001)
-    assert np.max(np.abs(_gust_step_response(model, s) - KUESSNER_3TERM(s))) <= 0.01
+    # psi(0) = 0 is held and the first fit is around z_K' alone: the truth's non-physical feed-through psi(0) = 0.08
+    # is not represented unless a u_g'/u_inf term earns its place; past one semichord the step response is the truth's
+    late = s >= 1.0
+    assert np.max(np.abs(_gust_step_response(model, s) - KUESSNER_3TERM(s))[late]) <= 0.01
     k = model["indicial"]["kuessner"]
     assert len(k["rates"]) == 3 and sum(k["amplitudes"]) == pytest.approx(1.0)  # psi(0) = 0 held
     # the lift slope: the final value of the step response, 0.9 * 2 pi

@@ -308,6 +308,14 @@ class Reselection:
     note: dict[str, Any]
 
 
+def selected_score(outcome: Any) -> float:
+    """The criterion value (mean over folds) of a grid outcome's selected point."""
+    from svgpipe.ident.sindy.selection import artifact_tables
+
+    _, summary = artifact_tables(outcome)
+    return float(summary.loc[summary["selected"], "mean_aic_hat"].iloc[0])
+
+
 def filtered_support(terms: Sequence[str]) -> NDArray[np.bool_]:
     """The support (2, n_terms) of every linear filtered term (``zW_*``, ``zK_*``) in both equations: the first
     support the functions are fitted around, the aerodynamics that carry them and nothing the classical
@@ -336,7 +344,8 @@ def reselect_with_fitted_indicial(
     :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then ``run_grid(features, simulator)``
     with the library and the coupled ROM (``rom`` keyword arguments) on the fitted functions; while that grid's
     min-AIC support differs from every support fitted around so far, fit again around it (warm-started from the
-    last functions) and rerun the grid, at most ``max_rounds`` (3) fits in all. The note records each round.
+    last functions) and rerun the grid, at most ``max_rounds`` (3) fits in all; the round whose selected model
+    scores best (:func:`selected_score`) is returned. The note records each round and the one chosen.
     ``library`` is the library stage's ``library.json``; ``progress`` the stage's ``ctx.progress`` (each fit's
     residual evaluations done / at most to do, and the time left)."""
     from svgpipe.ident.sindy.library import features_of_cases
@@ -363,6 +372,7 @@ def reselect_with_fitted_indicial(
     support, seen, start = first, [first], None
     rounds: list[dict[str, Any]] = []
     fit, settled = None, False
+    graded: list[tuple[float, Any, IndicialFitResult]] = []  # (selected score, grid outcome, fit) per round
     for r in range(max_rounds):
         ticks = iter(progress(range(max_nfev), total=max_nfev, label=f"indicial fit {r + 1} (residual evaluations)")) \
             if progress is not None else None
@@ -383,6 +393,8 @@ def reselect_with_fitted_indicial(
             break
         outcome = run_grid(features(fit.wagner, fit.kuessner), make_sim(fit.wagner, fit.kuessner))
         support = outcome.min_aic.support
+        graded.append((selected_score(outcome), outcome, fit))
+        rounds[-1]["score"] = graded[-1][0]
         if any(np.array_equal(support, s) for s in seen):
             settled = True  # the support the functions were fitted around (or an earlier one) again
             break
@@ -390,10 +402,15 @@ def reselect_with_fitted_indicial(
         start = {"wagner": fit.wagner, "kuessner": fit.kuessner}  # warm start of the next round
     if fit is None:  # max_rounds < 1
         raise ValueError("reselect_with_fitted_indicial needs at least one round")
+    chosen = len(graded) - 1
+    if graded:  # the functions are part of the model: the round whose selected model scores best (same data,
+        # folds, criterion and number of function parameters in every round)
+        chosen = int(np.argmin([g[0] for g in graded]))
+        _, outcome, fit = graded[chosen]
     note = {"fitted": list(fit.fitted), "mean_relative_error_start": rounds[0]["error_start"],
             "mean_relative_error_end": fit.error_end, "error": "integral-form equation error, per state",
             "nfev": sum(int(x["nfev"] or 0) for x in rounds), "jacobian": fit.record.get("jacobian"),
-            "rate_bounds": list(rates), "rounds": rounds,
+            "rate_bounds": list(rates), "rounds": rounds, "chosen_round": chosen + 1,
             "settled": settled,
             "wagner": {"amplitudes": list(fit.wagner.amplitudes), "rates": list(fit.wagner.rates)},
             "kuessner": {"amplitudes": list(fit.kuessner.amplitudes), "rates": list(fit.kuessner.rates)}}

@@ -33,7 +33,7 @@ BUDGETS: dict[str, float] = {
     "bench_synth": 5.0,
     "bench_sindy_grid": 60.0,
     "bench_scale": 32.0,
-    "bench_indicial": 60.0,  # three gust pipelines: indicial fixed, fit, fit by the previous path
+    "bench_indicial": 100.0,  # clamped: indicial fixed, fit, fit by the previous path; free wing: fixed, fit
 }
 """Seconds per module on the quiet 2-core machine; the sum stays under 5 min."""
 DEFAULT_BUDGET = 20.0

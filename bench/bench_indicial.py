@@ -12,7 +12,9 @@ run through the gust pipeline (up to sindy-grid) on ``bench_accuracy``'s 9 x 9 x
   the coupled-ROM simulation error, finite-difference Jacobian) patched into the stage.
 
 Figures: the sindy-grid stage's wall time of each; ``indicial_fit_vs_fixed`` (ratio fixed / fit, goal >= 0.5,
-i.e. fit within 2x), ``indicial_fit_vs_legacy`` (legacy / today), and the steady gain's error of both fits.
+i.e. fit within 2x), ``indicial_fit_vs_legacy`` (legacy / today), and the steady gain's error of both fits;
+and ``indicial_fit_vs_fixed_free``: issue 26's free-wing truth (3-term Wagner and Kuessner functions of our own,
+``tests/test_end_to_end_indicial_fit.py``), fit against fixed (no previous path: it takes minutes there).
 Run: ``python -m bench indicial``.
 """
 
@@ -111,6 +113,33 @@ def main() -> None:
                note=f"{common}; today {t_fit:.2f} s, previous path {t_old:.2f} s ({old_note.get('nfev')} "
                     f"simulation-error evaluations, finite differences), {t_old / t_fixed:.2f}x the fixed time; "
                     f"steady gain error today {gain_error(m_today):+.2%}, previous {gain_error(m_legacy):+.2%}")
+
+        free = base / "free"
+        synthesize(free_truth_file(base / "free_truth.json"), free, warts=True, dt=2e-3, design=bench_design())
+        f_fixed, _ = run(free, base / "free_fixed", {"sindy-grid": GRID})
+        f_fit, m_free = run(free, base / "free_fit", fit)
+        t_ffixed, t_ffit = f_fixed["sindy-grid"]["wall_time_s"], f_fit["sindy-grid"]["wall_time_s"]
+        f_note = f_fit["sindy-grid"]["notes"].get("indicial_fit", {})
+        n_terms = [sum(c != 0.0 for c in row) for row in m_free["coefficients"]]
+        n_rounds = len(f_note.get("rounds", []))
+        record("indicial_fit_vs_fixed_free", t_ffit, "s", baseline=t_ffixed, baseline_name="indicial fixed",
+               note=f"sindy-grid stage, free wing, 3-term Wagner and Kuessner truth outside the library (3 + 3 "
+                    f"terms), 8 gust cases; fit {t_ffit / t_ffixed:.2f}x the fixed time ({n_rounds} "
+                    f"rounds of fit and grid, {f_note.get('nfev')} residual evaluations); selected {n_terms[0]} + "
+                    f"{n_terms[1]} terms, held-out NRMSE {held_out_nrmse(m_free):.2e}")
+
+
+def free_truth_file(path: Path) -> Path:
+    """Issue 26's free-wing truth of ``tests/test_end_to_end_indicial_fit.py``: dC_L' = g (z_W'(theta) - (b/u_inf)
+    z_W'(h'/b) + z_K'), dC_M' = dC_L' / 4, g = 2 pi x 0.98, over 3-term Wagner and Kuessner functions of our own."""
+    from svgpipe.physics.terms import BASE_INPUTS
+
+    wagner = IndicialFunction("w_outside", (0.09, 0.24, 0.17), (0.03, 0.21, 0.9))
+    cl = {"zW_dot_theta": GAIN, "zW_dot_hdot_b": -GAIN * 1.77 / 70.0, "zK_dot_ug_uinf": GAIN}
+    coef = np.array([[cl.get(t, 0.0) for t in BASE_INPUTS], [0.25 * cl.get(t, 0.0) for t in BASE_INPUTS]])
+    gm = GustModelFile(GustModel(BASE_INPUTS, coef), wagner=wagner, kuessner=K_OUTSIDE)
+    path.write_text(json.dumps(gust_model_to_dict(gm)))
+    return path
 
 
 if __name__ == "__main__":

@@ -308,6 +308,16 @@ class Reselection:
     note: dict[str, Any]
 
 
+FUNCTION_TOLERANCE = 1e-3
+"""Largest change of a fitted function (max over the data's reduced time) below which a round settles."""
+
+
+def function_change(a: IndicialFitResult, b: IndicialFitResult, s_max: float) -> float:
+    """max over 0 <= s <= s_max of |phi_a(s) - phi_b(s)| for the Wagner and the Kuessner functions of two fits."""
+    s = np.linspace(0.0, s_max, 512)
+    return float(max(np.abs(a.wagner(s) - b.wagner(s)).max(), np.abs(a.kuessner(s) - b.kuessner(s)).max()))
+
+
 def selected_score(outcome: Any) -> float:
     """The criterion value (mean over folds) of a grid outcome's selected point."""
     from svgpipe.ident.sindy.selection import artifact_tables
@@ -344,7 +354,8 @@ def reselect_with_fitted_indicial(
     :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then ``run_grid(features, simulator)``
     with the library and the coupled ROM (``rom`` keyword arguments) on the fitted functions; while that grid's
     min-AIC support differs from every support fitted around so far, fit again around it (warm-started from the
-    last functions) and rerun the grid, at most ``max_rounds`` (3) fits in all; the round whose selected model
+    last functions) and rerun the grid (unless the functions moved by less than :data:`FUNCTION_TOLERANCE`: that
+    grid would be the last one again), at most ``max_rounds`` (3) fits in all; the round whose selected model
     scores best (:func:`selected_score`) is returned. The note records each round and the one chosen.
     ``library`` is the library stage's ``library.json``; ``progress`` the stage's ``ctx.progress`` (each fit's
     residual evaluations done / at most to do, and the time left)."""
@@ -363,6 +374,7 @@ def reselect_with_fitted_indicial(
         return features_of_cases({c: signals[c] for c in ids}, ref, terms, formulation=formulation,
                                  wagner=w, kuessner=k)
 
+    s_max = max(c.t[-1] - c.t[0] for c in fit_cases) * ref.time_scale
     rates = resolved_rates([c.t[-1] - c.t[0] for c in fit_cases],
                            float(min(np.median(np.diff(c.t)) for c in fit_cases)), ref.time_scale)
     n_terms = {"wagner": int(spec.get("wagner_terms", 2)), "kuessner": int(spec.get("kuessner_terms", 3))}
@@ -388,9 +400,14 @@ def reselect_with_fitted_indicial(
         rounds.append({"fitted": list(fit.fitted), "nfev": fit.record.get("nfev"),
                        "error_start": fit.error_start, "error_end": fit.error_end,
                        "support_terms": int(np.asarray(support).sum())})
-        if not fit.fitted:  # nothing to fit: the full grid with the classical functions (the first pass was coarse)
+        if not fit.fitted:  # nothing to fit: the grid with the classical functions (no grid ran yet)
             outcome, settled = run_grid(features(fit.wagner, fit.kuessner), make_sim(fit.wagner, fit.kuessner)), True
             break
+        if graded:  # functions that moved by less than FUNCTION_TOLERANCE would give the last grid's outcome again
+            rounds[-1]["function_change"] = change = function_change(graded[-1][2], fit, s_max)
+            if change < FUNCTION_TOLERANCE:
+                fit, settled = graded[-1][2], True
+                break
         outcome = run_grid(features(fit.wagner, fit.kuessner), make_sim(fit.wagner, fit.kuessner))
         support = outcome.min_aic.support
         graded.append((selected_score(outcome), outcome, fit))

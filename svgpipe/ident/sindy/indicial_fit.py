@@ -247,9 +247,12 @@ def fit_indicial(
     hi = np.concatenate([box(k, 1.0) for k in kinds])
     x0 = np.clip(p0, lo + 1e-9, hi - 1e-9)
     r0 = first[0] if np.array_equal(x0, p0) else fun(x0)
-    res = least_squares(fun, x0, jac=jac if analytic else "2-point", bounds=(lo, hi), method="trf",
-                        diff_step=None if analytic else 1e-4, x_scale=1.0, max_nfev=max_nfev, ftol=1e-10,
-                        xtol=1e-10, gtol=1e-12)
+    from threadpoolctl import threadpool_limits  # tall thin QR/SVD: threaded BLAS only oversubscribes the cores
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        res = least_squares(fun, x0, jac=jac if analytic else "2-point", bounds=(lo, hi), method="trf",
+                            diff_step=None if analytic else 1e-4, x_scale=1.0, max_nfev=max_nfev, ftol=1e-10,
+                            xtol=1e-10, gtol=1e-12)
     best = unpack(res.x)
     r1, xi = evaluate(res.x)[:2]
     record = {"nfev": int(res.nfev), "njev": int(res.njev or 0), "evaluations": calls[0], "status": int(res.status),

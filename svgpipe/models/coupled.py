@@ -31,6 +31,7 @@ from svgpipe.models.lpv_file import LpvModelFile
 from svgpipe.physics.lpv import frozen_statespace
 from svgpipe.physics.rom_equations import FastRemainder, Plant, linear_part, prepare
 from svgpipe.physics.svg_coupling import PAPER_SIGNAL
+from svgpipe.physics.term_registry import ROM_FILTERS
 
 #: the LPV scheduling signals the coupled system computes, with the code used in the generated C
 SIGNAL_CODES: dict[str, int] = {"z_K(theta_svg)": 0, "theta_svg": 1, "theta_svg^2": 2, "sin(theta_svg)": 3,
@@ -55,9 +56,9 @@ def _rom_state_names(nW: int, nK: int) -> list[tuple[str, str, str]]:
     out = [("h_b", "1", "h/b, heave over semichord"), ("theta", "rad", "pitch"),
            ("h_dot_b", "1/s", "h'/b"), ("theta_dot", "rad/s", "pitch rate"),
            ("dCL", "1", "gust-model lift coefficient increment"), ("dCM", "1", "gust-model moment increment")]
-    for prefix, what in (("wW_theta", "theta"), ("wW_hdot_b", "h'/b"), ("wW_theta_dot", "theta'")):
-        out += [(f"{prefix}_{i}", "1", f"Wagner filter state {i} of {what}") for i in range(nW)]
-    out += [(f"wK_{i}", "1", f"Kuessner filter state {i} of u_g/u_inf") for i in range(nK)]
+    for prefix, _, what in ROM_FILTERS:
+        kind, n = ("Kuessner", nK) if prefix == "wK" else ("Wagner", nW)
+        out += [(f"{prefix}_{i}", "1", f"{kind} filter state {i} of {what}") for i in range(n)]
     return out
 
 

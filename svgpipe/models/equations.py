@@ -3,7 +3,8 @@
 Two kinds of model are written out:
 
 - a SINDYc gust model (paper Eq. 14 / 16): one row per state, ``dC_L' = sum_j Xi[0, j] theta_j``, the terms
-  named as in :mod:`svgpipe.physics.terms` (``h_ddot_b`` is ``h''/b``, ``zK_dot_ug_uinf`` is
+  named as in :mod:`svgpipe.physics.terms`, each signal's symbols from the term registry
+  (:mod:`svgpipe.physics.term_registry`; ``h_ddot_b`` is ``h''/b``, ``zK_dot_ug_uinf`` is
   ``d/dt z_K(u_g/u_inf)``, ...). Primes are time derivatives in physical time (1/s). h positive UP,
   theta positive nose-up, C_M about the elastic axis, positive nose-up (the model file's convention).
 - an LPV model of the SVG-induced residual loads (paper Eq. 18): ``x' = (A_LTI + p A_LPV) x + ...``, the
@@ -30,27 +31,25 @@ from numpy.typing import ArrayLike
 from svgpipe.models.lpv_file import lpv_model_from_dict
 from svgpipe.physics.lpv import AnyLpvModel, LpvModel
 from svgpipe.physics.svg_coupling import PAPER_SIGNAL, SCHEDULING_SIGNALS
+from svgpipe.physics.term_registry import library_signal, library_signals, state_signals
 from svgpipe.physics.terms import Term, parse_term
 
-#: signal name -> (plain text, LaTeX). Plain text uses primes for d/dt (physical time).
-SIGNAL_SYMBOLS: dict[str, tuple[str, str]] = {
-    "dCL": ("dC_L", r"\Delta C_L"),
-    "dCM": ("dC_M", r"\Delta C_M"),
-    "theta_dot": ("theta'", r"\dot{\theta}"),
-    "h_ddot_b": ("h''/b", r"\frac{\ddot{h}}{b}"),
-    "theta_ddot": ("theta''", r"\ddot{\theta}"),
-    "zW_dot_theta": ("z_W'(theta)", r"\dot{z}_W(\theta)"),
-    "zW_dot_hdot_b": ("z_W'(h'/b)", r"\dot{z}_W\left(\frac{\dot{h}}{b}\right)"),
-    "zW_dot_theta_dot": ("z_W'(theta')", r"\dot{z}_W(\dot{\theta})"),
-    "ug_dot_uinf": ("u_g'/u_inf", r"\frac{\dot{u}_g}{u_\infty}"),
-    "zK_dot_ug_uinf": ("z_K'(u_g/u_inf)", r"\dot{z}_K\left(\frac{u_g}{u_\infty}\right)"),
-}
+def signal_symbols() -> dict[str, tuple[str, str]]:
+    """Signal name -> (plain text, LaTeX) of every registered library signal (the term registry's ``text``,
+    ``latex``). Plain text uses primes for d/dt (physical time)."""
+    return {s.name: (s.text, s.latex) for s in library_signals()}
 
-#: state name -> (plain text, LaTeX) of its time derivative (the left-hand side of Eq. 14).
-STATE_DERIVATIVES: dict[str, tuple[str, str]] = {
-    "dCL": ("dC_L'", r"\Delta \dot{C}_L"),
-    "dCM": ("dC_M'", r"\Delta \dot{C}_M"),
-}
+
+def state_derivatives() -> dict[str, tuple[str, str]]:
+    """State name -> (plain text, LaTeX) of its time derivative (the left-hand side of Eq. 14)."""
+    return {s.name: (s.rate_text, s.rate_latex) for s in state_signals()}
+
+
+SIGNAL_SYMBOLS: dict[str, tuple[str, str]] = signal_symbols()
+""":func:`signal_symbols` of the built-in signals."""
+
+STATE_DERIVATIVES: dict[str, tuple[str, str]] = state_derivatives()
+""":func:`state_derivatives` of the built-in states."""
 
 
 @dataclass(frozen=True)
@@ -116,7 +115,7 @@ def term_text(term: Term | str) -> str:
         return "1"
     parts = []
     for name, power in t.factors:
-        sym = SIGNAL_SYMBOLS[name][0]
+        sym = library_signal(name).text
         if power > 1:
             sym = f"({sym})^{power}" if _needs_parentheses(sym) or len(t.factors) > 1 else f"{sym}^{power}"
         elif len(t.factors) > 1 and _needs_parentheses(sym):
@@ -132,7 +131,7 @@ def term_latex(term: Term | str) -> str:
         return "1"
     parts = []
     for name, power in t.factors:
-        sym = SIGNAL_SYMBOLS[name][1]
+        sym = library_signal(name).latex
         if power > 1:
             sym = rf"\left({sym}\right)^{{{power}}}" if _needs_parentheses(sym) else f"{sym}^{{{power}}}"
         parts.append(sym)
@@ -183,13 +182,14 @@ def gust_model_equations(
     hw = None if half_widths is None else np.asarray(half_widths, dtype=float)
     if hw is not None and hw.shape != xi.shape:
         raise ValueError(f"half widths have shape {hw.shape}, expected {xi.shape}")
-    unknown = [s for s in states if s not in STATE_DERIVATIVES]
+    rates = state_derivatives()
+    unknown = [s for s in states if s not in rates]
     if unknown:
-        raise ValueError(f"unknown state(s) {unknown}; known: {list(STATE_DERIVATIVES)}")
+        raise ValueError(f"unknown state(s) {unknown}; known: {list(rates)}")
     text_syms = [term_text(t) for t in terms]
     tex_syms = [term_latex(t) for t in terms]
-    lhs_text = [STATE_DERIVATIVES[s][0] for s in states]
-    lhs_tex = [STATE_DERIVATIVES[s][1] for s in states]
+    lhs_text = [rates[s][0] for s in states]
+    lhs_tex = [rates[s][1] for s in states]
     rows_text = [_row(xi[i], text_syms, digits, False, None if hw is None else hw[i]) for i in range(len(states))]
     rows_tex = [_row(xi[i], tex_syms, digits, True, None if hw is None else hw[i]) for i in range(len(states))]
     width = max(len(s) for s in lhs_text)

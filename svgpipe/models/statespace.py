@@ -13,10 +13,9 @@ import numpy as np
 
 from svgpipe.models.gust_file import GustModelFile
 from svgpipe.physics.rom_equations import linearized_rom
+from svgpipe.physics.term_registry import ROM_FILTERS, library_signal
 from svgpipe.physics.terms import parse_term
 
-#: the ROM's augmented-state blocks (physics.rom_equations) with the names used in the StateSpace
-_FILTER_BLOCKS = (("zW_dot_theta", "wW_theta"), ("zW_dot_hdot_b", "wW_hdot_b"), ("zW_dot_theta_dot", "wW_theta_dot"))
 #: indices of the ROM's known-input vector (physics.rom_equations module docstring) and their names
 _GUST_INPUTS = ((0, "ug_uinf"), (1, "ug_dot_uinf"))
 _MOTION_INPUTS = ((4, "theta"), (5, "theta_dot"), (6, "hdot_b"), (7, "hddot_b"), (8, "theta_ddot"))
@@ -33,6 +32,8 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
     Outputs: ``dCL``, ``dCM`` and, in mode "free", ``h`` (m, up) and ``theta`` (rad, nose-up).
     Zero initial state = the ROM's zero initial condition.
 
+    Which filter states a term needs is its base signal's ``filters`` in the term registry
+    (:mod:`svgpipe.physics.term_registry`); its rows of A and B follow from the ROM's exact linear part.
     Raises ValueError for a model with a non-linear or bias term (no linear state-space form).
     """
     model, mode, ref = model_file.model, model_file.mode, model_file.reference
@@ -41,7 +42,7 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
     bad = [model.terms[j] for j in used if not terms[j].is_linear]
     if bad:
         raise ValueError(f"to_statespace needs a linear model; non-linear or bias terms: {bad}")
-    signals = {terms[j].factors[0][0] for j in used}
+    filters = {f for j in used for f in library_signal(terms[j].factors[0][0]).filters}  # blocks the model reads
     A, B = linearized_rom(model.terms, model.coefficients, structure=model_file.structure, ref=ref,
                           wagner=model_file.wagner, kuessner=model_file.kuessner, mode=mode)  # type: ignore[arg-type]
     A, B = A[0], B[0]
@@ -51,13 +52,12 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
     names: list[str] = ["h_b", "theta", "h_dot_b", "theta_dot"] if mode == "free" else []
     keep += [4, 5]
     names += ["dCL", "dCM"]
-    for block, (signal, prefix) in enumerate(_FILTER_BLOCKS):
-        if signal in signals:
-            keep += list(range(6 + block * nW, 6 + (block + 1) * nW))
-            names += [f"{prefix}_{i}" for i in range(nW)]
-    if "zK_dot_ug_uinf" in signals:
-        keep += list(range(6 + 3 * nW, 6 + 3 * nW + nK))
-        names += [f"wK_{i}" for i in range(nK)]
+    for block, (prefix, _, _) in enumerate(ROM_FILTERS):  # three Wagner blocks of nW states, then Kuessner's nK
+        if prefix in filters:
+            first = 6 + block * nW
+            n = nK if prefix == "wK" else nW
+            keep += list(range(first, first + n))
+            names += [f"{prefix}_{i}" for i in range(n)]
     inputs = list(_GUST_INPUTS) + (list(_MOTION_INPUTS) if mode == "prescribed" else [])
     cols = [i for i, _ in inputs]
 

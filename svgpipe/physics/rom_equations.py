@@ -27,6 +27,7 @@ from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, Indici
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom_types import Mode
 from svgpipe.physics.structure import Structure, structural_accelerations
+from svgpipe.physics.term_registry import library_signals, signal_names
 from svgpipe.physics.terms import Term, parse_term
 
 N_INPUTS = 10
@@ -72,12 +73,14 @@ def _filter_dot(fn: IndicialFunction, w: NDArray, y: NDArray, a: NDArray, c: NDA
     return dw, dz
 
 
-SIGNAL_ORDER: tuple[str, ...] = ("dCL", "dCM", "theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta",
-                                 "zW_dot_hdot_b", "zW_dot_theta_dot", "ug_dot_uinf", "zK_dot_ug_uinf")
+SIGNAL_ORDER: tuple[str, ...] = signal_names()
+"""The library signals in the registry's order at import (:func:`svgpipe.physics.term_registry.signal_names`)."""
 
 
 def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[str, NDArray], dict[str, NDArray]]:
-    """Signals of the library and the derivatives of the non-aero states, for x (..., n_x), u (..., n_U)."""
+    """Signals of the library (every registered base signal, from the ROM quantities of
+    :data:`svgpipe.physics.term_registry.ROM_QUANTITIES`) and the derivatives of the non-aero states, for
+    x (..., n_x), u (..., n_U)."""
     p = plant
     nW = p.nW
     ts = p.ref.time_scale
@@ -103,9 +106,10 @@ def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[s
     dw_hb, zW_hb = _filter_dot(p.wagner, x[..., i0 + nW:i0 + 2 * nW], hbd, aW, cW, acc_h)
     dw_td, zW_td = _filter_dot(p.wagner, x[..., i0 + 2 * nW:i0 + 3 * nW], thd, aW, cW, acc_t)
     dw_K, zK = _filter_dot(p.kuessner, x[..., i0 + 3 * nW:], ug, aK, cK, ugd)
-    signals = {"dCL": dCL, "dCM": dCM, "theta_dot": thd, "h_ddot_b": acc_h + zero, "theta_ddot": acc_t + zero,
-               "zW_dot_theta": zW_th, "zW_dot_hdot_b": zW_hb, "zW_dot_theta_dot": zW_td,
-               "ug_dot_uinf": ugd, "zK_dot_ug_uinf": zK}
+    q = {"dCL": dCL, "dCM": dCM, "theta": th, "theta_dot": thd, "hdot_b": hbd, "h_ddot_b": acc_h + zero,
+         "theta_ddot": acc_t + zero, "zW_theta": zW_th, "zW_hdot_b": zW_hb, "zW_theta_dot": zW_td,
+         "ug_uinf": ug, "ug_dot_uinf": ugd, "zK": zK}
+    signals = {s.name: s.rom(q) for s in library_signals()}
     rates = {"hbd": hbd, "thd": thd, "dw_th": dw_th, "dw_hb": dw_hb, "dw_td": dw_td, "dw_K": dw_K}
     return signals, rates
 
@@ -168,8 +172,9 @@ class FastRemainder:
         n_x = plant.n_x
         eye = np.eye(n_x + N_INPUTS)
         sig, _ = _core(plant, eye[:, :n_x], eye[:, n_x:], linear=True)  # each (n_x + n_U,)
-        self.S = np.stack([sig[k] for k in SIGNAL_ORDER], axis=1)  # (n_x + n_U, n_sig)
-        idx = {k: i for i, k in enumerate(SIGNAL_ORDER)}
+        order = signal_names()
+        self.S = np.stack([sig[k] for k in order], axis=1)  # (n_x + n_U, n_sig)
+        idx = {k: i for i, k in enumerate(order)}
         quad = [(j, t) for j, t in enumerate(plant.terms) if t.degree == 2 and t.factors]
         self.q_i = np.array([idx[t.factors[0][0]] for _, t in quad], dtype=np.int64)
         self.q_j = np.array([idx[t.factors[-1][0]] for _, t in quad], dtype=np.int64)
@@ -187,9 +192,13 @@ class FastRemainder:
         def column(name: str) -> NDArray:
             return sum((lin_coef[..., j] for j, n in enumerate(names) if n == name), np.zeros(coef.shape[:2]))
 
+        # each signal's sensitivity to the structural accelerations (the signals are linear in the ROM quantities;
+        # h''/b and theta'' enter them directly and through the Wagner feed-through phi0)
+        self.sens_h = _sensitivities({"h_ddot_b": 1.0, "zW_hdot_b": phi0})
+        self.sens_t = _sensitivities({"theta_ddot": 1.0, "zW_theta_dot": phi0})
         # d(aero)/d(delta acc_h), d(aero)/d(delta acc_t): (m, 2)
-        self.g_h = (column("h_ddot_b") + phi0 * column("zW_dot_hdot_b"))[:, None, :]
-        self.g_t = (column("theta_ddot") + phi0 * column("zW_dot_theta_dot"))[:, None, :]
+        self.g_h = sum((c * column(n) for n, c in self.sens_h), np.zeros(coef.shape[:2]))[:, None, :]
+        self.g_t = sum((c * column(n) for n, c in self.sens_t), np.zeros(coef.shape[:2]))[:, None, :]
         self.coef_nl = [coef[:, None, :, j] for j, _ in self.nl]  # each (m, 1, 2)
         s, ref = plant.structure, plant.ref
         self.kL = ref.q * ref.S / (s.mass * ref.b)
@@ -227,12 +236,8 @@ class FastRemainder:
             sig = (x.reshape(-1, n_x) @ self.S[:n_x]).reshape(lead + (-1,))
             sig = sig + (u @ self.S[n_x:])
             if self.struct_nl:
-                phi0 = p.wagner.phi0
-                i = self.idx
-                sig[..., i["h_ddot_b"]] += d_h
-                sig[..., i["theta_ddot"]] += d_t
-                sig[..., i["zW_dot_hdot_b"]] += phi0 * d_h
-                sig[..., i["zW_dot_theta_dot"]] += phi0 * d_t
+                for (n, c), d in [*((e, d_h) for e in self.sens_h), *((e, d_t) for e in self.sens_t)]:
+                    sig[..., self.idx[n]] += d if c == 1.0 else c * d
             aero = out[..., -2:]
             if self.q_i.size:
                 aero += np.matmul(sig[..., self.q_i] * sig[..., self.q_j], self.q_coef)
@@ -243,6 +248,13 @@ class FastRemainder:
                     v = v * sig[..., self.idx[n]] ** pw
                 aero += c_nl * v[..., None]
         return out, acc_h, acc_t
+
+
+def _sensitivities(quantities: dict[str, float]) -> list[tuple[str, float]]:
+    """(signal, d signal / d a) of the registered signals that depend on a, where a changes the ROM quantities
+    by ``quantities`` (d quantity / d a), from each signal's weights on the quantities (term registry)."""
+    out = [(s.name, sum(w * quantities.get(k, 0.0) for k, w in s.rom_weights().items())) for s in library_signals()]
+    return [(n, c) for n, c in out if c != 0.0]
 
 
 def linear_part(plant: Plant, coef: NDArray) -> tuple[NDArray, NDArray]:

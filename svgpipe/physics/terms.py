@@ -1,24 +1,12 @@
 """Names of library terms: a small grammar, parsed (never eval'd).
 
 A term is a product of signal factors with positive integer powers, e.g. ``"1"`` (the bias),
-``"theta_dot"``, ``"dCL*theta_dot"``, ``"h_ddot_b^2"``. The signals are the model states
-:data:`STATES` and the Eq. 13 inputs :data:`BASE_INPUTS`:
+``"theta_dot"``, ``"dCL*theta_dot"``, ``"h_ddot_b^2"``. The signals are the base signals of the term
+registry (:mod:`svgpipe.physics.term_registry`, which defines each one's meaning, unit and evaluation): the
+model states :data:`STATES` and the Eq. 13 inputs :data:`BASE_INPUTS` (theta_dot, h''/b, theta'', the
+Wagner-filtered d/dt z_W(theta), z_W(h'/b), z_W(theta'), u_g'/u_inf and d/dt z_K(u_g/u_inf)).
 
-=================== =============================================== ========
-name                meaning                                          unit
-=================== =============================================== ========
-dCL, dCM            lift / moment coefficient increments (states)    -
-theta_dot           pitch rate theta'                                rad/s
-h_ddot_b            heave acceleration h''/b (h positive up)         1/s^2
-theta_ddot          pitch acceleration theta''                       rad/s^2
-zW_dot_theta        d/dt z_W(theta)                                  rad/s
-zW_dot_hdot_b       d/dt z_W(h'/b)                                   1/s^2
-zW_dot_theta_dot    d/dt z_W(theta')                                 rad/s^2
-ug_dot_uinf         u_g' / u_inf                                     1/s
-zK_dot_ug_uinf      d/dt z_K(u_g / u_inf)                            1/s
-=================== =============================================== ========
-
-The canonical name (:func:`term_name`) lists the factors in the order ``STATES + BASE_INPUTS``,
+The canonical name (:func:`term_name`) lists the factors in the registry's order (states, then inputs),
 joined by ``*``, with ``^p`` for powers above one.
 """
 
@@ -31,19 +19,13 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-BASE_INPUTS: tuple[str, ...] = (
-    "theta_dot",
-    "h_ddot_b",
-    "theta_ddot",
-    "zW_dot_theta",
-    "zW_dot_hdot_b",
-    "zW_dot_theta_dot",
-    "ug_dot_uinf",
-    "zK_dot_ug_uinf",
-)
-STATES: tuple[str, ...] = ("dCL", "dCM")
+from svgpipe.physics.term_registry import input_signals, signal_names, state_signals
+
+BASE_INPUTS: tuple[str, ...] = tuple(s.name for s in input_signals())
+"""The registry's Eq. 13 inputs at import (the built-in ones; code that must see a signal registered later calls
+:func:`svgpipe.physics.term_registry.input_signals`)."""
+STATES: tuple[str, ...] = tuple(s.name for s in state_signals())
 SIGNALS: tuple[str, ...] = STATES + BASE_INPUTS
-_ORDER = {name: i for i, name in enumerate(SIGNALS)}
 _FACTOR = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\^\s*([0-9]+)\s*)?$")
 
 
@@ -66,8 +48,12 @@ class Term:
         return term_name(self)
 
 
-def _canonical(factors: Mapping[str, int]) -> Term:
-    return Term(tuple(sorted(((n, p) for n, p in factors.items()), key=lambda f: _ORDER[f[0]])))
+def _order() -> dict[str, int]:
+    return {name: i for i, name in enumerate(signal_names())}
+
+
+def _canonical(factors: Mapping[str, int], order: Mapping[str, int]) -> Term:
+    return Term(tuple(sorted(((n, p) for n, p in factors.items()), key=lambda f: order[f[0]])))
 
 
 def parse_term(name: str) -> Term:
@@ -80,19 +66,20 @@ def parse_term(name: str) -> Term:
     if text == "1":
         return Term(())
     powers: dict[str, int] = {}
+    order = _order()
     for part in text.split("*"):
         m = _FACTOR.match(part)
         if m is None:
             raise ValueError(f"cannot parse factor {part.strip()!r} in term {name!r} "
                              "(expected NAME or NAME^POWER joined by '*')")
         signal, power_text = m.group(1), m.group(2)
-        if signal not in _ORDER:
-            raise ValueError(f"unknown signal {signal!r} in term {name!r}; known: {', '.join(SIGNALS)}")
+        if signal not in order:
+            raise ValueError(f"unknown signal {signal!r} in term {name!r}; known: {', '.join(order)}")
         power = 1 if power_text is None else int(power_text)
         if power < 1:
             raise ValueError(f"power must be a positive integer in term {name!r}")
         powers[signal] = powers.get(signal, 0) + power
-    return _canonical(powers)
+    return _canonical(powers, order)
 
 
 def term_name(term: Term | str) -> str:

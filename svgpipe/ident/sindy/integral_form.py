@@ -12,7 +12,7 @@ differentiator but enters as it is; the columns are integrals, which average noi
 
 Where a column is the time derivative of a signal the pipeline has, its running integral is that signal
 (exact, no quadrature error), which also lowers the derivative order of the motion terms
-(:data:`ANTIDERIVATIVES`)::
+(:data:`ANTIDERIVATIVES`; each input's ``integral`` in the term registry, :mod:`svgpipe.physics.term_registry`)::
 
     theta_dot          -> theta - theta(t0)                theta'' -> theta' - theta'(t0)
     h_ddot_b           -> (h' - h'(t0)) / b
@@ -47,15 +47,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from svgpipe.ident.signals.series import checked_signals
-from svgpipe.physics.indicial import (
-    KUESSNER_SEARS_SPARKS,
-    WAGNER_JONES,
-    IndicialFunction,
-    kuessner_filter,
-    wagner_filter,
-)
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
+from svgpipe.physics.term_registry import (
+    MeasuredCase,
+    input_signals,
+    library_signal,
+    measured_order,
+    running_integral,
+)
+from svgpipe.physics.terms import parse_term
 
 __all__ = [
     "ANTIDERIVATIVES",
@@ -64,6 +65,7 @@ __all__ = [
     "INTEGRAL_TARGETS",
     "integral_column_name",
     "integral_features",
+    "integral_required_signals",
     "integrated_inputs",
     "running_integral",
 ]
@@ -74,43 +76,28 @@ FORMULATIONS = ("integral", "derivative")
 INTEGRAL_TARGETS = ("dCL", "dCM")
 """Targets of the integral form: the load increments themselves (dimensionless)."""
 
-ANTIDERIVATIVES = {
-    "theta_dot": "theta",
-    "h_ddot_b": "h_dot/b",
-    "theta_ddot": "theta_dot",
-    "zW_dot_theta": "z_W(theta)",
-    "zW_dot_hdot_b": "z_W(h_dot/b)",
-    "zW_dot_theta_dot": "z_W(theta_dot)",
-    "ug_dot_uinf": "trapezoidal integral of u_g'/u_inf (the ROM's first-order hold)",
-    "zK_dot_ug_uinf": "z_K(u_g/u_inf)",
-}
-"""Eq. 13 input -> the signal whose change since ``t0`` is its running integral (exact, or as the ROM
-integrates it)."""
+def _exact_inputs() -> tuple:
+    """The registered inputs whose running integral is known (their ``integral``)."""
+    return tuple(s for s in input_signals() if s.integral is not None)
 
-INTEGRAL_REQUIRED_SIGNALS = ("h_dot", "theta", "theta_dot", "u_g", "u_g_dot")
+
+ANTIDERIVATIVES = {s.name: s.integral_text for s in _exact_inputs()}
+"""Eq. 13 input -> the signal whose change since ``t0`` is its running integral (exact, or as the ROM
+integrates it); the built-in inputs' (the term registry's ``integral_text``)."""
+
+
+def integral_required_signals() -> tuple[str, ...]:
+    """Signals :func:`integrated_inputs` needs: those of every registered input's integral."""
+    return measured_order({n for s in _exact_inputs() for n in s.integral_requires})
+
+
+INTEGRAL_REQUIRED_SIGNALS = integral_required_signals()
 """Signals :func:`integrated_inputs` needs (no second derivative, no derivative of the loads)."""
 
 
 def integral_column_name(term: str) -> str:
     """The features-table column holding the running integral of ``term``: ``"int:<term>"``."""
     return f"int:{term}"
-
-
-def running_integral(x: ArrayLike, t: ArrayLike) -> NDArray[np.float64]:
-    """``integral_{t[0]}^{t} x dtau`` by the trapezoidal rule on the samples (axis 0), 0 at ``t[0]``.
-
-    ``x`` (n_t,) or (n_t, m) in any unit, ``t`` (n_t,) s increasing (need not be uniform); result in
-    unit(x) * s. ``scipy.integrate.cumulative_trapezoid`` with ``initial=0``.
-    """
-    from scipy.integrate import cumulative_trapezoid  # lazy: scipy.integrate costs CLI start-up
-
-    xx = np.asarray(x, dtype=float)
-    tt = np.asarray(t, dtype=float)
-    if xx.shape[:1] != tt.shape:
-        raise ValueError(f"x has {xx.shape[:1]} samples, t has {tt.shape}")
-    if tt.size < 2:
-        return np.zeros_like(xx)
-    return cumulative_trapezoid(xx, tt, axis=0, initial=0.0)
 
 
 def integrated_inputs(
@@ -121,31 +108,17 @@ def integrated_inputs(
     wagner: IndicialFunction = WAGNER_JONES,
     kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS,
 ) -> dict[str, NDArray[np.float64]]:
-    """Running integrals from ``t[0]`` of the 8 Eq. 13 inputs (:data:`ANTIDERIVATIVES`), keyed by
-    :data:`~svgpipe.physics.terms.BASE_INPUTS`.
+    """Running integrals from ``t[0]`` of the Eq. 13 inputs with a known one (:data:`ANTIDERIVATIVES`), keyed
+    by their names (the term registry's inputs that have an ``integral``).
 
-    ``t`` (n_t,) s; ``signals`` needs :data:`INTEGRAL_REQUIRED_SIGNALS` (SI, h positive up, theta nose-up,
+    ``t`` (n_t,) s; ``signals`` needs :func:`integral_required_signals` (SI, h positive up, theta nose-up,
     u_g positive up). Units: theta_dot -> rad, h_ddot_b -> 1/s, theta_ddot -> rad/s, z_W(.) like its
     input, u_g terms dimensionless.
     """
-    tt, sig = checked_signals(t, signals, INTEGRAL_REQUIRED_SIGNALS, "the integral form")
-    b = ref.b
-    # z itself does not depend on y_dot (only z' does); numpy.gradient's default is never used for z
-    y_w = np.column_stack([sig["theta"], sig["h_dot"] / b, sig["theta_dot"]])
-    zw, _ = wagner_filter(tt, y_w, ref, y_dot=np.zeros_like(y_w), fn=wagner)
-    ug = sig["u_g"] / ref.u_inf
-    zk, _ = kuessner_filter(tt, ug, ref, y_dot=np.zeros_like(ug), fn=kuessner)
-    values = {
-        "theta_dot": sig["theta"],
-        "h_ddot_b": sig["h_dot"] / b,
-        "theta_ddot": sig["theta_dot"],
-        "zW_dot_theta": zw[:, 0],
-        "zW_dot_hdot_b": zw[:, 1],
-        "zW_dot_theta_dot": zw[:, 2],
-        "ug_dot_uinf": running_integral(sig["u_g_dot"] / ref.u_inf, tt),
-        "zK_dot_ug_uinf": zk,
-    }
-    return {name: values[name] - values[name][0] for name in BASE_INPUTS}
+    tt, sig = checked_signals(t, signals, integral_required_signals(), "the integral form")
+    case = MeasuredCase(tt, sig, ref, wagner=wagner, kuessner=kuessner)
+    values = {s.name: s.integral(case) for s in _exact_inputs()}
+    return {name: v - v[0] for name, v in values.items()}
 
 
 def integral_features(
@@ -156,7 +129,7 @@ def integral_features(
 ) -> NDArray[np.float64]:
     """``I[Theta]`` (n_t, n_terms): per term its exact running integral from ``exact`` (a linear Eq. 13
     input, see :func:`integrated_inputs`) or else the trapezoidal running integral of its derivative-form
-    column ``derivative_columns[:, j]`` (states, bias, products)."""
+    column ``derivative_columns[:, j]`` (states, bias, products, inputs without a known integral)."""
     cols = np.asarray(derivative_columns, dtype=float)
     if cols.ndim != 2 or cols.shape[1] != len(terms):
         raise ValueError(f"derivative-form columns {cols.shape} do not match {len(terms)} terms")
@@ -165,6 +138,6 @@ def integral_features(
         parsed = parse_term(term)
         if parsed.is_linear and parsed.factors[0][0] in exact:
             out[:, j] = np.asarray(exact[parsed.factors[0][0]], dtype=float)
-        elif parsed.is_linear and parsed.factors[0][0] not in STATES:
+        elif parsed.is_linear and library_signal(parsed.factors[0][0]).integral is not None:
             raise ValueError(f"no exact integral given for input {term!r}")
     return out

@@ -8,9 +8,10 @@ Input data (per case, a mapping of 1-D arrays on the uniform time grid ``t`` in 
     theta, theta_dot, theta_ddot   pitch (rad, nose up), rate (rad/s), acceleration (rad/s^2)
     u_g, u_g_dot               gust vertical velocity (m/s, positive up) and its rate (m/s^2)
 
-The Eq. 13 inputs (names :data:`svgpipe.physics.terms.BASE_INPUTS`) use the physics core's exact Wagner
-and Kuessner filters (zero state at ``t[0]``), each fed with the *measured* derivative of its input so
-that ``z'`` includes the feed-through ``phi0 y'`` without numerical differentiation:
+The Eq. 13 inputs are the input signals of the term registry (:mod:`svgpipe.physics.term_registry`, which
+defines how each is computed); they use the physics core's exact Wagner and Kuessner filters (zero state at
+``t[0]``), each fed with the *measured* derivative of its input so that ``z'`` includes the feed-through
+``phi0 y'`` without numerical differentiation:
 
     theta_dot         = theta'                    zW_dot_theta      = z_W'(theta)
     h_ddot_b          = h'' / b                   zW_dot_hdot_b     = z_W'(h'/b)
@@ -40,18 +41,25 @@ from svgpipe.ident.sindy.integral_form import (
     integral_features,
     integrated_inputs,
 )
-from svgpipe.physics.indicial import (
-    KUESSNER_SEARS_SPARKS,
-    WAGNER_JONES,
-    IndicialFunction,
-    kuessner_filter,
-    wagner_filter,
-)
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.terms import BASE_INPUTS, STATES, evaluate_terms, parse_term, term_name
+from svgpipe.physics.term_registry import (
+    MeasuredCase,
+    input_signals,
+    library_signal,
+    measured_order,
+    state_signals,
+)
+from svgpipe.physics.terms import evaluate_terms, parse_term, term_name
 
-REQUIRED_SIGNALS = ("h_dot", "h_ddot", "theta", "theta_dot", "theta_ddot", "u_g", "u_g_dot")
-"""Signals :func:`eq13_inputs` needs for one case."""
+
+def required_signals() -> tuple[str, ...]:
+    """Signals :func:`eq13_inputs` needs for one case: those of every registered input."""
+    return measured_order({n for s in input_signals() for n in s.requires})
+
+
+REQUIRED_SIGNALS = required_signals()
+"""Signals :func:`eq13_inputs` needs for one case (the built-in inputs')."""
 
 TARGETS = ("dCL_dot", "dCM_dot")
 """Regression targets: time derivatives of the states (1/s)."""
@@ -65,42 +73,26 @@ def eq13_inputs(
     wagner: IndicialFunction = WAGNER_JONES,
     kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS,
 ) -> dict[str, NDArray[np.float64]]:
-    """The 8 control inputs of Eq. 13 for one case, keyed by :data:`BASE_INPUTS` (see module docstring).
+    """The control inputs of Eq. 13 for one case, keyed by the registered inputs' names (see module docstring).
 
     ``t`` (n_t,) s with ``t[0]`` the zero initial state of the filters (gust front at the leading edge);
-    ``signals`` needs :data:`REQUIRED_SIGNALS` (SI units, h positive up). Raises ``KeyError`` for a
+    ``signals`` needs :func:`required_signals` (SI units, h positive up). Raises ``KeyError`` for a
     missing signal, ``ValueError`` for a shape mismatch.
     """
-    tt, sig = checked_signals(t, signals, REQUIRED_SIGNALS, "the Eq. 13 inputs")
-    b = ref.b
-    # the three Wagner inputs in one column-wise call: theta, h'/b, theta'
-    y_w = np.column_stack([sig["theta"], sig["h_dot"] / b, sig["theta_dot"]])
-    yd_w = np.column_stack([sig["theta_dot"], sig["h_ddot"] / b, sig["theta_ddot"]])
-    _, zw_dot = wagner_filter(tt, y_w, ref, y_dot=yd_w, fn=wagner)
-    _, zk_dot = kuessner_filter(tt, sig["u_g"] / ref.u_inf, ref, y_dot=sig["u_g_dot"] / ref.u_inf,
-                                fn=kuessner)
-    values = {
-        "theta_dot": sig["theta_dot"],
-        "h_ddot_b": sig["h_ddot"] / b,
-        "theta_ddot": sig["theta_ddot"],
-        "zW_dot_theta": zw_dot[:, 0],
-        "zW_dot_hdot_b": zw_dot[:, 1],
-        "zW_dot_theta_dot": zw_dot[:, 2],
-        "ug_dot_uinf": sig["u_g_dot"] / ref.u_inf,
-        "zK_dot_ug_uinf": zk_dot,
-    }
-    return {name: values[name] for name in BASE_INPUTS}
+    tt, sig = checked_signals(t, signals, required_signals(), "the Eq. 13 inputs")
+    case = MeasuredCase(tt, sig, ref, wagner=wagner, kuessner=kuessner)
+    return {s.name: s.measured(case) for s in input_signals()}
 
 
 def library_terms(
     include_states: bool = True, degree: int = 1, cross_terms: bool = True, bias: bool = False
 ) -> tuple[str, ...]:
     """Candidate term names in a deterministic order: ``1`` (if bias), the linear signals
-    (``STATES`` if included, then ``BASE_INPUTS``), then for degree 2 the monomials
+    (the registry's states if included, then its inputs), then for degree 2 the monomials
     ``s_i * s_j`` (i <= j in that order; only squares unless ``cross_terms``)."""
     if degree not in (1, 2):
         raise ValueError(f"library degree must be 1 or 2, got {degree}")
-    base = (STATES if include_states else ()) + BASE_INPUTS
+    base = tuple(s.name for s in (state_signals() if include_states else ()) + input_signals())
     names = ["1"] if bias else []
     names += list(base)
     if degree == 2:
@@ -150,24 +142,28 @@ def case_features(
     """
     if formulation == "derivative":
         inputs = eq13_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner)
-        states = {s: np.asarray(signals[s], dtype=float) for s in STATES if s in signals}
-        theta = feature_matrix(terms, {**states, **inputs})
+        theta = feature_matrix(terms, {**_states(signals), **inputs})
         y = np.column_stack([np.asarray(signals[k], dtype=float) for k in TARGETS])
         return theta, y
     if formulation != "integral":
         raise ValueError(f"unknown formulation {formulation!r}; use one of {', '.join(FORMULATIONS)}")
     exact = integrated_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner)
-    states = {s: np.asarray(signals[s], dtype=float) for s in STATES if s in signals}
+    states = _states(signals)
     parsed = [parse_term(term) for term in terms]
     quadrature = [j for j, p in enumerate(parsed) if not (p.is_linear and p.factors[0][0] in exact)]
     cols = np.zeros((np.asarray(t).shape[0], len(terms)))
     if quadrature:
-        needs_inputs = any(name in BASE_INPUTS for j in quadrature for name, _ in parsed[j].factors)
+        needs_inputs = any(library_signal(name).kind == "input" for j in quadrature for name, _ in parsed[j].factors)
         inputs = eq13_inputs(t, signals, ref, wagner=wagner, kuessner=kuessner) if needs_inputs else {}
         cols[:, quadrature] = feature_matrix([terms[j] for j in quadrature], {**states, **inputs})
     theta = integral_features(terms, t, cols, exact)
     y = np.column_stack([np.asarray(signals[k], dtype=float) for k in INTEGRAL_TARGETS])
     return theta, y
+
+
+def _states(signals: Mapping[str, ArrayLike]) -> dict[str, NDArray[np.float64]]:
+    """The registered states present in ``signals``, as float arrays."""
+    return {s.name: np.asarray(signals[s.name], dtype=float) for s in state_signals() if s.name in signals}
 
 
 def targets_of(formulation: str) -> tuple[str, ...]:

@@ -2,7 +2,8 @@
 
 Every number of the coupled ROM (:class:`svgpipe.models.coupled.CoupledSystem`) is written with 17 significant
 digits (exact round trip of an IEEE double): the structure of Eq. 1, the reference geometry, the Wagner and
-Kuessner functions, the gust model's non-zero terms (signal indices and integer powers) and coefficients, the LPV
+Kuessner functions, the library signals as C expressions (from the term registry's ``rom``), the gust model's non-zero terms
+(signal indices and integer powers) and coefficients, the LPV
 model's affine blocks ``[[A_i, B_i], [C_i, D_i]]`` and its scheduling. The value references of every variable
 are laid out here too (:class:`Layout`), shared with the modelDescription.xml (:mod:`.description`).
 """
@@ -16,7 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from svgpipe.models.coupled import SIGNAL_CODES, CoupledSystem, Variable
-from svgpipe.physics.terms import SIGNALS, parse_term
+from svgpipe.physics.term_registry import LibrarySignal, library_signals
+from svgpipe.physics.terms import parse_term
 
 MODEL_IDENTIFIER = "svgpipe_rom"
 MODES = {"free": 0, "prescribed": 1, "clamped": 2}
@@ -94,11 +96,24 @@ def _matrix(name: str, rows, ctype: str = "double") -> str:
     return f"static const {ctype} {name}[{len(rows)}][{len(rows[0])}] = {{\n    {body}}};"
 
 
+#: the ROM quantities (physics.term_registry.ROM_QUANTITIES) as the C variables of rom_fmu.c's evaluate()
+C_QUANTITIES = {"dCL": "dCL", "dCM": "dCM", "theta": "th", "theta_dot": "thd", "hdot_b": "hbd", "h_ddot_b": "acc_h",
+                "theta_ddot": "acc_t", "zW_theta": "zW[0]", "zW_hdot_b": "zW[1]", "zW_theta_dot": "zW[2]",
+                "ug_uinf": "ug", "ug_dot_uinf": "ugd", "zK": "zK"}
+
+
+def c_expression(signal: LibrarySignal) -> str:
+    """A library signal in C: its weighted sum of the ROM quantities (a weight 1 written as the variable alone)."""
+    parts = [C_QUANTITIES[q] if w == 1.0 else f"{_num(w)} * {C_QUANTITIES[q]}" for q, w in signal.rom_weights().items()]
+    return " + ".join(parts) if parts else "0.0"
+
+
 def _terms(rom: CoupledSystem) -> list[str]:
     m = rom.gust.model
     coef = np.asarray(m.coefficients)
     used = [j for j in range(len(m.terms)) if np.any(coef[:, j] != 0)]
-    order = {n: i for i, n in enumerate(SIGNALS)}
+    signals = library_signals()
+    order = {s.name: i for i, s in enumerate(signals)}
     parsed = [parse_term(m.terms[j]) for j in used]
     max_f = max([len(t.factors) for t in parsed] + [1])
     sig = [[order[n] for n, _ in t.factors] + [0] * (max_f - len(t.factors)) for t in parsed] or [[0] * max_f]
@@ -106,7 +121,10 @@ def _terms(rom: CoupledSystem) -> list[str]:
     nf = [len(t.factors) for t in parsed] or [0]
     cf = [[coef[i, j] for j in used] or [0.0] for i in range(2)]
     names = ", ".join(m.terms[j] for j in used) or "(none)"
-    return [f"/* gust-model terms: {names} */", f"#define N_TERMS {len(nf)}", f"#define MAX_FACTORS {max_f}",
+    return [f"/* library signals: {', '.join(order)} (svgpipe.physics.term_registry) */",
+            f"#define N_SIGNALS {len(signals)}",
+            "#define LIBRARY_SIGNALS {" + ", ".join(c_expression(s) for s in signals) + "}",
+            f"/* gust-model terms: {names} */", f"#define N_TERMS {len(nf)}", f"#define MAX_FACTORS {max_f}",
             _array("TERM_NF", nf, "int"), _matrix("TERM_SIG", sig, "int"), _matrix("TERM_POW", pw, "int"),
             _matrix("COEF", cf)]
 

@@ -148,8 +148,8 @@ static void evaluate(const double *par, const double *x, const double *u, double
         dxr[k] = -a * xr[k] + KUE_AMP[i] * a * ug;
         zK += dxr[k];
     }
-    /* the library signals, in the order of svgpipe.physics.terms.SIGNALS */
-    const double sig[10] = {dCL, dCM, thd, acc_h, acc_t, zW[0], zW[1], zW[2], ugd, zK};
+    /* the library signals (model_data.h: the term registry's C expressions, in its order) */
+    const double sig[N_SIGNALS] = LIBRARY_SIGNALS;
     double aero[2] = {0.0, 0.0};
     for (j = 0; j < N_TERMS; j++) {
         double v = 1.0;

@@ -34,6 +34,7 @@ from svgpipe.physics.svg_coupling import PAPER_SIGNAL, SCHEDULING_SIGNALS
 from svgpipe.physics.term_registry import library_signal, library_signals, state_signals
 from svgpipe.physics.terms import Term, parse_term
 
+
 def signal_symbols() -> dict[str, tuple[str, str]]:
     """Signal name -> (plain text, LaTeX) of every registered library signal (the term registry's ``text``,
     ``latex``). Plain text uses primes for d/dt (physical time)."""

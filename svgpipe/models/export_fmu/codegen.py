@@ -2,10 +2,10 @@
 
 Every number of the coupled ROM (:class:`svgpipe.models.coupled.CoupledSystem`) is written with 17 significant
 digits (exact round trip of an IEEE double): the structure of Eq. 1, the reference geometry, the Wagner and
-Kuessner functions, the library signals as C expressions (from the term registry's ``rom``), the gust model's non-zero terms
-(signal indices and integer powers) and coefficients, the LPV
-model's affine blocks ``[[A_i, B_i], [C_i, D_i]]`` and its scheduling. The value references of every variable
-are laid out here too (:class:`Layout`), shared with the modelDescription.xml (:mod:`.description`).
+Kuessner functions, the library signals as C expressions (from the term registry's ``rom``), the gust model's
+non-zero terms (signal indices and integer powers) and coefficients, the LPV model's affine blocks
+``[[A_i, B_i], [C_i, D_i]]`` and its scheduling. The value references of every variable are laid out here too
+(:class:`Layout`), shared with the modelDescription.xml (:mod:`.description`).
 """
 
 from __future__ import annotations

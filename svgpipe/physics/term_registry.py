@@ -213,6 +213,8 @@ BUILTIN: tuple[LibrarySignal, ...] = (
 """The base signals of the paper's library: the states of Eq. 12, then the Eq. 13 inputs in the paper's order."""
 
 _REGISTRY: dict[str, LibrarySignal] = {}
+_VIEWS: dict[str, object] = {}
+"""Views of the registry (the signal tuples, the factor order), made once per registry content."""
 _NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 
 
@@ -236,6 +238,7 @@ def _check(sig: LibrarySignal) -> None:
 def _register(sig: LibrarySignal) -> None:
     _check(sig)
     _REGISTRY[sig.name] = sig
+    _VIEWS.clear()
 
 
 for _sig in BUILTIN:
@@ -253,24 +256,36 @@ def registered(*extra: LibrarySignal) -> Iterator[tuple[LibrarySignal, ...]]:
     finally:
         _REGISTRY.clear()
         _REGISTRY.update(before)
+        _VIEWS.clear()
+
+
+def _view(key: str, make: Callable[[], object]) -> object:
+    if key not in _VIEWS:
+        _VIEWS[key] = make()
+    return _VIEWS[key]
 
 
 def library_signals() -> tuple[LibrarySignal, ...]:
     """Every registered base signal: the states, then the inputs, each in registration order."""
-    return state_signals() + input_signals()
+    return _view("all", lambda: state_signals() + input_signals())  # type: ignore[return-value]
 
 
 def state_signals() -> tuple[LibrarySignal, ...]:
-    return tuple(s for s in _REGISTRY.values() if s.kind == "state")
+    return _view("state", lambda: tuple(s for s in _REGISTRY.values() if s.kind == "state"))  # type: ignore[return-value]
 
 
 def input_signals() -> tuple[LibrarySignal, ...]:
-    return tuple(s for s in _REGISTRY.values() if s.kind == "input")
+    return _view("input", lambda: tuple(s for s in _REGISTRY.values() if s.kind == "input"))  # type: ignore[return-value]
 
 
 def signal_names() -> tuple[str, ...]:
     """Names of :func:`library_signals`: the canonical factor order of a term name."""
-    return tuple(s.name for s in library_signals())
+    return _view("names", lambda: tuple(s.name for s in library_signals()))  # type: ignore[return-value]
+
+
+def signal_order() -> dict[str, int]:
+    """Signal name -> its place in :func:`signal_names` (a shared dict: do not modify)."""
+    return _view("order", lambda: {n: i for i, n in enumerate(signal_names())})  # type: ignore[return-value]
 
 
 def library_signal(name: str) -> LibrarySignal:

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.physics.term_registry import input_signals, signal_names, state_signals
+from svgpipe.physics.term_registry import input_signals, signal_order, state_signals
 
 BASE_INPUTS: tuple[str, ...] = tuple(s.name for s in input_signals())
 """The registry's Eq. 13 inputs at import (the built-in ones; code that must see a signal registered later calls
@@ -48,10 +48,6 @@ class Term:
         return term_name(self)
 
 
-def _order() -> dict[str, int]:
-    return {name: i for i, name in enumerate(signal_names())}
-
-
 def _canonical(factors: Mapping[str, int], order: Mapping[str, int]) -> Term:
     return Term(tuple(sorted(((n, p) for n, p in factors.items()), key=lambda f: order[f[0]])))
 
@@ -66,7 +62,7 @@ def parse_term(name: str) -> Term:
     if text == "1":
         return Term(())
     powers: dict[str, int] = {}
-    order = _order()
+    order = signal_order()
     for part in text.split("*"):
         m = _FACTOR.match(part)
         if m is None:

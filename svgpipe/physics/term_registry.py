@@ -224,6 +224,8 @@ def _check(sig: LibrarySignal) -> None:
         raise ValueError(f"library signal name {sig.name!r} is not an identifier")
     if sig.name in _REGISTRY:
         raise ValueError(f"library signal {sig.name!r} is already registered")
+    if sig.kind not in ("state", "input"):
+        raise ValueError(f"library signal {sig.name!r}: kind must be 'state' or 'input', got {sig.kind!r}")
     unknown = sorted((set(sig.requires) | set(sig.integral_requires)) - set(MEASURED))
     if unknown:
         raise ValueError(f"library signal {sig.name!r} needs unknown measured signals {unknown}; known: {MEASURED}")

@@ -86,6 +86,9 @@ def test_registration_is_checked_and_temporary():
     with pytest.raises(ValueError, match="unknown measured signals \\['h_dddot'\\]"):
         with registered(dataclasses.replace(HDOT_B, requires=("h_dddot",))):
             pass
+    with pytest.raises(ValueError, match="kind must be 'state' or 'input'"):
+        with registered(dataclasses.replace(HDOT_B, kind="output")):  # type: ignore[arg-type]
+            pass
     with pytest.raises(ValueError, match="not an identifier"):
         with registered(dataclasses.replace(HDOT_B, name="h'/b")):
             pass

@@ -3,9 +3,9 @@
 Two test-only base signals are registered (``registered``) and followed through every place that reads the
 registry, each against a known answer:
 
-- ``hdot_b`` = h'/b (1/s), no exact integral (the integral form integrates it by quadrature);
-- ``zmix`` = 2 z_W'(theta') - 0.5 u_g'/u_inf, a weighted sum of two built-in signals, with its exact integral
-  2 z_W(theta') - 0.5 int u_g'/u_inf: a model ``dC' = c zmix`` must behave exactly as the built-in model
+- ``test_hdot_b`` = h'/b (1/s), no exact integral (the integral form integrates it by quadrature);
+- ``test_zmix`` = 2 z_W'(theta') - 0.5 u_g'/u_inf, a weighted sum of two built-in signals, with its exact integral
+  2 z_W(theta') - 0.5 int u_g'/u_inf: a model ``dC' = c test_zmix`` must behave exactly as the built-in model
   ``dC' = 2c zW_dot_theta_dot - 0.5c ug_dot_uinf`` everywhere (library columns, integral form, ROM, linear part,
   state space, FMU C code), which is the answer the registered term is checked against.
 """
@@ -43,10 +43,10 @@ from svgpipe.synth.paper_models import paper_eq14_model
 REF = Reference()
 
 HDOT_B = LibrarySignal(
-    "hdot_b", "input", "1/s", "heave rate h'/b", "h'/b", r"\frac{\dot{h}}{b}",
+    "test_hdot_b", "input", "1/s", "heave rate h'/b", "h'/b", r"\frac{\dot{h}}{b}",
     measured=lambda m: m["h_dot"] / m.ref.b, requires=("h_dot",), rom=lambda q: q["hdot_b"])
 ZMIX = LibrarySignal(
-    "zmix", "input", "rad/s^2", "2 z_W'(theta') - 0.5 u_g'/u_inf", "z_mix", r"z_{mix}",
+    "test_zmix", "input", "rad/s^2", "2 z_W'(theta') - 0.5 u_g'/u_inf", "z_mix", r"z_{mix}",
     measured=lambda m: 2.0 * m.wagner_dot[:, 2] - 0.5 * m["u_g_dot"] / m.ref.u_inf,
     requires=("theta_dot", "theta_ddot", "u_g_dot"), rom=lambda q: 2.0 * q["zW_theta_dot"] - 0.5 * q["ug_dot_uinf"],
     integral=lambda m: 2.0 * m.wagner[:, 2] - 0.5 * m.running_integral(m["u_g_dot"] / m.ref.u_inf),
@@ -93,10 +93,10 @@ def test_registration_is_checked_and_temporary():
         with registered(dataclasses.replace(HDOT_B, name="h'/b")):
             pass
     with registered(HDOT_B):
-        assert parse_term("hdot_b*dCL") == parse_term("dCL*hdot_b")
-        assert term_name("hdot_b^2*theta_dot") == "theta_dot*hdot_b^2"  # the registry's order: new signals last
-    with pytest.raises(ValueError, match="unknown signal 'hdot_b'"):
-        parse_term("hdot_b")
+        assert parse_term("test_hdot_b*dCL") == parse_term("dCL*test_hdot_b")
+        assert term_name("test_hdot_b^2*theta_dot") == "theta_dot*test_hdot_b^2"  # the registry's order: new last
+    with pytest.raises(ValueError, match="unknown signal 'test_hdot_b'"):
+        parse_term("test_hdot_b")
     assert signal_names() == SIGNALS
 
 
@@ -106,15 +106,15 @@ def test_a_registered_term_enters_the_library_and_both_regression_forms():
     t, sig = _signals()
     with registered(HDOT_B, ZMIX):
         terms = library_terms()
-        assert terms[-2:] == ("hdot_b", "zmix") and "dCL*hdot_b" in library_terms(degree=2)
+        assert terms[-2:] == ("test_hdot_b", "test_zmix") and "dCL*test_hdot_b" in library_terms(degree=2)
         assert "h_dot" in required_signals()
         inputs = eq13_inputs(t, sig, REF)
-        np.testing.assert_array_equal(inputs["hdot_b"], sig["h_dot"] / REF.b)
-        np.testing.assert_allclose(inputs["zmix"], 2 * inputs["zW_dot_theta_dot"] - 0.5 * inputs["ug_dot_uinf"],
+        np.testing.assert_array_equal(inputs["test_hdot_b"], sig["h_dot"] / REF.b)
+        np.testing.assert_allclose(inputs["test_zmix"], 2 * inputs["zW_dot_theta_dot"] - 0.5 * inputs["ug_dot_uinf"],
                                    rtol=0, atol=1e-12)
-        theta, _ = case_features(t, sig, REF, ["hdot_b", "zmix", "zW_dot_theta_dot", "ug_dot_uinf"])
+        theta, _ = case_features(t, sig, REF, ["test_hdot_b", "test_zmix", "zW_dot_theta_dot", "ug_dot_uinf"])
         np.testing.assert_array_equal(theta[:, 0], sig["h_dot"] / REF.b)
-        integ, y = case_features(t, sig, REF, ["hdot_b", "zmix", "zW_dot_theta_dot", "ug_dot_uinf"],
+        integ, y = case_features(t, sig, REF, ["test_hdot_b", "test_zmix", "zW_dot_theta_dot", "ug_dot_uinf"],
                                  formulation="integral")
         np.testing.assert_array_equal(y[:, 0], sig["dCL"])
         # h'/b by quadrature: the running integral is (h - h0)/b to the trapezoidal error of a 3 Hz sine
@@ -132,13 +132,13 @@ def _forcing(mode: str) -> CaseForcing:
 
 @pytest.mark.parametrize("mode", ["free", "prescribed", "clamped"])
 def test_a_registered_term_in_the_coupled_rom_equals_its_builtin_form(mode):
-    """Eq. 14 plus c0 zmix + c1 dCL*zmix (a degree-2 term, in the remainder) simulates as Eq. 14 with the built-in
-    terms zmix stands for, in every mode (free: nonlinear Eq. 1, whose delta-acceleration reaches zmix through the
-    Wagner feed-through phi0 theta''); the linear parts are equal too."""
+    """Eq. 14 plus c0 test_zmix + c1 dCL*test_zmix (a degree-2 term, in the remainder) simulates as Eq. 14 with the
+    built-in terms it stands for, in every mode (free: nonlinear Eq. 1, whose delta-acceleration reaches it through
+    the Wagner feed-through phi0 theta''); the linear parts are equal too."""
     paper = paper_eq14_model().model
     c0, c1 = np.array([0.02, -0.01]), np.array([3.0, -1.0])
     with registered(ZMIX):
-        terms_new = (*paper.terms, "zmix", "dCL*zmix")
+        terms_new = (*paper.terms, "test_zmix", "dCL*test_zmix")
         coef_new = np.column_stack([paper.coefficients, c0, c1])
         new = coupled_rom(terms_new, coef_new, [_forcing(mode)], structure=PAPER_STRUCTURE, ref=REF, mode=mode)
         A_new, B_new = linearized_rom(terms_new, coef_new, structure=PAPER_STRUCTURE, ref=REF, mode=mode)
@@ -161,9 +161,9 @@ def test_hdot_b_in_the_free_rom_is_the_heave_state():
     """dCL' = k h'/b from rest gives dCL = k h/b exactly (h/b is a state of the free wing)."""
     k = 0.8
     with registered(HDOT_B):
-        res = coupled_rom(("hdot_b", "zK_dot_ug_uinf"), np.array([[k, 0.0], [0.0, -1.0]]),
+        res = coupled_rom(("test_hdot_b", "zK_dot_ug_uinf"), np.array([[k, 0.0], [0.0, -1.0]]),
                           [_forcing("free")], structure=PAPER_STRUCTURE, ref=REF)
-        A, _ = linearized_rom(("hdot_b",), np.array([[k], [0.0]]), structure=PAPER_STRUCTURE, ref=REF)
+        A, _ = linearized_rom(("test_hdot_b",), np.array([[k], [0.0]]), structure=PAPER_STRUCTURE, ref=REF)
     assert np.max(np.abs(res.h)) > 1e-5
     np.testing.assert_allclose(res.dCL[0, 0], k * res.h[0, 0] / REF.b, rtol=0, atol=1e-9 * np.max(np.abs(res.dCL)))
     assert A[0, 4, 2] == k  # row dCL', column h'/b
@@ -173,12 +173,13 @@ def test_a_registered_term_in_the_printer_and_the_state_space():
     """Its symbols in the equations; the state space keeps the filter blocks it reads (zmix: Wagner of theta', not
     the Kuessner block) and equals that of the built-in form; a nonlinear term of it is refused by name."""
     with registered(ZMIX):
-        assert term_text("zmix") == "z_mix" and term_latex("dCL*zmix^2") == r"\Delta C_L \, z_{mix}^{2}"
-        eq = gust_model_equations(("dCL", "dCM"), ["zmix", "dCL"], [[-3.0, -20.0], [1.5, 0.0]])
+        assert term_text("test_zmix") == "z_mix" and term_latex("dCL*test_zmix^2") == r"\Delta C_L \, z_{mix}^{2}"
+        eq = gust_model_equations(("dCL", "dCM"), ["test_zmix", "dCL"], [[-3.0, -20.0], [1.5, 0.0]])
         assert "dC_L' = -3.00 z_mix - 20.0 dC_L" in eq.text and r"-3.00 z_{mix}" in eq.latex
-        new = linear_rom_statespace(GustModelFile(GustModel(("zmix", "dCL"), np.array([[-3.0, -20.0], [1.5, 0.0]]))))
-        with pytest.raises(ValueError, match=r"linear model; non-linear or bias terms: \['zmix\^2'\]"):
-            linear_rom_statespace(GustModelFile(GustModel(("zmix^2",), np.array([[1.0], [0.0]]))))
+        xi = np.array([[-3.0, -20.0], [1.5, 0.0]])
+        new = linear_rom_statespace(GustModelFile(GustModel(("test_zmix", "dCL"), xi)))
+        with pytest.raises(ValueError, match=r"linear model; non-linear or bias terms: \['test_zmix\^2'\]"):
+            linear_rom_statespace(GustModelFile(GustModel(("test_zmix^2",), np.array([[1.0], [0.0]]))))
     old = linear_rom_statespace(GustModelFile(GustModel(("zW_dot_theta_dot", "ug_dot_uinf", "dCL"),
                                                         np.array([[-6.0, 1.5, -20.0], [3.0, -0.75, 0.0]]))))
     assert [s for s in new.state_labels if s.startswith("w")] == ["wW_theta_dot_0", "wW_theta_dot_1"]
@@ -198,7 +199,7 @@ def test_a_registered_term_in_the_fmu_c_code(tmp_path):
 
     c = np.array([[-3.0, -20.0, 0.4], [1.5, 0.0, -0.1]])
     with registered(ZMIX):
-        gust = GustModelFile(GustModel(("zmix", "dCL", "dCL*zmix"), c))
+        gust = GustModelFile(GustModel(("test_zmix", "dCL", "dCL*test_zmix"), c))
         rom = CoupledSystem(gust)
         data, _ = fmu_bytes(rom, {"gust_model": "test"})
     old = CoupledSystem(GustModelFile(GustModel(

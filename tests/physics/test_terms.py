@@ -14,7 +14,7 @@ def test_examples():
     assert parse_term("h_ddot_b^2") == Term((("h_ddot_b", 2),))
     assert term_name("h_ddot_b*h_ddot_b") == "h_ddot_b^2"
     assert term_name("dCM^1") == "dCM"
-    assert len(BASE_INPUTS) == 8 and STATES == ("dCL", "dCM")
+    assert len(BASE_INPUTS) >= 8 and STATES == ("dCL", "dCM")
 
 
 @pytest.mark.parametrize("bad,msg", [("", "empty"), ("foo", "unknown signal"), ("dCL**2", "cannot parse"),
@@ -47,9 +47,10 @@ def test_evaluate_terms():
 
 
 def test_signal_names_are_the_eq13_inputs_in_order():
-    """docs/PHYSICS.md section 6: the states of Eq. 12 and the inputs of Eq. 13, in the paper's order."""
+    """docs/PHYSICS.md section 6: the states of Eq. 12 and the inputs of Eq. 13, in the paper's order (first: an
+    input added to the term registry comes after them)."""
     assert STATES == ("dCL", "dCM")
-    assert BASE_INPUTS == ("theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b",
+    assert BASE_INPUTS[:8] == ("theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b",
                            "zW_dot_theta_dot", "ug_dot_uinf", "zK_dot_ug_uinf")
     assert SIGNALS == STATES + BASE_INPUTS
 
@@ -77,7 +78,8 @@ def test_term_is_immutable():
     ("  ", r"^empty term name$"),
     ("dCL**2", r"^cannot parse factor '' in term 'dCL\*\*2' \(expected NAME or NAME\^POWER joined by '\*'\)$"),
     ("foo", r"^unknown signal 'foo' in term 'foo'; known: dCL, dCM, theta_dot, h_ddot_b, theta_ddot, "
-            r"zW_dot_theta, zW_dot_hdot_b, zW_dot_theta_dot, ug_dot_uinf, zK_dot_ug_uinf$"),
+            r"zW_dot_theta, zW_dot_hdot_b, zW_dot_theta_dot, ug_dot_uinf, zK_dot_ug_uinf"
+            + "".join(f", {n}" for n in SIGNALS[10:]) + "$"),
     ("dCL^0", r"^power must be a positive integer in term 'dCL\^0'$"),
 ])
 def test_error_messages_in_full(bad, message):

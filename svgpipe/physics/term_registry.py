@@ -15,7 +15,7 @@ A library term (:mod:`svgpipe.physics.terms`) is a product of integer powers of 
   expression in the FMU (:mod:`svgpipe.models.export_fmu`);
 - its plain-text and LaTeX symbols in the printed equations (:mod:`svgpipe.models.equations`).
 
-Adding a base signal is one :class:`LibrarySignal` in :data:`BUILTIN` (README, "Adding a library term"); a test
+Adding a base signal is one :class:`LibrarySignal` in :data:`ADDED` (README, "Adding a library term"); a test
 registers a temporary one with :func:`registered`. A signal needing a filter the ROM does not have (a new block of
 Wagner/Kuessner states) is a change of the ROM, not of the registry.
 
@@ -178,7 +178,7 @@ def _state(name: str, text: str, latex: str, meaning: str) -> LibrarySignal:
                          rate_text=f"{text}'", rate_latex=latex.replace(r"\Delta C", r"\Delta \dot{C}"))
 
 
-BUILTIN: tuple[LibrarySignal, ...] = (
+PAPER_SIGNALS: tuple[LibrarySignal, ...] = (
     _state("dCL", "dC_L", r"\Delta C_L", "lift coefficient increment C_L - C_L0"),
     _state("dCM", "dC_M", r"\Delta C_M", "moment coefficient increment about the elastic axis, nose-up"),
     LibrarySignal("theta_dot", "input", "rad/s", "pitch rate theta'", "theta'", r"\dot{\theta}",
@@ -211,6 +211,15 @@ BUILTIN: tuple[LibrarySignal, ...] = (
                   lambda q: q["zK"], lambda m: m.kuessner, ("u_g",), "z_K(u_g/u_inf)"),
 )
 """The base signals of the paper's library: the states of Eq. 12, then the Eq. 13 inputs in the paper's order."""
+
+EQ13_INPUTS: tuple[str, ...] = tuple(s.name for s in PAPER_SIGNALS if s.kind == "input")
+"""The names of the paper's Eq. 13 inputs, in its order."""
+
+ADDED: tuple[LibrarySignal, ...] = ()
+"""Base signals added to the paper's (README, "Adding a library term"): appended to its inputs, in this order."""
+
+BUILTIN: tuple[LibrarySignal, ...] = PAPER_SIGNALS + ADDED
+"""Every built-in base signal: registered when this module is imported."""
 
 _REGISTRY: dict[str, LibrarySignal] = {}
 _VIEWS: dict[str, object] = {}

@@ -23,8 +23,9 @@ from svgpipe.ident.sindy.integral_form import (
 from svgpipe.ident.sindy.library import TARGETS, case_features, eq13_inputs, library_terms, targets_of
 from svgpipe.ident.sindy.stlsq import LsqData
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.terms import BASE_INPUTS
+from svgpipe.physics.term_registry import EQ13_INPUTS, input_signals
 
+EQ13 = EQ13_INPUTS  # the paper's inputs (the term registry may hold more)
 REF = Reference()
 B, U = 1.77, 70.0
 
@@ -71,9 +72,9 @@ def test_exact_integrals_match_quadrature_of_the_derivative_form_columns():
     sig = _motion(t)
     exact = integrated_inputs(t, sig, REF)
     deriv = eq13_inputs(t, sig, REF)
-    assert set(exact) == set(BASE_INPUTS)
-    fine = running_integral(np.column_stack([deriv[k] for k in BASE_INPUTS]), t)
-    for j, name in enumerate(BASE_INPUTS):
+    assert set(exact) == {s.name for s in input_signals() if s.integral is not None} >= set(EQ13)
+    fine = running_integral(np.column_stack([deriv[k] for k in exact]), t)
+    for j, name in enumerate(exact):
         scale = np.max(np.abs(fine[:, j]))
         assert scale > 0
         # the trapezoidal rule of the derivative-form column converges to the exact integral at O(dt^2)
@@ -104,7 +105,7 @@ def test_case_features_integral_form_has_the_same_coefficients():
     xi[0, [terms.index("dCL"), terms.index("h_ddot_b"), terms.index("zK_dot_ug_uinf")]] = [-3.0, -0.0992, 6.21]
     xi[1, [terms.index("dCM"), terms.index("zW_dot_hdot_b"), terms.index("zK_dot_ug_uinf")]] = [-5.0, -0.0485, 1.64]
     inputs = eq13_inputs(t, sig, REF)
-    u = np.column_stack([inputs[k] for k in BASE_INPUTS])
+    u = np.column_stack([inputs[k] for k in terms[2:]])
 
     def rhs(tt, x):
         ui = np.array([np.interp(tt, t, u[:, j]) for j in range(u.shape[1])])
@@ -158,7 +159,7 @@ def test_fast_grid_on_integral_features_equals_pysindy(normalize):
     for c in range(4):
         sig = _motion(t, phase=0.7 * c, scale=1.0 + 0.3 * c)
         inputs = eq13_inputs(t, sig, REF)
-        u = np.column_stack([inputs[k] for k in BASE_INPUTS])
+        u = np.column_stack([inputs[k] for k in EQ13])
         x = running_integral(u @ np.array([[0.0, -0.0992, 0.0, 0.0, 0.0, 0.0, 0.0, 6.21],
                                            [0.0, 0.0, 0.0, 0.0, -0.0485, 0.0, 0.0, 1.64]]).T, t)
         x = x + 5e-4 * rng.standard_normal(x.shape)

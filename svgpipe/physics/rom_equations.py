@@ -110,7 +110,8 @@ def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[s
          "theta_ddot": acc_t + zero, "zW_theta": zW_th, "zW_hdot_b": zW_hb, "zW_theta_dot": zW_td,
          "ug_uinf": ug, "ug_dot_uinf": ugd, "zK": zK}
     signals = {s.name: s.rom(q) for s in library_signals()}
-    rates = {"hbd": hbd, "thd": thd, "dw_th": dw_th, "dw_hb": dw_hb, "dw_td": dw_td, "dw_K": dw_K}
+    rates = {"hbd": hbd, "thd": thd, "acc_h": q["h_ddot_b"], "acc_t": q["theta_ddot"], "dw_th": dw_th, "dw_hb": dw_hb,
+             "dw_td": dw_td, "dw_K": dw_K}
     return signals, rates
 
 
@@ -125,7 +126,7 @@ def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
     p = plant
     nW = p.nW
     signals, rates = _core(p, x, u, linear=linear)
-    shape = signals["dCL"].shape
+    shape = rates["acc_h"].shape
     theta_vals = np.empty(shape + (len(p.terms),))
     for j, term in enumerate(p.terms):
         if not term.factors:
@@ -141,7 +142,7 @@ def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
     dx = np.empty(shape + (p.n_x,))
     if p.mode == "free":
         dx[..., 0], dx[..., 1] = rates["hbd"], rates["thd"]
-        dx[..., 2], dx[..., 3] = signals["h_ddot_b"], signals["theta_ddot"]
+        dx[..., 2], dx[..., 3] = rates["acc_h"], rates["acc_t"]
     else:
         dx[..., 0:4] = 0.0
     dx[..., 4:6] = aero
@@ -150,7 +151,7 @@ def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
     dx[..., i0 + nW:i0 + 2 * nW] = rates["dw_hb"]
     dx[..., i0 + 2 * nW:i0 + 3 * nW] = rates["dw_td"]
     dx[..., i0 + 3 * nW:] = rates["dw_K"]
-    return dx, signals["h_ddot_b"], signals["theta_ddot"]
+    return dx, rates["acc_h"], rates["acc_t"]
 
 
 class FastRemainder:

@@ -1,8 +1,9 @@
 """The paper's identified gust models as truths: Eq. 14 (minimum AIC) and Eq. 16 (overfit).
 
 Both are over the 8 inputs of Eq. 13 (:data:`svgpipe.physics.term_registry.EQ13_INPUTS`, not the inputs added
-to the registry), zeros where the paper has no term; coefficients in 1/s per unit of the term, as printed. The paper's reference values, structure
-(Table 3 eigenvalues), Jones Wagner and Sears-Sparks Kuessner functions are the model file's defaults.
+to the registry), zeros where the paper has no term; coefficients in 1/s per unit of the term, as printed.
+The paper's reference values, structure (Table 3 eigenvalues), Jones Wagner and Sears-Sparks Kuessner
+functions are the model file's defaults.
 """
 
 from __future__ import annotations

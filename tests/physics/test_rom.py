@@ -14,7 +14,8 @@ from svgpipe.physics.rom import coupled_rom, coupled_rom_reference
 from svgpipe.physics.rom_equations import linearized_rom, max_growth_rate
 from svgpipe.physics.rom_types import CaseForcing, GustModel
 from svgpipe.physics.structure import PAPER_STRUCTURE, system_matrix
-from svgpipe.physics.terms import BASE_INPUTS, parse_term
+from svgpipe.physics.term_registry import EQ13_INPUTS
+from svgpipe.physics.terms import parse_term
 from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 
 REF = Reference()
@@ -123,8 +124,8 @@ def test_structure_step_load_matches_lsim():
     extra[:, 0] = 0.1
     extra[:, 1] = -0.02
     case = CaseForcing(t, np.zeros_like(t), np.zeros_like(t), extra_loads=extra)
-    coef = np.zeros((2, len(BASE_INPUTS)))
-    res = coupled_rom(BASE_INPUTS, coef, [case], structure=PAPER_STRUCTURE, ref=REF, nonlinear_structure=False)
+    coef = np.zeros((2, len(EQ13_INPUTS)))
+    res = coupled_rom(EQ13_INPUTS, coef, [case], structure=PAPER_STRUCTURE, ref=REF, nonlinear_structure=False)
     A = system_matrix(PAPER_STRUCTURE)
     s = PAPER_STRUCTURE
     B = np.zeros((4, 2))
@@ -135,7 +136,7 @@ def test_structure_step_load_matches_lsim():
     np.testing.assert_allclose(res.theta[0, 0], x[:, 1], rtol=0, atol=1e-10)
     np.testing.assert_allclose(res.dCL[0, 0], 0.1)
     # nonlinear structure differs only by O(theta^2) terms
-    res_nl = coupled_rom(BASE_INPUTS, coef, [case], structure=PAPER_STRUCTURE, ref=REF)
+    res_nl = coupled_rom(EQ13_INPUTS, coef, [case], structure=PAPER_STRUCTURE, ref=REF)
     assert np.max(np.abs(res_nl.theta - res.theta)) < 1e-3 * np.max(np.abs(res.theta))
 
 
@@ -143,11 +144,11 @@ def test_batching_equals_single_runs_and_ragged_cases():
     m14, m16 = paper_eq14_model().model, paper_eq16_model().model
     coef = np.stack([m14.coefficients, m16.coefficients, 0.5 * m16.coefficients])
     cases = [gust_case(2.0, 1), gust_case(0.4, -1), gust_case(1.0, 1)]
-    batch = coupled_rom(BASE_INPUTS, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
+    batch = coupled_rom(EQ13_INPUTS, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
     assert batch.dCL.shape == (3, 3, max(len(c.t) for c in cases))
     for m in range(3):
         for i, c in enumerate(cases):
-            one = coupled_rom(BASE_INPUTS, coef[m], [c], structure=PAPER_STRUCTURE, ref=REF)
+            one = coupled_rom(EQ13_INPUTS, coef[m], [c], structure=PAPER_STRUCTURE, ref=REF)
             n = len(c.t)
             np.testing.assert_allclose(batch.dCL[m, i, :n], one.dCL[0, 0], rtol=0,
                                        atol=1e-11 * np.max(np.abs(one.dCL[0, 0])))
@@ -155,14 +156,14 @@ def test_batching_equals_single_runs_and_ragged_cases():
                                        atol=1e-11 * np.max(np.abs(one.theta_ddot[0, 0])))
             assert np.all(np.isnan(batch.dCL[m, i, n:]))
     assert list(batch.n_samples) == [len(c.t) for c in cases]
-    only = coupled_rom(BASE_INPUTS, coef, cases, structure=PAPER_STRUCTURE, ref=REF, outputs=("dCL",))
+    only = coupled_rom(EQ13_INPUTS, coef, cases, structure=PAPER_STRUCTURE, ref=REF, outputs=("dCL",))
     assert only.dCM is None and only.h is None
     np.testing.assert_array_equal(only.dCL, batch.dCL)
 
 
 def test_divergent_model_is_flagged_not_raised():
     stable = paper_eq14_model().model.coefficients
-    terms = BASE_INPUTS + ("dCL",)
+    terms = EQ13_INPUTS + ("dCL",)
     coef = np.zeros((2, 2, len(terms)))
     coef[0, :, :-1] = stable
     coef[1, :, :-1] = stable
@@ -216,8 +217,8 @@ def test_input_validation():
 def test_linearized_rom_eigenvalues():
     """Zero aero model: the ROM's linear part has the Table-3 structure poles, the Wagner/Kuessner filter
     poles -beta u_inf / b and two integrator poles (dCL, dCM)."""
-    coef = np.zeros((2, len(BASE_INPUTS)))
-    A, B = linearized_rom(BASE_INPUTS, coef, structure=PAPER_STRUCTURE, ref=REF)
+    coef = np.zeros((2, len(EQ13_INPUTS)))
+    A, B = linearized_rom(EQ13_INPUTS, coef, structure=PAPER_STRUCTURE, ref=REF)
     assert A.shape == (1, 14, 14) and B.shape == (1, 14, 10)
     ev = np.linalg.eigvals(A[0])
     expected = np.concatenate([
@@ -226,7 +227,7 @@ def test_linearized_rom_eigenvalues():
     np.testing.assert_allclose(np.sort_complex(ev), np.sort_complex(expected), atol=1e-9)
     assert max_growth_rate(A)[0] == pytest.approx(0.0, abs=1e-9)
     # Term objects are accepted as well as names
-    res = coupled_rom(tuple(parse_term(t) for t in BASE_INPUTS), coef, [gust_case(2.0, 1)],
+    res = coupled_rom(tuple(parse_term(t) for t in EQ13_INPUTS), coef, [gust_case(2.0, 1)],
                       structure=PAPER_STRUCTURE, ref=REF, outputs=("dCL",))
     assert np.all(res.dCL[0, 0] == 0.0)
 
@@ -256,9 +257,9 @@ def test_nonlinear_terms_in_prescribed_and_clamped_modes_match_reference(mode):
 
 
 def _candidates(n: int = 24, seed: int = 0) -> np.ndarray:
-    """(n, 2, 10) perturbations of Eq. 14 / Eq. 16 over BASE_INPUTS + (dCL, dCM), some unstable."""
+    """(n, 2, 10) perturbations of Eq. 14 / Eq. 16 over EQ13_INPUTS + (dCL, dCM), some unstable."""
     rng = np.random.default_rng(seed)
-    terms = BASE_INPUTS + ("dCL", "dCM")
+    terms = EQ13_INPUTS + ("dCL", "dCM")
     base = [np.concatenate([m().model.coefficients, np.zeros((2, 2))], axis=1)
             for m in (paper_eq14_model, paper_eq16_model)]
     out = np.stack([base[i % 2] * rng.lognormal(0.0, 0.3, size=(2, len(terms))) for i in range(n)])
@@ -271,7 +272,7 @@ def test_linear_rom_response_is_the_linear_part_of_coupled_rom():
     dropped (same FOH, fewer zero terms in the sums), divergence flagged alike."""
     from svgpipe.physics.rom_linear import linear_rom_response
 
-    terms = BASE_INPUTS + ("dCL", "dCM", "dCL*zK_dot_ug_uinf")
+    terms = EQ13_INPUTS + ("dCL", "dCM", "dCL*zK_dot_ug_uinf")
     coef = np.concatenate([_candidates(), np.full((24, 2, 1), 3.0)], axis=2)
     cases = [gust_case(0.4, 1, dt=2e-3, tail=0.5), gust_case(2.0, -1, dt=2e-3, tail=0.3, t0=0.05)]
     lin = linear_rom_response(terms, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
@@ -289,7 +290,7 @@ def test_linear_rom_response_is_the_linear_part_of_coupled_rom():
 
 def test_dropping_models_leaves_the_others_bit_identical():
     """on_block may drop models every 64 steps; the rest of the batch is unchanged to the bit."""
-    terms = BASE_INPUTS + ("dCL", "dCM")
+    terms = EQ13_INPUTS + ("dCL", "dCM")
     coef = _candidates(12, seed=1)
     cases = [gust_case(0.8, 1, dt=2e-3, tail=0.4), gust_case(2.0, -1, dt=2e-3, tail=0.2)]
     whole = coupled_rom(terms, coef, cases, structure=PAPER_STRUCTURE, ref=REF)
@@ -318,7 +319,7 @@ def test_samples_at_rest_are_exactly_zero():
     """Before the first non-zero input the ROM is exactly at rest; the bias term acts from t = 0."""
     from svgpipe.physics.rom import samples_at_rest
 
-    terms = BASE_INPUTS + ("dCL", "dCL^2", "1")
+    terms = EQ13_INPUTS + ("dCL", "dCL^2", "1")
     coef = np.zeros((2, 2, len(terms)))
     coef[:, :, :8] = paper_eq16_model().model.coefficients
     coef[:, 0, 9] = 2.0

@@ -210,8 +210,8 @@ def test_a_registered_term_in_the_fmu_c_code(tmp_path):
     md = read_model_description(path)
     unzipped = extract(path)
     header = (Path(unzipped) / "sources" / "model_data.h").read_text()
-    assert "#define LIBRARY_SIGNALS {dCL, dCM, thd, acc_h, acc_t, zW[0], zW[1], zW[2], ugd, zK, " \
-           "2.0 * zW[2] + -0.5 * ugd}" in header
+    assert "#define LIBRARY_SIGNALS {dCL, dCM, thd, acc_h, acc_t, zW[0], zW[1], zW[2], ugd, zK, " in header
+    assert ", 2.0 * zW[2] + -0.5 * ugd}" in header  # test_zmix, registered last
     fmu = FMU2Model(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.modelExchange.modelIdentifier,
                     instanceName="me")
     vr = {v.name: v.valueReference for v in md.modelVariables}

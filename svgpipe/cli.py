@@ -118,15 +118,35 @@ def run(
         plain = not (until or only or force or force_stage or dry_run)
         if plain and say_nothing_to_do(config, quiet=quiet, data_hash=data_hash):
             return
-        from svgpipe.config import load_config
-        from svgpipe.pipeline.progress import Reporter
-        from svgpipe.pipeline.runner import Runner
+        from svgpipe.pipeline import executors
 
-        cfg = load_config(config, import_plugins=not dry_run)  # --dry-run imports no plugin code
-        runner = Runner(cfg, Reporter(quiet=quiet), data_hash=data_hash)
-        runner.run(until=until, only=only, force=force, force_stages=force_stage or (), dry_run=dry_run)
+        if not dry_run:  # the workers start up on the other cores while this process imports the stages
+            executors.start_executor(_configured_executor(config))
+        try:
+            from svgpipe.config import load_config
+            from svgpipe.pipeline.progress import Reporter
+            from svgpipe.pipeline.runner import Runner
+
+            cfg = load_config(config, import_plugins=not dry_run)  # --dry-run imports no plugin code
+            runner = Runner(cfg, Reporter(quiet=quiet), data_hash=data_hash)
+            runner.run(until=until, only=only, force=force, force_stages=force_stage or (), dry_run=dry_run)
+        finally:
+            executors.close_started()  # (a pool the run did not take over: the config was refused)
 
     _guard(debug, go)
+
+
+def _configured_executor(config: Path) -> str:
+    """The config's ``executor:`` as written, read before the config is validated (``load_config`` checks it and
+    says what is wrong); "local" when the file cannot be read or has none."""
+    try:
+        import yaml
+
+        raw = yaml.safe_load(config.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError, yaml.YAMLError):
+        return "local"
+    value = raw.get("executor") if isinstance(raw, dict) else None
+    return value if isinstance(value, str) else "local"
 
 
 @app.command()

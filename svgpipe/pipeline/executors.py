@@ -7,8 +7,11 @@ so that the run can show progress while a map runs.
 
 from __future__ import annotations
 
+import importlib
+import importlib.util
 import multiprocessing
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
@@ -34,27 +37,52 @@ class Executor:
         pass
 
 
+WARM_MODULES: tuple[str, ...] = ("numpy", "scipy.linalg", "pandas")
+"""What every worker imports as it starts, before its first work item: the libraries nearly every stage's work
+items need, imported while the main process is still importing the stages and reading the config (see
+:meth:`ProcessExecutor.start`)."""
+
+
 class ProcessExecutor(Executor):
-    """A pool of N worker processes (spawned lazily on first use)."""
+    """A pool of N worker processes, started once per run (on first use, or early by :meth:`start`) and shared by
+    every stage of the run."""
 
     def __init__(self, workers: int) -> None:
         self.name = f"processes:{workers}"
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
 
+    def _ensure(self) -> ProcessPoolExecutor:
+        if self._pool is None:
+            ctx = multiprocessing.get_context("spawn")
+            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=worker_start,
+                                             initargs=(os.getpid(), WARM_MODULES))
+        return self._pool
+
+    def start(self) -> None:
+        """Spawn all N workers now, without waiting for them: they start up (interpreter, :data:`WARM_MODULES`)
+        on the other cores while the main process goes on (the CLI calls this before it imports the stages)."""
+        pool = self._ensure()
+        for _ in range(self.workers):  # one spawn per submit while no worker is idle (concurrent.futures)
+            pool.submit(_nothing)
+
     def imap(self, func: Callable[[Any], Any], items: Sequence[Any]) -> Iterator[Any]:
         if len(items) <= 1:
             return (func(item) for item in items)
-        if self._pool is None:
-            ctx = multiprocessing.get_context("spawn")
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=ctx, initializer=die_with_parent,
-                                             initargs=(os.getpid(),))
-        return self._pool.map(func, items)  # submitted at once, yielded in order
+        return self._ensure().map(func, items)  # submitted at once, yielded in order
 
     def close(self) -> None:
-        if self._pool is not None:
-            self._pool.shutdown()
-            self._pool = None
+        """End the workers. They hold no state and every result is in by now, so they are terminated rather than
+        left to tear down their imports (numpy, scipy, pandas, matplotlib: ~0.5 s on 2 cores, more when busy)."""
+        if self._pool is None:
+            return
+        pool, self._pool = self._pool, None
+        workers = list((getattr(pool, "_processes", None) or {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for process in workers:
+            process.terminate()
+        for process in workers:
+            process.join(5.0)
 
 
 class DaskExecutor(Executor):
@@ -98,6 +126,40 @@ class DaskExecutor(Executor):
         self._client = self._cluster = None
 
 
+def _nothing() -> None:
+    """The work item :meth:`ProcessExecutor.start` submits to spawn the workers."""
+
+
+def worker_start(parent: int, modules: Sequence[str] = ()) -> None:
+    """Worker initializer: :func:`die_with_parent`, the stage package made importable without its registering
+    ``__init__`` (:func:`bare_stage_package`), then ``modules`` imported."""
+    die_with_parent(parent)
+    bare_stage_package()
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:  # (a missing optional library is the work item's error to report, not the worker's)
+            pass
+
+
+def bare_stage_package(package: str = "svgpipe.stages") -> None:
+    """Make ``package`` importable without running its ``__init__``, in a worker process: ``svgpipe.stages``
+    imports every stage module to register them in flow order, which a worker never needs; a work item of the
+    ingest stage (``svgpipe.stages.ingest._ingest_job``) would otherwise import every stage's libraries
+    (scipy.stats, the control stage's solvers: ~1.8 s of CPU) before reading its first file. The package's
+    submodules import as usual (its ``__path__`` is set); nothing registers the stages the worker does not use."""
+    if package in sys.modules:
+        return
+    spec = importlib.util.find_spec(package)
+    if spec is None or spec.submodule_search_locations is None:
+        return
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[package] = module
+    parent, _, child = package.rpartition(".")
+    if parent:
+        setattr(sys.modules[parent], child, module)
+
+
 def die_with_parent(parent: int, period: float = 0.5) -> None:
     """Worker initializer: the worker ends when the main process is gone (a ``kill -9`` of it would otherwise
     leave the workers alive for minutes): a daemon thread checks every ``period`` s that the worker's parent is
@@ -115,9 +177,36 @@ def die_with_parent(parent: int, period: float = 0.5) -> None:
         os._exit(1)
 
 
-def make_executor(spec: str) -> Executor:
-    """Build the executor named by a config's ``executor:`` value."""
+_STARTED: dict[str, Executor] = {}
+"""Executors started early (:func:`start_executor`) that the run's :func:`make_executor` takes over."""
+
+
+def start_executor(spec: str) -> None:
+    """Start the ``processes:N`` pool a config names before the run asks for it (:meth:`ProcessExecutor.start`);
+    the next :func:`make_executor` of the same spec returns it. Anything else, or a bad spec, is left to the run."""
     spec = spec.strip()
+    if spec in _STARTED or not spec.startswith("processes:"):
+        return
+    try:
+        executor = make_executor(spec)
+    except SvgpipeError:
+        return
+    if isinstance(executor, ProcessExecutor):
+        executor.start()
+        _STARTED[spec] = executor
+
+
+def close_started() -> None:
+    """End the executors started early that no run took over (e.g. the config was refused)."""
+    while _STARTED:
+        _STARTED.popitem()[1].close()
+
+
+def make_executor(spec: str) -> Executor:
+    """Build the executor named by a config's ``executor:`` value (the one :func:`start_executor` started, if any)."""
+    spec = spec.strip()
+    if spec in _STARTED:
+        return _STARTED.pop(spec)
     if spec == "local":
         return Executor()
     if spec.startswith("processes:"):

@@ -68,11 +68,21 @@ def render_figure(job: tuple[FigureJob, int]) -> bytes:
         return png_bytes(build(*args), dpi, tight=tight)
 
 
+#: the figures that take longest to render (many panels, long histories), first; the others follow in page order
+HEAVY_FIRST: tuple[str, ...] = ("fig7_load_rates.png", "fig6_loads.png", "fig9_lti_fit.png", "fig5_delta_aic.png",
+                                "fig11_lpv_overfit.png", "fig10_lpv_min_aic.png")
+
+
 def _figures(data: Mapping[str, Any], dpi: int, map: MapFn | None = None) -> dict[str, bytes]:
-    """The page's figures, rendered through ``map`` (the run's executor: in parallel with ``processes:N``)."""
+    """The page's figures, rendered through ``map`` (the run's executor: in parallel with ``processes:N``). The
+    longest jobs are handed out first (:data:`HEAVY_FIRST`), so that no worker is left with a long figure at the
+    end while the other idles; the result is in page order."""
     jobs = _figure_jobs(data)
-    rendered = (map or _serial)(render_figure, [(job, dpi) for job in jobs])
-    return {job[0]: png for job, png in zip(jobs, rendered, strict=True)}
+    rank = {name: i for i, name in enumerate(HEAVY_FIRST)}
+    order = sorted(range(len(jobs)), key=lambda i: (rank.get(jobs[i][0], len(rank)), i))
+    rendered = (map or _serial)(render_figure, [(jobs[i], dpi) for i in order])
+    by_name = {jobs[i][0]: png for i, png in zip(order, rendered, strict=True)}
+    return {job[0]: by_name[job[0]] for job in jobs}
 
 
 def _serial(func: Callable[[Any], Any], items: list[Any]) -> list[Any]:

@@ -22,7 +22,7 @@ from svgpipe.physics.indicial import (
     kuessner_exact,
     wagner_exact,
 )
-from svgpipe.report.style import new_figure
+from svgpipe.report.style import fixed_figure
 
 __all__ = ["indicial_figure"]
 
@@ -56,7 +56,9 @@ def indicial_figure(
         raise ValueError("no indicial function to plot (give 'wagner' and/or 'kuessner')")
     s = np.linspace(0.0, s_max, n_points)
     exact_of = _exact(float(s_max), int(n_points))
-    fig = new_figure(4.2 * len(kinds), 4.6)
+    # fixed margins (inches) rather than constrained layout: a third of the figure's rendering time
+    fig = fixed_figure(4.2 * len(kinds), 4.6, left=0.78, right=0.12, top=0.28, bottom=0.5, hspace=0.12,
+                       wspace=0.8, rows=2, cols=len(kinds))
     axes = fig.subplots(2, len(kinds), squeeze=False, sharex=True, height_ratios=[2.2, 1.0])
     for j, kind in enumerate(kinds):
         exact = exact_of[kind].copy()

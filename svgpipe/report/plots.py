@@ -19,7 +19,16 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from svgpipe.models.names import GUST_MODELS
-from svgpipe.report.style import LABELS, SIGN_ALPHA, SOURCES, grid_figure, grid_legend, new_figure, placeholder
+from svgpipe.report.style import (
+    LABELS,
+    SIGN_ALPHA,
+    SOURCES,
+    fixed_figure,
+    grid_figure,
+    grid_legend,
+    new_figure,
+    placeholder,
+)
 
 LPV_SOURCES: tuple[str, ...] = ("measured", "rom_lpv", "rom_lti", "rom_lti_era")
 MODEL_TITLES = {"min_aic": "min-AIC gust model", "overfit": "overfit gust model"}
@@ -87,7 +96,9 @@ def fig_delta_aic(scores: pd.DataFrame | None) -> Figure:
     finite = s["delta_aic"].dropna()
     vmax = float(finite.max()) + 1.0 if len(finite) else 10.0
     norm = LogNorm(vmin=1.0, vmax=max(vmax, 10.0))
-    fig = new_figure(4.6 * len(norms) + 0.8, 3.4 * len(panels))
+    # fixed margins (inches): two-line panel titles on top, axis labels and the legend below, the colour bar right
+    fig = fixed_figure(4.6 * len(norms) + 0.8, 3.4 * len(panels) + 0.3, left=0.75, right=0.25, top=0.5,
+                       bottom=0.95, hspace=1.05, wspace=0.85, rows=len(panels), cols=len(norms))
     axes = fig.subplots(len(panels), len(norms), squeeze=False)
     mesh = None
     selected = s[s["selected"].astype(bool)] if "selected" in s else s.iloc[0:0]
@@ -114,7 +125,7 @@ def fig_delta_aic(scores: pd.DataFrame | None) -> Figure:
                Line2D([], [], marker="*", ms=12, mfc="white", mec="black", mew=0.8, ls="none",
                       label="minimum of a panel without the selected model"),
                Patch(facecolor="#c8c8c8", label="diverged in the coupled ROM")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3)
+    fig.legend(handles=handles, loc="lower center", bbox_to_anchor=(0.5, 0.0), ncols=3, frameon=False)
     return fig
 
 

@@ -43,6 +43,9 @@ RC = {
     "figure.dpi": 100,
     "savefig.dpi": 110,
     "mathtext.fontset": "dejavusans",
+    # titles at the top edge (plus axes.titlepad) instead of placed by measuring every axis' tick labels at each
+    # draw, which was a third of a history figure's rendering time; no report axis has tick labels on top
+    "axes.titley": 1.0,
 }
 
 #: axis labels with units
@@ -81,6 +84,19 @@ def grid_figure(width: float, n_rows: int, row_height: float, *, legend_rows: in
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=0.75 / width, right=1.0 - 0.15 / width, top=1.0 - top / height,
                         bottom=0.45 / height, hspace=0.62 / (row_height - 0.62), wspace=0.85 / (width / 2 - 0.85))
+    return fig
+
+
+def fixed_figure(width: float, height: float, *, left: float, right: float, top: float, bottom: float,
+                 hspace: float = 0.0, wspace: float = 0.0, rows: int = 1, cols: int = 1) -> Figure:
+    """A figure (inches) with fixed margins and gaps between ``rows`` x ``cols`` panels (inches), for the figures
+    whose constrained layout cost more than half of their rendering time (its measuring draw)."""
+    fig = Figure(figsize=(width, height), layout=None)
+    FigureCanvasAgg(fig)
+    panel_w = (width - left - right - (cols - 1) * wspace) / cols
+    panel_h = (height - top - bottom - (rows - 1) * hspace) / rows
+    fig.subplots_adjust(left=left / width, right=1.0 - right / width, top=1.0 - top / height, bottom=bottom / height,
+                        hspace=hspace / panel_h, wspace=wspace / panel_w)
     return fig
 
 

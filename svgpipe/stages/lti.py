@@ -36,6 +36,24 @@ class LtiParams(Params):
     """states of the linear part of the Hammerstein and Wiener checks"""
 
 
+def _gust_model_work(item: tuple[str, list[tuple[str, Any, Any, Any]], LtiParams]) -> dict[str, Any]:
+    """The LTI diagnosis and the Hammerstein/Wiener checks of one gust model's residual cases (a top-level
+    function: the work item ``ctx.map`` ships to a worker). The checks' failure comes back as its message."""
+    _, cases, params = item
+    data = [(t, p, y) for _, t, p, y in cases]
+    k = params.decimate
+    diag = diagnose_lti(data, params.order, max_order=params.max_order, n_markov=params.n_markov, decimate=k)
+    fit = diag.fit
+    yhats = [] if fit is None else [simulate_lti(fit.A, fit.B, fit.C, fit.D, t, p) for _, t, p, _ in cases]
+    try:
+        static_nl: Any = summary_table(static_nonlinearity_checks(
+            [(t[::k], u[::k], y[::k]) for t, u, y in data], n_states=params.static_nl_states))
+        failed = None
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        static_nl, failed = None, str(exc)
+    return {"diag": diag, "yhats": yhats, "static_nl": static_nl, "static_nl_error": failed}
+
+
 @stage(
     name="lti",
     inputs={"residuals": "residuals/residuals.parquet"},
@@ -43,14 +61,14 @@ class LtiParams(Params):
     params=LtiParams,
 )
 def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[str, Any]:
-    """OKID/ERA LTI fit of the residual loads per gust model, plus Hammerstein/Wiener checks."""
+    """OKID/ERA LTI fit of the residual loads per gust model, plus Hammerstein/Wiener checks (one work item per
+    gust model through the executor)."""
     result: dict[str, Any] = {}
     frames = []
-    for name in ctx.progress(GUST_MODELS, label="gust models"):
-        cases = residual_cases(inputs["residuals"], name)
-        data = [(t, p, y) for _, t, p, y in cases]
-        k = params.decimate
-        diag = diagnose_lti(data, params.order, max_order=params.max_order, n_markov=params.n_markov, decimate=k)
+    items = [(name, residual_cases(inputs["residuals"], name), params) for name in GUST_MODELS]
+    done = ctx.map(_gust_model_work, items, label="gust models")
+    for (name, cases, _), work in zip(items, done, strict=True):
+        diag = work["diag"]
         ctx.note(f"{name}_lti_attempts", list(diag.attempts))
         entry: dict[str, Any] = {"attempts": list(diag.attempts)}
         fit = diag.fit
@@ -60,8 +78,7 @@ def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[st
                      "and the run goes on")
         else:
             per_case = {}
-            for (cid, t, p, y), mism in zip(cases, fit.mismatch, strict=True):
-                yhat = simulate_lti(fit.A, fit.B, fit.C, fit.D, t, p)
+            for (cid, t, _p, y), mism, yhat in zip(cases, fit.mismatch, work["yhats"], strict=True):
                 per_case[cid] = {"nrmse_dCL": mism.nrmse[0], "nrmse_dCM": mism.nrmse[1],
                                  "amplitude_ratio_dCL": mism.amplitude_ratio[0],
                                  "amplitude_ratio_dCM": mism.amplitude_ratio[1],
@@ -74,11 +91,11 @@ def lti(inputs: dict[str, Any], params: LtiParams, ctx: StageContext) -> dict[st
                       "cases": per_case}
             worst = max(max(c["nrmse_dCL"], c["nrmse_dCM"]) for c in per_case.values())
             ctx.note(f"{name}_lti_worst_nrmse", float(worst))
-        try:
-            entry["static_nl"] = summary_table(static_nonlinearity_checks(
-                [(t[::k], u[::k], y[::k]) for t, u, y in data], n_states=params.static_nl_states))
-        except (ValueError, np.linalg.LinAlgError) as exc:
-            ctx.warn(f"Hammerstein/Wiener checks of the '{name}' residuals failed ({exc}); left out")
+        if work["static_nl_error"] is None:
+            entry["static_nl"] = work["static_nl"]
+        else:
+            ctx.warn(f"Hammerstein/Wiener checks of the '{name}' residuals failed ({work['static_nl_error']}); "
+                     "left out")
         result[name] = entry
     columns = ["case_id", "gust_model", "t", "source", "dCL", "dCM"]
     predictions = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame({c: [] for c in columns})

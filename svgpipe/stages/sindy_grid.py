@@ -19,7 +19,6 @@ from pydantic import Field, model_validator
 
 from svgpipe.errors import InputError
 from svgpipe.ident.sindy.admissibility import pole_summary
-from svgpipe.ident.sindy.bagging import bagged_coefficients, uncertainty_block
 from svgpipe.ident.sindy.conditioning import COND_WARN
 from svgpipe.ident.sindy.criterion_registry import CriterionName
 from svgpipe.ident.sindy.folds import stratified_case_folds
@@ -159,6 +158,9 @@ def _uncertainty(outcome: Any, params: SindyGridParams, case_ids: list[str], see
     """The min-AIC model's bagged refits over cases (:mod:`svgpipe.ident.sindy.bagging`), or None."""
     if not params.bags or outcome.case_data is None:
         return None
+    # lazy: bagging imports scipy.stats (~0.9 s of CPU), which a run that stops before this stage never needs
+    from svgpipe.ident.sindy.bagging import bagged_coefficients, uncertainty_block
+
     m = outcome.min_aic
     stl, refits = bagged_coefficients(outcome.case_data, outcome.case_rows, case_ids, m.hyperparameters, m.support,
                                       n_bags=params.bags, seed=seed, per_sample=params.per_sample)

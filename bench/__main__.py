@@ -22,7 +22,8 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BUDGETS: dict[str, float] = {
-    "bench_engine": 25.0,  # a cold demo run first when runs/demo is missing, then no-op reruns
+    "bench_engine": 60.0,  # a cold demo run first when runs/demo is missing, no-op reruns, then ours against
+    # the commit before issue 32: a cold run --until lti and the report stage, once each (~4 + 3 s quiet)
     "bench_openfoam": 8.0,
     "bench_ingest": 32.0,
     "bench_lpv": 130.0,  # today's lpv stage at its commit (~17 s) once, beside ours; issue 27's truth (d) (~60 s)

@@ -83,6 +83,7 @@ class ProcessExecutor(Executor):
             process.terminate()
         for process in workers:
             process.join(5.0)
+        pool.shutdown(wait=True)  # the pool's manager thread ends and its queues are released (no leaked semaphores)
 
 
 class DaskExecutor(Executor):

@@ -78,12 +78,11 @@ class ProcessExecutor(Executor):
             return
         pool, self._pool = self._pool, None
         workers = list((getattr(pool, "_processes", None) or {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
         for process in workers:
             process.terminate()
-        for process in workers:
-            process.join(5.0)
-        pool.shutdown(wait=True)  # the pool's manager thread ends and its queues are released (no leaked semaphores)
+        # the pool's manager thread reaps the workers (one thread joins them: two would race on waitpid) and
+        # releases its queues (no leaked semaphores); work not started yet (none in a run) is cancelled
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 class DaskExecutor(Executor):

@@ -49,3 +49,56 @@ def test_pipeline_artifacts_identical_across_executors(toy: Path) -> None:
 def test_bad_executor_spec(spec: str) -> None:
     with pytest.raises(SvgpipeError, match="executor"):
         make_executor(spec)
+
+
+def _stage_modules_after_importing_ingest(_: object) -> list[str]:
+    """In a worker: the svgpipe.stages modules loaded once an ingest work item's module is imported."""
+    import importlib
+    import sys
+
+    importlib.import_module("svgpipe.stages.ingest")
+    return sorted(m for m in sys.modules if m.startswith("svgpipe.stages."))
+
+
+def _pid(_: object) -> int:
+    import os
+
+    return os.getpid()
+
+
+@pytest.mark.slow
+def test_started_pool_is_taken_over_shared_and_ended() -> None:
+    """start_executor spawns the processes:2 workers before the run asks (issue 32): make_executor returns that
+    very pool, which maps as before; close ends its workers; a pool no run took is ended by close_started."""
+    from svgpipe.pipeline.executors import ProcessExecutor, close_started, start_executor
+
+    start_executor("processes:2")
+    executor = make_executor("processes:2")
+    assert isinstance(executor, ProcessExecutor) and executor._pool is not None  # started, not lazily on first use
+    try:
+        assert executor.map(hash_obj, ITEMS) == [hash_obj(item) for item in ITEMS]
+        workers = list(executor._pool._processes.values())
+        assert len(workers) == 2 and all(w.is_alive() for w in workers)
+        assert len(set(executor.map(_pid, list(range(40))))) <= 2  # the same workers for every map
+    finally:
+        executor.close()
+    assert all(w.exitcode is not None for w in workers)  # ended and reaped
+    assert make_executor("processes:2")._pool is None  # taken once: the next run builds its own
+    start_executor("processes:2")
+    start_executor("local")  # nothing to start
+    close_started()
+    assert make_executor("processes:2")._pool is None
+
+
+@pytest.mark.slow
+def test_workers_import_a_stage_module_without_the_registering_package() -> None:
+    """A worker importing svgpipe.stages.ingest (an ingest work item) loads that stage's module, not every
+    stage of the package's __init__ (scipy.stats through sindy-grid's bagging, the control stage's solvers)."""
+    executor = make_executor("processes:2")
+    try:
+        loaded = executor.map(_stage_modules_after_importing_ingest, [0, 1])
+    finally:
+        executor.close()
+    for modules in loaded:
+        assert "svgpipe.stages.ingest" in modules
+        assert not {"svgpipe.stages.sindy_grid", "svgpipe.stages.control", "svgpipe.stages.lpv"} & set(modules)

@@ -128,3 +128,34 @@ def test_static_nonlinearity_checks_use_the_configured_linear_part(run: tuple[di
         assert [r["model"] for r in table] == ["LTI", "Hammerstein-poly3", "Hammerstein-trig3", "Wiener-poly3"]
         assert table[0]["improvement_vs_lti"] == 0.0 and table[0]["n_params"] == 5
         assert all(np.isfinite(r["mean_nrmse"]) for r in table)
+
+
+class _PoolContext(FakeContext):
+    """A FakeContext whose map goes through a processes:2 pool (the run's executor)."""
+
+    def __init__(self, executor: Any) -> None:
+        super().__init__()
+        self.executor = executor
+        self.mapped: list[int] = []
+
+    def map(self, func, items, label=""):  # noqa: ANN001, ANN201 - the StageContext signature
+        self.mapped.append(len(items))
+        return list(self.executor.imap(func, list(items)))
+
+
+@pytest.mark.slow
+def test_gust_models_in_worker_processes_give_the_same_outputs(run: tuple[dict[str, Any], FakeContext]) -> None:
+    """The two gust models are one work item each (issue 32): through a processes:2 pool the stage writes
+    byte-identical lti.json and predictions.parquet and the same warnings and notes as the serial run."""
+    from svgpipe.pipeline.executors import make_executor
+
+    executor = make_executor("processes:2")
+    try:
+        ctx = _PoolContext(executor)
+        out = lti({"residuals": _residuals()}, PARAMS, ctx)
+    finally:
+        executor.close()
+    assert ctx.mapped == [2]
+    for name in ("lti.json", "predictions.parquet"):
+        assert encode(name, out[name]) == encode(name, run[0][name])
+    assert ctx.warnings == run[1].warnings and ctx.notes == run[1].notes

@@ -120,7 +120,9 @@ def run(
             return
         from svgpipe.pipeline import executors
 
-        if not dry_run:  # the workers start up on the other cores while this process imports the stages
+        # the workers start up on the other cores while this process imports the stages; not for --only (one
+        # stage, which may map nothing: idle workers' start-up would only compete with it) nor --dry-run
+        if not (dry_run or only):
             executors.start_executor(_configured_executor(config))
         try:
             from svgpipe.config import load_config

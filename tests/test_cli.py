@@ -125,3 +125,27 @@ def test_long_work_reports_counts_and_time_left_in_a_log(monkeypatch, capsys) ->
     lines = capsys.readouterr().err.splitlines()
     assert lines[0].startswith("  sindy-grid: ROM simulations: 2/6, about ") and lines[0].endswith(" s left")
     assert lines[-1].startswith("  sindy-grid: ROM simulations: 6/6 done in ")
+
+
+def test_the_pool_starts_before_the_config_is_validated_and_ends_when_it_is_refused(tmp_path: Path) -> None:
+    """`svgpipe run` reads the config's executor before validating it (issue 32: the workers start while the stages
+    import); a refused config (exit 2, one line) leaves no started pool behind; unreadable YAML counts as local."""
+    from svgpipe.cli import _configured_executor
+    from svgpipe.pipeline import executors
+
+    cfg = tmp_path / "bad.yaml"
+    cfg.write_text("pipeline: gust\ndata: .\noutput: runs/x\nexecutor: processes:2\nno_such_key: 1\n")
+    assert _configured_executor(cfg) == "processes:2"
+    for text in ("executor: [processes:2\n", "- a list\n", "data: .\n"):
+        (tmp_path / "other.yaml").write_text(text)
+        assert _configured_executor(tmp_path / "other.yaml") == "local"
+    assert _configured_executor(tmp_path / "missing.yaml") == "local"
+    started: list[str] = []
+    real = executors.start_executor
+    executors.start_executor = lambda spec: (started.append(spec), real(spec))[1]
+    try:
+        res = _run("run", str(cfg))
+    finally:
+        executors.start_executor = real
+    assert res.exit_code == 2 and res.output.count("error:") == 1, res.output
+    assert started == ["processes:2"] and not executors._STARTED

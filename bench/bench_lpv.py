@@ -40,6 +40,7 @@ import tempfile
 import time
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -56,6 +57,8 @@ BASELINE_COMMIT = "acd1851"
 """The last commit before the exact Jacobians and the stacked simulation (issue 14 / 17)."""
 STAGE_BASELINE_COMMIT = "c501223"
 """The last commit before the stage was wired to the selection (its lpv stage and ident code: "today")."""
+SEARCH_BASELINE_COMMIT = "456c6e4"
+"""The last commit before the LPV search went through the executor (issue 32): its stage is the serial search."""
 STAGE_BASELINE_PARAMS = {"states": 2, "sweep": [1, 2, 3, 4], "holdout": ["svg_step45"]}
 """configs/demo.yaml's lpv section at ``STAGE_BASELINE_COMMIT``."""
 HELD_OUT = "svg_step45"
@@ -263,10 +266,22 @@ def _stage_worker(run: Path, params: str) -> None:
         if "uncertainty" not in gust_file._TOP_KEYS:
             inputs[k].pop("uncertainty", None)
     cfg = yaml.safe_load((ROOT / "configs" / "demo.yaml").read_text())
-    ctx = FakeContext({"reference": cfg["reference"], "structure": cfg["structure"]})
+    params_dict = json.loads(params)
+    workers = int(params_dict.pop("_workers", 0))
+    ctx: Any = FakeContext({"reference": cfg["reference"], "structure": cfg["structure"]})
+    if workers:  # the run's context with a process pool, started before the clock (a run shares it between stages)
+        from svgpipe.pipeline.executors import ProcessExecutor
+        from svgpipe.pipeline.progress import Reporter
+        from svgpipe.pipeline.runner import RunContext
+
+        ctx = RunContext(stage="lpv", reporter=Reporter(quiet=True), executor=ProcessExecutor(workers),
+                         globals=ctx.globals)
+        ctx.map(abs, [1, 2])
     t0, c0 = time.perf_counter(), time.process_time()
-    out = mod.lpv(inputs, mod.LpvParams(**json.loads(params)), ctx)
+    out = mod.lpv(inputs, mod.LpvParams(**params_dict), ctx)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    if workers:
+        ctx.executor.close()
     models = {k: {m: out[f"models:svg_lpv_{k}.json"][m] for m in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1")
                   if m in out[f"models:svg_lpv_{k}.json"]} for k in ("min_aic", "overfit")}
     summary = out["lpv.json"]
@@ -331,10 +346,33 @@ def _stage(repeat: int) -> None:
                 f"runs, stage call only; CPU {mine['cpu']:.2f} s vs {med['cpu']:.2f} s (ratio "
                 f"{med['cpu'] / mine['cpu']:.1f}x); ours: {parts(ours[0])}; today's: {parts(base[0])}; exported "
                 f"matrices differ by {diff:.1e} relative, validation NRMSE by {vdiff:.1e}; {load}")
+    _search_speed(tmp, load)
     record("lpv_stage_demo_auto", auto["wall"], "s", baseline=med["wall"],
            baseline_name=f"lpv stage at {STAGE_BASELINE_COMMIT} (demo: states 2, sweep 1..4)",
            note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff); selected "
                 f"{auto['scheduling']['min_aic']}; CPU {auto['cpu']:.2f} s; {parts(auto)}; {load}")
+
+
+def _search_speed(tmp: Path, load: str) -> None:
+    """The default search (``scheduling: auto, states: auto``, the demo's 4 schedules, 45 deg held out) with the
+    pieces of work on a process pool of 2 (ours) against the serial search of ``SEARCH_BASELINE_COMMIT``, each in
+    a fresh subprocess, on the same artifacts; both exported models' matrices must be identical."""
+    tree = tmp / "search_baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", SEARCH_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    base = _stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]})
+    ours = _stage_runs(None, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2})
+    same = all(ours["models"][g][m] == base["models"][g][m] for g in base["models"] for m in base["models"][g])
+    parts = ", ".join(f"{k} {v:.2f} s" for k, v in sorted(ours["parts"].items()))
+    record("lpv_stage_demo_auto_parallel", ours["wall"], "s", baseline=base["wall"],
+           baseline_name=f"serial search at {SEARCH_BASELINE_COMMIT}",
+           note=f"the defaults on the demo's artifacts, ours on processes:2 (pool started before the clock), stage "
+                f"call only; selected {ours['scheduling']['min_aic']} (baseline {base['scheduling']['min_aic']}); "
+                f"exported matrices {'identical' if same else 'DIFFERENT'}; CPU of the stage's process "
+                f"{ours['cpu']:.2f} s vs {base['cpu']:.2f} s; ours: {parts}; "
+                f"{load}")
 
 
 TRUTH_CONFIG = """\

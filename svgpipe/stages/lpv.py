@@ -35,7 +35,7 @@ from pydantic import Field, field_validator
 
 from svgpipe.errors import InputError
 from svgpipe.ident.lpv.choice import admissible_choice
-from svgpipe.ident.lpv.criterion_registry import CriterionName
+from svgpipe.ident.lpv.criterion_registry import ChoiceName, CriterionName
 from svgpipe.ident.lpv.identify import (
     LpvIdentification,
     LpvSettings,
@@ -46,7 +46,8 @@ from svgpipe.ident.lpv.identify import (
     lti_baseline,
     selection_cases,
 )
-from svgpipe.ident.lpv.library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord
+from svgpipe.ident.lpv.library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, shippable
+from svgpipe.ident.lpv.select import Mapper, collected_call, reemit, run_steps
 from svgpipe.ident.lpv.validate import SvgModel, coupled_totals
 from svgpipe.ident.metrics import nrmse
 from svgpipe.ident.numerical_warnings import collected_runtime_warnings
@@ -80,7 +81,7 @@ class LpvParams(Params):
     """candidate scheduling signals of ``scheduling: auto`` (default: every one the data has)"""
     inputs: list[str] = Field(default_factory=lambda: list(DEFAULTS.inputs))
     """candidate inputs u of ``scheduling: auto`` (the paper: z_K(theta_svg))"""
-    choice: Literal["rom", "rom-loso", "criterion"] = "rom"
+    choice: ChoiceName = "rom"
     """how ``scheduling: auto`` picks the exported model among the search's admissible candidates
     (``ident.lpv.choice``): the coupled-ROM error on the training schedules with BIC's penalty (``rom``), the same
     on schedules left out one at a time (``rom-loso``), or the first in ``criterion``'s order"""
@@ -196,17 +197,38 @@ def _numerical_warnings(ctx: StageContext, what: str) -> Iterator[None]:
                  "and none of them is exported")
 
 
+def _width(ctx: StageContext) -> int:
+    """How many pieces of work the run's executor takes at once (its workers; 1 for ``local`` or a test
+    context): the LPV search batches that many (``ident.lpv.select.select_lpv_steps``)."""
+    return max(1, int(getattr(getattr(ctx, "executor", None), "workers", 1) or 1))
+
+
+def _mapper(ctx: StageContext) -> Mapper:
+    """The search's ``Mapper``: the run's executor (``StageContext.map``)."""
+    return lambda func, items, label: ctx.map(func, items, label=label)
+
+
+def _refit_task(item: tuple) -> tuple[Any, list[str]]:
+    """One piece of the refit of a gust model outside ``sweep_models`` (for ``StageContext.map``):
+    ``("fit", records, structure, settings, kw)`` -> ``fit_structure``, ``("lti", ...)`` -> ``lti_baseline``;
+    with the numpy warnings met (``ident.lpv.select.collected_call``)."""
+    what, train, structure, settings, kw = item
+    return collected_call(lambda: (fit_structure if what == "fit" else lti_baseline)(train, structure, settings,
+                                                                                       **kw))
+
+
 def _admissible(ident: LpvIdentification, train: list[SvgRecord], ids: tuple[str, ...], derivatives: pd.DataFrame,
-                gust: GustModelFile, settings: LpvSettings, ref: Any, mode: str, choice: str, ctx: StageContext
-                ) -> tuple[LpvIdentification, dict[str, Any]]:
+                gust: GustModelFile, settings: LpvSettings, ref: Any, mode: str, choice: str, ctx: StageContext,
+                lti_cache: dict) -> tuple[LpvIdentification, dict[str, Any]]:
     """The exported candidate of the selection (``ident.lpv.choice``), with its metrics; ``ids`` are the
-    training cases' ids in the order of ``train``."""
+    training cases' ids in the order of ``train``; ``lti_cache`` gets the LTI baselines fitted."""
     measured, forcings = _measured(derivatives, ids, mode)
     totals = [measured[cid][["dCL", "dCM"]].to_numpy(float) for cid in ids]
     by_input = selection_cases(train, settings, ref=ref, kuessner=gust.kuessner)
     chosen, metrics, message = admissible_choice(ident, by_input, train, totals, forcings, _fly(gust, ref, mode),
                                                  couple=mode == "free", settings=settings, ref=ref,
-                                                 kuessner=gust.kuessner, choice=choice)
+                                                 kuessner=gust.kuessner, choice=choice, mapper=_mapper(ctx),
+                                                 width=_width(ctx), lti_cache=lti_cache)
     if message:
         ctx.warn(f"min-AIC LPV model: {message}")
     return chosen, metrics
@@ -315,9 +337,12 @@ def _lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[s
         kw = {"ref": ref, "kuessner": gust.kuessner}
         clock = time.perf_counter()
         admissibility = None
+        lti_cache: dict[tuple[str, int], tuple[LpvModel, float]] = {}
+        lti = None
         if name in params.sweep_models or structure is None:
             with _numerical_warnings(ctx, f"the LPV search on '{name}' residuals"):
-                ident = _drive(ctx, identify_lpv_steps(train, settings, **kw), f"{name}: LPV fits")
+                steps = identify_lpv_steps(train, settings, mapper=_mapper(ctx), width=_width(ctx), **kw)
+                ident = run_steps(steps) if _width(ctx) > 1 else _drive(ctx, steps, f"{name}: LPV fits")
             if ident.selection is not None and ident.selection.problems:
                 found = ident.selection.problems
                 ctx.warn(f"the LPV search on '{name}' residuals met numerical problems in {len(found)} candidate(s) "
@@ -326,13 +351,20 @@ def _lpv(inputs: dict[str, Any], params: LpvParams, ctx: StageContext) -> dict[s
             if ident.selection is not None:
                 train_ids = tuple(cid for cid in records if cid not in params.holdout)
                 ident, admissibility = _admissible(ident, train, train_ids, inputs["derivatives"], gust, settings,
-                                                   ref, mode, params.choice, ctx)
+                                                   ref, mode, params.choice, ctx, lti_cache)
             structure = ident.structure
+        elif _width(ctx) > 1:  # the refit and its LTI baseline at once
+            (ident, fit_messages), (lti, lti_messages) = ctx.map(
+                _refit_task, [(what, shippable(train), structure, settings, kw) for what in ("fit", "lti")],
+                label=f"{name}: LPV refit and LTI baseline")
+            reemit(fit_messages + lti_messages)
         else:
             ident = fit_structure(train, structure, settings, **kw)
         timings[f"{name}_fit"] = time.perf_counter() - clock
         clock = time.perf_counter()
-        lti = lti_baseline(train, ident.structure, settings, **kw)
+        cached = lti_cache.get((ident.structure.input, ident.structure.n_states))
+        if lti is None:  # the admissibility check's baseline of this input and state count is the same fit
+            lti = cached[0] if cached is not None else lti_baseline(train, ident.structure, settings, **kw)
         era_fit = inputs["lti"].get(name) or {}
         era = (LpvModel.from_lti(*(np.array(era_fit[k], dtype=float) for k in ("A", "B", "C", "D")))
                if "A" in era_fit else None)  # the ERA diagnosis may be empty: it is not needed here

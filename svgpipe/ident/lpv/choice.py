@@ -58,8 +58,8 @@ from svgpipe.ident.lpv.identify import (
     paper_structure,
     ranked_candidates,
 )
-from svgpipe.ident.lpv.library import PAPER_SIGNAL, SvgRecord
-from svgpipe.ident.lpv.select import criteria_floor
+from svgpipe.ident.lpv.library import PAPER_SIGNAL, SvgRecord, shippable
+from svgpipe.ident.lpv.select import Mapper, criteria_floor, serial_map
 from svgpipe.ident.lpv.validate import SvgModel, coupled_totals
 from svgpipe.ident.metrics import nrmse
 from svgpipe.physics.lpv import LpvModel
@@ -110,10 +110,22 @@ class _Judge:
     """Coupled-ROM training errors of SVG models, with the LTI baselines cached per (input, state count)."""
 
     def __init__(self, train: Sequence[SvgRecord], totals: Sequence[np.ndarray], forcings: Sequence[CaseForcing],
-                 fly: Callable[[list[CaseForcing]], Any], couple: bool, settings: LpvSettings, kw: dict) -> None:
+                 fly: Callable[[list[CaseForcing]], Any], couple: bool, settings: LpvSettings, kw: dict,
+                 lti_cache: dict[tuple[str, int], tuple[LpvModel, float]] | None = None) -> None:
         self.train, self.totals, self.forcings, self.fly = list(train), list(totals), list(forcings), fly
         self.couple, self.settings, self.kw = couple, settings, kw
-        self._lti: dict[tuple[str, int], tuple[LpvModel, float]] = {}
+        self._lti = {} if lti_cache is None else lti_cache
+
+    def prefetch(self, groups: Sequence[tuple[str, int]], mapper: Mapper) -> None:
+        """The LTI baselines of ``groups`` ((input, state count), the ones not cached yet) fitted through
+        ``mapper`` at once (``lti_task``: the same fits as ``lti``), their coupled-ROM errors here."""
+        todo = list(dict.fromkeys(g for g in groups if g not in self._lti))
+        if not todo:
+            return
+        train = shippable(self.train)  # their memory order kept: the fits there are the fits here, bit for bit
+        items = [(train, LpvStructure((u,), ("",), u, n), self.settings, self.kw) for u, n in todo]
+        for (u, n), model in zip(todo, mapper(lti_task, items, "LTI baselines of the LPV candidates"), strict=True):
+            self._lti[(u, n)] = (model, self.error([SvgModel(model, (u,), u)])[0])
 
     def error(self, models: Sequence[SvgModel]) -> list[float]:
         """Mean NRMSE (training cases x both loads) of the coupled ROM with each model (inf if not finite)."""
@@ -157,6 +169,15 @@ class _Judge:
         return Verdict(_label(s), stable, rom, lti_error, rom_sq_error=sq)
 
 
+def lti_task(item: tuple) -> LpvModel:
+    """``lti_baseline`` of one (records, structure, settings, reference and Kuessner keywords) item, for a
+    mapper."""
+    train, structure, settings, kw = item
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")  # as in ``admissible_choice``, whichever process runs it
+        return lti_baseline(train, structure, settings, **kw)
+
+
 def _lti_identification(ident: LpvIdentification, model: LpvModel) -> LpvIdentification:
     """The LTI model as the exported LPV model: the selected input as its (unused) scheduling signal."""
     s = ident.structure
@@ -181,14 +202,22 @@ def contenders(sel: Any) -> list[int]:
 def admissible_choice(ident: LpvIdentification, cases_by_input: dict[str, list], train: Sequence[SvgRecord],
                       totals: Sequence[np.ndarray], forcings: Sequence[CaseForcing],
                       fly: Callable[[list[CaseForcing]], Any], *, couple: bool, settings: LpvSettings, ref: Any,
-                      kuessner: Any, choice: str = "rom") -> tuple[LpvIdentification, dict[str, Any], str | None]:
+                      kuessner: Any, choice: str = "rom", mapper: Mapper = serial_map, width: int = 1,
+                      lti_cache: dict[tuple[str, int], tuple[LpvModel, float]] | None = None
+                      ) -> tuple[LpvIdentification, dict[str, Any], str | None]:
     """The exported model (module docstring): (identification, ``admissibility`` metrics, the warning to emit or
     None). ``ident`` is the selection's choice; ``totals``/``forcings`` the training cases' measured totals and ROM
-    forcings in the order of ``train``."""
+    forcings in the order of ``train``. With ``width`` > 1 the LTI baselines of the first ``MAX_CHECKS``
+    contenders' inputs and state counts are fitted through ``mapper`` at once (the same models; some may go
+    unused). ``lti_cache`` ((input, state count) -> (LTI model, its coupled-ROM error)) is filled with every LTI
+    baseline fitted, for the caller's validation."""
     kw = {"ref": ref, "kuessner": kuessner}
-    judge = _Judge(train, totals, forcings, fly, couple, settings, kw)
+    judge = _Judge(train, totals, forcings, fly, couple, settings, kw, lti_cache)
     verdicts: list[Verdict] = []
     sel = ident.selection
+    if sel is not None and width > 1:
+        judge.prefetch([(sel.candidates[k].input, sel.candidates[k].n_states)
+                        for k in contenders(sel)[:MAX_CHECKS]], mapper)
     best: tuple[float, int, LpvIdentification] | None = None
     with warnings.catch_warnings(), np.errstate(all="ignore"):
         warnings.simplefilter("ignore")  # a diverging candidate is judged by its inf/NaN error, not by numpy
@@ -211,7 +240,7 @@ def admissible_choice(ident: LpvIdentification, cases_by_input: dict[str, list],
                                     for m, held in fold_models(sel, cases_by_input, k)])
                     v = replace(v, loso_error=e)
                 score = rom_loso_criterion(e, sel.candidates[k].n_params, sel.n_eff,
-                                           criteria_floor(sel.candidates[k].fit, sel.signals, sel.options))
+                                           criteria_floor(sel.candidates[k].fit, sel.signals, sel.options), choice)
                 v = replace(v, score=score)
                 if best is None or score < best[0]:
                     best = (score, len(verdicts), cand)

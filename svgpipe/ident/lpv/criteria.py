@@ -40,7 +40,12 @@ from collections.abc import Sequence
 import numpy as np
 
 from svgpipe.ident.lpv.core import SupportFit
-from svgpipe.ident.lpv.criterion_registry import CRITERIA, CROSS_VALIDATED, lpv_criterion  # noqa: F401 - re-exported
+from svgpipe.ident.lpv.criterion_registry import (  # noqa: F401 - CRITERIA, CROSS_VALIDATED re-exported
+    CRITERIA,
+    CROSS_VALIDATED,
+    choice_criterion,
+    lpv_criterion,
+)
 from svgpipe.ident.lpv.sensitivity import ScheduledCase, state_sensitivities
 from svgpipe.physics.lpv import AnyLpvModel, simulate_lpv
 
@@ -119,14 +124,15 @@ def criterion(name: str, error: float, cv_error: float, d: int, n_eff: float, fl
         return float(weight * np.log(e + (floor if entry.effective else 0.0)) + entry.penalty(n_eff) * d)
 
 
-def rom_loso_criterion(loso_error: float, d: int, n_eff: float, floor: float) -> float:
-    """The ``lpv`` stage's final score of an admissible candidate (``ident.lpv.choice``):
-    N_eff ln(E_loso + f) + d ln(N_eff), ``bic-eff``'s form with E_loso the mean relative squared error of the
-    coupled ROM on each training schedule simulated with the model refitted to the other schedules (inf when
-    not finite)."""
+def rom_loso_criterion(loso_error: float, d: int, n_eff: float, floor: float, name: str = "rom-loso") -> float:
+    """The ``lpv`` stage's final score ``name`` of an admissible candidate (``ident.lpv.choice``; its entry in
+    ``criterion_registry.CHOICE_CRITERIA``): N_eff ln(E + f) + d ln(N_eff), ``bic-eff``'s form with E the mean
+    relative squared error of the coupled ROM -- on the training schedules (``rom``) or on each training schedule
+    simulated with the model refitted to the other schedules (``rom-loso``); inf when not finite."""
+    entry = choice_criterion(name)
     if not np.isfinite(loso_error):
         return float("inf")
-    return float(n_eff * np.log(loso_error + floor) + d * np.log(max(n_eff, 1.0)))
+    return float(n_eff * np.log(loso_error + floor) + entry.penalty(n_eff) * d)
 
 
 def group_importance(fit: SupportFit, floor: float = 0.0) -> dict[tuple[int, str], float]:

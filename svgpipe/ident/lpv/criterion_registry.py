@@ -4,7 +4,8 @@ and the penalty per free parameter.
 ``lpv.criterion``'s allowed values, :data:`CRITERIA` (also the column order of the selection table) and
 :data:`CROSS_VALIDATED` are generated from :data:`LPV_CRITERIA`; :func:`svgpipe.ident.lpv.criteria.criterion`
 computes ``weight * ln(E + floor) + penalty * d`` from an entry (the formulas: that module's docstring).
-Adding a criterion is one entry here plus its test.
+Adding a criterion is one entry here plus its test. :data:`CHOICE_CRITERIA` holds, in the same form, the scores
+with which the ``lpv`` stage picks the exported model among the admissible candidates (``lpv.choice``).
 """
 
 from __future__ import annotations
@@ -46,6 +47,17 @@ LPV_CRITERIA: dict[str, LpvCriterion] = {c.name: c for c in (
     LpvCriterion("eq11", False, False, _two, "2 ln(E) + 2 d, the form of the paper's Eq. 11"),
     LpvCriterion("eq11-cv", True, False, _two, "2 ln(E_cv) + 2 d"),
 )}
+CHOICE_CRITERIA: dict[str, LpvCriterion] = {c.name: c for c in (
+    LpvCriterion("rom", False, True, _log_n, "N_eff ln(E_rom) + d ln(N_eff), E_rom the coupled ROM's relative squared "
+                 "error on the training schedules (full sample rate)"),
+    LpvCriterion("rom-loso", True, True, _log_n, "N_eff ln(E_loso) + d ln(N_eff), E_loso the coupled ROM's error on "
+                 "each training schedule with the model refitted to the others"),
+)}
+"""The ``lpv`` stage's final scores of the admissible candidates (``lpv.choice``, ``ident.lpv.choice``): the same
+form as the search's criteria (``criteria.criterion`` computes both), N_eff and d those of the search; "criterion"
+(the first admissible candidate in the search criterion's order) is the one choice without a score."""
+CHOICES: tuple[str, ...] = (*CHOICE_CRITERIA, "criterion")
+ChoiceName = Literal[CHOICES]  # type: ignore[valid-type]  # lpv.choice's allowed values
 CRITERIA: tuple[str, ...] = tuple(LPV_CRITERIA)
 CROSS_VALIDATED: tuple[str, ...] = tuple(c.name for c in LPV_CRITERIA.values() if c.cross_validated)
 CriterionName = Literal[CRITERIA]  # type: ignore[valid-type]  # the config's allowed values
@@ -57,3 +69,11 @@ def lpv_criterion(name: str) -> LpvCriterion:
         return LPV_CRITERIA[name]
     except KeyError:
         raise ValueError(f"unknown criterion {name!r}; expected one of {', '.join(CRITERIA)}") from None
+
+
+def choice_criterion(name: str) -> LpvCriterion:
+    """The registry entry of the final score ``name`` (``CHOICE_CRITERIA``); ValueError naming them otherwise."""
+    try:
+        return CHOICE_CRITERIA[name]
+    except KeyError:
+        raise ValueError(f"unknown choice score {name!r}; expected one of {', '.join(CHOICE_CRITERIA)}") from None

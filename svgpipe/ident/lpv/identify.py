@@ -28,7 +28,15 @@ from svgpipe.ident.lpv.criterion_registry import CriterionName
 from svgpipe.ident.lpv.fit import LpvFit, fit_lpv, frozen_pz_per_signal, sweep_table, to_modal
 from svgpipe.ident.lpv.library import PAPER_SIGNAL, SCHEDULING_SIGNALS, SvgRecord, available_signals, library_cases
 from svgpipe.ident.lpv.problem import LpvSupport
-from svgpipe.ident.lpv.select import Steps, fit_with_support, fold_fits, select_lpv_steps
+from svgpipe.ident.lpv.select import (
+    CaseRecipe,
+    Mapper,
+    Steps,
+    fit_with_support,
+    fold_fits,
+    select_lpv_steps,
+    serial_map,
+)
 from svgpipe.ident.lpv.table import LpvSelection, SelectionOptions
 from svgpipe.ident.metrics import aic_from_nrmse
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
@@ -174,8 +182,11 @@ def _from_selection(sel: LpvSelection, cases_by_input: dict[str, list], settings
 
 
 def identify_lpv_steps(records: Sequence[SvgRecord], settings: LpvSettings, *, ref: Reference = PAPER_REFERENCE,
-                       kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS) -> Steps[LpvIdentification]:
-    """The LPV model of the records' residual loads (module docstring), as a generator of progress events."""
+                       kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS, mapper: Mapper = serial_map,
+                       width: int = 1) -> Steps[LpvIdentification]:
+    """The LPV model of the records' residual loads (module docstring), as a generator of progress events; the
+    search's independent pieces go through ``mapper``, ``width`` at a time (``select_lpv_steps``: the result does
+    not depend on them)."""
     kw = {"ref": ref, "kuessner": kuessner, "decimate": settings.decimate}
     if settings.scheduling == "paper" and settings.states != "auto":
         cases = library_cases(records, (PAPER_SIGNAL,), PAPER_SIGNAL, **kw)
@@ -187,7 +198,9 @@ def identify_lpv_steps(records: Sequence[SvgRecord], settings: LpvSettings, *, r
         signals = settings.signals if settings.signals is not None else available_signals(records)
         inputs = settings.inputs
     by_input = {u: library_cases(records, signals, u, **kw) for u in inputs}
-    sel = yield from select_lpv_steps(by_input, signals, settings.options())
+    recipes = {u: CaseRecipe.of(records, signals, u, **kw) for u in inputs} if width > 1 else None
+    sel = yield from select_lpv_steps(by_input, signals, settings.options(), mapper=mapper, width=width,
+                                      recipes=recipes)
     return _from_selection(sel, by_input, settings)
 
 

@@ -15,6 +15,7 @@ piecewise-linear angle), the same as the ``residuals`` stage uses for the paper'
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import fields, replace
 
 import numpy as np
 
@@ -32,7 +33,7 @@ from svgpipe.physics.svg_coupling import (
 )
 
 __all__ = ["MOTION_SIGNALS", "PAPER_REFERENCE", "PAPER_SIGNAL", "SCHEDULING_SIGNALS", "SVG_SIGNALS",
-           "SchedulingSignal", "SvgRecord", "available_signals", "library_cases", "scheduling_inputs",
+           "SchedulingSignal", "SvgRecord", "available_signals", "library_cases", "scheduling_inputs", "shippable",
            "scheduling_signal"]
 
 SVG_SIGNALS: tuple[str, ...] = ("z_K(theta_svg)", "theta_svg", "theta_svg^2", "sin(theta_svg)", "|theta_svg'|")
@@ -60,3 +61,18 @@ def library_cases(records: Sequence[SvgRecord], signals: Sequence[str], input_na
         k = slice(None, None, decimate)
         out.append(((t - t[0])[k], P[k], u[k], y[k]))
     return out
+
+
+def _laid_out(x: np.ndarray | None) -> np.ndarray | None:
+    if x is None or x.ndim < 2:
+        return None if x is None else np.ascontiguousarray(x)
+    return np.asfortranarray(x) if x.strides[0] < x.strides[-1] else np.ascontiguousarray(x)
+
+
+def shippable(records: Sequence[SvgRecord]) -> list[SvgRecord]:
+    """The records with every array contiguous in its own memory order (a column-major view of a DataFrame's
+    block, as the stage's residual loads, becomes a Fortran-ordered copy), to send to another process: pickling
+    makes a non-contiguous view row-major, and numpy's reductions then sum in another order (last-bit
+    differences that a fit amplifies to 1e-12); with the order kept, a fit there is the fit here, bit for bit."""
+    return [replace(r, **{f.name: _laid_out(getattr(r, f.name)) for f in fields(r)
+                          if isinstance(getattr(r, f.name), np.ndarray)}) for r in records]

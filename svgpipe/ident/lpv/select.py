@@ -37,301 +37,235 @@ show progress inside it; ``select_lpv`` runs it to the end. ``select_lpv`` works
 
 from __future__ import annotations
 
-import contextlib
-from collections.abc import Generator, Iterator, Sequence
-from typing import TypeVar
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 
-from svgpipe.ident.lpv.core import SupportFit, fit_support, single_threaded_blas, transfer_theta
-from svgpipe.ident.lpv.criteria import (
-    CRITERIA,
-    RATE_SIGNALS,
-    case_errors,
-    criterion,
-    effective_sample_count,
-    group_importance,
-    in_sample_companion,
-    residual_series,
-)
+from svgpipe.ident.lpv.core import SupportFit, single_threaded_blas
+from svgpipe.ident.lpv.criteria import CRITERIA, in_sample_companion
 from svgpipe.ident.lpv.library import (
     PAPER_REFERENCE,
     PAPER_SIGNAL,
     SvgRecord,
     available_signals,
     library_cases,
+    shippable,
 )
-from svgpipe.ident.lpv.problem import LpvSupport, OutputErrorProblem
+from svgpipe.ident.lpv.problem import LpvSupport
+from svgpipe.ident.lpv.search import (
+    Steps,
+    _n_eff,
+    _paths,
+    _scored,
+    _Search,
+    _stalled,
+    criteria_floor,
+    fold_fits,
+    loso_folds,
+    run_steps,
+)
 from svgpipe.ident.lpv.sensitivity import ScheduledCase
-from svgpipe.ident.lpv.starts import candidate_poles
 from svgpipe.ident.lpv.table import DEFAULT_THRESHOLDS, LpvSelection, ScoredFit, SelectionOptions
 from svgpipe.ident.numerical_warnings import collected_runtime_warnings
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
 from svgpipe.physics.reference import Reference
 
-__all__ = ["CRITERIA", "DEFAULT_THRESHOLDS", "LpvSelection", "ScoredFit", "SelectionOptions", "Steps",
+__all__ = ["CRITERIA", "DEFAULT_THRESHOLDS", "LpvSelection", "Mapper", "ScoredFit", "SelectionOptions", "Steps",
            "criteria_floor", "fit_with_support", "fold_fits", "loso_folds", "run_steps", "select_lpv",
-           "select_lpv_records", "select_lpv_records_steps", "select_lpv_steps"]
+           "select_lpv_records", "select_lpv_records_steps", "select_lpv_steps", "serial_map", "CaseRecipe"]
+
 
 T = TypeVar("T")
-Steps = Generator[str, None, T]
-"""A computation that yields a short text after each fit and returns its result (``run_steps``)."""
+Mapper = Callable[[Callable[[Any], Any], list, str], list]
+"""How the search maps its independent pieces of work: a picklable top-level function over a list of picklable
+items, results in item order, with a label to show (``serial_map``, or the stage's executor through
+``StageContext.map``)."""
 
 
-def run_steps(steps: Steps[T]) -> T:
-    """Run a generator of progress events to its end and return its result."""
-    while True:
-        try:
-            next(steps)
-        except StopIteration as stop:
-            return stop.value
+def serial_map(func: Callable[[Any], Any], items: list, label: str = "") -> list:
+    """The serial ``Mapper``: ``func`` over ``items`` in this process."""
+    return [func(item) for item in items]
 
 
-class _Search:
-    """Fits of one input's cases, with the fit settings shared by all of them."""
-
-    def __init__(self, cases: Sequence[ScheduledCase], signals: Sequence[str], opts: SelectionOptions) -> None:
-        self.cases, self.names, self.n_signals, self.opts = list(cases), tuple(signals), len(signals), opts
-        n_signals = self.n_signals
-        P = np.concatenate([np.asarray(c[1], float).reshape(len(c[0]), -1) for c in cases])
-        step = max(1, len(P) // 64)
-        extremes = [P[np.argmin(P[:, i])] for i in range(n_signals)] + [P[np.argmax(P[:, i])] for i in range(n_signals)]
-        self.p_points = np.vstack([P[::step], *extremes]) if n_signals else np.zeros((1, 0))
-        self.margin = 0.5 / max(float(np.ptp(np.asarray(c[0], float))) for c in cases)
-        self._poles: dict[int, list[np.ndarray]] = {}
-        self.problems: dict[str, list[str]] = {}
-
-    def fit(self, n: int, support: LpvSupport, warm: SupportFit | None = None,
-            cases: Sequence[ScheduledCase] | None = None, max_nfev: int | None = None,
-            tol: float | None = None) -> SupportFit:
-        with self.watch(n, support):
-            if warm is None and n not in self._poles:  # the screened starts' pole sets depend on the cases and n
-                self._poles[n] = candidate_poles(self.cases, n, {})
-            return fit_support(cases or self.cases, n, support, p_points=self.p_points,
-                               stability_margin=self.margin, stability_weight=self.opts.stability_weight, warm=warm,
-                               max_nfev=max_nfev or self.opts.max_nfev, tol=tol or self.opts.search_tol,
-                               offset=self.opts.offset, start_poles=None if warm is not None else self._poles[n])
-
-    @contextlib.contextmanager
-    def watch(self, n: int, support: LpvSupport) -> Iterator[None]:
-        """numpy's floating-point warnings of one candidate's fit or simulation recorded in ``problems`` (one text
-        per candidate, naming it) instead of printed: a diverging trial has an infinite cost and loses."""
-        with collected_runtime_warnings() as messages:
-            yield
-        texts = sorted(set(messages))
-        if texts:
-            label = f"{n} states, {support.label(self.names)}"
-            self.problems[label] = sorted({*self.problems.get(label, []), *texts})
-
-    def floor(self, fit: SupportFit) -> float:
-        """The error floor of a fit (``criteria_floor``): ``rate_floor`` once it uses a rate signal."""
-        return criteria_floor(fit, self.names, self.opts)
-
-    def predicted_cost(self, current: SupportFit, i: int) -> float:
-        """Cost after one Gauss-Newton step from ``current`` with all blocks of signal i free (new blocks 0):
-        the ranking of the forward step (only the ``n_refit`` best are fitted)."""
-        support = current.support.with_block(i, "ABCD") if current.support.blocks[i] == "" else current.support
-        prob = OutputErrorProblem(self.cases, current.problem.param, support, self.p_points, self.margin,
-                                  self.opts.stability_weight, self.opts.offset)
-        theta = transfer_theta(current, prob)
-        r, J = prob.residuals(theta), prob.jacobian(theta)
-        step = np.linalg.lstsq(J, r, rcond=None)[0]
-        return float(np.sum((r - J @ step) ** 2))
-
-    def polish(self, fit: SupportFit) -> SupportFit:
-        """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
-        return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
-
-    def forward(self, n: int) -> Steps[list[tuple[SupportFit, float]]]:
-        """The greedy forward sequence from the best LTI model: (fit, gain) per step, gain = relative cost
-        decrease per added parameter of that step (inf for the LTI start). Stops at ``max_signals`` signals or
-        when a step gains less than the smallest threshold (not with ``fixed_blocks``).
-
-        First step (the big change from LTI): the ``n_refit`` signals with the best predicted cost
-        (``predicted_cost``) get screened multi-start fits, as fit_lpv. Later steps: every free signal gets a
-        warm start of ``screen_nfev`` evaluations from the current model (aliases of a coupled effect, e.g.
-        heave against the angle's square, are too close for a one-step prediction), the ``n_refit`` best are
-        refined. The kept model of every step is converged to ``score_tol``, so that gains compare."""
-        current = self.fit(n, LpvSupport(("",) * self.n_signals))
-        yield f"{n} states: LTI start"
-        sequence = [(current, float("inf"))]
-        for _ in range(self.opts.max_signals):
-            free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
-            if not free:
-                break
-            trials = []
-            if not current.support.used():
-                ranked = sorted(free, key=lambda i: (self.predicted_cost(current, i), i))[: self.opts.n_refit]
-                for i in ranked:
-                    trials.append(self.fit(n, current.support.with_block(i, "ABCD")))
-                    yield f"{n} states: + {self.names[i]}"
-            else:
-                for i in free:
-                    trials.append(self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
-                                           max_nfev=self.opts.screen_nfev))
-                    yield f"{n} states: screening + {self.names[i]}"
-                trials = sorted(trials, key=lambda f: f.cost)[: self.opts.n_refit]
-            best = self.polish(min(trials, key=lambda f: f.cost))
-            yield f"{n} states: polish {best.support.label(self.names)}"
-            added = best.support.n_params(n) - current.support.n_params(n)
-            gain = (current.cost - best.cost) / (max(best.cost + self.floor(best), 1e-300) * added)
-            if gain < min(self.opts.thresholds) and not self.opts.fixed_blocks:
-                break
-            current = best
-            sequence.append((current, gain))
-        return sequence
-
-    def backward(self, start: SupportFit) -> Steps[list[tuple[SupportFit, dict[tuple[int, str], float]]]]:
-        """The backward path from ``start``: (fit, importance of its groups) per step, removing the least
-        important group and refitting until every group's importance reaches the largest threshold."""
-        path, current = [], start
-        while True:
-            importance = group_importance(current, self.opts.error_floor)
-            path.append((current, importance))
-            if min(importance.values(), default=np.inf) >= max(self.opts.thresholds):
-                return path
-            i, block = min(importance, key=lambda g: (importance[g], g))
-            current = self.fit(start.n_states, current.support.without(i, block), warm=current)
-            yield f"{start.n_states} states: - {self.names[i]}:{block}"
-
-    def fold_fit(self, fit: SupportFit, train: Sequence[int]) -> SupportFit:
-        """The fit's support refitted (warm, ``cv_nfev`` evaluations) to the cases ``train`` only."""
-        return self.fit(fit.n_states, fit.support, warm=fit, cases=[self.cases[j] for j in train],
-                        max_nfev=self.opts.cv_nfev, tol=self.opts.score_tol)
-
-    def cross_validate(self, fit: SupportFit) -> Steps[np.ndarray]:
-        """Leave-one-schedule-out errors (n_cases,): each case simulated by the fit to the other cases."""
-        out = []
-        for k, (train, _) in enumerate(loso_folds(len(self.cases))):
-            fold = self.fold_fit(fit, train)
-            with self.watch(fit.n_states, fit.support):
-                out.append(float(np.mean(case_errors(fold.model, [self.cases[k]], fold.offset))))
-            yield f"{fit.n_states} states: cross-validation {k + 1}/{len(self.cases)}"
-        return np.array(out)
+def collected_call(func: Callable[..., T], *args: Any) -> tuple[T, list[str]]:
+    """``func(*args)`` with numpy's floating-point warnings collected (``collected_runtime_warnings``): (result,
+    their messages), for a piece of work that may run in another process; ``reemit`` raises them again in the
+    caller's process, where the stage collects them into its one warning."""
+    with collected_runtime_warnings() as messages:
+        result = func(*args)
+    return result, messages
 
 
-def loso_folds(n_cases: int) -> list[tuple[tuple[int, ...], int]]:
-    """Leave-one-schedule-out folds of ``n_cases`` training cases: (training indices, the held-out index) per
-    case in order; none with fewer than two cases (nothing to train a fold on)."""
-    if n_cases < 2:
-        return []
-    return [(tuple(j for j in range(n_cases) if j != k), k) for k in range(n_cases)]
+def reemit(messages: Sequence[str]) -> None:
+    """The RuntimeWarnings of ``collected_call`` raised again here (the stage's capture names them)."""
+    for text in messages:
+        warnings.warn(text, RuntimeWarning, stacklevel=2)
 
 
-def fold_fits(sel: LpvSelection, cases_by_input: dict[str, Sequence[ScheduledCase]], k: int
-              ) -> list[tuple[SupportFit, int]]:
-    """Candidate ``k`` of the selection refitted on each leave-one-schedule-out fold (``loso_folds`` of its
-    input's cases): (fold fit, held-out case index) per fold, warm from the candidate, ``cv_nfev`` evaluations."""
-    cand = sel.candidates[k]
-    cases = cases_by_input[cand.input]
+@dataclass(frozen=True)
+class CaseRecipe:
+    """One input's fit cases as ``library_cases`` builds them from the records, for another process: the records
+    travel ``shippable`` (their memory order kept), so that the cases built there are the ones built here, down to
+    the layout numpy's reductions depend on."""
+
+    records: tuple[SvgRecord, ...]
+    signals: tuple[str, ...]
+    input: str
+    ref: Reference
+    kuessner: IndicialFunction
+    decimate: int
+
+    @classmethod
+    def of(cls, records: Sequence[SvgRecord], signals: Sequence[str], input_name: str, *, ref: Reference,
+           kuessner: IndicialFunction, decimate: int) -> CaseRecipe:
+        return cls(tuple(shippable(records)), tuple(signals), input_name, ref, kuessner, decimate)
+
+    def cases(self) -> list[ScheduledCase]:
+        return library_cases(self.records, self.signals, self.input, ref=self.ref, kuessner=self.kuessner,
+                             decimate=self.decimate)
+
+
+def _cases(source: Sequence[ScheduledCase] | CaseRecipe) -> Sequence[ScheduledCase]:
+    return source.cases() if isinstance(source, CaseRecipe) else source
+
+
+def _merge_problems(into: dict[str, list[str]], more: dict[str, list[str]]) -> None:
+    for label, texts in more.items():
+        into[label] = sorted({*into.get(label, []), *texts})
+
+
+def _path_task(item: tuple) -> tuple[tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int],
+                                     list[str]]:
+    """One (input, state count) of the search, in whichever process the mapper runs it: the threshold models of
+    ``_paths`` (fits shared between thresholds stay shared objects), the numerical problems met and the number
+    of fits, with the numpy warnings met outside a candidate's fit (``collected_call``). A ``_Search`` keeps
+    nothing between state counts that a fit depends on (the screened starts' pole sets are per state count), so
+    the result is the one of the serial search, bit for bit."""
+    return collected_call(_path_work, *item)
+
+
+def _path_work(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions,
+               n: int) -> tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int]:
     with single_threaded_blas():
-        search = _Search(cases, sel.signals, sel.options)
-        return [(search.fold_fit(cand.fit, train), held) for train, held in loso_folds(len(cases))]
+        search = _Search(_cases(cases), signals, opts)
+        steps, fits = _paths(search, n), 0
+        while True:
+            try:
+                next(steps)
+                fits += 1
+            except StopIteration as stop:
+                return stop.value, search.problems, fits
 
 
-def _step_pays(before: SupportFit, after: SupportFit, lam: float, floor: float) -> bool:
-    """True when ``after`` lowers the cost of ``before`` by at least lambda per added parameter, relative to its
-    cost plus the error floor (or by anything with no more parameters)."""
-    added = after.support.n_params(after.n_states) - before.support.n_params(before.n_states)
-    if added <= 0:
-        return after.cost < before.cost
-    return (before.cost - after.cost) / (max(after.cost + floor, 1e-300) * added) >= lam
+def _contender_task(item: tuple) -> tuple[tuple[SupportFit, np.ndarray, dict[str, list[str]]], list[str]]:
+    """One contender polished to ``score_tol`` (and its leave-one-schedule-out errors when the criterion is
+    cross-validated), with the numerical problems met (and the other numpy warnings: ``collected_call``)."""
+    return collected_call(_contender_work, *item)
 
 
-def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]]]:
-    """For each threshold lambda the model of the table. The backward path of every forward endpoint k (the
-    model after k greedy steps) is cut at lambda (its first model whose groups all have importance >= lambda);
-    lambda takes the largest k for which every step j <= k still pays on the cut models: the signal added in
-    step j survives the cut of path j, and that cut lowers the cost of the cut of path j - 1 by at least lambda
-    per added parameter. Returns (lambda, fit, importance) per threshold; each backward path is computed once.
-    With ``fixed_blocks`` every threshold takes the last forward model."""
-    sequence = yield from search.forward(n)
-    if search.opts.fixed_blocks:
-        last = sequence[-1][0]
-        importance = group_importance(last, search.opts.error_floor)
-        return [(lam, last, importance) for lam in search.opts.thresholds]
-    backward = []
-    for fit, _ in sequence:
-        backward.append((yield from search.backward(fit)))
-    out = []
-    for lam in search.opts.thresholds:
-        cuts = [next((f, imp) for f, imp in path if min(imp.values(), default=np.inf) >= lam) for path in backward]
-        k = 0
-        while k + 1 < len(sequence):
-            added = set(sequence[k + 1][0].support.used()) - set(sequence[k][0].support.used())
-            if not (all(cuts[k + 1][0].support.blocks[i] for i in added)
-                    and _step_pays(cuts[k][0], cuts[k + 1][0], lam, search.floor(cuts[k + 1][0]))):
+def _contender_work(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions,
+                    fit: SupportFit) -> tuple[SupportFit, np.ndarray, dict[str, list[str]]]:
+    with single_threaded_blas():
+        search = _Search(_cases(cases), signals, opts)
+        polished = search.polish(fit)
+        cv = run_steps(search.cross_validate(polished)) if opts.cross_validated else np.array([])
+        return polished, cv, search.problems
+
+
+class _Replay:
+    """The serial search's order over (input, state count) -- every state count of the first input until it
+    stalls (``_stalled``), then the next input -- replayed on the paths computed so far: ``advance`` goes as far
+    as the computed paths allow and returns the (input, state count) it needs next (None when the search is
+    over). The found models, the table and the searched state counts are built exactly as the serial loop
+    builds them, whatever order the paths were computed in."""
+
+    def __init__(self, cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequence[str],
+                 opts: SelectionOptions) -> None:
+        self.cases_by_input, self.signals, self.opts = cases_by_input, signals, opts
+        self.names = list(cases_by_input)
+        self.i = self.j = 0
+        self.found: list[tuple[str, SupportFit, dict]] = []
+        self.table: list[dict] = []
+        self.searched_states: set[int] = set()
+        self.searched: list[int] = []
+        self.stopped: set[str] = set()
+
+    def _finish(self) -> None:
+        self.stopped.add(self.names[self.i])
+        self.searched_states.update(self.searched)
+        self.searched, self.i, self.j = [], self.i + 1, 0
+
+    def advance(self, paths: dict[tuple[str, int], list]) -> tuple[str, int] | None:
+        while self.i < len(self.names):
+            name = self.names[self.i]
+            if self.j >= len(self.opts.states):
+                self._finish()
+                continue
+            n = self.opts.states[self.j]
+            if (name, n) not in paths:
+                return name, n
+            index: dict[int, int] = {}
+            for lam, fit, importance in paths[(name, n)]:
+                if id(fit) not in index:
+                    index[id(fit)] = len(self.found)
+                    self.found.append((name, fit, importance))
+                self.table.append({"candidate": index[id(fit)], "threshold": lam})
+            self.searched.append(n)
+            self.j += 1
+            if _stalled(self.found, name, self.searched, self.cases_by_input, self.opts, self.signals):
+                self._finish()
+        return None
+
+    def batch(self, need: tuple[str, int], paths: dict[tuple[str, int], list], width: int) -> list[tuple[str, int]]:
+        """``need`` and, up to ``width`` items, work the search will probably need too: the next state count of
+        every later input, then the next ones of ``need``'s input (wasted only if an input stalls before)."""
+        out = [need]
+        later = [u for u in self.names[self.names.index(need[0]) + 1:] if u not in self.stopped]
+        for u in later:
+            nxt = next(((u, n) for n in self.opts.states if (u, n) not in paths and (u, n) not in out), None)
+            if nxt is not None and len(out) < width:
+                out.append(nxt)
+        for n in self.opts.states[self.opts.states.index(need[1]) + 1:]:
+            if len(out) >= width:
                 break
-            k += 1
-        out.append((lam, *cuts[k]))
-    return out
-
-
-def criteria_floor(fit: SupportFit, signals: Sequence[str], opts: SelectionOptions) -> float:
-    """The error floor f of a fit's effective-sample criteria: ``opts.rate_floor`` when one of the scheduling
-    signals it uses is a rate (``RATE_SIGNALS``), else ``opts.error_floor`` (``lpv_criteria`` module docstring:
-    a signal that is large only at fast steps, where the gust model's error of the differentiated motion is,
-    must earn its place against the larger floor)."""
-    rate = any(signals[i] in RATE_SIGNALS for i in fit.support.used())
-    return max(opts.rate_floor, opts.error_floor) if rate else opts.error_floor
-
-
-def _scored(name: str, fit: SupportFit, importance: dict, cases: Sequence[ScheduledCase],
-            cv_errors: np.ndarray, n_eff: float, floor: float) -> ScoredFit:
-    errors = np.mean(case_errors(fit.model, cases, fit.offset), axis=1)
-    d = fit.support.n_params(fit.n_states) + (fit.problem.n_y if fit.problem.offset else 0)
-    cv = float(np.mean(cv_errors)) if len(cv_errors) else float("nan")
-    scores = {c: criterion(c, float(np.mean(errors)), cv, d, n_eff, floor) for c in CRITERIA}
-    return ScoredFit(name, fit, errors, cv_errors, d, importance, scores)
-
-
-def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[str, Sequence[ScheduledCase]]
-           ) -> float:
-    """N_eff from the residuals of the lowest-error model among ``found``."""
-    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0, 0.0).error, k)
-              for k, (nm, f, imp) in enumerate(found)]
-    name, fit, _ = found[min(scored)[1]]
-    return effective_sample_count(residual_series(fit.model, cases_by_input[name], fit.offset))
-
-
-def _stalled(found: Sequence[tuple[str, SupportFit, dict]], name: str, searched: Sequence[int],
-             cases_by_input: dict[str, Sequence[ScheduledCase]], opts: SelectionOptions,
-             signals: Sequence[str]) -> bool:
-    """True when none of the last ``patience`` searched state counts of input ``name`` improved the in-sample
-    criterion (``in_sample_companion``) on the smaller ones (N_eff, which simulates every model found so far,
-    only once there is something to compare)."""
-    if opts.patience <= 0 or len(searched) <= opts.patience:
-        return False
-    cases, n_eff = cases_by_input[name], _n_eff(found, cases_by_input)
-    rank = in_sample_companion(opts.criterion)
-    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff, criteria_floor(f, signals, opts)).scores[rank]
-                   for nm, f, imp in found if nm == name and f.n_states == n) for n in searched}
-    before = min(best[n] for n in searched[: -opts.patience])
-    return all(best[n] >= before for n in searched[-opts.patience:])
+            if (need[0], n) not in paths:
+                out.append((need[0], n))
+        return out
 
 
 def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequence[str],
-                     options: SelectionOptions | None = None) -> Steps[LpvSelection]:
-    """``select_lpv`` as a generator of progress events (one per fit; ``run_steps`` runs it)."""
+                     options: SelectionOptions | None = None, *, mapper: Mapper = serial_map, width: int = 1,
+                     recipes: dict[str, CaseRecipe] | None = None) -> Steps[LpvSelection]:
+    """``select_lpv`` as a generator of progress events (one per piece of work; ``run_steps`` runs it).
+
+    The pieces -- one (input, state count) of the search, one contender's polish -- are independent and go
+    through ``mapper`` in batches of up to ``width`` (the executor's workers): with ``width`` > 1 a batch holds,
+    next to the (input, state count) the search needs, the ones it will probably need (``_Replay.batch``), so
+    that a state count the early stop ends up skipping may be computed for nothing. The result does not depend
+    on ``mapper`` or ``width``, when the pieces get the cases as ``recipes`` (per input, how they were built
+    from records: ``CaseRecipe``); arrays sent as they are lose their memory layout in another process, and the
+    fits there may differ from the serial ones in the last bits."""
     opts = options or SelectionOptions()
-    found: list[tuple[str, SupportFit, dict]] = []
-    table: list[dict] = []
-    searched_states: set[int] = set()
-    with single_threaded_blas():
+    source = {**cases_by_input, **(recipes or {})} if width > 1 else cases_by_input
+    tasks = {name: (source[name], tuple(signals), opts) for name in cases_by_input}
+    problems: dict[str, dict[str, list[str]]] = {name: {} for name in cases_by_input}
+    paths: dict[tuple[str, int], list] = {}
+    replay = _Replay(cases_by_input, signals, opts)
+    with single_threaded_blas():  # as the workers: the replay's N_eff simulations are those of the serial search
+        while (need := replay.advance(paths)) is not None:
+            batch = replay.batch(need, paths, max(1, width))
+            label = "LPV search: " + ", ".join(f"u = {u}, {n} states" for u, n in batch)
+            for (u, n), ((result, found_problems, fits), messages) in zip(
+                    batch, mapper(_path_task, [(*tasks[u], n) for u, n in batch], label), strict=True):
+                reemit(messages)
+                paths[(u, n)] = result
+                _merge_problems(problems[u], found_problems)
+                yield f"u = {u}, {n} states: {fits} fits"
+        found, table, searched_states = replay.found, replay.table, replay.searched_states
         searches = {name: _Search(cases, signals, opts) for name, cases in cases_by_input.items()}
-        for name, search in searches.items():
-            searched: list[int] = []
-            for n in opts.states:
-                index: dict[int, int] = {}
-                for lam, fit, importance in (yield from _paths(search, n)):
-                    if id(fit) not in index:
-                        index[id(fit)] = len(found)
-                        found.append((name, fit, importance))
-                    table.append({"candidate": index[id(fit)], "threshold": lam})
-                searched.append(n)
-                if _stalled(found, name, searched, cases_by_input, opts, signals):
-                    break
-            searched_states.update(searched)
         n_eff = _n_eff(found, cases_by_input)
         rank = in_sample_companion(opts.criterion)
         provisional = [_scored(nm, f, imp, cases_by_input[nm], np.array([]), n_eff,
@@ -341,22 +275,28 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
             for n in sorted({f.n_states for nm, f, _ in found if nm == name}):
                 group = [k for k, (nm, f, _) in enumerate(found) if nm == name and f.n_states == n]
                 contenders.add(min(group, key=lambda k: (provisional[k], k)))
+        order = sorted(contenders)
+        polished = {}
+        if order:
+            results = mapper(_contender_task, [(*tasks[found[k][0]], found[k][1]) for k in order],
+                             "LPV search: polish contenders")
+            for k, ((fit, cv, found_problems), messages) in zip(order, results, strict=True):
+                reemit(messages)
+                polished[k] = (fit, cv)
+                _merge_problems(problems[found[k][0]], found_problems)
+                yield f"{fit.n_states} states: polish contender {fit.support.label(signals)}"
         final = []
         for k, (name, fit, importance) in enumerate(found):
-            cv = np.array([])
-            if k in contenders:
-                fit = searches[name].polish(fit)
-                yield f"{fit.n_states} states: polish contender {fit.support.label(signals)}"
-                if opts.cross_validated:
-                    cv = yield from searches[name].cross_validate(fit)
+            fit, cv = polished.get(k, (fit, np.array([])))
             with searches[name].watch(fit.n_states, fit.support):
                 final.append(_scored(name, fit, importance, cases_by_input[name], cv, n_eff,
                                      criteria_floor(fit, signals, opts)))
+            _merge_problems(problems[name], searches[name].problems)
     chosen = min(final, key=lambda s: (s.scores[opts.criterion], s.n_params, s.n_states))
-    problems = tuple(f"u = {name}, {label}: {'; '.join(texts)}" for name, search in searches.items()
-                     for label, texts in sorted(search.problems.items()))
+    texts = tuple(f"u = {name}, {label}: {'; '.join(t)}" for name in cases_by_input
+                  for label, t in sorted(problems[name].items()))
     return LpvSelection(tuple(signals), tuple(cases_by_input), opts, n_eff, tuple(final), tuple(table), chosen,
-                        tuple(sorted(searched_states)), problems)
+                        tuple(sorted(searched_states)), texts)
 
 
 def select_lpv(cases_by_input: dict[str, Sequence[ScheduledCase]], signals: Sequence[str],
@@ -391,12 +331,16 @@ def fit_with_support(cases: Sequence[ScheduledCase], signals: Sequence[str], n_s
 def select_lpv_records_steps(records: Sequence[SvgRecord], *, signals: Sequence[str] | None = None,
                              inputs: Sequence[str] = (PAPER_SIGNAL,), options: SelectionOptions | None = None,
                              decimate: int = 1, ref: Reference = PAPER_REFERENCE,
-                             kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS) -> Steps[LpvSelection]:
-    """``select_lpv_records`` as a generator of progress events (``run_steps`` runs it)."""
+                             kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS, mapper: Mapper = serial_map,
+                             width: int = 1) -> Steps[LpvSelection]:
+    """``select_lpv_records`` as a generator of progress events (``run_steps`` runs it); ``mapper`` and ``width``
+    as for ``select_lpv_steps``."""
     names = tuple(signals) if signals is not None else available_signals(records)
     by_input = {u: library_cases(records, names, u, ref=ref, kuessner=kuessner, decimate=decimate)
                 for u in inputs}
-    return (yield from select_lpv_steps(by_input, names, options))
+    recipes = {u: CaseRecipe.of(records, names, u, ref=ref, kuessner=kuessner, decimate=decimate)
+               for u in inputs} if width > 1 else None
+    return (yield from select_lpv_steps(by_input, names, options, mapper=mapper, width=width, recipes=recipes))
 
 
 def select_lpv_records(records: Sequence[SvgRecord], *, signals: Sequence[str] | None = None,

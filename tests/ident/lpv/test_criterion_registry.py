@@ -34,3 +34,17 @@ def test_unknown_names_are_refused_with_the_list() -> None:
         lpv_criterion("bic")
     with pytest.raises(ValueError, match="unknown criterion 'aicc-eff'"):
         criterion("aicc-eff", 0.01, 0.04, 7, 400.0)
+
+
+def test_the_stage_choice_scores_are_registered_in_the_search_criteria_form() -> None:
+    from svgpipe.ident.lpv.criteria import rom_loso_criterion
+    from svgpipe.ident.lpv.criterion_registry import CHOICES, choice_criterion
+
+    assert CHOICES == ("rom", "rom-loso", "criterion")
+    assert get_args(LpvParams.model_fields["choice"].annotation) == CHOICES
+    for name in ("rom", "rom-loso"):  # bic-eff's form on the coupled ROM's error
+        assert rom_loso_criterion(0.01, 7, 400.0, 1e-6, name) == pytest.approx(
+            criterion("bic-eff", 0.01, 0.04, 7, 400.0, floor=1e-6), rel=1e-14)
+    assert choice_criterion("rom-loso").cross_validated and not choice_criterion("rom").cross_validated
+    with pytest.raises(ValueError, match="expected one of rom, rom-loso"):
+        rom_loso_criterion(0.01, 7, 400.0, 1e-6, "criterion")

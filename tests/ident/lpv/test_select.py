@@ -323,3 +323,36 @@ def test_a_rate_signal_has_the_larger_error_floor():
     assert criteria_floor(Fit(("ABCD", "CD")), names, opts) == 1e-5
     assert criteria_floor(Fit(("", "")), names, opts) == 1e-6
     assert criteria_floor(Fit(("", "D")), names, SelectionOptions(error_floor=1e-4, rate_floor=1e-5)) == 1e-4
+
+
+def test_the_search_on_a_process_pool_is_the_serial_search_bit_for_bit():
+    """The search's pieces (one input and state count, one contender's polish) mapped on a pool of 2 processes,
+    two at a time -- a state count of the second input computed beside the first input's, before the first
+    input's early stop is known -- give the serial search's candidates, scores, table and state counts exactly."""
+    from svgpipe.ident.lpv.select import run_steps, select_lpv_records_steps
+    from svgpipe.pipeline.executors import ProcessExecutor
+
+    records = _paper_records(5, 5e-4)
+    opts = SelectionOptions(states=(1, 2, 3, 4), thresholds=(1e-3,), max_signals=1, max_nfev=15, polish_nfev=10)
+    kw = {"signals": ("z_K(theta_svg)",), "inputs": ("z_K(theta_svg)", "theta_svg"), "decimate": 8, "options": opts}
+    serial = run_steps(select_lpv_records_steps(records, **kw))
+    pool, batches = ProcessExecutor(2), []
+
+    def mapper(func, items, label):
+        batches.append(label)
+        return list(pool.imap(func, items))
+
+    try:
+        parallel = run_steps(select_lpv_records_steps(records, **kw, mapper=mapper, width=2))
+    finally:
+        pool.close()
+    assert parallel.searched_states == serial.searched_states and parallel.table == serial.table
+    assert len(parallel.candidates) == len(serial.candidates) and parallel.n_eff == serial.n_eff
+    for a, b in zip(parallel.candidates, serial.candidates, strict=True):
+        assert (a.input, a.n_states, a.fit.support) == (b.input, b.n_states, b.fit.support)
+        assert np.array_equal(a.fit.theta, b.fit.theta) and a.scores == b.scores
+    assert parallel.selected.scores == serial.selected.scores
+    pieces = [len(r.split(", u = ")) for r in batches if "polish" not in r]
+    assert pieces[0] == 2 and max(pieces) == 2  # the two inputs' first state count at once, never more than 2
+    assert sum(pieces) >= len({(c.input, c.n_states) for c in serial.candidates})
+    assert any("polish" in r for r in batches)  # the contenders' polish went through the mapper too

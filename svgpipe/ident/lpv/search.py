@@ -1,0 +1,266 @@
+"""One input's part of the sparse LPV search (``ident.lpv.select`` module docstring): the fits of one state count
+(``_Search``, the forward/backward paths of ``_paths``), the early stop over state counts (``_stalled``), the
+error floors and scores of the criteria. ``ident.lpv.select`` orders these pieces over inputs and state counts.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Generator, Iterator, Sequence
+from typing import TypeVar
+
+import numpy as np
+
+from svgpipe.ident.lpv.core import SupportFit, fit_support, single_threaded_blas, transfer_theta
+from svgpipe.ident.lpv.criteria import (
+    CRITERIA,
+    RATE_SIGNALS,
+    case_errors,
+    criterion,
+    effective_sample_count,
+    group_importance,
+    in_sample_companion,
+    residual_series,
+)
+from svgpipe.ident.lpv.problem import LpvSupport, OutputErrorProblem
+from svgpipe.ident.lpv.sensitivity import ScheduledCase
+from svgpipe.ident.lpv.starts import candidate_poles
+from svgpipe.ident.lpv.table import LpvSelection, ScoredFit, SelectionOptions
+from svgpipe.ident.numerical_warnings import collected_runtime_warnings
+
+T = TypeVar("T")
+Steps = Generator[str, None, T]
+"""A computation that yields a short text after each fit and returns its result (``run_steps``)."""
+
+
+def run_steps(steps: Steps[T]) -> T:
+    """Run a generator of progress events to its end and return its result."""
+    while True:
+        try:
+            next(steps)
+        except StopIteration as stop:
+            return stop.value
+
+
+class _Search:
+    """Fits of one input's cases, with the fit settings shared by all of them."""
+
+    def __init__(self, cases: Sequence[ScheduledCase], signals: Sequence[str], opts: SelectionOptions) -> None:
+        self.cases, self.names, self.n_signals, self.opts = list(cases), tuple(signals), len(signals), opts
+        n_signals = self.n_signals
+        P = np.concatenate([np.asarray(c[1], float).reshape(len(c[0]), -1) for c in cases])
+        step = max(1, len(P) // 64)
+        extremes = [P[np.argmin(P[:, i])] for i in range(n_signals)] + [P[np.argmax(P[:, i])] for i in range(n_signals)]
+        self.p_points = np.vstack([P[::step], *extremes]) if n_signals else np.zeros((1, 0))
+        self.margin = 0.5 / max(float(np.ptp(np.asarray(c[0], float))) for c in cases)
+        self._poles: dict[int, list[np.ndarray]] = {}
+        self.problems: dict[str, list[str]] = {}
+
+    def fit(self, n: int, support: LpvSupport, warm: SupportFit | None = None,
+            cases: Sequence[ScheduledCase] | None = None, max_nfev: int | None = None,
+            tol: float | None = None) -> SupportFit:
+        with self.watch(n, support):
+            if warm is None and n not in self._poles:  # the screened starts' pole sets depend on the cases and n
+                self._poles[n] = candidate_poles(self.cases, n, {})
+            return fit_support(cases or self.cases, n, support, p_points=self.p_points,
+                               stability_margin=self.margin, stability_weight=self.opts.stability_weight, warm=warm,
+                               max_nfev=max_nfev or self.opts.max_nfev, tol=tol or self.opts.search_tol,
+                               offset=self.opts.offset, start_poles=None if warm is not None else self._poles[n])
+
+    @contextlib.contextmanager
+    def watch(self, n: int, support: LpvSupport) -> Iterator[None]:
+        """numpy's floating-point warnings of one candidate's fit or simulation recorded in ``problems`` (one text
+        per candidate, naming it) instead of printed: a diverging trial has an infinite cost and loses."""
+        with collected_runtime_warnings() as messages:
+            yield
+        texts = sorted(set(messages))
+        if texts:
+            label = f"{n} states, {support.label(self.names)}"
+            self.problems[label] = sorted({*self.problems.get(label, []), *texts})
+
+    def floor(self, fit: SupportFit) -> float:
+        """The error floor of a fit (``criteria_floor``): ``rate_floor`` once it uses a rate signal."""
+        return criteria_floor(fit, self.names, self.opts)
+
+    def predicted_cost(self, current: SupportFit, i: int) -> float:
+        """Cost after one Gauss-Newton step from ``current`` with all blocks of signal i free (new blocks 0):
+        the ranking of the forward step (only the ``n_refit`` best are fitted)."""
+        support = current.support.with_block(i, "ABCD") if current.support.blocks[i] == "" else current.support
+        prob = OutputErrorProblem(self.cases, current.problem.param, support, self.p_points, self.margin,
+                                  self.opts.stability_weight, self.opts.offset)
+        theta = transfer_theta(current, prob)
+        r, J = prob.residuals(theta), prob.jacobian(theta)
+        step = np.linalg.lstsq(J, r, rcond=None)[0]
+        return float(np.sum((r - J @ step) ** 2))
+
+    def polish(self, fit: SupportFit) -> SupportFit:
+        """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
+        return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
+
+    def forward(self, n: int) -> Steps[list[tuple[SupportFit, float]]]:
+        """The greedy forward sequence from the best LTI model: (fit, gain) per step, gain = relative cost
+        decrease per added parameter of that step (inf for the LTI start). Stops at ``max_signals`` signals or
+        when a step gains less than the smallest threshold (not with ``fixed_blocks``).
+
+        First step (the big change from LTI): the ``n_refit`` signals with the best predicted cost
+        (``predicted_cost``) get screened multi-start fits, as fit_lpv. Later steps: every free signal gets a
+        warm start of ``screen_nfev`` evaluations from the current model (aliases of a coupled effect, e.g.
+        heave against the angle's square, are too close for a one-step prediction), the ``n_refit`` best are
+        refined. The kept model of every step is converged to ``score_tol``, so that gains compare."""
+        current = self.fit(n, LpvSupport(("",) * self.n_signals))
+        yield f"{n} states: LTI start"
+        sequence = [(current, float("inf"))]
+        for _ in range(self.opts.max_signals):
+            free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
+            if not free:
+                break
+            trials = []
+            if not current.support.used():
+                ranked = sorted(free, key=lambda i: (self.predicted_cost(current, i), i))[: self.opts.n_refit]
+                for i in ranked:
+                    trials.append(self.fit(n, current.support.with_block(i, "ABCD")))
+                    yield f"{n} states: + {self.names[i]}"
+            else:
+                for i in free:
+                    trials.append(self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
+                                           max_nfev=self.opts.screen_nfev))
+                    yield f"{n} states: screening + {self.names[i]}"
+                trials = sorted(trials, key=lambda f: f.cost)[: self.opts.n_refit]
+            best = self.polish(min(trials, key=lambda f: f.cost))
+            yield f"{n} states: polish {best.support.label(self.names)}"
+            added = best.support.n_params(n) - current.support.n_params(n)
+            gain = (current.cost - best.cost) / (max(best.cost + self.floor(best), 1e-300) * added)
+            if gain < min(self.opts.thresholds) and not self.opts.fixed_blocks:
+                break
+            current = best
+            sequence.append((current, gain))
+        return sequence
+
+    def backward(self, start: SupportFit) -> Steps[list[tuple[SupportFit, dict[tuple[int, str], float]]]]:
+        """The backward path from ``start``: (fit, importance of its groups) per step, removing the least
+        important group and refitting until every group's importance reaches the largest threshold."""
+        path, current = [], start
+        while True:
+            importance = group_importance(current, self.opts.error_floor)
+            path.append((current, importance))
+            if min(importance.values(), default=np.inf) >= max(self.opts.thresholds):
+                return path
+            i, block = min(importance, key=lambda g: (importance[g], g))
+            current = self.fit(start.n_states, current.support.without(i, block), warm=current)
+            yield f"{start.n_states} states: - {self.names[i]}:{block}"
+
+    def fold_fit(self, fit: SupportFit, train: Sequence[int]) -> SupportFit:
+        """The fit's support refitted (warm, ``cv_nfev`` evaluations) to the cases ``train`` only."""
+        return self.fit(fit.n_states, fit.support, warm=fit, cases=[self.cases[j] for j in train],
+                        max_nfev=self.opts.cv_nfev, tol=self.opts.score_tol)
+
+    def cross_validate(self, fit: SupportFit) -> Steps[np.ndarray]:
+        """Leave-one-schedule-out errors (n_cases,): each case simulated by the fit to the other cases."""
+        out = []
+        for k, (train, _) in enumerate(loso_folds(len(self.cases))):
+            fold = self.fold_fit(fit, train)
+            with self.watch(fit.n_states, fit.support):
+                out.append(float(np.mean(case_errors(fold.model, [self.cases[k]], fold.offset))))
+            yield f"{fit.n_states} states: cross-validation {k + 1}/{len(self.cases)}"
+        return np.array(out)
+
+
+def loso_folds(n_cases: int) -> list[tuple[tuple[int, ...], int]]:
+    """Leave-one-schedule-out folds of ``n_cases`` training cases: (training indices, the held-out index) per
+    case in order; none with fewer than two cases (nothing to train a fold on)."""
+    if n_cases < 2:
+        return []
+    return [(tuple(j for j in range(n_cases) if j != k), k) for k in range(n_cases)]
+
+
+def fold_fits(sel: LpvSelection, cases_by_input: dict[str, Sequence[ScheduledCase]], k: int
+              ) -> list[tuple[SupportFit, int]]:
+    """Candidate ``k`` of the selection refitted on each leave-one-schedule-out fold (``loso_folds`` of its
+    input's cases): (fold fit, held-out case index) per fold, warm from the candidate, ``cv_nfev`` evaluations."""
+    cand = sel.candidates[k]
+    cases = cases_by_input[cand.input]
+    with single_threaded_blas():
+        search = _Search(cases, sel.signals, sel.options)
+        return [(search.fold_fit(cand.fit, train), held) for train, held in loso_folds(len(cases))]
+
+
+def _step_pays(before: SupportFit, after: SupportFit, lam: float, floor: float) -> bool:
+    """True when ``after`` lowers the cost of ``before`` by at least lambda per added parameter, relative to its
+    cost plus the error floor (or by anything with no more parameters)."""
+    added = after.support.n_params(after.n_states) - before.support.n_params(before.n_states)
+    if added <= 0:
+        return after.cost < before.cost
+    return (before.cost - after.cost) / (max(after.cost + floor, 1e-300) * added) >= lam
+
+
+def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]]]:
+    """For each threshold lambda the model of the table. The backward path of every forward endpoint k (the
+    model after k greedy steps) is cut at lambda (its first model whose groups all have importance >= lambda);
+    lambda takes the largest k for which every step j <= k still pays on the cut models: the signal added in
+    step j survives the cut of path j, and that cut lowers the cost of the cut of path j - 1 by at least lambda
+    per added parameter. Returns (lambda, fit, importance) per threshold; each backward path is computed once.
+    With ``fixed_blocks`` every threshold takes the last forward model."""
+    sequence = yield from search.forward(n)
+    if search.opts.fixed_blocks:
+        last = sequence[-1][0]
+        importance = group_importance(last, search.opts.error_floor)
+        return [(lam, last, importance) for lam in search.opts.thresholds]
+    backward = []
+    for fit, _ in sequence:
+        backward.append((yield from search.backward(fit)))
+    out = []
+    for lam in search.opts.thresholds:
+        cuts = [next((f, imp) for f, imp in path if min(imp.values(), default=np.inf) >= lam) for path in backward]
+        k = 0
+        while k + 1 < len(sequence):
+            added = set(sequence[k + 1][0].support.used()) - set(sequence[k][0].support.used())
+            if not (all(cuts[k + 1][0].support.blocks[i] for i in added)
+                    and _step_pays(cuts[k][0], cuts[k + 1][0], lam, search.floor(cuts[k + 1][0]))):
+                break
+            k += 1
+        out.append((lam, *cuts[k]))
+    return out
+
+
+def criteria_floor(fit: SupportFit, signals: Sequence[str], opts: SelectionOptions) -> float:
+    """The error floor f of a fit's effective-sample criteria: ``opts.rate_floor`` when one of the scheduling
+    signals it uses is a rate (``RATE_SIGNALS``), else ``opts.error_floor`` (``lpv_criteria`` module docstring:
+    a signal that is large only at fast steps, where the gust model's error of the differentiated motion is,
+    must earn its place against the larger floor)."""
+    rate = any(signals[i] in RATE_SIGNALS for i in fit.support.used())
+    return max(opts.rate_floor, opts.error_floor) if rate else opts.error_floor
+
+
+def _scored(name: str, fit: SupportFit, importance: dict, cases: Sequence[ScheduledCase],
+            cv_errors: np.ndarray, n_eff: float, floor: float) -> ScoredFit:
+    errors = np.mean(case_errors(fit.model, cases, fit.offset), axis=1)
+    d = fit.support.n_params(fit.n_states) + (fit.problem.n_y if fit.problem.offset else 0)
+    cv = float(np.mean(cv_errors)) if len(cv_errors) else float("nan")
+    scores = {c: criterion(c, float(np.mean(errors)), cv, d, n_eff, floor) for c in CRITERIA}
+    return ScoredFit(name, fit, errors, cv_errors, d, importance, scores)
+
+
+def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[str, Sequence[ScheduledCase]]
+           ) -> float:
+    """N_eff from the residuals of the lowest-error model among ``found``."""
+    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0, 0.0).error, k)
+              for k, (nm, f, imp) in enumerate(found)]
+    name, fit, _ = found[min(scored)[1]]
+    return effective_sample_count(residual_series(fit.model, cases_by_input[name], fit.offset))
+
+
+def _stalled(found: Sequence[tuple[str, SupportFit, dict]], name: str, searched: Sequence[int],
+             cases_by_input: dict[str, Sequence[ScheduledCase]], opts: SelectionOptions,
+             signals: Sequence[str]) -> bool:
+    """True when none of the last ``patience`` searched state counts of input ``name`` improved the in-sample
+    criterion (``in_sample_companion``) on the smaller ones (N_eff, which simulates every model found so far,
+    only once there is something to compare)."""
+    if opts.patience <= 0 or len(searched) <= opts.patience:
+        return False
+    cases, n_eff = cases_by_input[name], _n_eff(found, cases_by_input)
+    rank = in_sample_companion(opts.criterion)
+    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff, criteria_floor(f, signals, opts)).scores[rank]
+                   for nm, f, imp in found if nm == name and f.n_states == n) for n in searched}
+    before = min(best[n] for n in searched[: -opts.patience])
+    return all(best[n] >= before for n in searched[-opts.patience:])
+

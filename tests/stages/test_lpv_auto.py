@@ -208,3 +208,32 @@ def test_bad_config_names_the_key(tmp_path, section: str, key: str) -> None:
     with pytest.raises(InputError) as err:
         load_config(cfg)
     assert key in str(err.value), str(err.value)
+
+
+def test_the_search_on_the_run_s_process_pool_exports_the_same_model_files(run: tuple[dict[str, Any], Recording],
+                                                                           data: dict[str, Any]) -> None:
+    """``executor: processes:2``: the search's pieces, the LTI baselines and the overfit refit go through the pool
+    (the progress shows the batches, not the fits) and the exported model files are the serial run's, bit for bit."""
+    from svgpipe.pipeline.executors import ProcessExecutor
+    from svgpipe.pipeline.progress import Reporter
+    from svgpipe.pipeline.runner import RunContext
+
+    pool = ProcessExecutor(2)
+    ctx = RunContext(stage="lpv", reporter=Reporter(quiet=True), executor=pool, globals=dict(GLOBALS))
+    labels: list[str] = []
+    mapped = ctx.map
+
+    def spy(func, items, label=""):
+        labels.append(label)
+        return mapped(func, items, label)
+
+    ctx.map = spy  # type: ignore[method-assign]
+    try:
+        out = lpv(data, LpvParams(holdout=[HELD_OUT], decimate=1, n_p_grid=5), ctx)
+    finally:
+        pool.close()
+    serial, _ = run
+    for name in ("models:svg_lpv_min_aic.json", "models:svg_lpv_overfit.json"):
+        assert encode(name, out[name]) == encode(name, serial[name])
+    assert any(label.startswith("LPV search: u = ") for label in labels)
+    assert "LPV search: polish contenders" in labels and "overfit: LPV refit and LTI baseline" in labels

@@ -149,12 +149,18 @@ def _path_task(item: tuple) -> tuple[tuple[list[tuple[float, SupportFit, dict]],
 
 def _path_work(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions,
                n: int) -> tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int]:
+    return run_steps(_path_steps(cases, signals, opts, n))
+
+
+def _path_steps(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions,
+                n: int) -> Steps[tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int]]:
+    """``_path_work`` yielding one event per fit (the serial search's progress)."""
     with single_threaded_blas():
         search = _Search(_cases(cases), signals, opts)
         steps, fits = _paths(search, n), 0
         while True:
             try:
-                next(steps)
+                yield next(steps)
                 fits += 1
             except StopIteration as stop:
                 return stop.value, search.problems, fits
@@ -256,7 +262,11 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
     replay = _Replay(cases_by_input, signals, opts)
     with single_threaded_blas():  # as the workers: the replay's N_eff simulations are those of the serial search
         while (need := replay.advance(paths)) is not None:
-            batch = replay.batch(need, paths, max(1, width))
+            if width <= 1:  # in this process, one event per fit
+                paths[need], found_problems, _ = yield from _path_steps(*tasks[need[0]], need[1])
+                _merge_problems(problems[need[0]], found_problems)
+                continue
+            batch = replay.batch(need, paths, width)
             label = "LPV search: " + ", ".join(f"u = {u}, {n} states" for u, n in batch)
             for (u, n), ((result, found_problems, fits), messages) in zip(
                     batch, mapper(_path_task, [(*tasks[u], n) for u, n in batch], label), strict=True):

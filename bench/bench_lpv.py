@@ -20,11 +20,14 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
   with ``scheduling: paper, states: 2`` (the same model), each in a fresh subprocess, interleaved, median of
   ``--stage-repeat`` (default 1); wall and CPU time of the stage call only (no imports), its parts, the largest
   difference of the exported matrices and validation errors; and ours with the defaults (``scheduling: auto,
-  states: auto``).
+  states: auto``);
+- the default search with its pieces on a process pool of 2 against the serial search of ``SEARCH_BASELINE_COMMIT``
+  (``lpv_stage_demo_auto_parallel``, issue 32), with the check that both export the same matrices.
 
     .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--stage-repeat 1] [--selection] [--no-stage]
     .venv/bin/python -m bench.bench_lpv --stage-only      # just the stage comparison
     .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --truths all   # issue 27's truths only
+    .venv/bin/python -m bench.bench_lpv --stage-only --parallel-only --truths none   # issue 32's figure only
 
 With ``--truths`` (default ``d``): the whole stage with its defaults on issue 27's truths (``_truths``).
 """
@@ -280,12 +283,18 @@ def _stage_worker(run: Path, params: str) -> None:
     t0, c0 = time.perf_counter(), time.process_time()
     out = mod.lpv(inputs, mod.LpvParams(**params_dict), ctx)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
-    if workers:
+    children = 0.0
+    if workers:  # the workers' CPU time, once they have exited
+        import resource
+
         ctx.executor.close()
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        children = usage.ru_utime + usage.ru_stime
     models = {k: {m: out[f"models:svg_lpv_{k}.json"][m] for m in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1")
                   if m in out[f"models:svg_lpv_{k}.json"]} for k in ("min_aic", "overfit")}
     summary = out["lpv.json"]
-    print(json.dumps({"wall": wall, "cpu": cpu, "parts": ctx.notes.get("timings_s") or parts, "models": models,
+    print(json.dumps({"wall": wall, "cpu": cpu, "cpu_workers": children,
+                      "parts": ctx.notes.get("timings_s") or parts, "models": models,
                       "validation": {k: v["validation"] for k, v in summary.items()},
                       "scheduling": {k: [v.get("scheduling", {}).get("signals"), v["n_states"]]
                                      for k, v in summary.items()}}))
@@ -306,8 +315,9 @@ def _stage_runs(tree: Path | None, run: Path, params: dict) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _stage(repeat: int) -> None:
-    """Today's lpv stage against ours on the demo's artifacts (module docstring)."""
+def _stage(repeat: int, parallel_only: bool = False) -> None:
+    """Today's lpv stage against ours on the demo's artifacts (module docstring); ``parallel_only``: only
+    ``_search_speed``."""
     import yaml
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_lpv_stage_"))
@@ -317,6 +327,9 @@ def _stage(repeat: int) -> None:
     (tmp / "demo.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
     cli = str(Path(sys.executable).parent / "svgpipe")
     subprocess.run([cli, "run", str(tmp / "demo.yaml"), "--until", "lti", "-q"], check=True)
+    if parallel_only:
+        _search_speed(tmp, "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count()))
+        return
     tree = tmp / "baseline"
     tree.mkdir()
     archive = subprocess.run(["git", "archive", STAGE_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
@@ -370,8 +383,10 @@ def _search_speed(tmp: Path, load: str) -> None:
            baseline_name=f"serial search at {SEARCH_BASELINE_COMMIT}",
            note=f"the defaults on the demo's artifacts, ours on processes:2 (pool started before the clock), stage "
                 f"call only; selected {ours['scheduling']['min_aic']} (baseline {base['scheduling']['min_aic']}); "
-                f"exported matrices {'identical' if same else 'DIFFERENT'}; CPU of the stage's process "
-                f"{ours['cpu']:.2f} s vs {base['cpu']:.2f} s; ours: {parts}; "
+                f"exported matrices {'identical' if same else 'DIFFERENT'}; CPU {ours['cpu']:.2f} s in the stage's "
+                f"process + {ours['cpu_workers']:.2f} s in the workers (their imports included) vs "
+                f"{base['cpu']:.2f} s; "
+                f"ours: {parts}; "
                 f"{load}")
 
 
@@ -439,6 +454,8 @@ def main() -> None:
     ap.add_argument("--selection", action="store_true")
     ap.add_argument("--no-stage", action="store_true")
     ap.add_argument("--stage-only", action="store_true")
+    ap.add_argument("--parallel-only", action="store_true",
+                    help="only the default search on processes:2 against the serial one (issue 32)")
     ap.add_argument("--stage-worker", nargs=2, metavar=("RUN", "PARAMS"))
     ap.add_argument("--truths", default="d", help="issue 27's truths timed (comma list of d, d-noise, e, f; "
                                                   "all; none)")
@@ -454,7 +471,7 @@ def main() -> None:
         if args.selection:
             _selection(cases, load)
     if not args.no_stage:
-        _stage(args.stage_repeat)
+        _stage(args.stage_repeat, parallel_only=args.parallel_only)
     names = list(TRUTHS) if args.truths == "all" else [n for n in args.truths.split(",") if n and n != "none"]
     if names:
         _truths(names, args.dt)

@@ -20,6 +20,10 @@ schedule, from zero initial condition, against the measured TOTAL dC_L, dC_M -- 
 (``holdout``) that the fit never saw (``ident.lpv.validate``: a model scheduled by the wing's heave or pitch is
 iterated to its fixed point with the free wing). The output-error LTI model of the same size and the ERA model
 of the ``lti`` stage get the same validation.
+
+On an executor with N workers (``executor: processes:N``) the search's pieces, the LTI baselines of the
+admissibility check and the other gust models' refits are its work items, N at a time (``ident.lpv.select``:
+the exported files are those of the serial search, byte for byte).
 """
 
 from __future__ import annotations

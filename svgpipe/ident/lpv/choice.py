@@ -13,8 +13,9 @@ A candidate of the sparse selection (``ident.lpv.select``) is admissible when
 Which admissible model is exported (``choice``): the contenders -- the ``n_contenders`` best by the search's
 criterion, then per input and state count the best, then the rest, at most ``MAX_CHECKS`` checked and, once
 ``n_contenders`` groups (input, state count) have an admissible model, one per group -- are scored by
-``lpv_criteria.rom_loso_criterion`` = N_eff ln(E + f) + d ln N_eff (``bic-eff``'s form, N_eff and d as the
-search's, f the candidate's error floor) with E the error of the coupled ROM on whole schedules:
+``criteria.rom_loso_criterion`` = N_eff ln(E + f) + d ln N_eff (``bic-eff``'s form, N_eff and d as the
+search's, f the candidate's error floor; ``criterion_registry.CHOICE_CRITERIA``) with E the error of the coupled
+ROM on whole schedules:
 
 - ``rom`` (default): E = the mean relative squared error of the coupled ROM on the training schedules at the full
   sample rate (what the admissibility check computed: no extra cost). The search scores its fits on the decimated

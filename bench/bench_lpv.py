@@ -328,7 +328,8 @@ def _stage(repeat: int, parallel_only: bool = False) -> None:
     cli = str(Path(sys.executable).parent / "svgpipe")
     subprocess.run([cli, "run", str(tmp / "demo.yaml"), "--until", "lti", "-q"], check=True)
     if parallel_only:
-        _search_speed(tmp, "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count()))
+        _search_speed(tmp, "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count()),
+                      repeat)
         return
     tree = tmp / "baseline"
     tree.mkdir()
@@ -359,24 +360,31 @@ def _stage(repeat: int, parallel_only: bool = False) -> None:
                 f"runs, stage call only; CPU {mine['cpu']:.2f} s vs {med['cpu']:.2f} s (ratio "
                 f"{med['cpu'] / mine['cpu']:.1f}x); ours: {parts(ours[0])}; today's: {parts(base[0])}; exported "
                 f"matrices differ by {diff:.1e} relative, validation NRMSE by {vdiff:.1e}; {load}")
-    _search_speed(tmp, load)
+    _search_speed(tmp, load, repeat)
     record("lpv_stage_demo_auto", auto["wall"], "s", baseline=med["wall"],
            baseline_name=f"lpv stage at {STAGE_BASELINE_COMMIT} (demo: states 2, sweep 1..4)",
            note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff); selected "
                 f"{auto['scheduling']['min_aic']}; CPU {auto['cpu']:.2f} s; {parts(auto)}; {load}")
 
 
-def _search_speed(tmp: Path, load: str) -> None:
+def _search_speed(tmp: Path, load: str, repeat: int = 1) -> None:
     """The default search (``scheduling: auto, states: auto``, the demo's 4 schedules, 45 deg held out) with the
     pieces of work on a process pool of 2 (ours) against the serial search of ``SEARCH_BASELINE_COMMIT``, each in
-    a fresh subprocess, on the same artifacts; both exported models' matrices must be identical."""
+    a fresh subprocess, on the same artifacts, interleaved ``repeat`` times (medians); both exported models'
+    matrices must be identical."""
     tree = tmp / "search_baseline"
     tree.mkdir()
     archive = subprocess.run(["git", "archive", SEARCH_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
                              check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
-    base = _stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]})
-    ours = _stage_runs(None, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2})
+    bases, ours_runs = [], []
+    for _ in range(repeat):  # interleaved, so that both see the same machine load
+        bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]}))
+        ours_runs.append(_stage_runs(None, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
+    base = sorted(bases, key=lambda r: r["wall"])[len(bases) // 2]
+    ours = sorted(ours_runs, key=lambda r: r["wall"])[len(ours_runs) // 2]
+    walls = (f"walls ours {[round(r['wall'], 1) for r in ours_runs]} s, "
+             f"baseline {[round(r['wall'], 1) for r in bases]} s")
     same = all(ours["models"][g][m] == base["models"][g][m] for g in base["models"] for m in base["models"][g])
     parts = ", ".join(f"{k} {v:.2f} s" for k, v in sorted(ours["parts"].items()))
     record("lpv_stage_demo_auto_parallel", ours["wall"], "s", baseline=base["wall"],
@@ -386,7 +394,7 @@ def _search_speed(tmp: Path, load: str) -> None:
                 f"exported matrices {'identical' if same else 'DIFFERENT'}; CPU {ours['cpu']:.2f} s in the stage's "
                 f"process + {ours['cpu_workers']:.2f} s in the workers (their imports included) vs "
                 f"{base['cpu']:.2f} s; "
-                f"ours: {parts}; "
+                f"ours: {parts}; {walls}; median of {repeat}; "
                 f"{load}")
 
 

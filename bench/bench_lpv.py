@@ -341,7 +341,6 @@ def _stage(repeat: int, parallel_only: bool = False) -> None:
     for _ in range(repeat):  # interleaved, so that both see the same machine load
         base.append(_stage_runs(tree, tmp / "run", STAGE_BASELINE_PARAMS))
         ours.append(_stage_runs(None, tmp / "run", paper))
-    auto = _stage_runs(None, tmp / "run", {"holdout": ["svg_step45"]})
     load = "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
     med = {k: float(np.median([r[k] for r in rs])) for k, rs in (("wall", base), ("cpu", base))}
     mine = {k: float(np.median([r[k] for r in ours])) for k in ("wall", "cpu")}
@@ -360,18 +359,18 @@ def _stage(repeat: int, parallel_only: bool = False) -> None:
                 f"runs, stage call only; CPU {mine['cpu']:.2f} s vs {med['cpu']:.2f} s (ratio "
                 f"{med['cpu'] / mine['cpu']:.1f}x); ours: {parts(ours[0])}; today's: {parts(base[0])}; exported "
                 f"matrices differ by {diff:.1e} relative, validation NRMSE by {vdiff:.1e}; {load}")
-    _search_speed(tmp, load, repeat)
+    auto = _search_speed(tmp, load, repeat)  # ours with the defaults on processes:2, beside the serial search
     record("lpv_stage_demo_auto", auto["wall"], "s", baseline=med["wall"],
            baseline_name=f"lpv stage at {STAGE_BASELINE_COMMIT} (demo: states 2, sweep 1..4)",
-           note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff); selected "
+           note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff) on processes:2; selected "
                 f"{auto['scheduling']['min_aic']}; CPU {auto['cpu']:.2f} s; {parts(auto)}; {load}")
 
 
-def _search_speed(tmp: Path, load: str, repeat: int = 1) -> None:
+def _search_speed(tmp: Path, load: str, repeat: int = 1) -> dict:
     """The default search (``scheduling: auto, states: auto``, the demo's 4 schedules, 45 deg held out) with the
     pieces of work on a process pool of 2 (ours) against the serial search of ``SEARCH_BASELINE_COMMIT``, each in
     a fresh subprocess, on the same artifacts, interleaved ``repeat`` times (medians); both exported models'
-    matrices must be identical."""
+    matrices must be identical. Returns our median run."""
     tree = tmp / "search_baseline"
     tree.mkdir()
     archive = subprocess.run(["git", "archive", SEARCH_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
@@ -396,6 +395,7 @@ def _search_speed(tmp: Path, load: str, repeat: int = 1) -> None:
                 f"{base['cpu']:.2f} s; "
                 f"ours: {parts}; {walls}; median of {repeat}; "
                 f"{load}")
+    return ours
 
 
 TRUTH_CONFIG = """\

@@ -20,11 +20,14 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
   with ``scheduling: paper, states: 2`` (the same model), each in a fresh subprocess, interleaved, median of
   ``--stage-repeat`` (default 1); wall and CPU time of the stage call only (no imports), its parts, the largest
   difference of the exported matrices and validation errors; and ours with the defaults (``scheduling: auto,
-  states: auto``).
+  states: auto``);
+- the default search with its pieces on a process pool of 2 against the serial search of ``SEARCH_BASELINE_COMMIT``
+  (``lpv_stage_demo_auto_parallel``, issue 32), with the check that both export the same matrices.
 
     .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--stage-repeat 1] [--selection] [--no-stage]
     .venv/bin/python -m bench.bench_lpv --stage-only      # just the stage comparison
     .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --truths all   # issue 27's truths only
+    .venv/bin/python -m bench.bench_lpv --stage-only --parallel-only --truths none   # issue 32's figure only
 
 With ``--truths`` (default ``d``): the whole stage with its defaults on issue 27's truths (``_truths``).
 """
@@ -40,6 +43,7 @@ import tempfile
 import time
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 import scipy.linalg
@@ -56,6 +60,8 @@ BASELINE_COMMIT = "acd1851"
 """The last commit before the exact Jacobians and the stacked simulation (issue 14 / 17)."""
 STAGE_BASELINE_COMMIT = "c501223"
 """The last commit before the stage was wired to the selection (its lpv stage and ident code: "today")."""
+SEARCH_BASELINE_COMMIT = "456c6e4"
+"""The last commit before the LPV search went through the executor (issue 32): its stage is the serial search."""
 STAGE_BASELINE_PARAMS = {"states": 2, "sweep": [1, 2, 3, 4], "holdout": ["svg_step45"]}
 """configs/demo.yaml's lpv section at ``STAGE_BASELINE_COMMIT``."""
 HELD_OUT = "svg_step45"
@@ -263,14 +269,32 @@ def _stage_worker(run: Path, params: str) -> None:
         if "uncertainty" not in gust_file._TOP_KEYS:
             inputs[k].pop("uncertainty", None)
     cfg = yaml.safe_load((ROOT / "configs" / "demo.yaml").read_text())
-    ctx = FakeContext({"reference": cfg["reference"], "structure": cfg["structure"]})
+    params_dict = json.loads(params)
+    workers = int(params_dict.pop("_workers", 0))
+    ctx: Any = FakeContext({"reference": cfg["reference"], "structure": cfg["structure"]})
+    if workers:  # the run's context with a process pool, started before the clock (a run shares it between stages)
+        from svgpipe.pipeline.executors import ProcessExecutor
+        from svgpipe.pipeline.progress import Reporter
+        from svgpipe.pipeline.runner import RunContext
+
+        ctx = RunContext(stage="lpv", reporter=Reporter(quiet=True), executor=ProcessExecutor(workers),
+                         globals=ctx.globals)
+        ctx.map(abs, [1, 2])
     t0, c0 = time.perf_counter(), time.process_time()
-    out = mod.lpv(inputs, mod.LpvParams(**json.loads(params)), ctx)
+    out = mod.lpv(inputs, mod.LpvParams(**params_dict), ctx)
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    children = 0.0
+    if workers:  # the workers' CPU time, once they have exited
+        import resource
+
+        ctx.executor.close()
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        children = usage.ru_utime + usage.ru_stime
     models = {k: {m: out[f"models:svg_lpv_{k}.json"][m] for m in ("A0", "A1", "B0", "B1", "C0", "C1", "D0", "D1")
                   if m in out[f"models:svg_lpv_{k}.json"]} for k in ("min_aic", "overfit")}
     summary = out["lpv.json"]
-    print(json.dumps({"wall": wall, "cpu": cpu, "parts": ctx.notes.get("timings_s") or parts, "models": models,
+    print(json.dumps({"wall": wall, "cpu": cpu, "cpu_workers": children,
+                      "parts": ctx.notes.get("timings_s") or parts, "models": models,
                       "validation": {k: v["validation"] for k, v in summary.items()},
                       "scheduling": {k: [v.get("scheduling", {}).get("signals"), v["n_states"]]
                                      for k, v in summary.items()}}))
@@ -291,8 +315,9 @@ def _stage_runs(tree: Path | None, run: Path, params: dict) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-def _stage(repeat: int) -> None:
-    """Today's lpv stage against ours on the demo's artifacts (module docstring)."""
+def _stage(repeat: int, parallel_only: bool = False) -> None:
+    """Today's lpv stage against ours on the demo's artifacts (module docstring); ``parallel_only``: only
+    ``_search_speed``."""
     import yaml
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_lpv_stage_"))
@@ -302,6 +327,10 @@ def _stage(repeat: int) -> None:
     (tmp / "demo.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
     cli = str(Path(sys.executable).parent / "svgpipe")
     subprocess.run([cli, "run", str(tmp / "demo.yaml"), "--until", "lti", "-q"], check=True)
+    if parallel_only:
+        _search_speed(tmp, "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count()),
+                      repeat)
+        return
     tree = tmp / "baseline"
     tree.mkdir()
     archive = subprocess.run(["git", "archive", STAGE_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
@@ -312,7 +341,6 @@ def _stage(repeat: int) -> None:
     for _ in range(repeat):  # interleaved, so that both see the same machine load
         base.append(_stage_runs(tree, tmp / "run", STAGE_BASELINE_PARAMS))
         ours.append(_stage_runs(None, tmp / "run", paper))
-    auto = _stage_runs(None, tmp / "run", {"holdout": ["svg_step45"]})
     load = "load average {:.1f} {:.1f} {:.1f} on {} cores".format(*os.getloadavg(), os.cpu_count())
     med = {k: float(np.median([r[k] for r in rs])) for k, rs in (("wall", base), ("cpu", base))}
     mine = {k: float(np.median([r[k] for r in ours])) for k in ("wall", "cpu")}
@@ -331,10 +359,43 @@ def _stage(repeat: int) -> None:
                 f"runs, stage call only; CPU {mine['cpu']:.2f} s vs {med['cpu']:.2f} s (ratio "
                 f"{med['cpu'] / mine['cpu']:.1f}x); ours: {parts(ours[0])}; today's: {parts(base[0])}; exported "
                 f"matrices differ by {diff:.1e} relative, validation NRMSE by {vdiff:.1e}; {load}")
+    auto = _search_speed(tmp, load, repeat)  # ours with the defaults on processes:2, beside the serial search
     record("lpv_stage_demo_auto", auto["wall"], "s", baseline=med["wall"],
            baseline_name=f"lpv stage at {STAGE_BASELINE_COMMIT} (demo: states 2, sweep 1..4)",
-           note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff); selected "
+           note=f"the defaults (scheduling: auto, states: auto, sweep 1..4, bic-eff) on processes:2; selected "
                 f"{auto['scheduling']['min_aic']}; CPU {auto['cpu']:.2f} s; {parts(auto)}; {load}")
+
+
+def _search_speed(tmp: Path, load: str, repeat: int = 1) -> dict:
+    """The default search (``scheduling: auto, states: auto``, the demo's 4 schedules, 45 deg held out) with the
+    pieces of work on a process pool of 2 (ours) against the serial search of ``SEARCH_BASELINE_COMMIT``, each in
+    a fresh subprocess, on the same artifacts, interleaved ``repeat`` times (medians); both exported models'
+    matrices must be identical. Returns our median run."""
+    tree = tmp / "search_baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", SEARCH_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    bases, ours_runs = [], []
+    for _ in range(repeat):  # interleaved, so that both see the same machine load
+        bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]}))
+        ours_runs.append(_stage_runs(None, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
+    base = sorted(bases, key=lambda r: r["wall"])[len(bases) // 2]
+    ours = sorted(ours_runs, key=lambda r: r["wall"])[len(ours_runs) // 2]
+    walls = (f"walls ours {[round(r['wall'], 1) for r in ours_runs]} s, "
+             f"baseline {[round(r['wall'], 1) for r in bases]} s")
+    same = all(ours["models"][g][m] == base["models"][g][m] for g in base["models"] for m in base["models"][g])
+    parts = ", ".join(f"{k} {v:.2f} s" for k, v in sorted(ours["parts"].items()))
+    record("lpv_stage_demo_auto_parallel", ours["wall"], "s", baseline=base["wall"],
+           baseline_name=f"serial search at {SEARCH_BASELINE_COMMIT}",
+           note=f"the defaults on the demo's artifacts, ours on processes:2 (pool started before the clock), stage "
+                f"call only; selected {ours['scheduling']['min_aic']} (baseline {base['scheduling']['min_aic']}); "
+                f"exported matrices {'identical' if same else 'DIFFERENT'}; CPU {ours['cpu']:.2f} s in the stage's "
+                f"process + {ours['cpu_workers']:.2f} s in the workers (their imports included) vs "
+                f"{base['cpu']:.2f} s; "
+                f"ours: {parts}; {walls}; median of {repeat}; "
+                f"{load}")
+    return ours
 
 
 TRUTH_CONFIG = """\
@@ -401,6 +462,8 @@ def main() -> None:
     ap.add_argument("--selection", action="store_true")
     ap.add_argument("--no-stage", action="store_true")
     ap.add_argument("--stage-only", action="store_true")
+    ap.add_argument("--parallel-only", action="store_true",
+                    help="only the default search on processes:2 against the serial one (issue 32)")
     ap.add_argument("--stage-worker", nargs=2, metavar=("RUN", "PARAMS"))
     ap.add_argument("--truths", default="d", help="issue 27's truths timed (comma list of d, d-noise, e, f; "
                                                   "all; none)")
@@ -416,7 +479,7 @@ def main() -> None:
         if args.selection:
             _selection(cases, load)
     if not args.no_stage:
-        _stage(args.stage_repeat)
+        _stage(args.stage_repeat, parallel_only=args.parallel_only)
     names = list(TRUTHS) if args.truths == "all" else [n for n in args.truths.split(",") if n and n != "none"]
     if names:
         _truths(names, args.dt)

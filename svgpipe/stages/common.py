@@ -81,5 +81,8 @@ def residual_cases(frame: pd.DataFrame, gust_model: str) -> list[tuple[str, np.n
     out = []
     for cid, g in iter_cases(rows):
         t = g["t"].to_numpy(dtype=float)
-        out.append((cid, t - t[0], g["p"].to_numpy(dtype=float), g[["dCL_res", "dCM_res"]].to_numpy(dtype=float)))
+        # y is a column-major view of the frame's block; a Fortran-ordered copy keeps that layout when the case is
+        # pickled to a worker (pickling makes a strided view row-major, and numpy then sums in another order)
+        y = np.asfortranarray(g[["dCL_res", "dCM_res"]].to_numpy(dtype=float))
+        out.append((cid, t - t[0], g["p"].to_numpy(dtype=float), y))
     return out

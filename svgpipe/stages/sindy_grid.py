@@ -104,6 +104,10 @@ class SindyGridParams(Params):
     nonlinearly (same selection, same AIC-hat for them); full: every model simulated nonlinearly
     (see svgpipe.ident.sindy.scoring)"""
 
+    parsimony: Literal["one-se", "min"] = "min"
+    """one-se: the sparsest grid point within one standard error (paired over the evaluation cases) of the lowest
+    mean criterion (svgpipe.ident.sindy.parsimony); min: the lowest mean criterion"""
+
     bags: int = Field(100, ge=0)
     """bagged refits over cases (case bootstrap, the selected hyperparameters; svgpipe.ident.sindy.bagging) for the
     min-AIC model's coefficient intervals, inclusion probabilities and prediction bands; 0: none"""
@@ -243,7 +247,8 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                               ctx.map(f, list(items), label=label),
                               chunk_size=params.chunk_size, per_sample=params.per_sample,
                               per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight,
-                              criterion=params.criterion, screening=params.scoring == "screened")
+                              criterion=params.criterion, screening=params.scoring == "screened",
+                              parsimony=params.parsimony)
         except AllDivergedError as exc:
             raise InputError(str(exc), key="sindy-grid") from None
 

@@ -20,6 +20,7 @@ from svgpipe.ident.sindy.conditioning import column_conditions
 from svgpipe.ident.sindy.criteria import delta_aic
 from svgpipe.ident.sindy.folds import Fold
 from svgpipe.ident.sindy.grid import EQUATIONS, GridResult, case_lsq, fold_lsq, stlsq_grid
+from svgpipe.ident.sindy.parsimony import PARSIMONY_RULES, log_weights, one_se_order
 from svgpipe.ident.sindy.scores import score_supports
 from svgpipe.ident.sindy.scoring import ChunkScores, ModelScores
 from svgpipe.ident.sindy.simulator import EvalCase, Simulator
@@ -144,14 +145,18 @@ def best_point(summary: pd.DataFrame) -> pd.Series:
 def select_min_aic(
     summary: pd.DataFrame, terms: Sequence[str], all_cases: LsqData, *, max_iter: int = 20,
     inadmissible: Callable[[NDArray], NDArray] | None = None,
+    ranked: pd.DataFrame | None = None, rule: Mapping[str, Any] | None = None,
 ) -> SelectedModel:
     """The min-mean-AIC-hat hyperparameters, refit with STLSQ on ALL cases (``all_cases``).
+
+    ``ranked``: the usable points in the order to try (default :func:`ranked_points`; the one-standard-error
+    rule's order, :mod:`svgpipe.ident.sindy.parsimony`, with its note ``rule``).
 
     ``inadmissible(coefficients (n, 2, n_terms)) -> reason indices`` (the simulator's): a refit whose linear
     ROM is inadmissible (:mod:`svgpipe.ident.sindy.admissibility`) although the folds' models were not gives way to
     the next grid point; the points passed over are in the metadata (``passed_over``)."""
     passed: list[dict[str, Any]] = []
-    for _, row in ranked_points(summary).iterrows():
+    for _, row in (ranked_points(summary) if ranked is None else ranked).iterrows():
         g, b = all_cases.gram
         res = stlsq_gram(g, b, [row["threshold_CL"], row["threshold_CM"]], float(row["alpha"]),
                          normalize_columns=bool(row["normalize"]), max_iter=max_iter, lsq=all_cases)
@@ -162,13 +167,18 @@ def select_min_aic(
         if why:
             passed.append(hyper | {"reason": REASONS[why]})
             continue
-        meta = {"selection": "lowest mean AIC-hat over the cross-validation folds (Eq. 11)",
+        how = ("the sparsest grid point within one standard error (paired over the evaluation cases) of the "
+               "lowest mean criterion over the cross-validation folds" if rule and rule.get("rule") == "one-se"
+               else "lowest mean AIC-hat over the cross-validation folds (Eq. 11)")
+        meta = {"selection": how,
                 "refit": "STLSQ with these hyperparameters refit on all cases (not a fold's model)",
                 "mean_aic_hat": float(row["mean_aic_hat"]), "mean_d_over_folds": float(row["mean_d"]),
                 "converged": bool(res.converged.all()),
                 "column_condition": dict(zip(EQUATIONS, column_conditions(all_cases, res.support), strict=True))}
         if passed:
             meta["passed_over"] = passed
+        if rule:
+            meta["parsimony"] = dict(rule)
         return SelectedModel(tuple(terms), res.coefficients, res.support, hyper, meta)
     raise AllDivergedError("the refit on all cases is inadmissible at every usable grid point: no model to select")
 
@@ -215,6 +225,7 @@ def sindy_grid(
     log_weight: float = 2.0,
     criterion: str = "eq11",
     screening: bool | None = None,
+    parsimony: str = "min",
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
@@ -232,6 +243,7 @@ def sindy_grid(
 
     ``screening``: screened scoring (only the models that can win are simulated nonlinearly; the same
     selection) or full scoring, see :func:`~svgpipe.ident.sindy.scores.score_supports`.
+    ``parsimony``: ``min`` (the lowest mean criterion) or ``one-se`` (:mod:`svgpipe.ident.sindy.parsimony`).
     """
     data = case_lsq(features)
 
@@ -254,8 +266,16 @@ def sindy_grid(
     table = grid_table(grid, scores, reasons)
     summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))
+    ranked, rule = None, None
+    if parsimony == "one-se":
+        ranked = ranked_points(summary)
+        floors = None if scores.stats is None else [float(np.mean(s[0, 2])) if len(s) else 0.0
+                                                    for s in scores.stats]
+        ranked, rule = one_se_order(ranked, table, log_weights(criterion, log_weight, scores.reference), floors)
+    elif parsimony != "min":
+        raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")
     return GridOutcome(table, summary, select_min_aic(summary, terms, all_cases, max_iter=max_iter,
-                                                      inadmissible=check),
+                                                      inadmissible=check, ranked=ranked, rule=rule),
                        overfit_model(terms, all_cases), grid, scores, data,
                        {c: int(np.asarray(features[c][0]).shape[0]) for c in features})
 

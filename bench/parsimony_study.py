@@ -1,0 +1,122 @@
+"""Study (not a timed benchmark): the selected gust model on the synthetic presets, per selection rule and formulation.
+
+Each case synthesizes a preset (8 gust cases k = 0.1 ... 2 alternating in sign, 0.3 s tails; :func:`bench_design`)
+and runs the gust pipeline (ingest ... sindy-grid) with the default settings except what the row sets. Per case it
+prints the truth's support found exactly or not (spurious / missed terms per equation), the worst coefficient error
+of the truth's terms, the selected model's largest pole real part and |lambda|, and, for the potential preset (no
+exact truth in the library), the held-out NRMSE. The figures of README "Parsimony under model-form error" come from
+it. Run: ``nice -n 10 .venv/bin/python -m bench.parsimony_study [--quick] [filter ...]``.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+
+from bench.bench_accuracy import HOLDOUT, bench_design
+from svgpipe.config import load_config
+from svgpipe.pipeline.progress import Reporter
+from svgpipe.pipeline.runner import Runner
+from svgpipe.synth.generate import synthesize
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# (preset, structure, noise, seed, warts, dt)
+MATRIX = [
+    ("paper-eq14", "free", 0.0, 0, True, 1e-3),
+    ("paper-eq14", "free", 0.0, 0, False, 1e-3),
+    ("paper-eq14", "free", 5e-4, 0, True, 1e-3),
+    ("paper-eq14", "free", 5e-4, 1, True, 1e-3),
+    ("paper-eq14", "free", 5e-4, 3, True, 1e-3),
+    ("paper-eq14", "free", 2e-3, 0, True, 1e-3),
+    ("paper-eq14", "free", 0.0, 0, True, 5e-4),
+    ("paper-eq14", "free", 0.0, 0, True, 2e-3),
+    ("paper-eq14", "prescribed", 5e-4, 0, True, 1e-3),
+    ("paper-eq14", "clamped", 0.0, 0, True, 1e-3),
+    ("paper-eq16", "free", 0.0, 0, True, 1e-3),
+    ("paper-eq16", "free", 5e-4, 0, True, 1e-3),
+    ("paper-eq16", "free", 5e-4, 1, True, 1e-3),
+    ("paper-eq16", "free", 2e-3, 0, True, 1e-3),
+    ("paper-eq16", "clamped", 0.0, 0, True, 1e-3),
+    ("potential", "free", 0.0, 0, True, 1e-3),
+    ("potential", "free", 5e-4, 0, True, 1e-3),
+    ("potential", "clamped", 0.0, 0, True, 1e-3),
+]
+SETTINGS = {
+    "derivative/min": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "min"}},
+    "derivative/1se": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "one-se"}},
+    "integral/min": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "min"}},
+    "integral/1se": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se"}},
+}
+
+
+def truth_terms(data: Path) -> dict[str, dict[str, float]] | None:
+    truth = json.loads((data / "truth.json").read_text())
+    gm = truth.get("gust_model")
+    if not gm:
+        return None
+    return {s: {t: c for t, c in zip(gm["terms"], gm["coefficients"][i], strict=True) if c != 0}
+            for i, s in enumerate(gm["states"])}
+
+
+def compare(model: dict, truth: dict | None, mode: str) -> dict:
+    found = {s: {t: c for t, c in zip(model["terms"], model["coefficients"][i], strict=True) if c != 0}
+             for i, s in enumerate(model["states"])}
+    adm = model["metadata"].get("admissibility", {})
+    held = [max(v["dCL"], v["dCM"]) for v in model["metadata"]["per_case_nrmse"].values() if v["held_out"]]
+    out = {"support": {s: sorted(f) for s, f in found.items()}, "growth": adm.get("growth_rate"),
+           "fastest": adm.get("fastest_pole"), "held_out_nrmse": max(held) if held else None}
+    if truth is None:
+        return out
+    if mode == "clamped":  # a clamped wing has no motion: the truth's motion terms are zero columns
+        truth = {s: {t: c for t, c in f.items() if not any(m in t for m in ("h_", "theta", "hdot"))}
+                 for s, f in truth.items()}
+    extra = {s: sorted(set(found[s]) - set(truth[s])) for s in truth}
+    missed = {s: sorted(set(truth[s]) - set(found[s])) for s in truth}
+    errs = [abs(found[s][t] / c - 1) for s in truth for t, c in truth[s].items() if t in found[s]]
+    out |= {"extra": extra, "missed": missed, "worst_rel_error": max(errs) if errs else None,
+            "exact": not any(extra.values()) and not any(missed.values())}
+    return out
+
+
+def run_case(base: Path, row: tuple, settings: dict) -> dict:
+    preset, mode, noise, seed, warts, dt = row
+    name = f"{preset}-{mode}-n{noise:g}-s{seed}-w{int(warts)}-dt{dt:g}"
+    data = base / name
+    if not data.exists():
+        synthesize(preset, data, warts=warts, noise=noise, seed=seed, dt=dt, design=bench_design(), structure=mode)
+    truth = json.loads((data / "truth.json").read_text())
+    results = {}
+    for label, sections in settings.items():
+        out = base / f"{name}-{label.replace('/', '-')}"
+        sg = {"holdout": HOLDOUT, **sections.get("sindy-grid", {})}
+        cfg = {"pipeline": str(ROOT / "pipelines" / "gust.yaml"), "data": str(data), "output": str(out),
+               "ingest": truth["ingest"], "steady": {"source": "steady-case"},
+               "structure": {"mode": truth["structure_mode"]}, **sections, "sindy-grid": sg}
+        path = out.parent / f"{out.name}.yaml"
+        path.write_text(yaml.safe_dump(cfg))
+        t0 = time.perf_counter()
+        Runner(load_config(path), Reporter(quiet=True)).run()
+        model = json.loads((out / "models" / "gust_min_aic.json").read_text())
+        results[label] = compare(model, truth_terms(data), mode) | {"wall_s": round(time.perf_counter() - t0, 1)}
+    return {"case": name, "results": results}
+
+
+def main(argv: list[str]) -> None:
+    filters = [a for a in argv if not a.startswith("--")]
+    rows = [r for r in MATRIX if all(f in "-".join(map(str, r)) for f in filters)]
+    keep = Path("/tmp/parsimony_study")
+    keep.mkdir(exist_ok=True)
+    base = keep if "--keep" in argv else Path(tempfile.mkdtemp(prefix="parsimony-"))
+    for row in rows:
+        res = run_case(base, row, SETTINGS)
+        print(json.dumps(res), flush=True)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

@@ -215,8 +215,11 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
         used = tuple(terms[j] for j in keep)
         feats = {cid: (th[:, keep], y) for cid, (th, y) in feats.items()}
         evals = {cid: eval_case(cid, d, structure.mode) for cid, d in derivs.items()}
+        # admissibility_dt: candidates with an inadmissible pole (ident.sindy.admissibility) are scored as diverged,
+        # as in sindy-grid; a method whose every model is inadmissible scores +inf and is passed over
         sim = CoupledRomSimulator(used, structure.structure, ref, {"mode": structure.mode,
-                                                                   "outputs": ("dCL", "dCM")})
+                                                                   "outputs": ("dCL", "dCM"),
+                                                                   "admissibility_dt": dt})
         try:
             out = sindy_grid(feats, folds, evals, used, params.threshold, params.alpha, sim,
                              criterion=params.criterion)
@@ -232,10 +235,14 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
     noise = {name: [frames[c][name].to_numpy(dtype=float) for c in gust] for name in _noise_signals(params.formulation)}
     labels = [m.describe(1) for m in candidates]
     try:
-        return choose_derivative_method(candidates, score, noise, dt, prune_by_noise=params.prune_by_noise)
+        choice = choose_derivative_method(candidates, score, noise, dt, prune_by_noise=params.prune_by_noise)
     except ValueError as exc:
         raise InputError(f"method auto: {exc} (candidates: {', '.join(labels)})",
                          key="differentiate.auto") from None
+    for s in choice.scores:
+        if not np.isfinite(s.score):
+            ctx.warn(f"differentiate.method auto: {s.method.describe(1)} passed over: {s.error or 'no usable model'}")
+    return choice
 
 
 @stage(

@@ -88,3 +88,43 @@ def test_auto_settings_are_validated() -> None:
     with pytest.raises(ValidationError):
         DifferentiateParams(method="auto", auto={"alpha": []})
     assert DifferentiateParams(method="auto").auto.formulation == "derivative"
+
+
+def test_auto_passes_over_a_method_whose_models_are_all_inadmissible(auto_run: Path, tmp_path: Path,
+                                                                    monkeypatch: pytest.MonkeyPatch) -> None:
+    """auto scores its candidates with sindy-grid's admissibility check (ident.sindy.admissibility): the models of a
+    method whose every model has an inadmissible pole are scored as diverged, the method is passed over with a
+    warning naming it and why, and the next best is chosen. Every finite-difference model is made inadmissible here
+    (the pole check answers rhp-pole while that method's library is scored); the others are checked as usual."""
+    import svgpipe.stages.differentiate as stage
+    from svgpipe.ident.sindy.simulator import CoupledRomSimulator
+
+    current: dict[str, str] = {}
+    real_case, real_check = stage.differentiate_case, CoupledRomSimulator.inadmissible
+    seen_dt: list[float] = []
+
+    def case(frame, method):  # noqa: ANN001, ANN202
+        current["method"] = method.name
+        return real_case(frame, method)
+
+    def check(self, coefficients):  # noqa: ANN001, ANN202
+        seen_dt.append(self.rom_kwargs.get("admissibility_dt"))
+        out = real_check(self, coefficients)
+        return out * 0 + 1 if current.get("method") == "finite-difference" else out
+
+    monkeypatch.setattr(stage, "differentiate_case", case)
+    monkeypatch.setattr(CoupledRomSimulator, "inadmissible", check)
+    cfg = (auto_run.parent / "cfg.yaml").read_text().replace(str(auto_run), str(tmp_path / "run"))
+    assert "    folds: 1" in cfg
+    (tmp_path / "cfg.yaml").write_text(cfg.replace("    folds: 1", "    folds: 1\n    prune_by_noise: false"))
+    Runner(load_config(tmp_path / "cfg.yaml"), Reporter(quiet=True)).run(until="differentiate")
+    assert seen_dt and all(d == pytest.approx(2e-3) for d in seen_dt)  # the check is on, at the data's dt
+    record = json.loads((tmp_path / "run" / "artifacts" / "differentiate" / "differentiate.json").read_text())
+    by_name = {c["method"]: c for c in record["auto"]["candidates"]}
+    assert by_name["finite-difference"]["score"] is None
+    assert "not admitted" in by_name["finite-difference"]["error"] and "rhp-pole" in by_name["finite-difference"][
+        "error"]
+    assert record["auto"]["chosen_method"] == "savitzky-golay"
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())["stages"]["differentiate"]
+    warned = [w for w in manifest["warnings"] if "finite-difference() passed over" in w]
+    assert len(warned) == 1 and "rhp-pole" in warned[0]

@@ -130,7 +130,10 @@ def ranked_points(summary: pd.DataFrame) -> pd.DataFrame:
     aic = summary["mean_aic_hat"].to_numpy()
     usable = ~(np.isnan(aic) | np.isposinf(aic))  # -inf: the simulations match the data exactly, the best there is
     if not usable.any():
-        raise AllDivergedError("every grid point diverged in at least one fold: no model to select")
+        why = summary["reason"].astype(str).value_counts().sort_index() if "reason" in summary else None
+        counts = "" if why is None else " (" + ", ".join(f"{r or 'scored'} {n}" for r, n in why.items()) + ")"
+        raise AllDivergedError(f"every grid point diverged or was not admitted in at least one fold{counts}: "
+                               "no model to select")
     s = summary[usable]
     order = np.lexsort((~s["normalize"].to_numpy(), -s["alpha"].to_numpy(), -s["threshold_CM"].to_numpy(),
                         -s["threshold_CL"].to_numpy(), s["mean_d"].to_numpy(), s["mean_aic_hat"].to_numpy()))
@@ -333,28 +336,33 @@ def prediction_table(models: Mapping[str, SelectedModel], cases: Sequence[EvalCa
 
 
 def divergence_summary(table: pd.DataFrame, terms: Sequence[str]) -> str | None:
-    """Why models of the grid table diverged, in words (None when none did): how many, and which feedback
-    terms of the state (``dCL``, ``dCM`` and terms built on them) were in their supports. Models with neither
-    diverged through the coupling with the structure (an aeroelastic instability of the coupled ROM)."""
-    diverged = table[table["diverged"]]
-    if diverged.empty:
+    """Why models of the grid table diverged, in words (None when none did): how many diverged in the coupled ROM
+    and which feedback terms of the state (``dCL``, ``dCM`` and terms built on them) were in their supports
+    (models with neither diverged through the coupling with the structure, an aeroelastic instability of the
+    coupled ROM); and, named apart, how many were not admitted (``inadmissible``: never simulated, their linear
+    ROM has an inadmissible pole, :mod:`svgpipe.ident.sindy.admissibility`). Both are scored +inf."""
+    reasons = (table["inadmissible"].astype(str) if "inadmissible" in table
+               else pd.Series("", index=table.index))
+    refused = reasons[table["diverged"] & (reasons != "")].value_counts().sort_index()
+    diverged = table[table["diverged"] & (reasons == "")]
+    if diverged.empty and not len(refused):
         return None
-    supports = (diverged["support_CL"] + " + " + diverged["support_CM"]).str.split(" + ", regex=False)
-    feedback = [t for t in terms if "dCL" in t or "dCM" in t]
-    counts = {t: int(supports.map(lambda s, t=t: t in s).sum()) for t in feedback}
-    with_feedback = int(supports.map(lambda s: any(t in s for t in feedback)).sum())
-    parts = [f"{t} in {n}" for t, n in counts.items() if n]
-    why = (f"{with_feedback} have state-feedback terms in their support ({', '.join(parts)})" if with_feedback
-           else "none has a state-feedback term")
-    rest = len(diverged) - with_feedback
-    if rest:
-        why += f"; {rest} diverged through the coupling with the structure"
-    reasons = diverged["inadmissible"].astype(str) if "inadmissible" in diverged else pd.Series(dtype=str)
-    refused = reasons[reasons != ""].value_counts().sort_index()
-    what = "diverged in the coupled ROM"
+    parts_out = []
+    if not diverged.empty:
+        supports = (diverged["support_CL"] + " + " + diverged["support_CM"]).str.split(" + ", regex=False)
+        feedback = [t for t in terms if "dCL" in t or "dCM" in t]
+        counts = {t: int(supports.map(lambda s, t=t: t in s).sum()) for t in feedback}
+        with_feedback = int(supports.map(lambda s: any(t in s for t in feedback)).sum())
+        parts = [f"{t} in {n}" for t, n in counts.items() if n]
+        why = (f"{with_feedback} have state-feedback terms in their support ({', '.join(parts)})" if with_feedback
+               else "none has a state-feedback term")
+        rest = len(diverged) - with_feedback
+        if rest:
+            why += f"; {rest} diverged through the coupling with the structure"
+        parts_out.append(f"{len(diverged)} of {len(table)} (grid point, fold) models diverged in the coupled ROM: "
+                         f"{why}")
     if len(refused):
-        what = "diverged in the coupled ROM or were not admitted"
-        why += (f"; {int(refused.sum())} of them were not simulated: their linear ROM has an inadmissible pole ("
-                + ", ".join(f"{r} {n}" for r, n in refused.items()) + ")")
-    return (f"{len(diverged)} of {len(table)} (grid point, fold) models {what}: {why} "
-            "(AIC-hat = +inf, kept in the grid table)")
+        parts_out.append(f"{int(refused.sum())} of {len(table)} (grid point, fold) models were not admitted (not "
+                         "simulated: their linear ROM has an inadmissible pole: "
+                         + ", ".join(f"{r} {n}" for r, n in refused.items()) + ")")
+    return "; ".join(parts_out) + " (AIC-hat = +inf, kept in the grid table)"

@@ -31,15 +31,24 @@ def test_the_feedback_terms_of_the_diverged_models_are_counted() -> None:
 
 
 def test_the_models_refused_for_their_poles_are_named_apart() -> None:
-    """Inadmissible candidates (ident.sindy.admissibility) count as diverged; the warning says how many of them were
-    never simulated, and why."""
+    """Inadmissible candidates (ident.sindy.admissibility) are scored as diverged, but the warning counts them apart
+    from the models that diverged in the coupled ROM: how many were never simulated, and why."""
     table = _table([("dCL", "dCM", True), ("dCL", "dCM", True), ("h_ddot_b", "theta_dot", True),
                     ("dCL", "dCM", False)])
     table["inadmissible"] = ["rhp-pole", "fast-pole", "", ""]
     text = divergence_summary(table, TERMS)
-    assert text == ("3 of 4 (grid point, fold) models diverged in the coupled ROM or were not admitted: 2 have "
-                    "state-feedback terms in their support (dCL in 2, dCM in 2); 1 diverged through the coupling "
-                    "with the structure; 2 of them were not simulated: their linear ROM has an inadmissible pole "
-                    "(fast-pole 1, rhp-pole 1) (AIC-hat = +inf, kept in the grid table)")
+    assert text == ("1 of 4 (grid point, fold) models diverged in the coupled ROM: none has a state-feedback term; "
+                    "1 diverged through the coupling with the structure; 2 of 4 (grid point, fold) models were not "
+                    "admitted (not simulated: their linear ROM has an inadmissible pole: fast-pole 1, rhp-pole 1) "
+                    "(AIC-hat = +inf, kept in the grid table)")
     table["inadmissible"] = ""
-    assert "not admitted" not in divergence_summary(table, TERMS)
+    text = divergence_summary(table, TERMS)
+    assert "not admitted" not in text and text.startswith("3 of 4 (grid point, fold) models diverged in the coupled")
+
+
+def test_only_inadmissible_models_are_not_called_diverged() -> None:
+    table = _table([("dCL", "dCM", True), ("dCL", "dCM", False)])
+    table["inadmissible"] = ["rhp-pole", ""]
+    text = divergence_summary(table, TERMS)
+    assert "diverged in the coupled ROM" not in text
+    assert text.startswith("1 of 2 (grid point, fold) models were not admitted") and "rhp-pole 1" in text

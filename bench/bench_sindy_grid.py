@@ -258,6 +258,7 @@ def main() -> None:
                baseline_name="pysindy STLSQ per point+fold, solve_ivp per point+fold+case (extrapolated)",
                note=f"naive timed on the {n_tiny} (grid point, fold) of the tiny grid, extrapolated to {n_all}")
         record("sindy_grid.d1_same_selection_as_naive", float(same), "bool", note=f"{detail}; naive {t_tiny:.1f} s")
+        record_parsimony(d1)
 
 
 def record_degree1(demo: Demo) -> float:
@@ -290,6 +291,39 @@ def record_degree2(demo: Demo, fresh: dict[str, Any]) -> None:
     record("sindy_grid.d2_peak_rss", fresh["after_kb"] / 1024, "MB", baseline=fresh["before_kb"] / 1024,
            baseline_name="the same process before the grid (imports and data)",
            note="peak resident memory while computing the degree-2 grid (ratio < 1: the grid adds to it)")
+
+
+def record_parsimony(demo: Demo) -> None:
+    """Degree 1 (issue 26): the grid with the one-standard-error rule (``sindy-grid.parsimony: one-se``), and with
+    it the 100 bagged refits of the stage (``bags: 100``), against the grid selecting the criterion's minimum
+    (today's rule, no bags); the stage's admissibility check on in all three. Each measured whole, same run."""
+    from svgpipe.ident.sindy.bagging import bagged_coefficients
+
+    p = demo.params
+    dt = min(float(np.median(np.diff(c.t))) for c in demo.eval_cases.values())
+    sim = replace(demo.simulator, rom_kwargs=demo.simulator.rom_kwargs | {"admissibility_dt": dt})
+
+    def grid(rule: str) -> tuple[float, GridOutcome]:
+        t0 = time.perf_counter()
+        out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, p.threshold.array(),
+                         p.alpha.array(), sim, normalize=tuple(p.normalize_columns), per_equation=p.per_equation,
+                         max_iter=p.max_iter, chunk_size=p.chunk_size, per_sample=p.per_sample,
+                         criterion=p.criterion, screening=True, parsimony=rule)
+        return time.perf_counter() - t0, out
+
+    t_min, out_min = grid("min")
+    t_se, out_se = grid("one-se")
+    t0 = time.perf_counter()
+    m = out_se.min_aic
+    bagged_coefficients(out_se.case_data, out_se.case_rows, sorted(demo.features), m.hyperparameters, m.support,
+                        n_bags=100, seed=0, per_sample=p.per_sample)
+    t_bags = time.perf_counter() - t0
+    note = (f"{len(demo.terms)} terms, criterion {p.criterion}; selected d: min {out_min.min_aic.d}, one-se "
+            f"{out_se.min_aic.d}; 100 bags {t_bags:.2f} s")
+    record("sindy_grid.d1_one_se_vs_min", t_se, "s", baseline=t_min, baseline_name="the grid selecting the "
+           "criterion's minimum (parsimony: min, no bags)", note=note)
+    record("sindy_grid.d1_one_se_bags_vs_min", t_se + t_bags, "s", baseline=t_min,
+           baseline_name="the grid selecting the criterion's minimum (parsimony: min, no bags)", note=note)
 
 
 def _sim_args(demo: Demo) -> tuple[Any, ...]:

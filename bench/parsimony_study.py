@@ -46,7 +46,30 @@ MATRIX = [
     ("potential", "free", 0.0, 0, True, 1e-3),
     ("potential", "free", 5e-4, 0, True, 1e-3),
     ("potential", "clamped", 0.0, 0, True, 1e-3),
+    ("outside-library", "free", 0.0, 0, True, 1e-3),
+    ("outside-library", "free", 5e-4, 0, True, 1e-3),
 ]
+OUTSIDE = {"dCL": {"h_ddot_b": -0.0992, "zW_dot_hdot_b": -1.5, "zK_dot_ug_uinf": 6.21},
+           "dCM": {"theta_dot": -0.02, "zW_dot_hdot_b": -0.0485, "zK_dot_ug_uinf": 1.64}}
+"""The out-of-library truth: 3 terms per equation, its Wagner and Kuessner functions 3-term ones (the library has
+Jones' 2-term Wagner and Sears-Sparks' 2-term Kuessner function)."""
+
+
+def outside_library_truth(path: Path) -> Path:
+    """:data:`OUTSIDE` as a gust-model truth file of a free wing, with 3-term indicial functions."""
+    import numpy as np
+
+    from svgpipe.ident.sindy.library import library_terms
+    from svgpipe.models.gust_file import GustModelFile, gust_model_to_dict
+    from svgpipe.physics.indicial import KUESSNER_3TERM, IndicialFunction
+    from svgpipe.physics.rom_types import GustModel
+
+    terms = tuple(library_terms())
+    coef = np.array([[OUTSIDE[s].get(t, 0.0) for t in terms] for s in ("dCL", "dCM")])
+    wagner = IndicialFunction("wagner_3term", (0.2, 0.2, 0.1), (0.03, 0.25, 1.5))  # phi(0+) = 1/2
+    gm = GustModelFile(GustModel(terms, coef), wagner=wagner, kuessner=KUESSNER_3TERM, mode="free")
+    path.write_text(json.dumps(gust_model_to_dict(gm)))
+    return path
 SETTINGS = {
     "derivative/min": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "min"}},
     "derivative/1se": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "one-se"}},
@@ -88,6 +111,8 @@ def run_case(base: Path, row: tuple, settings: dict) -> dict:
     preset, mode, noise, seed, warts, dt = row
     name = f"{preset}-{mode}-n{noise:g}-s{seed}-w{int(warts)}-dt{dt:g}"
     data = base / name
+    if preset == "outside-library":
+        preset = str(outside_library_truth(base / "outside-library-truth.json"))
     if not data.exists():
         synthesize(preset, data, warts=warts, noise=noise, seed=seed, dt=dt, design=bench_design(), structure=mode)
     truth = json.loads((data / "truth.json").read_text())

@@ -1,0 +1,73 @@
+"""The one-standard-error rule over the grid's criterion (ident.sindy.parsimony): a term earns its place against
+the spread of the evaluation error over the (fold, eval case) pairs, not only against the sample count."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from svgpipe.ident.sindy.parsimony import log_weights, one_se_order, paired_log_errors
+
+KEYS = ["normalize", "threshold_CL", "threshold_CM", "alpha"]
+
+
+def _tables(errors: dict[int, np.ndarray], crit: dict[int, float], d: dict[int, float]
+            ) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """Grid and ranked tables of points p (threshold p) with per-fold eval errors ``errors[p]`` (folds, cases)."""
+    rows = []
+    n_folds, n_cases = next(iter(errors.values())).shape
+    for p, e in errors.items():
+        for f in range(n_folds):
+            row = {"normalize": False, "threshold_CL": float(p), "threshold_CM": float(p), "alpha": 0.0, "fold": f}
+            for g in range(n_folds):
+                for c in range(n_cases):
+                    row[f"eval_error:f{g}c{c}"] = e[f, c] if g == f else np.nan
+            rows.append(row)
+    table = pd.DataFrame(rows)
+    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": float(p), "alpha": 0.0,
+                            "mean_aic_hat": crit[p], "mean_d": d[p]} for p in sorted(crit, key=crit.get)])
+    return table, ranked
+
+
+def test_a_term_that_helps_some_cases_and_hurts_others_does_not_earn_its_place() -> None:
+    rng = np.random.default_rng(0)
+    base = np.full((2, 3), 1e-3)
+    noisy = base * np.exp(rng.normal(0.0, 0.3, base.shape))  # the richer model: better or worse case by case
+    errors = {0: noisy, 1: base, 2: base * 50.0}
+    w = 100.0
+    logs = np.log(noisy.ravel()) - np.log(base.ravel())
+    se = w * logs.std(ddof=1) / np.sqrt(6)
+    crit = {0: 0.0, 1: 0.5 * se, 2: 400.0}  # point 1 is within one SE of point 0, point 2 far beyond
+    table, ranked = _tables(errors, crit, {0: 6.0, 1: 4.0, 2: 2.0})
+    order, note = one_se_order(ranked, table, w)
+    assert order["threshold_CL"].tolist() == [1.0, 0.0, 2.0]  # the sparsest admitted first, then the rest
+    assert note["picked_mean_d"] == 4.0 and note["min_mean_d"] == 6.0 and note["evaluation_pairs"] == 6
+    assert note["picked_se"] == pytest.approx(se)
+
+
+def test_a_term_that_lowers_every_case_alike_keeps_its_place() -> None:
+    """A consistent improvement (sd of the paired log errors 0) has no spread to hide in: the criterion decides."""
+    base = np.full((2, 3), 1e-3)
+    errors = {0: base / 3.0, 1: base}
+    table, ranked = _tables(errors, {0: 0.0, 1: 1e-6}, {0: 6.0, 1: 4.0})
+    order, note = one_se_order(ranked, table, 100.0)
+    assert order["threshold_CL"].tolist() == [0.0, 1.0] and note["picked_mean_d"] == 6.0
+
+
+def test_one_evaluation_pair_has_no_spread() -> None:
+    errors = {0: np.array([[1e-3]]), 1: np.array([[2e-3]])}
+    table, ranked = _tables(errors, {0: 0.0, 1: 0.1}, {0: 6.0, 1: 2.0})
+    order, note = one_se_order(ranked, table, 100.0)
+    assert order["threshold_CL"].tolist() == [0.0, 1.0] and "no spread" in note["note"]
+
+
+def test_the_floor_and_the_weights() -> None:
+    """Errors below the ROM's resolution floor do not count as a difference; W is sum_s n_s or eq11's weight."""
+    errors = {0: np.array([[1e-9, 3e-9]]), 1: np.array([[5e-9, 1e-9]])}
+    table, ranked = _tables(errors, {0: 0.0, 1: 1.0}, {0: 6.0, 1: 4.0})
+    spread = np.ptp(paired_log_errors(table, ranked)[1] - paired_log_errors(table, ranked)[0])
+    floored = paired_log_errors(table, ranked, [1e-3])
+    assert spread > 1.0 and np.ptp(floored[1] - floored[0]) < 1e-5
+    assert log_weights("eq11", 2.0, [np.array([10.0, 20.0])]) == 2.0
+    assert log_weights("bic-eff", 2.0, [np.array([10.0, 20.0]), np.array([30.0, 40.0])]) == 50.0

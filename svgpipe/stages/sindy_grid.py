@@ -104,9 +104,10 @@ class SindyGridParams(Params):
     nonlinearly (same selection, same AIC-hat for them); full: every model simulated nonlinearly
     (see svgpipe.ident.sindy.scoring)"""
 
-    parsimony: Literal["one-se", "min"] = "min"
-    """one-se: the sparsest grid point within one standard error (paired over the evaluation cases) of the lowest
-    mean criterion (svgpipe.ident.sindy.parsimony); min: the lowest mean criterion"""
+    parsimony: Literal["min", "one-se", "one-se-feedback"] = "min"
+    """min: the lowest mean criterion; one-se: the sparsest grid point within one standard error (paired over the
+    evaluation cases) of it; one-se-feedback: among those, the fewest load-feedback terms
+    (svgpipe.ident.sindy.parsimony)"""
 
     bags: int = Field(100, ge=0)
     """bagged refits over cases (case bootstrap, the selected hyperparameters; svgpipe.ident.sindy.bagging) for the

@@ -34,8 +34,10 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
-PARSIMONY_RULES = ("one-se", "min")
-"""``sindy-grid.parsimony``: one-se (this module) or min (the criterion's minimum, the rule before issue 26)."""
+PARSIMONY_RULES = ("min", "one-se", "one-se-feedback")
+"""``sindy-grid.parsimony``: min (the criterion's minimum, the rule before issue 26), one-se (the sparsest point
+within one SE), one-se-feedback (among the points within one SE, the fewest load-feedback terms, then the lowest
+criterion: only a load-feedback term must earn its place against the spread)."""
 KEYS = ["normalize", "threshold_CL", "threshold_CM", "alpha"]
 
 
@@ -63,17 +65,29 @@ def paired_log_errors(table: pd.DataFrame, ranked: pd.DataFrame, floors: Sequenc
     return np.concatenate(blocks, axis=1)
 
 
+def feedback_counts(table: pd.DataFrame, ranked: pd.DataFrame, terms: Sequence[str]) -> NDArray[np.float64]:
+    """Per ranked point the mean over folds of its load-feedback terms (dC_L, dC_M and terms built on them, both
+    equations)."""
+    feedback = [t for t in terms if "dCL" in t or "dCM" in t]
+    sup = (table["support_CL"] + " + " + table["support_CM"]).str.split(" + ", regex=False)
+    n = sup.map(lambda s: sum(t in s for t in feedback)).astype(float)
+    mean = n.groupby([table[k] for k in KEYS], sort=False).mean()
+    return mean.reindex(pd.MultiIndex.from_frame(ranked[KEYS])).to_numpy(dtype=float)
+
+
 def one_se_order(ranked: pd.DataFrame, table: pd.DataFrame, weight: float,
-                 floors: Sequence[float] | None = None) -> tuple[pd.DataFrame, dict]:
+                 floors: Sequence[float] | None = None, sparsity: NDArray | None = None,
+                 rule: str = "one-se") -> tuple[pd.DataFrame, dict]:
     """``ranked`` (usable points, best criterion first) reordered by the one-standard-error rule: the admitted
-    points sparsest first, then the rest in criterion order; and a note (the minimum, the pick, the SE)."""
+    points sparsest first (``sparsity``, default the mean non-zero terms; ties: the lower criterion), then the rest
+    in criterion order; and a note (the minimum, the pick, the SE)."""
     if len(ranked) < 2:
-        return ranked, {"rule": "one-se", "note": "a single usable grid point"}
+        return ranked, {"rule": rule, "note": "a single usable grid point"}
     logs = paired_log_errors(table, ranked, floors)
     m = logs.shape[1]
     crit = ranked["mean_aic_hat"].to_numpy(dtype=float)
     if m < 2 or not np.isfinite(crit[0]):
-        return ranked, {"rule": "one-se", "note": f"{m} evaluation case(s): no spread, the criterion's minimum"}
+        return ranked, {"rule": rule, "note": f"{m} evaluation case(s): no spread, the criterion's minimum"}
     diff = logs - logs[0]
     with np.errstate(invalid="ignore"):
         se = weight * np.std(diff, axis=1, ddof=1) / np.sqrt(m)
@@ -81,10 +95,11 @@ def one_se_order(ranked: pd.DataFrame, table: pd.DataFrame, weight: float,
     ok = np.isfinite(se) & (delta <= se)
     ok[0] = True
     idx = np.flatnonzero(ok)
-    admitted = idx[np.lexsort((idx, ranked["mean_d"].to_numpy()[idx]))]
+    sparse = ranked["mean_d"].to_numpy(dtype=float) if sparsity is None else np.asarray(sparsity, dtype=float)
+    admitted = idx[np.lexsort((idx, sparse[idx]))]
     order = np.concatenate([admitted, np.flatnonzero(~ok)])
     pick = int(order[0])
-    note = {"rule": "one-se", "evaluation_pairs": int(m), "log_weight": weight,
+    note = {"rule": rule, "evaluation_pairs": int(m), "log_weight": weight,
             "min_criterion": float(crit[0]), "min_mean_d": float(ranked["mean_d"].iloc[0]),
             "picked_criterion": float(crit[pick]), "picked_mean_d": float(ranked["mean_d"].iloc[pick]),
             "picked_se": float(se[pick]) if pick else 0.0, "admitted_points": int(ok.sum())}

@@ -20,7 +20,7 @@ from svgpipe.ident.sindy.conditioning import column_conditions
 from svgpipe.ident.sindy.criteria import delta_aic
 from svgpipe.ident.sindy.folds import Fold
 from svgpipe.ident.sindy.grid import EQUATIONS, GridResult, case_lsq, fold_lsq, stlsq_grid
-from svgpipe.ident.sindy.parsimony import PARSIMONY_RULES, log_weights, one_se_order
+from svgpipe.ident.sindy.parsimony import PARSIMONY_RULES, feedback_counts, log_weights, one_se_order
 from svgpipe.ident.sindy.scores import score_supports
 from svgpipe.ident.sindy.scoring import ChunkScores, ModelScores
 from svgpipe.ident.sindy.simulator import EvalCase, Simulator
@@ -170,9 +170,13 @@ def select_min_aic(
         if why:
             passed.append(hyper | {"reason": REASONS[why]})
             continue
-        how = ("the sparsest grid point within one standard error (paired over the evaluation cases) of the "
-               "lowest mean criterion over the cross-validation folds" if rule and rule.get("rule") == "one-se"
-               else "lowest mean AIC-hat over the cross-validation folds (Eq. 11)")
+        how = {"one-se": "the sparsest grid point within one standard error (paired over the evaluation cases) of "
+                         "the lowest mean criterion over the cross-validation folds",
+               "one-se-feedback": "among the grid points within one standard error (paired over the evaluation "
+                                  "cases) of the lowest mean criterion over the folds, the fewest load-feedback "
+                                  "terms, then the lowest criterion"}.get((rule or {}).get("rule", ""),
+                                                                         "lowest mean AIC-hat over the "
+                                                                         "cross-validation folds (Eq. 11)")
         meta = {"selection": how,
                 "refit": "STLSQ with these hyperparameters refit on all cases (not a fold's model)",
                 "mean_aic_hat": float(row["mean_aic_hat"]), "mean_d_over_folds": float(row["mean_d"]),
@@ -270,11 +274,13 @@ def sindy_grid(
     summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))
     ranked, rule = None, None
-    if parsimony == "one-se":
+    if parsimony in ("one-se", "one-se-feedback"):
         ranked = ranked_points(summary)
         floors = None if scores.stats is None else [float(np.mean(s[0, 2])) if len(s) else 0.0
                                                     for s in scores.stats]
-        ranked, rule = one_se_order(ranked, table, log_weights(criterion, log_weight, scores.reference), floors)
+        sparsity = feedback_counts(table, ranked, terms) if parsimony == "one-se-feedback" else None
+        ranked, rule = one_se_order(ranked, table, log_weights(criterion, log_weight, scores.reference), floors,
+                                    sparsity, parsimony)
     elif parsimony != "min":
         raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")
     return GridOutcome(table, summary, select_min_aic(summary, terms, all_cases, max_iter=max_iter,

@@ -71,3 +71,27 @@ def test_the_floor_and_the_weights() -> None:
     assert spread > 1.0 and np.ptp(floored[1] - floored[0]) < 1e-5
     assert log_weights("eq11", 2.0, [np.array([10.0, 20.0])]) == 2.0
     assert log_weights("bic-eff", 2.0, [np.array([10.0, 20.0]), np.array([30.0, 40.0])]) == 50.0
+
+
+def test_one_se_feedback_only_makes_the_load_feedback_earn_its_place() -> None:
+    """one-se-feedback: among the points within one SE, the fewest load-feedback terms (then the lowest criterion),
+    so a sparser point without a motion term the truth has is not preferred to one with it."""
+    from svgpipe.ident.sindy.parsimony import feedback_counts
+
+    rng = np.random.default_rng(1)
+    base = np.full((2, 3), 1e-3)
+    noisy = base * np.exp(rng.normal(0.0, 0.3, base.shape))
+    errors = {0: noisy, 1: base, 2: base * 1.01}
+    table, ranked = _tables(errors, {0: 0.0, 1: 1.0, 2: 2.0}, {0: 5.0, 1: 4.0, 2: 2.0})
+    supports = {0: ("dCL + h_ddot_b + zK_dot_ug_uinf", "dCM + zK_dot_ug_uinf"),
+                1: ("h_ddot_b + zK_dot_ug_uinf", "zW_dot_hdot_b + zK_dot_ug_uinf"),
+                2: ("zK_dot_ug_uinf", "zK_dot_ug_uinf")}
+    table["support_CL"] = [supports[int(p)][0] for p in table["threshold_CL"]]
+    table["support_CM"] = [supports[int(p)][1] for p in table["threshold_CL"]]
+    terms = ["dCL", "dCM", "h_ddot_b", "zW_dot_hdot_b", "zK_dot_ug_uinf", "dCL*theta_dot"]
+    counts = feedback_counts(table, ranked, terms)
+    assert counts.tolist() == [2.0, 0.0, 0.0]
+    order, note = one_se_order(ranked, table, 1e4, sparsity=counts, rule="one-se-feedback")
+    assert order["threshold_CL"].iloc[0] == 1.0 and note["rule"] == "one-se-feedback"  # not the sparsest, point 2
+    plain, _ = one_se_order(ranked, table, 1e4)
+    assert plain["threshold_CL"].iloc[0] == 2.0  # one-se takes the sparsest admitted point

@@ -75,7 +75,11 @@ SETTINGS = {
     "derivative/1se": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "one-se"}},
     "integral/min": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "min"}},
     "integral/1se": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se"}},
+    "derivative/1se-fb": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "one-se-feedback"}},
+    "integral/1se-fb": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se-feedback"}},
 }
+FIRST = ("derivative/min", "derivative/1se", "integral/min", "integral/1se")
+"""The settings run without ``--settings=a,b``."""
 
 
 def truth_terms(data: Path) -> dict[str, dict[str, float]] | None:
@@ -138,8 +142,9 @@ def main(argv: list[str]) -> None:
     keep = Path("/tmp/parsimony_study")
     keep.mkdir(exist_ok=True)
     base = keep if "--keep" in argv else Path(tempfile.mkdtemp(prefix="parsimony-"))
+    chosen = next((a.split("=", 1)[1].split(",") for a in argv if a.startswith("--settings=")), FIRST)
     for row in rows:
-        res = run_case(base, row, SETTINGS)
+        res = run_case(base, row, {k: SETTINGS[k] for k in chosen})
         print(json.dumps(res), flush=True)
 
 

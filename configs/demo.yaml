@@ -25,11 +25,11 @@ steady:
 differentiate:
   method: savitzky-golay        # or finite-difference, spectral, pysindy:<Name>, derivative:<Name>, or auto:
   window: 11                    #   auto scores candidate methods by sindy-grid's criterion (its own small
-  order: 3                      #   grid; settings under auto:, e.g. auto: {formulation: derivative})
+  order: 3                      #   grid; settings under auto:, e.g. auto: {candidates: [...]})
 
 library:
   degree: 1                     # Theta = [X, U]: dC_L, dC_M and the eight Eq. 13 inputs
-  formulation: derivative       # the paper's dC'/dt ~ Theta; integral: dC ~ running integrals of Theta
+  formulation: integral         # dC ~ running integrals of Theta (README: the default); derivative: the paper's dC'/dt ~ Theta
   indicial: fixed               # Jones' Wagner, Sears-Sparks' Kuessner; fit: fitted to the data in sindy-grid
 
 sindy-grid:
@@ -40,6 +40,7 @@ sindy-grid:
   folds: 2
   eval_fraction: 0.13
   criterion: bic-eff            # BIC with effective samples per state (README); eq11: AIC-hat as printed
+  parsimony: min                # the lowest mean criterion; one-se, one-se-feedback: within one SE (README)
   bags: 100                     # bagged refits over cases: coefficient intervals, inclusion, bands; 0: none
 
 lpv:

@@ -115,7 +115,8 @@ class AutoParams(Params):
     """default: finite differences, Savitzky-Golay 7/11/21/41, spectral at 1/4 and 1/16 Nyquist, pysindy's
     SmoothedFiniteDifference"""
     prune_by_noise: bool = True
-    formulation: Literal["integral", "derivative"] = "derivative"
+    formulation: Literal["integral", "derivative"] = "integral"
+    """the library's (its default is integral): the candidates are scored on the form the library will fit"""
     criterion: CriterionName = "bic-eff"
     threshold: list[float] = Field(default_factory=lambda: np.logspace(-4, 1, 11).tolist())
     alpha: list[float] = Field(default_factory=lambda: [1e-5])

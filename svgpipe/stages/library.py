@@ -44,9 +44,10 @@ class LibraryParams(Params):
     kinds: list[Literal["gust", "svg"]] = Field(default_factory=lambda: ["gust"])
     """which case kinds are identified from (the wing-gust system: gust cases)"""
     negligible_rtol: float = 1e-10
-    formulation: Literal["integral", "derivative"] = "derivative"
-    """``derivative``: the paper's regression of dC'(t) on Theta; ``integral``: dC(t) on the running
-    integrals of Theta (no derivative of the loads; see svgpipe.ident.sindy.integral_form)"""
+    formulation: Literal["integral", "derivative"] = "integral"
+    """``integral`` (default since issue 26, README "The default"): dC(t) on the running integrals of Theta (no
+    derivative of the loads; see svgpipe.ident.sindy.integral_form); ``derivative``: the paper's regression of
+    dC'(t) on Theta"""
     indicial: Literal["fixed", "fit"] = "fixed"
     """``fixed``: Jones' Wagner and Sears-Sparks' Kuessner functions (the paper's); ``fit``: sindy-grid
     fits their amplitudes and rates to the data around the selected support and selects again with the

@@ -246,10 +246,9 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                               normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
                               max_iter=params.max_iter, map=lambda f, items, label="ROM simulations":
                               ctx.map(f, list(items), label=label),
-                              chunk_size=params.chunk_size, per_sample=params.per_sample,
+                              chunk_size=params.chunk_size, per_sample=params.per_sample, parsimony=params.parsimony,
                               per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight,
-                              criterion=params.criterion, screening=params.scoring == "screened",
-                              parsimony=params.parsimony)
+                              criterion=params.criterion, screening=params.scoring == "screened")
         except AllDivergedError as exc:
             raise InputError(str(exc), key="sindy-grid") from None
 

@@ -46,6 +46,7 @@ def auto_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
               - {{method: savitzky-golay, window: 41, order: 3}}
             threshold: [0.001, 0.01, 0.1, 1.0]
             folds: 1                    # the reduced design has 2 gust cases
+            formulation: derivative     # (the default is integral) the loads are differentiated too
         """))
     Runner(load_config(tmp / "cfg.yaml"), Reporter(quiet=True)).run(until="differentiate")
     return tmp / "run"
@@ -87,7 +88,7 @@ def test_auto_settings_are_validated() -> None:
         DifferentiateParams(method="auto", auto={"candidates": [{"method": "savitzky-golay", "window": 4}]})
     with pytest.raises(ValidationError):
         DifferentiateParams(method="auto", auto={"alpha": []})
-    assert DifferentiateParams(method="auto").auto.formulation == "derivative"
+    assert DifferentiateParams(method="auto").auto.formulation == "integral"  # the library's default
 
 
 def test_auto_passes_over_a_method_whose_models_are_all_inadmissible(auto_run: Path, tmp_path: Path,

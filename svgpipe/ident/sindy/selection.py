@@ -252,6 +252,8 @@ def sindy_grid(
     selection) or full scoring, see :func:`~svgpipe.ident.sindy.scores.score_supports`.
     ``parsimony``: ``min`` (the lowest mean criterion) or ``one-se`` (:mod:`svgpipe.ident.sindy.parsimony`).
     """
+    if parsimony not in PARSIMONY_RULES:
+        raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")
     data = case_lsq(features)
 
     def fold_data_of(ids: Sequence[str]) -> LsqData:
@@ -281,8 +283,6 @@ def sindy_grid(
         sparsity = feedback_counts(table, ranked, terms) if parsimony == "one-se-feedback" else None
         ranked, rule = one_se_order(ranked, table, log_weights(criterion, log_weight, scores.reference), floors,
                                     sparsity, parsimony)
-    elif parsimony != "min":
-        raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")
     return GridOutcome(table, summary, select_min_aic(summary, terms, all_cases, max_iter=max_iter,
                                                       inadmissible=check, ranked=ranked, rule=rule),
                        overfit_model(terms, all_cases), grid, scores, data,

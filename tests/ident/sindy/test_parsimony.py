@@ -95,3 +95,26 @@ def test_one_se_feedback_only_makes_the_load_feedback_earn_its_place() -> None:
     assert order["threshold_CL"].iloc[0] == 1.0 and note["rule"] == "one-se-feedback"  # not the sparsest, point 2
     plain, _ = one_se_order(ranked, table, 1e4)
     assert plain["threshold_CL"].iloc[0] == 2.0  # one-se takes the sparsest admitted point
+
+
+@pytest.mark.parametrize("rule", ["one-se", "one-se-feedback"])
+def test_sindy_grid_with_the_rule_keeps_a_clean_truth_and_says_how_it_chose(rule: str) -> None:
+    """On a clean clamped-wing truth (lift and moment from z_K' alone, simulated by the coupled ROM) the truth's terms
+    lower every case's error alike: both rules keep the exact support, and the model records the rule."""
+    from svgpipe.ident.sindy.selection import sindy_grid
+    from svgpipe.ident.sindy.simulator import CoupledRomSimulator
+    from svgpipe.physics.structure import PAPER_STRUCTURE
+    from tests.ident.sindy.test_admissibility import REF, TERMS, _dataset
+
+    xi = np.zeros((2, len(TERMS)))
+    xi[:, TERMS.index("zK_dot_ug_uinf")] = 6.21, 1.64
+    features, evals, folds = _dataset(xi, "clamped")
+    sim = CoupledRomSimulator(tuple(TERMS), PAPER_STRUCTURE, REF, {"mode": "clamped", "admissibility_dt": 4e-3})
+    grid = (np.logspace(-4, 1, 6), np.logspace(-8, 0, 3))
+    out = sindy_grid(features, folds, evals, TERMS, *grid, sim, parsimony=rule)
+    np.testing.assert_array_equal(out.min_aic.support, xi != 0)
+    note = out.min_aic.metadata["parsimony"]
+    assert note["rule"] == rule and note["picked_mean_d"] <= note["min_mean_d"]
+    assert "one standard error" in out.min_aic.metadata["selection"]
+    with pytest.raises(ValueError, match="parsimony"):
+        sindy_grid(features, folds, evals, TERMS, *grid, sim, parsimony="two-se")

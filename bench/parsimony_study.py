@@ -148,5 +148,37 @@ def main(argv: list[str]) -> None:
         print(json.dumps(res), flush=True)
 
 
+
+
+def cell(v: dict) -> str:
+    """One result as a README table cell."""
+    eq = {"dCL": "L", "dCM": "M"}
+    fb = [f"{t} in {eq[s]}" for s, ts in v["support"].items() for t in ts if t in ("dCL", "dCM")]
+    if "exact" not in v:
+        n = "+".join(str(len(ts)) for ts in v["support"].values())
+        return f"{n} terms{', ' + ', '.join(fb) if fb else ''}; held-out {100 * v['held_out_nrmse']:.1f} %"
+    if v["exact"]:
+        return f"exact, {100 * v['worst_rel_error']:.2g} %"
+    parts = [f"+{len(ts)} {eq[s]} ({', '.join(ts)})" for s, ts in v["extra"].items() if ts]
+    parts += [f"-{len(ts)} {eq[s]} ({', '.join(ts)})" for s, ts in v["missed"].items() if ts]
+    return ", ".join(parts)
+
+
+def table(paths: list[str], labels: list[str]) -> str:
+    """The README's markdown table from the study's JSON lines (``--table a.jsonl b.jsonl``)."""
+    rows: dict[str, dict] = {}
+    for p in paths:
+        for line in Path(p).read_text().splitlines():
+            r = json.loads(line)
+            rows.setdefault(r["case"], {}).update(r["results"])
+    out = ["| case | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    for case, res in rows.items():
+        out.append(f"| {case} | " + " | ".join(cell(res[k]) if k in res else "" for k in labels) + " |")
+    return "\n".join(out)
+
+
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    if sys.argv[1:2] == ["--table"]:
+        print(table(sys.argv[2:], ["derivative/min", "integral/min", "integral/1se", "derivative/1se"]))
+    else:
+        main(sys.argv[1:])

@@ -38,3 +38,39 @@ def test_eq14_noisy_integral_form_intervals_cover_the_truth_and_grid_records_ina
     assert np.isposinf(scores.loc[scores["reason"] != "", "mean_aic_hat"]).all()
     text = (run / "models" / "gust_min_aic.txt").read_text()
     assert "+-" in text and "condition of the equilibrated selected columns" in text
+
+
+@pytest.mark.slow
+def test_the_default_settings_recover_eq14_where_the_derivative_form_added_terms(tmp_path: Path) -> None:
+    """The default (integral form, Savitzky-Golay, bic-eff, parsimony min; the default grid) through `svgpipe run` on
+    paper-eq14 with warts and noise 5e-4, seed 1, 8 gust cases (2 held out): Eq. 14's exact support within 2 %
+    (measured 0.16 %), admissible. The derivative form (the default before issue 26) selects 4 extra terms on these
+    data (u_g'/u_inf, z_W'(h'/b) in dC_L'; h''/b, u_g'/u_inf in dC_M'; bench/parsimony_study.py)."""
+    import textwrap
+
+    from svgpipe.config import load_config
+    from svgpipe.pipeline.progress import Reporter
+    from svgpipe.pipeline.runner import Runner
+    from svgpipe.synth.generate import synthesize
+    from tests.test_accuracy_integral import small_design
+    from tests.test_end_to_end import ROOT, assert_eq14
+
+    synthesize("paper-eq14", tmp_path / "data", warts=True, noise=5e-4, seed=1, dt=1e-3, design=small_design())
+    (tmp_path / "cfg.yaml").write_text(textwrap.dedent(f"""\
+        pipeline: {ROOT / "pipelines" / "gust.yaml"}
+        data: {tmp_path / "data"}
+        output: {tmp_path / "run"}
+        ingest:
+          columns: {{CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}}
+          units: {{h: m, theta: rad, theta_svg: deg}}
+        steady: {{source: steady-case}}
+        sindy-grid: {{holdout: [gust_k0p6_pos, gust_k1p5_neg]}}
+        """))
+    Runner(load_config(tmp_path / "cfg.yaml"), Reporter(quiet=True)).run()
+    run = tmp_path / "run"
+    assert json.loads((run / "artifacts" / "library" / "library.json").read_text())["formulation"] == "integral"
+    raw = json.loads((run / "models" / "gust_min_aic.json").read_text())
+    assert_eq14(raw, rtol=0.02)
+    assert "parsimony" not in raw["metadata"]  # min: the lowest mean criterion
+    adm = raw["metadata"]["admissibility"]
+    assert adm["growth_rate"] <= adm["max_growth_rate"] and adm["fastest_pole"] <= adm["max_pole_rate"]

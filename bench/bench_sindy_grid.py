@@ -102,7 +102,8 @@ def load_demo(tmp: Path) -> tuple[Demo, Path]:
     library = json.loads((art / "library" / "library.json").read_text())
     terms, ids = list(library["terms"]), list(library["cases"])
     cases = pd.read_parquet(art / "ingest" / "cases.parquet").set_index("case_id").loc[ids]
-    features = {cid: (rows[terms].to_numpy(dtype=float), rows[list(TARGETS)].to_numpy(dtype=float))
+    columns, targets = library.get("columns", terms), library.get("targets", list(TARGETS))  # the formulation's
+    features = {cid: (rows[columns].to_numpy(dtype=float), rows[targets].to_numpy(dtype=float))
                 for cid, rows in iter_cases(pd.read_parquet(art / "library" / "features.parquet"), ids)}
     measured = dict(iter_cases(pd.read_parquet(art / "differentiate" / "derivatives.parquet"), ids))
     evals = {cid: EvalCase(cid, rows["t"].to_numpy() - rows["t"].to_numpy()[0],

@@ -73,7 +73,10 @@ def _inputs(signals: dict[str, dict[str, Any]] | None = None) -> dict[str, pd.Da
 def _run(params: LibraryParams | None = None, globals_: dict[str, Any] | None = None,
          inputs: dict[str, pd.DataFrame] | None = None) -> tuple[dict[str, Any], FakeContext]:
     ctx = FakeContext(globals_ or {"reference": {"chord": 2 * B, "u_inf": U_INF}})
-    out = library(inputs or _inputs(), params or LibraryParams(), ctx)
+    params = params or LibraryParams()
+    if "formulation" not in params.model_fields_set:  # these tests check the columns themselves: the derivative form
+        params = params.model_copy(update={"formulation": "derivative"})  # (the default, integral, integrates them)
+    out = library(inputs or _inputs(), params, ctx)
     for name, value in out.items():
         assert len(encode(name, value)) > 0  # what the runner writes
     return out, ctx
@@ -221,3 +224,13 @@ def test_reference_values_come_from_the_run() -> None:
     np.testing.assert_allclose(ramp["h_ddot_b"], R_H / 1.0, atol=1e-15)
     np.testing.assert_allclose(ramp["zW_dot_hdot_b"], R_H * indicial(WAGNER_JONES_TERMS, TAU, b=1.0, u_inf=50.0),
                                atol=ATOL)
+
+
+def test_the_default_formulation_is_integral() -> None:
+    """Issue 26 (README "The default"): the library's default is the integral form, whose columns are the running
+    integrals of the derivative form's, under int: names, with the loads themselves as targets."""
+    assert LibraryParams().formulation == "integral"
+    ctx = FakeContext({"reference": {"chord": 2 * B, "u_inf": U_INF}})
+    out = library(_inputs(), LibraryParams(), ctx)
+    assert out["library.json"]["formulation"] == "integral" and out["library.json"]["targets"] == ["dCL", "dCM"]
+    assert all(c.startswith("int:") for c in out["library.json"]["columns"])

@@ -5,7 +5,9 @@ and runs the gust pipeline (ingest ... sindy-grid) with the default settings exc
 prints the truth's support found exactly or not (spurious / missed terms per equation), the worst coefficient error
 of the truth's terms, the selected model's largest pole real part and |lambda|, and, for the potential preset (no
 exact truth in the library), the held-out NRMSE. The figures of README "Parsimony under model-form error" come from
-it. Run: ``nice -n 10 .venv/bin/python -m bench.parsimony_study [--quick] [filter ...]``.
+it. Run: ``nice -n 10 .venv/bin/python -m bench.parsimony_study [--keep] [--settings=a,b] [filter ...] > rows.jsonl``
+(~1 min per row and setting on 2 loaded cores), then ``--table rows.jsonl ...`` for the README's table (a one-se-feedback
+cell not run is shown as the minimum's where that has no load feedback: the rule picks the minimum then).
 """
 
 from __future__ import annotations
@@ -172,13 +174,23 @@ def table(paths: list[str], labels: list[str]) -> str:
             r = json.loads(line)
             rows.setdefault(r["case"], {}).update(r["results"])
     out = ["| case | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    def shown(res: dict, k: str) -> str:
+        if k in res:
+            return cell(res[k])
+        base = k.replace("/1se-fb", "/min")
+        if k.endswith("/1se-fb") and base in res and not any(
+                t in ("dCL", "dCM") for ts in res[base]["support"].values() for t in ts):
+            return f"= {base} (no load feedback in it)"  # the rule's pick is then the minimum itself
+        return ""
+
     for case, res in rows.items():
-        out.append(f"| {case} | " + " | ".join(cell(res[k]) if k in res else "" for k in labels) + " |")
+        out.append(f"| {case} | " + " | ".join(shown(res, k) for k in labels) + " |")
     return "\n".join(out)
 
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--table"]:
-        print(table(sys.argv[2:], ["derivative/min", "integral/min", "integral/1se", "derivative/1se"]))
+        print(table(sys.argv[2:], ["integral/1se-fb", "integral/min", "derivative/min", "integral/1se",
+                                   "derivative/1se"]))
     else:
         main(sys.argv[1:])

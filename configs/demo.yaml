@@ -40,7 +40,7 @@ sindy-grid:
   folds: 2
   eval_fraction: 0.13
   criterion: bic-eff            # BIC with effective samples per state (README); eq11: AIC-hat as printed
-  parsimony: min                # the lowest mean criterion; one-se, one-se-feedback: within one SE (README)
+  parsimony: one-se-feedback    # a load feedback must beat the criterion's spread over eval cases (README); min
   bags: 100                     # bagged refits over cases: coefficient intervals, inclusion, bands; 0: none
 
 lpv:

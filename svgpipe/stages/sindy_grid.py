@@ -104,10 +104,11 @@ class SindyGridParams(Params):
     nonlinearly (same selection, same AIC-hat for them); full: every model simulated nonlinearly
     (see svgpipe.ident.sindy.scoring)"""
 
-    parsimony: Literal["min", "one-se", "one-se-feedback"] = "min"
-    """min: the lowest mean criterion; one-se: the sparsest grid point within one standard error (paired over the
-    evaluation cases) of it; one-se-feedback: among those, the fewest load-feedback terms
-    (svgpipe.ident.sindy.parsimony)"""
+    parsimony: Literal["min", "one-se", "one-se-feedback"] = "one-se-feedback"
+    """one-se-feedback (default): among the grid points within one standard error (paired over the evaluation cases)
+    of the lowest mean criterion, the fewest load-feedback terms, then the lowest criterion (the minimum itself
+    when it has none); min: the lowest mean criterion; one-se: the sparsest point within one SE
+    (svgpipe.ident.sindy.parsimony; README "Parsimony under model-form error")"""
 
     bags: int = Field(100, ge=0)
     """bagged refits over cases (case bootstrap, the selected hyperparameters; svgpipe.ident.sindy.bagging) for the

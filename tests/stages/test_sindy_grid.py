@@ -82,7 +82,9 @@ def _dataset(*, xi_of: dict[str, np.ndarray] | None = None, perturb: float = 0.0
         signals[cid] = {"t": T, **sig, "dCL": x[:, 0], "dCM": x[:, 1], "dCL_dot": x_dot[:, 0], "dCM_dot": x_dot[:, 1]}
         rows.append({"case_id": cid, "kind": "gust", "sign": sign, "k": k})
     derivatives, cases = derivatives_table(signals), cases_table(rows)
-    lib = library({"derivatives": derivatives, "cases": cases}, LibraryParams(), FakeContext(GLOBALS))
+    # the derivative form (the default is integral): the targets' model error ``perturb`` is one of the derivatives
+    lib = library({"derivatives": derivatives, "cases": cases}, LibraryParams(formulation="derivative"),
+                  FakeContext(GLOBALS))
     assert lib["library.json"]["terms"] == TERMS
     return {"features": lib["features.parquet"], "library": lib["library.json"], "derivatives": derivatives,
             "cases": cases}

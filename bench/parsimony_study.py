@@ -7,7 +7,7 @@ of the truth's terms, the selected model's largest pole real part and |lambda|, 
 exact truth in the library), the held-out NRMSE. The figures of README "Parsimony under model-form error" come from
 it. Run: ``nice -n 10 .venv/bin/python -m bench.parsimony_study [--keep] [--settings=a,b] [filter ...] > rows.jsonl``
 (~1 min per row and setting on 2 loaded cores), then ``--table rows.jsonl ...`` for the README's table (a
-one-se-feedback cell not run is shown as the minimum's where that has no load feedback: the rule picks the minimum then).
+one-se-feedback cell not run is shown as the minimum's where that has no load feedback: the rule picks it then).
 """
 
 from __future__ import annotations

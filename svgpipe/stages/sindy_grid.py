@@ -4,9 +4,11 @@ For every grid point (normalize_columns, threshold per equation, alpha) and ever
 with an unbiased refit is fitted on the fold's training cases (one Gram matrix per fold, the fast
 path of :mod:`svgpipe.ident.sindy.stlsq`, equal to ``pysindy.STLSQ``), each distinct model is simulated
 once in the coupled structural-aerodynamic ROM from zero initial condition on the fold's
-evaluation cases, and scored with AIC-hat (Eq. 11). The hyperparameters with the lowest mean
-AIC-hat over folds are refit on all cases (``models/gust_min_aic.json``); the model using every
-candidate term is plain least squares (``models/gust_overfit.json``).
+evaluation cases, and scored with AIC-hat (Eq. 11; or ``criterion``). The hyperparameters chosen by
+``parsimony`` (default ``one-se-feedback``: the lowest mean criterion over folds unless a point within one
+standard error of it has fewer load-feedback terms, :mod:`svgpipe.ident.sindy.parsimony`) are refit on all cases
+(``models/gust_min_aic.json``); the model using every candidate term is plain least squares
+(``models/gust_overfit.json``).
 """
 
 from __future__ import annotations

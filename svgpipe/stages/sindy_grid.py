@@ -306,7 +306,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     best = summary[summary["selected"]].iloc[0]
     meta_min = {**common, **outcome.min_aic.metadata, "name": "gust_min_aic",
                 "hyperparameters": hyper, "aic_hat": float(best["mean_aic_hat"]), "d": outcome.min_aic.d,
-                "per_case_nrmse": per_case["min_aic"], "selected_by": "min mean AIC-hat over folds",
+                "per_case_nrmse": per_case["min_aic"], "selected_by": f"parsimony {params.parsimony} over folds",
                 "admissibility": admissibility}
     meta_over = {**common, **outcome.overfit.metadata, "name": "gust_overfit",
                  "hyperparameters": outcome.overfit.hyperparameters, "d": outcome.overfit.d,

@@ -4,9 +4,11 @@ For every grid point (normalize_columns, threshold per equation, alpha) and ever
 with an unbiased refit is fitted on the fold's training cases (one Gram matrix per fold, the fast
 path of :mod:`svgpipe.ident.sindy.stlsq`, equal to ``pysindy.STLSQ``), each distinct model is simulated
 once in the coupled structural-aerodynamic ROM from zero initial condition on the fold's
-evaluation cases, and scored with AIC-hat (Eq. 11). The hyperparameters with the lowest mean
-AIC-hat over folds are refit on all cases (``models/gust_min_aic.json``); the model using every
-candidate term is plain least squares (``models/gust_overfit.json``).
+evaluation cases, and scored with AIC-hat (Eq. 11; or ``criterion``). The hyperparameters chosen by
+``parsimony`` (default ``one-se-feedback``: the lowest mean criterion over folds unless a point within one
+standard error of it has fewer load-feedback terms, :mod:`svgpipe.ident.sindy.parsimony`) are refit on all cases
+(``models/gust_min_aic.json``); the model using every candidate term is plain least squares
+(``models/gust_overfit.json``).
 """
 
 from __future__ import annotations
@@ -102,6 +104,12 @@ class SindyGridParams(Params):
     """screened: every model scored with the linear part of the ROM, only those that can still win simulated
     nonlinearly (same selection, same AIC-hat for them); full: every model simulated nonlinearly
     (see svgpipe.ident.sindy.scoring)"""
+
+    parsimony: Literal["min", "one-se", "one-se-feedback"] = "one-se-feedback"
+    """one-se-feedback (default): among the grid points within one standard error (paired over the evaluation cases)
+    of the lowest mean criterion, the fewest load-feedback terms, then the lowest criterion (the minimum itself
+    when it has none); min: the lowest mean criterion; one-se: the sparsest point within one SE
+    (svgpipe.ident.sindy.parsimony; README "Parsimony under model-form error")"""
 
     bags: int = Field(100, ge=0)
     """bagged refits over cases (case bootstrap, the selected hyperparameters; svgpipe.ident.sindy.bagging) for the
@@ -243,7 +251,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                               normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
                               max_iter=params.max_iter, map=lambda f, items, label="ROM simulations":
                               ctx.map(f, list(items), label=label),
-                              chunk_size=params.chunk_size, per_sample=params.per_sample,
+                              chunk_size=params.chunk_size, per_sample=params.per_sample, parsimony=params.parsimony,
                               per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight,
                               criterion=params.criterion, screening=params.scoring == "screened")
         except AllDivergedError as exc:
@@ -300,7 +308,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     best = summary[summary["selected"]].iloc[0]
     meta_min = {**common, **outcome.min_aic.metadata, "name": "gust_min_aic",
                 "hyperparameters": hyper, "aic_hat": float(best["mean_aic_hat"]), "d": outcome.min_aic.d,
-                "per_case_nrmse": per_case["min_aic"], "selected_by": "min mean AIC-hat over folds",
+                "per_case_nrmse": per_case["min_aic"], "selected_by": f"parsimony {params.parsimony} over folds",
                 "admissibility": admissibility}
     meta_over = {**common, **outcome.overfit.metadata, "name": "gust_overfit",
                  "hyperparameters": outcome.overfit.hyperparameters, "d": outcome.overfit.d,

@@ -20,6 +20,7 @@ from svgpipe.ident.sindy.conditioning import column_conditions
 from svgpipe.ident.sindy.criteria import delta_aic
 from svgpipe.ident.sindy.folds import Fold
 from svgpipe.ident.sindy.grid import EQUATIONS, GridResult, case_lsq, fold_lsq, stlsq_grid
+from svgpipe.ident.sindy.parsimony import PARSIMONY_RULES, feedback_counts, log_weights, one_se_order
 from svgpipe.ident.sindy.scores import score_supports
 from svgpipe.ident.sindy.scoring import ChunkScores, ModelScores
 from svgpipe.ident.sindy.simulator import EvalCase, Simulator
@@ -129,7 +130,10 @@ def ranked_points(summary: pd.DataFrame) -> pd.DataFrame:
     aic = summary["mean_aic_hat"].to_numpy()
     usable = ~(np.isnan(aic) | np.isposinf(aic))  # -inf: the simulations match the data exactly, the best there is
     if not usable.any():
-        raise AllDivergedError("every grid point diverged in at least one fold: no model to select")
+        why = summary["reason"].astype(str).value_counts().sort_index() if "reason" in summary else None
+        counts = "" if why is None else " (" + ", ".join(f"{r or 'scored'} {n}" for r, n in why.items()) + ")"
+        raise AllDivergedError(f"every grid point diverged or was not admitted in at least one fold{counts}: "
+                               "no model to select")
     s = summary[usable]
     order = np.lexsort((~s["normalize"].to_numpy(), -s["alpha"].to_numpy(), -s["threshold_CM"].to_numpy(),
                         -s["threshold_CL"].to_numpy(), s["mean_d"].to_numpy(), s["mean_aic_hat"].to_numpy()))
@@ -144,14 +148,18 @@ def best_point(summary: pd.DataFrame) -> pd.Series:
 def select_min_aic(
     summary: pd.DataFrame, terms: Sequence[str], all_cases: LsqData, *, max_iter: int = 20,
     inadmissible: Callable[[NDArray], NDArray] | None = None,
+    ranked: pd.DataFrame | None = None, rule: Mapping[str, Any] | None = None,
 ) -> SelectedModel:
     """The min-mean-AIC-hat hyperparameters, refit with STLSQ on ALL cases (``all_cases``).
+
+    ``ranked``: the usable points in the order to try (default :func:`ranked_points`; the one-standard-error
+    rule's order, :mod:`svgpipe.ident.sindy.parsimony`, with its note ``rule``).
 
     ``inadmissible(coefficients (n, 2, n_terms)) -> reason indices`` (the simulator's): a refit whose linear
     ROM is inadmissible (:mod:`svgpipe.ident.sindy.admissibility`) although the folds' models were not gives way to
     the next grid point; the points passed over are in the metadata (``passed_over``)."""
     passed: list[dict[str, Any]] = []
-    for _, row in ranked_points(summary).iterrows():
+    for _, row in (ranked_points(summary) if ranked is None else ranked).iterrows():
         g, b = all_cases.gram
         res = stlsq_gram(g, b, [row["threshold_CL"], row["threshold_CM"]], float(row["alpha"]),
                          normalize_columns=bool(row["normalize"]), max_iter=max_iter, lsq=all_cases)
@@ -162,13 +170,22 @@ def select_min_aic(
         if why:
             passed.append(hyper | {"reason": REASONS[why]})
             continue
-        meta = {"selection": "lowest mean AIC-hat over the cross-validation folds (Eq. 11)",
+        how = {"one-se": "the sparsest grid point within one standard error (paired over the evaluation cases) of "
+                         "the lowest mean criterion over the cross-validation folds",
+               "one-se-feedback": "among the grid points within one standard error (paired over the evaluation "
+                                  "cases) of the lowest mean criterion over the folds, the fewest load-feedback "
+                                  "terms, then the lowest criterion"}.get((rule or {}).get("rule", ""),
+                                                                         "lowest mean AIC-hat over the "
+                                                                         "cross-validation folds (Eq. 11)")
+        meta = {"selection": how,
                 "refit": "STLSQ with these hyperparameters refit on all cases (not a fold's model)",
                 "mean_aic_hat": float(row["mean_aic_hat"]), "mean_d_over_folds": float(row["mean_d"]),
                 "converged": bool(res.converged.all()),
                 "column_condition": dict(zip(EQUATIONS, column_conditions(all_cases, res.support), strict=True))}
         if passed:
             meta["passed_over"] = passed
+        if rule:
+            meta["parsimony"] = dict(rule)
         return SelectedModel(tuple(terms), res.coefficients, res.support, hyper, meta)
     raise AllDivergedError("the refit on all cases is inadmissible at every usable grid point: no model to select")
 
@@ -215,6 +232,7 @@ def sindy_grid(
     log_weight: float = 2.0,
     criterion: str = "eq11",
     screening: bool | None = None,
+    parsimony: str = "min",
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
@@ -232,7 +250,10 @@ def sindy_grid(
 
     ``screening``: screened scoring (only the models that can win are simulated nonlinearly; the same
     selection) or full scoring, see :func:`~svgpipe.ident.sindy.scores.score_supports`.
+    ``parsimony``: ``min`` (the lowest mean criterion) or ``one-se`` (:mod:`svgpipe.ident.sindy.parsimony`).
     """
+    if parsimony not in PARSIMONY_RULES:
+        raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")
     data = case_lsq(features)
 
     def fold_data_of(ids: Sequence[str]) -> LsqData:
@@ -254,8 +275,16 @@ def sindy_grid(
     table = grid_table(grid, scores, reasons)
     summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))
+    ranked, rule = None, None
+    if parsimony in ("one-se", "one-se-feedback"):
+        ranked = ranked_points(summary)
+        floors = None if scores.stats is None else [float(np.mean(s[0, 2])) if len(s) else 0.0
+                                                    for s in scores.stats]
+        sparsity = feedback_counts(table, ranked, terms) if parsimony == "one-se-feedback" else None
+        ranked, rule = one_se_order(ranked, table, log_weights(criterion, log_weight, scores.reference), floors,
+                                    sparsity, parsimony)
     return GridOutcome(table, summary, select_min_aic(summary, terms, all_cases, max_iter=max_iter,
-                                                      inadmissible=check),
+                                                      inadmissible=check, ranked=ranked, rule=rule),
                        overfit_model(terms, all_cases), grid, scores, data,
                        {c: int(np.asarray(features[c][0]).shape[0]) for c in features})
 
@@ -313,28 +342,33 @@ def prediction_table(models: Mapping[str, SelectedModel], cases: Sequence[EvalCa
 
 
 def divergence_summary(table: pd.DataFrame, terms: Sequence[str]) -> str | None:
-    """Why models of the grid table diverged, in words (None when none did): how many, and which feedback
-    terms of the state (``dCL``, ``dCM`` and terms built on them) were in their supports. Models with neither
-    diverged through the coupling with the structure (an aeroelastic instability of the coupled ROM)."""
-    diverged = table[table["diverged"]]
-    if diverged.empty:
+    """Why models of the grid table diverged, in words (None when none did): how many diverged in the coupled ROM
+    and which feedback terms of the state (``dCL``, ``dCM`` and terms built on them) were in their supports
+    (models with neither diverged through the coupling with the structure, an aeroelastic instability of the
+    coupled ROM); and, named apart, how many were not admitted (``inadmissible``: never simulated, their linear
+    ROM has an inadmissible pole, :mod:`svgpipe.ident.sindy.admissibility`). Both are scored +inf."""
+    reasons = (table["inadmissible"].astype(str) if "inadmissible" in table
+               else pd.Series("", index=table.index))
+    refused = reasons[table["diverged"] & (reasons != "")].value_counts().sort_index()
+    diverged = table[table["diverged"] & (reasons == "")]
+    if diverged.empty and not len(refused):
         return None
-    supports = (diverged["support_CL"] + " + " + diverged["support_CM"]).str.split(" + ", regex=False)
-    feedback = [t for t in terms if "dCL" in t or "dCM" in t]
-    counts = {t: int(supports.map(lambda s, t=t: t in s).sum()) for t in feedback}
-    with_feedback = int(supports.map(lambda s: any(t in s for t in feedback)).sum())
-    parts = [f"{t} in {n}" for t, n in counts.items() if n]
-    why = (f"{with_feedback} have state-feedback terms in their support ({', '.join(parts)})" if with_feedback
-           else "none has a state-feedback term")
-    rest = len(diverged) - with_feedback
-    if rest:
-        why += f"; {rest} diverged through the coupling with the structure"
-    reasons = diverged["inadmissible"].astype(str) if "inadmissible" in diverged else pd.Series(dtype=str)
-    refused = reasons[reasons != ""].value_counts().sort_index()
-    what = "diverged in the coupled ROM"
+    parts_out = []
+    if not diverged.empty:
+        supports = (diverged["support_CL"] + " + " + diverged["support_CM"]).str.split(" + ", regex=False)
+        feedback = [t for t in terms if "dCL" in t or "dCM" in t]
+        counts = {t: int(supports.map(lambda s, t=t: t in s).sum()) for t in feedback}
+        with_feedback = int(supports.map(lambda s: any(t in s for t in feedback)).sum())
+        parts = [f"{t} in {n}" for t, n in counts.items() if n]
+        why = (f"{with_feedback} have state-feedback terms in their support ({', '.join(parts)})" if with_feedback
+               else "none has a state-feedback term")
+        rest = len(diverged) - with_feedback
+        if rest:
+            why += f"; {rest} diverged through the coupling with the structure"
+        parts_out.append(f"{len(diverged)} of {len(table)} (grid point, fold) models diverged in the coupled ROM: "
+                         f"{why}")
     if len(refused):
-        what = "diverged in the coupled ROM or were not admitted"
-        why += (f"; {int(refused.sum())} of them were not simulated: their linear ROM has an inadmissible pole ("
-                + ", ".join(f"{r} {n}" for r, n in refused.items()) + ")")
-    return (f"{len(diverged)} of {len(table)} (grid point, fold) models {what}: {why} "
-            "(AIC-hat = +inf, kept in the grid table)")
+        parts_out.append(f"{int(refused.sum())} of {len(table)} (grid point, fold) models were not admitted (not "
+                         "simulated: their linear ROM has an inadmissible pole: "
+                         + ", ".join(f"{r} {n}" for r, n in refused.items()) + ")")
+    return "; ".join(parts_out) + " (AIC-hat = +inf, kept in the grid table)"

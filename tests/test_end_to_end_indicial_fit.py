@@ -62,7 +62,12 @@ def test_clamped_outside_kuessner_steady_gain_within_one_percent(clamped_fit) ->
     model, note = clamped_fit["model"], clamped_fit["note"]
     coef = {s: {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0.0}
             for s, row in zip(model["states"], model["coefficients"], strict=True)}
-    assert set(coef["dCL"]) == {"zK_dot_ug_uinf"} and set(coef["dCM"]) == {"zK_dot_ug_uinf"}, coef
+    # the truth's term in each equation, at most one other (issue 26's bar for a truth outside the library; with the
+    # integral form, the default, a u_g'/u_inf term of -1e-4 enters: the fitted psi's residual shape error at s = 0)
+    for state in ("dCL", "dCM"):
+        assert "zK_dot_ug_uinf" in coef[state] and len(coef[state]) <= 2, coef
+        others = {t: c for t, c in coef[state].items() if t != "zK_dot_ug_uinf"}
+        assert all(abs(c) < 1e-3 * abs(coef[state]["zK_dot_ug_uinf"]) for c in others.values()), coef
     assert coef["dCL"]["zK_dot_ug_uinf"] == pytest.approx(GAIN, rel=0.01)
     assert coef["dCM"]["zK_dot_ug_uinf"] == pytest.approx(GAIN / 4, rel=0.01)
     k = model["indicial"]["kuessner"]
@@ -72,7 +77,7 @@ def test_clamped_outside_kuessner_steady_gain_within_one_percent(clamped_fit) ->
     assert np.abs(psi(s) - K_OUTSIDE(s)).max() < 0.01
     lo, hi = note["rate_bounds"]
     assert all(lo <= r <= hi for r in k["rates"])
-    assert note["jacobian"] == "exact" and note["settled"] and len(note["rounds"]) == 1
+    assert note["jacobian"] == "exact" and note["settled"] and len(note["rounds"]) <= 2  # the second: u_g' entered
     errors = model["metadata"]["per_case_nrmse"]
     assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in HOLDOUT) < 3e-3
 

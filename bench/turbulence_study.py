@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -62,6 +63,8 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--robust", action="store_true")
+    ap.add_argument("--plants", nargs="+", default=["demo-truth", "eq16-weak-svg"])
+    ap.add_argument("--intensities", nargs="+", default=["moderate", "severe"])
     ap.add_argument("--out", type=Path, default=ROOT / "bench/turbulence_study.json")
     a = ap.parse_args()
     gust = load_gust_model(a.run_dir / "models/gust_min_aic.json")
@@ -69,16 +72,27 @@ def main() -> None:
     s = ControllerSettings(dt=a.dt)
     rows, started = [], time.perf_counter()
     results = json.loads(a.out.read_text()) if a.out.exists() else {}
+    part = "robustness" if a.robust else "turbulence"
+    results.setdefault("settings", {})[part] = {"dt": a.dt, "duration": a.duration, "seeds": a.seeds,
+                                               "run_dir": str(a.run_dir), "load_at_start": os.getloadavg()}
+
+    def save() -> None:  # after every record: a study stopped half-way keeps what it ran
+        results[part] = rows
+        results["settings"][part]["wall_s"] = time.perf_counter() - started
+        a.out.write_text(json.dumps(results, indent=1, default=lambda x: None if np.isnan(x) else x) + "\n")
+
     if not a.robust:
         for pname, (pg, ps) in plants().items():
+            if pname not in a.plants:
+                continue
             c = Campaign(s, gust, svg, pg, ps)
-            for intensity in ("moderate", "severe"):
+            for intensity in a.intensities:
                 sigma, L = turbulence_parameters(intensity, altitude=150.0)
                 for seed in range(a.seeds):
                     spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name=intensity)
                     rows += rows_of(run_turbulence(c, spec, (SENSOR,)), plant=pname, intensity=intensity, seed=seed)
                     print(f"{pname} {intensity} seed {seed}: {time.perf_counter() - started:.0f} s", flush=True)
-        results["turbulence"] = rows
+                    save()
     else:
         truth = plants()["demo-truth"]
         sigma, L = turbulence_parameters("severe", altitude=150.0)
@@ -91,10 +105,8 @@ def main() -> None:
                                       noise=None if noise is None else (noise, seed))
                 rows += rows_of(runs, case=case.name, seed=seed)
                 print(f"robust {case.name} seed {seed}: {time.perf_counter() - started:.0f} s", flush=True)
-        results["robustness"] = rows
-    results.setdefault("settings", {})["robust" if a.robust else "turbulence"] = {
-        "dt": a.dt, "duration": a.duration, "seeds": a.seeds, "run_dir": str(a.run_dir)}
-    a.out.write_text(json.dumps(results, indent=1, default=lambda x: None if np.isnan(x) else x) + "\n")
+                save()
+    save()
     print(f"wrote {a.out} ({time.perf_counter() - started:.0f} s)")
 
 

@@ -40,6 +40,7 @@ sindy-grid:
   eval_fraction: 0.13
 
 lpv:
+  scheduling: paper             # Eq. 18 as printed: p = u = z_K(theta_SVG), every block scheduled
   states: 2
   sweep: [1, 2, 3, 4]
   holdout: [svg_step45]
@@ -57,8 +58,9 @@ control:
   estimator: filters            # or kalman (filters noisy loads and motion)
   unseen_k: [0.3, 1.5]          # evaluated besides the dataset's gust cases, both signs
   preview: {noise_std: 0.0, delay: 0.0, bandwidth: null}   # the MPC's preview sensor [m/s, s, Hz]: perfect
-  turbulence:                   # closed loop in continuous turbulence too (von Karman, MIL-F-8785C low altitude)
-    intensities: [moderate]     # sigma_w = 0.1 W_20 = 1.54 m/s; L_w = altitude = 150 m
-    duration: 8.0               # s (the first 2 s fade in and are not scored); the full study: bench/turbulence_study.py
-    seeds: [1]
+  turbulence:                   # closed loop in continuous turbulence too (von Karman, MIL-F-8785C low altitude):
+    intensities: [moderate]     #   a SHORT evaluation (one 8 s record at 5 ms, ~1/10 of the stage's time); the
+    duration: 8.0               #   full study (5 seeds x 60 s, two intensities, two plants, robustness) is by hand:
+    seeds: [1]                  #   python -m bench.turbulence_study runs/demo-control (README). sigma_w = 0.1 W_20 =
+    dt: 0.005                   #   1.54 m/s, L_w = 150 m; the first 2 s fade in and are not scored; dt: s
     preview_study: [{noise_std: 0.5, delay: 0.05, bandwidth: 10.0}, {delay: 0.2}, {delay: 0.5}]

@@ -175,12 +175,23 @@ def synth(
                                                 "gusts) or clamped (no motion).")] = "free",
     fmt: Annotated[str, typer.Option("--format", help="fluent (report files) or openfoam (forceCoeffs "
                                                       "postProcessing folders).")] = "fluent",
+    turbulence: Annotated[str | None, typer.Option(
+        "--turbulence", help="Also fly records of continuous vertical turbulence, von-karman or dryden (listed in "
+                             "turbulence.csv, held out of cases.csv).")] = None,
+    turbulence_intensity: Annotated[str, typer.Option(
+        help="light, moderate or severe (MIL-F-8785C: sigma_w = 0.1 W_20) or sigma_w in m/s.")] = "moderate",
+    turbulence_altitude: Annotated[float, typer.Option(
+        help="m above ground (< 304.8): the low-altitude scale length L_w = altitude.")] = 150.0,
+    turbulence_scale: Annotated[float | None, typer.Option(
+        help="Scale length L in m instead (762 for CS-25.341(b)).")] = None,
+    turbulence_duration: Annotated[float, typer.Option(help="s per turbulence record.")] = 30.0,
+    turbulence_records: Annotated[int, typer.Option(help="Number of turbulence records (seeds (seed, 0..)).")] = 2,
     debug: Debug = False,
 ) -> None:
     """Write a synthetic CFD-like dataset with a known answer (cases.csv, Fluent or OpenFOAM files, truth.json)."""
 
     def go() -> None:
-        from svgpipe.synth.generate import synthesize
+        from svgpipe.synth.generate import TurbulenceRecords, synthesize
 
         if design not in ("full", "reduced"):
             raise SvgpipeError(f"--design {design}: expected full or reduced")
@@ -188,9 +199,12 @@ def synth(
             raise SvgpipeError(f"--structure {structure}: expected free, prescribed or clamped")
         if fmt not in ("fluent", "openfoam"):
             raise SvgpipeError(f"--format {fmt}: expected fluent or openfoam")
+        turb = None if turbulence is None else TurbulenceRecords(
+            turbulence, turbulence_intensity, turbulence_altitude, turbulence_scale, turbulence_duration,
+            turbulence_records)
         summary = synthesize(preset, out_dir, warts=warts, noise=noise, seed=seed, dt=dt,
                              design=design, overwrite=overwrite, structure=structure,  # type: ignore[arg-type]
-                             fmt=fmt)  # type: ignore[arg-type]
+                             fmt=fmt, turbulence=turb)  # type: ignore[arg-type]
         print(f"wrote {len(summary.case_ids)} cases ({summary.n_rows} rows, {len(summary.files)} files) "
               f"to {summary.out_dir} in {summary.elapsed_s:.1f} s")
 

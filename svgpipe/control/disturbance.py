@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.turbulence import Spectrum, Turbulence
+from svgpipe.physics.turbulence import Spectrum, Turbulence, fade_in
 
 PAD = 10.0
 """s of record past ``duration``, for the preview (30 m at 70 m/s: 0.43 s)"""
@@ -79,11 +79,8 @@ class TurbulenceSpec:
 
 
 def ramp_window(t: NDArray, ramp: float) -> NDArray:
-    """0 -> 1 with a half cosine over the first ``ramp`` s, 1 after."""
-    if ramp <= 0:
-        return np.ones_like(t)
-    x = np.clip(t / ramp, 0.0, 1.0)
-    return 0.5 * (1 - np.cos(np.pi * x))
+    """0 -> 1 with a half cosine over the first ``ramp`` s, 1 after (:func:`svgpipe.physics.turbulence.fade_in`)."""
+    return fade_in(t, ramp)
 
 
 @lru_cache(maxsize=16)

@@ -40,6 +40,7 @@ Both are deterministic per ``seed`` (numpy's ``default_rng``). u_g in m/s positi
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
 
@@ -93,8 +94,9 @@ class Turbulence:
         ax2 = (VON_KARMAN_A * x) ** 2
         return scale * (1 + 8.0 / 3.0 * ax2) / (1 + ax2) ** (11.0 / 6.0)
 
-    def sample(self, n: int, dt: float, seed: int) -> NDArray[np.float64]:
-        """n samples of w_g (m/s) at 0, dt, ... (module docstring: how), deterministic per ``seed``."""
+    def sample(self, n: int, dt: float, seed: int | Sequence[int]) -> NDArray[np.float64]:
+        """n samples of w_g (m/s) at 0, dt, ... (module docstring: how), deterministic per ``seed`` (an int or a
+        sequence of ints, as numpy's ``default_rng`` takes them)."""
         if n < 1 or not (dt > 0):
             raise ValueError(f"need n >= 1 samples and dt > 0, got n={n}, dt={dt}")
         rng = np.random.default_rng(seed)
@@ -144,6 +146,16 @@ def _fft_sample(turb: Turbulence, n: int, dt: float, rng: np.random.Generator) -
     amp[0] = amp[-1] = 0.0  # no mean, no Nyquist term
     coef = 0.5 * m * amp * (rng.standard_normal(len(k)) - 1j * rng.standard_normal(len(k)))
     return np.fft.irfft(coef, m)[:n]
+
+
+def fade_in(t: ArrayLike, ramp: float) -> NDArray[np.float64]:
+    """0 -> 1 with a half cosine over the first ``ramp`` s of ``t`` (s), 1 after (all ones for ``ramp <= 0``):
+    multiplies a stationary sample so that a system at rest at t = 0 sees no step."""
+    t = np.asarray(t, dtype=float)
+    if ramp <= 0:
+        return np.ones_like(t)
+    x = np.clip(t / ramp, 0.0, 1.0)
+    return 0.5 * (1 - np.cos(np.pi * x))
 
 
 def turbulence_parameters(intensity: str | float, altitude: float = 500 * FOOT,

@@ -81,8 +81,11 @@ def turbulence_table(body: Mapping[str, Any] | None) -> str:
         return H.para("No turbulence runs (set control.turbulence).")
     rows = [[s["intensity"], s["controller"], s["variant"] or "-", str(s["seeds"]),
              *(f"{_fmt(s[k + '_mean'])} [{_fmt(s[k + '_min'])}, {_fmt(s[k + '_max'])}]"
-               for k in ("rms_dCL_ratio", "p999_dCL_ratio", "peak_dCL_ratio", "rms_dCM_ratio")),
+               for k in ("rms_dCL_ratio", "p999_dCL_up_ratio", "p999_dCL_ratio", "peak_dCL_ratio", "rms_dCM_ratio")),
              str(s["violations"]), str(s["qp_failures"])] for s in summary]
-    return H.table(["intensity", "controller", "preview", "seeds", "RMS dCL", "99.9 % |dCL|", "peak |dCL|",
-                    "RMS dCM", "violations", "QP fail"], rows, left=3,
-                   caption="ratio to open loop on the same turbulence: mean [best, worst] over the seeds")
+    return H.table(["intensity", "controller", "preview", "seeds", "RMS dCL", "99.9 % dCL up", "99.9 % |dCL|",
+                    "peak |dCL|", "RMS dCM", "violations", "QP fail"], rows, left=3,
+                   caption="ratio to open loop on the same turbulence: mean [best, worst] over the seeds. "
+                           "99.9 % dCL up: the 99.9th percentile of the signed dC_L, i.e. of the upward load "
+                           "increments, the design load an SVG can cut (deployed it only spoils lift); the two-sided "
+                           "99.9 % |dCL| is set by the downward loads, which no SVG action reduces, and ties")

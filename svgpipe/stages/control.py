@@ -93,6 +93,9 @@ class TurbulenceParams(Params):
     """m; overrides the altitude's (e.g. 762: CS-25.341(b))"""
     duration: float = Field(10.0, gt=2.0)
     seeds: list[int] = Field(default_factory=lambda: [0])
+    dt: PositiveFloat | None = None
+    """controller and plant period of these runs in s (default: the control stage's); e.g. 0.005 makes them 5x
+    cheaper (the MPC's 10 ms prediction grid is 2 periods)"""
     controllers: list[Literal["open-loop", "lqr", "mpc"]] = Field(
         default_factory=lambda: list(TURBULENCE_CONTROLLERS))
     preview_study: list[PreviewParams] = Field(default_factory=_default_preview_study)  # type: ignore[valid-type]
@@ -294,7 +297,9 @@ def control(inputs: dict[str, Any], params: ControlParams, ctx: StageContext) ->
         step_times += [t for r in runs if r.controller == "mpc" and r.preview_distance == settings.preview_distance
                        for t in r.result.stats.step_times]
     summary = _summary(metrics, step_times, settings)
-    turbulence = turbulence_results(params, Campaign(settings, design_gust, design_svg, plant_gust, plant_svg),
+    turb_settings = settings if params.turbulence is None or params.turbulence.dt is None else \
+        settings_for(params, params.turbulence.dt)
+    turbulence = turbulence_results(params, Campaign(turb_settings, design_gust, design_svg, plant_gust, plant_svg),
                                     ctx)
     if turbulence is not None:
         bad = sum(r["violations"] + r["qp_failures"] for r in turbulence["runs"])

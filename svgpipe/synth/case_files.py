@@ -2,7 +2,8 @@
 
 Loads are TOTAL coefficients: C_L = C_L^0 + dC_L, C_M = C_M^0 + dC_M (C_M moved from the elastic axis to the
 requested moment point), with the case's seeded noise; motion files hold heave (m, up), pitch (rad, nose-up)
-and the SVG angle (deg). :mod:`svgpipe.synth.generate` decides what to write; this module writes it.
+and the SVG angle (deg), and for a turbulence record the gust u_g (m/s, up, column :data:`GUST_COLUMN`).
+:mod:`svgpipe.synth.generate` decides what to write; this module writes it.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from svgpipe.io.dataset.units import transfer_moment
 from svgpipe.io.fluent.write import write_history_file, write_report_file
 from svgpipe.io.openfoam.write import COEFFICIENT_COLUMNS, write_coefficient_file
-from svgpipe.synth.design import GustCase, SteadyCase, SvgCase
+from svgpipe.synth.design import GustCase, SteadyCase, SvgCase, TurbulenceCase
 from svgpipe.synth.truth import CaseSignals, Truth
 
 CL0 = 0.476
@@ -38,6 +39,9 @@ MOTION_COLUMNS = ("heave", "pitch", "svg-angle", "flow-time")
 
 WARTS: tuple[str, ...] = ("junk_step0", "restart", "precision_change", "truncate_last", "history_crlf")
 """The defects ``warts=True`` spreads over the cases, one per case."""
+
+GUST_COLUMN = "gust-velocity"
+"""The motion file's column of u_g (m/s, up) in a turbulence record (map it: ``ingest.columns.u_g``)."""
 
 INGEST_COLUMNS = {"CL": "cl", "CM": "cm", "h": "heave", "theta": "pitch", "theta_svg": "svg-angle"}
 INGEST_UNITS = {"h": "m", "theta": "rad", "theta_svg": "deg"}
@@ -69,7 +73,7 @@ def fmt_number(x: float | int | None) -> str:
     return repr(float(x))
 
 
-def step_start(case: GustCase | SvgCase | SteadyCase, index: int) -> int:
+def step_start(case: GustCase | SvgCase | SteadyCase | TurbulenceCase, index: int) -> int:
     if isinstance(case, SvgCase):
         return 5081
     if isinstance(case, GustCase) and index % 2 == 1:
@@ -91,8 +95,8 @@ def _moment_about(cm_ea: np.ndarray, cl: np.ndarray, theta: np.ndarray, cd: floa
 
 
 def write_case_openfoam(
-    folder: Path, case: GustCase | SvgCase | SteadyCase, sig: CaseSignals, *, index: int, wart: str | None,
-    noise: float, seed: int, structure: str, truth: Truth, moment_point: float = 0.5,
+    folder: Path, case: GustCase | SvgCase | SteadyCase | TurbulenceCase, sig: CaseSignals, *, index: int,
+    wart: str | None, noise: float, seed: int, structure: str, truth: Truth, moment_point: float = 0.5,
 ) -> tuple[list[str], dict[str, Any], int, int]:
     """Write one case as OpenFOAM output (see the module doc); same return as :func:`write_case`."""
     cid = case.case_id
@@ -134,6 +138,8 @@ def write_case_openfoam(
     else:
         names = ["Time", "heave", "pitch", "svg-angle"]
         motion = np.column_stack([sig.t, sig.h, sig.theta, sig.theta_svg_deg])
+    if isinstance(case, TurbulenceCase):
+        names, motion = [*names, GUST_COLUMN], np.column_stack([motion, sig.u_g])
     text = "# " + "\t".join(names) + "\n" + "".join("\t".join(f"{v:.16g}" for v in r) + "\n"
                                                      for r in motion.tolist())
     (folder / cid / FOAM_MOTION).write_bytes(text.encode("ascii"))
@@ -141,8 +147,8 @@ def write_case_openfoam(
 
 
 def write_case(
-    folder: Path, case: GustCase | SvgCase | SteadyCase, sig: CaseSignals, *, index: int, wart: str | None,
-    noise: float, seed: int, structure: str = "free", moment_point: float = 0.5,
+    folder: Path, case: GustCase | SvgCase | SteadyCase | TurbulenceCase, sig: CaseSignals, *, index: int,
+    wart: str | None, noise: float, seed: int, structure: str = "free", moment_point: float = 0.5,
 ) -> tuple[list[str], dict[str, Any], int, int]:
     """Write one case's files; returns (file names, wart record, first step, number of steps written)."""
     cid = case.case_id
@@ -157,6 +163,9 @@ def write_case(
         motion = np.column_stack([sig.theta_svg_deg, sig.t])
     else:
         motion = np.column_stack([sig.h, sig.theta, sig.theta_svg_deg, sig.t])
+    if isinstance(case, TurbulenceCase):  # the sampled gust, u_g in m/s up, before flow-time
+        motion_columns = (*motion_columns[:-1], GUST_COLUMN, motion_columns[-1])
+        motion = np.column_stack([motion[:, :-1], sig.u_g, motion[:, -1]])
     opts: dict[str, Any] = {}
     record: dict[str, Any] = {}
     rows = slice(0, n)

@@ -16,6 +16,8 @@ from typing import Literal
 
 import numpy as np
 
+from svgpipe.physics.turbulence import Turbulence, fade_in
+
 __all__ = [
     "PAPER_K",
     "PRESCRIBED_K",
@@ -26,6 +28,7 @@ __all__ = [
     "SteadyCase",
     "SvgCase",
     "SvgSchedule",
+    "TurbulenceCase",
     "design_by_name",
     "paper_design",
     "reduced_design",
@@ -173,6 +176,35 @@ class SteadyCase:
 
     def duration(self, b: float, u_inf: float) -> float:
         return self.length
+
+
+@dataclass(frozen=True)
+class TurbulenceCase:
+    """A record of continuous vertical turbulence (:class:`svgpipe.physics.turbulence.Turbulence`): ``spectrum``
+    (``von-karman`` or ``dryden``), RMS ``sigma`` (m/s), scale length ``scale_length`` L (m), ``length`` s, seeded
+    by ``seed`` (an int or a sequence of ints, numpy ``default_rng``); faded in over ``ramp`` s with a half cosine
+    (:func:`~svgpipe.physics.turbulence.fade_in`) so that the wing, at rest at t = 0, sees no step. The wing flies
+    through it at u_inf (frozen turbulence); u_g in m/s positive up, at the leading edge."""
+
+    case_id: str
+    spectrum: str
+    sigma: float
+    scale_length: float
+    length: float
+    seed: int | tuple[int, ...]
+    ramp: float = 1.0
+
+    def duration(self, b: float, u_inf: float) -> float:
+        return self.length
+
+    def velocity(self, t: np.ndarray, u_inf: float) -> tuple[np.ndarray, np.ndarray]:
+        """u_g (m/s) and u_g' (m/s^2, central differences: turbulence has no derivative beyond the sampling band)
+        on the uniform grid ``t`` = 0, dt, ... (s)."""
+        t = np.asarray(t, dtype=float)
+        dt = float(t[1] - t[0])
+        turb = Turbulence(self.spectrum, self.sigma, self.scale_length, u_inf)  # type: ignore[arg-type]
+        u = turb.sample(len(t), dt, self.seed) * fade_in(t, self.ramp)  # type: ignore[arg-type]
+        return u, np.gradient(u, dt)
 
 
 @dataclass(frozen=True)

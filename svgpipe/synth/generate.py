@@ -63,6 +63,7 @@ from svgpipe.synth.design import (
     PrescribedMotion,
     SteadyCase,
     SvgCase,
+    TurbulenceCase,
     default_prescribed_motion,
     design_by_name,
 )
@@ -73,8 +74,16 @@ from svgpipe.synth.truth import (
     resolve_truth,
     simulate_cases,
 )
+from svgpipe.synth.turbulence_records import (
+    TABLE,
+    TURBULENCE_COLUMNS,
+    TurbulenceRecords,
+    turbulence_row,
+    turbulence_truth,
+)
 
-__all__ = ["CD0", "CL0", "CM0", "FORMATS", "OPENFOAM_WARTS", "WARTS", "SynthSummary", "ingest_columns", "synthesize"]
+__all__ = ["CD0", "CL0", "CM0", "FORMATS", "OPENFOAM_WARTS", "WARTS", "SynthSummary", "TurbulenceRecords",
+           "ingest_columns", "synthesize"]
 
 @dataclass(frozen=True)
 class SynthSummary:
@@ -103,7 +112,7 @@ def _assign_warts(design: Design, warts: tuple[str, ...] = WARTS) -> dict[str, s
     return picks
 
 
-def _case_row(case: GustCase | SvgCase | SteadyCase, files: list[str], truth: Truth, first_step: int,
+def _case_row(case: GustCase | SvgCase | SteadyCase | TurbulenceCase, files: list[str], truth: Truth, first_step: int,
               dt: float, n: int) -> dict[str, str]:
     ref = truth.reference
     row = {"case_id": case.case_id, "files": ";".join(files), "first_step": fmt_number(first_step),
@@ -174,6 +183,15 @@ def _truth_dict(truth: Truth, design: Design, *, dt: float, noise: float, seed: 
     }
 
 
+def _write_table(path: Path, columns: tuple[str, ...], rows: list[dict[str, str]]) -> None:
+    """A case table (CSV, LF line ends, the columns in this order; missing values empty)."""
+    buf = io.StringIO()
+    writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n", restval="")
+    writer.writeheader()
+    writer.writerows(rows)
+    path.write_bytes(buf.getvalue().encode("utf-8"))
+
+
 def _prepare_out(out_dir: Path, overwrite: bool) -> None:
     if out_dir.exists():
         if not out_dir.is_dir():
@@ -207,6 +225,7 @@ def synthesize(
     fmt: Literal["fluent", "openfoam"] = "fluent",
     motions: dict[str, PrescribedMotion] | None = None,
     moment_point: float = 0.5,
+    turbulence: TurbulenceRecords | None = None,
 ) -> SynthSummary:
     """Write a synthetic dataset (cases.csv, Fluent report files, truth.json) to ``out_dir``.
 
@@ -219,7 +238,8 @@ def synthesize(
     heave/pitch columns). fmt: ``fluent`` report files or ``openfoam`` forceCoeffs output (module doc).
     moment_point: chord fraction the files' C_M is taken about (default the elastic axis, 0.5; OpenFOAM
     files then also carry C_D = :data:`CD0` and it enters the transfer); read back with
-    ``reference.moment_point`` set to it.
+    ``reference.moment_point`` set to it. turbulence: also fly these records of continuous turbulence, listed in
+    ``turbulence.csv`` (:mod:`svgpipe.synth.turbulence_records`; not in ``cases.csv``).
     Raises InputError for a non-empty ``out_dir`` unless ``overwrite``, a bad truth file or bad values.
     """
     t_start = time.perf_counter()
@@ -242,7 +262,9 @@ def synthesize(
             c.case_id: default_prescribed_motion(j, b) for j, c in enumerate(des.gust)}
     else:
         motions = {}
+    turb_cases = turbulence.cases(seed) if turbulence is not None else ()  # its bad values before any work
     signals = simulate_cases(truth, cases, dt, structure=structure, motions=motions)
+    turb_signals = simulate_cases(truth, turb_cases, dt, structure=structure) if turb_cases else []
     wart_of = _assign_warts(des, OPENFOAM_WARTS if fmt == "openfoam" else WARTS) if warts else {}
 
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.tmp-", dir=out_dir.parent))
@@ -267,14 +289,28 @@ def synthesize(
                 rows[-1]["format"] = "openfoam;motion"
             all_files += files
             n_rows += n_written
-        buf = io.StringIO()
         columns = (*CASE_COLUMNS, "format") if fmt == "openfoam" else CASE_COLUMNS
-        writer = csv.DictWriter(buf, fieldnames=columns, lineterminator="\n")
-        writer.writeheader()
-        writer.writerows(rows)
-        (tmp / "cases.csv").write_bytes(buf.getvalue().encode("utf-8"))
+        _write_table(tmp / "cases.csv", columns, rows)
+        turb_rows: list[dict[str, str]] = []
+        for j, (case, sig) in enumerate(zip(turb_cases, turb_signals, strict=True)):
+            writer_of = write_case_openfoam if fmt == "openfoam" else write_case
+            extra = {"truth": truth} if fmt == "openfoam" else {}
+            files, _, first, n_written = writer_of(tmp, case, sig, index=len(cases) + j, wart=None, noise=noise,
+                                                   seed=seed, structure=structure, moment_point=moment_point, **extra)
+            turb_rows.append(turbulence_row(case, _case_row(case, files, truth, first, dt, n_written)))
+            if fmt == "openfoam":
+                turb_rows[-1]["format"] = "openfoam;motion"
+            all_files += files
+            n_rows += n_written
+        if turbulence is not None:
+            steady_rows = [r for r in rows if r["kind"] == "steady"]
+            _write_table(tmp / TABLE, (*columns, *TURBULENCE_COLUMNS), steady_rows + turb_rows)
+            all_files.append(TABLE)
         truth_obj = _truth_dict(truth, des, dt=dt, noise=noise, seed=seed, warts=wart_records, case_rows=rows,
                                 structure=structure, fmt=fmt, motions=motions, moment_point=moment_point)
+        if turbulence is not None:
+            truth_obj["turbulence"] = turbulence_truth(turbulence, turb_cases, turb_rows,
+                                                       ingest_columns(fmt, structure, moment_point))
         (tmp / "truth.json").write_bytes((json.dumps(truth_obj, indent=2, sort_keys=True) + "\n").encode("utf-8"))
         os.chmod(tmp, 0o755)
         _move_into_place(tmp, out_dir)

@@ -44,7 +44,7 @@ from svgpipe.physics.rom import coupled_rom
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE, Structure
 from svgpipe.physics.svg_coupling import COUPLING_TOLERANCE, MAX_COUPLING_PASSES, FixedPointError, svg_fixed_point
-from svgpipe.synth.design import GustCase, PrescribedMotion, SteadyCase, SvgCase
+from svgpipe.synth.design import GustCase, PrescribedMotion, SteadyCase, SvgCase, TurbulenceCase
 from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 from svgpipe.synth.potential import PotentialFlowModel, potential_rom
 from svgpipe.synth.svg_truth import SvgLpvTruth, paper_like_svg_truth
@@ -226,7 +226,7 @@ def svg_loads(truth: Truth, t: np.ndarray, theta_svg_deg: np.ndarray, theta_svg_
     return np.asarray(y, dtype=float)
 
 
-def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase, dt: float,
+def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase | TurbulenceCase, dt: float,
              motion: PrescribedMotion | None = None, prescribed: bool = False) -> tuple[CaseForcing, np.ndarray]:
     ref = truth.reference
     t = time_grid(case.duration(ref.b, ref.u_inf), dt)
@@ -241,6 +241,9 @@ def _forcing(truth: Truth, case: GustCase | SvgCase | SteadyCase, dt: float,
         gust = OneMinusCosGust.from_k(case.k, case.sign, case.amplitude, case.gust_t0, ref)
         u_g, u_g_dot = gust.velocity(t)
         return CaseForcing(t=t, u_g=u_g, u_g_dot=u_g_dot, motion=moving, gust=gust), svg_deg
+    if isinstance(case, TurbulenceCase):  # sampled u_g: the ROM takes it linear between the samples
+        u_g, u_g_dot = case.velocity(t, ref.u_inf)
+        return CaseForcing(t=t, u_g=u_g, u_g_dot=u_g_dot, motion=moving), svg_deg
     if isinstance(case, SvgCase):
         svg_deg, svg_rate = case.schedule.angle(t)
         h, theta = (moving["h"], moving["theta"]) if moving is not None else (None, None)
@@ -305,7 +308,7 @@ def _couple_svg_cases(truth: Truth, cases: Sequence[Any], forcings: list[tuple[C
     return point.passes
 
 
-def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase], dt: float, *,
+def simulate_cases(truth: Truth, cases: Sequence[GustCase | SvgCase | SteadyCase | TurbulenceCase], dt: float, *,
                    structure: str | None = None,
                    motions: dict[str, PrescribedMotion] | None = None) -> list[CaseSignals]:
     """Clean signals of every case (steady cases: all zero), in the order given.

@@ -19,7 +19,7 @@ from svgpipe.models.gust_file import GustModelFile, load_gust_model
 from svgpipe.models.lpv_file import load_lpv_model
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner
-from svgpipe.synth.generate import synthesize
+from svgpipe.synth.generate import TurbulenceRecords, synthesize
 from svgpipe.synth.truth import SVG_SCHEDULING_FILTER, resolve_truth
 
 IDENTIFY = """\
@@ -57,7 +57,9 @@ class Identified:
 @pytest.fixture(scope="session")
 def identified(tmp_path_factory: pytest.TempPathFactory) -> Identified:
     folder = tmp_path_factory.mktemp("control_identified")
-    synthesize("paper-eq14", folder / "data", design="reduced")
+    # with two held-out records of moderate von Karman turbulence (turbulence.csv; the identification reads cases.csv)
+    synthesize("paper-eq14", folder / "data", design="reduced",
+               turbulence=TurbulenceRecords("von-karman", "moderate", duration=12.0, records=2))
     (folder / "config.yaml").write_text(IDENTIFY)
     Runner(load_config(folder / "config.yaml"), Reporter(quiet=True)).run(until="lpv")
     models = folder / "run" / "models"

@@ -82,9 +82,12 @@ def busy_machine() -> None:
     record("control_mpc_step_busy_median", float(np.median(ours)), "us", baseline=float(np.median(before)),
            baseline_name="BLAS threads not limited in step",
            note=f"{len(ours)} steps; {where}; target < 1000 us")
+    cpu = np.asarray(r.get("ours_cpu") or [np.nan])
+    where += f"; load {r['load'][0]:.1f}" if "load" in r else ""
     record("control_mpc_step_busy_p99", float(np.percentile(ours, 99)), "us",
            baseline=float(np.percentile(before, 99)), baseline_name="BLAS threads not limited in step",
-           note=f"max {ours.max():.0f} us; {where}; target < 5000 us")
+           note=f"max {ours.max():.0f} us; thread CPU time median {np.median(cpu):.0f} us, p99 "
+                f"{np.percentile(cpu, 99):.0f} us; {where}; target < 5000 us")
 
 
 STUDY_RECORDS = 2 * 2 * 5

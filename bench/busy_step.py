@@ -5,7 +5,9 @@ Run as a child of ``bench_control`` (``python -m bench.busy_step SECONDS``) with
 OMP_NUM_THREADS removed from its environment: it starts ``os.cpu_count() - 1`` busy-loop processes (each stops by
 itself after SECONDS + 5 s, and is killed at the end), runs the MPC in closed loop on upward gusts (k = 0.4 and
 1.0) with its single-threaded step (ours) and with the limiter switched off (today's path before issue 28), and
-prints the step times (us) as JSON.
+prints the step times (us; ours also as thread CPU time) and the load average as JSON. On a machine loaded beyond
+its cores (load > cores: other users' processes besides the busy loops) the wall-clock p99 is set by the OS
+scheduler's time slices, not by the step: compare it with the CPU-time p99.
 """
 
 from __future__ import annotations
@@ -25,8 +27,9 @@ def busy_processes(n: int, seconds: float) -> list[subprocess.Popen]:
     return [subprocess.Popen([sys.executable, "-c", BUSY.format(seconds=seconds)]) for _ in range(n)]
 
 
-def step_times(limited: bool, seconds: float) -> list[float]:
-    """Wall times (us) of the MPC's steps on k = 0.4 and 1.0 gusts, within about ``seconds``."""
+def step_times(limited: bool, seconds: float, cpu: list[float] | None = None) -> list[float]:
+    """Wall times (us) of the MPC's steps on k = 0.4 and 1.0 gusts, within about ``seconds``; their thread CPU
+    times (us) appended to ``cpu`` (what the step costs without the time the OS gave the core to others)."""
     from svgpipe.control.closed_loop import GustSpec, simulate_closed_loop
     from svgpipe.control.mpc import MpcController
     from svgpipe.control.plant import CoupledPlant
@@ -48,6 +51,8 @@ def step_times(limited: bool, seconds: float) -> list[float]:
             ctrl._threads = contextlib.nullcontext()  # type: ignore[assignment]
         simulate_closed_loop(ctrl, plant, GustSpec(k, 1, t0=0.3, tail=0.5))
         out += [t * 1e6 for t in ctrl.stats.step_times]
+        if cpu is not None:
+            cpu += [t * 1e6 for t in ctrl.stats.cpu_times]
         if time.perf_counter() > end:
             break
     return out
@@ -62,13 +67,15 @@ def main() -> None:
     busy = busy_processes(max(0, (os.cpu_count() or 1) - 1), seconds + 5.0)
     try:
         time.sleep(0.3)
-        ours = step_times(True, seconds / 2)
+        ours_cpu: list[float] = []
+        ours = step_times(True, seconds / 2, ours_cpu)
         before = step_times(False, seconds / 2)
     finally:
         for p in busy:
             p.kill()
             p.wait()
-    print(json.dumps({"ours": ours, "unlimited": before, "busy": len(busy), "blas_threads": threads}))
+    print(json.dumps({"ours": ours, "ours_cpu": ours_cpu, "unlimited": before, "busy": len(busy),
+                      "blas_threads": threads, "load": os.getloadavg()}))
 
 
 if __name__ == "__main__":

@@ -65,6 +65,7 @@ def main() -> None:
     ap.add_argument("--robust", action="store_true")
     ap.add_argument("--plants", nargs="+", default=["demo-truth", "eq16-weak-svg"])
     ap.add_argument("--intensities", nargs="+", default=["moderate", "severe"])
+    ap.add_argument("--cases", nargs="+", default=[p.name for p in PERTURBATIONS], help="robustness plant changes")
     ap.add_argument("--out", type=Path, default=ROOT / "bench/turbulence_study.json")
     a = ap.parse_args()
     gust = load_gust_model(a.run_dir / "models/gust_min_aic.json")
@@ -96,7 +97,7 @@ def main() -> None:
     else:
         truth = plants()["demo-truth"]
         sigma, L = turbulence_parameters("severe", altitude=150.0)
-        for case in PERTURBATIONS:
+        for case in (p for p in PERTURBATIONS if p.name in a.cases):
             pg, ps, noise = perturbed(*truth, case)
             c = Campaign(s, gust, svg, pg, ps)
             for seed in range(a.seeds):

@@ -134,7 +134,7 @@ def test_turbulence_runs_in_the_stage_and_the_report(tmp_path):
     params = ControlParams(gusts=[{"k": 2.0, "sign": 1}], controllers=["open-loop"], preview_study=[],
                            dt=5e-3, preview={"noise_std": 0.1, "seed": 2},
                            turbulence={"intensities": ["severe"], "duration": 3.0, "seeds": [0],
-                                       "controllers": ["open-loop", "lqr", "mpc"],
+                                       "controllers": ["open-loop", "lqr", "mpc"], "dt": 1e-2,
                                        "preview_study": [{"delay": 0.2}]})
     out = control(inputs(tmp_path), params, FakeContext())
     body = out["control.json"]
@@ -143,6 +143,8 @@ def test_turbulence_runs_in_the_stage_and_the_report(tmp_path):
         ("open-loop", ""), ("lqr", ""), ("mpc", "no-preview"), ("mpc", "perfect"), ("mpc", "noise0-delay0.2-bw-")]
     assert rows[0]["rms_dCL_ratio"] == 1.0 and rows[0]["sigma"] == pytest.approx(0.1 * 45 * 0.514444)
     assert all(len(r["psd_omega"]) == len(r["psd_dCL"]) > 10 and r["violations"] == 0 for r in rows)
+    # turbulence.dt: these runs at 10 ms (the gust runs at 5 ms): their PSD ends at the 10 ms Nyquist, pi / 0.01
+    assert all(300 < max(r["psd_omega"]) <= np.pi / 1e-2 + 1e-9 for r in rows)
     assert {s["variant"] for s in body["turbulence"]["summary"]} == {"", "no-preview", "perfect",
                                                                      "noise0-delay0.2-bw-"}
     assert controller_from_dict(out["models:controller.json"]).settings.preview.noise_std == 0.1
@@ -150,3 +152,4 @@ def test_turbulence_runs_in_the_stage_and_the_report(tmp_path):
 
     page = control_report({"control": body, "control_history": out["closed_loop.parquet"]}, 50)
     assert "Continuous turbulence" in page["control.html"].decode() and len(page["fig_control_turbulence.png"]) > 1000
+    assert "99.9 % dCL up" in page["control.html"].decode()

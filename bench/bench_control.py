@@ -101,7 +101,7 @@ def turbulence_evaluation(gust_model, svg, s: ControllerSettings) -> None:
     """Wall time per simulated second of each run of one turbulence record (the study's unit of work: open loop,
     LQR, MPC without, with perfect and with sensed preview, :func:`svgpipe.control.turbulence_study.turbulence_jobs`)
     at dt 1 ms and 5 ms, and what the full study (5 seeds x 60 s, 2 plants, 2 intensities, the robustness runs)
-    costs at each, extrapolated from them on one core."""
+    costs at each on one core, extrapolated from their CPU times (the wall times are the load's too)."""
     from svgpipe.control.campaign import Campaign, make_controller
     from svgpipe.control.disturbance import TurbulenceSpec
     from svgpipe.control.turbulence_study import turbulence_jobs
@@ -112,30 +112,35 @@ def turbulence_evaluation(gust_model, svg, s: ControllerSettings) -> None:
     spec = TurbulenceSpec("von-karman", sigma, length, duration=2.0, seed=0, ramp=0.5, warmup=1.0)
     sensor = (PreviewSettings(noise_std=0.5, delay=0.05, bandwidth=10.0, seed=1),)
     per_s: dict[float, dict[str, float]] = {}
+    cpu_s: dict[float, dict[str, float]] = {}  # CPU time: the estimate on one core, whatever else runs
     for dt in (1e-3, 5e-3):
         sd = replace(s, dt=dt)
         c = Campaign(sd, gust_model, svg, gust_model, svg)
         plant = CoupledPlant(gust_model, svg, dt)
-        per_s[dt] = {}
+        per_s[dt], cpu_s[dt] = {}, {}
         for name, variant, settings in turbulence_jobs(sd, ("open-loop", "lqr", "mpc"), sensor):
             ctrl, _ = make_controller(name, settings, (c.design_gust, c.design_svg), (c.plant_gust, c.plant_svg))
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             simulate_closed_loop(ctrl, plant, spec)
             per_s[dt][f"{name}:{variant}"] = (time.perf_counter() - t0) / spec.duration
+            cpu_s[dt][f"{name}:{variant}"] = (time.process_time() - c0) / spec.duration
     load = f"load {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores"
     for dt, runs in per_s.items():
         ol = runs["open-loop:"]
         mpc = [v for k, v in runs.items() if k.startswith("mpc:")]
-        record_s = sum(runs.values()) * STUDY_DURATION
-        robust = (STUDY_ROBUST_RUNS[0] * ol + STUDY_ROBUST_RUNS[1] * float(np.mean(mpc[:2]))) * STUDY_DURATION
+        cpu = cpu_s[dt]
+        record_s = sum(cpu.values()) * STUDY_DURATION
+        robust = (STUDY_ROBUST_RUNS[0] * cpu["open-loop:"]
+                  + STUDY_ROBUST_RUNS[1] * float(np.mean([cpu["mpc:no-preview"], cpu["mpc:perfect"]]))) * STUDY_DURATION
         detail = ", ".join(f"{k.rstrip(':')} {1e3 * v:.0f}" for k, v in runs.items())
         record(f"control_turbulence_eval_per_s_dt{1e3 * dt:g}ms", float(np.mean(mpc)), "s",
                baseline=ol, baseline_name="open loop",
                note=f"wall time per simulated second, mean of the MPC runs (no, perfect, sensed preview), moderate "
                     f"von Karman; ms per simulated s: {detail}; {load}")
-        record(f"control_turbulence_study_estimate_dt{1e3 * dt:g}ms", (STUDY_RECORDS * record_s + robust) / 60, "min",
-               note=f"the full study of bench/turbulence_study.py on one core, extrapolated: {STUDY_RECORDS} records "
-                    f"x {record_s:.0f} s + robustness {robust:.0f} s; {load}")
+        total_min = (STUDY_RECORDS * record_s + robust) / 60
+        record(f"control_turbulence_study_estimate_dt{1e3 * dt:g}ms", total_min, "min",
+               note=f"the full study of bench/turbulence_study.py on one core (CPU time) extrapolated: {STUDY_RECORDS} "
+                    f"records x {record_s:.0f} s + robustness {robust:.0f} s; {load}")
 
 
 def main() -> None:

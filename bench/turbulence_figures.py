@@ -59,7 +59,7 @@ def study(rows: list[dict]) -> None:
 def checks(rows: list[dict]) -> None:
     records = sorted({(r["plant"], r["intensity"], r["seed"]) for r in rows})
     ok = {"rms<=lqr": 0, "p999>lqr(abs)": 0, "p999_up<lqr": 0, "sensed between": 0, "sensed up between": 0,
-          "no violation/failure": 0, "median step < 1 ms": 0}
+          "sensed never worse than no preview": 0, "no violation/failure": 0, "median step < 1 ms": 0}
     for rec in records:
         by = {(r["controller"], r["variant"]): r for r in rows if (r["plant"], r["intensity"], r["seed"]) == rec}
         p, lqr, none, sensed = by[ORDER[2]], by[ORDER[0]], by[ORDER[1]], by[ORDER[3]]
@@ -69,6 +69,9 @@ def checks(rows: list[dict]) -> None:
         ok["sensed between"] += p["rms_dCL_ratio"] - 1e-3 <= sensed["rms_dCL_ratio"] <= none["rms_dCL_ratio"] + 1e-3
         ok["sensed up between"] += (p["p999_dCL_up_ratio"] - 1e-3 <= sensed["p999_dCL_up_ratio"]
                                     <= none["p999_dCL_up_ratio"] + 1e-3)
+        ok["sensed never worse than no preview"] += (
+            sensed["rms_dCL_ratio"] <= none["rms_dCL_ratio"] + 1e-3
+            and sensed["p999_dCL_up_ratio"] <= none["p999_dCL_up_ratio"] + 1e-3)
         ok["no violation/failure"] += all(r["violations"] == 0 and r["qp_failures"] == 0 for r in by.values())
         ok["median step < 1 ms"] += all(r["step_time_median_us"] < 1000 for k, r in by.items() if k[0] == "mpc")
     print(f"\ndone-when over {len(records)} records: " + ", ".join(f"{k}: {v}/{len(records)}" for k, v in ok.items()))
@@ -106,6 +109,10 @@ def robust(rows: list[dict]) -> None:
     fig.tight_layout()
     fig.savefig(ROOT / "docs/figures/robustness.png", dpi=90)
     seeds = [r for r in rows if r["controller"] == "mpc"]
+    print(f"\nrobustness: max RMS ratio {max(r['rms_dCL_ratio'] for r in seeds):.6f}, max peak ratio "
+          f"{max(r['peak_dCL_ratio'] for r in seeds):.6f} over {len(seeds)} MPC runs; not worse than open loop "
+          f"(ratio <= 1) on both: {sum(r['rms_dCL_ratio'] <= 1 and r['peak_dCL_ratio'] <= 1 for r in seeds)}, "
+          f"within 1e-5: {sum(r['rms_dCL_ratio'] <= 1 + 1e-5 and r['peak_dCL_ratio'] <= 1 + 1e-5 for r in seeds)}")
     below = sum(r["rms_dCL_ratio"] < 1 and r["peak_dCL_ratio"] < 1 for r in seeds)
     print(f"\nrobustness: {below}/{len(seeds)} MPC runs (plant change x seed x preview) below open loop on both RMS "
           f"and peak |dC_L|; violations + QP failures {sum(r['violations'] + r['qp_failures'] for r in seeds)}")

@@ -59,8 +59,7 @@ control:
   unseen_k: [0.3, 1.5]          # evaluated besides the dataset's gust cases, both signs
   preview: {noise_std: 0.0, delay: 0.0, bandwidth: null}   # the MPC's preview sensor [m/s, s, Hz]: perfect
   turbulence:                   # closed loop in continuous turbulence too (von Karman, MIL-F-8785C low altitude):
-    intensities: [moderate]     #   a SHORT evaluation (one 8 s record at 5 ms, ~1/10 of the stage's time); the
-    duration: 8.0               #   full study (5 seeds x 60 s, two intensities, two plants, robustness) is by hand:
-    seeds: [1]                  #   python -m bench.turbulence_study runs/demo-control (README). sigma_w = 0.1 W_20 =
-    dt: 0.005                   #   1.54 m/s, L_w = 150 m; the first 2 s fade in and are not scored; dt: s
-    preview_study: [{noise_std: 0.5, delay: 0.05, bandwidth: 10.0}, {delay: 0.2}, {delay: 0.5}]
+    intensities: [moderate]     #   a SHORT evaluation, one 5 s record (3 s scored, the first 2 s fade in) at the
+    duration: 5.0               #   controller's 1 ms; the full study (5 seeds x 60 s, two intensities, two plants,
+    seeds: [1]                  #   robustness) is by hand: python -m bench.turbulence_study (README).
+    preview_study: [{noise_std: 0.5, delay: 0.05, bandwidth: 10.0}, {delay: 0.2}]   # sigma_w 1.54 m/s, L_w 150 m

@@ -9,6 +9,8 @@ Layout of ``out_dir``::
     <case>_motion.out         report file "motion-rfile": heave (m, up), pitch (rad), svg-angle (deg), flow-time
     <case>_cl-1-history, <case>_cm-1-history   legacy CRLF histories instead of the loads file (one case, warts)
     truth.json                everything needed to judge an identification against the data
+    turbulence.csv, turb_<spectrum>_<j>_loads.out / _motion.out   with ``turbulence``: records of continuous
+                              turbulence, held out of cases.csv (:mod:`svgpipe.synth.turbulence_records`)
 
 ``structure="clamped"``: the wing does not move; the motion file holds only ``svg-angle`` (no heave/pitch
 columns). ``structure="prescribed"``: every gust case also plunges and pitches sinusoidally

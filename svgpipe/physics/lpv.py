@@ -405,6 +405,8 @@ def is_frozen_stable(model: AnyLpvModel, p_min: float | Sequence[float], p_max: 
     signals (p_min, p_max sequences). Frozen stability is necessary, not sufficient, for stability of the LPV
     system under fast variation of p."""
     lo, hi = np.atleast_1d(np.asarray(p_min, dtype=float)), np.atleast_1d(np.asarray(p_max, dtype=float))
+    if len(lo) == 0:  # no scheduling signal (an LTI model): the one frozen A is A0
+        return bool(np.all(np.linalg.eigvals(model.as_multi().A0).real < -margin))
     per = n if len(lo) == 1 else max(3, round(n ** (1.0 / len(lo))))
     grid = np.array(list(itertools.product(*(np.linspace(a, b, per) for a, b in zip(lo, hi, strict=True)))))
     return bool(np.all(frozen_spectral_abscissa(model, grid) < -margin))

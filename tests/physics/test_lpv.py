@@ -264,6 +264,18 @@ def test_one_signal_model_is_the_multi_model_with_one_signal():
                                simulate_lpv(doubled, t, p, p)[0], rtol=1e-12, atol=1e-14)
 
 
+def test_frozen_stability_of_a_model_without_scheduling_signals():
+    """n_p = 0 (an LTI candidate of the LPV search, issue 27): the one frozen A is A0; a stable and an unstable A0."""
+    m = _two_signal_model()
+    lti = MultiLpvModel(m.A0, m.Ap[:0], m.B0, m.Bp[:0], m.C0, m.Cp[:0], m.D0, m.Dp[:0])
+    assert lti.n_p == 0 and np.linalg.eigvals(m.A0).real.max() < 0
+    assert is_frozen_stable(lti, [], [])
+    shift = np.linalg.eigvals(m.A0).real.max() - 0.1  # moves the slowest pole to +0.1 1/s
+    bad = MultiLpvModel(m.A0 - shift * np.eye(len(m.A0)), m.Ap[:0], m.B0, m.Bp[:0], m.C0, m.Cp[:0], m.D0, m.Dp[:0])
+    assert not is_frozen_stable(bad, [], [])
+    assert not is_frozen_stable(lti, [], [], margin=1e6)
+
+
 def test_multi_frozen_analysis_and_serialization():
     model = _two_signal_model()
     A, B, C, D = frozen_statespace(model, [0.7, -0.02])

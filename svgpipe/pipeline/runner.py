@@ -75,7 +75,8 @@ class RunContext:
     def map(self, func: Callable[[T], R], items: Sequence[T], label: str = "") -> list[R]:
         items = list(items)
         if label:
-            self.reporter.info(f"  {self.stage}: {label}: {len(items)} work items on {self.executor.name}")
+            plural = '' if len(items) == 1 else 's'
+            self.reporter.info(f"  {self.stage}: {label}: {len(items)} work item{plural} on {self.executor.name}")
         done = self.executor.imap(func, items)
         return list(self.reporter.progress(self.stage, done, len(items), label or "work items"))
 

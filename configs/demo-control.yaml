@@ -40,7 +40,6 @@ sindy-grid:
   eval_fraction: 0.13
 
 lpv:
-  scheduling: paper             # Eq. 18 as printed: p = u = z_K(theta_SVG), every block scheduled
   states: 2
   sweep: [1, 2, 3, 4]
   holdout: [svg_step45]

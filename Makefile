@@ -52,7 +52,7 @@ bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results
 lint: $(STAMP)
 	$(BIN)/ruff check .
 
-mutants: $(STAMP)  ## mutation testing (mutmut) of physics/, ident/, stages/, each module vs its own tests; not in CI
+mutants: $(STAMP)  ## mutation testing (mutmut) of physics/, ident/, control/, stages/, each module vs its own tests; not in CI
 	$(BIN)/python -m pip install --quiet -e ".[dev]"
 	$(BIN)/python tools/mutants.py $(MUTANTS)
 

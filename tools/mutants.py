@@ -1,6 +1,6 @@
 """Mutation testing of svgpipe's domain packages: each module against its OWN test files only (mutmut 2.5).
 
-    make mutants                                   # physics, ident, stages; the score per module at the end
+    make mutants                                   # physics, ident, control, stages; the score per module at the end
     .venv/bin/python tools/mutants.py physics      # one package
     .venv/bin/python tools/mutants.py physics/indicial.py ident/sindy/criteria.py --max-minutes 10
     .venv/bin/python tools/mutants.py --list       # the modules and the test files each one is run against
@@ -29,7 +29,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = ROOT / "runs" / "mutants"
-PACKAGES = ("physics", "ident", "stages")
+PACKAGES = ("physics", "ident", "control", "stages")
 PYTEST_ARGS = ("-x", "-q", "-p", "no:xdist", "-p", "no:cacheprovider", "-m", "not slow", "--no-header")
 
 # module -> test files, where the name alone does not say it (first the fast, sensitive ones: pytest -x stops
@@ -45,6 +45,34 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                  "tests/physics/test_rom.py"),
     "physics/rom.py": ("tests/physics/test_rom_inputs.py", "tests/physics/test_rom_textbook.py",
                        "tests/physics/test_rom.py"),
+    "physics/rom_gust.py": ("tests/physics/test_rom_gust.py", "tests/physics/test_rom_textbook.py"),
+    # ident/: the property tests (issue 33) first, then the module's own tests
+    "ident/sindy/criteria.py": ("tests/ident/sindy/test_criteria_properties.py", "tests/ident/sindy/test_criteria.py",
+                                "tests/ident/sindy/test_criteria_effective.py"),
+    "ident/sindy/criterion_registry.py": ("tests/ident/sindy/test_criteria_properties.py",
+                                          "tests/ident/sindy/test_criterion_registry.py"),
+    "ident/sindy/integral_form.py": ("tests/ident/sindy/test_integral_form_properties.py",
+                                     "tests/ident/sindy/test_integral_form.py"),
+    "ident/sindy/indicial_fit.py": ("tests/ident/sindy/test_indicial_fit_properties.py",
+                                    "tests/ident/sindy/test_indicial_fit.py"),
+    "ident/signals/differentiation_choice.py": ("tests/ident/signals/test_differentiation_choice_properties.py",
+                                                "tests/ident/signals/test_differentiation_choice.py"),
+    "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py", "tests/ident/lpv/test_criteria.py"),
+    "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
+                                        "tests/ident/lpv/test_criterion_registry.py"),
+    "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_select.py"),
+    # control/: few modules have a test file of their name; the closed-loop objects are tested together
+    "control/kalman.py": ("tests/control/test_kalman_properties.py", "tests/control/test_controllers.py"),
+    "control/estimation.py": ("tests/control/test_kalman_properties.py", "tests/control/test_controllers.py"),
+    "control/metrics.py": ("tests/control/test_metrics_properties.py", "tests/control/test_controllers.py"),
+    "control/mpc.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
+    "control/closed_loop.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
+    "control/baselines.py": ("tests/control/test_controllers.py",),
+    "control/optimal.py": ("tests/control/test_controllers.py",),
+    "control/qp.py": ("tests/control/test_controllers.py",),
+    "control/disturbance.py": ("tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
+    "control/preview.py": ("tests/control/test_preview_properties.py", "tests/control/test_preview.py"),
+    "stages/control.py": ("tests/stages/test_control_properties.py", "tests/stages/test_control.py"),
 }
 STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")
 
@@ -73,6 +101,13 @@ def run_pytest(tests: list[str]) -> int:
     rc = subprocess.call([sys.executable, "-m", "pytest", *PYTEST_ARGS, *tests], cwd=ROOT, env=env,
                          stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return 0 if rc == 0 else 1
+
+
+def mutmut_command() -> list[str]:
+    """mutmut beside this interpreter (``make mutants`` installs it into the venv), else ``python -m mutmut``
+    (mutmut installed elsewhere on PYTHONPATH, e.g. ``pip install --target``)."""
+    beside = Path(sys.executable).with_name("mutmut")
+    return [str(beside)] if beside.is_file() else [sys.executable, "-m", "mutmut"]
 
 
 def cache_path(module: str) -> Path:
@@ -115,7 +150,7 @@ def mutate(module: str, max_minutes: float) -> dict[str, int]:
     elif work_cache.exists():
         work_cache.unlink()
     runner = " ".join([sys.executable, str(Path(__file__).resolve()), "--pytest", *tests])
-    cmd = [str(Path(sys.executable).with_name("mutmut")), "run", "--paths-to-mutate", f"svgpipe/{module}",
+    cmd = [*mutmut_command(), "run", "--paths-to-mutate", f"svgpipe/{module}",
            "--tests-dir", str(Path(tests[0]).parent), "--runner", runner, "--simple-output", "--no-progress"]
     print(f"{module}: mutmut against {' '.join(tests)} (limit {max_minutes:g} min)", flush=True)
     t0 = time.monotonic()
@@ -158,7 +193,7 @@ def _write_survivors(module: str, cache: Path) -> None:
     shutil.copy2(cache, work_cache)
     try:
         for i in ids:
-            show = subprocess.run([str(Path(sys.executable).with_name("mutmut")), "show", str(i)], cwd=ROOT,
+            show = subprocess.run([*mutmut_command(), "show", str(i)], cwd=ROOT,
                                   capture_output=True, text=True)
             text.append(f"# mutant {i}\n{show.stdout.strip()}\n")
     finally:
@@ -197,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGHUP, _stop)
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("targets", nargs="*", help="packages (physics, ident, stages) or modules (physics/rom.py)")
+    ap.add_argument("targets", nargs="*", help="packages (physics, ident, control, stages) or modules (physics/rom.py)")
     ap.add_argument("--max-minutes", type=float, default=30.0, help="time limit per module (default 30)")
     ap.add_argument("--list", action="store_true", help="list the modules and their test files, run nothing")
     ap.add_argument("--report", action="store_true", help="print the saved figures, run nothing")

@@ -1,0 +1,130 @@
+"""The closed-loop metrics recomputed from the time histories (issue 33): for random histories (hypothesis), every
+figure of ``closed_loop_metrics`` equals its definition (svgpipe.control.metrics' module docstring) evaluated here
+by loops over the samples; the run cost and the constraint violations likewise."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from svgpipe.control.closed_loop import ClosedLoopResult, GustSpec
+from svgpipe.control.metrics import POST_WINDOW, closed_loop_metrics, constraint_violations, run_cost
+from svgpipe.control.mpc import SolveStats
+from svgpipe.models.controller_file import Limits, Weights
+from svgpipe.physics.reference import Reference
+
+REF = Reference()
+FAST = settings(max_examples=25, deadline=None)
+
+
+def _history(seed: int, n: int, dt: float):
+    rng = np.random.default_rng(seed)
+    t = np.arange(n) * dt
+    sig = {k: rng.normal(scale=s, size=n) + rng.normal(scale=s) for k, s in
+           (("dCL", 0.3), ("dCM", 0.05), ("h", 0.01), ("theta", 0.02))}
+    theta = np.abs(np.cumsum(rng.normal(scale=0.01, size=n)))
+    return t, sig, theta
+
+
+@FAST
+@given(seed=st.integers(0, 10_000), sign=st.sampled_from([1, -1]), k=st.floats(0.5, 3.0), t0=st.floats(0.0, 0.2),
+       n_steps=st.integers(2, 40), stepped=st.booleans())
+def test_every_gust_metric_is_its_definition_on_the_history(seed, sign, k, t0, n_steps, stepped):
+    dt = 1e-3
+    gust = GustSpec(k, sign, t0=t0)
+    t_end = gust.t_end(REF)
+    n = int((t_end + 1.5) / dt)
+    t, sig, theta = _history(seed, n, dt)
+    rng = np.random.default_rng(seed + 1)
+    times = list(rng.uniform(1e-5, 1e-3, n_steps)) if stepped else []
+    iters = [int(i) for i in rng.integers(1, 50, n_steps)] if stepped else []
+    stats = SolveStats(iterations=iters, failures=int(rng.integers(0, 3)), step_times=times, raw_violation=0.01)
+    res = ClosedLoopResult(t, sig, theta, np.zeros(n), stats)
+    limits = Limits(theta_max_deg=3.0, rate_max_deg_per_s=300.0)
+    w = Weights(dCL=1.3, dCM=0.7, h=11.0, theta=2.0, svg=1e-2, svg_rate=3e-5)
+    m = closed_loop_metrics(res, gust, REF, limits, w)
+
+    post = [i for i in range(n) if t_end <= t[i] < t_end + POST_WINDOW]
+    assert post and len(post) < n  # the post window is a strict part of the run
+    want = {
+        "peak_dCL": max(abs(v) for v in sig["dCL"]),
+        "peak_dCL_gust_direction": max(sign * v for v in sig["dCL"]),
+        "peak_dCM": max(abs(v) for v in sig["dCM"]),
+        "peak_h": max(abs(v) for v in sig["h"]),
+        "peak_theta": max(abs(v) for v in sig["theta"]),
+        "rms_h_post": math.sqrt(sum(sig["h"][i] ** 2 for i in post) / len(post)),
+        "rms_dCL_post": math.sqrt(sum(sig["dCL"][i] ** 2 for i in post) / len(post)),
+        "svg_travel_deg": math.degrees(sum(abs(theta[i + 1] - theta[i]) for i in range(n - 1))),
+        "svg_max_deg": math.degrees(max(theta)),
+        "qp_failures": stats.failures,
+        "qp_raw_violation_deg": math.degrees(0.01),
+        "violations": _violations(theta, dt, limits),
+        "cost": _cost(t, sig, theta, w),
+    }
+    us = sorted(x * 1e6 for x in times) if times else [0.0]
+    want |= {"step_time_max_us": max(us), "step_time_median_us": float(np.median(us)),
+             "step_time_p99_us": float(np.percentile(us, 99)),
+             "qp_iterations_mean": sum(iters) / len(iters) if iters else 0.0,
+             "qp_iterations_max": max(iters) if iters else 0}
+    for key, value in want.items():
+        assert m[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+    assert isinstance(m["qp_iterations_max"], int) and isinstance(m["violations"], int)
+    assert "cost" not in closed_loop_metrics(res, gust, REF, limits)
+
+
+def test_the_median_step_time_is_a_median():
+    t, sig, theta = _history(0, 2000, 1e-3)
+    stats = SolveStats(step_times=[1e-6, 2e-6, 9e-6, 1e-3, 4e-6])
+    m = closed_loop_metrics(ClosedLoopResult(t, sig, theta, np.zeros(2000), stats), GustSpec(1.0, 1, t0=0.1), REF,
+                            Limits())
+    assert m["step_time_median_us"] == pytest.approx(4.0)
+    assert m["step_time_max_us"] == pytest.approx(1000.0)
+    assert m["step_time_p99_us"] == X
+
+
+def _violations(theta, dt, limits):
+    """Time levels where theta leaves [0, theta_max] or the rate from the previous level exceeds the limit (1e-9
+    relative slack)."""
+    count = 0
+    for i in range(len(theta)):
+        bad = theta[i] < -1e-9 * limits.theta_max or theta[i] > limits.theta_max * (1 + 1e-9)
+        if i > 0 and abs(theta[i] - theta[i - 1]) / dt > limits.rate_max * (1 + 1e-9) + 1e-12:
+            bad = True
+        count += bad
+    return count
+
+
+def _cost(t, sig, theta, w):
+    """dt * sum over the levels after the first of the weighted squares, plus the SVG rate between levels."""
+    dt = t[1] - t[0]
+    total = 0.0
+    for i in range(1, len(t)):
+        total += (w.dCL * sig["dCL"][i] ** 2 + w.dCM * sig["dCM"][i] ** 2 + w.h * sig["h"][i] ** 2
+                  + w.theta * sig["theta"][i] ** 2 + w.svg * theta[i] ** 2
+                  + w.svg_rate * ((theta[i] - theta[i - 1]) / dt) ** 2)
+    return dt * total
+
+
+@FAST
+@given(seed=st.integers(0, 10_000), n=st.integers(2, 200))
+def test_run_cost_and_violations_are_their_definitions(seed, n):
+    t, sig, theta = _history(seed, n, 2e-3)
+    theta = theta * 5.0 - 0.01  # some below 0, some fast
+    w = Weights(dCL=0.9, dCM=2.1, h=7.0, theta=0.3, svg=5e-3, svg_rate=2e-5)
+    res = ClosedLoopResult(t, sig, theta, np.zeros(n), SolveStats())
+    assert run_cost(res, w) == pytest.approx(_cost(t, sig, theta, w), rel=1e-12)
+    limits = Limits(theta_max_deg=2.0, rate_max_deg_per_s=200.0)
+    assert constraint_violations(theta, 2e-3, limits) == _violations(theta, 2e-3, limits)
+
+
+def test_violations_at_the_limits_themselves_do_not_count():
+    limits = Limits(theta_max_deg=10.0, rate_max_deg_per_s=100.0)
+    dt = 1e-3
+    ramp = np.minimum(np.arange(200) * limits.rate_max * dt, limits.theta_max)  # at the rate limit, then the stop
+    assert constraint_violations(ramp, dt, limits) == 0
+    assert constraint_violations(ramp * (1 + 1e-6), dt, limits) > 0
+    assert constraint_violations(np.array([0.0, -1e-6]), dt, limits) == 1

@@ -83,7 +83,7 @@ def test_the_median_step_time_is_a_median():
                             Limits())
     assert m["step_time_median_us"] == pytest.approx(4.0)
     assert m["step_time_max_us"] == pytest.approx(1000.0)
-    assert m["step_time_p99_us"] == X
+    assert m["step_time_p99_us"] == pytest.approx(9.0 + 0.96 * (1000.0 - 9.0), rel=1e-9)  # linear between ranks 3 and 4
 
 
 def _violations(theta, dt, limits):

@@ -105,7 +105,7 @@ def test_case_errors_are_the_recomputed_relative_errors_per_case_and_output(seed
     got = case_errors(model, cases, offset)
     np.testing.assert_allclose(got, want, rtol=1e-9)
     res = residual_series(model, cases, offset)
-    for (t, p, u, y), r in zip(cases, res, strict=True):
+    for (_, p, u, y), r in zip(cases, res, strict=True):
         c = 0.0 if offset is None else offset
         np.testing.assert_allclose(r, y - (d0[None, :] + p[:, None] * d1[None, :]) * u[:, None] - c, atol=1e-12)
 

@@ -54,7 +54,8 @@ def _joint_error(t, x, xh):
 
 
 def _state_error(t, x, xh, s):
-    return _trapz([(x[k, s] - xh[k, s]) ** 2 for k in range(len(t))], t) / _trapz([x[k, s] ** 2 for k in range(len(t))], t)
+    num = _trapz([(x[k, s] - xh[k, s]) ** 2 for k in range(len(t))], t)
+    return num / _trapz([x[k, s] ** 2 for k in range(len(t))], t)
 
 
 @FAST
@@ -81,7 +82,8 @@ def test_relative_errors_are_the_trapezoidal_energy_ratios_per_case(seeds, n_sta
 def test_a_shared_time_vector_is_used_for_every_case():
     t, x, xh = _case(1)
     _, x2, xh2 = _case(2)
-    np.testing.assert_allclose(relative_errors(t, [x, x2], [xh, xh2]), [_joint_error(t, x, xh), _joint_error(t, x2, xh2)])
+    np.testing.assert_allclose(relative_errors(t, [x, x2], [xh, xh2]),
+                               [_joint_error(t, x, xh), _joint_error(t, x2, xh2)])
 
 
 @FAST

@@ -103,7 +103,7 @@ def test_the_reselection_library_is_that_of_the_fitted_functions(reselected):
     textbook = features_of_cases(signals, REF, TERMS, formulation="integral")
     assert list(seen["features"]) == list(want)
     for cid in want:
-        for got, w, tb in zip(seen["features"][cid], want[cid], textbook[cid], strict=True):
+        for got, w in zip(seen["features"][cid], want[cid], strict=True):
             np.testing.assert_allclose(got, w, rtol=1e-12, atol=1e-15)
         assert np.abs(seen["features"][cid][0] - textbook[cid][0]).max() > 1e-4
     # and the fitted model reproduces the data better than the textbook start

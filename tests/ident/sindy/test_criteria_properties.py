@@ -270,3 +270,34 @@ def test_resolution_floor_is_the_first_order_hold_error_of_a_sinusoid():
     # the mean over cases; a case too short to differentiate counts as 0
     f2 = resolution_floor([t, t[:5]], [x, x[:5]])
     np.testing.assert_allclose(f2, f / 2, rtol=1e-12)
+
+
+# ----------------------------------------------------------------------------- killing tests of mutmut survivors
+
+
+def test_bad_input_is_refused_with_its_own_message():
+    t, x, xh = _case(1)
+    with pytest.raises(ValueError, match=r"^need as many simulations as measurements \(>= 1\): 0 vs 0$"):
+        relative_errors([], [], [])
+    with pytest.raises(ValueError, match=r"^need as many simulations as measurements \(>= 1\): 2 vs 1$"):
+        relative_errors([t, t], [x, x], [xh])
+    zero = x.copy()
+    zero[:, 1] = 0.0
+    with pytest.raises(ValueError, match=r"^case 0: a measured state is identically zero, per-state AIC-hat is "
+                                         r"undefined$"):
+        relative_errors([t], [zero], [xh], per_state=True)
+    with pytest.raises(ValueError, match=r"^case 1: the measured state is identically zero, AIC-hat is undefined$"):
+        relative_errors([t, t], [x, np.zeros_like(x)], [xh, xh])
+    assert np.isfinite(relative_errors([t], [zero], [xh])[0])  # the joint form needs only some energy
+
+
+def test_a_diverged_case_is_infinite_and_the_other_cases_still_count():
+    cases = [_case(s) for s in (1, 2, 3)]
+    ts, xs, xhs = (list(v) for v in zip(*cases, strict=True))
+    xhs[0] = np.full_like(xhs[0], np.inf)
+    for per_state in (False, True):
+        got = relative_errors(ts, xs, xhs, per_state=per_state)
+        assert got[0] == np.inf
+        want = [_joint_error(*c) if not per_state else np.mean([_state_error(*c, s) for s in range(2)])
+                for c in cases[1:]]
+        np.testing.assert_allclose(got[1:], want, rtol=1e-12)

@@ -12,7 +12,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from svgpipe.control.closed_loop import ClosedLoopResult, GustSpec
-from svgpipe.control.metrics import POST_WINDOW, closed_loop_metrics, constraint_violations, run_cost
+from svgpipe.control.metrics import closed_loop_metrics, constraint_violations, run_cost
 from svgpipe.control.mpc import SolveStats
 from svgpipe.models.controller_file import Limits, Weights
 from svgpipe.physics.reference import Reference
@@ -48,7 +48,7 @@ def test_every_gust_metric_is_its_definition_on_the_history(seed, sign, k, t0, n
     w = Weights(dCL=1.3, dCM=0.7, h=11.0, theta=2.0, svg=1e-2, svg_rate=3e-5)
     m = closed_loop_metrics(res, gust, REF, limits, w)
 
-    post = [i for i in range(n) if t_end <= t[i] < t_end + POST_WINDOW]
+    post = [i for i in range(n) if t_end <= t[i] < t_end + 1.0]  # the second after the gust has passed
     assert post and len(post) < n  # the post window is a strict part of the run
     want = {
         "peak_dCL": max(abs(v) for v in sig["dCL"]),

@@ -69,8 +69,10 @@ def test_a_noisy_load_measurement_is_smoothed_by_kalman_and_not_by_the_filter_es
     rms_k = np.sqrt(np.mean((xk[:, 4:6] - xt[:, 4:6]) ** 2, axis=0))
     np.testing.assert_allclose(rms_f, SIGMA, rtol=0.15)  # the filter estimator takes the loads as measured
     assert np.all(rms_k < 0.3 * SIGMA)  # measured 0.15 and 0.08 sigma
-    # and noise-free both track the truth (so the smoothing is not a lag of the estimate behind the loads)
-    xf0, xk0, xt0 = _run(400)
+    # and noise-free both track the truth (so the smoothing is not a lag of the estimate behind the loads), also
+    # while the SVG deploys (its loads, from the controller's own SVG model, are taken off the measurement)
+    ramp = np.radians(np.clip((np.arange(400) - 100) * 0.3, 0.0, 40.0))
+    xf0, xk0, xt0 = _run(400, theta_svg=ramp)
     assert np.abs(xf0[:, 4:6] - xt0[:, 4:6]).max() < 1e-12
     assert np.abs(xk0[:, 4:6] - xt0[:, 4:6]).max() < 1e-6 * np.abs(xt0[:, 4]).max()
 

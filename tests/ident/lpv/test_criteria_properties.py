@@ -136,10 +136,12 @@ def _tau(e, window=5.0):
 
 
 @FAST
-@given(seed=st.integers(0, 10_000), n=st.integers(5, 100), corr=st.floats(0.0, 0.95))
-def test_integrated_autocorrelation_time_is_the_typed_in_formula(seed, n, corr):
+@given(seed=st.integers(0, 10_000), n=st.integers(5, 100), corr=st.floats(0.0, 0.95),
+       scale=st.sampled_from([1e-4, 1.0, 30.0]))
+def test_integrated_autocorrelation_time_is_the_typed_in_formula(seed, n, corr, scale):
+    """Any amplitude (residuals of relative size 1e-4 are the rule): tau does not depend on it."""
     rng = np.random.default_rng(seed)
-    e = rng.normal(size=n)
+    e = scale * rng.normal(size=n)
     for k in range(1, n):
         e[k] += corr * e[k - 1]
     assert integrated_autocorrelation_time(e) == pytest.approx(_tau(list(e)), rel=1e-9)
@@ -154,4 +156,8 @@ def test_white_noise_counts_every_sample_and_a_constant_counts_once_per_sample()
     assert effective_sample_count([rng.normal(size=(3000, 2))]) == pytest.approx(6000, rel=0.1)
     assert integrated_autocorrelation_time(np.ones(50)) == 1.0
     assert integrated_autocorrelation_time(np.array([1.0, 2.0])) == 1.0
+    # a small smooth residual is as correlated as a large one
+    smooth = np.sin(np.linspace(0, 3 * np.pi, 400))
+    assert integrated_autocorrelation_time(1e-3 * smooth) == pytest.approx(integrated_autocorrelation_time(smooth))
+    assert integrated_autocorrelation_time(1e-3 * smooth) > 10
     assert effective_sample_count([np.sin(np.linspace(0, 2 * np.pi, 3000))]) < 300

@@ -152,3 +152,15 @@ def test_update_is_the_predictor_corrector_recursion(mode):
     assert kal.x[0] != 1e9
     kal.reset()
     assert not kal.x.any()
+
+
+def test_the_default_noise_levels_and_their_immutability():
+    """The levels the MPC's Kalman option is tuned with (SI); a frozen value object."""
+    import dataclasses
+
+    nz = KalmanNoise()
+    assert dataclasses.astuple(nz) == (1e-4, 1e-5, 1e-3, 1e-3, 5e-4, 1e-3, 1e-6)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        nz.loads = 1.0  # type: ignore[misc]
+    # the default estimator is the one with these levels
+    np.testing.assert_array_equal(KalmanEstimator(GM, DT).K, KalmanEstimator(GM, DT, nz).K)

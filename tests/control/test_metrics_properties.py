@@ -128,3 +128,35 @@ def test_violations_at_the_limits_themselves_do_not_count():
     assert constraint_violations(ramp, dt, limits) == 0
     assert constraint_violations(ramp * (1 + 1e-6), dt, limits) > 0
     assert constraint_violations(np.array([0.0, -1e-6]), dt, limits) == 1
+
+
+def test_the_limit_slack_is_1e_9_relative():
+    limits = Limits(theta_max_deg=10.0, rate_max_deg_per_s=1e6)  # the rate limit out of the way
+    top = limits.theta_max
+    assert constraint_violations(np.array([0.0, top * (1 + 0.5e-9)]), 1e-3, limits) == 0
+    assert constraint_violations(np.array([0.0, top * (1 + 1.5e-9)]), 1e-3, limits) == 1
+    assert constraint_violations(np.array([0.0, -0.5e-9 * top]), 1e-3, limits) == 0
+    assert constraint_violations(np.array([0.0, -1.5e-9 * top]), 1e-3, limits) == 1
+    slow = Limits(theta_max_deg=1e3, rate_max_deg_per_s=100.0)
+    step = slow.rate_max * 1e-3
+    assert constraint_violations(np.array([0.0, step * (1 + 0.5e-9)]), 1e-3, slow) == 0
+    assert constraint_violations(np.array([0.0, step * (1 + 1.5e-9)]), 1e-3, slow) == 1
+
+
+@pytest.mark.parametrize("edge", ["start", "end"])
+def test_the_post_window_is_half_open_from_the_gust_end(edge):
+    """[t_end, t_end + 1 s): a sample exactly at t_end counts, one exactly at t_end + 1 s does not."""
+    gust = GustSpec(1.0, 1, t0=0.05)
+    t_end = gust.t_end(REF)
+    at = t_end if edge == "start" else t_end + 1.0
+    n, m = 3000, 1500
+    t = at + (np.arange(n) - m) * 1e-3
+    assert t[m] == at
+    h = np.zeros(n)
+    h[m] = 0.02
+    sig = {"dCL": np.zeros(n), "dCM": np.zeros(n), "h": h, "theta": np.zeros(n)}
+    res = ClosedLoopResult(t, sig, np.zeros(n), np.zeros(n), SolveStats())
+    m_out = closed_loop_metrics(res, gust, REF, Limits())
+    post = (t >= t_end) & (t < t_end + 1.0)
+    assert m_out["rms_h_post"] == pytest.approx(np.sqrt(np.mean(h[post] ** 2)))
+    assert (m_out["rms_h_post"] > 0) == (edge == "start")

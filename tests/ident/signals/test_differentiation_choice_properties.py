@@ -120,3 +120,46 @@ def test_the_noise_estimate_scales_with_the_signal_and_its_ratio_ignores_the_uni
     assert other["ratio"] == pytest.approx(base["ratio"], rel=1e-9)
     rms = np.sqrt(np.mean(np.gradient(_signal(t), t) ** 2))
     assert base["ratio"] == pytest.approx(base["sigma"] / (np.sqrt(2) * DT) / rms, rel=0.1)
+
+
+# ----------------------------------------------------------------------------- killing tests of mutmut survivors
+
+
+def test_the_documented_thresholds_and_candidates():
+    assert (CLEAN_RATIO, NOISY_RATIO) == (1e-3, 5e-2)
+    assert [m.describe(1) for m in CANDS] == [
+        "finite-difference()", "savitzky-golay(order=3, window=7)", "savitzky-golay(order=3, window=11)",
+        "savitzky-golay(order=3, window=21)", "savitzky-golay(order=3, window=41)", "spectral(cutoff=125.0)",
+        "spectral(cutoff=31.25)", "pysindy:SmoothedFiniteDifference()"]
+
+
+def test_the_records_say_what_was_pruned_and_chosen_in_full():
+    clean = {"a": {"sigma": 1.0, "ratio": 2e-4}, "b": {"sigma": 1.0, "ratio": 5e-4}}
+    _, pruned = prune(CANDS, clean, DT)
+    assert pruned["spectral(cutoff=31.25)"] == ("clean signals (largest finite-difference noise ratio 0.0005 "
+                                                "<= 0.001): heavy smoothing can only bias")
+    _, pruned = prune(CANDS, {"a": {"sigma": 1.0, "ratio": 0.123}}, DT)
+    assert pruned == {"finite-difference()": "noisy signal (finite-difference noise ratio 0.12 >= 0.05): no "
+                                             "smoothing amplifies the noise"}
+    scores = {"finite-difference()": np.inf, "savitzky-golay(order=3, window=7)": -2.0}
+
+    def score(m):
+        s = scores.get(m.describe(1), 1.0)
+        return CandidateScore(m, s, 4.0 if np.isfinite(s) else None, {"alpha": 0.1}, None if np.isfinite(s) else "x")
+
+    choice = choose_derivative_method(CANDS[:3], score, {}, DT, prune_by_noise=False)
+    rec = choice.to_dict()
+    assert rec["chosen"] == "savitzky-golay(order=3, window=7)" and rec["chosen_method"] == "savitzky-golay"
+    assert rec["chosen_params"] == {"window": 7, "order": 3} and rec["pruned"] == {} and rec["noise"] == {}
+    assert rec["candidates"][0] == {"method": "finite-difference", "params": {}, "describe": "finite-difference()",
+                                    "score": None, "d": None, "hyperparameters": {"alpha": 0.1}, "error": "x",
+                                    "delta_score": None, "chosen": False}
+    assert rec["candidates"][1]["d"] == 4.0 and rec["candidates"][2]["delta_score"] == 3.0
+    with pytest.raises(ValueError, match=r"^no derivative candidates to choose from$"):
+        choose_derivative_method([], score, {}, DT)
+    with pytest.raises(ValueError, match=r"^no derivative candidate gave a usable model \(finite-difference\(\): "
+                                         r"x; savitzky-golay\(order=3, window=7\): all models diverged\)$"):
+        choose_derivative_method(CANDS[:2], lambda m: CandidateScore(m, np.inf, error="x" if m.name[0] == "f"
+                                                                    else None), {}, DT, prune_by_noise=False)
+    with pytest.raises(ValueError, match=r"^signal 'x': no case has the 25 samples needed to estimate its noise$"):
+        noise_levels({"x": [np.ones(24)]}, DT)

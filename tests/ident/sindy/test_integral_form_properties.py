@@ -118,3 +118,23 @@ def test_integral_features_take_the_exact_columns_and_integrate_the_rest():
         integral_features(["theta_dot", "h_ddot_b"], t, cols[:, :2], {"theta_dot": exact["theta_dot"]})
     with pytest.raises(ValueError, match="do not match"):
         integral_features(terms[:2], t, cols, exact)
+
+
+def test_the_names_the_library_relies_on():
+    from svgpipe.ident.sindy.integral_form import (
+        ANTIDERIVATIVES,
+        FORMULATIONS,
+        INTEGRAL_REQUIRED_SIGNALS,
+        INTEGRAL_TARGETS,
+        integral_column_name,
+    )
+
+    assert FORMULATIONS == ("integral", "derivative")
+    assert INTEGRAL_TARGETS == ("dCL", "dCM")
+    assert INTEGRAL_REQUIRED_SIGNALS == ("h_dot", "theta", "theta_dot", "u_g", "u_g_dot")
+    assert set(ANTIDERIVATIVES) == set(BASE_INPUTS)
+    assert integral_column_name("dCL*theta_dot") == "int:dCL*theta_dot"
+    t = np.arange(0.0, 0.05, 1e-3)
+    sig = dict.fromkeys(INTEGRAL_REQUIRED_SIGNALS, np.ones_like(t))
+    with pytest.raises(KeyError):
+        integrated_inputs(t, {k: v for k, v in sig.items() if k != "u_g_dot"}, REF)

@@ -160,3 +160,25 @@ def test_the_post_window_is_half_open_from_the_gust_end(edge):
     post = (t >= t_end) & (t < t_end + 1.0)
     assert m_out["rms_h_post"] == pytest.approx(np.sqrt(np.mean(h[post] ** 2)))
     assert (m_out["rms_h_post"] > 0) == (edge == "start")
+
+
+def test_the_limits_plus_their_slack_are_still_allowed():
+    """Exactly at the slackened limits is no violation (strict comparisons); dt a power of 2 keeps rates exact."""
+    dt = 2.0**-10
+    limits = Limits(theta_max_deg=10.0, rate_max_deg_per_s=1e6)
+    top, tol = limits.theta_max, 1e-9
+    assert constraint_violations(np.array([0.0, top * (1 + tol)]), dt, limits) == 0
+    assert constraint_violations(np.array([0.0, -tol * top]), dt, limits) == 0
+    slow = Limits(theta_max_deg=1e3, rate_max_deg_per_s=100.0)
+    bound = slow.rate_max * (1 + tol) + 1e-12
+    for rate, bad in ((bound, 0), (bound - 0.5e-12, 0), (bound + 0.5e-12, 1), (bound + 1.5e-12, 1)):
+        theta = np.array([0.0, rate * dt])
+        assert np.abs(np.diff(theta)) / dt == rate
+        assert constraint_violations(theta, dt, slow) == bad, rate
+
+
+def test_the_run_cost_does_not_depend_on_the_time_origin():
+    t, sig, theta = _history(5, 300, 1e-3)
+    w = Weights()
+    costs = [run_cost(ClosedLoopResult(t + t0, sig, theta, np.zeros(300), SolveStats()), w) for t0 in (0.0, 0.7, 12.0)]
+    assert costs[1] == pytest.approx(costs[0], rel=1e-9) and costs[2] == pytest.approx(costs[0], rel=1e-9)

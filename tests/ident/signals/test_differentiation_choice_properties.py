@@ -163,3 +163,36 @@ def test_the_records_say_what_was_pruned_and_chosen_in_full():
                                                                     else None), {}, DT, prune_by_noise=False)
     with pytest.raises(ValueError, match=r"^signal 'x': no case has the 25 samples needed to estimate its noise$"):
         noise_levels({"x": [np.ones(24)]}, DT)
+
+
+def test_the_noise_estimate_is_its_formula_typed_in_also_for_skewed_noise():
+    """sigma = 1.4826 MAD(r) / sqrt(1 - 1/3), r = x - (7-sample cubic fit); ratio = sigma / (sqrt 2 dt) / RMS of the
+    21-sample cubic Savitzky-Golay derivative. Exponential (skewed) noise: the residual's median is not 0."""
+    from scipy.signal import savgol_filter
+
+    t = np.arange(0.0, 1.0, DT)
+    x = _signal(t) + 2e-3 * np.random.default_rng(7).exponential(size=t.size)
+    r = x - savgol_filter(x, 7, 3, mode="interp")
+    assert abs(np.median(r)) > 1e-5
+    sigma = 1.4826 * np.median(np.abs(r - np.median(r))) / np.sqrt(2.0 / 3.0)
+    deriv = savgol_filter(x, 21, 3, deriv=1, delta=DT, mode="interp")
+    got = noise_levels({"x": [x]}, DT)["x"]
+    assert got["sigma"] == pytest.approx(sigma, rel=1e-12)
+    assert got["ratio"] == pytest.approx(sigma / (np.sqrt(2.0) * DT) / np.sqrt(np.mean(deriv**2)), rel=1e-12)
+
+
+def test_the_spectral_class_tolerance_is_1e_9_relative():
+    nyq16 = 0.5 / DT / 16
+    assert smoothing_class(parse_method("spectral", {"cutoff": nyq16 * (1 + 0.5e-9)}), DT) == "heavy"
+    assert smoothing_class(parse_method("spectral", {"cutoff": nyq16 * (1 + 1.5e-9)}), DT) == "light"
+
+
+def test_a_candidate_score_is_a_frozen_record_with_empty_defaults():
+    import dataclasses
+
+    s = CandidateScore(CANDS[0], 1.5)
+    assert s.d is None and s.error is None and s.hyperparameters == {}
+    assert s.to_dict() == {"method": "finite-difference", "params": {}, "describe": "finite-difference()",
+                           "score": 1.5, "d": None, "hyperparameters": {}, "error": None}
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.score = 0.0  # type: ignore[misc]

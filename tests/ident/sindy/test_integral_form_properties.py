@@ -138,3 +138,21 @@ def test_the_names_the_library_relies_on():
     sig = dict.fromkeys(INTEGRAL_REQUIRED_SIGNALS, np.ones_like(t))
     with pytest.raises(KeyError):
         integrated_inputs(t, {k: v for k, v in sig.items() if k != "u_g_dot"}, REF)
+
+
+def test_the_antiderivatives_and_the_messages_in_full():
+    """The table the module docstring prints (what each Eq. 13 input integrates to) and the bad-input messages."""
+    from svgpipe.ident.sindy.integral_form import ANTIDERIVATIVES
+
+    assert ANTIDERIVATIVES == {
+        "theta_dot": "theta", "h_ddot_b": "h_dot/b", "theta_ddot": "theta_dot", "zW_dot_theta": "z_W(theta)",
+        "zW_dot_hdot_b": "z_W(h_dot/b)", "zW_dot_theta_dot": "z_W(theta_dot)",
+        "ug_dot_uinf": "trapezoidal integral of u_g'/u_inf (the ROM's first-order hold)",
+        "zK_dot_ug_uinf": "z_K(u_g/u_inf)"}
+    t = np.arange(0.0, 0.05, 1e-3)
+    with pytest.raises(ValueError, match=r"^x has \(49,\) samples, t has \(50,\)$"):
+        running_integral(np.ones((49, 3)), t)
+    with pytest.raises(ValueError, match=r"^derivative-form columns \(50, 2\) do not match 1 terms$"):
+        integral_features(["dCL"], t, np.ones((50, 2)), {})
+    with pytest.raises(KeyError, match=r"^'signals missing for the integral form: u_g_dot'$"):
+        integrated_inputs(t, dict.fromkeys(("h_dot", "theta", "theta_dot", "u_g"), t), REF)

@@ -72,6 +72,10 @@ def test_rom_loso_criterion_is_bic_eff_of_the_held_out_error(e, d, n, f):
                                                            abs=1e-9)
 
 
+def test_the_floor_defaults_to_none():
+    assert criterion("bic-eff", 1e-3, np.nan, 4, 300.0) == criterion("bic-eff", 1e-3, np.nan, 4, 300.0, 0.0)
+
+
 def test_in_sample_companions():
     assert [in_sample_companion(c) for c in CRITERIA] == ["bic-eff", "aic-eff", "aic-eff", "eq11", "eq11"]
 

@@ -57,8 +57,9 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                     "tests/ident/sindy/test_indicial_fit.py"),
     "ident/signals/differentiation_choice.py": ("tests/ident/signals/test_differentiation_choice_properties.py",
                                                 "tests/ident/signals/test_differentiation_choice.py"),
-    # group_importance (the Wald statistic of the backward search) is exercised by test_select.py only
-    "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py", "tests/ident/lpv/test_criteria.py",
+    # group_importance (the Wald statistic of the backward search): its own property test, and test_select.py
+    "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py",
+                              "tests/ident/lpv/test_group_importance_properties.py", "tests/ident/lpv/test_criteria.py",
                               "tests/ident/lpv/test_select.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
                                         "tests/ident/lpv/test_criterion_registry.py"),

@@ -46,7 +46,7 @@ from svgpipe.ident.lpv.criterion_registry import (  # noqa: F401 - CRITERIA, CRO
     choice_criterion,
     lpv_criterion,
 )
-from svgpipe.ident.lpv.sensitivity import ScheduledCase, state_sensitivities
+from svgpipe.ident.lpv.sensitivity import ScheduledCase
 from svgpipe.physics.lpv import AnyLpvModel, simulate_lpv
 
 # the criteria themselves (names, errors, weights, penalties): svgpipe.ident.lpv.criterion_registry
@@ -61,14 +61,18 @@ def in_sample_companion(name: str) -> str:
     return {"cv": "aic-eff", "eq11-cv": "eq11"}.get(name, name)
 
 
-def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
-                ) -> np.ndarray:
-    """(n_cases, n_y) relative errors e_ko of the model simulated from rest on each case (inf if not finite),
-    plus the constant output ``offset`` (n_y,) of its fit when it has one."""
-    out = []
+def model_outputs(model: AnyLpvModel, cases: Sequence[ScheduledCase]) -> list[np.ndarray]:
+    """yhat (n_t, n_y) of the model simulated from rest on each case (without a fit's output offset)."""
     with np.errstate(all="ignore"):  # a diverging candidate's error is inf (its problem is reported by its fit)
-        for t, P, u, y in cases:
-            yh, _ = simulate_lpv(model, t, P, u)
+        return [simulate_lpv(model, t, P, u)[0] for t, P, u, _ in cases]
+
+
+def errors_of_outputs(outputs: Sequence[np.ndarray], cases: Sequence[ScheduledCase],
+                      offset: np.ndarray | None = None) -> np.ndarray:
+    """``case_errors`` from the model's outputs on the cases (``model_outputs``)."""
+    out = []
+    with np.errstate(all="ignore"):
+        for yh, (t, _, _, y) in zip(outputs, cases, strict=True):
             yh = yh if offset is None else yh + offset
             y2 = np.asarray(y, dtype=float).reshape(len(t), -1)
             e = np.sum((yh - y2) ** 2, axis=0) / np.maximum(np.sum(y2**2, axis=0), 1e-300)
@@ -76,13 +80,26 @@ def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.n
     return np.array(out)
 
 
+def residuals_of_outputs(outputs: Sequence[np.ndarray], cases: Sequence[ScheduledCase],
+                         offset: np.ndarray | None = None) -> list[np.ndarray]:
+    """``residual_series`` from the model's outputs on the cases (``model_outputs``)."""
+    c = 0.0 if offset is None else offset
+    with np.errstate(all="ignore"):
+        return [np.asarray(y, float).reshape(len(t), -1) - yh - c
+                for yh, (t, _, _, y) in zip(outputs, cases, strict=True)]
+
+
+def case_errors(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
+                ) -> np.ndarray:
+    """(n_cases, n_y) relative errors e_ko of the model simulated from rest on each case (inf if not finite),
+    plus the constant output ``offset`` (n_y,) of its fit when it has one."""
+    return errors_of_outputs(model_outputs(model, cases), cases, offset)
+
+
 def residual_series(model: AnyLpvModel, cases: Sequence[ScheduledCase], offset: np.ndarray | None = None
                     ) -> list[np.ndarray]:
     """y - yhat per case, (n_t, n_y) (yhat with the fit's constant output ``offset`` when given)."""
-    c = 0.0 if offset is None else offset
-    with np.errstate(all="ignore"):
-        return [np.asarray(y, float).reshape(len(t), -1) - simulate_lpv(model, t, P, u)[0] - c
-                for t, P, u, y in cases]
+    return residuals_of_outputs(model_outputs(model, cases), cases, offset)
 
 
 def integrated_autocorrelation_time(e: np.ndarray, window: float = 5.0) -> float:
@@ -147,8 +164,7 @@ def group_importance(fit: SupportFit, floor: float = 0.0) -> dict[tuple[int, str
     """
     prob = fit.problem
     traj = prob.simulate(fit.theta, generators=True)
-    S = state_sensitivities(prob.data, traj, a0_directions=prob.param.a0_directions(fit.theta),
-                            free_blocks=prob.state_blocks)
+    S = prob.sensitivities(fit.theta)  # kept from the fit's last Jacobian when it ended there
     Phi, coef = prob.outputs(traj.x)
     C0, Cp, _, _ = prob.output_matrices(coef)
     P = prob.data.P

@@ -139,6 +139,8 @@ class OutputErrorProblem:
         self.n_jacobians = 0
         self._last: tuple[bytes, Trajectory] | None = None  # the simulation at the last theta
         self._last_jacobian: tuple[bytes, np.ndarray] | None = None
+        self._last_outputs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (x, Phi, coef)
+        self._last_sensitivities: tuple[bytes, np.ndarray] | None = None
 
     def simulate(self, theta: np.ndarray, generators: bool = False) -> Trajectory:
         """The stacked simulation for theta (``simulate_stacked``), reused when least_squares asks for the
@@ -155,6 +157,7 @@ class OutputErrorProblem:
             raise ValueError(f"parametrisation has {param.n_states} states, the problem {self.n}")
         new = copy.copy(self)
         new.param, new.n_evals, new.n_jacobians, new._last, new._last_jacobian = param, 0, 0, None, None
+        new._last_outputs = new._last_sensitivities = None
         return new
 
     # ---------------------------------------------------------------------------------------- matrices
@@ -188,11 +191,29 @@ class OutputErrorProblem:
         return coef[:, -1].copy() if self.offset else np.zeros(self.n_y)
 
     def outputs(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(Phi (N, q), coefficients (n_y, q)) of the weighted least-squares output fit per output."""
+        """(Phi (N, q), coefficients (n_y, q)) of the weighted least-squares output fit per output. The last
+        result is kept for the same states array (``x`` of the kept trajectory): the Jacobian at the point whose
+        residuals least_squares just evaluated, and the fit's model and offset, need the same solve. Callers
+        must not modify the arrays returned."""
+        if self._last_outputs is not None and self._last_outputs[0] is x:
+            return self._last_outputs[1], self._last_outputs[2]
         Phi = self.regressors(x)
         coef = np.array([lstsq_tall(self.weights[:, o, None] * Phi, self.weights[:, o] * self.data.y[:, o])
                          for o in range(self.n_y)])
+        self._last_outputs = (x, Phi, coef)
         return Phi, coef
+
+    def sensitivities(self, theta: np.ndarray) -> np.ndarray:
+        """S = dx/dtheta (N, n, n_theta) at theta (``state_sensitivities`` of ``simulate(theta, generators=True)``);
+        the last one is kept: the backward step's group importance (``criteria.group_importance``) needs it at
+        the fit's end point, where least_squares evaluated its last Jacobian. Callers must not modify it."""
+        key = np.asarray(theta, dtype=float).tobytes()
+        if self._last_sensitivities is not None and self._last_sensitivities[0] == key:
+            return self._last_sensitivities[1]
+        S = state_sensitivities(self.data, self.simulate(theta, generators=True),
+                                a0_directions=self.param.a0_directions(theta), free_blocks=self.state_blocks)
+        self._last_sensitivities = (key, S)
+        return S
 
     def output_matrices(self, coef: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(C0, Cp, D0, Dp) over the used signals from the output coefficients."""
@@ -269,8 +290,7 @@ class OutputErrorProblem:
         J = np.zeros((self.data.y.size + len(self.p_points), self.n_theta))
         if self._diverged(x):
             return J
-        S = state_sensitivities(self.data, traj, a0_directions=self.param.a0_directions(theta),
-                                free_blocks=self.state_blocks)
+        S = self.sensitivities(theta)
         Phi, coef = self.outputs(x)
         C0, Cp, _, _ = self.output_matrices(coef)
         P = self.data.P

@@ -18,9 +18,11 @@ from svgpipe.ident.lpv.criteria import (
     case_errors,
     criterion,
     effective_sample_count,
+    errors_of_outputs,
     group_importance,
     in_sample_companion,
-    residual_series,
+    model_outputs,
+    residuals_of_outputs,
 )
 from svgpipe.ident.lpv.problem import LpvSupport, OutputErrorProblem
 from svgpipe.ident.lpv.sensitivity import ScheduledCase
@@ -231,35 +233,57 @@ def criteria_floor(fit: SupportFit, signals: Sequence[str], opts: SelectionOptio
     return max(opts.rate_floor, opts.error_floor) if rate else opts.error_floor
 
 
+class ScoreMemo:
+    """The outputs of the found models on their cases, simulated once per search: the early stop (``_stalled``)
+    scores every model found so far after each state count, N_eff takes the residuals of the best of them, and
+    the final scoring scores them again -- the same simulation each time. Keyed by the fit and the cases
+    objects (both kept, so that their ids stay theirs); lives as long as one search."""
+
+    def __init__(self) -> None:
+        self._outputs: dict[tuple[int, int], tuple[SupportFit, Sequence[ScheduledCase], list[np.ndarray]]] = {}
+
+    def outputs(self, fit: SupportFit, cases: Sequence[ScheduledCase]) -> list[np.ndarray]:
+        """``criteria.model_outputs`` of the fit's model on the cases (do not modify them)."""
+        key = (id(fit), id(cases))
+        if key not in self._outputs:
+            self._outputs[key] = (fit, cases, model_outputs(fit.model, cases))
+        return self._outputs[key][2]
+
+
 def _scored(name: str, fit: SupportFit, importance: dict, cases: Sequence[ScheduledCase],
-            cv_errors: np.ndarray, n_eff: float, floor: float) -> ScoredFit:
-    errors = np.mean(case_errors(fit.model, cases, fit.offset), axis=1)
+            cv_errors: np.ndarray, n_eff: float, floor: float, memo: ScoreMemo | None = None) -> ScoredFit:
+    raw = (case_errors(fit.model, cases, fit.offset) if memo is None
+           else errors_of_outputs(memo.outputs(fit, cases), cases, fit.offset))
+    errors = np.mean(raw, axis=1)
     d = fit.support.n_params(fit.n_states) + (fit.problem.n_y if fit.problem.offset else 0)
     cv = float(np.mean(cv_errors)) if len(cv_errors) else float("nan")
     scores = {c: criterion(c, float(np.mean(errors)), cv, d, n_eff, floor) for c in CRITERIA}
     return ScoredFit(name, fit, errors, cv_errors, d, importance, scores)
 
 
-def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[str, Sequence[ScheduledCase]]
-           ) -> float:
+def _n_eff(found: Sequence[tuple[str, SupportFit, dict]], cases_by_input: dict[str, Sequence[ScheduledCase]],
+           memo: ScoreMemo | None = None) -> float:
     """N_eff from the residuals of the lowest-error model among ``found``."""
-    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0, 0.0).error, k)
+    memo = memo or ScoreMemo()
+    scored = [(_scored(nm, f, imp, cases_by_input[nm], np.array([]), 1.0, 0.0, memo).error, k)
               for k, (nm, f, imp) in enumerate(found)]
     name, fit, _ = found[min(scored)[1]]
-    return effective_sample_count(residual_series(fit.model, cases_by_input[name], fit.offset))
+    cases = cases_by_input[name]
+    return effective_sample_count(residuals_of_outputs(memo.outputs(fit, cases), cases, fit.offset))
 
 
 def _stalled(found: Sequence[tuple[str, SupportFit, dict]], name: str, searched: Sequence[int],
              cases_by_input: dict[str, Sequence[ScheduledCase]], opts: SelectionOptions,
-             signals: Sequence[str]) -> bool:
+             signals: Sequence[str], memo: ScoreMemo | None = None) -> bool:
     """True when none of the last ``patience`` searched state counts of input ``name`` improved the in-sample
     criterion (``in_sample_companion``) on the smaller ones (N_eff, which simulates every model found so far,
     only once there is something to compare)."""
     if opts.patience <= 0 or len(searched) <= opts.patience:
         return False
-    cases, n_eff = cases_by_input[name], _n_eff(found, cases_by_input)
+    memo = memo or ScoreMemo()
+    cases, n_eff = cases_by_input[name], _n_eff(found, cases_by_input, memo)
     rank = in_sample_companion(opts.criterion)
-    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff, criteria_floor(f, signals, opts)).scores[rank]
+    best = {n: min(_scored(nm, f, imp, cases, np.array([]), n_eff, criteria_floor(f, signals, opts), memo).scores[rank]
                    for nm, f, imp in found if nm == name and f.n_states == n) for n in searched}
     before = min(best[n] for n in searched[: -opts.patience])
     return all(best[n] >= before for n in searched[-opts.patience:])

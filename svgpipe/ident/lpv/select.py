@@ -56,6 +56,7 @@ from svgpipe.ident.lpv.library import (
 )
 from svgpipe.ident.lpv.problem import LpvSupport
 from svgpipe.ident.lpv.search import (
+    ScoreMemo,
     Steps,
     _n_eff,
     _paths,
@@ -198,6 +199,7 @@ class _Replay:
         self.searched_states: set[int] = set()
         self.searched: list[int] = []
         self.stopped: set[str] = set()
+        self.memo = ScoreMemo()  # the found models' simulations, shared by every early stop and the final scores
 
     def _finish(self) -> None:
         self.stopped.add(self.names[self.i])
@@ -221,7 +223,7 @@ class _Replay:
                 self.table.append({"candidate": index[id(fit)], "threshold": lam})
             self.searched.append(n)
             self.j += 1
-            if _stalled(self.found, name, self.searched, self.cases_by_input, self.opts, self.signals):
+            if _stalled(self.found, name, self.searched, self.cases_by_input, self.opts, self.signals, self.memo):
                 self._finish()
         return None
 
@@ -276,10 +278,10 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
                 yield f"u = {u}, {n} states: {fits} fits"
         found, table, searched_states = replay.found, replay.table, replay.searched_states
         searches = {name: _Search(cases, signals, opts) for name, cases in cases_by_input.items()}
-        n_eff = _n_eff(found, cases_by_input)
+        n_eff = _n_eff(found, cases_by_input, replay.memo)
         rank = in_sample_companion(opts.criterion)
         provisional = [_scored(nm, f, imp, cases_by_input[nm], np.array([]), n_eff,
-                               criteria_floor(f, signals, opts)).scores[rank] for nm, f, imp in found]
+                               criteria_floor(f, signals, opts), replay.memo).scores[rank] for nm, f, imp in found]
         contenders = set(sorted(range(len(found)), key=lambda k: (provisional[k], k))[: opts.n_contenders])
         for name in searches:
             for n in sorted({f.n_states for nm, f, _ in found if nm == name}):
@@ -300,7 +302,7 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
             fit, cv = polished.get(k, (fit, np.array([])))
             with searches[name].watch(fit.n_states, fit.support):
                 final.append(_scored(name, fit, importance, cases_by_input[name], cv, n_eff,
-                                     criteria_floor(fit, signals, opts)))
+                                     criteria_floor(fit, signals, opts), replay.memo))
             _merge_problems(problems[name], searches[name].problems)
     chosen = min(final, key=lambda s: (s.scores[opts.criterion], s.n_params, s.n_states))
     texts = tuple(f"u = {name}, {label}: {'; '.join(t)}" for name in cases_by_input

@@ -22,12 +22,17 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
   difference of the exported matrices and validation errors; and ours with the defaults (``scheduling: auto,
   states: auto``);
 - the default search with its pieces on a process pool of 2 against the serial search of ``SEARCH_BASELINE_COMMIT``
-  (``lpv_stage_demo_auto_parallel``, issue 32), with the check that both export the same matrices.
+  (``lpv_stage_demo_auto_parallel``, issue 32), with the check that both export the same matrices;
+- with ``--serial-cpu`` (not in ``make bench``: two more stage runs of ~20 s CPU each): the default search in
+  the stage's process (no pool) against the same at ``REPEAT_BASELINE_COMMIT``, the commit before the stage
+  stopped repeating computations (``lpv_stage_demo_auto_serial_cpu``: CPU time, the load disturbs it less than
+  wall time), with the check that both export the same matrices and validation errors.
 
     .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--stage-repeat 1] [--selection] [--no-stage]
     .venv/bin/python -m bench.bench_lpv --stage-only      # just the stage comparison
     .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --truths all   # issue 27's truths only
     .venv/bin/python -m bench.bench_lpv --stage-only --parallel-only --truths none   # issue 32's figure only
+    .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --serial-cpu --truths none   # the CPU cut only
 
 With ``--truths`` (default ``d``): the whole stage with its defaults on issue 27's truths (``_truths``).
 """
@@ -62,6 +67,10 @@ STAGE_BASELINE_COMMIT = "c501223"
 """The last commit before the stage was wired to the selection (its lpv stage and ident code: "today")."""
 SEARCH_BASELINE_COMMIT = "456c6e4"
 """The last commit before the LPV search went through the executor (issue 32): its stage is the serial search."""
+REPEAT_BASELINE_COMMIT = "d89939c"
+"""The last commit before the lpv stage computed once what it repeated (the output solve, the sensitivities of
+the group importance, the penalty, the found models' simulations of the early stop and scores, the Kuessner
+filter): its stage exports the same files."""
 STAGE_BASELINE_PARAMS = {"states": 2, "sweep": [1, 2, 3, 4], "holdout": ["svg_step45"]}
 """configs/demo.yaml's lpv section at ``STAGE_BASELINE_COMMIT``."""
 HELD_OUT = "svg_step45"
@@ -398,6 +407,45 @@ def _search_speed(tmp: Path, load: str, repeat: int = 1) -> dict:
     return ours
 
 
+def _serial_cpu(repeat: int = 1) -> None:
+    """The default search in the stage's process (no pool: every fit, score and check counted in one CPU time)
+    with ours against ``REPEAT_BASELINE_COMMIT``, each in a fresh subprocess on the same demo artifacts,
+    interleaved ``repeat`` times (medians of the CPU time); the exported matrices and validation errors must be
+    identical."""
+    import yaml
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_lpv_serial_"))
+    raw = yaml.safe_load((ROOT / "configs" / "demo.yaml").read_text())
+    raw.update(pipeline=str(ROOT / "svgpipe" / "pipelines" / "gust-svg.yaml"),
+               data=str((ROOT / "configs" / raw["data"]).resolve()), output=str(tmp / "run"))
+    (tmp / "demo.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
+    subprocess.run([str(Path(sys.executable).parent / "svgpipe"), "run", str(tmp / "demo.yaml"), "--until", "lti",
+                    "-q"], check=True)
+    tree = tmp / "repeat_baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", REPEAT_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    loads, bases, ours = [os.getloadavg()], [], []
+    for _ in range(repeat):  # interleaved, so that both see the same machine load
+        bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]}))
+        ours.append(_stage_runs(None, tmp / "run", {"holdout": [HELD_OUT]}))
+        loads.append(os.getloadavg())
+    base = sorted(bases, key=lambda r: r["cpu"])[len(bases) // 2]
+    mine = sorted(ours, key=lambda r: r["cpu"])[len(ours) // 2]
+    same = all(r["models"] == bases[0]["models"] and r["validation"] == bases[0]["validation"] for r in bases + ours)
+    load = (f"load average {min(x[0] for x in loads):.1f}-{max(x[0] for x in loads):.1f} (1 min) on "
+            f"{os.cpu_count()} cores")
+    record("lpv_stage_demo_auto_serial_cpu", mine["cpu"], "s", baseline=base["cpu"],
+           baseline_name=f"the same search at {REPEAT_BASELINE_COMMIT}",
+           note=f"the defaults on the demo's artifacts, no pool, CPU time of the stage call (no imports); ratio "
+                f"{base['cpu'] / mine['cpu']:.2f}x; CPU ours {[round(r['cpu'], 1) for r in ours]} s, baseline "
+                f"{[round(r['cpu'], 1) for r in bases]} s; walls ours {[round(r['wall'], 1) for r in ours]} s, "
+                f"baseline {[round(r['wall'], 1) for r in bases]} s; selected {mine['scheduling']['min_aic']}; "
+                f"exported matrices and validation {'identical' if same else 'DIFFERENT'}; median of {repeat}; "
+                f"{load}")
+
+
 TRUTH_CONFIG = """\
 pipeline: {pipeline}
 data: {data}
@@ -464,6 +512,8 @@ def main() -> None:
     ap.add_argument("--stage-only", action="store_true")
     ap.add_argument("--parallel-only", action="store_true",
                     help="only the default search on processes:2 against the serial one (issue 32)")
+    ap.add_argument("--serial-cpu", action="store_true",
+                    help="the default search without a pool against REPEAT_BASELINE_COMMIT's, CPU time")
     ap.add_argument("--stage-worker", nargs=2, metavar=("RUN", "PARAMS"))
     ap.add_argument("--truths", default="d", help="issue 27's truths timed (comma list of d, d-noise, e, f; "
                                                   "all; none)")
@@ -480,6 +530,8 @@ def main() -> None:
             _selection(cases, load)
     if not args.no_stage:
         _stage(args.stage_repeat, parallel_only=args.parallel_only)
+    if args.serial_cpu:
+        _serial_cpu(args.stage_repeat)
     names = list(TRUTHS) if args.truths == "all" else [n for n in args.truths.split(",") if n and n != "none"]
     if names:
         _truths(names, args.dt)

@@ -141,6 +141,7 @@ class OutputErrorProblem:
         self._last_jacobian: tuple[bytes, np.ndarray] | None = None
         self._last_outputs: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None  # (x, Phi, coef)
         self._last_sensitivities: tuple[bytes, np.ndarray] | None = None
+        self._last_penalty: tuple[bytes, np.ndarray] | None = None
 
     def simulate(self, theta: np.ndarray, generators: bool = False) -> Trajectory:
         """The stacked simulation for theta (``simulate_stacked``), reused when least_squares asks for the
@@ -157,7 +158,7 @@ class OutputErrorProblem:
             raise ValueError(f"parametrisation has {param.n_states} states, the problem {self.n}")
         new = copy.copy(self)
         new.param, new.n_evals, new.n_jacobians, new._last, new._last_jacobian = param, 0, 0, None, None
-        new._last_outputs = new._last_sensitivities = None
+        new._last_outputs = new._last_sensitivities = new._last_penalty = None
         return new
 
     # ---------------------------------------------------------------------------------------- matrices
@@ -242,8 +243,12 @@ class OutputErrorProblem:
 
     # ---------------------------------------------------------------------------------------- residuals
     def penalty(self, theta: np.ndarray) -> np.ndarray:
-        """stab_w * max(max Re eig(A(p)) + margin, 0) / max(max |A0|, 1) at each scheduling point."""
-        return self._penalties(theta[None])[0]
+        """stab_w * max(max Re eig(A(p)) + margin, 0) / max(max |A0|, 1) at each scheduling point. The last one
+        is kept: the Jacobian at the point whose residuals were just evaluated needs it again (do not modify)."""
+        key = np.asarray(theta, dtype=float).tobytes()
+        if self._last_penalty is None or self._last_penalty[0] != key:
+            self._last_penalty = (key, self._penalties(theta[None])[0])
+        return self._last_penalty[1]
 
     def _penalties(self, thetas: np.ndarray, points: np.ndarray | None = None) -> np.ndarray:
         """``penalty`` for a stack of parameter vectors (r, n_theta) in one batched eigenvalue call: (r, k), or

@@ -123,3 +123,35 @@ def test_support_counts_and_edits():
     assert LpvSupport(("", "")).label(["p", "q"]) == "LTI"
     with pytest.raises(ValueError, match="subsets"):
         LpvSupport(("AE",))
+
+
+@pytest.mark.parametrize("support", [("ABCD", "AC"), ("", "")])
+def test_problem_reuses_the_last_point_bit_for_bit(cases, support):
+    """The output solve, penalty and sensitivities kept for the last point (``OutputErrorProblem``) give the
+    Jacobian and sensitivities of a fresh problem bit for bit, whatever was evaluated before."""
+    truth = paper_like_svg_truth()
+    param = CompanionParametrisation.for_matrix(truth.A0)
+    grid = np.column_stack([np.linspace(0.0, 1.5, 7), np.linspace(-0.03, 0.03, 7)])
+    rng = np.random.default_rng(5)
+
+    def problem() -> OutputErrorProblem:
+        return OutputErrorProblem(cases, param, LpvSupport(support), grid, 12.0, 10.0, offset=True)  # hinge on
+
+    kept = problem()
+    theta = np.concatenate([param.params(truth.A0), 0.3 * rng.normal(size=kept.n_theta - 2)])
+    other = theta + 0.01 * rng.normal(size=kept.n_theta)
+    r = kept.residuals(theta)  # least_squares' order: residuals, then the Jacobian at the same point
+    J = kept.jacobian(theta)
+    S = kept.sensitivities(theta)
+    fresh = problem()
+    np.testing.assert_array_equal(J, fresh.jacobian(theta))
+    np.testing.assert_array_equal(S, problem().sensitivities(theta))
+    np.testing.assert_array_equal(r, problem().residuals(theta))
+    assert np.any(kept.penalty(theta) > 0)  # the penalty rows are exercised
+    kept.residuals(other)  # another point in between: the kept values follow it
+    np.testing.assert_array_equal(kept.jacobian(other), problem().jacobian(other))
+    np.testing.assert_array_equal(kept.sensitivities(other), problem().sensitivities(other))
+    np.testing.assert_array_equal(kept.residuals(theta), r)
+    np.testing.assert_array_equal(kept.penalty(theta), problem().penalty(theta))
+    moved = kept.reparametrised(CompanionParametrisation.for_matrix(truth.A0 * 1.1))  # nothing kept across
+    np.testing.assert_array_equal(moved.residuals(theta), moved.reparametrised(moved.param).residuals(theta))

@@ -1,6 +1,6 @@
 """Leave-one-schedule-out, as a property (issue 33): whatever the number of schedules, a held-out schedule never
 enters its own training set, every schedule is held out once, and the schedule a fold is judged on is the one it
-did not see -- in the search's cross-validation (``_Search.cross_validate``) and in the ``rom-loso`` choice
+did not see -- in the search's cross-validation (``search._Search.cross_validate``) and in the ``rom-loso`` choice
 (``_Judge.loso``). The fits and simulations are replaced by recorders, so the bookkeeping alone is tested."""
 
 from __future__ import annotations
@@ -14,8 +14,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from svgpipe.ident.lpv import choice as lpv_choice
-from svgpipe.ident.lpv import select as lpv_select
-from svgpipe.ident.lpv.select import loso_folds
+from svgpipe.ident.lpv import search as lpv_search
+from svgpipe.ident.lpv.search import loso_folds
 
 
 @settings(max_examples=40, deadline=None)
@@ -62,12 +62,12 @@ def test_cross_validation_simulates_each_schedule_with_the_fold_that_did_not_see
         yield
 
     stub = SimpleNamespace(cases=cases, fold_fit=fold_fit, watch=watch)
-    original = lpv_select.case_errors
-    lpv_select.case_errors = fake_case_errors
+    original = lpv_search.case_errors
+    lpv_search.case_errors = fake_case_errors
     try:
-        errors = _drain(lpv_select._Search.cross_validate(stub, SimpleNamespace(n_states=1, support=None)))
+        errors = _drain(lpv_search._Search.cross_validate(stub, SimpleNamespace(n_states=1, support=None)))
     finally:
-        lpv_select.case_errors = original
+        lpv_search.case_errors = original
     assert len(simulated) == n
     for model, case in simulated:
         assert case not in [cases[j] for j in trained_on[model]]  # never judged on its own training data

@@ -13,6 +13,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from svgpipe.ident.sindy import indicial_fit
 from svgpipe.ident.sindy.indicial_fit import reselect_with_fitted_indicial
 from svgpipe.ident.sindy.library import features_of_cases
 from svgpipe.ident.sindy.simulator import CoupledRomSimulator, EvalCase
@@ -47,6 +48,9 @@ def _data():
     return signals, cases
 
 
+NEW_OUTCOME = SimpleNamespace(name="the grid's new outcome", min_aic=SimpleNamespace(support=np.ones((2, 1), bool)))
+
+
 @pytest.fixture(scope="module")
 def reselected():
     signals, cases = _data()
@@ -54,12 +58,13 @@ def reselected():
 
     def run_grid(features, simulator):
         seen["features"], seen["simulator"] = features, simulator
-        return "the grid's new outcome"
+        return NEW_OUTCOME  # selects the support the functions were fitted around: the fit settles in one round
 
-    outcome = SimpleNamespace(min_aic=SimpleNamespace(support=np.ones((2, 1), bool)))
     library = {"formulation": "integral", "indicial": {"kuessner_terms": 3, "kuessner_psi0": None}}
-    res = reselect_with_fitted_indicial(outcome, library, signals, cases, TERMS, REF, paper_structure(), ROM,
-                                        run_grid)
+    with pytest.MonkeyPatch.context() as mp:  # the recorder's outcome has no scored grid to rank rounds by
+        mp.setattr(indicial_fit, "selected_score", lambda outcome: 0.0)
+        res = reselect_with_fitted_indicial(None, library, signals, cases, TERMS, REF, paper_structure(), ROM,
+                                            run_grid)
     return res, seen, signals
 
 
@@ -73,7 +78,7 @@ def _gust_case(k, dt=1e-3):
 
 def test_the_reselection_simulates_with_the_fitted_functions(reselected, tmp_path):
     res, seen, _ = reselected
-    assert res.outcome == "the grid's new outcome" and res.fit.fitted == ("kuessner",)
+    assert res.outcome is NEW_OUTCOME and res.fit.fitted == ("kuessner",)
     fitted = res.fit.kuessner
     s = np.linspace(0.0, 20.0, 201)
     assert np.abs(fitted(s) - KUESSNER_SEARS_SPARKS(s)).max() > 1e-2  # the fit moved away from the textbook

@@ -177,9 +177,8 @@ _SQRT3_6 = np.sqrt(3.0) / 6.0
 
 
 def expm_plan(norm: float, tol: float = 1e-16) -> tuple[int, int]:
-    """(squarings s, Taylor degree m) of ``batched_expm`` for a stack whose largest 1-norm is ``norm``: the
-    stack is scaled by 2^-s so that r = norm / 2^s <= 1/4, and m is the smallest with r^(m+1)/(m+1)! <= tol
-    (at most 11)."""
+    """(squarings s, Taylor degree m) of ``batched_expm`` for a stack whose largest 1-norm is ``norm``: scaled by
+    2^-s so that r = norm / 2^s <= 1/4, m is the smallest with r^(m+1)/(m+1)! <= tol (at most 11)."""
     squarings = int(np.ceil(np.log2(norm / 0.25))) if norm > 0.25 else 0
     r = norm / 2.0**squarings
     order, term = 1, r
@@ -326,8 +325,7 @@ def simulate_lpv(
 
 def frozen_statespace(model: AnyLpvModel, p: float | Sequence[float] | np.ndarray
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """(A, B, C, D) of the LTI system obtained by freezing the scheduling signals at p (a number for one
-    signal, else n_p values, each in its unit)."""
+    """(A, B, C, D) of the LTI system with the scheduling signals frozen at p (one number or n_p, in units)."""
     if isinstance(model, LpvModel):
         p = float(np.asarray(p, dtype=float).reshape(-1)[0]) if np.ndim(p) else float(p)
         return model.A0 + p * model.A1, model.B0 + p * model.B1, model.C0 + p * model.C1, model.D0 + p * model.D1
@@ -365,6 +363,8 @@ def _siso_zeros(A: np.ndarray, b: np.ndarray, c: np.ndarray, d: float) -> np.nda
 def _p_rows(model: AnyLpvModel, p_values: Sequence[float] | np.ndarray) -> np.ndarray:
     """Frozen scheduling points as (k, n_p): a flat sequence is k points of a 1-p model."""
     pv = np.asarray(p_values, dtype=float)
+    if model.n_p == 0:  # an LTI model: one frozen point per row given (no coordinates)
+        return np.zeros((len(pv) if pv.ndim == 2 else 1, 0))
     return pv.reshape(-1, 1) if pv.ndim <= 1 and model.n_p == 1 else pv.reshape(-1, model.n_p)
 
 
@@ -405,9 +405,7 @@ def is_frozen_stable(model: AnyLpvModel, p_min: float | Sequence[float], p_max: 
     signals (p_min, p_max sequences). Frozen stability is necessary, not sufficient, for stability of the LPV
     system under fast variation of p."""
     lo, hi = np.atleast_1d(np.asarray(p_min, dtype=float)), np.atleast_1d(np.asarray(p_max, dtype=float))
-    if len(lo) == 0:  # no scheduling signal (an LTI model): the one frozen A is A0
-        return bool(np.all(np.linalg.eigvals(model.as_multi().A0).real < -margin))
-    per = n if len(lo) == 1 else max(3, round(n ** (1.0 / len(lo))))
+    per = n if len(lo) <= 1 else max(3, round(n ** (1.0 / len(lo))))  # no signal (an LTI model): A0 alone
     grid = np.array(list(itertools.product(*(np.linspace(a, b, per) for a, b in zip(lo, hi, strict=True)))))
     return bool(np.all(frozen_spectral_abscissa(model, grid) < -margin))
 

@@ -64,6 +64,9 @@ def _compare_runs(screened: Path, full: Path) -> pd.DataFrame:
     models = [json.loads((run / "models" / "gust_min_aic.json").read_text()) for run in (screened, full)]
     for m in models:
         m["metadata"].pop("config_hash")  # the scoring parameter is part of the config
+        # the one-SE rules choose among the simulated points: a point within one SE of the minimum that the screen
+        # skipped is not counted (README, "Parsimony under model-form error"); the pick itself must not change
+        m["metadata"].get("parsimony", {}).pop("admitted_points", None)
     assert models[0] == models[1]
     sa = pd.read_parquet(screened / "artifacts" / "sindy-grid" / "scores.parquet")
     sb = pd.read_parquet(full / "artifacts" / "sindy-grid" / "scores.parquet")

@@ -444,7 +444,8 @@ class Runner:
         }
         save_manifest(self.run_dir, manifest)
         rows = sum(r["rows"] or 0 for r in records.values())
+        n_warn = len(ctx.warnings)
         self.reporter.info(f"{stage.name:<14} done in {wall:.2f} s ({len(records)} outputs, {rows} rows"
-                           + (f", {len(ctx.warnings)} warnings)" if ctx.warnings else ")"))
+                           + (f", {n_warn} warning{'' if n_warn == 1 else 's'})" if n_warn else ")"))
         if os.environ.get(CRASH_ENV) == f"{stage.name}:manifest":
             os._exit(137)

@@ -102,7 +102,8 @@ def fig_preview(runs: list[Mapping[str, Any]]):
     ax.set_xscale("log")
     ax.set_xlabel("gust reduced frequency k = pi b / H [-]")
     ax.set_ylabel("peak |dC_L| reduction vs open loop [%]")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:  # no labelled line when the table has no row to draw
+        ax.legend(fontsize=7)
     return fig
 
 

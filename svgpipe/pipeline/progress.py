@@ -82,6 +82,11 @@ class Reporter:
             print(f"  {desc}: {i}/{total if total else i} done in {elapsed:.0f} s", file=sys.stderr, flush=True)
 
 
+def plural(n: int, word: str) -> str:
+    """``n word`` with the plural s unless n is 1 ("1 warning", "2 warnings")."""
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
 def _time_left(elapsed: float, done: int, total: int | None) -> str:
     """``", about 12 s left"`` from the mean time per item so far (empty when unknown)."""
     if not total or done <= 0 or done >= total:

@@ -34,7 +34,7 @@ from svgpipe.pipeline.hashing import (
 )
 from svgpipe.pipeline.lock import LOCK_NAME, run_lock
 from svgpipe.pipeline.manifest import load_manifest, save_manifest
-from svgpipe.pipeline.progress import Reporter
+from svgpipe.pipeline.progress import Reporter, plural
 from svgpipe.pipeline.registry import Stage, input_ref
 from svgpipe.pipeline.spec import RunSpec, pipeline_text
 
@@ -75,8 +75,7 @@ class RunContext:
     def map(self, func: Callable[[T], R], items: Sequence[T], label: str = "") -> list[R]:
         items = list(items)
         if label:
-            plural = '' if len(items) == 1 else 's'
-            self.reporter.info(f"  {self.stage}: {label}: {len(items)} work item{plural} on {self.executor.name}")
+            self.reporter.info(f"  {self.stage}: {label}: {plural(len(items), 'work item')} on {self.executor.name}")
         done = self.executor.imap(func, items)
         return list(self.reporter.progress(self.stage, done, len(items), label or "work items"))
 
@@ -444,8 +443,7 @@ class Runner:
         }
         save_manifest(self.run_dir, manifest)
         rows = sum(r["rows"] or 0 for r in records.values())
-        n_warn = len(ctx.warnings)
         self.reporter.info(f"{stage.name:<14} done in {wall:.2f} s ({len(records)} outputs, {rows} rows"
-                           + (f", {n_warn} warning{'' if n_warn == 1 else 's'})" if n_warn else ")"))
+                           + (f", {plural(len(ctx.warnings), 'warning')})" if ctx.warnings else ")"))
         if os.environ.get(CRASH_ENV) == f"{stage.name}:manifest":
             os._exit(137)

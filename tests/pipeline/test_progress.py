@@ -20,3 +20,9 @@ def test_control_characters_in_messages_are_escaped(capsys: pytest.CaptureFixtur
 def test_printable_keeps_text_and_new_lines() -> None:
     assert printable("dC_L' = 6.21 z_K'\n\tok é") == "dC_L' = 6.21 z_K'\n\tok é"
     assert printable("a\x00b\x7f") == "a\\x00b\\x7f"
+
+
+def test_plural_says_one_warning_and_two_warnings() -> None:
+    from svgpipe.pipeline.progress import plural
+
+    assert [plural(n, "warning") for n in (0, 1, 2)] == ["0 warnings", "1 warning", "2 warnings"]

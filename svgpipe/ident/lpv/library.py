@@ -14,13 +14,12 @@ piecewise-linear angle), the same as the ``residuals`` stage uses for the paper'
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import fields, replace
 
 import numpy as np
 
-from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction, kuessner_filter
+from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.svg_coupling import (
     MOTION_SIGNALS,
@@ -35,7 +34,7 @@ from svgpipe.physics.svg_coupling import (
 
 __all__ = ["MOTION_SIGNALS", "PAPER_REFERENCE", "PAPER_SIGNAL", "SCHEDULING_SIGNALS", "SVG_SIGNALS",
            "SchedulingSignal", "SvgRecord", "available_signals", "library_cases", "scheduling_inputs",
-           "scheduling_inputs_cached", "shippable", "scheduling_signal"]
+           "shippable", "scheduling_signal"]
 
 SVG_SIGNALS: tuple[str, ...] = ("z_K(theta_svg)", "theta_svg", "theta_svg^2", "sin(theta_svg)", "|theta_svg'|")
 """The candidates that need only the SVG angle (a clamped wing has no h, theta)."""
@@ -47,48 +46,6 @@ def available_signals(records: Sequence[SvgRecord]) -> tuple[str, ...]:
     return SVG_SIGNALS + extra
 
 
-_FILTERED: OrderedDict[tuple, np.ndarray] = OrderedDict()
-"""z_K(theta_svg) per (t, theta_svg, reference, Kuessner function): the stage builds the same records' cases
-for every fit, baseline, admissibility check and validation (about a hundred Kuessner filters of the same four
-angles on the demo); the filter is computed once per record."""
-_FILTERED_SIZE = 64
-
-
-def _kuessner_of(record: SvgRecord, ref: Reference, kuessner: IndicialFunction) -> np.ndarray:
-    """``scheduling_signal("z_K(theta_svg)", record)``, computed once per record (``_FILTERED``; a copy)."""
-    t = np.asarray(record.t, dtype=float)
-    th = np.asarray(record.theta_svg, dtype=float)
-    key = (t.tobytes(), th.tobytes(), ref, kuessner)
-    z = _FILTERED.get(key)
-    if z is None:
-        z = np.asarray(kuessner_filter(t - t[0], th, ref, fn=kuessner)[0], dtype=float)
-        _FILTERED[key] = z
-        if len(_FILTERED) > _FILTERED_SIZE:
-            _FILTERED.popitem(last=False)
-    else:
-        _FILTERED.move_to_end(key)
-    return z.copy()
-
-
-def scheduling_inputs_cached(signals: Sequence[str], input_name: str, record: SvgRecord, *,
-                             ref: Reference = PAPER_REFERENCE, kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS
-                             ) -> tuple[np.ndarray, np.ndarray]:
-    """``physics.svg_coupling.scheduling_inputs`` (the same arrays) with the Kuessner filter of the record's
-    angle computed once (``_kuessner_of``)."""
-    kw = {"ref": ref, "kuessner": kuessner}
-
-    def signal(name: str) -> np.ndarray:
-        if name == PAPER_SIGNAL:
-            return _kuessner_of(record, ref, kuessner)
-        return scheduling_signal(name, record, **kw)
-
-    n = len(record.t)
-    P = np.column_stack([signal(s) for s in signals]) if signals else np.zeros((n, 0))
-    if input_name in signals:  # the paper's u = p: the same signal, not filtered twice
-        return P, P[:, list(signals).index(input_name)].copy()
-    return P, signal(input_name)
-
-
 def library_cases(records: Sequence[SvgRecord], signals: Sequence[str], input_name: str = PAPER_SIGNAL, *,
                   ref: Reference = PAPER_REFERENCE, kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS,
                   decimate: int = 1) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
@@ -97,7 +54,7 @@ def library_cases(records: Sequence[SvgRecord], signals: Sequence[str], input_na
     sample kept; t from 0."""
     out = []
     for r in records:
-        P, u = scheduling_inputs_cached(signals, input_name, r, ref=ref, kuessner=kuessner)
+        P, u = scheduling_inputs(signals, input_name, r, ref=ref, kuessner=kuessner)
         t = np.asarray(r.t, dtype=float)
         y = np.asarray(r.y, dtype=float)
         y = y[:, None] if y.ndim == 1 else y

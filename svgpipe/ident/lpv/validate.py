@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from svgpipe.ident.lpv.library import scheduling_inputs_cached
+from svgpipe.ident.lpv.library import scheduling_inputs
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, IndicialFunction
 from svgpipe.physics.lpv import AnyLpvModel, simulate_lpv
 from svgpipe.physics.reference import Reference
@@ -53,7 +53,7 @@ class SvgModel:
 def svg_model_loads(m: SvgModel, record: SvgRecord, *, ref: Reference = PAPER_REFERENCE,
                     kuessner: IndicialFunction = KUESSNER_SEARS_SPARKS) -> np.ndarray:
     """The model's output (n_t, n_y) on the record's samples, from rest at its first sample."""
-    P, u = scheduling_inputs_cached(m.signals, m.input, record, ref=ref, kuessner=kuessner)
+    P, u = scheduling_inputs(m.signals, m.input, record, ref=ref, kuessner=kuessner)
     t = np.asarray(record.t, dtype=float)
     return np.asarray(simulate_lpv(m.model, t - t[0], P, u)[0], dtype=float)
 

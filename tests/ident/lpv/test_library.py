@@ -17,7 +17,6 @@ from svgpipe.ident.lpv.library import (
     SvgRecord,
     available_signals,
     library_cases,
-    scheduling_inputs_cached,
     scheduling_signal,
 )
 from svgpipe.physics.indicial import KUESSNER_3TERM, kuessner_filter
@@ -96,26 +95,3 @@ def test_criteria_and_case_errors():
     np.testing.assert_allclose(e, (0.1 / 1.1) ** 2, rtol=1e-10)
 
 
-def test_scheduling_inputs_cached_are_the_physics_ones():
-    """The cached Kuessner filter gives the arrays of ``physics.svg_coupling.scheduling_inputs`` bit for bit,
-    for every signal set, input and Kuessner function, and a caller cannot alter the cached filter."""
-    from svgpipe.physics.svg_coupling import scheduling_inputs
-
-    r = _record()
-    for signals, u in ((("z_K(theta_svg)",), "z_K(theta_svg)"), (("theta_svg", "h"), "z_K(theta_svg)"),
-                       (("z_K(theta_svg)", "|theta_svg'|"), "theta_svg"), ((), "z_K(theta_svg)")):
-        for fn in (KUESSNER_3TERM, None):
-            kw = {} if fn is None else {"kuessner": fn}
-            for _ in range(2):  # the first call fills the cache, the second reads it
-                P, uu = scheduling_inputs_cached(signals, u, r, **kw)
-                P0, u0 = scheduling_inputs(signals, u, r, **kw)
-                np.testing.assert_array_equal(P, P0)
-                np.testing.assert_array_equal(uu, u0)
-    _, u1 = scheduling_inputs_cached((), "z_K(theta_svg)", r)
-    u1[:] = 0.0  # the caller's copy
-    _, u2 = scheduling_inputs_cached((), "z_K(theta_svg)", r)
-    np.testing.assert_array_equal(u2, scheduling_signal("z_K(theta_svg)", r))
-    other = SvgRecord(r.t, r.y, 0.5 * r.theta_svg)  # another angle: its own filter, not the cached one
-    _, u3 = scheduling_inputs_cached((), "z_K(theta_svg)", other)
-    np.testing.assert_array_equal(u3, scheduling_signal("z_K(theta_svg)", other))
-    assert np.max(np.abs(u3 - u2)) > 1e-3

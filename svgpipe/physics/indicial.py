@@ -11,6 +11,12 @@ The Duhamel integral ``z = y * h`` is realised exactly as the linear filter
 
 with zero states at ``t[0]`` (``y`` is taken as 0 before ``t[0]``: a jump to ``y[0]`` at ``t[0]``
 gives ``z[0] = phi0 y[0]``).
+
+Between samples the input is held as a function's :attr:`IndicialFunction.hold` says: ``"linear"`` (first-order
+hold, the default) or ``"cubic"``: the not-a-knot cubic spline through the samples (:func:`spline_slopes`, exact
+integrals of the lag against the cubic Hermite pieces, :func:`hermite_coefficients`). The linear hold's error is
+O((omega dt)^2) of a signal's content at omega (0.5 % at omega dt = 0.25, a free wing's pitch mode at 2 ms),
+the cubic's O((omega dt)^4): a fitted function's shape would absorb the first (``library.indicial: fit``).
 """
 
 from __future__ import annotations
@@ -21,7 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from svgpipe.physics.indicial_hold import cubic_lag_sensitivity, hermite_coefficients, spline_slopes, unit_lag
 from svgpipe.physics.reference import Reference
+
+HOLDS = ("linear", "cubic")
 
 
 @dataclass(frozen=True)
@@ -31,8 +40,13 @@ class IndicialFunction:
     name: str
     amplitudes: tuple[float, ...]
     rates: tuple[float, ...]
+    hold: str = "linear"
+    """How :func:`indicial_filter` holds a sampled input between samples: ``"linear"`` or ``"cubic"`` (module
+    docstring); a discretization choice of the filter, not part of the function (model files do not store it)."""
 
     def __post_init__(self) -> None:
+        if self.hold not in HOLDS:
+            raise ValueError(f"{self.name}: hold must be one of {HOLDS}, got {self.hold!r}")
         object.__setattr__(self, "amplitudes", tuple(float(a) for a in self.amplitudes))
         object.__setattr__(self, "rates", tuple(float(r) for r in self.rates))
         if len(self.amplitudes) != len(self.rates):
@@ -150,7 +164,8 @@ def indicial_filter(
         nodes of a piecewise-linear y on a uniform grid it is the mean of the two segment slopes).
 
     ``z`` is exact (to round-off) for y piecewise linear between the samples (first-order hold,
-    exact exponential discretization; no truncated convolution), with zero filter states at t[0].
+    exact exponential discretization; no truncated convolution), with zero filter states at t[0]; for y the
+    cubic spline through them when ``fn.hold == "cubic"`` (module docstring; y_dot is not used for z).
     ``z_dot = phi0 y_dot + sum_i (-a_i w_i + A_i a_i y)``; it excludes the impulse ``phi0 y[0] delta(t-t0)``
     of the initial jump. Returns ``(z, z_dot)`` shaped like y.
 
@@ -174,10 +189,17 @@ def indicial_filter(
     z = fn.phi0 * y2
     z_dot = fn.phi0 * yd2
     n_t = len(t_arr)
+    slopes = spline_slopes(t_arr, y2) if fn.hold == "cubic" and n_t > 1 else None
     for a, amp in zip(a_all, fn.amplitudes, strict=True):
         c = amp * a
         if n_t == 1:
             w = np.zeros_like(y2)
+        elif slopes is not None:  # the cubic hold (indicial_hold): the step's forcing, then the same recursion
+            h = (t_arr[-1] - t_arr[0]) / (n_t - 1) if _is_uniform(dt) else dt
+            e, g0, g1, gd0, gd1 = (v if np.ndim(v) == 0 else v[:, None] for v in hermite_coefficients(a, h))
+            g = np.zeros_like(y2)
+            g[1:] = c * (g0 * y2[:-1] + g1 * y2[1:] + gd0 * slopes[:-1] + gd1 * slopes[1:])
+            w = unit_lag(e, 0.0, 1.0, g) if np.ndim(e) == 0 else unit_lag(e[:, 0], 0 * e[:, 0], 1 + 0 * e[:, 0], g)
         elif _is_uniform(dt):
             h = (t_arr[-1] - t_arr[0]) / (n_t - 1)
             e, g0, g1 = foh_coefficients(np.asarray(a), np.asarray(h))
@@ -337,22 +359,6 @@ def _dq1(x: NDArray) -> NDArray:
     return np.where(small, series, -np.expm1(-xs) / xs**2 - np.exp(-xs) / xs)
 
 
-def _unit_lag(e: NDArray, c0: NDArray, c1: NDArray, u: NDArray) -> NDArray:
-    """``w[n+1] = e_n w[n] + c0_n u[n] + c1_n u[n+1]``, ``w[0] = 0`` (axis 0; scalars e, c0, c1 on a uniform
-    grid run in scipy.signal.lfilter, per-step arrays (n_t - 1,) in a Python loop)."""
-    w = np.zeros_like(u)
-    if u.shape[0] < 2:
-        return w
-    if np.ndim(e) == 0:
-        from scipy.signal import lfilter  # lazy: scipy.signal costs CLI start-up
-
-        w[1:] = lfilter([1.0], [1.0, -float(e)], c0 * u[:-1] + c1 * u[1:], axis=0)
-        return w
-    for n in range(u.shape[0] - 1):
-        w[n + 1] = e[n] * w[n] + c0[n] * u[n] + c1[n] * u[n + 1]
-    return w
-
-
 def indicial_filter_sensitivities(
     fn: IndicialFunction,
     t: ArrayLike,
@@ -390,8 +396,16 @@ def indicial_filter_sensitivities(
     dz = np.empty((2 * n, *y2.shape))
     dz_dot = np.empty_like(dz)
     hh = h if np.ndim(h) == 0 else h[:, None]
+    slopes = spline_slopes(t_arr, y2) if fn.hold == "cubic" else None
     for i, (amp, beta) in enumerate(zip(fn.amplitudes, fn.rates, strict=True)):
         a = beta * tau
+        if slopes is not None:
+            u, v = cubic_lag_sensitivity(a, hh, y2, slopes)
+            z = z + amp * u
+            z_dot = z_dot + amp * a * (y2 - u)
+            dz[i], dz_dot[i] = u - y2, -yd2 + a * (y2 - u)
+            dz[n + i], dz_dot[n + i] = amp * tau * v, amp * tau * ((y2 - u) - a * v)
+            continue
         x = a * hh
         e = np.exp(-x)
         c1 = a * hh * _phi2(x)
@@ -400,11 +414,11 @@ def indicial_filter_sensitivities(
         dc0 = hh * e - dc1
         if np.ndim(h) != 0:  # per-step coefficients, broadcast over the signals in the loop
             e, c0, c1, de, dc0, dc1 = (v[:, 0] for v in (e, c0, c1, de, dc0, dc1))
-        u = _unit_lag(e, c0, c1, y2)
+        u = unit_lag(e, c0, c1, y2)
         # du/da: v[n+1] = e v[n] + de u[n] + dc0 y[n] + dc1 y[n+1]; the u and y parts as one forcing
         g = np.zeros_like(y2)
         g[1:] = (de if np.ndim(de) == 0 else de[:, None]) * u[:-1]
-        v = _unit_lag(e, dc0, dc1, y2) + _unit_lag(e, np.zeros_like(e), np.ones_like(e), g)
+        v = unit_lag(e, dc0, dc1, y2) + unit_lag(e, np.zeros_like(e), np.ones_like(e), g)
         z = z + amp * u
         z_dot = z_dot + amp * a * (y2 - u)
         dz[i] = u - y2

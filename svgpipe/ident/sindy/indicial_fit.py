@@ -103,7 +103,7 @@ def from_parameters(p: NDArray[np.float64], n_terms: int, phi0: float | None, na
     f0 = float(1.0 / (1.0 + np.exp(-p[2 * n_terms - 1]))) if phi0 is None else phi0
     amps = (1.0 - f0) * w / w.sum()
     rates = np.exp(p[n_terms - 1:2 * n_terms - 1])
-    return IndicialFunction(name, tuple(amps), tuple(rates))
+    return IndicialFunction(name, tuple(amps), tuple(rates), hold="cubic")
 
 
 @lru_cache(maxsize=16)
@@ -362,6 +362,7 @@ def reselect_with_fitted_indicial(
     scores best (:func:`selected_score`) is returned. The note records each round and the one chosen.
     ``library`` is the library stage's ``library.json``; ``progress`` the stage's ``ctx.progress`` (each fit's
     residual evaluations done / at most to do, and the time left)."""
+    from svgpipe.ident.sindy.indicial_varpro import cubic
     from svgpipe.ident.sindy.library import features_of_cases
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
 
@@ -375,7 +376,7 @@ def reselect_with_fitted_indicial(
 
     def features(w: IndicialFunction, k: IndicialFunction) -> dict[str, tuple[NDArray, NDArray]]:
         return features_of_cases({c: signals[c] for c in ids}, ref, terms, formulation=formulation,
-                                 wagner=w, kuessner=k)
+                                 wagner=cubic(w), kuessner=cubic(k))  # the fit's hold (indicial_varpro)
 
     s_max = max(c.t[-1] - c.t[0] for c in fit_cases) * ref.time_scale
     rates = resolved_rates([c.t[-1] - c.t[0] for c in fit_cases],

@@ -18,6 +18,13 @@ amplitudes and rates are exact (one extra filter pass per rate,
 same running integral. With ``A = w I[Theta_S]`` and ``dA_k`` its derivative,
 ``dr/dp_k = -(I - A A^+) dA_k xi - (A^+)^T dA_k^T r`` (the full Golub-Pereyra form).
 
+Hold: the filters run with the cubic hold (the sampled input held as its cubic spline,
+:mod:`svgpipe.physics.indicial_hold`), and so do the grid's features with the fitted functions. With the linear
+hold the filtered columns carry an O((omega dt)^2) error of the input's content at omega (0.5 % of a free wing's
+pitch mode at 2 ms), correlated with the columns: on issue 26's free-wing truth it alone set the error floor
+(5.5e-8 of mean relative squared error at the truth's own functions, 4.6e-10 with the cubic hold), and the fitted
+Wagner shape and the pitch lift slope traded against it (+5.8 %; +0.4 % with the cubic hold).
+
 Only the columns of the support are built, and the columns that do not depend on the functions (states,
 unfiltered inputs) once.
 """
@@ -25,7 +32,7 @@ unfiltered inputs) once.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -35,7 +42,7 @@ from svgpipe.physics.indicial import IndicialFunction, indicial_filter_sensitivi
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.terms import STATES, parse_term
 
-__all__ = ["FILTERED", "EquationError", "filter_kind"]
+__all__ = ["FILTERED", "EquationError", "cubic", "filter_kind"]
 
 FILTERED: dict[str, tuple[str, str, str, float]] = {
     "zW_dot_theta": ("wagner", "theta", "theta_dot", 0.0),
@@ -49,6 +56,13 @@ FILTERED: dict[str, tuple[str, str, str, float]] = {
 UNFILTERED = {"theta_dot": ("theta_dot", 0.0), "h_ddot_b": ("h_ddot", 1.0), "theta_ddot": ("theta_ddot", 0.0),
               "ug_dot_uinf": ("u_g_dot", 2.0)}
 """Unfiltered Eq. 13 input -> (its signal, scale code as in :data:`FILTERED`), derivative form."""
+
+
+def cubic(fn: IndicialFunction) -> IndicialFunction:
+    """``fn`` with the cubic hold (:mod:`svgpipe.physics.indicial_hold`): the fit's filters hold the sampled inputs
+    as their cubic splines, so that the linear hold's O((omega dt)^2) error, correlated with the filtered columns,
+    is not absorbed into the fitted shape and the coefficients (module docstring)."""
+    return fn if fn.hold == "cubic" else replace(fn, hold="cubic")
 
 
 def filter_kind(signal: str) -> str | None:
@@ -121,7 +135,7 @@ class EquationError:
                     continue
                 y = np.column_stack([case.inputs[n][0] for n in names])
                 yd = np.column_stack([case.inputs[n][1] for n in names])
-                zz, zd, dz, dzd = indicial_filter_sensitivities(fns[kind], case.t, y, self.ref, y_dot=yd)
+                zz, zd, dz, dzd = indicial_filter_sensitivities(cubic(fns[kind]), case.t, y, self.ref, y_dot=yd)
                 for c, name in enumerate(names):
                     z[name] = (zz[:, c] - zz[0, c], zd[:, c], dz[:, :, c] - dz[:, :1, c], dzd[:, :, c])
             n_t = case.t.size

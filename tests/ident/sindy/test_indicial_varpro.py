@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from svgpipe.ident.sindy.indicial_varpro import EquationError
+from svgpipe.ident.sindy.indicial_varpro import EquationError, cubic
 from svgpipe.ident.sindy.library import case_features
 from svgpipe.physics.indicial import IndicialFunction
 from svgpipe.physics.reference import Reference
@@ -39,10 +39,11 @@ def problem():
 
 
 def test_columns_are_the_library_integral_form(problem):
+    """... with the cubic hold, which the fit's filters use (and the grid's features with the fitted functions)."""
     ref, signals, error = problem
     cols, _ = error._columns({"wagner": W, "kuessner": K}, [])
     for c, sig in signals.items():
-        theta, y = case_features(sig["t"], sig, ref, TERMS, wagner=W, kuessner=K, formulation="integral")
+        theta, y = case_features(sig["t"], sig, ref, TERMS, wagner=cubic(W), kuessner=cubic(K), formulation="integral")
         np.testing.assert_allclose(cols[c], theta, atol=1e-12 * np.abs(theta).max())
         np.testing.assert_array_equal(error.cases[c].y, y)
 

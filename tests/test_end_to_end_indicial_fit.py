@@ -3,7 +3,7 @@
 * A clamped wing whose Kuessner function is a 3-term one of our own (not Sears-Sparks, not KUESSNER_3TERM, not the
   fit's start), steady lift slope 2 pi x 0.98, Fluent warts: the z_K' coefficient is the steady gain within 1 %, the
   support the truth's, the held-out gusts predicted to < 0.3 % NRMSE.
-* A free wing whose Wagner and Kuessner functions are 3-term ones of our own (issue 26's done-when).
+* Two free wings whose Wagner and Kuessner functions are 3-term ones of our own (issue 26's done-when).
 """
 
 from __future__ import annotations
@@ -86,21 +86,30 @@ W_OUTSIDE = IndicialFunction("w_outside", (0.09, 0.24, 0.17), (0.03, 0.21, 0.9))
 """A 3-term Wagner function of our own (phi(0+) = 0.5): not R.T. Jones', not the fit's start."""
 FREE_KS = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
 FREE_HOLDOUT = ["gust_k0p6_pos", "gust_k1p5_neg"]
+FREE_TRUTHS = {
+    # name: (Wagner, Kuessner, lift slope g, dC_M / dC_L)
+    "a": (W_OUTSIDE, K_OUTSIDE, GAIN, 0.25),
+    "b": (IndicialFunction("w_b", (0.12, 0.22, 0.16), (0.05, 0.35, 1.3)),
+          IndicialFunction("k_b", (0.35, 0.40, 0.25), (0.05, 0.30, 2.0)), 0.93 * 2 * np.pi, 0.2),
+}
+"""Two free-wing truths whose Wagner and Kuessner functions are 3-term ones of our own, outside the library."""
 
 
-@pytest.fixture(scope="module")
-def free_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
+@pytest.fixture(scope="module", params=sorted(FREE_TRUTHS))
+def free_fit(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> dict:
     """A free wing whose loads are thin-airfoil-like, 3 terms per equation over the truth's own 3-term Wagner and
-    Kuessner functions: dC_L' = g (z_W'(theta) - (b/u_inf) z_W'(h'/b) + z_K'(u_g/u_inf)), g = 2 pi x 0.98, and
-    dC_M' = dC_L' / 4 (lift at the quarter chord, C_M about mid-chord); 8 gusts, Fluent warts, dt 2 ms, no noise.
-    Run with ``library.indicial: fit`` and otherwise default settings (2 Wagner terms, 3 Kuessner terms)."""
+    Kuessner functions: dC_L' = g (z_W'(theta) - (b/u_inf) z_W'(h'/b) + z_K'(u_g/u_inf)), and dC_M' = m dC_L'
+    (truth a: g = 2 pi x 0.98, m = 1/4, lift at the quarter chord, C_M about mid-chord; truth b: other functions,
+    g = 2 pi x 0.93, m = 0.2); 8 gusts, Fluent warts, dt 2 ms, no noise. Run with ``library.indicial: fit`` and
+    otherwise default settings (3 Wagner terms, 3 Kuessner terms)."""
     from svgpipe.physics.terms import BASE_INPUTS
     from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
 
-    tmp = tmp_path_factory.mktemp("free-outside")
-    cl = {"zW_dot_theta": GAIN, "zW_dot_hdot_b": -GAIN * 1.77 / 70.0, "zK_dot_ug_uinf": GAIN}
-    coef = np.array([[cl.get(t, 0.0) for t in BASE_INPUTS], [0.25 * cl.get(t, 0.0) for t in BASE_INPUTS]])
-    gm = GustModelFile(GustModel(BASE_INPUTS, coef), wagner=W_OUTSIDE, kuessner=K_OUTSIDE)
+    wagner, kuessner, gain, ratio = FREE_TRUTHS[request.param]
+    tmp = tmp_path_factory.mktemp(f"free-outside-{request.param}")
+    cl = {"zW_dot_theta": gain, "zW_dot_hdot_b": -gain * 1.77 / 70.0, "zK_dot_ug_uinf": gain}
+    coef = np.array([[cl.get(t, 0.0) for t in BASE_INPUTS], [ratio * cl.get(t, 0.0) for t in BASE_INPUTS]])
+    gm = GustModelFile(GustModel(BASE_INPUTS, coef), wagner=wagner, kuessner=kuessner)
     (tmp / "truth.json").write_text(json.dumps(gust_model_to_dict(gm)))
     gusts = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
                            PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(FREE_KS))
@@ -123,27 +132,28 @@ def free_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
     Runner(cfg, Reporter(quiet=True)).run(until="sindy-grid")
     model = json.loads((cfg.output_dir / "models" / "gust_min_aic.json").read_text())
     stages = json.loads((cfg.output_dir / "manifest.json").read_text())["stages"]
-    return {"model": model, "note": stages["sindy-grid"]["notes"]["indicial_fit"], "truth": {"dCL": cl}}
+    return {"model": model, "note": stages["sindy-grid"]["notes"]["indicial_fit"],
+            "truth": {"dCL": cl, "dCM": {t: ratio * c for t, c in cl.items()}}}
 
 
 @pytest.mark.slow
-def test_free_wing_outside_functions_support_gust_gain_and_unseen_gusts(free_fit) -> None:
-    """Issue 26's done-when for a truth outside the library: none of the truth's terms missed, no load feedback,
-    at most one other extra term per equation (here: none), the gust's steady gain (z_K' coefficient, psi(inf) = 1)
-    within 1 %, unseen gusts < 0.3 % NRMSE."""
+def test_free_wing_outside_functions_support_steady_gains_and_unseen_gusts(free_fit) -> None:
+    """Issue 26's done-when for a truth outside the library, on two such truths: none of the truth's terms missed,
+    no load feedback, at most one other extra term per equation (here: none), every steady gain (a filtered
+    term's coefficient: phi(inf) = psi(inf) = 1, the pitch and gust lift slopes) within 1 %, unseen gusts
+    < 0.3 % NRMSE. The pitch lift slope came out 5.8 % high (truth a) with the linear hold of the filters, whose
+    error the fitted Wagner shape absorbed (svgpipe.ident.sindy.indicial_varpro)."""
     model = free_fit["model"]
     coef = {s: {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0.0}
             for s, row in zip(model["states"], model["coefficients"], strict=True)}
-    truth = free_fit["truth"]["dCL"]
     for state in ("dCL", "dCM"):
+        truth = free_fit["truth"][state]
         assert set(truth) <= set(coef[state]), (state, coef[state])
         assert not {"dCL", "dCM"} & set(coef[state]), (state, coef[state])
         assert len(set(coef[state]) - set(truth)) <= 1, (state, coef[state])
-    assert coef["dCL"]["zK_dot_ug_uinf"] == pytest.approx(GAIN, rel=0.01)
-    assert coef["dCM"]["zK_dot_ug_uinf"] == pytest.approx(GAIN / 4, rel=0.01)
-    # known, not yet issue 26's 1 %: the pitch lift slope (z_W'(theta)) comes out ~5 % high, the fitted Wagner
-    # function's slow tail (unresolved by these gusts) trading with it; guarded here against getting worse
-    assert coef["dCL"]["zW_dot_theta"] == pytest.approx(GAIN, rel=0.07)
+        for term in ("zW_dot_theta", "zK_dot_ug_uinf"):  # the steady gains
+            assert coef[state][term] == pytest.approx(truth[term], rel=0.01), (state, term, coef[state])
+        assert coef[state]["zW_dot_hdot_b"] == pytest.approx(truth["zW_dot_hdot_b"], rel=0.02), (state, coef[state])
     errors = model["metadata"]["per_case_nrmse"]
     assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in FREE_HOLDOUT) < 3e-3
     assert set(free_fit["note"]["fitted"]) == {"wagner", "kuessner"}

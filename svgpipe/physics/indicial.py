@@ -366,8 +366,10 @@ def indicial_filter_sensitivities(
     ref: Reference,
     *,
     y_dot: ArrayLike | None = None,
+    slopes: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-    """:func:`indicial_filter` and its exact derivatives with respect to the amplitudes and rates of ``fn``.
+    """:func:`indicial_filter` and its exact derivatives with respect to the amplitudes and rates of ``fn``
+    (``slopes``: the cubic hold's :func:`~svgpipe.physics.indicial_hold.spline_slopes` of y, when known).
 
     Returns ``(z, z_dot, dz, dz_dot)``: z, z_dot shaped ``(n_t, n_signals)``; dz, dz_dot shaped
     ``(2 n, n_t, n_signals)`` (n = ``fn.n_states``), the derivatives of the same discrete recursion with
@@ -396,7 +398,10 @@ def indicial_filter_sensitivities(
     dz = np.empty((2 * n, *y2.shape))
     dz_dot = np.empty_like(dz)
     hh = h if np.ndim(h) == 0 else h[:, None]
-    slopes = spline_slopes(t_arr, y2) if fn.hold == "cubic" else None
+    if fn.hold == "cubic":
+        slopes = spline_slopes(t_arr, y2) if slopes is None else np.asarray(slopes, dtype=float).reshape(y2.shape)
+    else:
+        slopes = None
     for i, (amp, beta) in enumerate(zip(fn.amplitudes, fn.rates, strict=True)):
         a = beta * tau
         if slopes is not None:

@@ -37,7 +37,18 @@ def hermite_coefficients(a: ArrayLike, h: ArrayLike, *, derivative: bool = False
                          ) -> tuple[NDArray[np.float64], ...]:
     """``(e, g0, g1, gd0, gd1)`` of the exact step of ``w' = -a w + v`` with v cubic Hermite over the step (module
     docstring), broadcasting ``a`` (1/s) against ``h`` (s); with ``derivative`` also their derivatives with
-    respect to a, ``(de, dg0, dg1, dgd0, dgd1)`` (10 arrays)."""
+    respect to a, ``(de, dg0, dg1, dgd0, dgd1)`` (10 arrays). Scalars (a uniform grid) are cached."""
+    if np.ndim(a) == 0 and np.ndim(h) == 0:
+        return _scalar_coefficients(float(a), float(h), derivative)
+    return _coefficients(a, h, derivative)
+
+
+@lru_cache(maxsize=256)
+def _scalar_coefficients(a: float, h: float, derivative: bool) -> tuple[NDArray[np.float64], ...]:
+    return _coefficients(a, h, derivative)
+
+
+def _coefficients(a: ArrayLike, h: ArrayLike, derivative: bool) -> tuple[NDArray[np.float64], ...]:
     s, w, basis = _quadrature()
     hh = np.asarray(h, dtype=float)
     x = np.asarray(a, dtype=float) * hh

@@ -52,8 +52,9 @@ class LibraryParams(Params):
     """``fixed``: Jones' Wagner and Sears-Sparks' Kuessner functions (the paper's); ``fit``: sindy-grid
     fits their amplitudes and rates to the data around the selected support and selects again with the
     fitted functions (svgpipe.ident.sindy.indicial_fit)"""
-    wagner_terms: int = Field(2, ge=1, le=4)
-    """exponential terms of a fitted Wagner function"""
+    wagner_terms: int = Field(3, ge=1, le=4)
+    """exponential terms of a fitted Wagner function (3, as many as the Kuessner function: a 2-term one misses a
+    3-term truth's pitch lift slope by 5-10 %, README "Fitted indicial functions")"""
     kuessner_terms: int = Field(3, ge=1, le=4)
     """exponential terms of a fitted Kuessner function"""
     wagner_phi0: float | None = Field(0.5, ge=0, lt=1)

@@ -23,9 +23,14 @@ gain; and the rates stay within what the data resolve (:func:`resolved_rates`): 
 than the longest fitting case (a slower mode never settles in the data, so its amplitude would trade off
 against the coefficient: the steady gain would be an extrapolation), none shorter than the time step.
 
-Start: a 2-term fit starts from the classical approximation; a 3-term (or longer) fit from the best
-n-term least-squares approximation of the EXACT function (Wagner from Theodorsen's C(k), Kuessner from
-Sears' function; :func:`exact_approximation`), so no start depends on the data's generator.
+Start: a 2-term fit starts from the classical approximation, a longer one from the best n-term least-squares
+approximation of the EXACT function (Wagner from Theodorsen's C(k), Kuessner from Sears' function;
+:func:`exact_approximation`): no start depends on the data's generator. Rounds: a screening fit (20 evaluations)
+around :func:`filtered_support` gives the grid the functions to select a support with; the fit around that support
+starts again from the exact approximation (a start carrying the filtered support's shape fell into a degenerate
+minimum on issue 26's second free truth); later rounds start warm from the last converged fit. Hold: the filters
+of the fit, and the grid's features with the fitted functions, hold the inputs as their cubic spline
+(:mod:`svgpipe.ident.sindy.indicial_varpro`).
 """
 
 from __future__ import annotations
@@ -311,8 +316,13 @@ class Reselection:
     note: dict[str, Any]
 
 
-FUNCTION_TOLERANCE = 1e-3
-"""Largest change of a fitted function (max over the data's reduced time) below which a round settles."""
+SCREENING_NFEV, MAX_NFEV = 20, 100
+"""Residual evaluations of the first (screening) fit around :func:`filtered_support` and of every later fit."""
+
+FUNCTION_TOLERANCE = 5e-3
+"""Largest change of a fitted function (max over the data's reduced time; 1 % of the range 0.5 .. 1 of a Wagner
+function) below which a round settles: the grid would select the last support again (issue 26's free truths:
+changes of 0.001 - 0.0012 after a support lost its extra terms, same selection)."""
 
 
 def function_change(a: IndicialFitResult, b: IndicialFitResult, s_max: float) -> float:
@@ -350,18 +360,14 @@ def reselect_with_fitted_indicial(
     run_grid: Callable[[Mapping[str, tuple[NDArray, NDArray]], Any], Any],
     progress: Callable[..., Iterator[Any]] | None = None,
 ) -> Reselection:
-    """The sindy-grid step of ``library.indicial: fit``: fit the indicial functions around the min-AIC
-    support of ``outcome`` (a grid pass on the classical functions) or, when ``outcome`` is None, around
-    :func:`filtered_support` (:func:`refine_indicial` on every
-    training case: ``signals`` per case id, with ``fit_cases`` their
-    :class:`~svgpipe.ident.sindy.simulator.EvalCase` in the same order), then ``run_grid(features, simulator)``
-    with the library and the coupled ROM (``rom`` keyword arguments) on the fitted functions; while that grid's
-    min-AIC support differs from every support fitted around so far, fit again around it (warm-started from the
-    last functions) and rerun the grid (unless the functions moved by less than :data:`FUNCTION_TOLERANCE`: that
-    grid would be the last one again), at most ``max_rounds`` (3) fits in all; the round whose selected model
-    scores best (:func:`selected_score`) is returned. The note records each round and the one chosen.
-    ``library`` is the library stage's ``library.json``; ``progress`` the stage's ``ctx.progress`` (each fit's
-    residual evaluations done / at most to do, and the time left)."""
+    """The sindy-grid step of ``library.indicial: fit``: fit the functions (:func:`refine_indicial` on every
+    training case: ``signals`` per case id, ``fit_cases`` their EvalCase in the same order) around the min-AIC
+    support of ``outcome`` or, when None, around :func:`filtered_support` (a screening fit), then
+    ``run_grid(features, simulator)`` on the fitted functions (``rom``: the coupled ROM's keywords); while the
+    grid's support is new, fit around it and rerun the grid (unless the functions moved by less than
+    :data:`FUNCTION_TOLERANCE`), at most 3 fits; returns the round whose selected model scores best
+    (:func:`selected_score`; the screening round only when alone), the note records every round.
+    ``library``: ``library.json``; ``progress``: ``ctx.progress`` (evaluations done / to do, time left)."""
     from svgpipe.ident.sindy.indicial_varpro import cubic
     from svgpipe.ident.sindy.library import features_of_cases
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
@@ -369,7 +375,7 @@ def reselect_with_fitted_indicial(
     spec = library.get("indicial", {})
     formulation = str(library.get("formulation", "derivative"))
     ids = list(signals)
-    max_nfev, max_rounds = 60, 3
+    max_rounds = 3
 
     def make_sim(w: IndicialFunction, k: IndicialFunction) -> Any:
         return CoupledRomSimulator(tuple(terms), structure, ref, dict(rom) | {"wagner": w, "kuessner": k})
@@ -381,15 +387,19 @@ def reselect_with_fitted_indicial(
     s_max = max(c.t[-1] - c.t[0] for c in fit_cases) * ref.time_scale
     rates = resolved_rates([c.t[-1] - c.t[0] for c in fit_cases],
                            float(min(np.median(np.diff(c.t)) for c in fit_cases)), ref.time_scale)
-    n_terms = {"wagner": int(spec.get("wagner_terms", 2)), "kuessner": int(spec.get("kuessner_terms", 3))}
+    n_terms = {"wagner": int(spec.get("wagner_terms", 3)), "kuessner": int(spec.get("kuessner_terms", 3))}
     ends = {"wagner": spec.get("wagner_phi0", END_VALUES["wagner"]),
             "kuessner": spec.get("kuessner_psi0", END_VALUES["kuessner"])}
+    outcome_given = outcome
     first = filtered_support(terms) if outcome is None else np.asarray(outcome.min_aic.support, dtype=bool)
     support, seen, start = first, [first], None
     rounds: list[dict[str, Any]] = []
     fit, settled = None, False
     graded: list[tuple[float, Any, IndicialFitResult]] = []  # (selected score, grid outcome, fit) per round
     for r in range(max_rounds):
+        # the first fit, around the filtered support, only screens: its functions pick the support the next
+        # fit is made around, from the exact functions' approximation (module docstring)
+        max_nfev = SCREENING_NFEV if r == 0 and outcome_given is None else MAX_NFEV
         ticks = iter(progress(range(max_nfev), total=max_nfev, label=f"indicial fit {r + 1} (residual evaluations)")) \
             if progress is not None else None
         this = refine_indicial(support, terms, {c: signals[c] for c in ids}, ref, n_terms=n_terms, ends=ends,
@@ -420,13 +430,15 @@ def reselect_with_fitted_indicial(
             settled = True  # the support the functions were fitted around (or an earlier one) again
             break
         seen.append(support)
-        start = {"wagner": fit.wagner, "kuessner": fit.kuessner}  # warm start of the next round
+        if max_nfev == MAX_NFEV:  # a converged fit's functions start the next (a screening fit's would not: they
+            start = {"wagner": fit.wagner, "kuessner": fit.kuessner}  # carry the filtered support's shape)
     if fit is None:  # max_rounds < 1
         raise ValueError("reselect_with_fitted_indicial needs at least one round")
     chosen = len(graded) - 1
     if graded:  # the functions are part of the model: the round whose selected model scores best (same data,
-        # folds, criterion and number of function parameters in every round)
-        chosen = int(np.argmin([g[0] for g in graded]))
+        # folds, criterion and number of function parameters in every round), the screening round only when alone
+        skip = 1 if outcome_given is None and len(graded) > 1 else 0
+        chosen = skip + int(np.argmin([g[0] for g in graded[skip:]]))
         _, outcome, fit = graded[chosen]
     note = {"fitted": list(fit.fitted), "mean_relative_error_start": rounds[0]["error_start"],
             "mean_relative_error_end": fit.error_end, "error": "integral-form equation error, per state",

@@ -32,13 +32,14 @@ unfiltered inputs) once.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.ident.sindy.integral_form import INTEGRAL_TARGETS, integrated_inputs, running_integral
 from svgpipe.physics.indicial import IndicialFunction, indicial_filter_sensitivities
+from svgpipe.physics.indicial_hold import spline_slopes
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.terms import STATES, parse_term
 
@@ -81,6 +82,7 @@ class _Case:
     fixed: dict[str, NDArray[np.float64]]  # derivative-form values of the states and unfiltered inputs
     exact: dict[str, NDArray[np.float64]]  # integral-form values of the unfiltered linear inputs
     inputs: dict[str, tuple[NDArray, NDArray]]  # filtered: scaled (y, y_dot)
+    slopes: dict[str, NDArray] = field(default_factory=dict)  # per function: the cubic hold's slopes of its inputs
 
 
 class EquationError:
@@ -135,7 +137,10 @@ class EquationError:
                     continue
                 y = np.column_stack([case.inputs[n][0] for n in names])
                 yd = np.column_stack([case.inputs[n][1] for n in names])
-                zz, zd, dz, dzd = indicial_filter_sensitivities(cubic(fns[kind]), case.t, y, self.ref, y_dot=yd)
+                if kind not in case.slopes:  # the inputs do not change: their spline slopes once
+                    case.slopes[kind] = spline_slopes(case.t, y)
+                zz, zd, dz, dzd = indicial_filter_sensitivities(cubic(fns[kind]), case.t, y, self.ref, y_dot=yd,
+                                                                slopes=case.slopes[kind])
                 for c, name in enumerate(names):
                     z[name] = (zz[:, c] - zz[0, c], zd[:, c], dz[:, :, c] - dz[:, :1, c], dzd[:, :, c])
             n_t = case.t.size

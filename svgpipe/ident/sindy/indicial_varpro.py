@@ -123,26 +123,66 @@ class EquationError:
         energy = np.array([np.sqrt(np.sum(c.y ** 2, axis=0)) for c in self.cases])  # (n_cases, 2)
         self.weights = np.where(energy > 0, 1.0 / np.where(energy > 0, energy, 1.0), 0.0) / np.sqrt(2.0 * n)
         self.n_residuals = int(sum(c.t.size for c in self.cases)) * 2
+        self._stacks: dict[str, tuple | None] = {}
+
+    def _stacked(self, kind: str) -> tuple | None:
+        """``(t, y, y_dot, slopes, names)`` of every case's inputs filtered by ``kind`` side by side (case-major
+        columns), zero-padded to the longest case, or None when the cases' grids are not uniform with one step.
+        Filters are causal: a case's samples do not see its padding, and one filter pass serves every case."""
+        if kind not in self._stacks:
+            names = [n for n in self.filtered if FILTERED[n][0] == kind]
+            steps = [np.diff(c.t) for c in self.cases]
+            h = float(steps[0].mean()) if steps and steps[0].size else 0.0
+            if not names or h <= 0 or not all(d.size and np.all(np.abs(d - h) <= 1e-9 * h) for d in steps):
+                self._stacks[kind] = None
+            else:
+                n_max = max(c.t.size for c in self.cases)
+                parts: list[list[NDArray]] = [[], [], []]
+                for c in self.cases:
+                    y = np.column_stack([c.inputs[n][0] for n in names])
+                    for part, v in zip(parts, (y, np.column_stack([c.inputs[n][1] for n in names]),
+                                               spline_slopes(c.t, y)), strict=True):
+                        part.append(np.pad(v, ((0, n_max - c.t.size), (0, 0))))
+                self._stacks[kind] = (h * np.arange(n_max), *(np.hstack(v) for v in parts), names)
+        return self._stacks[kind]
+
+    def _filtered(self, fns: Mapping[str, IndicialFunction]) -> list[dict[str, tuple]]:
+        """Per case ``{input: (z - z[0], z_dot, dz - dz[0], dz_dot)}`` of every filtered input (cubic hold), one
+        filter pass per function over all cases (:meth:`_stacked`) or, on other grids, one per case."""
+        out: list[dict[str, tuple]] = [{} for _ in self.cases]
+        for kind in ("wagner", "kuessner"):
+            names = [n for n in self.filtered if FILTERED[n][0] == kind]
+            if not names:
+                continue
+            stack = self._stacked(kind)
+            if stack is not None:
+                t, y, yd, sl, _ = stack
+                res = indicial_filter_sensitivities(cubic(fns[kind]), t, y, self.ref, y_dot=yd, slopes=sl)
+            for i, case in enumerate(self.cases):
+                if stack is None:
+                    y = np.column_stack([case.inputs[n][0] for n in names])
+                    yd = np.column_stack([case.inputs[n][1] for n in names])
+                    if kind not in case.slopes:  # the inputs do not change: their spline slopes once
+                        case.slopes[kind] = spline_slopes(case.t, y)
+                    zz, zd, dz, dzd = indicial_filter_sensitivities(cubic(fns[kind]), case.t, y, self.ref, y_dot=yd,
+                                                                    slopes=case.slopes[kind])
+                    base = 0
+                else:
+                    zz, zd, dz, dzd = res
+                    base = i * len(names)
+                n_t = case.t.size
+                for c, name in enumerate(names):
+                    k = base + c
+                    out[i][name] = (zz[:n_t, k] - zz[0, k], zd[:n_t, k], dz[:, :n_t, k] - dz[:, :1, k], dzd[:, :n_t, k])
+        return out
 
     def _columns(self, fns: Mapping[str, IndicialFunction], kinds: Sequence[str]
                  ) -> tuple[list[NDArray], dict[str, list[NDArray]]]:
         """Per case the integral-form columns (n_t, n_columns) and per fitted kind their derivatives
         (2 n_states, n_t, n_columns) with respect to that function's (amplitudes, rates)."""
         cols, sens = [], {k: [] for k in kinds}
-        for case in self.cases:
-            z: dict[str, tuple[NDArray, NDArray, NDArray, NDArray]] = {}
-            for kind in ("wagner", "kuessner"):  # the inputs of one function filtered column-wise in one pass
-                names = [n for n in self.filtered if FILTERED[n][0] == kind]
-                if not names:
-                    continue
-                y = np.column_stack([case.inputs[n][0] for n in names])
-                yd = np.column_stack([case.inputs[n][1] for n in names])
-                if kind not in case.slopes:  # the inputs do not change: their spline slopes once
-                    case.slopes[kind] = spline_slopes(case.t, y)
-                zz, zd, dz, dzd = indicial_filter_sensitivities(cubic(fns[kind]), case.t, y, self.ref, y_dot=yd,
-                                                                slopes=case.slopes[kind])
-                for c, name in enumerate(names):
-                    z[name] = (zz[:, c] - zz[0, c], zd[:, c], dz[:, :, c] - dz[:, :1, c], dzd[:, :, c])
+        filtered = self._filtered(fns)
+        for case, z in zip(self.cases, filtered, strict=True):
             n_t = case.t.size
             out = np.zeros((n_t, len(self.columns)))
             d_out = {k: np.zeros((2 * fns[k].n_states, n_t, len(self.columns))) for k in kinds}

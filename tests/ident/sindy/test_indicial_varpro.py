@@ -64,3 +64,29 @@ def test_jacobian_is_the_derivative_of_the_projected_residual(problem):
                          [])[0] for q in (hi, lo)]
             fd = (res[0] - res[1]) / (2 * h)
             assert np.abs(fd - jac[kind][:, k]).max() < 1e-5 * np.abs(fd).max(), (kind, k)
+
+
+def test_one_filter_pass_over_all_cases_equals_one_per_case():
+    """Cases of different lengths on one step are filtered side by side, zero-padded (the filters are causal); the
+    residual, coefficients and Jacobian equal those of one filter pass per case (the path of other grids)."""
+    ref = Reference()
+    signals = {}
+    for c, n in enumerate((300, 180, 240)):
+        t = np.arange(n) * 2e-3
+        sig = {"t": t, "theta": np.sin((5 + c) * t), "h_dot": np.cos(3 * t + c), "u_g": 5 * np.sin(7 * t) * t,
+               "dCL": np.sin(4 * t + c), "dCM": np.cos(6 * t) * t}
+        sig["theta_dot"] = np.gradient(sig["theta"], t)
+        for name, of in (("theta_ddot", "theta_dot"), ("h_ddot", "h_dot"), ("u_g_dot", "u_g")):
+            sig[name] = np.gradient(sig[of], t)
+        signals[c] = sig
+    sup = np.ones((2, len(TERMS)), bool)
+    stacked = EquationError(signals, ref, TERMS, sup)
+    per_case = EquationError(signals, ref, TERMS, sup)
+    per_case._stacks = {"wagner": None, "kuessner": None}
+    a = stacked({"wagner": W, "kuessner": K}, ["wagner", "kuessner"])
+    b = per_case({"wagner": W, "kuessner": K}, ["wagner", "kuessner"])
+    assert stacked._stacks["wagner"] is not None
+    np.testing.assert_allclose(a[0], b[0], rtol=0, atol=1e-12 * np.abs(b[0]).max())
+    np.testing.assert_allclose(a[1], b[1], rtol=1e-9, atol=1e-12)
+    for kind in ("wagner", "kuessner"):
+        np.testing.assert_allclose(a[2][kind], b[2][kind], rtol=0, atol=1e-10 * np.abs(b[2][kind]).max())

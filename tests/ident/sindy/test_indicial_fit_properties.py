@@ -113,3 +113,35 @@ def test_the_reselection_library_is_that_of_the_fitted_functions(reselected):
         assert np.abs(seen["features"][cid][0] - textbook[cid][0]).max() > 1e-4
     # and the fitted model reproduces the data better than the textbook start
     assert res.fit.error_end < 0.1 * res.fit.error_start
+
+
+def test_the_screening_round_is_kept_only_when_alone():
+    """The first fit, around the filtered support, is a screening fit (SCREENING_NFEV evaluations): its grid is
+    scored like the others but never chosen when a later round exists, even when it scores best; the later fit
+    starts from the exact functions' approximation, not from the screening shape."""
+    signals, cases = _data()
+    terms = ("ug_dot_uinf", "zK_dot_ug_uinf")
+    both = SimpleNamespace(name="both terms", min_aic=SimpleNamespace(support=np.ones((2, 2), bool)))
+    first = SimpleNamespace(name="screening grid", min_aic=SimpleNamespace(support=np.ones((2, 2), bool)))
+    grids, starts = [], []
+    real_refine = indicial_fit.refine_indicial
+
+    def refine(*args, **kwargs):
+        starts.append(kwargs.get("start"))
+        return real_refine(*args, **kwargs)
+
+    def run_grid(features, simulator):
+        grids.append(first if not grids else both)
+        return grids[-1]
+
+    library = {"formulation": "integral", "indicial": {"kuessner_terms": 3}}
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(indicial_fit, "selected_score", lambda outcome: -100.0 if outcome is first else -50.0)
+        mp.setattr(indicial_fit, "refine_indicial", refine)
+        res = reselect_with_fitted_indicial(None, library, signals, cases, terms, REF, paper_structure(), ROM,
+                                            run_grid)
+    rounds = res.note["rounds"]
+    assert [r["nfev"] <= indicial_fit.SCREENING_NFEV for r in rounds[:1]] == [True]
+    assert rounds[0]["support_terms"] == 2 and rounds[1]["support_terms"] == 4  # filtered support, then the grid's
+    assert res.note["chosen_round"] == 2 and res.outcome is both
+    assert starts == [None, None]  # both fits from the exact approximation

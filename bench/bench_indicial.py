@@ -14,7 +14,8 @@ run through the gust pipeline (up to sindy-grid) on ``bench_accuracy``'s 9 x 9 x
 Figures: the sindy-grid stage's wall time of each; ``indicial_fit_vs_fixed`` (ratio fixed / fit, goal >= 0.5,
 i.e. fit within 2x), ``indicial_fit_vs_legacy`` (legacy / today), and the steady gain's error of both fits;
 and ``indicial_fit_vs_fixed_free``: issue 26's free-wing truth (3-term Wagner and Kuessner functions of our own,
-``tests/test_end_to_end_indicial_fit.py``), fit against fixed (no previous path: it takes minutes there).
+``tests/test_end_to_end_indicial_fit.py``), fit against fixed (no previous path: it takes minutes there), with the
+errors of the pitch and gust lift slopes.
 Run: ``python -m bench indicial``.
 """
 
@@ -84,6 +85,11 @@ def gain_error(model: dict) -> float:
     return (coef.get("zK_dot_ug_uinf", 0.0) + coef.get("ug_dot_uinf", 0.0)) / GAIN - 1.0
 
 
+def slope_error(model: dict, term: str) -> float:
+    """Relative error of the free-wing truth's lift slope ``term`` (coefficient x phi(inf), phi(inf) = 1) in dC_L'."""
+    return dict(zip(model["terms"], model["coefficients"][0], strict=True)).get(term, 0.0) / GAIN - 1.0
+
+
 def main() -> None:
     with tempfile.TemporaryDirectory(prefix="bench-indicial-") as tmp:
         base = Path(tmp)
@@ -126,7 +132,9 @@ def main() -> None:
                note=f"sindy-grid stage, free wing, 3-term Wagner and Kuessner truth outside the library (3 + 3 "
                     f"terms), 8 gust cases; fit {t_ffit / t_ffixed:.2f}x the fixed time ({n_rounds} "
                     f"rounds of fit and grid, {f_note.get('nfev')} residual evaluations); selected {n_terms[0]} + "
-                    f"{n_terms[1]} terms, held-out NRMSE {held_out_nrmse(m_free):.2e}")
+                    f"{n_terms[1]} terms, held-out NRMSE {held_out_nrmse(m_free):.2e}; steady gains' errors: pitch "
+                    f"lift slope (z_W'(theta)) {slope_error(m_free, 'zW_dot_theta'):+.2%}, gust "
+                    f"{slope_error(m_free, 'zK_dot_ug_uinf'):+.2%}")
 
 
 def free_truth_file(path: Path) -> Path:

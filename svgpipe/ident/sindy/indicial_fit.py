@@ -25,7 +25,7 @@ against the coefficient: the steady gain would be an extrapolation), none shorte
 
 Start: a 2-term fit starts from the classical approximation, a longer one from the best n-term least-squares
 approximation of the EXACT function (Wagner from Theodorsen's C(k), Kuessner from Sears' function;
-:func:`exact_approximation`): no start depends on the data's generator. Rounds: a screening fit (20 evaluations)
+:func:`exact_approximation`): no start depends on the data's generator. Rounds: a screening fit (12 evaluations)
 around :func:`filtered_support` gives the grid the functions to select a support with; the fit around that support
 starts again from the exact approximation (a start carrying the filtered support's shape fell into a degenerate
 minimum on issue 26's second free truth); later rounds start warm from the last converged fit. Hold: the filters
@@ -316,7 +316,7 @@ class Reselection:
     note: dict[str, Any]
 
 
-SCREENING_NFEV, MAX_NFEV = 20, 100
+SCREENING_NFEV, MAX_NFEV = 12, 100
 """Residual evaluations of the first (screening) fit around :func:`filtered_support` and of every later fit."""
 
 FUNCTION_TOLERANCE = 5e-3

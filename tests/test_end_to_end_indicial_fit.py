@@ -156,4 +156,4 @@ def test_free_wing_outside_functions_support_steady_gains_and_unseen_gusts(free_
         assert coef[state]["zW_dot_hdot_b"] == pytest.approx(truth["zW_dot_hdot_b"], rel=0.02), (state, coef[state])
     errors = model["metadata"]["per_case_nrmse"]
     assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in FREE_HOLDOUT) < 3e-3
-    assert set(free_fit["note"]["fitted"]) == {"wagner", "kuessner"}
+    assert set(free_fit["note"]["fitted"]) == {"wagner", "kuessner"} and free_fit["note"]["hold"] == "cubic"

@@ -444,7 +444,7 @@ def reselect_with_fitted_indicial(
             "mean_relative_error_end": fit.error_end, "error": "integral-form equation error, per state",
             "nfev": sum(int(x["nfev"] or 0) for x in rounds), "jacobian": fit.record.get("jacobian"),
             "rate_bounds": list(rates), "rounds": rounds, "chosen_round": chosen + 1,
-            "settled": settled,
+            "settled": settled, "hold": "cubic",
             "wagner": {"amplitudes": list(fit.wagner.amplitudes), "rates": list(fit.wagner.rates)},
             "kuessner": {"amplitudes": list(fit.kuessner.amplitudes), "rates": list(fit.kuessner.rates)}}
     return Reselection(outcome, fit, note)

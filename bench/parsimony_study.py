@@ -79,6 +79,8 @@ SETTINGS = {
     "integral/1se": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se"}},
     "derivative/1se-fb": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "one-se-feedback"}},
     "integral/1se-fb": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se-feedback"}},
+    "integral/1se-fb/thr51": {"library": {"formulation": "integral"},
+                              "sindy-grid": {"parsimony": "one-se-feedback", "threshold": {"logspace": [-4, 1, 51]}}},
 }
 FIRST = ("derivative/min", "derivative/1se", "integral/min", "integral/1se")
 """The settings run without ``--settings=a,b``."""

@@ -22,8 +22,12 @@ under the criterion alone; one that helps some cases and hurts others (noise, al
 than 2 pairs (one fold, one eval case) there is no spread and the rule is the criterion's minimum.
 
 Among the admitted points the fewest mean non-zero terms wins, then the lowest criterion (then the tie-breaks of
-:func:`svgpipe.ident.sindy.selection.ranked_points`). Screened points (not simulated nonlinearly) enter with their
-linear-part errors, the screening's best estimate.
+:func:`svgpipe.ident.sindy.selection.ranked_points`). Since the minimum has the lowest criterion, only a point
+SPARSER than the minimum can be picked, so the admitted points are the minimum and the sparser points within one SE
+(``admitted_points`` counts them). With screened scoring every point sparser than the minimum is simulated
+nonlinearly before the rule is applied (:func:`sparser_than_minimum`; whatever its lower bound: with two
+evaluation pairs a point far worse on one case is within one SE when it is better on the other), so the screened
+and the full scoring admit the same points and pick the same one.
 """
 
 from __future__ import annotations
@@ -92,10 +96,12 @@ def one_se_order(ranked: pd.DataFrame, table: pd.DataFrame, weight: float,
     with np.errstate(invalid="ignore"):
         se = weight * np.std(diff, axis=1, ddof=1) / np.sqrt(m)
     delta = crit - crit[0]
-    ok = np.isfinite(se) & (delta <= se)
+    sparse = ranked["mean_d"].to_numpy(dtype=float) if sparsity is None else np.asarray(sparsity, dtype=float)
+    # only a point sparser than the minimum can be picked (among equally sparse ones the lower criterion wins, and
+    # the minimum has the lowest): the admitted set is the minimum and the sparser points within one SE
+    ok = np.isfinite(se) & (delta <= se) & (sparse < sparse[0])
     ok[0] = True
     idx = np.flatnonzero(ok)
-    sparse = ranked["mean_d"].to_numpy(dtype=float) if sparsity is None else np.asarray(sparsity, dtype=float)
     admitted = idx[np.lexsort((idx, sparse[idx]))]
     order = np.concatenate([admitted, np.flatnonzero(~ok)])
     pick = int(order[0])
@@ -104,3 +110,18 @@ def one_se_order(ranked: pd.DataFrame, table: pd.DataFrame, weight: float,
             "picked_criterion": float(crit[pick]), "picked_mean_d": float(ranked["mean_d"].iloc[pick]),
             "picked_se": float(se[pick]) if pick else 0.0, "admitted_points": int(ok.sum())}
     return ranked.iloc[order], note
+
+
+def sparser_than_minimum(summary: pd.DataFrame, table: pd.DataFrame, best: pd.DataFrame, terms: Sequence[str],
+                         rule: str) -> NDArray[np.bool_]:
+    """Per row of ``summary`` (every grid point): sparser than the lowest-criterion point ``best`` (a one-row
+    frame of :func:`svgpipe.ident.sindy.selection.ranked_points`) under ``rule``'s
+    sparsity (mean non-zero terms for one-se, load-feedback terms for one-se-feedback) and not refused in a
+    fold (``reason`` rhp-pole / fast-pole: never simulated, +inf in any scoring): the points the one-SE rules
+    could pick instead of the minimum."""
+    if rule == "one-se-feedback":
+        sparse, ref = feedback_counts(table, summary, terms), feedback_counts(table, best, terms)[0]
+    else:
+        sparse, ref = summary["mean_d"].to_numpy(dtype=float), float(best["mean_d"].iloc[0])
+    refused = summary["reason"].isin(["rhp-pole", "fast-pole"]).to_numpy() if "reason" in summary else False
+    return (sparse < ref) & ~refused

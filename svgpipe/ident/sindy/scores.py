@@ -5,20 +5,22 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Sequence
 
+from numpy.typing import NDArray
+
 from svgpipe.ident.sindy.grid import GridResult
 from svgpipe.ident.sindy.scoring import (
     ChunkScores,
     ModelScores,
     full_scores,
 )
-from svgpipe.ident.sindy.screening import screened_scores
+from svgpipe.ident.sindy.screening import complete_models, screened_scores
 from svgpipe.ident.sindy.simulator import (
     EvalCase,
     Simulator,
     supports_screening,
 )
 
-__all__ = ["score_supports"]
+__all__ = ["complete_scores", "score_supports"]
 
 
 def score_supports(
@@ -57,3 +59,24 @@ def score_supports(
     if screen:
         return screened_scores(grid, [tuple(c) for c in eval_cases], simulator, map, chunk_size, options)
     return full_scores(grid, eval_cases, simulator, map, chunk_size, options)
+
+
+def complete_scores(
+    grid: GridResult,
+    scores: ModelScores,
+    which: Sequence[NDArray],
+    eval_cases: Sequence[Sequence[EvalCase]],
+    simulator: Simulator,
+    *,
+    map: Callable[..., Iterable[ChunkScores]] = map,  # noqa: A002 - the executor's map
+    chunk_size: int = 256,
+    per_state: bool = False,
+    log_weight: float = 2.0,
+    criterion: str = "eq11",
+) -> ModelScores:
+    """``scores`` with fold f's models ``which[f]`` simulated nonlinearly where the screen did not (a no-op for the
+    full scoring): :func:`svgpipe.ident.sindy.screening.complete_models`."""
+    if scores.complete is None or all(c.all() for c in scores.complete):
+        return scores
+    options = {"per_state": per_state, "log_weight": log_weight, "criterion": criterion}
+    return complete_models(grid, scores, which, eval_cases, simulator, map, chunk_size, options)

@@ -255,3 +255,31 @@ def _batch_order(grid: GridResult, f: int, which: NDArray[np.int64], score: NDAr
     keys = [grid.models[f][i].support[:, cols].any(axis=0).tobytes() if cols else b"" for i in which]
     return which[np.array(sorted(range(len(which)), key=lambda k: (keys[k], score[which[k]], which[k])),
                           dtype=np.int64)]
+
+
+def complete_models(grid: GridResult, scores: ModelScores, which: Sequence[NDArray], eval_cases: Sequence[Sequence[
+        EvalCase]], simulator: Any, map_fn: Callable[..., Iterable[Any]], chunk: int, options: Mapping[str, Any]
+                    ) -> ModelScores:
+    """``scores`` with the models ``which[f]`` of each fold that the screen left unsimulated simulated nonlinearly to
+    the end: their scores, errors and statistics become exactly the full scoring's (the fold's effective-sample
+    reference is unchanged: the screen simulated every model that could have a smaller error in a state). The
+    one-SE rules need this for the points sparser than the minimum (:mod:`svgpipe.ident.sindy.parsimony`)."""
+    done = scores.complete
+    need = [np.asarray(w, dtype=np.int64)[~done[f][np.asarray(w, dtype=np.int64)]] for f, w in enumerate(which)]
+    if not any(len(n) for n in need):
+        return scores
+    tasks = [t for f, m in enumerate(grid.models) if len(need[f])
+             for t in make_tasks(f, m, need[f], tuple(eval_cases[f]), simulator, chunk, options)]
+    aic, div, err = ([a.copy() for a in arr] for arr in (scores.aic_hat, scores.diverged, scores.errors))
+    stats = None if scores.stats is None else [s.copy() for s in scores.stats]
+    complete = [c.copy() for c in done]
+    for r in mapped(map_fn, score_task, tasks, "ROM simulations (nonlinear: points sparser than the minimum)"):
+        idx = r.models
+        aic[r.fold][idx], div[r.fold][idx], err[r.fold][idx] = r.aic_hat, r.diverged, r.errors
+        complete[r.fold][idx] = True
+        if stats is not None and r.stats is not None:
+            stats[r.fold][idx] = r.stats
+            d_state = np.array([grid.models[r.fold][i].support.sum(axis=1) for i in idx])
+            aic[r.fold][idx] = criterion_scores(options["criterion"], r.stats, d_state, scores.reference[r.fold])
+    return ModelScores(scores.eval_ids, tuple(aic), tuple(div), tuple(err), None if stats is None else tuple(stats),
+                       scores.reference, tuple(complete), scores.aic_hat_linear)

@@ -20,8 +20,14 @@ from svgpipe.ident.sindy.conditioning import column_conditions
 from svgpipe.ident.sindy.criteria import delta_aic
 from svgpipe.ident.sindy.folds import Fold
 from svgpipe.ident.sindy.grid import EQUATIONS, GridResult, case_lsq, fold_lsq, stlsq_grid
-from svgpipe.ident.sindy.parsimony import PARSIMONY_RULES, feedback_counts, log_weights, one_se_order
-from svgpipe.ident.sindy.scores import score_supports
+from svgpipe.ident.sindy.parsimony import (
+    PARSIMONY_RULES,
+    feedback_counts,
+    log_weights,
+    one_se_order,
+    sparser_than_minimum,
+)
+from svgpipe.ident.sindy.scores import complete_scores, score_supports
 from svgpipe.ident.sindy.scoring import ChunkScores, ModelScores
 from svgpipe.ident.sindy.simulator import EvalCase, Simulator
 from svgpipe.ident.sindy.stlsq import LsqData, least_squares_gram, stlsq_gram
@@ -266,14 +272,23 @@ def sindy_grid(
     fold_data = [fold_data_of(fold.train) for fold in folds]
     grid = stlsq_grid(fold_data, terms, thresholds, alphas, normalize=normalize, per_equation=per_equation,
                       max_iter=max_iter)
-    scores = score_supports(grid, [[eval_cases[c] for c in fold.eval] for fold in folds], simulator,
-                            map=map, chunk_size=chunk_size, per_state=per_state,
-                            log_weight=log_weight, criterion=criterion, screening=screening)
+    evals = [[eval_cases[c] for c in fold.eval] for fold in folds]
+    opts = {"map": map, "chunk_size": chunk_size, "per_state": per_state, "log_weight": log_weight,
+            "criterion": criterion}
+    scores = score_supports(grid, evals, simulator, screening=screening, **opts)
     check = getattr(simulator, "inadmissible", None)
     reasons = None if check is None else [check(np.stack([m.coefficients for m in ms])) if ms else
                                           np.zeros(0, dtype=np.int64) for ms in grid.models]
     table = grid_table(grid, scores, reasons)
     summary = summary_table(table)
+    if parsimony != "min" and scores.complete is not None and not all(c.all() for c in scores.complete):
+        # the one-SE rules may pick any point sparser than the minimum: the screen's skipped ones are simulated
+        sparser = np.flatnonzero(sparser_than_minimum(summary, table, ranked_points(summary).iloc[:1], terms,
+                                                      parsimony))
+        scores = complete_scores(grid, scores, [grid.model_index[f, sparser] for f in range(grid.n_folds)], evals,
+                                 simulator, **opts)
+        table = grid_table(grid, scores, reasons)
+        summary = summary_table(table)
     all_cases = fold_data_of(sorted(features))
     ranked, rule = None, None
     if parsimony in ("one-se", "one-se-feedback"):

@@ -64,9 +64,6 @@ def _compare_runs(screened: Path, full: Path) -> pd.DataFrame:
     models = [json.loads((run / "models" / "gust_min_aic.json").read_text()) for run in (screened, full)]
     for m in models:
         m["metadata"].pop("config_hash")  # the scoring parameter is part of the config
-        # the one-SE rules choose among the simulated points: a point within one SE of the minimum that the screen
-        # skipped is not counted (README, "Parsimony under model-form error"); the pick itself must not change
-        m["metadata"].get("parsimony", {}).pop("admitted_points", None)
     assert models[0] == models[1]
     sa = pd.read_parquet(screened / "artifacts" / "sindy-grid" / "scores.parquet")
     sb = pd.read_parquet(full / "artifacts" / "sindy-grid" / "scores.parquet")
@@ -117,6 +114,15 @@ def test_screened_selects_as_full_on_a_degree2_truth_with_a_quadratic_term(tmp_p
 
 def _eq14_grid(t0: float, noise: float):
     """Eq. 14 data from the coupled ROM (4 ms steps, 8 gusts), its STLSQ grid and the eval cases per fold."""
+    features, folds, evals, terms, sim = _eq14_data(t0, noise)
+    data = case_lsq(features)
+    grid = stlsq_grid([fold_lsq(data, f.train) for f in folds], terms, np.logspace(-4, 1, 9), np.logspace(-8, 0, 4))
+    return grid, [[evals[c] for c in f.eval] for f in folds], sim
+
+
+def _eq14_data(t0: float, noise: float):
+    """Eq. 14 features (derivative form, 1 % noise on the targets), folds, eval cases (with ``noise`` on the loads),
+    the library terms and the simulator."""
     from svgpipe.ident.sindy.library import case_features, library_terms
     from svgpipe.models.gust_file import coefficients_over
     from svgpipe.physics.gust import gust_1cos, gust_H_from_k
@@ -152,9 +158,7 @@ def _eq14_grid(t0: float, noise: float):
         x = np.column_stack([sig["dCL"], sig["dCM"]]) + noise * rng.standard_normal((n, 2))
         evals[cid] = EvalCase(cid, forcing[i].t, x, forcing[i])
     folds = stratified_case_folds(ids, signs, ks, folds=2, eval_fraction=0.25)
-    data = case_lsq(features)
-    grid = stlsq_grid([fold_lsq(data, f.train) for f in folds], terms, np.logspace(-4, 1, 9), np.logspace(-8, 0, 4))
-    return grid, [[evals[c] for c in f.eval] for f in folds], CoupledRomSimulator(tuple(terms), PAPER_STRUCTURE, ref)
+    return features, folds, evals, terms, CoupledRomSimulator(tuple(terms), PAPER_STRUCTURE, ref)
 
 
 @pytest.mark.parametrize("criterion", ["eq11", "bic-eff", "aicc-eff"])
@@ -202,3 +206,28 @@ def test_a_stopped_model_gets_a_lower_bound_of_its_aic() -> None:
     assert stopped.sum() >= len(models) - int(full.diverged.sum())
     assert np.all(cut.aic_hat[stopped] < full.aic_hat[stopped])
     assert np.all(cut.errors[stopped] <= full.errors[stopped])
+
+
+@pytest.mark.parametrize("rule", ["one-se", "one-se-feedback"])
+def test_the_one_se_rules_pick_and_admit_the_same_points_screened_and_full(rule: str) -> None:
+    """The one-SE rules may pick any point sparser than the minimum, however far its lower bound is above the
+    minimum (with two evaluation pairs a point far worse on one case is within one SE when it is better on the
+    other): the screen simulates those points, so the pick, its note (admitted_points too) and the scores of
+    every point sparser than the minimum are the full scoring's."""
+    from svgpipe.ident.sindy.parsimony import sparser_than_minimum
+    from svgpipe.ident.sindy.selection import ranked_points, sindy_grid
+
+    features, folds, evals, terms, sim = _eq14_data(0.04, 1e-3)
+    out = {screen: sindy_grid(features, folds, evals, terms, np.logspace(-4, 1, 9), np.logspace(-8, 0, 4), sim,
+                              chunk_size=32, criterion="bic-eff", parsimony=rule, screening=screen)
+           for screen in (True, False)}
+    scr, full = out[True], out[False]
+    assert scr.min_aic.hyperparameters == full.min_aic.hyperparameters
+    assert scr.min_aic.metadata["parsimony"] == full.min_aic.metadata["parsimony"]
+    np.testing.assert_array_equal(scr.min_aic.coefficients, full.min_aic.coefficients)
+    sparser = sparser_than_minimum(full.summary, full.table, ranked_points(full.summary).iloc[:1], terms, rule)
+    assert (scr.summary.loc[sparser, "scoring"] == "nonlinear").all()
+    np.testing.assert_array_equal(scr.summary.loc[sparser, "mean_aic_hat"], full.summary.loc[sparser, "mean_aic_hat"])
+    if rule == "one-se":  # the case the screen used to get wrong: sparser points exist, and some are admitted
+        assert sparser.sum() > 0 and full.min_aic.metadata["parsimony"]["admitted_points"] > 1
+    assert (scr.summary["scoring"] == "screened").any()  # the denser points are still left to the screen

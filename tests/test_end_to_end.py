@@ -173,10 +173,12 @@ def test_eq14_with_warts_default_config_exact_support_within_one_percent(tmp_pat
 
 @pytest.mark.slow
 def test_eq14_with_warts_and_noise_derivative_form_exact_support_within_two_percent(tmp_path: Path) -> None:
-    """The derivative form (the default before issue 26) on this test's half-decade threshold grid. The integral form
-    (today's default) adds 5 small dC_L' terms here (theta' 0.125, z_W'(theta') 0.013, ...; the selection's own
-    spread does not remove them, they lower every eval case's error alike); on the default grid (the demo, the same
-    data) it recovers Eq. 14 exactly (README, "The default")."""
+    """The derivative form (the default before issue 26) on this test's coarse grid (half-decade thresholds, alpha
+    every 2 decades). The integral form (today's default) adds 5 small dC_L' terms here (theta' 0.125, z_W'(theta')
+    0.013, ...): on this grid no point has Eq. 14's support in both folds and the refit, since the dC_L' equation
+    reaches it only at alpha <= 1e-6 and the dC_M' equation only at alpha = 1e-4 (one alpha is shared by both
+    equations); on the default grid (the demo, the same data) both reach it at alpha 3e-5 and it recovers Eq. 14
+    exactly (README, "What the default still misses")."""
     run = gust_run(tmp_path, "paper-eq14", [], "library: {formulation: derivative}\n", warts=True, noise=5e-4)
     assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
 
@@ -186,7 +188,8 @@ def test_eq16_with_noise_derivative_form_recovers_the_support(tmp_path: Path) ->
     """The dense overfit model as truth, noise 5e-4, the derivative form (the default before issue 26): every one of
     its 16 terms and no other (Eq. 11 as printed keeps 1 to 3 of them). The coefficients come within 8 % (measured
     7.5 %, the smallest ones; the README says so). The integral form (today's default) adds dC_L and dC_M to dC_L'
-    here (-0.0017, 0.0066; README, "The default": a known failure of it)."""
+    here (-0.0017, 0.0066; not diagnosed on this grid: the test above's cause, one alpha shared by both equations on
+    a coarse grid, is the one measured; README, "What the default still misses")."""
     run = gust_run(tmp_path, "paper-eq16", [], "library: {formulation: derivative}\n", warts=True, noise=5e-4)
     found = nonzero(json.loads((run / "models" / "gust_min_aic.json").read_text()))
     for state, truth in EQ16.items():

@@ -118,3 +118,28 @@ def test_sindy_grid_with_the_rule_keeps_a_clean_truth_and_says_how_it_chose(rule
     assert "one standard error" in out.min_aic.metadata["selection"]
     with pytest.raises(ValueError, match="parsimony"):
         sindy_grid(features, folds, evals, TERMS, *grid, sim, parsimony="two-se")
+
+
+def test_only_points_sparser_than_the_minimum_are_admitted_and_counted() -> None:
+    """A denser point within one SE of the minimum can never be picked (the minimum beats it on both keys), so it is
+    not admitted (nor counted); a sparser one within one SE is; and sparser_than_minimum names the sparser points
+    (fewer feedback terms for one-se-feedback) that no fold refused."""
+    from svgpipe.ident.sindy.parsimony import sparser_than_minimum
+
+    rng = np.random.default_rng(2)
+    base = np.full((2, 3), 1e-3)
+    errors = {0: base, 1: base * np.exp(rng.normal(0.0, 0.3, base.shape)),
+              2: base * np.exp(rng.normal(0.0, 0.3, base.shape)), 3: base * 1e3}
+    table, ranked = _tables(errors, {0: 0.0, 1: 1.0, 2: 1.0, 3: 5e4}, {0: 4.0, 1: 6.0, 2: 3.0, 3: 1.0})
+    order, note = one_se_order(ranked, table, 1e4)
+    assert order["threshold_CL"].tolist()[:2] == [2.0, 0.0] and note["admitted_points"] == 2  # point 1 is denser
+    supports = {0: "dCL + zK_dot_ug_uinf", 1: "dCL + dCM + zK_dot_ug_uinf", 2: "zK_dot_ug_uinf", 3: "zK_dot_ug_uinf"}
+    table["support_CL"] = [supports[int(p)] for p in table["threshold_CL"]]
+    table["support_CM"] = "zK_dot_ug_uinf"
+    summary = ranked.sort_values("threshold_CL").reset_index(drop=True)
+    summary["reason"] = ["", "", "", "rhp-pole"]
+    terms = ["dCL", "dCM", "zK_dot_ug_uinf"]
+    fb = sparser_than_minimum(summary, table, ranked.iloc[:1], terms, "one-se-feedback")
+    assert fb.tolist() == [False, False, True, False]  # 3 has no feedback either, but a fold refused it
+    assert sparser_than_minimum(summary, table, ranked.iloc[:1], terms, "one-se").tolist() == [False, False, True,
+                                                                                               False]

@@ -8,6 +8,8 @@ exact truth in the library), the held-out NRMSE. The figures of README "Parsimon
 it. Run: ``nice -n 10 .venv/bin/python -m bench.parsimony_study [--keep] [--settings=a,b] [filter ...] > rows.jsonl``
 (~1 min per row and setting on 2 loaded cores), then ``--table rows.jsonl ...`` for the README's table (a
 one-se-feedback cell not run is shown as the minimum's where that has no load feedback: the rule picks it then).
+``integral/1se-fb/thr51`` is the default with 51 thresholds instead of 26 (a finer threshold axis; README "What the
+default still misses").
 """
 
 from __future__ import annotations

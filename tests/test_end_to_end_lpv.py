@@ -15,7 +15,9 @@ measured (noisy) totals the stage's own NRMSE includes the noise floor (5e-4 of 
 
 Issue 27's truths (``NEW_TRUTHS``), noise-free, on ``synth.svg_truth.lpv_design`` (the paper's gust cases; trained on
 ramps to 45 and 90 deg and steps to 60 and 90 deg, judged on a ramp to 70 and steps to 30 and 80 deg): (d) p = u =
-theta_SVG, 3 states (an oscillatory pair and a fast pole, both scheduled); (f) the paper's form. Default settings
+theta_SVG, 3 states (an oscillatory pair and a fast pole, both scheduled); (e) p = (z_K(theta_SVG), |theta_SVG'|),
+u = z_K(theta_SVG), 2 states, the rate in D only (found by the forward search's beam over the first signal:
+``ident.lpv.search._Search.forward``); (f) the paper's form. Default settings
 must export an admissible model with the truth's signals, input and state count, print no raw numpy warning, and
 reproduce the three held-out schedules' clean totals to NRMSE < 1 %.
 """
@@ -50,6 +52,7 @@ from svgpipe.synth.svg_truth import (
     oscillatory_angle_svg_truth,
     paper_form_svg_truth,
     paper_like_svg_truth,
+    rate_scheduled_svg_truth,
 )
 from svgpipe.synth.truth import resolve_truth, simulate_cases
 
@@ -152,6 +155,7 @@ def test_held_out_schedule_is_reproduced_by_the_coupled_rom(truth_run: tuple[str
 
 NEW_TRUTHS = {
     "d": (oscillatory_angle_svg_truth, ("theta_svg",), "theta_svg", 3),
+    "e": (rate_scheduled_svg_truth, ("z_K(theta_svg)", "|theta_svg'|"), "z_K(theta_svg)", 2),
     "f": (paper_form_svg_truth, ("z_K(theta_svg)",), "z_K(theta_svg)", 2),
 }
 """Issue 27's truths, noise-free (where effective sample counts are small), synthesized on ``lpv_design``: the
@@ -183,10 +187,11 @@ def new_truth_run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempP
 @pytest.mark.slow
 @pytest.mark.xdist_group("lpv_truths")
 def test_new_truths_default_settings_select_the_truth_and_an_admissible_model(new_truth_run) -> None:
-    """(d), (f) noise-free, default lpv settings: the exported min-AIC model has the truth's signals, input and
+    """(d), (e), (f) noise-free, default lpv settings: the exported min-AIC model has the truth's signals, input and
     state count; it is admissible (the frozen A(p) of the exported matrices stable on the observed range of its
     signal, checked here on a grid; its coupled-ROM training NRMSE not above the LTI model's, from the model file's
-    own validation); no raw numpy warning was emitted."""
+    own validation); no raw numpy warning was emitted. (e)'s rate reaches 79 rad/s at the 20 ms steps: the frozen
+    A(p) is checked on the whole box of both signals' observed ranges."""
     name, run, _, caught = new_truth_run
     _, signals, input_name, n_states = NEW_TRUTHS[name]
     summary = json.loads((run / "artifacts" / "lpv" / "lpv.json").read_text())["min_aic"]
@@ -196,9 +201,9 @@ def test_new_truths_default_settings_select_the_truth_and_an_admissible_model(ne
     assert tuple(n for n, _ in model.scheduling.signals) == signals and model.scheduling.input[0] == input_name
     assert summary["admissibility"]["admissible"] and summary["admissibility"]["fallback"] is None
     m = model.model.as_multi()
-    (lo, hi), = (summary["scheduling"]["p_ranges"][s] for s in signals)
-    for p in np.linspace(lo, hi, 50):
-        assert np.max(np.linalg.eigvals(m.A0 + p * m.Ap[0]).real) < 0
+    axes = [np.linspace(*summary["scheduling"]["p_ranges"][s], 50 if len(signals) == 1 else 15) for s in signals]
+    for p in np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, len(signals)):
+        assert np.max(np.linalg.eigvals(m.A0 + np.tensordot(p, m.Ap, axes=1)).real) < 0, p
     for cid, val in summary["validation"].items():
         if not val["held_out"]:
             assert np.mean([val["rom_lpv_dCL"], val["rom_lpv_dCM"]]) <= np.mean([val["rom_lti_dCL"],

@@ -99,44 +99,73 @@ class _Search:
         """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
         return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
 
-    def forward(self, n: int) -> Steps[list[tuple[SupportFit, float]]]:
-        """The greedy forward sequence from the best LTI model: (fit, gain) per step, gain = relative cost
-        decrease per added parameter of that step (inf for the LTI start). Stops at ``max_signals`` signals or
-        when a step gains less than the smallest threshold (not with ``fixed_blocks``).
+    def forward(self, n: int) -> Steps[list[list[tuple[SupportFit, float]]]]:
+        """The greedy forward sequences from the best LTI model, one per branch of the first step: (fit, gain) per
+        step, gain = relative cost decrease per added parameter of that step (inf for the LTI start). A branch
+        stops at ``max_signals`` signals or when a step gains less than the smallest threshold (not with
+        ``fixed_blocks``).
 
         First step (the big change from LTI): the ``n_refit`` signals with the best predicted cost
-        (``predicted_cost``) get screened multi-start fits, as fit_lpv. Later steps: every free signal gets a
-        warm start of ``screen_nfev`` evaluations from the current model (aliases of a coupled effect, e.g.
-        heave against the angle's square, are too close for a one-step prediction), the ``n_refit`` best are
-        refined. The kept model of every step is converged to ``score_tol``, so that gains compare."""
-        current = self.fit(n, LpvSupport(("",) * self.n_signals))
+        (``predicted_cost``) get screened multi-start fits, as fit_lpv; the best one starts the main branch
+        (first in the list), each other one that gains enough its own branch (a beam of ``n_refit`` over the
+        first signal). Later steps: every free signal gets a warm start of ``screen_nfev`` evaluations from the
+        branch's current model (aliases of a coupled effect, e.g. heave against the angle's square, are too
+        close for a one-step prediction), the ``n_refit`` best are refined. The kept model of every step is
+        converged to ``score_tol``, so that gains compare. A branch's step that reaches a set of signals an
+        earlier branch has is not taken (the same model, fitted from another start).
+
+        Why a beam: the best single signal need not be part of the best pair. Issue 27's truth (e), p =
+        (z_K(theta_SVG), |theta_SVG'|) with the rate in D only, 2 states: alone, the unfiltered angle theta_SVG
+        (which leads z_K and so imitates part of the rate's pulse at fast steps) fits better than z_K (cost 3.7e-4
+        against 7.0e-4), and the greedy step from theta_SVG then adds the pitch; z_K with the rate, which fits the
+        noise-free data to its floor, was never tried."""
+        lti = self.fit(n, LpvSupport(("",) * self.n_signals))
         yield f"{n} states: LTI start"
-        sequence = [(current, float("inf"))]
-        for _ in range(self.opts.max_signals):
-            free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
-            if not free:
+        branches = []
+        first = [i for i in range(self.n_signals) if lti.support.blocks[i] == ""]
+        if self.opts.max_signals < 1 or not first:
+            return [[(lti, float("inf"))]]
+        ranked = sorted(first, key=lambda i: (self.predicted_cost(lti, i), i))[: self.opts.n_refit]
+        trials = []
+        for i in ranked:
+            trials.append(self.fit(n, lti.support.with_block(i, "ABCD")))
+            yield f"{n} states: + {self.names[i]}"
+        order = sorted(range(len(trials)), key=lambda k: (trials[k].cost, k))
+        reached: set[tuple[int, ...]] = set()
+        for rank, k in enumerate(order):
+            if rank and self.opts.fixed_blocks:
                 break
-            trials = []
-            if not current.support.used():
-                ranked = sorted(free, key=lambda i: (self.predicted_cost(current, i), i))[: self.opts.n_refit]
-                for i in ranked:
-                    trials.append(self.fit(n, current.support.with_block(i, "ABCD")))
-                    yield f"{n} states: + {self.names[i]}"
-            else:
-                for i in free:
-                    trials.append(self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
-                                           max_nfev=self.opts.screen_nfev))
-                    yield f"{n} states: screening + {self.names[i]}"
-                trials = sorted(trials, key=lambda f: f.cost)[: self.opts.n_refit]
-            best = self.polish(min(trials, key=lambda f: f.cost))
+            sequence = [(lti, float("inf"))]
+            best = self.polish(trials[k])
             yield f"{n} states: polish {best.support.label(self.names)}"
-            added = best.support.n_params(n) - current.support.n_params(n)
-            gain = (current.cost - best.cost) / (max(best.cost + self.floor(best), 1e-300) * added)
-            if gain < min(self.opts.thresholds) and not self.opts.fixed_blocks:
-                break
-            current = best
-            sequence.append((current, gain))
-        return sequence
+            current = lti
+            while True:
+                gain = self._gain(current, best)
+                used = best.support.used()
+                if (gain < min(self.opts.thresholds) and not self.opts.fixed_blocks) or (rank and used in reached):
+                    break
+                reached.add(used)
+                current = best
+                sequence.append((current, gain))
+                free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
+                if len(current.support.used()) >= self.opts.max_signals or not free:
+                    break
+                steps = []
+                for i in free:
+                    steps.append(self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
+                                          max_nfev=self.opts.screen_nfev))
+                    yield f"{n} states: screening + {self.names[i]}"
+                steps = sorted(steps, key=lambda f: f.cost)[: self.opts.n_refit]
+                best = self.polish(min(steps, key=lambda f: f.cost))
+                yield f"{n} states: polish {best.support.label(self.names)}"
+            if len(sequence) > 1 or not rank:
+                branches.append(sequence)
+        return branches
+
+    def _gain(self, current: SupportFit, best: SupportFit) -> float:
+        """Relative cost decrease per added parameter from ``current`` to ``best`` (its error floor added)."""
+        added = best.support.n_params(best.n_states) - current.support.n_params(current.n_states)
+        return (current.cost - best.cost) / (max(best.cost + self.floor(best), 1e-300) * added)
 
     def backward(self, start: SupportFit) -> Steps[list[tuple[SupportFit, dict[tuple[int, str], float]]]]:
         """The backward path from ``start``: (fit, importance of its groups) per step, removing the least
@@ -197,31 +226,61 @@ def _step_pays(before: SupportFit, after: SupportFit, lam: float, floor: float) 
 
 def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]]]:
     """For each threshold lambda the model of the table. The backward path of every forward endpoint k (the
-    model after k greedy steps) is cut at lambda (its first model whose groups all have importance >= lambda);
-    lambda takes the largest k for which every step j <= k still pays on the cut models: the signal added in
-    step j survives the cut of path j, and that cut lowers the cost of the cut of path j - 1 by at least lambda
-    per added parameter. Returns (lambda, fit, importance) per threshold; each backward path is computed once.
-    With ``fixed_blocks`` every threshold takes the last forward model."""
-    sequence = yield from search.forward(n)
+    model after k greedy steps of a branch, ``_Search.forward``) is cut at lambda (its first model whose groups
+    all have importance >= lambda); in each branch lambda takes the largest k for which every step j <= k still
+    pays on the cut models: the signal added in step j survives the cut of path j, and that cut lowers the cost
+    of the cut of path j - 1 by at least lambda per added parameter. Between branches (the main one first) a
+    branch's model replaces the one kept when the larger of the two pays for its extra parameters at lambda
+    (``_step_pays``; with as many parameters, the lower cost). Returns (lambda, fit, importance) per threshold;
+    each backward path is computed once. With ``fixed_blocks`` every threshold takes the last forward model."""
+    branches = yield from search.forward(n)
     if search.opts.fixed_blocks:
-        last = sequence[-1][0]
+        last = branches[0][-1][0]
         importance = group_importance(last, search.opts.error_floor)
         return [(lam, last, importance) for lam in search.opts.thresholds]
-    backward = []
-    for fit, _ in sequence:
-        backward.append((yield from search.backward(fit)))
+    backward: dict[int, list] = {}
+    for sequence in branches:
+        for fit, _ in sequence:
+            if id(fit) not in backward:
+                backward[id(fit)] = yield from search.backward(fit)
     out = []
     for lam in search.opts.thresholds:
-        cuts = [next((f, imp) for f, imp in path if min(imp.values(), default=np.inf) >= lam) for path in backward]
-        k = 0
-        while k + 1 < len(sequence):
-            added = set(sequence[k + 1][0].support.used()) - set(sequence[k][0].support.used())
-            if not (all(cuts[k + 1][0].support.blocks[i] for i in added)
-                    and _step_pays(cuts[k][0], cuts[k + 1][0], lam, search.floor(cuts[k + 1][0]))):
-                break
-            k += 1
-        out.append((lam, *cuts[k]))
+        kept: tuple[SupportFit, dict] | None = None
+        for sequence in branches:
+            cut = _branch_cut(search, sequence, [backward[id(f)] for f, _ in sequence], lam)
+            if kept is None or _replaces(search, kept[0], cut[0], lam):
+                kept = cut
+        assert kept is not None
+        out.append((lam, *kept))
     return out
+
+
+def _branch_cut(search: _Search, sequence: list[tuple[SupportFit, float]], backward: list[list], lam: float
+                ) -> tuple[SupportFit, dict]:
+    """One branch's model at threshold ``lam`` (``_paths``)."""
+    cuts = [next((f, imp) for f, imp in path if min(imp.values(), default=np.inf) >= lam) for path in backward]
+    k = 0
+    while k + 1 < len(sequence):
+        added = set(sequence[k + 1][0].support.used()) - set(sequence[k][0].support.used())
+        if not (all(cuts[k + 1][0].support.blocks[i] for i in added)
+                and _step_pays(cuts[k][0], cuts[k + 1][0], lam, search.floor(cuts[k + 1][0]))):
+            break
+        k += 1
+    return cuts[k]
+
+
+def _replaces(search: _Search, kept: SupportFit, other: SupportFit, lam: float) -> bool:
+    """True when another branch's model ``other`` is kept instead of ``kept`` at threshold ``lam``: with more
+    parameters, when they pay (``_step_pays``); with fewer, when ``kept``'s extra ones do not; with as many, when
+    its cost is lower."""
+    if other is kept:
+        return False
+    d_kept, d_other = (f.support.n_params(f.n_states) for f in (kept, other))
+    if d_other > d_kept:
+        return _step_pays(kept, other, lam, search.floor(other))
+    if d_other < d_kept:
+        return not _step_pays(other, kept, lam, search.floor(kept))
+    return other.cost < kept.cost
 
 
 def criteria_floor(fit: SupportFit, signals: Sequence[str], opts: SelectionOptions) -> float:

@@ -1,8 +1,11 @@
-"""End to end (issue 27): ``svgpipe synth`` issue 14's truth (b) -- p = theta_SVG, u = z_K(theta_SVG), 3 states --
-then ``svgpipe run`` with ``pipeline: gust-svg-control`` and the DEFAULT LPV selection: the control stage designs
-its MPC on the LPV model the data selected (before issue 27 it ended with ``ValueError: p has shape (n,),
-expected (n, 2)``, exit 1) and, on the truth as plant, meets issue 15's figures; ``svgpipe control`` runs the
-same controller file. The reduced design and a small STLSQ grid keep it short (~25 s CPU).
+"""End to end (issue 27): ``svgpipe synth`` an LPV truth, then ``svgpipe run`` with ``pipeline: gust-svg-control``
+and the DEFAULT LPV selection: the control stage designs its MPC on the LPV model the data selected (before issue
+27 it ended with ``ValueError: p has shape (n,), expected (n, 2)``, exit 1) and, on the truth as plant, meets issue
+15's figures (>= 90 % of the offline optimum's peak dC_L cut, post-gust RMS of h and dC_L no more than open
+loop's); ``svgpipe control`` runs the same controller file. Truths: issue 14's (b) -- p = theta_SVG, u =
+z_K(theta_SVG), 3 states -- on the reduced design; issue 27's (e) -- p = (z_K(theta_SVG), |theta_SVG'|), u =
+z_K(theta_SVG), 2 states, the rate in D -- on ``lpv_design("reduced")`` (four training SVG schedules, three held
+out), noise-free. A small STLSQ grid keeps each short (~25 s CPU for (b)).
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from svgpipe.models.gust_file import gust_model_to_dict
 from svgpipe.physics.lpv import lpv_to_dict
 from svgpipe.synth.generate import synthesize
 from svgpipe.synth.paper_models import paper_eq14_model
-from svgpipe.synth.svg_truth import angle_scheduled_svg_truth
+from svgpipe.synth.svg_truth import angle_scheduled_svg_truth, lpv_design, lpv_holdout_ids, rate_scheduled_svg_truth
 
 CONFIG = """\
 pipeline: gust-svg-control
@@ -42,22 +45,30 @@ control:
   preview_study: []
   controllers: [open-loop, optimal, mpc]
 """
+TRUTHS = {
+    "b": (angle_scheduled_svg_truth, "reduced", ["theta_svg"], ""),
+    "e": (rate_scheduled_svg_truth, None, ["z_K(theta_svg)", "|theta_svg'|"],
+          "lpv: {holdout: [" + ", ".join(lpv_holdout_ids()) + "]}\n"),
+}
+"""truth, design (None: ``lpv_design("reduced")``), the scheduling signals the selection must find, extra config."""
 
 
 @pytest.mark.slow
-def test_control_stage_designs_on_the_selected_lpv_and_meets_the_figures(tmp_path):
-    svg = angle_scheduled_svg_truth()
+@pytest.mark.parametrize("name", sorted(TRUTHS))
+def test_control_stage_designs_on_the_selected_lpv_and_meets_the_figures(tmp_path, name):
+    factory, design, signals, extra = TRUTHS[name]
+    svg = factory()
     lpv = {**lpv_to_dict(svg.model), "scheduling": {"p": list(svg.scheduling), "u": svg.input}}
     (tmp_path / "truth_in.json").write_text(json.dumps({"gust_model": gust_model_to_dict(paper_eq14_model()),
                                                         "lpv": lpv}))
-    synthesize(tmp_path / "truth_in.json", tmp_path / "data", design="reduced", dt=1e-3)
+    synthesize(tmp_path / "truth_in.json", tmp_path / "data", design=design or lpv_design("reduced"), dt=1e-3)
     (tmp_path / "config.yaml").write_text(textwrap.dedent(CONFIG.format(data=tmp_path / "data",
-                                                                        output=tmp_path / "run")))
+                                                                        output=tmp_path / "run")) + extra)
     result = CliRunner().invoke(app, ["run", str(tmp_path / "config.yaml"), "--quiet"])
     assert result.exit_code == 0, result.output
     run = tmp_path / "run"
     selected = json.loads((run / "models" / "svg_lpv_min_aic.json").read_text())["scheduling"]
-    assert [s["name"] for s in selected["signals"]] == ["theta_svg"]  # not the paper's form
+    assert [s["name"] for s in selected["signals"]] == signals  # not the paper's form
     body = json.loads((run / "artifacts" / "control" / "control.json").read_text())
     summary = body["summary"]
     assert summary["violations"] == 0 and summary["qp_failures"] == 0
@@ -67,7 +78,7 @@ def test_control_stage_designs_on_the_selected_lpv_and_meets_the_figures(tmp_pat
         if r["controller"] == "mpc":
             assert r["rms_h_post_ratio"] <= 1.0 and r["rms_dCL_post_ratio"] <= 1.0, r["gust"]
     ctrl = load_controller(run / "models" / "controller.json")
-    assert ctrl.svg_model.svg.signals == ("theta_svg",)
+    assert ctrl.svg_model.svg.signals == tuple(signals)
     out = tmp_path / "mpc.csv"
     r = CliRunner().invoke(app, ["control", str(run), "--gust-k", "2", "--truth", str(tmp_path / "data" / "truth.json"),
                                  "--out", str(out)])

@@ -10,21 +10,23 @@ are free (the rest zero), fitted by the output-error fit of ``ident.lpv.core``.
 Search, for each input candidate u and each state count n (increasing; ``patience``: the search stops after a
 state count whose best model does not improve the criterion on the smaller ones):
 
-1. forward over signals (greedy): from the best LTI model (screened multi-starts; the candidate pole sets are
-   computed once per n), the first signal is chosen among the ``n_refit`` candidates with the best cost
-   predicted by one Gauss-Newton step, each fitted with all four blocks free from screened multi-starts; every
-   later step gives every free signal a short warm run from the current model and refines the ``n_refit``
-   best. Up to ``max_signals`` signals.
+1. forward over signals (greedy, with a beam over the first signal): from the best LTI model (screened
+   multi-starts; the candidate pole sets are computed once per n), the ``n_refit`` candidates with the best cost
+   predicted by one Gauss-Newton step are each fitted with all four blocks free from screened multi-starts, and
+   each starts a branch (the best one the main branch); every later step of a branch gives every free signal a
+   short warm run from the branch's model and refines the ``n_refit`` best. Up to ``max_signals`` signals. (The
+   best single signal need not be part of the best pair: ``search._Search.forward``.)
 2. backward over blocks (sequential thresholding, STLSQ-like on block groups), from the model of every
    forward step: the group with the smallest importance (``ident.lpv.criteria.group_importance``: relative cost
    increase per parameter when it is set to zero and the rest re-optimised, to first order) is removed and the
    model refitted (warm), until every group reaches the largest threshold. Not with ``fixed_blocks``.
 
 A threshold lambda picks the table's model for n: each forward step's backward path is cut at lambda (its
-first model whose groups all have importance >= lambda), and lambda keeps forward step k only if the signal it
-added survives that cut and the cut model lowers the cost of step k - 1's cut by at least lambda per added
-parameter -- the analogue of STLSQ's threshold, for blocks and signals alike (costs relative to the cost plus
-``error_floor``); with N_eff samples lambda =
+first model whose groups all have importance >= lambda), and lambda keeps forward step k of a branch only if the
+signal it added survives that cut and the cut model lowers the cost of step k - 1's cut by at least lambda per
+added parameter -- the analogue of STLSQ's threshold, for blocks and signals alike (costs relative to the cost
+plus ``error_floor``); another branch's model replaces the main branch's when the larger of the two pays for its
+extra parameters by the same rule. With N_eff samples lambda =
 2 / N_eff is where the AIC would stop. The distinct models of the threshold x state-count table are scored
 by the criteria of ``ident.lpv.criteria``: every one in-sample, the contenders (per input and state count the
 best, and the ``n_contenders`` best overall) after polishing, and by leave-one-schedule-out cross-validation when

@@ -7,7 +7,9 @@ and read back); the controller is designed on them and on the paper's Eq.-14 gus
 same models (the offline optimum knows them and the whole gust). Measured here (k = 0.4 / 1.0): paper form
 0.99 / 0.99 of the optimum's cut, p = u = theta_SVG (3 states) 0.99 / 0.97, (z_K, |theta_SVG'|) 0.98 / 1.00,
 (z_K, h) - / 0.99. A strongly rate-scheduled lag (A_rate = -0.3 1/s per rad/s, the lag 60 % faster at the
-rate limit) is harder for the LTV linearisation of |theta_SVG'|: 0.73 at k = 0.4 (not part of the suite).
+rate limit) is harder for the LTV linearisation of |theta_SVG'|: 0.73 at k = 0.4 (not part of the suite; README,
+"Gust-load alleviation": the optimum retracts from a hold at the rate limit, which a linearisation at zero rate
+cannot see).
 """
 
 from __future__ import annotations

@@ -26,8 +26,8 @@ ROM on whole schedules:
   fold leaves out a quarter (or more) of the data and a fold model must reproduce a schedule it never saw -- the
   judgement a user makes on held-out schedules; but the folds are few and not independent (the penalty is kept at
   BIC's), and a fold refit is warm-started from the fit to all schedules, held-out one included, for only
-  ``cv_nfev`` evaluations (a cold multi-start per fold costs as much as the search): the fold models stay close to
-  the full fit, E_loso is biased towards the in-sample error and favours the larger model (on the demo's
+  ``cv_nfev`` evaluations (a cold multi-start per fold costs 3-4x the CPU on the demo, README): the fold models
+  stay close to the full fit, E_loso is biased towards the in-sample error and favours the larger model (on the demo's
   paper-eq14 data, truth of 2 states, it takes 3 states: E_loso 1.14e-4 against 1.29e-4). Not the default.
 - ``criterion``: the first admissible candidate in the search criterion's order (no scoring).
 

@@ -47,8 +47,9 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                        "tests/physics/test_rom.py"),
     "physics/rom_gust.py": ("tests/physics/test_rom_gust.py", "tests/physics/test_rom_textbook.py"),
     # ident/: the property tests (issue 33) first, then the module's own tests
-    "ident/sindy/criteria.py": ("tests/ident/sindy/test_criteria_properties.py", "tests/ident/sindy/test_criteria.py",
-                                "tests/ident/sindy/test_criteria_effective.py"),
+    "ident/sindy/criteria.py": ("tests/ident/sindy/test_criteria_properties.py",
+                                "tests/ident/sindy/test_resolution_floor_properties.py",
+                                "tests/ident/sindy/test_criteria.py", "tests/ident/sindy/test_criteria_effective.py"),
     "ident/sindy/criterion_registry.py": ("tests/ident/sindy/test_criteria_properties.py",
                                           "tests/ident/sindy/test_criterion_registry.py"),
     "ident/sindy/integral_form.py": ("tests/ident/sindy/test_integral_form_properties.py",
@@ -59,6 +60,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                                 "tests/ident/signals/test_differentiation_choice.py"),
     # group_importance (the Wald statistic of the backward search): its own property test, and test_select.py
     "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py",
+                              "tests/ident/lpv/test_group_importance_formula_properties.py",
                               "tests/ident/lpv/test_group_importance_properties.py", "tests/ident/lpv/test_criteria.py",
                               "tests/ident/lpv/test_select.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",

@@ -70,3 +70,52 @@ def test_the_bounds_are_a_frozen_record_with_named_fields():
         b.rate = 1.0  # type: ignore[misc]
     assert b.as_dict() == {"max_growth_rate": b.growth, "max_pole_rate": b.rate, "nyquist_rate": b.nyquist,
                            "fastest_physical_rate": b.physical}
+
+
+def test_a_pole_on_the_bound_is_admissible_and_the_next_float_is_not():
+    from svgpipe.ident.sindy.admissibility import REASONS, reasons
+
+    b = pole_bounds(TERMS, {"mode": "clamped"}, PAPER_STRUCTURE, REF, 1e-3)
+    up = np.nextafter
+    growth = np.array([b.growth, up(b.growth, np.inf), 0.0, 0.0, up(b.growth, np.inf), np.nan, -1.0])
+    fastest = np.array([b.rate, 0.0, b.rate, up(b.rate, np.inf), up(b.rate, np.inf), 1.0, np.nan])
+    assert [REASONS[r] for r in reasons(growth, fastest, b)] == ["", "rhp-pole", "", "fast-pole", "rhp-pole",
+                                                                 "rhp-pole", "fast-pole"]
+
+
+@settings(max_examples=20, deadline=None)
+@given(ok=st.lists(st.booleans(), min_size=1, max_size=6), n_t=st.lists(st.integers(1, 5), min_size=1, max_size=3),
+       stops=st.booleans())
+def test_only_the_admissible_models_are_run_and_scattered_back(ok, n_t, stops):
+    from svgpipe.ident.sindy.admissibility import run_admitted
+
+    ok = np.array(ok)
+    coef = np.arange(len(ok) * 2 * 3, dtype=float).reshape(len(ok), 2, 3)
+    calls = []
+
+    def run(c, index):  # each model's history: its first coefficient, per case and state
+        calls.append((c.copy(), None if index is None else list(index)))
+        xhat = [np.broadcast_to(c[:, 0, 0][:, None, None] + k, (len(c), n, 2)).copy() for k, n in enumerate(n_t)]
+        diverged = np.zeros((len(c), len(n_t)), dtype=bool)
+        diverged[:, 0] = c[:, 0, 0] > 20
+        return (xhat, diverged, np.full(len(c), 7)) if stops else (xhat, diverged)
+
+    out = run_admitted(ok, coef, n_t, run)
+    assert len(calls) == (1 if ok.any() else 0)  # nothing to run when no model is admissible
+    if ok.all():
+        assert calls[0][1] is None and len(out) == (3 if stops else 2)
+        return
+    keep = list(np.flatnonzero(ok))
+    if keep:
+        np.testing.assert_array_equal(calls[0][0], coef[ok])
+        assert calls[0][1] == keep
+    xhat, diverged, stopped = out
+    for k, n in enumerate(n_t):
+        assert xhat[k].shape == (len(ok), n, 2)
+        want = np.broadcast_to(coef[ok, 0, 0][:, None, None] + k, (len(keep), n, 2))
+        np.testing.assert_array_equal(xhat[k][ok], want)
+        assert np.isnan(xhat[k][~ok]).all()
+    assert diverged[~ok].all() and (stopped[~ok] == 0).all()
+    np.testing.assert_array_equal(diverged[ok, 0], coef[ok, 0, 0] > 20)
+    assert not diverged[ok, 1:].any()
+    np.testing.assert_array_equal(stopped[ok], 7 if stops else 0)

@@ -161,3 +161,15 @@ def test_the_count_does_not_depend_on_the_residual_scale(seed, n, log_scale):
     r = np.cumsum(np.random.default_rng(seed).normal(size=n))
     r -= 0.5 * r.mean()
     assert effective_sample_count(10.0**log_scale * r) == pytest.approx(_rho2_count(list(r)), rel=1e-9)
+
+
+def test_a_one_sample_case_counts_as_zero_without_a_numerical_warning():
+    """The grid turns numerical RuntimeWarnings into run warnings (ident.numerical_warnings): a case too short to
+    have a time step must not divide by zero to find out."""
+    import warnings
+
+    t, x = _coarse_case(8, 30)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = resolution_floor([t[:1], t], [x[:1], x])
+    np.testing.assert_allclose(got, resolution_floor(t, [x]) / 2, rtol=1e-12)

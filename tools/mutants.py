@@ -58,6 +58,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                     "tests/ident/sindy/test_indicial_fit.py"),
     "ident/sindy/admissibility.py": ("tests/ident/sindy/test_admissibility_properties.py",
                                      "tests/ident/sindy/test_admissibility.py"),
+    "ident/sindy/parsimony.py": ("tests/ident/sindy/test_parsimony_properties.py",
+                                 "tests/ident/sindy/test_parsimony.py"),
     "ident/signals/differentiation_choice.py": ("tests/ident/signals/test_differentiation_choice_properties.py",
                                                 "tests/ident/signals/test_differentiation_choice.py"),
     # group_importance (the Wald statistic of the backward search): its own property test, and test_select.py

@@ -14,7 +14,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
 from svgpipe.ident.sindy.admissibility import pole_bounds, pole_summary
@@ -22,6 +22,8 @@ from svgpipe.ident.sindy.library import library_terms
 from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, IndicialFunction
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.structure import PAPER_STRUCTURE
+
+NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)  # a failure reported at once: mutmut runs these per mutant
 
 TERMS = library_terms()
 REF = Reference()
@@ -33,7 +35,7 @@ def _typed_in(dt: float, wagner=WAGNER_JONES, kuessner=KUESSNER_SEARS_SPARKS, re
     return physical, rate, 0.0 + 1e-6 * rate
 
 
-@settings(max_examples=15, deadline=None)
+@settings(max_examples=15, deadline=None, phases=NO_SHRINK)
 @given(log_dt=st.floats(-5, -1), u=st.floats(20, 120), chord=st.floats(0.5, 5))
 def test_the_clamped_bounds_are_the_typed_in_definition(log_dt, u, chord):
     """Any time step (Nyquist or 25 r_max the binding one), any speed and chord."""
@@ -83,7 +85,7 @@ def test_a_pole_on_the_bound_is_admissible_and_the_next_float_is_not():
                                                                  "rhp-pole", "fast-pole"]
 
 
-@settings(max_examples=20, deadline=None)
+@settings(max_examples=20, deadline=None, phases=NO_SHRINK)
 @given(ok=st.lists(st.booleans(), min_size=1, max_size=6), n_t=st.lists(st.integers(1, 5), min_size=1, max_size=3),
        stops=st.booleans())
 def test_only_the_admissible_models_are_run_and_scattered_back(ok, n_t, stops):

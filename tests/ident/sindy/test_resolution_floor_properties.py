@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
 from svgpipe.ident.sindy.criteria import (
@@ -23,7 +23,8 @@ from svgpipe.ident.sindy.criteria import (
     state_squared_errors,
 )
 
-FAST = settings(max_examples=20, deadline=None)
+NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)  # a failure reported at once: mutmut runs these per mutant
+FAST = settings(max_examples=20, deadline=None, phases=NO_SHRINK)
 
 
 def _cubic_window_second_derivative(x: np.ndarray, dt: float) -> np.ndarray:
@@ -173,3 +174,22 @@ def test_a_one_sample_case_counts_as_zero_without_a_numerical_warning():
         warnings.simplefilter("error")
         got = resolution_floor([t[:1], t], [x[:1], x])
     np.testing.assert_allclose(got, resolution_floor(t, [x]) / 2, rtol=1e-12)
+
+
+def test_a_diverged_case_has_infinite_squared_errors_in_every_state():
+    t, x = _coarse_case(9, 30)
+    got = state_squared_errors([t, t], [x, x], [x + 0.1, np.full_like(x, np.nan)])
+    assert got.shape == (2, 2) and np.isposinf(got[1]).all()
+    np.testing.assert_allclose(got[0], np.trapezoid(np.full_like(x, 0.01), t, axis=0), rtol=1e-12)
+
+
+def test_the_reference_samples_are_those_of_the_smallest_finite_error():
+    """A NaN or infinite error is never the smallest; the samples of the model that has it are not used."""
+    from svgpipe.ident.sindy.criteria import reference_samples
+
+    stats = np.array([[[np.nan, 0.5], [90.0, 80.0], [0.0, 0.0]],
+                      [[0.2, np.inf], [40.0, 70.0], [0.0, 0.0]],
+                      [[0.3, 0.4], [30.0, 20.0], [0.0, 0.0]]])
+    np.testing.assert_array_equal(reference_samples(stats), [40.0, 20.0])
+    stats[:, 0] = np.inf
+    np.testing.assert_array_equal(reference_samples(stats), [1.0, 1.0])

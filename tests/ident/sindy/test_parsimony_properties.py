@@ -19,7 +19,13 @@ import pytest
 from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 
-from svgpipe.ident.sindy.parsimony import feedback_counts, log_weights, one_se_order, paired_log_errors
+from svgpipe.ident.sindy.parsimony import (
+    PARSIMONY_RULES,
+    feedback_counts,
+    log_weights,
+    one_se_order,
+    paired_log_errors,
+)
 
 NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)  # a failure reported at once: mutmut runs these per mutant
 
@@ -127,6 +133,10 @@ def test_a_single_point_and_an_infinite_minimum_keep_the_ranked_order():
     got, note = one_se_order(ranked, table, 4.0, rule="one-se-feedback")
     assert got["threshold_CL"].tolist() == [0.0, 1.0] and note["rule"] == "one-se-feedback"
     assert note["note"] == "2 evaluation case(s): no spread, the criterion's minimum"
+    ranked.loc[0, "mean_aic_hat"] = 0.0  # a finite minimum and a diverged second point: the rule applies
+    got, note = one_se_order(ranked, table, 4.0)
+    assert got["threshold_CL"].tolist() == [0.0, 1.0] and note["evaluation_pairs"] == 2
+    assert note["admitted_points"] == 1
     got, note = one_se_order(ranked.iloc[:1], table, 4.0)
     assert got["threshold_CL"].tolist() == [0.0] and note == {"rule": "one-se", "note": "a single usable grid point"}
 
@@ -162,3 +172,7 @@ def test_feedback_counts_are_the_mean_over_folds_of_the_feedback_terms(data, n_p
     ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha": 0.0}
                            for p in reversed(range(n_points))])
     np.testing.assert_allclose(feedback_counts(table, ranked, terms), want[::-1], rtol=1e-12)
+
+
+def test_the_rules_are_the_documented_names():
+    assert PARSIMONY_RULES == ("min", "one-se", "one-se-feedback")  # sindy-grid.parsimony (README, config)

@@ -124,12 +124,17 @@ def cache_path(module: str) -> Path:
 
 
 def counts(cache: Path) -> dict[str, int]:
-    """Mutants per status in a mutmut 2 cache (sqlite)."""
-    out = dict.fromkeys(STATUSES, 0)
+    """Mutants per status in a mutmut 2 cache (sqlite); ``stale``: the survivors among them not re-tested against
+    the tests of the last run (a run stopped by its time limit leaves earlier survivors as they were)."""
+    out = dict.fromkeys((*STATUSES, "stale"), 0)
     if cache.is_file():
         with sqlite3.connect(cache) as db:
             for status, n in db.execute("select status, count(*) from Mutant group by status"):
                 out[status] = n
+            last = db.execute("select value from MiscData where key = 'hash_of_tests'").fetchone()
+            if last is not None:
+                out["stale"] = db.execute("select count(*) from Mutant where status = 'bad_survived' and "
+                                          "tested_against_hash != ?", last).fetchone()[0]
     return out
 
 
@@ -152,7 +157,7 @@ def mutate(module: str, max_minutes: float) -> dict[str, int]:
     work_cache = ROOT / ".mutmut-cache"
     if not tests:
         print(f"{module}: no test files, skipped", flush=True)
-        return dict.fromkeys(STATUSES, 0)
+        return dict.fromkeys((*STATUSES, "stale"), 0)
     original = source.read_bytes()
     if cache.is_file():
         shutil.copy2(cache, work_cache)
@@ -212,21 +217,23 @@ def _write_survivors(module: str, cache: Path) -> None:
 
 def _line(c: dict[str, int]) -> str:
     s = score(c)
-    return (f"killed {c['ok_killed']}, timeout {c['bad_timeout']}, survived {c['bad_survived']}, suspicious "
-            f"{c['ok_suspicious']}, untested {c['untested']}, score {'-' if s is None else f'{s:.1f} %'}")
+    return (f"killed {c['ok_killed']}, timeout {c['bad_timeout']}, survived {c['bad_survived']} (not re-tested "
+            f"against the last tests: {c['stale']}), suspicious {c['ok_suspicious']}, untested {c['untested']}, "
+            f"score {'-' if s is None else f'{s:.1f} %'}")
 
 
 def report(mods: list[str]) -> None:
     """The score per module and per package, from the saved caches."""
     total: dict[str, dict[str, int]] = {}
-    print(f"\n{'module':34s} {'killed':>6s} {'timeout':>7s} {'survived':>8s} {'untested':>8s} {'score':>7s}")
+    print(f"\n{'module':34s} {'killed':>6s} {'timeout':>7s} {'survived':>8s} {'(stale)':>7s} {'untested':>8s} "
+          f"{'score':>7s}")
     for m in mods:
         c = counts(cache_path(m))
         s = score(c)
-        print(f"{m:34s} {c['ok_killed']:6d} {c['bad_timeout']:7d} {c['bad_survived']:8d} {c['untested']:8d} "
-              f"{'-' if s is None else f'{s:6.1f}%':>7s}")
-        pkg = total.setdefault(m.split("/")[0], dict.fromkeys(STATUSES, 0))
-        for k in STATUSES:
+        print(f"{m:34s} {c['ok_killed']:6d} {c['bad_timeout']:7d} {c['bad_survived']:8d} {c['stale']:7d} "
+              f"{c['untested']:8d} {'-' if s is None else f'{s:6.1f}%':>7s}")
+        pkg = total.setdefault(m.split("/")[0], dict.fromkeys((*STATUSES, "stale"), 0))
+        for k in pkg:
             pkg[k] += c[k]
     for pkg, c in total.items():
         print(f"{pkg + '/ (all modules)':34s} {_line(c)}")

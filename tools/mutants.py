@@ -62,11 +62,12 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                  "tests/ident/sindy/test_parsimony.py"),
     "ident/signals/differentiation_choice.py": ("tests/ident/signals/test_differentiation_choice_properties.py",
                                                 "tests/ident/signals/test_differentiation_choice.py"),
-    # group_importance (the Wald statistic of the backward search): its own property test, and test_select.py
+    # group_importance (the Wald statistic of the backward search): its own property tests (test_select.py, which
+    # runs the search, killed none of its mutants and costs minutes per survivor under load)
     "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py",
                               "tests/ident/lpv/test_group_importance_formula_properties.py",
-                              "tests/ident/lpv/test_group_importance_properties.py", "tests/ident/lpv/test_criteria.py",
-                              "tests/ident/lpv/test_select.py"),
+                              "tests/ident/lpv/test_group_importance_properties.py",
+                              "tests/ident/lpv/test_criteria.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
                                         "tests/ident/lpv/test_criterion_registry.py"),
     "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_select.py"),

@@ -66,6 +66,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     # runs the search, killed none of its mutants and costs minutes per survivor under load)
     "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py",
                               "tests/ident/lpv/test_group_importance_formula_properties.py",
+                              "tests/ident/lpv/test_criteria_outputs_properties.py",
                               "tests/ident/lpv/test_group_importance_properties.py",
                               "tests/ident/lpv/test_criteria.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",

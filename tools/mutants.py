@@ -83,7 +83,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "control/qp.py": ("tests/control/test_controllers.py",),
     "control/disturbance.py": ("tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
     "control/preview.py": ("tests/control/test_preview_properties.py", "tests/control/test_preview.py"),
-    "stages/control.py": ("tests/stages/test_control_properties.py", "tests/stages/test_control.py"),
+    "stages/control.py": ("tests/stages/test_control_properties.py", "tests/stages/test_control_params_properties.py",
+                          "tests/stages/test_control.py"),
 }
 STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")
 

@@ -47,20 +47,28 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                        "tests/physics/test_rom.py"),
     "physics/rom_gust.py": ("tests/physics/test_rom_gust.py", "tests/physics/test_rom_textbook.py"),
     # ident/: the property tests (issue 33) first, then the module's own tests
-    "ident/sindy/criteria.py": ("tests/ident/sindy/test_criteria_properties.py", "tests/ident/sindy/test_criteria.py",
-                                "tests/ident/sindy/test_criteria_effective.py"),
+    "ident/sindy/criteria.py": ("tests/ident/sindy/test_criteria_properties.py",
+                                "tests/ident/sindy/test_resolution_floor_properties.py",
+                                "tests/ident/sindy/test_criteria.py", "tests/ident/sindy/test_criteria_effective.py"),
     "ident/sindy/criterion_registry.py": ("tests/ident/sindy/test_criteria_properties.py",
                                           "tests/ident/sindy/test_criterion_registry.py"),
     "ident/sindy/integral_form.py": ("tests/ident/sindy/test_integral_form_properties.py",
                                      "tests/ident/sindy/test_integral_form.py"),
     "ident/sindy/indicial_fit.py": ("tests/ident/sindy/test_indicial_fit_properties.py",
                                     "tests/ident/sindy/test_indicial_fit.py"),
+    "ident/sindy/admissibility.py": ("tests/ident/sindy/test_admissibility_properties.py",
+                                     "tests/ident/sindy/test_admissibility.py"),
+    "ident/sindy/parsimony.py": ("tests/ident/sindy/test_parsimony_properties.py",
+                                 "tests/ident/sindy/test_parsimony.py"),
     "ident/signals/differentiation_choice.py": ("tests/ident/signals/test_differentiation_choice_properties.py",
                                                 "tests/ident/signals/test_differentiation_choice.py"),
-    # group_importance (the Wald statistic of the backward search): its own property test, and test_select.py
+    # group_importance (the Wald statistic of the backward search): its own property tests (test_select.py, which
+    # runs the search, killed none of its mutants and costs minutes per survivor under load)
     "ident/lpv/criteria.py": ("tests/ident/lpv/test_criteria_properties.py",
-                              "tests/ident/lpv/test_group_importance_properties.py", "tests/ident/lpv/test_criteria.py",
-                              "tests/ident/lpv/test_select.py"),
+                              "tests/ident/lpv/test_group_importance_formula_properties.py",
+                              "tests/ident/lpv/test_criteria_outputs_properties.py",
+                              "tests/ident/lpv/test_group_importance_properties.py",
+                              "tests/ident/lpv/test_criteria.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
                                         "tests/ident/lpv/test_criterion_registry.py"),
     "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_select.py"),
@@ -75,7 +83,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "control/qp.py": ("tests/control/test_controllers.py",),
     "control/disturbance.py": ("tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
     "control/preview.py": ("tests/control/test_preview_properties.py", "tests/control/test_preview.py"),
-    "stages/control.py": ("tests/stages/test_control_properties.py", "tests/stages/test_control.py"),
+    "stages/control.py": ("tests/stages/test_control_properties.py", "tests/stages/test_control_params_properties.py",
+                          "tests/stages/test_control.py"),
 }
 STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")
 
@@ -118,12 +127,17 @@ def cache_path(module: str) -> Path:
 
 
 def counts(cache: Path) -> dict[str, int]:
-    """Mutants per status in a mutmut 2 cache (sqlite)."""
-    out = dict.fromkeys(STATUSES, 0)
+    """Mutants per status in a mutmut 2 cache (sqlite); ``stale``: the survivors among them not re-tested against
+    the tests of the last run (a run stopped by its time limit leaves earlier survivors as they were)."""
+    out = dict.fromkeys((*STATUSES, "stale"), 0)
     if cache.is_file():
         with sqlite3.connect(cache) as db:
             for status, n in db.execute("select status, count(*) from Mutant group by status"):
                 out[status] = n
+            last = db.execute("select value from MiscData where key = 'hash_of_tests'").fetchone()
+            if last is not None:
+                out["stale"] = db.execute("select count(*) from Mutant where status = 'bad_survived' and "
+                                          "tested_against_hash != ?", last).fetchone()[0]
     return out
 
 
@@ -146,7 +160,7 @@ def mutate(module: str, max_minutes: float) -> dict[str, int]:
     work_cache = ROOT / ".mutmut-cache"
     if not tests:
         print(f"{module}: no test files, skipped", flush=True)
-        return dict.fromkeys(STATUSES, 0)
+        return dict.fromkeys((*STATUSES, "stale"), 0)
     original = source.read_bytes()
     if cache.is_file():
         shutil.copy2(cache, work_cache)
@@ -206,21 +220,23 @@ def _write_survivors(module: str, cache: Path) -> None:
 
 def _line(c: dict[str, int]) -> str:
     s = score(c)
-    return (f"killed {c['ok_killed']}, timeout {c['bad_timeout']}, survived {c['bad_survived']}, suspicious "
-            f"{c['ok_suspicious']}, untested {c['untested']}, score {'-' if s is None else f'{s:.1f} %'}")
+    return (f"killed {c['ok_killed']}, timeout {c['bad_timeout']}, survived {c['bad_survived']} (not re-tested "
+            f"against the last tests: {c['stale']}), suspicious {c['ok_suspicious']}, untested {c['untested']}, "
+            f"score {'-' if s is None else f'{s:.1f} %'}")
 
 
 def report(mods: list[str]) -> None:
     """The score per module and per package, from the saved caches."""
     total: dict[str, dict[str, int]] = {}
-    print(f"\n{'module':34s} {'killed':>6s} {'timeout':>7s} {'survived':>8s} {'untested':>8s} {'score':>7s}")
+    print(f"\n{'module':34s} {'killed':>6s} {'timeout':>7s} {'survived':>8s} {'(stale)':>7s} {'untested':>8s} "
+          f"{'score':>7s}")
     for m in mods:
         c = counts(cache_path(m))
         s = score(c)
-        print(f"{m:34s} {c['ok_killed']:6d} {c['bad_timeout']:7d} {c['bad_survived']:8d} {c['untested']:8d} "
-              f"{'-' if s is None else f'{s:6.1f}%':>7s}")
-        pkg = total.setdefault(m.split("/")[0], dict.fromkeys(STATUSES, 0))
-        for k in STATUSES:
+        print(f"{m:34s} {c['ok_killed']:6d} {c['bad_timeout']:7d} {c['bad_survived']:8d} {c['stale']:7d} "
+              f"{c['untested']:8d} {'-' if s is None else f'{s:6.1f}%':>7s}")
+        pkg = total.setdefault(m.split("/")[0], dict.fromkeys((*STATUSES, "stale"), 0))
+        for k in pkg:
             pkg[k] += c[k]
     for pkg, c in total.items():
         print(f"{pkg + '/ (all modules)':34s} {_line(c)}")

@@ -70,11 +70,11 @@ def paired_log_errors(table: pd.DataFrame, ranked: pd.DataFrame, floors: Sequenc
 
 
 def feedback_counts(table: pd.DataFrame, ranked: pd.DataFrame, terms: Sequence[str]) -> NDArray[np.float64]:
-    """Per ranked point the mean over folds of its load-feedback terms (dC_L, dC_M and terms built on them, both
-    equations)."""
-    feedback = [t for t in terms if "dCL" in t or "dCM" in t]
+    """Per ranked point the mean over folds of its load-feedback terms (dC_L, dC_M and terms built on them), counted
+    per equation: a term in both the dC_L' and the dC_M' equation is two coefficients, so it counts twice."""
+    feedback = {t for t in terms if "dCL" in t or "dCM" in t}
     sup = (table["support_CL"] + " + " + table["support_CM"]).str.split(" + ", regex=False)
-    n = sup.map(lambda s: sum(t in s for t in feedback)).astype(float)
+    n = sup.map(lambda s: sum(t in feedback for t in s)).astype(float)
     mean = n.groupby([table[k] for k in KEYS], sort=False).mean()
     return mean.reindex(pd.MultiIndex.from_frame(ranked[KEYS])).to_numpy(dtype=float)
 

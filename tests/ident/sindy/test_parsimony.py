@@ -143,3 +143,15 @@ def test_only_points_sparser_than_the_minimum_are_admitted_and_counted() -> None
     assert fb.tolist() == [False, False, True, False]  # 3 has no feedback either, but a fold refused it
     assert sparser_than_minimum(summary, table, ranked.iloc[:1], terms, "one-se").tolist() == [False, False, True,
                                                                                                False]
+
+
+def test_a_feedback_term_in_both_equations_counts_twice() -> None:
+    """dC_L in the dC_L' and in the dC_M' equation is two coefficients: two feedback terms, as dC_L + dC_M in one."""
+    from svgpipe.ident.sindy.parsimony import feedback_counts
+
+    table, ranked = _tables({0: np.full((2, 3), 1e-3), 1: np.full((2, 3), 1e-3)}, {0: 0.0, 1: 1.0}, {0: 3.0, 1: 3.0})
+    supports = {0: ("dCL + zK_dot_ug_uinf", "dCL + zK_dot_ug_uinf"), 1: ("dCL + dCM + zK_dot_ug_uinf", "zK_dot_ug_uinf")}
+    table["support_CL"] = [supports[int(p)][0] for p in table["threshold_CL"]]
+    table["support_CM"] = [supports[int(p)][1] for p in table["threshold_CL"]]
+    counts = feedback_counts(table, ranked, ["dCL", "dCM", "zK_dot_ug_uinf"])
+    assert counts.tolist() == [2.0, 2.0]

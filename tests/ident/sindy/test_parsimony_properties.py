@@ -91,14 +91,15 @@ def test_the_order_is_the_one_se_rule_typed_in(data, n_points, n_folds, with_flo
     if m < 2:
         assert got.index.tolist() == ranked.index.tolist() and "no spread" in note["note"]
         return
+    sparse = ranked["mean_d"].tolist() if sparsity is None else sparsity
     admitted, se = [0], [0.0] * n_points
     for k in range(1, n_points):
         diff = [a - b for a, b in zip(logs[k], logs[0], strict=True)]
         if all(math.isfinite(v) for v in diff):
             se[k] = weight * statistics.stdev(diff) / math.sqrt(m)
-            if crit[k] - crit[0] <= se[k]:
+            # only a point sparser than the minimum can be picked, so only those are admitted (and counted)
+            if crit[k] - crit[0] <= se[k] and sparse[k] < sparse[0]:
                 admitted.append(k)
-    sparse = ranked["mean_d"].tolist() if sparsity is None else sparsity
     want = sorted(admitted, key=lambda k: (sparse[k], k)) + [k for k in range(n_points) if k not in admitted]
     assert got.index.tolist() == [ranked.index[k] for k in want]
     pick = want[0]
@@ -153,18 +154,19 @@ def test_the_weight_is_the_mean_over_folds_of_the_summed_samples(refs, w):
 @FAST
 @given(data=st.data(), n_points=st.integers(1, 4), n_folds=st.integers(1, 3))
 def test_feedback_counts_are_the_mean_over_folds_of_the_feedback_terms(data, n_points, n_folds):
-    """The two equations' feedback terms drawn disjoint (dC_L-built in CL, dC_M-built in CM): whether a term
-    present in both equations counts once or twice is not what this checks."""
+    """Counted per equation: a feedback term in both equations (dC_L in the dC_L' and the dC_M' equation) is two
+    coefficients and counts twice."""
     terms = ["dCL", "dCM", "h_ddot_b", "zK_dot_ug_uinf", "dCL*theta_dot", "dCM^2"]
     rows, want = [], []
     for p in range(n_points):
         counts = []
         for f in range(n_folds):
-            cl = data.draw(st.lists(st.sampled_from(["dCL", "h_ddot_b", "zK_dot_ug_uinf", "dCL*theta_dot"]),
-                                    min_size=1, max_size=4, unique=True), label="cl")
-            cm = data.draw(st.lists(st.sampled_from(["dCM", "h_ddot_b", "zK_dot_ug_uinf", "dCM^2"]),
-                                    min_size=1, max_size=4, unique=True), label="cm")
-            counts.append(sum(t in ("dCL", "dCM", "dCL*theta_dot", "dCM^2") for t in cl + cm))
+            cl = data.draw(st.lists(st.sampled_from(["dCL", "dCM", "h_ddot_b", "zK_dot_ug_uinf", "dCL*theta_dot"]),
+                                    min_size=1, max_size=5, unique=True), label="cl")
+            cm = data.draw(st.lists(st.sampled_from(["dCL", "dCM", "h_ddot_b", "zK_dot_ug_uinf", "dCM^2"]),
+                                    min_size=1, max_size=5, unique=True), label="cm")
+            counts.append(sum(t in ("dCL", "dCM", "dCL*theta_dot", "dCM^2") for t in cl)
+                          + sum(t in ("dCL", "dCM", "dCL*theta_dot", "dCM^2") for t in cm))
             rows.append({"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha": 0.0, "fold": f,
                          "support_CL": " + ".join(cl), "support_CM": " + ".join(cm)})
         want.append(sum(counts) / n_folds)

@@ -212,9 +212,9 @@ def affine_recurrence(Phi: np.ndarray, g: np.ndarray, x0: np.ndarray) -> np.ndar
 
     A blocked scan: the K steps are cut into L ~ sqrt(K) blocks of B steps; a loop over the B positions runs
     all blocks at once from zero (local states and the products of the Phi), a loop over the L blocks chains
-    their entry states, and one batched product adds each block's entry state: B + L small batched products
-    instead of K, faster than a Hillis-Steele prefix scan or a Python loop (numpy/scipy have no scan for matrix
-    coefficients; ``scipy.signal.lfilter`` needs constant ones).
+    their entry states, and one product per block (its B products of the Phi stacked; each entry the same sum
+    as in a product per step) adds each block's entry state: B + L small batched products instead of K, faster
+    than a Hillis-Steele prefix scan or a Python loop (numpy/scipy have no scan for matrix coefficients).
     """
     P = np.asarray(Phi, dtype=float)
     G = np.asarray(g, dtype=float)
@@ -241,7 +241,8 @@ def affine_recurrence(Phi: np.ndarray, g: np.ndarray, x0: np.ndarray) -> np.ndar
         entry[0] = x0
         for block in range(L - 1):
             entry[block + 1] = prod[-1, block] @ entry[block] + local[-1, block]
-        x[1:] = (local + prod @ entry[None]).swapaxes(0, 1).reshape(L * B, n, r)[:K]
+        carried = (np.ascontiguousarray(prod.swapaxes(0, 1)).reshape(L, B * n, n) @ entry).reshape(L, B, n, r)
+        x[1:] = (local.swapaxes(0, 1) + carried).reshape(L * B, n, r)[:K]
     return x[..., 0] if vector else x
 
 

@@ -10,6 +10,7 @@ warm start from a previous fit of a neighbouring support (the selection's refits
 from __future__ import annotations
 
 import contextlib
+import ctypes
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
@@ -21,11 +22,34 @@ from svgpipe.ident.lpv.sensitivity import ScheduledCase
 from svgpipe.ident.lpv.starts import screened_starts
 from svgpipe.physics.lpv import MultiLpvModel
 
+_MEMORY_RETAINED: list[bool] = []
+
+
+def retain_freed_memory() -> None:
+    """Let glibc's malloc keep freed memory for reuse in this process instead of handing it back to the system
+    (once per process; nothing elsewhere). A fit allocates the same few-megabyte temporaries thousands of times
+    (step maps, Frechet derivatives, sensitivities); by default each comes as fresh pages (mmap, or a heap top
+    trimmed after the last free) that the kernel zeroes on first touch, which cost as much as the arithmetic (the
+    sensitivities of a 4-state fit 1.6x slower, measured). The process keeps its peak memory; no number changes."""
+    if _MEMORY_RETAINED:
+        return
+    _MEMORY_RETAINED.append(True)
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):  # pragma: no cover - not glibc
+        return
+    m_trim_threshold, m_top_pad, m_mmap_threshold = -1, -2, -3  # glibc's malloc.h
+    mallopt(m_mmap_threshold, 32 << 20)  # its maximum: below it, blocks come from the heap
+    mallopt(m_trim_threshold, 1 << 30)
+    mallopt(m_top_pad, 64 << 20)
+
 
 def single_threaded_blas() -> contextlib.AbstractContextManager:
     """Limit BLAS to one thread while fitting: the work is thousands of tiny matrix products, for which
     OpenBLAS threading only adds overhead (5x slower fits measured on 2 busy cores). Uses threadpoolctl when
-    it is installed (it comes with scikit-learn, a pysindy dependency), else does nothing."""
+    it is installed (it comes with scikit-learn, a pysindy dependency), else does nothing. Also
+    ``retain_freed_memory`` (every LPV fit, search and check runs inside this)."""
+    retain_freed_memory()
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:  # pragma: no cover - optional

@@ -43,6 +43,12 @@ def expm_frechet_rows(M: np.ndarray, z: np.ndarray, n_rows: int, tol: float = 1e
     dX E = e_c (z^T E) / 2^s, a vector-matrix product shared by all c; E and the n_rows derivatives are kept side
     by side, Y = [E | dE_0 | ...] (K, N, (n_rows + 1) N), so each Horner step is one batched product X Y.
     """
+    return _frechet_rows_native(M, z, n_rows, tol).swapaxes(1, 2)
+
+
+def _frechet_rows_native(M: np.ndarray, z: np.ndarray, n_rows: int, tol: float = 1e-16) -> np.ndarray:
+    """``expm_frechet_rows`` in the layout of its Horner steps: (K, N, n_rows, N), [k, a, c, b] = dE_c[a, b]
+    (C-contiguous)."""
     K, N = M.shape[0], M.shape[-1]
     eye = np.eye(N)
     squarings, order = expm_plan(float(np.abs(M).sum(axis=-2).max()) if M.size else 0.0, tol)
@@ -64,10 +70,13 @@ def expm_frechet_rows(M: np.ndarray, z: np.ndarray, n_rows: int, tol: float = 1e
         Y.reshape(K, -1)[:, diagonal] += 1.0
     for _ in range(squarings):  # d(E E) = E dE + dE E
         E = Y[:, :, 0].copy()
-        right = Y[:, :, 1:].swapaxes(1, 2) @ E[:, None]  # (K, n_rows, N, N)
-        Y = (E @ Y.reshape(K, N, -1)).reshape(K, N, n_rows + 1, N)
-        Y[:, :, 1:] += right.swapaxes(1, 2)
-    return Y[:, :, 1:].swapaxes(1, 2)
+        # dE_c E for every c in one product per sample: the rows (a, c) of Y times E (the rows of E E unused);
+        # each entry is the same dot product as in a product per c (BLAS sums over the inner index in order)
+        right = Y.reshape(K, N * (n_rows + 1), N) @ E
+        np.matmul(E, Y.reshape(K, N, -1), out=spare.reshape(K, N, -1))
+        Y, spare = spare, Y
+        Y[:, :, 1:] += right.reshape(K, N, n_rows + 1, N)[:, :, 1:]
+    return np.ascontiguousarray(Y[:, :, 1:])
 
 
 @dataclass(frozen=True)
@@ -199,19 +208,30 @@ def state_sensitivities(data: StackedCases, traj: Trajectory, *, a0_directions: 
     if M1 is None or M2 is None or traj.Omega is None:
         raise ValueError("state_sensitivities needs a trajectory simulated with generators=True")
     n = x.shape[1]
-    z = np.concatenate([x[:-1], np.ones((len(h), 1))], axis=1)
-    W = expm_frechet_rows(np.swapaxes(traj.Omega, -1, -2), z, n)  # (K, n, n + 1, n + 1)
+    K, N = len(h), n + 1
+    z = np.concatenate([x[:-1], np.ones((K, 1))], axis=1)
+    Wn = _frechet_rows_native(np.swapaxes(traj.Omega, -1, -2), z, n)  # (K, a, c, b) = W_c[a, b]
     hh = h[:, None, None, None]
     c2 = (np.sqrt(3.0) / 12.0) * hh**2
-    M1t, M2t = np.swapaxes(M1, -1, -2)[:, None], np.swapaxes(M2, -1, -2)[:, None]
-    V1 = 0.5 * hh * W + c2 * (M2t @ W - W @ M2t)  # T1*(W): dOmega/dM1 adjoint
-    V2 = 0.5 * hh * W + c2 * (W @ M1t - M1t @ W)  # T2*(W)
+    M1t, M2t = np.swapaxes(M1, -1, -2), np.swapaxes(M2, -1, -2)
+
+    def left(Mt: np.ndarray) -> np.ndarray:  # Mt W_c for every c: one product per sample, (K, a, c, b)
+        return (Mt @ Wn.reshape(K, N, n * N)).reshape(K, N, n, N)
+
+    def right(Mt: np.ndarray) -> np.ndarray:  # W_c Mt for every c
+        return (Wn.reshape(K, N * n, N) @ Mt).reshape(K, N, n, N)
+
+    # the adjoints T1*(W), T2*(W) (dOmega/dM1, dOmega/dM2), here as (K, a, c, b); every entry is computed
+    # with the same operations as by a product per (sample, c) (BLAS sums over the inner index in order)
+    V1n = 0.5 * hh * Wn + c2 * (left(M2t) - right(M2t))
+    V2n = 0.5 * hh * Wn + c2 * (right(M1t) - left(M1t))
+    V1, V2 = V1n.swapaxes(1, 2), V2n.swapaxes(1, 2)  # (K, c, a, b)
     VA1, VA2 = V1[:, :, :n, :n], V2[:, :, :n, :n]  # (K, c, a, b): weight of an entry (a, b) of A
     VB1, VB2 = V1[:, :, :n, n], V2[:, :, :n, n]  # (K, c, a): weight of an entry a of B u
     gauss = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)
     P1, P2 = (data.P[:-1] + c * (data.P[1:] - data.P[:-1]) for c in gauss)
     u1, u2 = (data.u[:-1, 0] + c * (data.u[1:, 0] - data.u[:-1, 0]) for c in gauss)
-    cols = [np.einsum("jab,kcab->kcj", a0_directions, VA1 + VA2)]
+    cols = [np.einsum("jab,kcab->kcj", a0_directions, np.ascontiguousarray(VA1 + VA2))]
     for i, block in free_blocks:
         if block == "A":
             F = P1[:, i, None, None, None] * VA1 + P2[:, i, None, None, None] * VA2

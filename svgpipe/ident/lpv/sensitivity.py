@@ -60,12 +60,22 @@ def _frechet_rows_native(M: np.ndarray, z: np.ndarray, n_rows: int, tol: float =
     Y[:, rows, rows + 1, :] = zs[:, None, :] / order
     diagonal = np.arange(N) * ((n_rows + 1) * N + 1)  # E's diagonal in the flattened (N, n_rows + 1, N) block
     spare = np.empty_like(Y)
+
+    def rank_one_rows(Y: np.ndarray) -> np.ndarray:
+        """The rows Y[:, c, c + 1, :], c < n_rows = N - 1, as one strided view (K, n_rows, N): row c starts at
+        c (n_rows + 2) N + N in the flattened (N, n_rows + 1, N) block."""
+        flat = Y.reshape(K, -1)[:, N:]  # (K, n_rows (n_rows + 2) N): exactly the rows' span
+        return flat.reshape(K, n_rows, (n_rows + 2) * N)[:, :, :N]
+
     for k in range(order - 1, 0, -1):  # the same operations as before, without temporaries or fancy indexing
         zE = np.einsum("ka,kab->kb", zs, Y[:, :, 0])
         np.matmul(X, Y.reshape(K, N, -1), out=spare.reshape(K, N, -1))
         Y, spare = spare, Y
-        for c in rows:
-            Y[:, c, c + 1, :] += zE
+        if n_rows == N - 1:  # every row but the last (the sensitivities' case): one addition
+            rank_one_rows(Y)[...] += zE[:, None, :]
+        else:
+            for c in rows:
+                Y[:, c, c + 1, :] += zE
         Y *= 1.0 / k
         Y.reshape(K, -1)[:, diagonal] += 1.0
     for _ in range(squarings):  # d(E E) = E dE + dE E

@@ -26,7 +26,7 @@ BUDGETS: dict[str, float] = {
     # the commit before issue 32: a cold run --until lti and the report stage, once each (~4 + 3 s quiet)
     "bench_openfoam": 8.0,
     "bench_ingest": 32.0,
-    "bench_lpv": 130.0,  # today's lpv stage at its commit (~17 s) once, beside ours; issue 27's truth (d) (~60 s)
+    "bench_lpv": 150.0,  # today's lpv stage at its commit (~17 s) once, beside ours and bd75241's; truth (d) (~60 s)
     "bench_control": 25.0,  # the step on a busy machine, the cvxpy comparison, the turbulence evaluation
     "bench_accuracy": 20.0,
     "bench_rom": 20.0,

@@ -22,7 +22,9 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
   difference of the exported matrices and validation errors; and ours with the defaults (``scheduling: auto,
   states: auto``);
 - the default search with its pieces on a process pool of 2 against the serial search of ``SEARCH_BASELINE_COMMIT``
-  (``lpv_stage_demo_auto_parallel``, issue 32), with the check that both export the same matrices;
+  (``lpv_stage_demo_auto_parallel``, issue 32), with the check that both export the same matrices; in the same
+  interleaved runs the stage of ``SPEED_BASELINE_COMMIT`` on the same pool (``lpv_stage_demo_auto_speed``: the fit's
+  regrouped kernels, same exported bytes);
 - with ``--serial-cpu`` (not in ``make bench``: two more stage runs of ~20 s CPU each): the default search in
   the stage's process (no pool) against the same at ``REPEAT_BASELINE_COMMIT``, the commit before the stage
   stopped repeating computations (``lpv_stage_demo_auto_serial_cpu``: CPU time, the load disturbs it less than
@@ -71,6 +73,9 @@ REPEAT_BASELINE_COMMIT = "d89939c"
 """The last commit before the lpv stage computed once what it repeated (the output solve, the sensitivities of
 the group importance, the penalty, the found models' simulations of the early stop and scores, the Kuessner
 filter): its stage exports the same files."""
+SPEED_BASELINE_COMMIT = "bd75241"
+"""The last commit before the LPV fit's kernels were regrouped (issue 32: fewer BLAS calls per sample, freed memory
+kept): its stage, on the same pool, must export the same bytes."""
 STAGE_BASELINE_PARAMS = {"states": 2, "sweep": [1, 2, 3, 4], "holdout": ["svg_step45"]}
 """configs/demo.yaml's lpv section at ``STAGE_BASELINE_COMMIT``."""
 HELD_OUT = "svg_step45"
@@ -385,10 +390,18 @@ def _search_speed(tmp: Path, load: str, repeat: int = 1) -> dict:
     archive = subprocess.run(["git", "archive", SEARCH_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
                              check=True).stdout
     subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
-    bases, ours_runs = [], []
+    speed_tree = tmp / "speed_baseline"
+    speed_tree.mkdir()
+    archive = subprocess.run(["git", "archive", SPEED_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(speed_tree)], input=archive, check=True)
+    bases, ours_runs, speed_runs, loads = [], [], [], [os.getloadavg()]
     for _ in range(repeat):  # interleaved, so that both see the same machine load
         bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]}))
+        speed_runs.append(_stage_runs(speed_tree, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
         ours_runs.append(_stage_runs(None, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
+        loads.append(os.getloadavg())
+    _speed_record(speed_runs, ours_runs, loads)
     base = sorted(bases, key=lambda r: r["wall"])[len(bases) // 2]
     ours = sorted(ours_runs, key=lambda r: r["wall"])[len(ours_runs) // 2]
     walls = (f"walls ours {[round(r['wall'], 1) for r in ours_runs]} s, "
@@ -405,6 +418,32 @@ def _search_speed(tmp: Path, load: str, repeat: int = 1) -> dict:
                 f"ours: {parts}; {walls}; median of {repeat}; "
                 f"{load}")
     return ours
+
+
+def _speed_record(base_runs: list[dict], ours_runs: list[dict], loads: list[tuple[float, ...]]) -> None:
+    """``lpv_stage_demo_auto_speed``: the default search on processes:2, ours against ``SPEED_BASELINE_COMMIT``
+    (interleaved runs of ``_search_speed``), medians; the exported matrices and validation errors must be the
+    same."""
+    base = sorted(base_runs, key=lambda r: r["wall"])[len(base_runs) // 2]
+    ours = sorted(ours_runs, key=lambda r: r["wall"])[len(ours_runs) // 2]
+    same = all(r["models"] == base_runs[0]["models"] and r["validation"] == base_runs[0]["validation"]
+               for r in base_runs + ours_runs)
+
+    def cpu(r: dict) -> float:
+        return r["cpu"] + r["cpu_workers"]
+
+    def parts(r: dict) -> str:
+        return ", ".join(f"{k} {v:.2f} s" for k, v in sorted(r["parts"].items()))
+
+    record("lpv_stage_demo_auto_speed", ours["wall"], "s", baseline=base["wall"],
+           baseline_name=f"the same stage at {SPEED_BASELINE_COMMIT}",
+           note=f"the defaults on the demo's artifacts, both on processes:2 (pools started before the clock), stage "
+                f"call only; wall ratio {base['wall'] / ours['wall']:.2f}x, CPU (stage process + workers, their "
+                f"imports included) {cpu(ours):.1f} s vs {cpu(base):.1f} s ({cpu(base) / cpu(ours):.2f}x); walls ours "
+                f"{[round(r['wall'], 1) for r in ours_runs]} s, baseline {[round(r['wall'], 1) for r in base_runs]} "
+                f"s; ours: {parts(ours)}; baseline: {parts(base)}; exported matrices and validation "
+                f"{'identical' if same else 'DIFFERENT'}; median of {len(ours_runs)}; load average "
+                f"{min(x[0] for x in loads):.1f}-{max(x[0] for x in loads):.1f} (1 min) on {os.cpu_count()} cores")
 
 
 def _serial_cpu(repeat: int = 1) -> None:

@@ -9,8 +9,8 @@ Steps:
    (OKID, Juang et al. 1993), pooled over the cases, then the system Markov parameters by the OKID recursion.
    Own code: python-control's ``markov`` fits a finite impulse response, which is ill-conditioned for smooth
    inputs and needs hundreds of taps here; OKID needs a handful.
-2. ``era``: ``control.eigensys_realization`` (ERA) on those Markov parameters, order from the Hankel singular
-   values (or given).
+2. ``era``: ERA (python-control's ``eigensys_realization``, its operations) on those Markov parameters, order
+   from the Hankel singular values (or given).
 3. ``d2c``: discrete -> continuous. A = logm(A_d)/h (the pole map z = e^{s h} inverted exactly); B, D by the
    hold the data obey: "foh" (input linear between samples, the default, which is how ``simulate_lpv`` and
    smooth CFD inputs behave), "zoh", or "impulse" (Markov parameters are h times the sampled impulse
@@ -187,23 +187,24 @@ def era(
     max_order: int = 8,
     hankel_size: int | None = None,
 ) -> EraResult:
-    """ERA (``control.eigensys_realization``) on Markov parameters (array (L, n_y, n_u), Y_0 = D first),
-    then ``d2c``. ``order=None`` picks the order from the Hankel singular values (``sv_rel_tol``); the Hankel
-    matrix has ``hankel_size`` block rows and columns (default (L - 1) // 2)."""
+    """ERA on Markov parameters (array (L, n_y, n_u), Y_0 = D first), then ``d2c``. ``order=None`` picks the order
+    from the Hankel singular values (``sv_rel_tol``); the Hankel matrix has ``hankel_size`` block rows and
+    columns (default (L - 1) // 2). The balanced realization is ``control.eigensys_realization``'s, operation for
+    operation (the same numbers), without importing python-control (~0.5 s of CPU in every worker of a run)."""
     markov = np.asarray(markov, dtype=float)
     if markov.ndim == 1:
         markov = markov[:, None, None]
-    YY = np.transpose(markov, (1, 2, 0))  # (n_y, n_u, L), python-control's layout
-    size = hankel_size or (markov.shape[0] - 1) // 2
-    import control  # lazy: importing python-control costs ~0.4 s of CLI start-up
-
-    if order is None:  # the Hankel singular values first, to choose the order from
-        _, sv = control.eigensys_realization(YY, 1, m=size, n=size)
-        r = order_from_singular_values(sv, sv_rel_tol, max_order)
-    else:
-        r = order
-    sysd, sv = control.eigensys_realization(YY, r, m=size, n=size)
-    Ad, Bd, Cd, Dd = (np.asarray(M, dtype=float) for M in (sysd.A, sysd.B, sysd.C, sysd.D))
+    q, p, size = markov.shape[1], markov.shape[2], hankel_size or (markov.shape[0] - 1) // 2
+    Y = np.transpose(markov, (1, 0, 2))[:, 1:]  # (n_y, L - 1, n_u): python-control's block-Hankel layout
+    H = np.zeros((q * size, p * (size + 1)))
+    for row in range(size):
+        H[q * row : q * (row + 1), :] = Y[:, row : row + size + 1, :].reshape(q, p * (size + 1))
+    Hf, Hl = H[:, :-p], H[:, p:]
+    U, sv, Vh = np.linalg.svd(Hf, True)
+    r = order_from_singular_values(sv, sv_rel_tol, max_order) if order is None else order
+    Ur, Vhr, Sigma_inv = U[:, 0:r], Vh[0:r, :], np.diag(1.0 / np.sqrt(sv[0:r]))
+    Ad, Bd = Sigma_inv @ Ur.T @ Hl @ Vhr.T @ Sigma_inv, Sigma_inv @ Ur.T @ Hf[:, 0:p]
+    Cd, Dd = Hf[0:q, :] @ Vhr.T @ Sigma_inv, markov[0].copy()
     A, B, C, D = d2c(Ad, Bd, Cd, Dd, dt, hold)
     return EraResult(A, B, C, D, Ad, Bd, Cd, Dd, np.asarray(sv), r, dt)
 

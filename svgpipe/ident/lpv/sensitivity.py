@@ -241,7 +241,8 @@ def state_sensitivities(data: StackedCases, traj: Trajectory, *, a0_directions: 
     gauss = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)
     P1, P2 = (data.P[:-1] + c * (data.P[1:] - data.P[:-1]) for c in gauss)
     u1, u2 = (data.u[:-1, 0] + c * (data.u[1:, 0] - data.u[:-1, 0]) for c in gauss)
-    cols = [np.einsum("jab,kcab->kcj", a0_directions, np.ascontiguousarray(VA1 + VA2))]
+    # VA1 + VA2 in the memory order (K, a, c, b) it always had: einsum's order of summation follows the strides
+    cols = [np.einsum("jab,kcab->kcj", a0_directions, VA1 + VA2)]
     for i, block in free_blocks:
         if block == "A":
             F = P1[:, i, None, None, None] * VA1 + P2[:, i, None, None, None] * VA2

@@ -155,3 +155,81 @@ def test_problem_reuses_the_last_point_bit_for_bit(cases, support):
     np.testing.assert_array_equal(kept.penalty(theta), problem().penalty(theta))
     moved = kept.reparametrised(CompanionParametrisation.for_matrix(truth.A0 * 1.1))  # nothing kept across
     np.testing.assert_array_equal(moved.residuals(theta), moved.reparametrised(moved.param).residuals(theta))
+
+
+def _frechet_rows_per_direction(M, z, n_rows):
+    """The Frechet rows with the squarings' dE_c E one product per direction c (the layout before issue 32's
+    regrouping), as the reference of the regrouped kernel's bits."""
+    from svgpipe.physics.lpv import expm_plan
+
+    K, N = M.shape[0], M.shape[-1]
+    squarings, order = expm_plan(float(np.abs(M).sum(axis=-2).max()))
+    X, zs = M / 2.0**squarings, z / 2.0**squarings
+    Y = np.zeros((K, N, n_rows + 1, N))
+    Y[:, :, 0] = np.eye(N) + X / order
+    Y[:, np.arange(n_rows), np.arange(n_rows) + 1, :] = zs[:, None, :] / order
+    for k in range(order - 1, 0, -1):
+        zE = np.einsum("ka,kab->kb", zs, Y[:, :, 0])
+        Y = (X @ Y.reshape(K, N, -1)).reshape(K, N, n_rows + 1, N)
+        for c in range(n_rows):
+            Y[:, c, c + 1, :] += zE
+        Y *= 1.0 / k
+        Y[:, :, 0] += np.eye(N)
+    for _ in range(squarings):
+        E = Y[:, :, 0].copy()
+        right = Y[:, :, 1:].swapaxes(1, 2) @ E[:, None]
+        Y = (E @ Y.reshape(K, N, -1)).reshape(K, N, n_rows + 1, N)
+        Y[:, :, 1:] += right.swapaxes(1, 2)
+    return Y[:, :, 1:].swapaxes(1, 2)
+
+
+@pytest.mark.parametrize("n_rows", [1, 2, 3, 4])
+def test_frechet_rows_are_bit_identical_to_one_product_per_direction(n_rows):
+    """The regrouped products (one per sample, not per direction) give the same floating-point numbers: the model
+    files must not change (BLAS sums each entry over the inner index in the same order)."""
+    rng = np.random.default_rng(n_rows)
+    for scale in (0.01, 0.3, 4.0):  # no squaring, a few, many
+        M = rng.normal(size=(40, 4, 4)) * scale
+        z = rng.normal(size=(40, 4))
+        assert np.array_equal(expm_frechet_rows(M, z, n_rows), _frechet_rows_per_direction(M, z, n_rows))
+
+
+def test_state_sensitivities_are_bit_identical_to_one_product_per_direction(cases):
+    """The sensitivities' adjoint products T1*(W), T2*(W), regrouped per sample, against the same formula with a
+    product per (sample, direction) written out here: equal to the last bit."""
+    data = StackedCases.from_cases(cases, 2)
+    n = 3
+    rng = np.random.default_rng(3)
+    A0 = np.diag([-20.0, -35.0, -60.0]) + 2.0 * rng.normal(size=(n, n))
+    Ap, B0, Bp = 5.0 * rng.normal(size=(2, n, n)), rng.normal(size=(n, 1)), rng.normal(size=(2, n, 1))
+    traj = simulate_stacked(data, A0, Ap, B0, Bp, generators=True)
+    directions = rng.normal(size=(n, n, n))
+    blocks = ((0, "A"), (0, "B"), (1, "A"))
+    S = state_sensitivities(data, traj, a0_directions=directions, free_blocks=blocks)
+    z = np.concatenate([traj.x[:-1], np.ones((len(traj.h), 1))], axis=1)
+    W = _frechet_rows_per_direction(np.swapaxes(traj.Omega, -1, -2), z, n)
+    hh = traj.h[:, None, None, None]
+    c2 = (np.sqrt(3.0) / 12.0) * hh**2
+    M1t, M2t = np.swapaxes(traj.M1, -1, -2)[:, None], np.swapaxes(traj.M2, -1, -2)[:, None]
+    V1 = 0.5 * hh * W + c2 * (M2t @ W - W @ M2t)
+    V2 = 0.5 * hh * W + c2 * (W @ M1t - M1t @ W)
+    gauss = (0.5 - np.sqrt(3.0) / 6.0, 0.5 + np.sqrt(3.0) / 6.0)
+    P1, P2 = (data.P[:-1] + c * (data.P[1:] - data.P[:-1]) for c in gauss)
+    u1, u2 = (data.u[:-1, 0] + c * (data.u[1:, 0] - data.u[:-1, 0]) for c in gauss)
+    cols = [np.einsum("jab,kcab->kcj", directions, V1[:, :, :n, :n] + V2[:, :, :n, :n])]
+    for i, block in blocks:
+        if block == "A":
+            F = P1[:, i, None, None, None] * V1[:, :, :n, :n] + P2[:, i, None, None, None] * V2[:, :, :n, :n]
+            cols.append(F.reshape(len(traj.h), n, n * n))
+        else:
+            cols.append((P1[:, i] * u1)[:, None, None] * V1[:, :, :n, n]
+                        + (P2[:, i] * u2)[:, None, None] * V2[:, :, :n, n])
+    forcing = np.concatenate(cols, axis=2)
+    forcing[data.resets] = 0.0
+    x = np.zeros((len(traj.h) + 1, n, forcing.shape[-1]))
+    for k in range(len(traj.h)):  # the plain recursion: the scan's blocks change the sums, so compare closely
+        x[k + 1] = traj.Phi[k] @ x[k] + forcing[k]
+    assert np.abs(S - x).max() <= 1e-12 * np.abs(x).max()
+    from svgpipe.physics.lpv import affine_recurrence
+
+    assert np.array_equal(S, affine_recurrence(traj.Phi, forcing, np.zeros((n, forcing.shape[-1]))))

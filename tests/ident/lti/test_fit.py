@@ -160,3 +160,26 @@ def test_batched_state_responses_equal_the_lpv_simulation(n):
     model = LpvModel.from_lti(A, b[:, None], np.eye(n), np.zeros((n, 1)))
     ref = np.stack([simulate_lpv(model, t, np.zeros(len(t)), V[:, j])[1] for j in range(V.shape[1])], axis=-1)
     np.testing.assert_allclose(X, ref, rtol=0, atol=1e-8 * np.max(np.abs(ref)))
+
+
+def test_era_is_python_control_s_realization_bit_for_bit():
+    """``era`` repeats ``control.eigensys_realization``'s operations without importing python-control: the same
+    numbers to the last bit (the LPV fits start from these poles, and the model files must not change)."""
+    import control
+
+    from svgpipe.ident.lti.fit import order_from_singular_values
+
+    rng = np.random.default_rng(7)
+    A, B, C = np.diag([0.9, 0.95, 0.7]), rng.normal(size=(3, 1)), rng.normal(size=(2, 3))
+    markov = np.array([rng.normal(size=(2, 1))] + [C @ np.linalg.matrix_power(A, k) @ B for k in range(60)])
+    markov = markov + 1e-5 * rng.normal(size=markov.shape)
+    size = (len(markov) - 1) // 2
+    for order in (None, 2):
+        ours = era(markov, 0.004, order)
+        _, sv = control.eigensys_realization(np.transpose(markov, (1, 2, 0)), 1, m=size, n=size)
+        r = order_from_singular_values(sv, 1e-3, 8) if order is None else order
+        sysd, sv = control.eigensys_realization(np.transpose(markov, (1, 2, 0)), r, m=size, n=size)
+        for ours_m, theirs in zip((ours.Ad, ours.Bd, ours.Cd, ours.Dd), (sysd.A, sysd.B, sysd.C, sysd.D),
+                                  strict=True):
+            assert np.array_equal(ours_m, np.asarray(theirs, dtype=float))
+        assert np.array_equal(np.asarray(sv), ours.hankel_sv) and ours.order == r

@@ -233,8 +233,13 @@ def state_sensitivities(data: StackedCases, traj: Trajectory, *, a0_directions: 
 
     # the adjoints T1*(W), T2*(W) (dOmega/dM1, dOmega/dM2), here as (K, a, c, b); every entry is computed
     # with the same operations as by a product per (sample, c) (BLAS sums over the inner index in order)
-    V1n = 0.5 * hh * Wn + c2 * (left(M2t) - right(M2t))
-    V2n = 0.5 * hh * Wn + c2 * (right(M1t) - left(M1t))
+    half = 0.5 * hh * Wn  # shared by both: the same numbers as computed twice
+    V1n = np.subtract(left(M2t), right(M2t))
+    np.multiply(c2, V1n, out=V1n)
+    np.add(half, V1n, out=V1n)
+    V2n = np.subtract(right(M1t), left(M1t))
+    np.multiply(c2, V2n, out=V2n)
+    np.add(half, V2n, out=V2n)
     V1, V2 = V1n.swapaxes(1, 2), V2n.swapaxes(1, 2)  # (K, c, a, b)
     VA1, VA2 = V1[:, :, :n, :n], V2[:, :, :n, :n]  # (K, c, a, b): weight of an entry (a, b) of A
     VB1, VB2 = V1[:, :, :n, n], V2[:, :, :n, n]  # (K, c, a): weight of an entry a of B u

@@ -1,0 +1,324 @@
+"""Run the blind hand-made mutant set (issue 33): each patch against the tests of its package and the end-to-end tests.
+
+    nice -n 15 .venv/bin/python tools/blind_mutants/run.py                  # every *.patch here, in this work tree
+    nice -n 15 .venv/bin/python tools/blind_mutants/run.py --copies 2   # two workers, each on a fresh export of HEAD
+    .venv/bin/python tools/blind_mutants/run.py 05_sindy_criteria_min_for_max.patch --timeout 600
+
+For each patch (a unified diff of ONE source file under ``svgpipe/``, made by someone who did not read the tests):
+
+1. ``git apply`` it in the tree (the original file's bytes are kept first);
+2. run ``pytest -x -q -n 0 -p no:cacheprovider`` on the package's mirror folder (``svgpipe/ident/sindy/x.py`` ->
+   ``tests/ident/sindy/``), then, if that passed, on the end-to-end tests (``tests/test_end_to_end*.py``), each run
+   with a time limit (``--timeout``, default 15 min for the mutant as a whole);
+3. record ``killed`` (a non-zero pytest exit: a failure, an error, a collection error), ``survived`` (both runs
+   passed) or ``timeout`` (the limit hit: reported apart, not counted as killed);
+4. ALWAYS put the original file back (its saved bytes; also on Ctrl-C, SIGTERM and errors) and check it matches.
+
+Before the mutants the unmutated tree is run once per test folder (``--no-baseline`` skips it; ``--baseline-only
+FILE`` does only that, into FILE, e.g. after such a run): a folder that fails unmutated would make every mutant of it
+look killed, so its mutants are marked ``baseline-failed`` instead.
+Results go to ``results.json`` next to this file after every mutant (a run stopped by ``--stop-at`` or the deadline
+keeps what finished). The pytest output of each run is kept in ``logs/`` (not committed).
+
+``--copies N`` runs N workers in parallel, each in its own export of the committed HEAD (``git archive``) under a
+temporary folder, so the work tree itself is never mutated; without it the work tree is used, which must then be clean
+in the mutated files.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as dt
+import json
+import os
+import queue
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parents[1]
+PYTEST_FLAGS = ["-x", "-q", "-n", "0", "-p", "no:cacheprovider"]
+E2E_GLOB = "test_end_to_end*.py"
+
+_lock = threading.Lock()
+_stop = threading.Event()
+_children: set[subprocess.Popen] = set()
+_mutated: dict[Path, bytes] = {}  # file -> its original bytes, while a mutant is applied (the safety net at exit)
+
+
+def target_file(patch: Path) -> str:
+    """The one source file a patch changes (its ``+++ b/...`` line)."""
+    files = re.findall(r"^\+\+\+ b/(\S+)", patch.read_text(), flags=re.M)
+    if len(files) != 1 or not files[0].startswith("svgpipe/"):
+        raise ValueError(f"{patch.name}: expected one file under svgpipe/, got {files}")
+    return files[0]
+
+
+def mirror_folder(source: str) -> str:
+    """``svgpipe/ident/sindy/x.py`` -> ``tests/ident/sindy``."""
+    return str(Path("tests", *Path(source).parts[1:-1]))
+
+
+def e2e_tests(tree: Path) -> list[str]:
+    return sorted(str(p.relative_to(tree)) for p in (tree / "tests").glob(E2E_GLOB))
+
+
+def run_pytest(tree: Path, targets: list[str], timeout: float, log: Path) -> tuple[str, int | None, float]:
+    """('passed' | 'failed' | 'timeout', exit code, seconds) of one pytest run in ``tree``."""
+    env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1",
+               PYTHONDONTWRITEBYTECODE="1")
+    cmd = [sys.executable, "-m", "pytest", *PYTEST_FLAGS, *targets]
+    start = time.monotonic()
+    with open(log, "w") as out:
+        out.write("$ " + " ".join(cmd) + "\n")
+        out.flush()
+        proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+        with _lock:
+            _children.add(proc)
+        try:
+            rc = proc.wait(timeout=max(1.0, timeout))
+        except subprocess.TimeoutExpired:
+            _kill(proc)
+            return "timeout", None, time.monotonic() - start
+        finally:
+            with _lock:
+                _children.discard(proc)
+    return ("passed" if rc == 0 else "failed"), rc, time.monotonic() - start
+
+
+def _kill(proc: subprocess.Popen) -> None:
+    """End the pytest run we started (its own process group: pytest and the workers it spawned)."""
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(timeout=20)
+    except (ProcessLookupError, subprocess.TimeoutExpired):
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        proc.wait()
+
+
+def summary_line(log: Path) -> str:
+    """The last non-empty line of a pytest log (its counts)."""
+    lines = [x for x in log.read_text(errors="replace").splitlines() if x.strip()]
+    return lines[-1][:300] if lines else ""
+
+
+def run_mutant(tree: Path, patch: Path, timeout: float, logs: Path, baseline: dict[str, str]) -> dict:
+    source = target_file(patch)
+    folder = mirror_folder(source)
+    path = tree / source
+    original = path.read_bytes()
+    with _lock:
+        _mutated[path] = original
+    rec: dict = {"patch": patch.name, "file": source, "tests": [folder, "tests/" + E2E_GLOB]}
+    started = time.monotonic()
+    try:
+        check = subprocess.run(["git", "apply", "--check", str(patch)], cwd=tree, capture_output=True, text=True)
+        if check.returncode != 0:
+            rec.update(status="not-applied", detail=check.stderr.strip()[:300])
+            return rec
+        subprocess.run(["git", "apply", str(patch)], cwd=tree, check=True, capture_output=True)
+        if path.read_bytes() == original:
+            rec.update(status="not-applied", detail="the patch did not change the file")
+            return rec
+        if baseline.get(folder, "passed") != "passed" or baseline.get("e2e", "passed") != "passed":
+            rec.update(status="baseline-failed")
+            return rec
+        stages = [("package", [folder]), ("e2e", e2e_tests(tree))]
+        for name, targets in stages:
+            left = timeout - (time.monotonic() - started)
+            log = logs / f"{patch.stem}.{name}.log"
+            outcome, rc, secs = run_pytest(tree, targets, left, log)
+            rec[f"{name}_seconds"] = round(secs, 1)
+            rec[f"{name}_summary"] = summary_line(log)
+            if _stop.is_set():  # our own kill (Ctrl-C, SIGTERM): no verdict
+                rec.update(status="interrupted", stage=name)
+                return rec
+            if outcome == "timeout":
+                rec.update(status="timeout", stage=name)
+                return rec
+            if outcome == "failed":
+                rec.update(status="killed", stage=name, exit_code=rc)
+                return rec
+        rec.update(status="survived")
+        return rec
+    finally:
+        path.write_bytes(original)  # ALWAYS back to the original bytes
+        rec["reverted"] = path.read_bytes() == original
+        with _lock:
+            _mutated.pop(path, None)
+        rec["seconds"] = round(time.monotonic() - started, 1)
+
+
+def run_baseline(trees: list[Path], folders: list[str], timeout: float, logs: Path) -> dict[str, dict]:
+    """The unmutated tests of each folder (and the end-to-end tests), spread over the trees' workers."""
+    jobs: queue.Queue[tuple[str, list[str]]] = queue.Queue()
+    for f in [*folders, "e2e"]:
+        jobs.put((f, e2e_tests(trees[0]) if f == "e2e" else [f]))
+    out: dict[str, dict] = {}
+
+    def worker(tree: Path) -> None:
+        while not _stop.is_set():
+            try:
+                folder, targets = jobs.get_nowait()
+            except queue.Empty:
+                return
+            log = logs / f"baseline.{folder.replace('/', '_')}.log"
+            outcome, _, secs = run_pytest(tree, targets, timeout, log)
+            with _lock:
+                out[folder] = {"outcome": outcome, "seconds": round(secs, 1), "summary": summary_line(log)}
+            print(f"baseline {folder}: {outcome} in {secs:.0f} s", flush=True)
+
+    _run_threads(worker, trees)
+    return dict(sorted(out.items()))
+
+
+def _run_threads(worker, trees: list[Path]) -> None:
+    """One worker thread per tree, until all end. Ctrl-C and SIGTERM only set ``_stop`` and end the pytest runs
+    (``_on_signal``): each worker then puts its file back and returns."""
+    threads = [threading.Thread(target=worker, args=(t,), daemon=True) for t in trees]
+    for t in threads:
+        t.start()
+    while any(t.is_alive() for t in threads):
+        time.sleep(0.5)
+
+
+def _on_signal(signum: int, frame: object) -> None:
+    _stop.set()
+    try:
+        running = list(_children)
+    except RuntimeError:  # changed by a worker meanwhile: once more
+        running = list(_children)
+    for p in running:
+        threading.Thread(target=_kill, args=(p,), daemon=True).start()
+
+
+def restore_all() -> None:
+    """Put back every file a worker still has mutated (the workers do it themselves; this is the safety net)."""
+    with _lock:
+        for path, original in list(_mutated.items()):
+            path.write_bytes(original)
+            _mutated.pop(path)
+
+
+def export_head(dest: Path) -> Path:
+    """A fresh copy of the committed HEAD (``git archive``) at ``dest``."""
+    dest.mkdir(parents=True)
+    archive = subprocess.run(["git", "archive", "HEAD"], cwd=ROOT, capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(dest)], input=archive, check=True)
+    return dest
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("patches", nargs="*", help="patch files (default: every *.patch next to this script)")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
+    ap.add_argument("--copies", type=int, default=0, help="N parallel workers on exports of HEAD (0: the work tree)")
+    ap.add_argument("--results", type=Path, default=HERE / "results.json")
+    ap.add_argument("--stop-at", help="UTC time HH:MM after which no new mutant is started")
+    ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated runs of the test folders")
+    ap.add_argument("--baseline-only", type=Path, metavar="JSON",
+                    help="only the unmutated runs of the patches' test folders, written to JSON (e.g. after a run "
+                         "with --no-baseline; another run may be writing results.json meanwhile)")
+    args = ap.parse_args(argv)
+
+    patches = [Path(p) if Path(p).is_absolute() else (HERE / p if (HERE / p).exists() else Path(p).resolve())
+               for p in args.patches] or sorted(HERE.glob("*.patch"))
+    logs = HERE / "logs"
+    logs.mkdir(exist_ok=True)
+    stop_at = None
+    if args.stop_at:
+        h, m = map(int, args.stop_at.split(":"))
+        now = dt.datetime.now(dt.UTC)
+        stop_at = now.replace(hour=h, minute=m, second=0, microsecond=0)
+
+    signal.signal(signal.SIGTERM, _on_signal)
+    signal.signal(signal.SIGINT, _on_signal)
+
+    if args.baseline_only:
+        folders = sorted({mirror_folder(target_file(p)) for p in patches})
+        tmp = Path(tempfile.mkdtemp(prefix="blind_baseline_"))
+        try:
+            trees = [export_head(tmp / f"tree{i}") for i in range(max(1, args.copies))]
+            out = {"started_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                   "load_at_start": Path("/proc/loadavg").read_text().split()[:3],
+                   "baseline": run_baseline(trees, folders, 3 * args.timeout, logs),
+                   "finished_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                   "load_at_end": Path("/proc/loadavg").read_text().split()[:3]}
+            args.baseline_only.write_text(json.dumps(out, indent=1) + "\n")
+        finally:
+            shutil.rmtree(tmp, ignore_errors=True)
+        return 0
+
+    tmp = None
+    if args.copies > 0:
+        tmp = Path(tempfile.mkdtemp(prefix="blind_mutants_"))
+        trees = [export_head(tmp / f"tree{i}") for i in range(args.copies)]
+    else:
+        trees = [ROOT]
+    results: dict = {"started_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+                     "pytest": " ".join(PYTEST_FLAGS), "timeout_s": args.timeout, "workers": len(trees),
+                     "load_at_start": Path("/proc/loadavg").read_text().split()[:3], "baseline": {}, "mutants": []}
+
+    def save() -> None:
+        with _lock:
+            done = [m for m in results["mutants"] if m["status"] in ("killed", "survived", "timeout")]
+            killed = sum(m["status"] == "killed" for m in done)
+            results["summary"] = {"run": len(done), "killed": killed,
+                                  "survived": sum(m["status"] == "survived" for m in done),
+                                  "timeout": sum(m["status"] == "timeout" for m in done),
+                                  "kill_rate": round(killed / len(done), 4) if done else None}
+            results["mutants"].sort(key=lambda m: m["patch"])
+            args.results.write_text(json.dumps(results, indent=1) + "\n")
+
+    try:
+        baseline_status: dict[str, str] = {}
+        if not args.no_baseline:
+            folders = sorted({mirror_folder(target_file(p)) for p in patches})
+            results["baseline"] = run_baseline(trees, folders, 3 * args.timeout, logs)
+            baseline_status = {k: v["outcome"] for k, v in results["baseline"].items()}
+            save()
+        todo: queue.Queue[Path] = queue.Queue()
+        for p in patches:
+            todo.put(p)
+
+        def worker(tree: Path) -> None:
+            while not _stop.is_set():
+                if stop_at is not None and dt.datetime.now(dt.UTC) >= stop_at:
+                    return
+                try:
+                    p = todo.get_nowait()
+                except queue.Empty:
+                    return
+                rec = run_mutant(tree, p, args.timeout, logs, baseline_status)
+                with _lock:
+                    results["mutants"].append(rec)
+                print(f"{rec['patch']}: {rec['status']} ({rec.get('stage', '')}, {rec['seconds']:.0f} s)", flush=True)
+                save()
+
+        _run_threads(worker, trees)
+        if _stop.is_set():
+            print("interrupted: the mutated files were put back", file=sys.stderr)
+    finally:
+        restore_all()
+        results["finished_utc"] = dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
+        results["load_at_end"] = Path("/proc/loadavg").read_text().split()[:3]
+        save()
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
+    s = results["summary"]
+    print(f"{s['killed']} killed / {s['run']} run ({s['survived']} survived, {s['timeout']} timeout)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

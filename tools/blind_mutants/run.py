@@ -8,11 +8,14 @@ For each patch (a unified diff of ONE source file under ``svgpipe/``, made by so
 
 1. ``git apply`` it in the tree (the original file's bytes are kept first);
 2. run ``pytest -x -q -n 0 -p no:cacheprovider`` on the package's mirror folder (``svgpipe/ident/sindy/x.py`` ->
-   ``tests/ident/sindy/``), then, if that passed, on the end-to-end tests (``tests/test_end_to_end*.py``), each run
-   with a time limit (``--timeout``, default 15 min for the mutant as a whole);
-3. record ``killed`` (a non-zero pytest exit: a failure, an error, a collection error), ``survived`` (both runs
-   passed) or ``timeout`` (the limit hit: reported apart, not counted as killed);
-4. ALWAYS put the original file back (its saved bytes; also on Ctrl-C, SIGTERM and errors) and check it matches.
+   ``tests/ident/sindy/``), with a time limit (``--timeout``, default 15 min);
+3. ALWAYS put the original file back (its saved bytes; also on Ctrl-C, SIGTERM and errors) and check it matches;
+4. once every mutant has had its package run, the package survivors are applied again, one at a time, for the
+   end-to-end tests (``tests/test_end_to_end*.py``, ``--e2e-timeout``, default 40 min), so that a deadline leaves
+   every mutant with at least its package verdict;
+5. record ``killed`` (a non-zero pytest exit: a failure, an error, a collection error; with the stage that killed
+   it), ``survived`` (both runs passed), ``survived-package`` (the end-to-end run not done yet) or ``timeout`` (a
+   limit hit: reported apart, not counted as killed). ``--resume`` keeps the verdicts already in the results.
 
 Before the mutants the unmutated tree is run once per test folder (``--no-baseline`` skips it; ``--baseline-only
 FILE`` does only that, into FILE, e.g. after such a run): a folder that fails unmutated would make every mutant of it
@@ -112,51 +115,49 @@ def summary_line(log: Path) -> str:
     return lines[-1][:300] if lines else ""
 
 
-def run_mutant(tree: Path, patch: Path, timeout: float, logs: Path, baseline: dict[str, str]) -> dict:
+def run_stage(tree: Path, patch: Path, stage: str, timeout: float, logs: Path, baseline: dict[str, str],
+              rec: dict) -> None:
+    """Apply ``patch`` in ``tree``, run one stage of its tests (``package``: the mirror folder; ``e2e``: the
+    end-to-end tests), put the file back; the outcome goes into ``rec`` (status and per-stage fields)."""
     source = target_file(patch)
     folder = mirror_folder(source)
     path = tree / source
     original = path.read_bytes()
     with _lock:
         _mutated[path] = original
-    rec: dict = {"patch": patch.name, "file": source, "tests": [folder, "tests/" + E2E_GLOB]}
+    rec.update(patch=patch.name, file=source, tests=[folder, "tests/" + E2E_GLOB])
     started = time.monotonic()
     try:
         check = subprocess.run(["git", "apply", "--check", str(patch)], cwd=tree, capture_output=True, text=True)
         if check.returncode != 0:
             rec.update(status="not-applied", detail=check.stderr.strip()[:300])
-            return rec
+            return
         subprocess.run(["git", "apply", str(patch)], cwd=tree, check=True, capture_output=True)
         if path.read_bytes() == original:
             rec.update(status="not-applied", detail="the patch did not change the file")
-            return rec
-        if baseline.get(folder, "passed") != "passed" or baseline.get("e2e", "passed") != "passed":
-            rec.update(status="baseline-failed")
-            return rec
-        stages = [("package", [folder]), ("e2e", e2e_tests(tree))]
-        for name, targets in stages:
-            left = timeout - (time.monotonic() - started)
-            log = logs / f"{patch.stem}.{name}.log"
-            outcome, rc, secs = run_pytest(tree, targets, left, log)
-            rec[f"{name}_seconds"] = round(secs, 1)
-            rec[f"{name}_summary"] = summary_line(log)
-            if _stop.is_set():  # our own kill (Ctrl-C, SIGTERM): no verdict
-                rec.update(status="interrupted", stage=name)
-                return rec
-            if outcome == "timeout":
-                rec.update(status="timeout", stage=name)
-                return rec
-            if outcome == "failed":
-                rec.update(status="killed", stage=name, exit_code=rc)
-                return rec
-        rec.update(status="survived")
-        return rec
+            return
+        if baseline.get(folder if stage == "package" else "e2e", "passed") != "passed":
+            rec.update(status="baseline-failed", stage=stage)
+            return
+        targets = [folder] if stage == "package" else e2e_tests(tree)
+        log = logs / f"{patch.stem}.{stage}.log"
+        outcome, rc, secs = run_pytest(tree, targets, timeout, log)
+        rec[f"{stage}_seconds"] = round(secs, 1)
+        rec[f"{stage}_summary"] = summary_line(log)
+        if _stop.is_set():  # our own kill (Ctrl-C, SIGTERM): no verdict
+            rec.update(status="interrupted", stage=stage)
+        elif outcome == "timeout":
+            rec.update(status="timeout", stage=stage)
+        elif outcome == "failed":
+            rec.update(status="killed", stage=stage, exit_code=rc)
+        else:
+            rec.update(status="survived" if stage == "e2e" else "survived-package", stage=stage)
     finally:
         path.write_bytes(original)  # ALWAYS back to the original bytes
         rec["reverted"] = path.read_bytes() == original
         with _lock:
             _mutated.pop(path, None)
-        rec["seconds"] = round(time.monotonic() - started, 1)
+        rec["seconds"] = round(rec.get("seconds", 0.0) + time.monotonic() - started, 1)
 
 
 def run_baseline(trees: list[Path], folders: list[str], timeout: float, logs: Path) -> dict[str, dict]:
@@ -210,6 +211,43 @@ def restore_all() -> None:
             _mutated.pop(path)
 
 
+def descriptions() -> dict[str, str]:
+    """patch stem -> the bug it imitates (README.md's table)."""
+    out = {}
+    for line in (HERE / "README.md").read_text().splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 4 and cells[0].startswith("`") and cells[0].endswith(".patch`"):
+            out[cells[0].strip("`")[:-len(".patch")]] = cells[3]
+    return out
+
+
+def markdown(results_path: Path, baseline_path: Path) -> str:
+    """The results as markdown: the kill rate, then one row per mutant (survivors first)."""
+    res = json.loads(results_path.read_text())
+    base = json.loads(baseline_path.read_text())["baseline"] if baseline_path.exists() else res.get("baseline", {})
+    desc = descriptions()
+    s = res["summary"]
+    lines = [f"killed {s['killed']} / run {s['run']} = {100 * (s['kill_rate'] or 0):.1f} % "
+             f"({s['survived']} survived, {s['timeout']} timed out); workers {res['workers']}, "
+             f"load {' '.join(res['load_at_start'])} at the start, {' '.join(res.get('load_at_end', []))} at the end",
+             "",
+             "| mutant | status | killed by | seconds | the bug |", "|---|---|---|---|---|"]
+    order = {"survived": 0, "survived-package": 1, "timeout": 2, "killed": 3}
+    for m in sorted(res["mutants"], key=lambda m: (order.get(m["status"], 3), m["patch"])):
+        stem = m["patch"][:-len(".patch")]
+        folder = mirror_folder(m["file"])
+        by = {"package": folder + "/", "e2e": "end-to-end tests"}.get(m.get("stage", ""), "")
+        if m["status"] == "killed" and base.get(folder if m.get("stage") == "package" else "e2e", {}).get(
+                "outcome", "passed") != "passed":
+            by += " (that folder fails unmutated too)"
+        lines.append(f"| `{stem}` | {m['status']} | {by if m['status'] == 'killed' else ''} | {m['seconds']:.0f} | "
+                     f"{desc.get(stem, '')} |")
+    if base:
+        lines += ["", "Unmutated runs (baseline): " + "; ".join(
+            f"{k} {v['outcome']} in {v['seconds']:.0f} s" for k, v in base.items())]
+    return "\n".join(lines)
+
+
 def export_head(dest: Path) -> Path:
     """A fresh copy of the committed HEAD (``git archive``) at ``dest``."""
     dest.mkdir(parents=True)
@@ -221,7 +259,10 @@ def export_head(dest: Path) -> Path:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("patches", nargs="*", help="patch files (default: every *.patch next to this script)")
-    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per mutant (default 900)")
+    ap.add_argument("--timeout", type=float, default=900.0, help="seconds per package run (default 900)")
+    ap.add_argument("--e2e-timeout", type=float, default=2400.0, help="seconds per end-to-end run (default 2400)")
+    ap.add_argument("--resume", action="store_true",
+                    help="keep the verdicts of --results (killed, survived) and run only what is missing")
     ap.add_argument("--copies", type=int, default=0, help="N parallel workers on exports of HEAD (0: the work tree)")
     ap.add_argument("--results", type=Path, default=HERE / "results.json")
     ap.add_argument("--stop-at", help="UTC time HH:MM after which no new mutant is started")
@@ -229,7 +270,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--baseline-only", type=Path, metavar="JSON",
                     help="only the unmutated runs of the patches' test folders, written to JSON (e.g. after a run "
                          "with --no-baseline; another run may be writing results.json meanwhile)")
+    ap.add_argument("--markdown", action="store_true",
+                    help="print the results (results.json, and baseline.json if there) as a markdown table; no run")
     args = ap.parse_args(argv)
+    if args.markdown:
+        print(markdown(args.results, HERE / "baseline.json"))
+        return 0
 
     patches = [Path(p) if Path(p).is_absolute() else (HERE / p if (HERE / p).exists() else Path(p).resolve())
                for p in args.patches] or sorted(HERE.glob("*.patch"))
@@ -266,18 +312,26 @@ def main(argv: list[str] | None = None) -> int:
     else:
         trees = [ROOT]
     results: dict = {"started_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-                     "pytest": " ".join(PYTEST_FLAGS), "timeout_s": args.timeout, "workers": len(trees),
-                     "load_at_start": Path("/proc/loadavg").read_text().split()[:3], "baseline": {}, "mutants": []}
+                     "pytest": " ".join(PYTEST_FLAGS), "timeout_s": {"package": args.timeout, "e2e": args.e2e_timeout},
+                     "workers": len(trees), "load_at_start": Path("/proc/loadavg").read_text().split()[:3],
+                     "baseline": {}, "mutants": []}
+    records: dict[str, dict] = {}
+    if args.resume and args.results.exists():
+        old = json.loads(args.results.read_text())
+        records = {m["patch"]: m for m in old["mutants"] if m["status"] in ("killed", "survived", "survived-package")}
+        results["resumed_from"] = old.get("started_utc")
 
     def save() -> None:
         with _lock:
+            results["mutants"] = sorted(records.values(), key=lambda m: m["patch"])
             done = [m for m in results["mutants"] if m["status"] in ("killed", "survived", "timeout")]
             killed = sum(m["status"] == "killed" for m in done)
             results["summary"] = {"run": len(done), "killed": killed,
                                   "survived": sum(m["status"] == "survived" for m in done),
                                   "timeout": sum(m["status"] == "timeout" for m in done),
-                                  "kill_rate": round(killed / len(done), 4) if done else None}
-            results["mutants"].sort(key=lambda m: m["patch"])
+                                  "kill_rate": round(killed / len(done), 4) if done else None,
+                                  "package_survivors_without_e2e": sum(m["status"] == "survived-package"
+                                                                       for m in results["mutants"])}
             args.results.write_text(json.dumps(results, indent=1) + "\n")
 
     try:
@@ -287,22 +341,35 @@ def main(argv: list[str] | None = None) -> int:
             results["baseline"] = run_baseline(trees, folders, 3 * args.timeout, logs)
             baseline_status = {k: v["outcome"] for k, v in results["baseline"].items()}
             save()
-        todo: queue.Queue[Path] = queue.Queue()
-        for p in patches:
-            todo.put(p)
+        # every mutant's package tests first, then the end-to-end tests of the package survivors: a deadline
+        # leaves every mutant with at least its package verdict
+        package = [p for p in patches if p.name not in records]
+        e2e = [p for p in patches if records.get(p.name, {}).get("status") == "survived-package"]
+
+        def take() -> tuple[Path, str] | None:
+            with _lock:
+                if package:
+                    return package.pop(0), "package"
+                if e2e:
+                    return e2e.pop(0), "e2e"
+                return None
 
         def worker(tree: Path) -> None:
             while not _stop.is_set():
                 if stop_at is not None and dt.datetime.now(dt.UTC) >= stop_at:
                     return
-                try:
-                    p = todo.get_nowait()
-                except queue.Empty:
+                item = take()
+                if item is None:
                     return
-                rec = run_mutant(tree, p, args.timeout, logs, baseline_status)
+                p, stage = item
                 with _lock:
-                    results["mutants"].append(rec)
-                print(f"{rec['patch']}: {rec['status']} ({rec.get('stage', '')}, {rec['seconds']:.0f} s)", flush=True)
+                    rec = records.setdefault(p.name, {})
+                run_stage(tree, p, stage, args.timeout if stage == "package" else args.e2e_timeout, logs,
+                          baseline_status, rec)
+                if rec["status"] == "survived-package":
+                    with _lock:
+                        e2e.append(p)
+                print(f"{rec['patch']}: {rec['status']} ({stage}, {rec['seconds']:.0f} s)", flush=True)
                 save()
 
         _run_threads(worker, trees)

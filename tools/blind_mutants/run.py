@@ -43,6 +43,7 @@ import sys
 import tempfile
 import threading
 import time
+import traceback
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -323,14 +324,14 @@ def main(argv: list[str] | None = None) -> int:
 
     def save() -> None:
         with _lock:
-            results["mutants"] = sorted(records.values(), key=lambda m: m["patch"])
-            done = [m for m in results["mutants"] if m["status"] in ("killed", "survived", "timeout")]
+            results["mutants"] = sorted((m for m in records.values() if "status" in m), key=lambda m: m["patch"])
+            done = [m for m in results["mutants"] if m.get("status") in ("killed", "survived", "timeout")]
             killed = sum(m["status"] == "killed" for m in done)
             results["summary"] = {"run": len(done), "killed": killed,
                                   "survived": sum(m["status"] == "survived" for m in done),
                                   "timeout": sum(m["status"] == "timeout" for m in done),
                                   "kill_rate": round(killed / len(done), 4) if done else None,
-                                  "package_survivors_without_e2e": sum(m["status"] == "survived-package"
+                                  "package_survivors_without_e2e": sum(m.get("status") == "survived-package"
                                                                        for m in results["mutants"])}
             args.results.write_text(json.dumps(results, indent=1) + "\n")
 
@@ -364,13 +365,17 @@ def main(argv: list[str] | None = None) -> int:
                 p, stage = item
                 with _lock:
                     rec = records.setdefault(p.name, {})
-                run_stage(tree, p, stage, args.timeout if stage == "package" else args.e2e_timeout, logs,
-                          baseline_status, rec)
-                if rec["status"] == "survived-package":
-                    with _lock:
-                        e2e.append(p)
-                print(f"{rec['patch']}: {rec['status']} ({stage}, {rec['seconds']:.0f} s)", flush=True)
-                save()
+                try:
+                    run_stage(tree, p, stage, args.timeout if stage == "package" else args.e2e_timeout, logs,
+                              baseline_status, rec)
+                    if rec["status"] == "survived-package":
+                        with _lock:
+                            e2e.append(p)
+                    print(f"{rec['patch']}: {rec['status']} ({stage}, {rec['seconds']:.0f} s)", flush=True)
+                    save()
+                except Exception:  # the runner's own error: say it, keep the worker going (the file is back)
+                    traceback.print_exc()
+                    rec.setdefault("status", "runner-error")
 
         _run_threads(worker, trees)
         if _stop.is_set():

@@ -212,6 +212,33 @@ def restore_all() -> None:
             _mutated.pop(path)
 
 
+FINAL = ("killed", "survived", "timeout")
+
+
+def summarize(mutants: list[dict]) -> dict:
+    done = [m for m in mutants if m.get("status") in FINAL]
+    killed = sum(m["status"] == "killed" for m in done)
+    return {"run": len(done), "killed": killed, "survived": sum(m["status"] == "survived" for m in done),
+            "timeout": sum(m["status"] == "timeout" for m in done),
+            "kill_rate": round(killed / len(done), 4) if done else None,
+            "package_survivors_without_e2e": sum(m.get("status") == "survived-package" for m in mutants)}
+
+
+def merge(results_path: Path, others: list[Path]) -> None:
+    """Each mutant of ``others`` with a verdict that goes further than the one in ``results_path`` replaces it."""
+    res = json.loads(results_path.read_text())
+    rank = {"killed": 3, "survived": 3, "timeout": 2, "survived-package": 1}
+    by = {m["patch"]: m for m in res["mutants"]}
+    for path in others:
+        for m in json.loads(path.read_text())["mutants"]:
+            if rank.get(m.get("status"), 0) > rank.get(by.get(m["patch"], {}).get("status"), 0):
+                by[m["patch"]] = dict(m, merged_from=path.name)
+    res["mutants"] = sorted(by.values(), key=lambda m: m["patch"])
+    res["summary"] = summarize(res["mutants"])
+    res.setdefault("merged", []).extend(p.name for p in others)
+    results_path.write_text(json.dumps(res, indent=1) + "\n")
+
+
 def descriptions() -> dict[str, str]:
     """patch stem -> the bug it imitates (README.md's table)."""
     out = {}
@@ -273,7 +300,13 @@ def main(argv: list[str] | None = None) -> int:
                          "with --no-baseline; another run may be writing results.json meanwhile)")
     ap.add_argument("--markdown", action="store_true",
                     help="print the results (results.json, and baseline.json if there) as a markdown table; no run")
+    ap.add_argument("--merge", type=Path, nargs="+", metavar="JSON",
+                    help="fold the verdicts of other runs' results (e.g. end-to-end runs of package survivors started "
+                         "in a second process) into --results; no run")
     args = ap.parse_args(argv)
+    if args.merge:
+        merge(args.results, args.merge)
+        return 0
     if args.markdown:
         print(markdown(args.results, HERE / "baseline.json"))
         return 0
@@ -325,14 +358,7 @@ def main(argv: list[str] | None = None) -> int:
     def save() -> None:
         with _lock:
             results["mutants"] = sorted((m for m in records.values() if "status" in m), key=lambda m: m["patch"])
-            done = [m for m in results["mutants"] if m.get("status") in ("killed", "survived", "timeout")]
-            killed = sum(m["status"] == "killed" for m in done)
-            results["summary"] = {"run": len(done), "killed": killed,
-                                  "survived": sum(m["status"] == "survived" for m in done),
-                                  "timeout": sum(m["status"] == "timeout" for m in done),
-                                  "kill_rate": round(killed / len(done), 4) if done else None,
-                                  "package_survivors_without_e2e": sum(m.get("status") == "survived-package"
-                                                                       for m in results["mutants"])}
+            results["summary"] = summarize(results["mutants"])
             args.results.write_text(json.dumps(results, indent=1) + "\n")
 
     try:

@@ -176,6 +176,7 @@ def run_baseline(trees: list[Path], folders: list[str], timeout: float, logs: Pa
                 return
             log = logs / f"baseline.{folder.replace('/', '_')}.log"
             outcome, _, secs = run_pytest(tree, targets, timeout, log)
+            outcome = "interrupted" if _stop.is_set() else outcome
             with _lock:
                 out[folder] = {"outcome": outcome, "seconds": round(secs, 1), "summary": summary_line(log)}
             print(f"baseline {folder}: {outcome} in {secs:.0f} s", flush=True)

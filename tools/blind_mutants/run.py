@@ -267,7 +267,7 @@ def markdown(results_path: Path, baseline_path: Path) -> str:
         folder = mirror_folder(m["file"])
         by = {"package": folder + "/", "e2e": "end-to-end tests"}.get(m.get("stage", ""), "")
         if m["status"] == "killed" and base.get(folder if m.get("stage") == "package" else "e2e", {}).get(
-                "outcome", "passed") != "passed":
+                "outcome", "passed") == "failed":
             by += " (that folder fails unmutated too)"
         lines.append(f"| `{stem}` | {m['status']} | {by if m['status'] == 'killed' else ''} | {m['seconds']:.0f} | "
                      f"{desc.get(stem, '')} |")

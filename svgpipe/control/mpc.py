@@ -97,6 +97,7 @@ class MpcController:
         self._pending: float | None = None  # the last command: the SVG model reaches it with the next measurement
         self.estimator.reset()
         self.plan = np.zeros(self.N + 1)
+        self._now: tuple | None = None  # (z0, w0, x0, rate, motion) of the last step, for predicted_outputs
         self._ug_last = 0.0
         self.stats = SolveStats()
 
@@ -158,6 +159,18 @@ class MpcController:
             return nominal, int(res.info.iter), False
         return cqp.grid_angles(res.x, theta0), int(res.info.iter), True
 
+    def predicted_outputs(self) -> NDArray:
+        """The last step's prediction along its plan: z (N, 4) = [dC_L, dC_M, h (m), theta (rad)] at t_n + j h,
+        j = 1..N (t_n the last step's time level), from that step's state estimate and gust preview, with the
+        plan's SVG angles (:attr:`plan`, linear between the grid points) and the nonlinear SVG model. With
+        model = plant and no noise it is what the plant does under the same angles (to the grid's
+        discretisation, second order in h): the check that preview samples, states and commands are aligned."""
+        if self._now is None:
+            raise RuntimeError("predicted_outputs needs a step first")
+        z0, w0, x0, rate0, motion0 = self._now
+        y = self.svg_pred.coupled_loads(w0, x0, self.plan, z0, rate0=rate0, motion0=motion0)
+        return (z0 + self.wing.Gy @ y.ravel()).reshape(self.N, 4)
+
     def step(self, y: Mapping[str, float], preview: Sequence[float] | NDArray) -> float:
         """One period: measurement y (dict h [m, up], theta [rad, nose-up], h_dot, theta_dot, dCL, dCM) and the
         gust preview (u_g [m/s] at the leading edge at t, t + dt, ..., ``preview_steps`` samples) -> the SVG
@@ -186,6 +199,7 @@ class MpcController:
         nominal = np.interp(grid + self.dt, grid, self.plan)  # the previous plan, one period on
         nominal[0] = theta0
         w0, xs0 = self.svg_model.w, self.svg_model.x
+        self._now = (z0, w0.copy(), xs0.copy(), self.svg_model.rate, self.svg_model.motion)
         iters, ok = 0, True
         for _ in range(self.settings.sqp_iterations):
             nominal, it, ok_i = self._qp(z0, w0, xs0, nominal)

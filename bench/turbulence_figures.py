@@ -1,6 +1,6 @@
-"""Tables (markdown, printed) and figures (``docs/figures/turbulence_study.png``, ``robustness.png``) of the
-turbulence study's JSON (``bench/turbulence_study.py``):
-``python -m bench.turbulence_figures STUDY.json [ROBUST.json]``.
+"""Tables (markdown, printed) and figures (``docs/figures/turbulence_study_dt<ms>ms.png`` per controller period,
+``robustness.png``) of the turbulence study's JSON (``bench/turbulence_study.py``; a row without ``dt`` is at 5 ms,
+the rate of the study before rows carried it): ``python -m bench.turbulence_figures STUDY.json [ROBUST.json]``.
 Also checks issue 28's done-when seed by seed and prints what holds."""
 
 from __future__ import annotations
@@ -21,15 +21,30 @@ def fmt(v: list[float]) -> str:
     return f"{np.mean(v):.3f} [{np.min(v):.3f}, {np.max(v):.3f}]"
 
 
+DEFAULT_DT = 0.005
+"""s: the controller period of a row without ``dt``"""
+
+
+def dt_of(r: dict) -> float:
+    return float(r.get("dt") or DEFAULT_DT)
+
+
 def study(rows: list[dict]) -> None:
+    for dt in sorted({dt_of(r) for r in rows}):
+        print(f"\n### dt {dt * 1e3:g} ms\n")
+        study_at(dt, [r for r in rows if dt_of(r) == dt])
+
+
+def study_at(dt: float, rows: list[dict]) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     groups = sorted({(r["plant"], r["intensity"]) for r in rows})
-    print("| plant | intensity | controller | RMS dCL | 99.9 % abs dCL | 99.9 % dCL (up) | peak abs dCL | RMS dCM |")
-    print("|---|---|---|---|---|---|---|---|")
+    print("| plant | intensity | controller | seeds | RMS dCL | 99.9 % abs dCL | 99.9 % dCL (up) | peak abs dCL | "
+          "RMS dCM |")
+    print("|---|---|---|---|---|---|---|---|---|")
     fig, axes = plt.subplots(1, len(groups), figsize=(3.2 * len(groups), 3.4), sharey=True)
     for ax, (plant, intensity) in zip(np.atleast_1d(axes), groups, strict=True):
         sel = [r for r in rows if r["plant"] == plant and r["intensity"] == intensity]
@@ -39,7 +54,8 @@ def study(rows: list[dict]) -> None:
                 continue
             vals = {k: [r[k] for r in rs] for k in ("rms_dCL_ratio", "p999_dCL_ratio", "p999_dCL_up_ratio",
                                                    "peak_dCL_ratio", "rms_dCM_ratio")}
-            print(f"| {plant} | {intensity} | {NAMES[key]} | " + " | ".join(fmt(v) for v in vals.values()) + " |")
+            print(f"| {plant} | {intensity} | {NAMES[key]} | {len(rs)} | " + " | ".join(fmt(v) for v in vals.values())
+                  + " |")
             for j, k in enumerate(("rms_dCL_ratio", "p999_dCL_up_ratio")):
                 v = vals[k]
                 ax.bar(i + 0.4 * j, np.mean(v), 0.38, color=("#1f6fb4", "#e67e22")[j],
@@ -47,12 +63,13 @@ def study(rows: list[dict]) -> None:
                 ax.errorbar(i + 0.4 * j, np.mean(v), yerr=[[np.mean(v) - min(v)], [max(v) - np.mean(v)]],
                             color="k", lw=0.8)
         ax.set_xticks(np.arange(len(ORDER)) + 0.2, [NAMES[k] for k in ORDER], rotation=45, ha="right", fontsize=6)
-        ax.set_title(f"{plant}, {intensity}", fontsize=8)
+        ax.set_title(f"{plant}, {intensity}, dt {dt * 1e3:g} ms", fontsize=8)
         ax.axhline(1.0, color="gray", lw=0.6)
     np.atleast_1d(axes)[0].set_ylabel("ratio to open loop (mean, range over seeds)")
     np.atleast_1d(axes)[0].legend(fontsize=6)
     fig.tight_layout()
-    fig.savefig(ROOT / "docs/figures/turbulence_study.png", dpi=90)
+    fig.savefig(ROOT / f"docs/figures/turbulence_study_dt{dt * 1e3:g}ms.png", dpi=90)
+    plt.close(fig)
     checks(rows)
 
 

@@ -91,7 +91,8 @@ def main() -> None:
                 sigma, L = turbulence_parameters(intensity, altitude=150.0)
                 for seed in range(a.seeds):
                     spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name=intensity)
-                    rows += rows_of(run_turbulence(c, spec, (SENSOR,)), plant=pname, intensity=intensity, seed=seed)
+                    rows += rows_of(run_turbulence(c, spec, (SENSOR,)), plant=pname, intensity=intensity, seed=seed,
+                                    dt=a.dt)
                     print(f"{pname} {intensity} seed {seed}: {time.perf_counter() - started:.0f} s", flush=True)
                     save()
     else:
@@ -104,7 +105,7 @@ def main() -> None:
                 spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name="severe")
                 runs = run_turbulence(c, spec, (), controllers=("open-loop", "mpc"),
                                       noise=None if noise is None else (noise, seed))
-                rows += rows_of(runs, case=case.name, seed=seed)
+                rows += rows_of(runs, case=case.name, seed=seed, dt=a.dt)
                 print(f"robust {case.name} seed {seed}: {time.perf_counter() - started:.0f} s", flush=True)
                 save()
     save()

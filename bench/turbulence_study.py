@@ -37,7 +37,8 @@ from svgpipe.synth.truth import SVG_SCHEDULING_FILTER, resolve_truth
 
 ROOT = Path(__file__).resolve().parent.parent
 SENSOR = PreviewSettings(noise_std=0.5, delay=0.05, bandwidth=10.0, seed=1)
-KEYS = ("rms_dCL_ratio", "p999_dCL_ratio", "p999_dCL_up_ratio", "peak_dCM_ratio", "peak_dCL_ratio", "rms_dCM_ratio",
+KEYS = ("rms_dCL_ratio", "p999_dCL_ratio", "p999_dCL_up_ratio", "peak_dCM_ratio", "peak_dCL_ratio", "peak_dCL_up_ratio",
+        "peak_dCL_down_ratio", "rms_dCM_ratio",
         "violations", "qp_failures",
         "step_time_median_us", "svg_travel_deg_per_s", "svg_rate_rms_deg_per_s", "exceedance_ratio_dCL")
 

@@ -2,7 +2,9 @@
 :class:`~svgpipe.control.disturbance.TurbulenceSpec`).
 
 Per run: RMS, 99.9th percentile and peak of |dC_L| and |dC_M| (and RMS of h and theta), the 99.9th percentile of
-dC_L itself (``p999_dCL_up``: the upward loads, the only ones the SVG can reduce: deployed it cuts lift), SVG
+dC_L itself (``p999_dCL_up``: the upward loads, the only ones the SVG can reduce: deployed it cuts lift), the
+largest upward and downward dC_L (``peak_dCL_up``, ``peak_dCL_down``, both >= 0 for a load that takes both signs;
+``peak_dCL`` is the larger of the two), SVG
 travel (deg swept per second), RMS SVG angle (deg) and rate (deg/s). :func:`exceedances` counts level crossings:
 the number of times per
 second the load crosses +a upward or -a downward (the load-exceedance curve of fatigue and gust-load work,
@@ -19,8 +21,8 @@ from numpy.typing import NDArray
 
 LEVELS_RMS: tuple[float, ...] = (1.0, 2.0, 3.0, 4.0)
 """exceedance levels in multiples of the open loop's RMS"""
-RATIO_KEYS: tuple[str, ...] = ("rms_dCL", "p999_dCL", "p999_dCL_up", "peak_dCL", "rms_dCM", "p999_dCM", "peak_dCM",
-                               "rms_h", "rms_theta")
+RATIO_KEYS: tuple[str, ...] = ("rms_dCL", "p999_dCL", "p999_dCL_up", "peak_dCL", "peak_dCL_up", "peak_dCL_down",
+                               "rms_dCM", "p999_dCM", "peak_dCM", "rms_h", "rms_theta")
 
 
 def exceedances(x: NDArray, levels: NDArray, dt: float) -> NDArray:
@@ -43,6 +45,8 @@ def signal_metrics(t: NDArray, signals: dict[str, NDArray], theta_svg: NDArray, 
         out[f"p999_{k}"] = float(np.percentile(a, 99.9))
         out[f"peak_{k}"] = float(np.max(a))
     out["p999_dCL_up"] = float(np.percentile(signals["dCL"][sel], 99.9))
+    out["peak_dCL_up"] = float(np.max(signals["dCL"][sel]))
+    out["peak_dCL_down"] = float(-np.min(signals["dCL"][sel]))
     out["rms_h"] = float(np.sqrt(np.mean(signals["h"][sel] ** 2)))
     out["rms_theta"] = float(np.sqrt(np.mean(signals["theta"][sel] ** 2)))
     th = theta_svg[sel]

@@ -38,12 +38,16 @@ def test_signal_metrics_and_ratios():
     assert m["rms_dCL"] == pytest.approx(0.2, rel=0.03)
     assert m["p999_dCL"] == pytest.approx(0.2 * 3.29, rel=0.1)  # |N(0, s)|: 99.9 % at 3.29 s
     assert m["p999_dCL"] <= m["peak_dCL"]
+    kept = sig["dCL"][t >= 2.0]
+    assert (m["peak_dCL_up"], m["peak_dCL_down"]) == (kept.max(), -kept.min())
+    assert m["peak_dCL"] == max(m["peak_dCL_up"], m["peak_dCL_down"])
     assert m["svg_travel_deg_per_s"] == pytest.approx(np.degrees(0.5) / 8.0, rel=1e-3)
     half = {k: v / 2 for k, v in sig.items()}
     m2 = signal_metrics(t, half, theta, warmup=2.0)
     rows = turbulence_ratios([({"controller": "open-loop", **m}, sig, t), ({"controller": "mpc", **m2}, half, t)],
                              DT, 2.0)
     assert rows[0]["rms_dCL_ratio"] == 1.0 and rows[1]["rms_dCL_ratio"] == pytest.approx(0.5)
+    assert rows[1]["peak_dCL_up_ratio"] == pytest.approx(0.5) and rows[1]["peak_dCL_down_ratio"] == pytest.approx(0.5)
     assert rows[1]["exceedance_ratio_dCL"][1] < 0.2  # half the load crosses 2 open-loop RMS far less often
 
 

@@ -101,9 +101,9 @@ def robust(rows: list[dict]) -> None:
     import matplotlib.pyplot as plt
 
     cases = list(dict.fromkeys(r["case"] for r in rows))
-    print("\n| plant change | MPC | RMS dCL (worst [best]) | peak abs dCL (worst [best]) | 99.9 % dCL up (worst) | "
-          "violations, QP failures |")
-    print("|---|---|---|---|---|---|")
+    print("\n| plant change | MPC | seeds | RMS dCL (worst [best]) | peak abs dCL (worst [best]) | "
+          "99.9 % dCL up (worst) | violations, QP failures |")
+    print("|---|---|---|---|---|---|---|")
     fig, ax = plt.subplots(figsize=(8, 3.4))
     worst_any = []
     for i, case in enumerate(cases):
@@ -113,8 +113,8 @@ def robust(rows: list[dict]) -> None:
             up = [r["p999_dCL_up_ratio"] for r in rs]
             bad = sum(r["violations"] + r["qp_failures"] for r in rs)
             worst_any.append((max(rms), max(peak), case, variant))
-            print(f"| {case} | {variant} | {max(rms):.3f} [{min(rms):.3f}] | {max(peak):.3f} [{min(peak):.3f}] | "
-                  f"{max(up):.3f} | {bad} |")
+            print(f"| {case} | {variant} | {len(rs)} | {max(rms):.3f} [{min(rms):.3f}] | {max(peak):.4f} "
+                  f"[{min(peak):.3f}] | {max(up):.3f} | {bad} |")
             x = i + 0.4 * j
             ax.plot([x, x], [min(rms), max(rms)], color=("#8e44ad", "#1f6fb4")[j], lw=3)
             ax.plot([x], [max(peak)], marker="v", color=("#8e44ad", "#1f6fb4")[j], ls="none",

@@ -37,7 +37,8 @@ from svgpipe.synth.truth import SVG_SCHEDULING_FILTER, resolve_truth
 
 ROOT = Path(__file__).resolve().parent.parent
 SENSOR = PreviewSettings(noise_std=0.5, delay=0.05, bandwidth=10.0, seed=1)
-KEYS = ("rms_dCL_ratio", "p999_dCL_ratio", "p999_dCL_up_ratio", "peak_dCM_ratio", "peak_dCL_ratio", "rms_dCM_ratio",
+KEYS = ("rms_dCL_ratio", "p999_dCL_ratio", "p999_dCL_up_ratio", "peak_dCM_ratio", "peak_dCL_ratio", "peak_dCL_up_ratio",
+        "peak_dCL_down_ratio", "rms_dCM_ratio",
         "violations", "qp_failures",
         "step_time_median_us", "svg_travel_deg_per_s", "svg_rate_rms_deg_per_s", "exceedance_ratio_dCL")
 
@@ -91,7 +92,8 @@ def main() -> None:
                 sigma, L = turbulence_parameters(intensity, altitude=150.0)
                 for seed in range(a.seeds):
                     spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name=intensity)
-                    rows += rows_of(run_turbulence(c, spec, (SENSOR,)), plant=pname, intensity=intensity, seed=seed)
+                    rows += rows_of(run_turbulence(c, spec, (SENSOR,)), plant=pname, intensity=intensity, seed=seed,
+                                    dt=a.dt)
                     print(f"{pname} {intensity} seed {seed}: {time.perf_counter() - started:.0f} s", flush=True)
                     save()
     else:
@@ -104,7 +106,7 @@ def main() -> None:
                 spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name="severe")
                 runs = run_turbulence(c, spec, (), controllers=("open-loop", "mpc"),
                                       noise=None if noise is None else (noise, seed))
-                rows += rows_of(runs, case=case.name, seed=seed)
+                rows += rows_of(runs, case=case.name, seed=seed, dt=a.dt)
                 print(f"robust {case.name} seed {seed}: {time.perf_counter() - started:.0f} s", flush=True)
                 save()
     save()

@@ -150,7 +150,8 @@ def test_a_feedback_term_in_both_equations_counts_twice() -> None:
     from svgpipe.ident.sindy.parsimony import feedback_counts
 
     table, ranked = _tables({0: np.full((2, 3), 1e-3), 1: np.full((2, 3), 1e-3)}, {0: 0.0, 1: 1.0}, {0: 3.0, 1: 3.0})
-    supports = {0: ("dCL + zK_dot_ug_uinf", "dCL + zK_dot_ug_uinf"), 1: ("dCL + dCM + zK_dot_ug_uinf", "zK_dot_ug_uinf")}
+    supports = {0: ("dCL + zK_dot_ug_uinf", "dCL + zK_dot_ug_uinf"),
+                1: ("dCL + dCM + zK_dot_ug_uinf", "zK_dot_ug_uinf")}
     table["support_CL"] = [supports[int(p)][0] for p in table["threshold_CL"]]
     table["support_CM"] = [supports[int(p)][1] for p in table["threshold_CL"]]
     counts = feedback_counts(table, ranked, ["dCL", "dCM", "zK_dot_ug_uinf"])

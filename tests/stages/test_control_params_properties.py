@@ -48,3 +48,19 @@ def test_the_deflection_limit_is_at_most_90_degrees():
     assert LimitsParams(theta_max_deg=90.0).theta_max_deg == 90.0
     with pytest.raises(ValidationError, match="theta_max_deg"):
         LimitsParams(theta_max_deg=90.000001)
+
+
+def test_the_estimator_default_is_the_documented_filters_one():
+    """Blind mutant 30 (issue 33): ``control.estimator`` defaulting to ``kalman`` changed every run's controller and
+    passed every test. The default typed in from the README ("The default estimator takes the measurements as they
+    are; ``estimator: kalman`` ... smooths noisy ones"), and the config default agrees with the controller file's."""
+    from pathlib import Path
+
+    from svgpipe.models.controller_file import ControllerSettings
+    from svgpipe.stages.control import ControlParams
+
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    assert "The default estimator takes the measurements as they are; `estimator: kalman`" in readme
+    assert ControlParams().estimator == "filters"
+    assert ControllerSettings().estimator == ControlParams().estimator
+    assert ControlParams.model_validate({}).estimator == "filters"

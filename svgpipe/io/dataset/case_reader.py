@@ -16,8 +16,8 @@ Per case (see :mod:`svgpipe.io.dataset.cases` for the case table):
    transferred with C_L (and ``CD`` when mapped) and the pitch angle (:func:`svgpipe.io.dataset.units.transfer_moment`);
 6. time base (``resample_dt``): ``auto`` keeps a uniform step (time rebuilt from the step index to remove
    print jitter) and resamples a non-uniform one onto a uniform grid with the finest step, using
-   ``resample_method`` (default C2 cubic spline); a number forces that step; ``None`` never resamples (a uniform step's time is still rebuilt from the
-   step index, a non-uniform one is kept as read, with a warning);
+   ``resample_method`` (default C2 cubic spline); a number forces that step; ``None`` never resamples (a
+   uniform step's time is still rebuilt from the step index, a non-uniform one is kept as read, with a warning);
 7. the gust ``u_g`` is rebuilt from the case row with Eq. 4 (``u_g_dot`` exact), unless a column is mapped
    to ``u_g`` (then ``u_g_dot`` is NaN here and computed by the ``differentiate`` stage).
 

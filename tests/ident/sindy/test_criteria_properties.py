@@ -30,6 +30,7 @@ from svgpipe.ident.sindy.criteria import (
     state_relative_errors,
     state_squared_errors,
 )
+from tests.support.typed_in import rho2_count
 
 FAST = settings(max_examples=25, deadline=None)
 
@@ -216,22 +217,6 @@ def test_delta_aic_is_the_distance_to_the_smallest_usable_value(values):
     assert list(delta_aic([-np.inf, 3.0, np.inf])) == [0.0, np.inf, np.inf]
 
 
-def _rho2_count(r, window=5.0):
-    """Bayley-Hammersley with Sokal's window, by loops: n / (1 + 2 sum_{k<=M} rho_k^2), rho about zero."""
-    n = len(r)
-    s0 = sum(v * v for v in r)
-    rho = [sum(r[j] * r[j + k] for j in range(n - k)) / s0 for k in range(n)]
-    tau, acc = None, 0.0
-    for m in range(n):
-        acc += rho[m] ** 2
-        tau_m = 2 * acc - 1
-        if m >= window * tau_m:
-            tau = tau_m
-            break
-    tau = tau_m if tau is None else tau
-    return n / min(max(tau, 1.0), n)
-
-
 @FAST
 @given(seed=st.integers(0, 10_000), n=st.integers(8, 120), corr=st.floats(0.0, 0.95))
 def test_effective_sample_count_is_the_typed_in_formula(seed, n, corr):
@@ -241,7 +226,7 @@ def test_effective_sample_count_is_the_typed_in_formula(seed, n, corr):
     r[0] = e[0]
     for k in range(1, n):
         r[k] = corr * r[k - 1] + e[k]
-    assert effective_sample_count(r) == pytest.approx(_rho2_count(list(r)), rel=1e-9)
+    assert effective_sample_count(r) == pytest.approx(rho2_count(list(r)), rel=1e-9)
     assert 1.0 <= effective_sample_count(r) <= n
 
 

@@ -22,6 +22,7 @@ from svgpipe.ident.sindy.criteria import (
     state_relative_errors,
     state_squared_errors,
 )
+from tests.support.typed_in import rho2_count
 
 NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)  # a failure reported at once: mutmut runs these per mutant
 FAST = settings(max_examples=20, deadline=None, phases=NO_SHRINK)
@@ -130,26 +131,10 @@ def test_the_per_state_helpers_refuse_bad_input_with_their_own_messages():
 # ------------------------------------------------------------------ effective sample count: any size, any scale
 
 
-def _rho2_count(r: list[float], window: float = 5.0) -> float:
-    """Bayley-Hammersley with Sokal's window, by loops: n / (1 + 2 sum_{k<=M} rho_k^2), rho about zero."""
-    n = len(r)
-    s0 = sum(v * v for v in r)
-    rho = [sum(r[j] * r[j + k] for j in range(n - k)) / s0 for k in range(n)]
-    tau, acc = None, 0.0
-    for m in range(n):
-        acc += rho[m] ** 2
-        tau_m = 2 * acc - 1
-        if m >= window * tau_m:
-            tau = tau_m
-            break
-    tau = tau_m if tau is None else tau
-    return n / min(max(tau, 1.0), n)
-
-
 @pytest.mark.parametrize("r", [[1.0, 1.0], [3.0, -1.0], [0.2, 0.1], [1.0, 2.0, 3.0], [5e-3, -2e-3, 4e-3, 1e-3]])
 def test_two_and_three_samples_are_counted_by_the_formula(r):
     """n = 2: rho_1 = x0 x1 / (x0^2 + x1^2), no lag meets Sokal's window, so N = 2 / (1 + 2 rho_1^2)."""
-    assert effective_sample_count(np.array(r)) == pytest.approx(_rho2_count(r), rel=1e-12)
+    assert effective_sample_count(np.array(r)) == pytest.approx(rho2_count(r), rel=1e-12)
     if len(r) == 2:
         rho1 = r[0] * r[1] / (r[0] ** 2 + r[1] ** 2)
         assert effective_sample_count(np.array(r)) == pytest.approx(2 / (1 + 2 * rho1**2), rel=1e-12)
@@ -161,7 +146,7 @@ def test_the_count_does_not_depend_on_the_residual_scale(seed, n, log_scale):
     """Metamorphic: a residual of amplitude 1e-6 (a clean fit) is as correlated as the same curve at 1e6."""
     r = np.cumsum(np.random.default_rng(seed).normal(size=n))
     r -= 0.5 * r.mean()
-    assert effective_sample_count(10.0**log_scale * r) == pytest.approx(_rho2_count(list(r)), rel=1e-9)
+    assert effective_sample_count(10.0**log_scale * r) == pytest.approx(rho2_count(list(r)), rel=1e-9)
 
 
 def test_a_one_sample_case_counts_as_zero_without_a_numerical_warning():

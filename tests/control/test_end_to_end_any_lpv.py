@@ -3,7 +3,8 @@ and the DEFAULT LPV selection: the control stage designs its MPC on the LPV mode
 27 it ended with ``ValueError: p has shape (n,), expected (n, 2)``, exit 1) and, on the truth as plant, meets issue
 15's figures (>= 90 % of the offline optimum's peak dC_L cut, post-gust RMS of h and dC_L no more than open
 loop's); ``svgpipe control`` runs the same controller file. Truths: issue 14's (b) -- p = theta_SVG, u =
-z_K(theta_SVG), 3 states -- on the reduced design; issue 27's (e) -- p = (z_K(theta_SVG), |theta_SVG'|), u =
+z_K(theta_SVG), 3 states -- and (c) -- p = (z_K(theta_SVG), h), 2 states, coupled with the free wing -- on the reduced
+design; issue 27's (d) -- p = u = theta_SVG, 3 states, an oscillatory pair and a fast pole -- and (e) -- p = (z_K(theta_SVG), |theta_SVG'|), u =
 z_K(theta_SVG), 2 states, the rate in D -- on ``lpv_design("reduced")`` (four training SVG schedules, three held
 out), noise-free. A small STLSQ grid keeps each short (~25 s CPU for (b)).
 """
@@ -23,7 +24,14 @@ from svgpipe.models.gust_file import gust_model_to_dict
 from svgpipe.physics.lpv import lpv_to_dict
 from svgpipe.synth.generate import synthesize
 from svgpipe.synth.paper_models import paper_eq14_model
-from svgpipe.synth.svg_truth import angle_scheduled_svg_truth, lpv_design, lpv_holdout_ids, rate_scheduled_svg_truth
+from svgpipe.synth.svg_truth import (
+    angle_scheduled_svg_truth,
+    heave_coupled_svg_truth,
+    lpv_design,
+    lpv_holdout_ids,
+    oscillatory_angle_svg_truth,
+    rate_scheduled_svg_truth,
+)
 
 CONFIG = """\
 pipeline: gust-svg-control
@@ -47,6 +55,8 @@ control:
 """
 TRUTHS = {
     "b": (angle_scheduled_svg_truth, "reduced", ["theta_svg"], ""),
+    "c": (heave_coupled_svg_truth, "reduced", ["z_K(theta_svg)", "h"], ""),
+    "d": (oscillatory_angle_svg_truth, None, ["theta_svg"], "lpv: {holdout: [" + ", ".join(lpv_holdout_ids()) + "]}\n"),
     "e": (rate_scheduled_svg_truth, None, ["z_K(theta_svg)", "|theta_svg'|"],
           "lpv: {holdout: [" + ", ".join(lpv_holdout_ids()) + "]}\n"),
 }

@@ -4,9 +4,9 @@ and the DEFAULT LPV selection: the control stage designs its MPC on the LPV mode
 15's figures (>= 90 % of the offline optimum's peak dC_L cut, post-gust RMS of h and dC_L no more than open
 loop's); ``svgpipe control`` runs the same controller file. Truths: issue 14's (b) -- p = theta_SVG, u =
 z_K(theta_SVG), 3 states -- and (c) -- p = (z_K(theta_SVG), h), 2 states, coupled with the free wing -- on the reduced
-design; issue 27's (d) -- p = u = theta_SVG, 3 states, an oscillatory pair and a fast pole -- and (e) -- p = (z_K(theta_SVG), |theta_SVG'|), u =
-z_K(theta_SVG), 2 states, the rate in D -- on ``lpv_design("reduced")`` (four training SVG schedules, three held
-out), noise-free. A small STLSQ grid keeps each short (~25 s CPU for (b)).
+design; issue 27's (d) -- p = u = theta_SVG, 3 states, an oscillatory pair and a fast pole -- and (e) -- p =
+(z_K(theta_SVG), |theta_SVG'|), u = z_K(theta_SVG), 2 states, the rate in D -- on ``lpv_design("reduced")`` (four
+training SVG schedules, three held out), noise-free. A small STLSQ grid keeps each short (~25 s CPU for (b)).
 """
 
 from __future__ import annotations

@@ -13,9 +13,9 @@ point), against which the coupled ROM of the stage's validation (structure + ide
 LPV model, SVG schedule only, zero initial condition) must have NRMSE < 1 % in dC_L and dC_M. Against the
 measured (noisy) totals the stage's own NRMSE includes the noise floor (5e-4 of a dC_M of ~0.02: ~2 %).
 
-Issue 27's truths (``NEW_TRUTHS``), noise-free, on ``synth.svg_truth.lpv_design`` (the paper's gust cases; trained on
-ramps to 45 and 90 deg and steps to 60 and 90 deg, judged on a ramp to 70 and steps to 30 and 80 deg): (d) p = u =
-theta_SVG, 3 states (an oscillatory pair and a fast pole, both scheduled); (e) p = (z_K(theta_SVG), |theta_SVG'|),
+Issue 27's truths (``NEW_TRUTHS``), noise-free ((d) also with noise 5e-4: ``NOISE``), on
+``synth.svg_truth.lpv_design`` (the paper's gust cases; trained on ramps to 45 and 90 deg and steps to 60 and 90
+deg, judged on a ramp to 70 and steps to 30 and 80 deg): (d) p = u = theta_SVG, 3 states (an oscillatory pair and a fast pole, both scheduled); (e) p = (z_K(theta_SVG), |theta_SVG'|),
 u = z_K(theta_SVG), 2 states, the rate in D only (found by the forward search's beam over the first signal:
 ``ident.lpv.search._Search.forward``); (f) the paper's form. Default settings
 must export an admissible model with the truth's signals, input and state count, print no raw numpy warning, and
@@ -157,14 +157,17 @@ NEW_TRUTHS = {
     "d": (oscillatory_angle_svg_truth, ("theta_svg",), "theta_svg", 3),
     "e": (rate_scheduled_svg_truth, ("z_K(theta_svg)", "|theta_svg'|"), "z_K(theta_svg)", 2),
     "f": (paper_form_svg_truth, ("z_K(theta_svg)",), "z_K(theta_svg)", 2),
+    "d-noise": (oscillatory_angle_svg_truth, ("theta_svg",), "theta_svg", 3),
 }
+NOISE = {"d-noise": 5e-4}
+"""Measurement noise (std of each written signal, as ``svgpipe synth --noise``) of the truths that have it; 0 else."""
 """Issue 27's truths, noise-free (where effective sample counts are small), synthesized on ``lpv_design``: the
 truth's scheduling signals, input and state count."""
 
 
-def _run_new(tmp: Path, svg: SvgLpvTruth) -> tuple[Path, list[warnings.WarningMessage]]:
+def _run_new(tmp: Path, svg: SvgLpvTruth, noise: float = 0.0) -> tuple[Path, list[warnings.WarningMessage]]:
     truth = _truth_file(tmp / "truth_in.json", svg)
-    synthesize(truth, tmp / "data", warts=True, noise=0.0, dt=DT, design=lpv_design("full"))
+    synthesize(truth, tmp / "data", warts=True, noise=noise, dt=DT, design=lpv_design("full"))
     cfg_path = tmp / "config.yaml"
     held = "[" + ", ".join(lpv_holdout_ids()) + "]"
     cfg_path.write_text(textwrap.dedent(CONFIG.format(pipeline=ROOT / "pipelines" / "gust-svg.yaml",
@@ -180,15 +183,15 @@ def _run_new(tmp: Path, svg: SvgLpvTruth) -> tuple[Path, list[warnings.WarningMe
 def new_truth_run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
                   ) -> tuple[str, Path, Path, list]:
     tmp = tmp_path_factory.mktemp(f"lpv_truth_{request.param}")
-    run, caught = _run_new(tmp, NEW_TRUTHS[request.param][0]())
+    run, caught = _run_new(tmp, NEW_TRUTHS[request.param][0](), NOISE.get(request.param, 0.0))
     return request.param, run, tmp / "data", caught
 
 
 @pytest.mark.slow
 @pytest.mark.xdist_group("lpv_truths")
 def test_new_truths_default_settings_select_the_truth_and_an_admissible_model(new_truth_run) -> None:
-    """(d), (e), (f) noise-free, default lpv settings: the exported min-AIC model has the truth's signals, input and
-    state count; it is admissible (the frozen A(p) of the exported matrices stable on the observed range of its
+    """(d), (e), (f) noise-free and (d) with noise 5e-4, default lpv settings: the exported min-AIC model has the
+    truth's signals, input and state count; it is admissible (the frozen A(p) of the exported matrices stable on the observed range of its
     signal, checked here on a grid; its coupled-ROM training NRMSE not above the LTI model's, from the model file's
     own validation); no raw numpy warning was emitted. (e)'s rate reaches 79 rad/s at the 20 ms steps: the frozen
     A(p) is checked on the whole box of both signals' observed ranges."""

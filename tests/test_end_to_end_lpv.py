@@ -13,13 +13,13 @@ point), against which the coupled ROM of the stage's validation (structure + ide
 LPV model, SVG schedule only, zero initial condition) must have NRMSE < 1 % in dC_L and dC_M. Against the
 measured (noisy) totals the stage's own NRMSE includes the noise floor (5e-4 of a dC_M of ~0.02: ~2 %).
 
-Issue 27's truths (``NEW_TRUTHS``), noise-free ((d) also with noise 5e-4: ``NOISE``), on
-``synth.svg_truth.lpv_design`` (the paper's gust cases; trained on ramps to 45 and 90 deg and steps to 60 and 90
-deg, judged on a ramp to 70 and steps to 30 and 80 deg): (d) p = u = theta_SVG, 3 states (an oscillatory pair and a fast pole, both scheduled); (e) p = (z_K(theta_SVG), |theta_SVG'|),
-u = z_K(theta_SVG), 2 states, the rate in D only (found by the forward search's beam over the first signal:
-``ident.lpv.search._Search.forward``); (f) the paper's form. Default settings
-must export an admissible model with the truth's signals, input and state count, print no raw numpy warning, and
-reproduce the three held-out schedules' clean totals to NRMSE < 1 %.
+Issue 27's truths (``NEW_TRUTHS``), noise-free ((d) also with noise 5e-4: ``NOISE``), on ``synth.svg_truth.lpv_design``
+(the paper's gust cases; trained on ramps to 45 and 90 deg and steps to 60 and 90 deg, judged on a ramp to 70 and steps
+to 30 and 80 deg): (d) p = u = theta_SVG, 3 states (an oscillatory pair and a fast pole, both scheduled); (e) p =
+(z_K(theta_SVG), |theta_SVG'|), u = z_K(theta_SVG), 2 states, the rate in D only (found by the forward search's beam
+over the first signal: ``ident.lpv.search._Search.forward``); (f) the paper's form. Default settings must export an
+admissible model with the truth's signals, input and state count, print no raw numpy warning, and reproduce the three
+held-out schedules' clean totals to NRMSE < 1 %.
 """
 
 from __future__ import annotations
@@ -191,10 +191,10 @@ def new_truth_run(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempP
 @pytest.mark.xdist_group("lpv_truths")
 def test_new_truths_default_settings_select_the_truth_and_an_admissible_model(new_truth_run) -> None:
     """(d), (e), (f) noise-free and (d) with noise 5e-4, default lpv settings: the exported min-AIC model has the
-    truth's signals, input and state count; it is admissible (the frozen A(p) of the exported matrices stable on the observed range of its
-    signal, checked here on a grid; its coupled-ROM training NRMSE not above the LTI model's, from the model file's
-    own validation); no raw numpy warning was emitted. (e)'s rate reaches 79 rad/s at the 20 ms steps: the frozen
-    A(p) is checked on the whole box of both signals' observed ranges."""
+    truth's signals, input and state count; it is admissible (the frozen A(p) of the exported matrices stable on the
+    observed range of its signal, checked here on a grid; its coupled-ROM training NRMSE not above the LTI model's, from
+    the model file's own validation); no raw numpy warning was emitted. (e)'s rate reaches 79 rad/s at the 20 ms steps:
+    the frozen A(p) is checked on the whole box of both signals' observed ranges."""
     name, run, _, caught = new_truth_run
     _, signals, input_name, n_states = NEW_TRUTHS[name]
     summary = json.loads((run / "artifacts" / "lpv" / "lpv.json").read_text())["min_aic"]

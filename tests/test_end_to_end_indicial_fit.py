@@ -29,13 +29,9 @@ GAIN = 0.98 * 2 * np.pi
 HOLDOUT = ["gust_k0p2_neg", "gust_k0p8_pos"]
 
 
-@pytest.fixture(scope="module")
-def clamped_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    tmp = tmp_path_factory.mktemp("clamped-outside")
-    gm = GustModelFile(GustModel(("zK_dot_ug_uinf",), np.array([[GAIN], [GAIN / 4]])), kuessner=K_OUTSIDE,
-                       mode="clamped")
-    (tmp / "truth.json").write_text(json.dumps(gust_model_to_dict(gm)))
-    synthesize(tmp / "truth.json", tmp / "data", warts=True, structure="clamped")
+def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdout: list[str]) -> dict:
+    """Run the gust pipeline with ``indicial: fit`` up to sindy-grid on ``tmp/data`` (columns and units from its
+    truth.json); the min-AIC model file and the stage's ``indicial_fit`` note."""
     truth = json.loads((tmp / "data" / "truth.json").read_text())
     (tmp / "config.yaml").write_text(textwrap.dedent(f"""\
         pipeline: {ROOT / "pipelines" / "gust.yaml"}
@@ -43,18 +39,27 @@ def clamped_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
         output: {tmp / "run"}
         ingest: {{columns: {json.dumps(truth["ingest"]["columns"])}, units: {json.dumps(truth["ingest"]["units"])}}}
         steady: {{source: steady-case}}
-        structure: clamped
         library: {{indicial: fit}}
         sindy-grid:
-          threshold: {{logspace: [-4, 1, 11]}}
-          alpha: {{logspace: [-8, 0, 5]}}
-          holdout: {json.dumps(HOLDOUT)}
-        """))
+          threshold: {threshold}
+          alpha: {alpha}
+          holdout: {json.dumps(holdout)}
+        """) + extra)
     cfg = load_config(tmp / "config.yaml")
     Runner(cfg, Reporter(quiet=True)).run(until="sindy-grid")
     model = json.loads((cfg.output_dir / "models" / "gust_min_aic.json").read_text())
     stages = json.loads((cfg.output_dir / "manifest.json").read_text())["stages"]
     return {"model": model, "note": stages["sindy-grid"]["notes"]["indicial_fit"]}
+
+
+@pytest.fixture(scope="module")
+def clamped_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    tmp = tmp_path_factory.mktemp("clamped-outside")
+    gm = GustModelFile(GustModel(("zK_dot_ug_uinf",), np.array([[GAIN], [GAIN / 4]])), kuessner=K_OUTSIDE,
+                       mode="clamped")
+    (tmp / "truth.json").write_text(json.dumps(gust_model_to_dict(gm)))
+    synthesize(tmp / "truth.json", tmp / "data", warts=True, structure="clamped")
+    return _fit_to_sindy_grid(tmp, "structure: clamped\n", "{logspace: [-4, 1, 11]}", "{logspace: [-8, 0, 5]}", HOLDOUT)
 
 
 @pytest.mark.slow
@@ -115,25 +120,8 @@ def free_fit(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFa
                            PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(FREE_KS))
     synthesize(tmp / "truth.json", tmp / "data", warts=True, dt=2e-3,
                design=Design("free-outside", gusts, (), (SteadyCase("steady", 0.1),)))
-    truth = json.loads((tmp / "data" / "truth.json").read_text())
-    (tmp / "config.yaml").write_text(textwrap.dedent(f"""\
-        pipeline: {ROOT / "pipelines" / "gust.yaml"}
-        data: {tmp / "data"}
-        output: {tmp / "run"}
-        ingest: {{columns: {json.dumps(truth["ingest"]["columns"])}, units: {json.dumps(truth["ingest"]["units"])}}}
-        steady: {{source: steady-case}}
-        library: {{indicial: fit}}
-        sindy-grid:
-          threshold: {{logspace: [-4, 0, 9]}}
-          alpha: {{values: [1.0e-8, 1.0e-5, 1.0e-2]}}
-          holdout: {json.dumps(FREE_HOLDOUT)}
-        """))
-    cfg = load_config(tmp / "config.yaml")
-    Runner(cfg, Reporter(quiet=True)).run(until="sindy-grid")
-    model = json.loads((cfg.output_dir / "models" / "gust_min_aic.json").read_text())
-    stages = json.loads((cfg.output_dir / "manifest.json").read_text())["stages"]
-    return {"model": model, "note": stages["sindy-grid"]["notes"]["indicial_fit"],
-            "truth": {"dCL": cl, "dCM": {t: ratio * c for t, c in cl.items()}}}
+    fit = _fit_to_sindy_grid(tmp, "", "{logspace: [-4, 0, 9]}", "{values: [1.0e-8, 1.0e-5, 1.0e-2]}", FREE_HOLDOUT)
+    return {**fit, "truth": {"dCL": cl, "dCM": {t: ratio * c for t, c in cl.items()}}}
 
 
 @pytest.mark.slow

@@ -158,8 +158,9 @@ def _join(case: _Case, stepped: list[int]) -> tuple[np.ndarray | None, dict[int,
     for i, r in picks.items():
         lost = case.tables[i].n_rows - len(r)
         if lost and len(stepped) > 1:
-            case.warnings.append(f"case {case.row.case_id}: {case.tables[i].file.name}: {lost} time steps not present "
-                                 "in every file of the case were dropped by the join on the step index")
+            steps = "1 time step" if lost == 1 else f"{lost} time steps"
+            case.warnings.append(f"case {case.row.case_id}: {case.tables[i].file.name}: {steps} not present in every "
+                                 "file of the case dropped by the join on the step index")
     if len(base_steps) == 0:
         raise case.error("the files have no time step in common", column="files")
     return base_steps, picks

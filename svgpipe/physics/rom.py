@@ -204,7 +204,7 @@ def coupled_rom_reference(
             xs = ys[None, :mi, j]
             us = U[i, :mi][None]
             _, ah, at = rhs(plant, coef, xs, us, linear=False)
-            vals = outputs_from_state(plant, xs, us, ah, at)
+            vals = outputs_from_state(plant, xs, us, ah, at, coef)
             for o, arr in store.items():
                 arr[0, i, :mi] = vals[o][0]
     return finish_result(plant, cases, store, want, div_step, n_samples, 1, n_t, dt)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 from numpy.typing import NDArray
@@ -27,7 +28,12 @@ from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES, Indici
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.rom_types import Mode
 from svgpipe.physics.structure import Structure, structural_accelerations
-from svgpipe.physics.term_registry import library_signals, signal_names
+from svgpipe.physics.term_registry import (
+    APPARENT_MASS_ACCELERATIONS,
+    library_signal,
+    library_signals,
+    signal_names,
+)
 from svgpipe.physics.terms import Term, parse_term
 
 N_INPUTS = 10
@@ -57,6 +63,21 @@ class Plant:
     def n_x(self) -> int:
         return 6 + 3 * self.nW + self.nK
 
+    @cached_property
+    def apparent_mass(self) -> tuple[tuple[int, int], ...]:
+        """(term index, acceleration index: 0 h''/b, 1 theta'') of the model's apparent-mass terms (the term
+        registry's ``apparent_mass`` signals h'''/b, theta''': their coefficients are feed-throughs of the
+        accelerations into the loads, module docstring)."""
+        out = []
+        for j, t in enumerate(self.terms):
+            for name, _ in t.factors:
+                acc = library_signal(name).apparent_mass
+                if acc and not t.is_linear:
+                    raise ValueError(f"apparent-mass signal {name!r} enters the ROM only linearly, not in {t}")
+                if acc:
+                    out.append((j, APPARENT_MASS_ACCELERATIONS.index(acc)))
+        return tuple(out)
+
     @property
     def has_remainder(self) -> bool:
         return (self.nonlinear and self.mode == "free") or any(
@@ -77,10 +98,42 @@ SIGNAL_ORDER: tuple[str, ...] = signal_names()
 """The library signals in the registry's order at import (:func:`svgpipe.physics.term_registry.signal_names`)."""
 
 
-def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[str, NDArray], dict[str, NDArray]]:
+def apparent_mass_matrix(plant: Plant, coef: NDArray) -> NDArray | None:
+    """(m, 2, 2) ``C[m, load, acc]``: the apparent-mass coefficients (s^2) of each model as a matrix from the
+    accelerations (h''/b, theta'') to the loads (dCL, dCM); None when the plant has no apparent-mass term."""
+    if not plant.apparent_mass:
+        return None
+    C = np.zeros(coef.shape[:-1] + (2,))
+    for j, k in plant.apparent_mass:
+        C[..., :, k] += coef[..., :, j]
+    return C
+
+
+def _solve_loop(plant: Plant, state: tuple[NDArray, ...], L0: NDArray, M0: NDArray, C: NDArray, nonlinear: bool
+                ) -> tuple[NDArray, NDArray]:
+    """The accelerations of Eq. 1 when the loads hold the apparent mass ``C`` (..., 2, 2): Eq. 1 is affine in the
+    loads, ``a = a0 + J (L, M)``, with ``(L, M) = (L0, M0) + C a``; so ``(I - J C) a = a0(L0, M0)``, solved in
+    closed form per point (J from two more evaluations of Eq. 1 at unit load steps, as synth.potential does)."""
+    s, ref = plant.structure, plant.ref
+    f0, f1, f2 = (structural_accelerations(s, ref, *state, L0 + dl, M0 + dm, nonlinear=nonlinear)
+                  for dl, dm in ((0.0, 0.0), (1.0, 0.0), (0.0, 1.0)))
+    a0h, a0t = f0
+    lh, lt = f1[0] - a0h, f1[1] - a0t
+    mh, mt = f2[0] - a0h, f2[1] - a0t
+    c00, c01, c10, c11 = C[..., 0, 0], C[..., 0, 1], C[..., 1, 0], C[..., 1, 1]
+    m11, m12 = 1.0 - (lh * c00 + mh * c10), -(lh * c01 + mh * c11)
+    m21, m22 = -(lt * c00 + mt * c10), 1.0 - (lt * c01 + mt * c11)
+    det = m11 * m22 - m12 * m21
+    return (m22 * a0h - m12 * a0t) / det, (m11 * a0t - m21 * a0h) / det
+
+
+def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool, am: NDArray | None = None
+          ) -> tuple[dict[str, NDArray], dict[str, NDArray]]:
     """Signals of the library (every registered base signal, from the ROM quantities of
     :data:`svgpipe.physics.term_registry.ROM_QUANTITIES`) and the derivatives of the non-aero states, for
-    x (..., n_x), u (..., n_U)."""
+    x (..., n_x), u (..., n_U); ``am`` (..., 2, 2) the apparent-mass matrix (:func:`apparent_mass_matrix`,
+    broadcast against x's leading axes): the gust-model loads are then ``x[4:6] + am (h''/b, theta'')``, and in
+    mode free the accelerations solve the loop with Eq. 1 exactly. ``rates["loads"]``: those loads."""
     p = plant
     nW = p.nW
     ts = p.ref.time_scale
@@ -93,14 +146,21 @@ def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[s
     ug, ugd = u[..., 0] + zero, u[..., 1] + zero
     if p.mode == "free":
         hb, th, hbd, thd = x[..., 0], x[..., 1], x[..., 2], x[..., 3]
-        acc_h, acc_t = structural_accelerations(
-            p.structure, p.ref, hb, th, hbd, thd, dCL + u[..., 2], dCM + u[..., 3],
-            nonlinear=p.nonlinear and not linear)
+        if am is None:
+            acc_h, acc_t = structural_accelerations(
+                p.structure, p.ref, hb, th, hbd, thd, dCL + u[..., 2], dCM + u[..., 3],
+                nonlinear=p.nonlinear and not linear)
+        else:
+            acc_h, acc_t = _solve_loop(p, (hb, th, hbd, thd), dCL + u[..., 2], dCM + u[..., 3], am,
+                                       p.nonlinear and not linear)
         th, thd, hbd = th + zero, thd + zero, hbd + zero
     elif p.mode == "prescribed":
         th, thd, hbd, acc_h, acc_t = (u[..., k] + zero for k in (4, 5, 6, 7, 8))
     else:
         th = thd = hbd = acc_h = acc_t = zero
+    if am is not None:  # the apparent-mass loads: feed-through of the accelerations (zero in mode clamped)
+        dCL = dCL + am[..., 0, 0] * acc_h + am[..., 0, 1] * acc_t
+        dCM = dCM + am[..., 1, 0] * acc_h + am[..., 1, 1] * acc_t
     i0 = 6
     dw_th, zW_th = _filter_dot(p.wagner, x[..., i0:i0 + nW], th, aW, cW, thd)
     dw_hb, zW_hb = _filter_dot(p.wagner, x[..., i0 + nW:i0 + 2 * nW], hbd, aW, cW, acc_h)
@@ -111,7 +171,7 @@ def _core(plant: Plant, x: NDArray, u: NDArray, *, linear: bool) -> tuple[dict[s
          "ug_uinf": ug, "ug_dot_uinf": ugd, "zK": zK}
     signals = {s.name: s.rom(q) for s in library_signals()}
     rates = {"hbd": hbd, "thd": thd, "acc_h": q["h_ddot_b"], "acc_t": q["theta_ddot"], "dw_th": dw_th, "dw_hb": dw_hb,
-             "dw_td": dw_td, "dw_K": dw_K}
+             "dw_td": dw_td, "dw_K": dw_K, "loads": (dCL, dCM)}
     return signals, rates
 
 
@@ -125,7 +185,7 @@ def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
     """
     p = plant
     nW = p.nW
-    signals, rates = _core(p, x, u, linear=linear)
+    signals, rates = _core(p, x, u, linear=linear, am=_am_of(p, coef))
     shape = rates["acc_h"].shape
     theta_vals = np.empty(shape + (len(p.terms),))
     for j, term in enumerate(p.terms):
@@ -154,6 +214,33 @@ def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
     return dx, rates["acc_h"], rates["acc_t"]
 
 
+def _am_of(plant: Plant, coef: NDArray) -> NDArray | None:
+    """The apparent-mass matrix of ``coef`` (m, 2, n_terms) broadcast over the cases: (m, 1, 2, 2), or None."""
+    C = apparent_mass_matrix(plant, coef)
+    return None if C is None else C[:, None]
+
+
+def gust_loads(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool) -> tuple[NDArray, NDArray]:
+    """The gust model's loads (dCL, dCM) at x (m, c, n_x), u (m or 1, c, n_U), WITHOUT the extra loads: the states
+    ``x[4:6]`` plus the apparent-mass feed-through (module docstring). ``linear``: Eq. 1 linearized."""
+    C = _am_of(plant, coef)
+    if C is None:
+        return x[..., 4], x[..., 5]
+    _, rates = _core(plant, x, u, linear=linear, am=C)
+    return rates["loads"]
+
+
+def load_matrices(plant: Plant, coef: NDArray) -> tuple[NDArray, NDArray]:
+    """(Cx (m, n_x, 2), Du (m, n_U, 2)): the linear ROM's gust-model loads ``x Cx + u Du`` (:func:`gust_loads`
+    with Eq. 1 linearized), by evaluating them on unit vectors."""
+    n_x = plant.n_x
+    eye = np.eye(n_x + N_INPUTS)
+    x = np.broadcast_to(eye[:, :n_x], (coef.shape[0], n_x + N_INPUTS, n_x))
+    dl, dm = gust_loads(plant, coef, x, eye[None, :, n_x:], linear=True)  # (m, n_x + n_U)
+    both = np.stack([dl, dm], axis=-1)
+    return both[:, :n_x], both[:, n_x:]
+
+
 class FastRemainder:
     """r(x, u) = f(x, u) - A_m x - B_m u, computed only where it can be non-zero.
 
@@ -170,6 +257,12 @@ class FastRemainder:
         self.p = plant
         self.struct_nl = plant.nonlinear and plant.mode == "free"
         self.rows = np.array([2, 3, 4, 5] if self.struct_nl else [4, 5])
+        C = apparent_mass_matrix(plant, coef)
+        self.generic = C is not None and bool(np.any(C != 0))
+        if self.generic:  # apparent mass: r = rhs - A x - B u (rhs solves the load loop; slower, exact)
+            A, B = linear_part(plant, coef)
+            self.coef, self.At, self.Bt = coef, np.swapaxes(A, 1, 2), np.swapaxes(B, 1, 2)
+            return
         n_x = plant.n_x
         eye = np.eye(n_x + N_INPUTS)
         sig, _ = _core(plant, eye[:, :n_x], eye[:, n_x:], linear=True)  # each (n_x + n_U,)
@@ -206,6 +299,10 @@ class FastRemainder:
         self.kM = ref.q * ref.S * ref.chord / (s.mass * ref.b**2)
 
     def __call__(self, x: NDArray, u: NDArray) -> tuple[NDArray, NDArray | None, NDArray | None]:
+        if self.generic:
+            dx, acc_h, acc_t = rhs(self.p, self.coef, x, u, linear=False)
+            r = dx - np.matmul(x, self.At) - np.matmul(u, self.Bt)
+            return r[..., self.rows], (acc_h if self.struct_nl else None), (acc_t if self.struct_nl else None)
         p, s = self.p, self.p.structure
         out = np.zeros(x.shape[:-1] + (len(self.rows),))
         acc_h = acc_t = None
@@ -312,10 +409,12 @@ def prepare(terms: Sequence[str], coefficients: NDArray, structure: Structure, r
     return plant, coef
 
 
-def outputs_from_state(plant: Plant, x: NDArray, u: NDArray, acc_h: NDArray, acc_t: NDArray
-                        ) -> dict[str, NDArray]:
+def outputs_from_state(plant: Plant, x: NDArray, u: NDArray, acc_h: NDArray, acc_t: NDArray,
+                       coef: NDArray | None = None) -> dict[str, NDArray]:
+    """The ROM outputs at x, u; ``coef``: the model's, needed for its apparent-mass loads (:func:`gust_loads`)."""
     b = plant.ref.b
-    out = {"dCL": x[..., 4] + u[..., 2], "dCM": x[..., 5] + u[..., 3]}
+    dl, dm = (x[..., 4], x[..., 5]) if coef is None else gust_loads(plant, coef, x, u, linear=not plant.nonlinear)
+    out = {"dCL": dl + u[..., 2], "dCM": dm + u[..., 3]}
     if plant.mode == "free":
         out.update(h=x[..., 0] * b, theta=x[..., 1], h_dot=x[..., 2] * b, theta_dot=x[..., 3],
                    h_ddot=acc_h * b, theta_ddot=acc_t)

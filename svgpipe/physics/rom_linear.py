@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from svgpipe.physics.rom_equations import N_INPUTS, linear_part, prepare
+from svgpipe.physics.rom_equations import N_INPUTS, linear_part, load_matrices, prepare
 from svgpipe.physics.rom_gust import gust_increments, hold_inputs
 from svgpipe.physics.rom_stepping import BLOCK, DIVERGENCE_BOUND, finish_result, foh_system, rom_inputs
 from svgpipe.physics.rom_types import CaseForcing, CoupledRom, RomResult
@@ -58,8 +58,10 @@ def linear_rom_response(
     n_m, n_c, n_t, n_x = coef.shape[0], U.shape[0], U.shape[1], plant.n_x
     A, B = linear_part(plant, coef)
     foh = foh_system(A, B, dt)
+    # the loads: the states dCL, dCM, or with apparent-mass terms x Cx + u Du (feed-through of the accelerations)
+    Cx, Du = load_matrices(plant, coef) if plant.apparent_mass else (None, None)
     gusts = gust_increments(A, B, cases, dt, ref.u_inf, n_t)  # analytic gusts: exact (rom_gust)
-    U = hold_inputs(U, cases)
+    U0, U = U, hold_inputs(U, cases)  # U0: the samples (the loads' feed-through), U: the hold's inputs
     ch = [j for j in range(N_INPUTS) if np.any(U[:, :, j] != 0) and np.any(B[:, :, j] != 0)]
     rows = list(range(n_x)) + [n_x + j for j in ch] + [n_x + N_INPUTS + j for j in ch]
     Wt = np.ascontiguousarray(foh.Wt[:, rows])  # (m, n_x + 2k, n_x): [Phi, Gam0 B, Gam1 B] on the used inputs
@@ -82,7 +84,10 @@ def linear_rom_response(
                 np.matmul(cur, W_a, out=nxt[..., :n_x])
                 if gusts is not None and (q := gusts.at(s0 + j - 1, alive)) is not None:
                     nxt[..., :n_x] += q
-                Y[j] = nxt[..., 4:6]
+                if Cx is None:
+                    Y[j] = nxt[..., 4:6]
+                else:
+                    np.matmul(nxt[..., :n_x], Cx[alive], out=Y[j])
                 cur, nxt = nxt, cur
             bad = ~(np.abs(Y) <= divergence_bound).all(axis=-1)  # the loads at every sample: (L, m, c)
             bad[-1] |= ~(np.abs(cur[..., :n_x]) <= divergence_bound).all(axis=-1)  # the state at the block's end
@@ -93,11 +98,13 @@ def linear_rom_response(
                 cur[hit] = 0.0
             for k, o in enumerate(("dCL", "dCM")):
                 out[o][alive, :, s0:s1] = np.moveaxis(Y[..., k], 0, -1) + U[None, :, s0:s1, 2 + k]
+                if Du is not None:
+                    out[o][alive, :, s0:s1] += np.matmul(U0[None, :, s0:s1], Du[alive][:, None, :, k:k + 1])[..., 0]
             live = ~np.all(div_step[alive] < s1, axis=1)
             if not live.all():
                 alive, cur = alive[live], np.ascontiguousarray(cur[live])
-    out["dCL"][:, :, 0] = U[None, :, 0, 2]
-    out["dCM"][:, :, 0] = U[None, :, 0, 3]
+    for k, o in enumerate(("dCL", "dCM")):
+        out[o][:, :, 0] = U[None, :, 0, 2 + k] + (0.0 if Du is None else np.matmul(U0[:, 0], Du[:, :, k].T).T)
     return finish_result(plant, cases, out, ["dCL", "dCM"], div_step, n_samples, n_m, n_t, dt)
 
 

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.physics.discretize import foh
-from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, Plant, rhs
+from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, Plant, gust_loads, rhs
 from svgpipe.physics.rom_gust import GustIncrements
 from svgpipe.physics.rom_types import MOTION_KEYS, OUTPUTS, CaseForcing, RomResult
 
@@ -174,10 +174,12 @@ def integrate_foh(plant: Plant, coef: NDArray, foh: FohSystem, U: NDArray, n_sam
         if need_acc and ah is None:
             _, ah, at = rhs(plant, batch.coef, xv, uv, linear=not plant.nonlinear)
         j, mm = n % BLOCK, len(batch.idx)
+        dl, dm = (gust_loads(plant, batch.coef, xv, uv, linear=not plant.nonlinear) if plant.apparent_mass
+                  else (xv[..., 4], xv[..., 5]))  # the apparent mass: a feed-through of the accelerations
         if "dCL" in store:
-            np.add(xv[..., 4], uv[..., 2], out=bufs["dCL"][j, :mm])
+            np.add(dl, uv[..., 2], out=bufs["dCL"][j, :mm])
         if "dCM" in store:
-            np.add(xv[..., 5], uv[..., 3], out=bufs["dCM"][j, :mm])
+            np.add(dm, uv[..., 3], out=bufs["dCM"][j, :mm])
         if mode == "free":
             for o, k, scale in (("h", 0, b), ("theta", 1, 1.0), ("h_dot", 2, b), ("theta_dot", 3, 1.0)):
                 if o in store:

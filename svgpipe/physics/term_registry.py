@@ -150,6 +150,12 @@ class LibrarySignal:
     integral_text: str = ""
     rate_text: str = ""
     rate_latex: str = ""
+    apparent_mass: str = ""
+    """The ROM acceleration (``"h_ddot_b"`` or ``"theta_ddot"``) whose time derivative the signal is: an
+    apparent-mass term, whose coefficient the ROM puts into the LOADS (a feed-through of the acceleration) instead
+    of integrating it (:mod:`svgpipe.physics.rom_equations`); its ``rom`` value is then zero. Empty: a plain signal."""
+    default: bool = True
+    """In the default library (``library.inputs``' default); False: only where the config names it."""
 
     def rom_weights(self) -> dict[str, float]:
         """d(signal)/d(quantity) of the ROM quantities it depends on (the signal is linear in them)."""
@@ -215,7 +221,36 @@ PAPER_SIGNALS: tuple[LibrarySignal, ...] = (
 EQ13_INPUTS: tuple[str, ...] = tuple(s.name for s in PAPER_SIGNALS if s.kind == "input")
 """The names of the paper's Eq. 13 inputs, in its order."""
 
-ADDED: tuple[LibrarySignal, ...] = ()
+APPARENT_MASS_ACCELERATIONS: tuple[str, ...] = ("h_ddot_b", "theta_ddot")
+"""The ROM accelerations an apparent-mass signal can be the rate of, in the order of the ROM's 2x2 load matrix."""
+
+
+def _jerk(m: MeasuredCase, name: str, scale: float) -> NDArray:
+    """The derivative form's value of an apparent-mass signal: d/dt of the measured acceleration ``name`` (times
+    ``scale``), by second-order central differences (``numpy.gradient``; the integral form needs none)."""
+    x = m[name] * scale
+    return np.gradient(x, m.t) if len(m.t) > 2 else np.zeros_like(x)
+
+
+APPARENT_MASS: tuple[LibrarySignal, ...] = (
+    LibrarySignal("h_dddot_b", "input", "1/s^3", "heave jerk h'''/b (apparent mass: dC' = c h'''/b is dC = c h''/b)",
+                  "h'''/b", r"\frac{\dddot{h}}{b}", lambda m: _jerk(m, "h_ddot", 1.0 / m.ref.b), ("h_ddot",),
+                  lambda q: 0.0 * q["h_ddot_b"], integral=lambda m: m["h_ddot"] / m.ref.b,
+                  integral_requires=("h_ddot",), integral_text="h_ddot/b", apparent_mass="h_ddot_b", default=False),
+    LibrarySignal("theta_dddot", "input", "rad/s^3",
+                  "pitch jerk theta''' (apparent mass: dC' = c theta''' is dC = c theta'')", "theta'''",
+                  r"\dddot{\theta}", lambda m: _jerk(m, "theta_ddot", 1.0), ("theta_ddot",),
+                  lambda q: 0.0 * q["theta_ddot"], integral=lambda m: m["theta_ddot"],
+                  integral_requires=("theta_ddot",), integral_text="theta_ddot", apparent_mass="theta_ddot",
+                  default=False),
+)
+"""The apparent-mass (non-circulatory) signals of Theodorsen's loads (docs/PHYSICS.md, "Apparent mass"): in the
+rate equations the loads' ``- pi tau^2 h''/b`` and ``- pi/16 tau^2 theta''`` parts need the JERKS h'''/b and
+theta''' (1/s^3, rad/s^3; coefficients in s^2); the integral form integrates them exactly to h''/b and theta''; the
+ROM adds ``c h''/b`` and ``c theta''`` to its loads, solving the algebraic loop with Eq. 1 exactly in mode free.
+Not in the default library (``library.inputs`` names them)."""
+
+ADDED: tuple[LibrarySignal, ...] = APPARENT_MASS
 """Base signals added to the paper's (README, "Adding a library term"): appended to its inputs, in this order."""
 
 BUILTIN: tuple[LibrarySignal, ...] = PAPER_SIGNALS + ADDED
@@ -235,6 +270,9 @@ def _check(sig: LibrarySignal) -> None:
         raise ValueError(f"library signal {sig.name!r} is already registered")
     if sig.kind not in ("state", "input"):
         raise ValueError(f"library signal {sig.name!r}: kind must be 'state' or 'input', got {sig.kind!r}")
+    if sig.apparent_mass and (sig.apparent_mass not in APPARENT_MASS_ACCELERATIONS or sig.kind != "input"):
+        raise ValueError(f"library signal {sig.name!r}: apparent_mass must be an input's, one of "
+                         f"{APPARENT_MASS_ACCELERATIONS}; got {sig.apparent_mass!r}")
     unknown = sorted((set(sig.requires) | set(sig.integral_requires)) - set(MEASURED))
     if unknown:
         raise ValueError(f"library signal {sig.name!r} needs unknown measured signals {unknown}; known: {MEASURED}")

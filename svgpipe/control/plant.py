@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from svgpipe.control.svg import SvgStepper, SvgSubsystem
 from svgpipe.models.gust_file import GustModelFile
 from svgpipe.physics.gust import OneMinusCosGust
-from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, linear_part, prepare
+from svgpipe.physics.rom_equations import N_INPUTS, FastRemainder, linear_part, prepare, refuse_apparent_mass
 from svgpipe.physics.rom_gust import GUST_CHANNELS, gust_increments
 from svgpipe.physics.rom_stepping import foh_system
 from svgpipe.physics.rom_types import CaseForcing
@@ -44,6 +44,7 @@ class RomStepper:
         m = gust.model
         self.plant, coef = prepare(m.terms, m.coefficients, gust.structure, gust.reference, gust.wagner,
                                    gust.kuessner, gust.mode, nonlinear_structure)
+        refuse_apparent_mass(self.plant, coef, "the closed-loop plant")
         A, B = linear_part(self.plant, coef)
         self._AB = (A, B)
         step = foh_system(A, B, dt)  # the coupled ROM's own FOH step (physics.rom_stepping)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 from svgpipe.models.gust_file import GustModelFile
 from svgpipe.models.lpv_file import LpvModelFile
 from svgpipe.physics.lpv import frozen_statespace
-from svgpipe.physics.rom_equations import FastRemainder, Plant, linear_part, prepare
+from svgpipe.physics.rom_equations import FastRemainder, Plant, linear_part, prepare, refuse_apparent_mass
 from svgpipe.physics.svg_coupling import PAPER_SIGNAL
 from svgpipe.physics.term_registry import ROM_FILTERS
 
@@ -75,6 +75,7 @@ class CoupledSystem:
         g = self.gust
         plant, coef = prepare(g.model.terms, g.model.coefficients, g.structure, g.reference, g.wagner, g.kuessner,
                               g.mode, True)
+        refuse_apparent_mass(plant, coef, "the coupled system (to_iosystem, the FMU export)")
         object.__setattr__(self, "plant", plant)
         object.__setattr__(self, "coef", coef)
         if self.lpv is not None:

@@ -42,6 +42,9 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
     bad = [model.terms[j] for j in used if not terms[j].is_linear]
     if bad:
         raise ValueError(f"to_statespace needs a linear model; non-linear or bias terms: {bad}")
+    am = [model.terms[j] for j in used if library_signal(terms[j].factors[0][0]).apparent_mass]
+    if am:
+        raise ValueError(f"to_statespace does not support apparent-mass terms yet: {am}")
     filters = {f for j in used for f in library_signal(terms[j].factors[0][0]).filters}  # blocks the model reads
     A, B = linearized_rom(model.terms, model.coefficients, structure=model_file.structure, ref=ref,
                           wagner=model_file.wagner, kuessner=model_file.kuessner, mode=mode)  # type: ignore[arg-type]

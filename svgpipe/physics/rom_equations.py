@@ -214,6 +214,16 @@ def rhs(plant: Plant, coef: NDArray, x: NDArray, u: NDArray, *, linear: bool
     return dx, rates["acc_h"], rates["acc_t"]
 
 
+def refuse_apparent_mass(plant: Plant, coef: NDArray, what: str) -> None:
+    """ValueError when a model has non-zero apparent-mass coefficients: for the consumers of the ROM that read the
+    loads as the states dCL, dCM (``what`` names the consumer) and do not have the feed-through yet."""
+    C = apparent_mass_matrix(plant, coef)
+    if C is not None and np.any(C != 0):
+        names = [str(plant.terms[j]) for j, _ in plant.apparent_mass]
+        raise ValueError(f"{what} does not support apparent-mass terms ({', '.join(names)}: their loads are a "
+                         "feed-through of the accelerations); simulate such a model with svgpipe simulate")
+
+
 def _am_of(plant: Plant, coef: NDArray) -> NDArray | None:
     """The apparent-mass matrix of ``coef`` (m, 2, n_terms) broadcast over the cases: (m, 1, 2, 2), or None."""
     C = apparent_mass_matrix(plant, coef)

@@ -24,6 +24,9 @@ from svgpipe.physics.term_registry import input_signals, signal_order, state_sig
 BASE_INPUTS: tuple[str, ...] = tuple(s.name for s in input_signals())
 """The registry's Eq. 13 inputs at import (the built-in ones; code that must see a signal registered later calls
 :func:`svgpipe.physics.term_registry.input_signals`)."""
+DEFAULT_INPUTS: tuple[str, ...] = tuple(s.name for s in input_signals() if s.default)
+"""The inputs of the default library (``library.inputs``' default): :data:`BASE_INPUTS` without those a config must
+name (the apparent-mass h'''/b and theta''', :data:`svgpipe.physics.term_registry.APPARENT_MASS`)."""
 STATES: tuple[str, ...] = tuple(s.name for s in state_signals())
 SIGNALS: tuple[str, ...] = STATES + BASE_INPUTS
 _FACTOR = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\^\s*([0-9]+)\s*)?$")

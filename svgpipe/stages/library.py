@@ -26,7 +26,7 @@ from pydantic import Field, field_validator
 from svgpipe.errors import InputError
 from svgpipe.ident.sindy.integral_form import integral_column_name
 from svgpipe.ident.sindy.library import case_features, library_terms, negligible_columns, targets_of
-from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term
+from svgpipe.physics.terms import BASE_INPUTS, DEFAULT_INPUTS, STATES, parse_term
 from svgpipe.pipeline.registry import Params, StageContext, stage
 from svgpipe.stages.common import iter_cases
 from svgpipe.stages.settings import reference_of
@@ -35,8 +35,9 @@ from svgpipe.stages.settings import reference_of
 class LibraryParams(Params):
     """Config section ``library``."""
 
-    inputs: list[str] = Field(default_factory=lambda: list(BASE_INPUTS))
-    """which Eq. 13 inputs enter the library (default all eight)"""
+    inputs: list[str] = Field(default_factory=lambda: list(DEFAULT_INPUTS))
+    """which Eq. 13 inputs enter the library (default the paper's eight; the apparent-mass h_dddot_b, theta_dddot
+    only where named here, docs/PHYSICS.md "Apparent mass")"""
     include_states: bool = True
     degree: Literal[1, 2] = 1
     cross_terms: bool = True

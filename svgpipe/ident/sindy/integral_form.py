@@ -87,8 +87,9 @@ integrates it); the built-in inputs' (the term registry's ``integral_text``)."""
 
 
 def integral_required_signals() -> tuple[str, ...]:
-    """Signals :func:`integrated_inputs` needs: those of every registered input's integral."""
-    return measured_order({n for s in _exact_inputs() for n in s.integral_requires})
+    """Signals :func:`integrated_inputs` needs: those of every default input's integral (an input outside the
+    default library, e.g. the apparent-mass h'''/b, is integrated when its signals are given)."""
+    return measured_order({n for s in _exact_inputs() if s.default for n in s.integral_requires})
 
 
 INTEGRAL_REQUIRED_SIGNALS = integral_required_signals()
@@ -115,9 +116,11 @@ def integrated_inputs(
     u_g positive up). Units: theta_dot -> rad, h_ddot_b -> 1/s, theta_ddot -> rad/s, z_W(.) like its
     input, u_g terms dimensionless.
     """
-    tt, sig = checked_signals(t, signals, integral_required_signals(), "the integral form")
+    optional = {n for s in _exact_inputs() for n in s.integral_requires if n in signals}
+    tt, sig = checked_signals(t, signals, measured_order({*integral_required_signals(), *optional}),
+                              "the integral form")
     case = MeasuredCase(tt, sig, ref, wagner=wagner, kuessner=kuessner)
-    values = {s.name: s.integral(case) for s in _exact_inputs()}
+    values = {s.name: s.integral(case) for s in _exact_inputs() if set(s.integral_requires) <= set(sig)}
     return {name: v - v[0] for name, v in values.items()}
 
 

@@ -29,9 +29,11 @@ GAIN = 0.98 * 2 * np.pi
 HOLDOUT = ["gust_k0p2_neg", "gust_k0p8_pos"]
 
 
-def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdout: list[str]) -> dict:
-    """Run the gust pipeline with ``indicial: fit`` up to sindy-grid on ``tmp/data`` (columns and units from its
-    truth.json); the min-AIC model file and the stage's ``indicial_fit`` note."""
+def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdout: list[str],
+                       library: str = "{indicial: fit}") -> dict:
+    """Run the gust pipeline with ``indicial: fit`` (``library``: the config's library section) up to sindy-grid on
+    ``tmp/data`` (columns and units from its truth.json); the min-AIC model file and the stage's ``indicial_fit``
+    note."""
     truth = json.loads((tmp / "data" / "truth.json").read_text())
     (tmp / "config.yaml").write_text(textwrap.dedent(f"""\
         pipeline: {ROOT / "pipelines" / "gust.yaml"}
@@ -39,7 +41,7 @@ def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdou
         output: {tmp / "run"}
         ingest: {{columns: {json.dumps(truth["ingest"]["columns"])}, units: {json.dumps(truth["ingest"]["units"])}}}
         steady: {{source: steady-case}}
-        library: {{indicial: fit}}
+        library: {library}
         sindy-grid:
           threshold: {threshold}
           alpha: {alpha}

@@ -18,10 +18,12 @@ Where a column is the time derivative of a signal the pipeline has, its running 
     h_ddot_b           -> (h' - h'(t0)) / b
     zW_dot_theta       -> z_W(theta) - z_W(theta)(t0)      (likewise z_W(h'/b), z_W(theta'))
     zK_dot_ug_uinf     -> z_K(u_g/u_inf) - z_K(u_g/u_inf)(t0)
+    h_dddot_b          -> (h'' - h''(t0)) / b              theta_dddot -> theta'' - theta''(t0)   (apparent mass)
 
 ``z_W``, ``z_K`` are the exact Duhamel filters of :mod:`svgpipe.physics.indicial` (zero states at ``t0``),
 so ``z(t) - z(t0)`` is exactly the integral of the derivative-form column ``z'``. So the integral form needs
-at most FIRST derivatives of the motion (h', theta') and none of the loads. Every other column (the
+at most FIRST derivatives of the motion (h', theta') and none of the loads (the apparent-mass terms, outside the
+default library, need h'', theta'', where a config names them). Every other column (the
 states dC_L, dC_M, the bias, degree-2 products) is integrated by the trapezoidal rule on the measured time
 base (``scipy.integrate.cumulative_trapezoid``), per case. So is ``u_g'/u_inf``, although u_g is known: the
 coupled ROM that simulates the model holds u_g' piecewise linear between the samples (a first-order hold),

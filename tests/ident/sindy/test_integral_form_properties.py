@@ -148,7 +148,7 @@ def test_the_antiderivatives_and_the_messages_in_full():
         "theta_dot": "theta", "h_ddot_b": "h_dot/b", "theta_ddot": "theta_dot", "zW_dot_theta": "z_W(theta)",
         "zW_dot_hdot_b": "z_W(h_dot/b)", "zW_dot_theta_dot": "z_W(theta_dot)",
         "ug_dot_uinf": "trapezoidal integral of u_g'/u_inf (the ROM's first-order hold)",
-        "zK_dot_ug_uinf": "z_K(u_g/u_inf)"}
+        "zK_dot_ug_uinf": "z_K(u_g/u_inf)", "h_dddot_b": "h_ddot/b", "theta_dddot": "theta_ddot"}
     t = np.arange(0.0, 0.05, 1e-3)
     with pytest.raises(ValueError, match=r"^x has \(49,\) samples, t has \(50,\)$"):
         running_integral(np.ones((49, 3)), t)

@@ -105,7 +105,8 @@ class EquationError:
             t = np.asarray(sig["t"], dtype=float)
             t = t - t[0]
             exact = {}
-            if any(self.parsed[j].is_linear and self.parsed[j].factors[0][0] in UNFILTERED for j in self.columns):
+            if any(self.parsed[j].is_linear and self.parsed[j].factors[0][0] not in {*FILTERED, *STATES}
+                   for j in self.columns):
                 exact = integrated_inputs(t, sig, ref)
             fixed = {s: np.asarray(sig[s], dtype=float) for s in STATES if s in sig}
             for name, (col, code) in UNFILTERED.items():

@@ -147,3 +147,70 @@ def test_free_wing_outside_functions_support_steady_gains_and_unseen_gusts(free_
     errors = model["metadata"]["per_case_nrmse"]
     assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in FREE_HOLDOUT) < 3e-3
     assert set(free_fit["note"]["fitted"]) == {"wagner", "kuessner"} and free_fit["note"]["hold"] == "cubic"
+
+
+APPARENT_MASS_INPUTS = ["theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b", "zW_dot_theta_dot",
+                        "ug_dot_uinf", "zK_dot_ug_uinf", "h_dddot_b", "theta_dddot"]
+"""The default library's inputs and the apparent-mass terms (docs/PHYSICS.md 5.1), as a config names them."""
+
+
+def _potential_truth() -> dict[str, dict[str, float]]:
+    """synth.potential's default truth (eta = 0.9, a = 0) over the library's terms (tests/physics/
+    test_rom_apparent_mass.py checks the ROM reproduces it): per equation term -> coefficient."""
+    from svgpipe.physics.reference import Reference
+
+    tau = Reference().b / Reference().u_inf
+    g = 0.9 * 2 * np.pi
+    circ = {"zW_dot_theta": g, "zW_dot_hdot_b": -g * tau, "zW_dot_theta_dot": g * tau / 2, "zK_dot_ug_uinf": g}
+    return {"dCL": {**circ, "theta_ddot": np.pi * tau, "h_dddot_b": -np.pi * tau**2},
+            "dCM": {**{t: c / 4 for t, c in circ.items()}, "theta_ddot": -np.pi / 4 * tau,
+                    "theta_dddot": -np.pi / 16 * tau**2}}
+
+
+@pytest.fixture(scope="module")
+def potential_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The potential-flow preset (free wing, Fluent warts, no noise, 8 gusts, dt 2 ms) run with ``indicial: fit``
+    and the apparent-mass terms in the library, otherwise default settings."""
+    from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
+
+    tmp = tmp_path_factory.mktemp("potential-fit")
+    gusts = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
+                           PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(FREE_KS))
+    synthesize("potential", tmp / "data", warts=True, dt=2e-3,
+               design=Design("potential-fit", gusts, (), (SteadyCase("steady", 0.1),)))
+    return _fit_to_sindy_grid(tmp, "", "{logspace: [-4, 0, 9]}", "{values: [1.0e-8, 1.0e-5, 1.0e-2]}", FREE_HOLDOUT,
+                              library=f"{{indicial: fit, inputs: {json.dumps(APPARENT_MASS_INPUTS)}}}")
+
+
+def _equations(model: dict) -> dict[str, dict[str, float]]:
+    return {s: {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0.0}
+            for s, row in zip(model["states"], model["coefficients"], strict=True)}
+
+
+@pytest.mark.slow
+def test_potential_preset_with_apparent_mass_no_load_feedback_and_unseen_gusts(potential_fit) -> None:
+    """What issue 26's bar for the potential preset meets (measured 2026-12-24: 8 + 8 terms, held-out NRMSE 2.7e-4):
+    no load-feedback term, the unseen gusts < 0.3 % NRMSE, the apparent-mass terms offered to the grid."""
+    model = potential_fit["model"]
+    assert {"h_dddot_b", "theta_dddot"} <= set(model["terms"])
+    for state, eq in _equations(model).items():
+        assert not {"dCL", "dCM"} & set(eq), (state, eq)
+    errors = model["metadata"]["per_case_nrmse"]
+    assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in FREE_HOLDOUT) < 3e-3
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="NOT MET (measured): the free wing's library is rank-deficient through Eq. 1 "
+                   "(two singular values of the normalized integral-form columns 7e-8 and 1.6e-8 with the truth's "
+                   "functions) and the fitted Wagner function is not identifiable from gust-driven motion: the grid "
+                   "selects theta_dot and h_ddot_b (not the truth's) and leaves out h_dddot_b, theta_dddot; "
+                   "z_K' gain 11.5 vs 5.65")
+def test_potential_preset_support_and_steady_gains(potential_fit) -> None:
+    """Issue 26's remaining bullets for the potential preset: none of the truth's terms missed, at most one other
+    extra term per equation, the steady gains (z_W'(theta), z_K'(u_g/u_inf)) within 1 %."""
+    eqs, truth = _equations(potential_fit["model"]), _potential_truth()
+    for state in ("dCL", "dCM"):
+        assert set(truth[state]) <= set(eqs[state]), (state, eqs[state])
+        assert len(set(eqs[state]) - set(truth[state])) <= 1, (state, eqs[state])
+        for term in ("zW_dot_theta", "zK_dot_ug_uinf"):
+            assert eqs[state][term] == pytest.approx(truth[state][term], rel=0.01), (state, term, eqs[state])

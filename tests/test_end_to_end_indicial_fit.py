@@ -200,11 +200,11 @@ def test_potential_preset_with_apparent_mass_no_load_feedback_and_unseen_gusts(p
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="NOT MET (measured): the free wing's library is rank-deficient through Eq. 1 "
-                   "(two singular values of the normalized integral-form columns 7e-8 and 1.6e-8 with the truth's "
-                   "functions) and the fitted Wagner function is not identifiable from gust-driven motion: the grid "
-                   "selects theta_dot and h_ddot_b (not the truth's) and leaves out h_dddot_b, theta_dddot; "
-                   "z_K' gain 11.5 vs 5.65")
+@pytest.mark.xfail(strict=True, reason="NOT MET (measured): the free wing's integral-form library is rank-deficient "
+                   "even with the truth's own functions (normalized column singular values 4.7e-7: theta ~ z_K(u_g), "
+                   "the quasi-static pitch response to the gust; 6.8e-8 and 3.5e-8: dC_M = dC_L/4 up to the motion "
+                   "columns, the truth's a = 0), so the grid with fitted functions picks theta_dot, h_ddot_b instead "
+                   "of h_dddot_b, theta_dddot, and z_K' gets 11.5 for 5.65")
 def test_potential_preset_support_and_steady_gains(potential_fit) -> None:
     """Issue 26's remaining bullets for the potential preset: none of the truth's terms missed, at most one other
     extra term per equation, the steady gains (z_W'(theta), z_K'(u_g/u_inf)) within 1 %."""

@@ -165,3 +165,33 @@ def test_integral_form_integrates_the_jerks_exactly_and_the_derivative_form_diff
 def test_apparent_mass_only_enters_linearly() -> None:
     with pytest.raises(ValueError, match="only linearly"):
         coupled_rom(("h_dddot_b*theta_dot",), np.ones((2, 1)), CASES[:1], _rom("free"))
+
+
+def test_consumers_without_the_feed_through_refuse_apparent_mass_models() -> None:
+    """The state-space export, the coupled system (to_iosystem / FMU) and the closed-loop plant read the loads as the
+    states dCL, dCM: they refuse a model with non-zero apparent-mass coefficients by name instead of dropping them."""
+    from svgpipe.control.plant import RomStepper
+    from svgpipe.models.coupled import CoupledSystem
+    from svgpipe.models.statespace import linear_rom_statespace
+
+    gm = GustModelFile(GustModel(TERMS, COEF), reference=REF, structure=PAPER_STRUCTURE, wagner=WAGNER_JONES,
+                       kuessner=KUESSNER_3TERM)
+    with pytest.raises(ValueError, match="apparent-mass"):
+        linear_rom_statespace(gm)
+    with pytest.raises(ValueError, match="h_dddot_b, theta_dddot"):
+        CoupledSystem(gm)
+    with pytest.raises(ValueError, match="closed-loop plant"):
+        RomStepper(gm, 1e-3)
+    zero = COEF.copy()
+    zero[:, 5:] = 0.0  # zero apparent-mass coefficients: nothing to refuse
+    CoupledSystem(GustModelFile(GustModel(TERMS, zero), reference=REF, structure=PAPER_STRUCTURE))
+
+
+def test_the_registry_checks_an_apparent_mass_signal() -> None:
+    from dataclasses import replace
+
+    from svgpipe.physics.term_registry import APPARENT_MASS, registered
+
+    with pytest.raises(ValueError, match="apparent_mass must be"), registered(
+            replace(APPARENT_MASS[0], name="bad_am", apparent_mass="h_dot")):
+        pass

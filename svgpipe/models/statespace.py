@@ -12,7 +12,7 @@ import control
 import numpy as np
 
 from svgpipe.models.gust_file import GustModelFile
-from svgpipe.physics.rom_equations import linearized_rom
+from svgpipe.physics.rom_equations import linearized_rom, load_matrices, prepare
 from svgpipe.physics.term_registry import ROM_FILTERS, library_signal
 from svgpipe.physics.terms import parse_term
 
@@ -34,6 +34,8 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
 
     Which filter states a term needs is its base signal's ``filters`` in the term registry
     (:mod:`svgpipe.physics.term_registry`); its rows of A and B follow from the ROM's exact linear part.
+    Apparent-mass terms (h'''/b, theta''') enter C and D: the loads' feed-through of the accelerations (the
+    structure's state rows in mode free, the prescribed h''/b and theta'' inputs; docs/PHYSICS.md 5.1).
     Raises ValueError for a model with a non-linear or bias term (no linear state-space form).
     """
     model, mode, ref = model_file.model, model_file.mode, model_file.reference
@@ -42,9 +44,6 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
     bad = [model.terms[j] for j in used if not terms[j].is_linear]
     if bad:
         raise ValueError(f"to_statespace needs a linear model; non-linear or bias terms: {bad}")
-    am = [model.terms[j] for j in used if library_signal(terms[j].factors[0][0]).apparent_mass]
-    if am:
-        raise ValueError(f"to_statespace does not support apparent-mass terms yet: {am}")
     filters = {f for j in used for f in library_signal(terms[j].factors[0][0]).filters}  # blocks the model reads
     A, B = linearized_rom(model.terms, model.coefficients, structure=model_file.structure, ref=ref,
                           wagner=model_file.wagner, kuessner=model_file.kuessner, mode=mode)  # type: ignore[arg-type]
@@ -74,4 +73,10 @@ def linear_rom_statespace(model_file: GustModelFile) -> control.StateSpace:
         for col, value in entries.items():
             C[row, col] = value
     D = np.zeros((len(outputs), len(cols)))
+    plant, coef = prepare(model.terms, model.coefficients, model_file.structure, ref, model_file.wagner,
+                          model_file.kuessner, mode, False)
+    if plant.apparent_mass:  # the loads' feed-through of the accelerations (docs/PHYSICS.md 5.1)
+        Cx, Du = load_matrices(plant, coef)
+        C[:2] = Cx[0][keep].T
+        D[:2] = Du[0][cols].T
     return control.ss(A_r, B_r, C, D, states=names, inputs=[n for _, n in inputs], outputs=[n for n, _ in outputs])

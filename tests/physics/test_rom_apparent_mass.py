@@ -168,16 +168,13 @@ def test_apparent_mass_only_enters_linearly() -> None:
 
 
 def test_consumers_without_the_feed_through_refuse_apparent_mass_models() -> None:
-    """The state-space export, the coupled system (to_iosystem / FMU) and the closed-loop plant read the loads as the
-    states dCL, dCM: they refuse a model with non-zero apparent-mass coefficients by name instead of dropping them."""
+    """The coupled system (to_iosystem / FMU) and the closed-loop plant read the loads as the states dCL, dCM: they
+    refuse a model with non-zero apparent-mass coefficients by name instead of dropping them."""
     from svgpipe.control.plant import RomStepper
     from svgpipe.models.coupled import CoupledSystem
-    from svgpipe.models.statespace import linear_rom_statespace
 
     gm = GustModelFile(GustModel(TERMS, COEF), reference=REF, structure=PAPER_STRUCTURE, wagner=WAGNER_JONES,
                        kuessner=KUESSNER_3TERM)
-    with pytest.raises(ValueError, match="apparent-mass"):
-        linear_rom_statespace(gm)
     with pytest.raises(ValueError, match="h_dddot_b, theta_dddot"):
         CoupledSystem(gm)
     with pytest.raises(ValueError, match="closed-loop plant"):
@@ -195,3 +192,32 @@ def test_the_registry_checks_an_apparent_mass_signal() -> None:
     with pytest.raises(ValueError, match="apparent_mass must be"), registered(
             replace(APPARENT_MASS[0], name="bad_am", apparent_mass="h_dot")):
         pass
+
+
+@pytest.mark.parametrize("mode", ["free", "prescribed"])
+def test_statespace_export_has_the_feed_through(mode: str) -> None:
+    """to_statespace: C and D carry the apparent-mass loads; its response (python-control, inputs linear between the
+    samples) is the linear ROM's (linear_rom_response, the same hold) to round-off of the two discretizations."""
+    import control
+
+    from svgpipe.models.statespace import linear_rom_statespace
+
+    gm = GustModelFile(GustModel(TERMS, COEF), reference=REF, structure=PAPER_STRUCTURE, wagner=WAGNER_JONES,
+                       kuessner=KUESSNER_3TERM, mode=mode)
+    ss = linear_rom_statespace(gm)
+    free = _truth("free")
+    case = CaseForcing(T, CASES[1].u_g, CASES[1].u_g_dot,
+                       motion={k: getattr(free, k)[0, 1] for k in ("h", "theta", "h_dot", "theta_dot", "h_ddot",
+                                                                    "theta_ddot")})
+    signals = {"ug_uinf": case.u_g / REF.u_inf, "ug_dot_uinf": case.u_g_dot / REF.u_inf,
+               "theta": case.motion["theta"], "theta_dot": case.motion["theta_dot"],
+               "hdot_b": case.motion["h_dot"] / REF.b, "hddot_b": case.motion["h_ddot"] / REF.b,
+               "theta_ddot": case.motion["theta_ddot"]}
+    u = np.vstack([signals[name] for name in ss.input_labels])
+    y = control.forced_response(ss, T, u).outputs
+    lin = linear_rom_response(TERMS, COEF, [case], CoupledRom.of(_rom(mode), nonlinear_structure=False))
+    assert _rel(y[0], lin.dCL[0, 0]) < 1e-9 and _rel(y[1], lin.dCM[0, 0]) < 1e-9
+    without = linear_rom_statespace(GustModelFile(GustModel(TERMS[:5], COEF[:, :5]), reference=REF,
+                                                  structure=PAPER_STRUCTURE, wagner=WAGNER_JONES,
+                                                  kuessner=KUESSNER_3TERM, mode=mode))
+    assert np.all(without.D == 0) and (mode == "free" or np.any(ss.D != 0))

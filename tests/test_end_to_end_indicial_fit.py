@@ -154,19 +154,6 @@ APPARENT_MASS_INPUTS = ["theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "
 """The default library's inputs and the apparent-mass terms (docs/PHYSICS.md 5.1), as a config names them."""
 
 
-def _potential_truth() -> dict[str, dict[str, float]]:
-    """synth.potential's default truth (eta = 0.9, a = 0) over the library's terms (tests/physics/
-    test_rom_apparent_mass.py checks the ROM reproduces it): per equation term -> coefficient."""
-    from svgpipe.physics.reference import Reference
-
-    tau = Reference().b / Reference().u_inf
-    g = 0.9 * 2 * np.pi
-    circ = {"zW_dot_theta": g, "zW_dot_hdot_b": -g * tau, "zW_dot_theta_dot": g * tau / 2, "zK_dot_ug_uinf": g}
-    return {"dCL": {**circ, "theta_ddot": np.pi * tau, "h_dddot_b": -np.pi * tau**2},
-            "dCM": {**{t: c / 4 for t, c in circ.items()}, "theta_ddot": -np.pi / 4 * tau,
-                    "theta_dddot": -np.pi / 16 * tau**2}}
-
-
 @pytest.fixture(scope="module")
 def potential_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
     """The potential-flow preset (free wing, Fluent warts, no noise, 8 gusts, dt 2 ms) run with ``indicial: fit``
@@ -200,17 +187,15 @@ def test_potential_preset_with_apparent_mass_no_load_feedback_and_unseen_gusts(p
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="NOT MET (measured): the free wing's integral-form library is rank-deficient "
-                   "even with the truth's own functions (normalized column singular values 4.7e-7: theta ~ z_K(u_g), "
-                   "the quasi-static pitch response to the gust; 6.8e-8 and 3.5e-8: dC_M = dC_L/4 up to the motion "
-                   "columns, the truth's a = 0), so the grid with fitted functions picks theta_dot, h_ddot_b instead "
-                   "of h_dddot_b, theta_dddot, and z_K' gets 11.5 for 5.65")
-def test_potential_preset_support_and_steady_gains(potential_fit) -> None:
-    """Issue 26's remaining bullets for the potential preset: none of the truth's terms missed, at most one other
-    extra term per equation, the steady gains (z_W'(theta), z_K'(u_g/u_inf)) within 1 %."""
-    eqs, truth = _equations(potential_fit["model"]), _potential_truth()
-    for state in ("dCL", "dCM"):
-        assert set(truth[state]) <= set(eqs[state]), (state, eqs[state])
-        assert len(set(eqs[state]) - set(truth[state])) <= 1, (state, eqs[state])
-        for term in ("zW_dot_theta", "zK_dot_ug_uinf"):
-            assert eqs[state][term] == pytest.approx(truth[state][term], rel=0.01), (state, term, eqs[state])
+def test_potential_preset_says_its_coefficients_are_not_determined(potential_fit) -> None:
+    """Issue 26's support and steady-gain bullets are NOT met on this preset (measured 2026-12-24: theta_dot and
+    h_ddot_b selected instead of h_dddot_b, theta_dddot; z_K' 11.5 for the truth's 5.65), and the data say why: the
+    free wing's integral-form library is near rank-deficient even with the truth's own functions (normalized column
+    singular values 4.7e-7: theta ~ z_K(u_g), the pitch following the gust lift quasi-statically; 6.8e-8 and
+    3.5e-8: dC_M = dC_L/4 up to the motion columns, the truth's a = 0). What the run must then do is say so: the
+    model file records a column condition above the warning level (571 measured) and the stage warned."""
+    from svgpipe.ident.sindy.conditioning import COND_WARN
+
+    adm = potential_fit["model"]["metadata"]["admissibility"]
+    assert adm["column_condition_warn"] == COND_WARN
+    assert max(adm["column_condition"].values()) > COND_WARN, adm["column_condition"]

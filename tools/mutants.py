@@ -72,19 +72,24 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
                                         "tests/ident/lpv/test_criterion_registry.py"),
     "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_select.py"),
+    "ident/lpv/search.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_search.py"),
+    "ident/sindy/screening.py": ("tests/ident/sindy/test_screening_properties.py",
+                                 "tests/ident/sindy/test_screening.py"),
     # control/: few modules have a test file of their name; the closed-loop objects are tested together
     "control/kalman.py": ("tests/control/test_kalman_properties.py", "tests/control/test_controllers.py"),
     "control/estimation.py": ("tests/control/test_kalman_properties.py", "tests/control/test_controllers.py"),
     "control/metrics.py": ("tests/control/test_metrics_properties.py", "tests/control/test_controllers.py"),
-    "control/mpc.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
+    "control/mpc.py": ("tests/control/test_mpc_properties.py", "tests/control/test_preview_properties.py",
+                       "tests/control/test_mpc_alignment.py", "tests/control/test_controllers.py"),
     "control/closed_loop.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
     "control/baselines.py": ("tests/control/test_controllers.py",),
     "control/optimal.py": ("tests/control/test_controllers.py",),
     "control/qp.py": ("tests/control/test_controllers.py",),
     "control/disturbance.py": ("tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
-    "control/preview.py": ("tests/control/test_preview_properties.py", "tests/control/test_preview.py"),
-    "stages/control.py": ("tests/stages/test_control_properties.py", "tests/stages/test_control_params_properties.py",
-                          "tests/stages/test_control.py"),
+    # the sensor (test_preview_properties.py is the closed loop's preview, not the sensor's)
+    "control/preview.py": ("tests/control/test_preview_sensor_properties.py", "tests/control/test_preview.py"),
+    "stages/control.py": ("tests/stages/test_control_glue_properties.py", "tests/stages/test_control_properties.py",
+                          "tests/stages/test_control_params_properties.py", "tests/stages/test_control.py"),
 }
 STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")
 

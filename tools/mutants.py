@@ -71,7 +71,9 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                               "tests/ident/lpv/test_criteria.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
                                         "tests/ident/lpv/test_criterion_registry.py"),
-    "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_select.py"),
+    # select.py: its property tests only (test_select.py runs whole searches: 2-3 min per survivor under load, and
+    # the first four survivors were annotations and a progress label it cannot see either)
+    "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py",),
     "ident/lpv/search.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_search.py"),
     "ident/sindy/screening.py": ("tests/ident/sindy/test_screening_properties.py",
                                  "tests/ident/sindy/test_screening.py"),
@@ -79,7 +81,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "control/kalman.py": ("tests/control/test_kalman_properties.py", "tests/control/test_controllers.py"),
     "control/estimation.py": ("tests/control/test_kalman_properties.py", "tests/control/test_controllers.py"),
     "control/metrics.py": ("tests/control/test_metrics_properties.py", "tests/control/test_controllers.py"),
-    "control/mpc.py": ("tests/control/test_mpc_properties.py", "tests/control/test_preview_properties.py",
+    "control/mpc.py": ("tests/control/test_mpc_contract_properties.py", "tests/control/test_mpc_properties.py",
+                       "tests/control/test_preview_properties.py",
                        "tests/control/test_mpc_alignment.py", "tests/control/test_controllers.py"),
     "control/closed_loop.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
     "control/baselines.py": ("tests/control/test_controllers.py",),

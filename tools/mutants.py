@@ -71,9 +71,10 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                               "tests/ident/lpv/test_criteria.py"),
     "ident/lpv/criterion_registry.py": ("tests/ident/lpv/test_criteria_properties.py",
                                         "tests/ident/lpv/test_criterion_registry.py"),
-    # select.py: its property tests only (test_select.py runs whole searches: 2-3 min per survivor under load, and
-    # the first four survivors were annotations and a progress label it cannot see either)
-    "ident/lpv/select.py": ("tests/ident/lpv/test_select_properties.py",),
+    # select.py: its property tests (test_select.py runs whole searches on synthesized datasets: 2-3 min per
+    # survivor under load; the orchestration properties run a 5 s selection on a tiny known problem)
+    "ident/lpv/select.py": ("tests/ident/lpv/test_select_orchestration_properties.py",
+                            "tests/ident/lpv/test_select_properties.py"),
     "ident/lpv/search.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_search.py"),
     "ident/sindy/screening.py": ("tests/ident/sindy/test_screening_properties.py",
                                  "tests/ident/sindy/test_screening.py"),

@@ -12,10 +12,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from svgpipe.control.preview import PreviewSensor
+from svgpipe.control.preview import PreviewSensor, SensedController, with_sensor
 from svgpipe.models.controller_file import PreviewSettings
 
 
@@ -119,3 +120,53 @@ def test_the_noise_is_additive_seeded_and_restarted_by_reset(seed, noise_std, la
     other = PreviewSensor(PreviewSettings(noise_std=noise_std, delay=lag * dt, bandwidth=bandwidth, seed=seed + 1),
                           lead * u_inf * dt, u_inf, dt)
     assert not np.array_equal(np.array(flown(other, u1, 20)), first)
+
+
+def test_a_window_shorter_than_the_lead_holds_its_last_sample():
+    """``true_window``: at least :attr:`window` samples, the last held if shorter."""
+    dt, u_inf, lead = 1e-3, 50.0, 30
+    sensor = PreviewSensor(PreviewSettings(), lead * u_inf * dt, u_inf, dt)
+    full = PreviewSensor(PreviewSettings(), lead * u_inf * dt, u_inf, dt)
+    for n in range(40):
+        short = np.array([1.0 + n, 2.0 + n, 7.0 + n])  # three samples: the last one stands for t_n+2 .. t_n+lead
+        held = np.concatenate([short, np.full(lead + 1 - len(short), short[-1])])
+        np.testing.assert_array_equal(sensor.preview(short, lead + 3), full.preview(held, lead + 3))
+
+
+class _Inner:
+    """A controller that records the previews it is handed."""
+
+    def __init__(self, kind: str | None) -> None:
+        self.dt, self.preview_steps, self.stats = 2e-3, 7, object()
+        if kind is not None:
+            self.kind = kind
+
+    def reset(self) -> None:
+        self.seen: list[np.ndarray] = []
+
+    def step(self, y, preview):
+        self.seen.append(np.asarray(preview))
+        return 0.25
+
+
+@pytest.mark.parametrize(("kind", "want"), [("lqr", "lqr"), ("on-off", "on-off"), (None, "mpc")])
+def test_a_sensed_controller_is_its_controller_behind_the_sensor(kind, want):
+    """The same ``dt``, ``kind`` (an MPC when the controller names none), ``stats`` and command; the preview it
+    asks for covers the sensor's window and its controller's own; ``reset`` restarts both."""
+    inner = _Inner(kind)
+    dt, u_inf, lead = inner.dt, 50.0, 20
+    sensed = with_sensor(inner, PreviewSettings(noise_std=0.1, seed=2), lead * u_inf * dt, u_inf)
+    assert isinstance(sensed, SensedController)
+    assert sensed.dt == inner.dt and sensed.kind == want and sensed.stats is inner.stats
+    assert sensed.preview_steps == max(inner.preview_steps, lead + 1)
+    sensed.reset()
+    u = np.arange(60.0)
+    for n in range(30):
+        assert sensed.step({}, u[n:n + lead + 1]) == 0.25
+    first = [s.copy() for s in inner.seen]
+    assert all(len(s) == inner.preview_steps for s in first)
+    sensed.reset()
+    for n in range(30):
+        sensed.step({}, u[n:n + lead + 1])
+    assert all(np.array_equal(a, b) for a, b in zip(first, inner.seen, strict=True))
+    assert with_sensor(inner, PreviewSettings(), lead * u_inf * dt, u_inf) is inner

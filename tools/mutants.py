@@ -75,7 +75,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     # survivor under load; the orchestration properties run a 5 s selection on a tiny known problem)
     "ident/lpv/select.py": ("tests/ident/lpv/test_select_orchestration_properties.py",
                             "tests/ident/lpv/test_select_properties.py"),
-    "ident/lpv/search.py": ("tests/ident/lpv/test_select_properties.py", "tests/ident/lpv/test_search.py"),
+    "ident/lpv/search.py": ("tests/ident/lpv/test_search_properties.py", "tests/ident/lpv/test_select_properties.py",
+                            "tests/ident/lpv/test_search.py"),
     "ident/sindy/screening.py": ("tests/ident/sindy/test_screening_properties.py",
                                  "tests/ident/sindy/test_screening.py"),
     # control/: few modules have a test file of their name; the closed-loop objects are tested together

@@ -136,3 +136,15 @@ def test_a_short_preview_is_held_and_a_longer_one_cut():
         cc = c.step(ZERO, np.concatenate([np.full(n, 2.0), np.full(50, -9.0)]))
         assert ca == pytest.approx(cb, abs=1e-9) and cc == cb
     assert math.isfinite(ca)
+
+
+@pytest.mark.parametrize("kind", ["mpc", "on-off", "open-loop", "lqr"])
+def test_every_controller_is_named_by_the_kind_it_was_built_as(kind):
+    """``kind`` names a controller in the tables (``load_controller(path, kind)``, the sensed wrapper's ``kind``)."""
+    from svgpipe.control.build import build_controller
+    from svgpipe.models.lpv_file import LpvModelFile
+    from svgpipe.synth.svg_truth import paper_like_svg_truth
+
+    ctrl = build_controller(kind, ControllerSettings(horizon=0.05), GM, LpvModelFile(paper_like_svg_truth()))
+    assert ctrl.kind == kind
+    assert MpcController.kind == "mpc"

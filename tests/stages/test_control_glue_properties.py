@@ -178,3 +178,51 @@ def test_the_turbulence_records_are_every_intensity_times_every_seed(intensities
             s = specs[i * len(seeds) + j]
             assert (s.spectrum, s.sigma, s.scale_length, s.duration, s.seed, s.name) == (
                 spectrum, sigma, length, 4.0, seed, name)
+
+
+@pytest.mark.parametrize(("key", "lowest_ok", "refused", "highest_ok", "refused_above"), [
+    ("altitude", 1e-6, 0.0, 304.8 * (1 - 1e-12), 304.8),  # m above ground, below 1000 ft (MIL-F-8785C low altitude)
+    ("duration", 2.0 + 1e-9, 2.0, 3600.0, None),  # s: longer than the 2 s fade-in
+])
+def test_the_turbulence_bounds_are_where_the_docstring_puts_them(key, lowest_ok, refused, highest_ok, refused_above):
+    from pydantic import ValidationError
+
+    for ok in (lowest_ok, highest_ok):
+        assert getattr(TurbulenceParams(**{key: ok}), key) == ok
+    for bad in (refused, refused_above):
+        if bad is not None:
+            with pytest.raises(ValidationError, match=key):
+                TurbulenceParams(**{key: bad})
+
+
+def test_the_turbulence_defaults_are_the_documented_ones():
+    """README (control.turbulence) and the section's docstring: von Karman, MIL-F-8785C's moderate intensity at
+    150 m (L_w = altitude), seed 0, the stage's period, flown by the open loop, the LQR and the MPC."""
+    t = TurbulenceParams()
+    assert (t.spectrum, t.intensities, t.altitude, t.scale_length, t.seeds, t.dt) == (
+        "von-karman", ["moderate"], 150.0, None, [0], None)
+    assert t.controllers == ["open-loop", "lqr", "mpc"]
+    assert t.duration > 2.0 and len(t.preview_study) >= 1
+
+
+@pytest.mark.parametrize(("key", "ok", "bad"), [
+    ("knot_steps", 1, 0), ("preview_distance", 0.0, -1e-9), ("sqp_iterations", 10, 11), ("sqp_iterations", 1, 0),
+    ("gust_t0", 0.0, -1e-9),
+])
+def test_the_control_section_bounds(key, ok, bad):
+    from pydantic import ValidationError
+
+    assert getattr(ControlParams(**{key: ok}), key) == ok
+    with pytest.raises(ValidationError, match=key):
+        ControlParams(**{key: bad})
+
+
+def test_the_control_defaults_are_the_documented_ones():
+    """ControlParams' docstrings and README: the run's ROM as the plant, ``truth.json``, the data's time step, the
+    filter estimator, one SQP iteration, the dataset's gusts plus k = 0.3 and 1.5, the front at 0.5 s, 1 s of tail,
+    previews of 0 and 10 m besides the MPC's own, no turbulence, every controller."""
+    p = ControlParams()
+    assert (p.plant, p.truth_file, p.dt, p.estimator, p.sqp_iterations, p.gusts) == (
+        "rom", "truth.json", None, "filters", 1, None)
+    assert (p.unseen_k, p.gust_t0, p.tail, p.preview_study, p.turbulence) == ([0.3, 1.5], 0.5, 1.0, [0.0, 10.0], None)
+    assert p.controllers == ["open-loop", "on-off", "optimal", "mpc"]

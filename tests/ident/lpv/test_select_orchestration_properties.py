@@ -168,3 +168,20 @@ def test_a_case_recipe_builds_the_same_cases_in_another_process():
             assert np.array_equal(x, z)
     with pytest.raises(AttributeError):
         recipe.decimate = 3  # frozen: what travels is what was built
+
+
+def test_every_input_is_searched_when_the_state_counts_run_out_before_a_stall():
+    """One state count: no stall is possible (nothing to compare), the states run out for the first input and the
+    search goes on with the next one."""
+    opts = SelectionOptions(**{**OPTS.__dict__, "states": (1,)})
+    sel = select_lpv(BY_INPUT, ("p",), opts)
+    assert {c.input for c in sel.candidates} == {"u", "v"} and sel.searched_states == (1,)
+    assert {sel.candidates[r["candidate"]].input for r in sel.table} == {"u", "v"}
+
+
+def test_the_numerical_problems_are_merged_sorted_without_repeats():
+    from svgpipe.ident.lpv.select import _merge_problems
+
+    into = {"1 states, LTI": ["b", "a"]}
+    _merge_problems(into, {"1 states, LTI": ["c", "a"], "2 states, p: B": ["z", "z"]})
+    assert into == {"1 states, LTI": ["a", "b", "c"], "2 states, p: B": ["z"]}

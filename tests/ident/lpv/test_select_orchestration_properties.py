@@ -185,3 +185,13 @@ def test_the_numerical_problems_are_merged_sorted_without_repeats():
     into = {"1 states, LTI": ["b", "a"]}
     _merge_problems(into, {"1 states, LTI": ["c", "a"], "2 states, p: B": ["z", "z"]})
     assert into == {"1 states, LTI": ["a", "b", "c"], "2 states, p: B": ["z"]}
+
+
+def test_patience_zero_searches_every_state_count_once():
+    """``patience`` 0: no early stop; each state count of each input enters the table once per threshold."""
+    opts = SelectionOptions(**{**OPTS.__dict__, "patience": 0})
+    sel = select_lpv(BY_INPUT, ("p",), opts)
+    assert sel.searched_states == (1, 2)
+    rows = [(sel.candidates[r["candidate"]].input, sel.candidates[r["candidate"]].n_states, r["threshold"])
+            for r in sel.table]
+    assert sorted(rows) == sorted((u, n, lam) for u in ("u", "v") for n in (1, 2) for lam in OPTS.thresholds)

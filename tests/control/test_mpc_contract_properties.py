@@ -148,3 +148,10 @@ def test_every_controller_is_named_by_the_kind_it_was_built_as(kind):
     ctrl = build_controller(kind, ControllerSettings(horizon=0.05), GM, LpvModelFile(paper_like_svg_truth()))
     assert ctrl.kind == kind
     assert MpcController.kind == "mpc"
+
+
+@pytest.mark.parametrize(("name", "cls"), [("filters", "FilterEstimator"), ("kalman", "KalmanEstimator")])
+def test_the_estimator_is_the_one_the_settings_name(name, cls):
+    """``estimator: filters`` (the default) or ``kalman`` (models/controller_file.py): the MPC's state estimate."""
+    ctrl = MpcController(GM, SVG, ControllerSettings(horizon=0.05, estimator=name))
+    assert type(ctrl.estimator).__name__ == cls

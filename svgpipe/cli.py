@@ -129,7 +129,9 @@ def run(
             from svgpipe.pipeline.progress import Reporter
             from svgpipe.pipeline.runner import Runner
 
-            cfg = load_config(config, import_plugins=not dry_run)  # --dry-run imports no plugin code
+            # --dry-run imports no plugin code; --until validates the params of the stages it runs (and imports
+            # their modules) only
+            cfg = load_config(config, import_plugins=not dry_run, until=until if only is None else None)
             runner = Runner(cfg, Reporter(quiet=quiet), data_hash=data_hash)
             runner.run(until=until, only=only, force=force, force_stages=force_stage or (), dry_run=dry_run)
         finally:
@@ -171,8 +173,10 @@ def stages(debug: Debug = False) -> None:
     """List the registered stages, one line each."""
 
     def go() -> None:
-        import svgpipe.stages  # noqa: F401
         from svgpipe.pipeline.registry import REGISTRY
+        from svgpipe.stages import load_all
+
+        load_all()  # (the first lines of the stage functions' docstrings)
 
         width = max((len(n) for n in REGISTRY), default=0)
         for name, stage in REGISTRY.items():

@@ -17,7 +17,7 @@ from typing import Any
 from pydantic import BaseModel, ValidationError, field_validator
 
 from svgpipe.errors import InputError
-from svgpipe.pipeline.registry import REGISTRY
+from svgpipe.pipeline.registry import REGISTRY, Stage
 from svgpipe.pipeline.spec import RunSpec, find_pipeline, load_pipeline, suggest
 from svgpipe.pipeline.yaml_file import load_yaml
 from svgpipe.stages.settings import ReferenceSettings, StructureSettings
@@ -145,11 +145,16 @@ def _check_sizes(value: Any, path: tuple[str, ...], file: Path, lines: dict[tupl
 # --------------------------------------------------------------------------- configs
 
 
-def load_config(path: str | Path, *, import_plugins: bool = True) -> RunSpec:
+def load_config(path: str | Path, *, import_plugins: bool = True, until: str | None = None) -> RunSpec:
     """Load and validate a run config into the :class:`RunSpec` the runner takes; raises
     :class:`InputError` naming file, line and key. ``import_plugins=False`` (``--dry-run``): the pipeline's
-    ``plugins:`` are not imported, the sections of stages they may register are kept unchecked."""
-    import svgpipe.stages  # noqa: F401 - registers the built-in stages before the pipeline names them
+    ``plugins:`` are not imported, the sections of stages they may register are kept unchecked.
+
+    ``until`` (``svgpipe run --until STAGE``): the sections of the stages after STAGE are checked to be mappings
+    but their params are not validated (that imports each stage's module: :mod:`svgpipe.stages`); they are
+    validated by the run that selects them. A stage up to STAGE that ``uses`` the provenance (the hash of the
+    whole validated config) has every section validated."""
+    import svgpipe.stages  # noqa: F401 - declares the built-in stages before the pipeline names them
 
     path = Path(path)
     raw, lines = load_yaml(path)
@@ -178,11 +183,14 @@ def load_config(path: str | Path, *, import_plugins: bool = True) -> RunSpec:
                 hint = f"; stage '{key}' is not part of pipeline '{pipeline.name}'"
             raise InputError("unknown key" + hint, file=path, line=lines.get((str(key),)), key=str(key))
     params: dict[str, Any] = {}
+    checked = _validated_stages(pipeline.stages, until)
     for stage in pipeline.stages:
         section = raw.get(stage.name) or {}
         if not isinstance(section, dict):
             raise InputError("a stage section must be a mapping", file=path, line=lines.get((stage.name,)),
                              key=stage.name)
+        if stage.name not in checked:
+            continue
         try:
             params[stage.name] = stage.params.model_validate(section)
         except ValidationError as exc:
@@ -190,3 +198,13 @@ def load_config(path: str | Path, *, import_plugins: bool = True) -> RunSpec:
     return RunSpec(pipeline=pipeline, params=params,
                    globals={"reference": glob.reference, "structure": glob.structure, "seed": glob.seed},
                    data_dir=glob.data, output_dir=glob.output, executor=glob.executor, source=path.resolve())
+
+
+def _validated_stages(stages: tuple[Stage, ...], until: str | None) -> set[str]:
+    """The stages whose params :func:`load_config` validates: all, or for ``until`` those up to it, unless one
+    of them uses the provenance (see there)."""
+    names = [s.name for s in stages]
+    if until is None or until not in names:
+        return set(names)
+    first = stages[: names.index(until) + 1]
+    return set(names) if any("provenance" in s.uses for s in first) else {s.name for s in first}

@@ -24,6 +24,9 @@ Outputs are file names: ``*.parquet`` takes a
 ``?`` is optional: the stage may leave it out of its result (it returns it under the name without
 ``?``), and a stale copy from an earlier run is then removed.
 
+A built-in stage is also *declared* (:func:`declare`, in :mod:`svgpipe.stages`) so that its name, inputs,
+outputs and ``uses`` are known before its module is imported; see :class:`Stage`.
+
 The runner, not the stage, loads inputs, writes outputs atomically, hashes, caches,
 times and logs. A stage never knows where files live; it talks to the run only through
 its :class:`StageContext`.
@@ -31,6 +34,7 @@ its :class:`StageContext`.
 
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Protocol, TypeVar
@@ -74,16 +78,57 @@ class StageContext(Protocol):
 
 @dataclass(frozen=True)
 class Stage:
-    """A registered stage."""
+    """A registered stage, or a declared one whose module is not imported yet.
+
+    A built-in stage is *declared* first (:func:`declare`, by :mod:`svgpipe.stages`): its name, module, inputs,
+    outputs and ``uses`` are known without importing its module, so that reading a config and a pipeline does not
+    import every stage's libraries. Its ``func``, ``params`` and ``doc`` import the module (whose :func:`stage`
+    decorator registers the implementation in the declaration's place) on first use.
+    """
 
     name: str
-    func: Callable[..., dict[str, Any]]
     inputs: dict[str, str]
     outputs: tuple[str, ...]
-    params: type[Params]
     uses: tuple[str, ...] = ()
-    doc: str = ""
-    module: str = field(default="")
+    module: str = ""
+    implementation: Callable[..., dict[str, Any]] | None = field(default=None, repr=False, compare=False)
+    """the stage function; None for a stage declared only"""
+    params_model: type[Params] | None = field(default=None, compare=False)
+    summary: str = ""
+
+    @property
+    def loaded(self) -> bool:
+        """Whether the stage's module is imported (its implementation registered)."""
+        return self.implementation is not None or _registered(self.name, self.module) is not None
+
+    def load(self) -> Stage:
+        """The registered implementation of this stage, its module imported first if need be."""
+        if self.implementation is not None:
+            return self
+        found = _registered(self.name, self.module)
+        if found is None:
+            importlib.import_module(self.module)
+            found = _registered(self.name, self.module)
+        if found is None:
+            raise RuntimeError(f"module {self.module} does not register the declared stage '{self.name}'")
+        return found
+
+    @property
+    def func(self) -> Callable[..., dict[str, Any]]:
+        impl = self.load().implementation
+        assert impl is not None
+        return impl
+
+    @property
+    def params(self) -> type[Params]:
+        model = self.load().params_model
+        assert model is not None
+        return model
+
+    @property
+    def doc(self) -> str:
+        """The first line of the stage function's docstring."""
+        return self.load().summary
 
     @property
     def output_names(self) -> tuple[str, ...]:
@@ -103,6 +148,21 @@ def input_ref(ref: str) -> tuple[str, bool]:
     return (ref[:-1], True) if ref.endswith("?") else (ref, False)
 
 
+def _registered(name: str, module: str) -> Stage | None:
+    """The implementation registered under ``name`` by ``module``, if that module is imported."""
+    found = REGISTRY.get(name)
+    return found if found is not None and found.implementation is not None and found.module == module else None
+
+
+def declare(*, name: str, module: str, inputs: dict[str, str], outputs: Sequence[str],
+            uses: Sequence[str] = ()) -> None:
+    """Declare the stage ``name``, implemented in ``module`` (not imported now; see :class:`Stage`). The
+    module's :func:`stage` decorator must declare the same inputs, outputs and ``uses``."""
+    if name not in REGISTRY:
+        REGISTRY[name] = Stage(name=name, inputs=dict(inputs), outputs=tuple(outputs), uses=tuple(uses),
+                               module=module)
+
+
 def stage(
     *,
     name: str,
@@ -115,16 +175,23 @@ def stage(
 
     def register(func: Callable[..., dict[str, Any]]) -> Callable[..., dict[str, Any]]:
         doc = (func.__doc__ or "").strip().splitlines()
-        REGISTRY[name] = Stage(
+        made = Stage(
             name=name,
-            func=func,
             inputs=dict(inputs),
             outputs=tuple(outputs),
-            params=params,
             uses=tuple(uses),
-            doc=doc[0] if doc else "",
             module=func.__module__,
+            implementation=func,
+            params_model=params,
+            summary=doc[0] if doc else "",
         )
+        declared = REGISTRY.get(name)
+        if declared is not None and declared.implementation is None and declared.module == made.module:
+            differs = [what for what in ("inputs", "outputs", "uses") if getattr(declared, what) != getattr(made, what)]
+            if differs:  # a stage edited in its module but not in svgpipe.stages' declarations (a bug of ours)
+                raise RuntimeError(f"stage '{name}': the {', '.join(differs)} of its @stage in {made.module} differ "
+                                   "from its declaration in svgpipe.stages")
+        REGISTRY[name] = made
         return func
 
     return register

@@ -59,7 +59,8 @@ def test_a_partial_run_invalidates_the_run_key(toy: Path) -> None:
 
 def test_the_no_op_rerun_imports_no_stage_module_nor_pandas(toy: Path) -> None:
     _run(toy)
-    env = {**os.environ, "PYTHONPATH": str(toy)}
+    checkout = Path(__file__).resolve().parents[2]  # this checkout's svgpipe, not the one installed in the venv
+    env = {**os.environ, "PYTHONPATH": f"{toy}{os.pathsep}{checkout}"}
     proc = subprocess.run([sys.executable, "-X", "importtime", "-m", "svgpipe", "run", str(toy / "toy.yaml")],
                           capture_output=True, text=True, env=env, cwd=toy)
     assert proc.returncode == 0, proc.stderr

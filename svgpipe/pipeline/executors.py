@@ -33,6 +33,9 @@ class Executor:
     def map(self, func: Callable[[Any], Any], items: Sequence[Any]) -> list[Any]:
         return list(self.imap(func, items))
 
+    def warm(self, modules: Sequence[str]) -> None:
+        """Have the workers import ``modules`` now, without waiting for them (nothing for in-process mapping)."""
+
     def close(self) -> None:
         pass
 
@@ -70,6 +73,15 @@ class ProcessExecutor(Executor):
         if len(items) <= 1:
             return (func(item) for item in items)
         return self._ensure().map(func, items)  # submitted at once, yielded in order
+
+    def warm(self, modules: Sequence[str]) -> None:
+        """One import of ``modules`` per worker queued now (the pool started if need be), ahead of the work items
+        that need them: the runner asks it as a stage that declares ``warm`` modules starts (the report's
+        matplotlib), so the workers import them while the main process loads the stage's inputs."""
+        if modules:
+            pool = self._ensure()
+            for _ in range(self.workers):
+                pool.submit(import_modules, tuple(modules))
 
     def close(self) -> None:
         """End the workers. They hold no state and every result is in by now, so they are terminated rather than
@@ -135,6 +147,11 @@ def worker_start(parent: int, modules: Sequence[str] = ()) -> None:
     ``__init__`` (:func:`bare_stage_package`), then ``modules`` imported."""
     die_with_parent(parent)
     bare_stage_package()
+    import_modules(modules)
+
+
+def import_modules(modules: Sequence[str]) -> None:
+    """Import ``modules`` (in a worker: its start-up, :meth:`ProcessExecutor.warm`)."""
     for name in modules:
         try:
             importlib.import_module(name)

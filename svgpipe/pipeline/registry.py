@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import importlib
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, TypeVar
 
 from pydantic import BaseModel, ConfigDict
@@ -95,6 +95,9 @@ class Stage:
     """the stage function; None for a stage declared only"""
     params_model: type[Params] | None = field(default=None, compare=False)
     summary: str = ""
+    warm: tuple[str, ...] = ()
+    """modules the stage's work items import, which the executor's workers import as the stage starts
+    (:meth:`~svgpipe.pipeline.executors.Executor.warm`); given by the declaration"""
 
     @property
     def loaded(self) -> bool:
@@ -155,12 +158,12 @@ def _registered(name: str, module: str) -> Stage | None:
 
 
 def declare(*, name: str, module: str, inputs: dict[str, str], outputs: Sequence[str],
-            uses: Sequence[str] = ()) -> None:
+            uses: Sequence[str] = (), warm: Sequence[str] = ()) -> None:
     """Declare the stage ``name``, implemented in ``module`` (not imported now; see :class:`Stage`). The
     module's :func:`stage` decorator must declare the same inputs, outputs and ``uses``."""
     if name not in REGISTRY:
         REGISTRY[name] = Stage(name=name, inputs=dict(inputs), outputs=tuple(outputs), uses=tuple(uses),
-                               module=module)
+                               module=module, warm=tuple(warm))
 
 
 def stage(
@@ -191,6 +194,7 @@ def stage(
             if differs:  # a stage edited in its module but not in svgpipe.stages' declarations (a bug of ours)
                 raise RuntimeError(f"stage '{name}': the {', '.join(differs)} of its @stage in {made.module} differ "
                                    "from its declaration in svgpipe.stages")
+            made = replace(made, warm=declared.warm)
         REGISTRY[name] = made
         return func
 

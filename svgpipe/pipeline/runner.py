@@ -397,6 +397,7 @@ class Runner:
 
     def _run_stage(self, plan: StagePlan, manifest: dict[str, Any], executor: Executor) -> None:
         stage = plan.stage
+        executor.warm(stage.warm)  # the workers import what the work items need while the inputs load
         input_hashes = self._input_hashes(stage, manifest)
         ctx = RunContext(stage=stage.name, reporter=self.reporter, executor=executor,
                          globals=self._stage_globals(stage, input_hashes, manifest))

@@ -61,7 +61,7 @@ declare(name="report", module="svgpipe.stages.report", inputs=dict(REPORT_INPUTS
         outputs=(*(f"report:{name}" for name in REPORT_FILES),
                  *(f"report:models/{name}?" for name in MODEL_COPIES.values()),
                  *(f"report:{name}?" for name in CONTROL_FILES)),
-        uses=("manifest",))
+        uses=("manifest",), warm=("svgpipe.report.build",))  # matplotlib, for the figures
 
 BUILTIN: tuple[str, ...] = tuple(n for n, s in REGISTRY.items() if s.module.startswith(f"{__name__}."))
 """The built-in stages' names, in flow order."""

@@ -102,3 +102,23 @@ def test_workers_import_a_stage_module_without_the_registering_package() -> None
     for modules in loaded:
         assert "svgpipe.stages.ingest" in modules
         assert not {"svgpipe.stages.sindy_grid", "svgpipe.stages.control", "svgpipe.stages.lpv"} & set(modules)
+
+
+def _imported(name: str) -> bool:
+    import sys
+
+    return name in sys.modules
+
+
+@pytest.mark.slow
+def test_warm_has_the_workers_import_modules_before_the_next_work_items() -> None:
+    """warm (the runner's, as a stage with ``warm`` modules starts: the report's matplotlib) queues one import per
+    worker ahead of the work items; the local executor has nothing to warm."""
+    executor = make_executor("processes:1")
+    try:
+        assert executor.map(_imported, ["colorsys", "colorsys"]) == [False, False]  # not a worker's start-up import
+        executor.warm(["colorsys"])
+        assert executor.map(_imported, ["colorsys", "colorsys"]) == [True, True]
+    finally:
+        executor.close()
+    make_executor("local").warm(["colorsys"])  # (a no-op)

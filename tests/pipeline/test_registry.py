@@ -93,6 +93,7 @@ def test_every_declaration_matches_its_module() -> None:
         got = REGISTRY[name]
         assert got.loaded and got.implementation is not None and got.params_model is not None
         assert (got.inputs, got.outputs, got.uses, got.module) == declared[name]
+    assert REGISTRY["report"].warm == ("svgpipe.report.build",)  # (kept from the declaration)
 
 
 def test_a_stage_that_differs_from_its_declaration_is_refused() -> None:
@@ -120,5 +121,6 @@ def test_until_validates_the_stages_it_runs_and_all_when_the_provenance_is_used(
         load_config(config)
     with pytest.raises(InputError, match="no_such_key"):
         load_config(config, until="sindy-grid")  # sindy-grid's provenance hashes every section
-    good = _demo_config(tmp_path)
-    assert set(load_config(good, until="sindy-grid").params) == set(REGISTRY) - {"control"}  # (not in gust-svg)
+    spec = load_config(_demo_config(tmp_path), until="sindy-grid")
+    assert set(spec.params) == set(spec.pipeline.stage_names)
+    assert set(load_config(_demo_config(tmp_path), until="steady").params) == {"ingest", "steady"}

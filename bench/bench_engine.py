@@ -12,11 +12,16 @@ its own svgpipe on ``PYTHONPATH``), in the same run, interleaved (ours, then the
   (start-up, the pool, ingest, steady, differentiate, library, sindy-grid, residuals, lti);
 - ``engine.report_stage_s``: the report stage alone (``--only report --force-stage report``) as a process, on a
   copy of the demo's finished run (``runs/demo``, made first when missing).
+
+Each figure also against :data:`PREVIOUS_COMMIT` (main before this session's lazy stage registration and the
+pool's warm-up of the report's matplotlib), in the same rounds, wall and CPU (user + system of the process and its
+workers) both: ours / previous.
 """
 
 from __future__ import annotations
 
 import os
+import resource
 import shutil
 import statistics
 import subprocess
@@ -31,6 +36,8 @@ ROOT = Path(__file__).resolve().parents[1]
 SVGPIPE = [sys.executable, "-m", "svgpipe.cli"]
 BASELINE_COMMIT = "456c6e4"
 """main before issue 32's start-up, pool and report work ("today's path" of the cold-run figures)."""
+PREVIOUS_COMMIT = "6457eeb"
+"""main before the lazy stage registration and the report's warm pool (the previous path of this session)."""
 
 
 def _time(cmd: list[str], repeat: int = 5) -> float:
@@ -42,11 +49,11 @@ def _time(cmd: list[str], repeat: int = 5) -> float:
     return statistics.median(times)
 
 
-def _baseline_tree(folder: Path) -> Path | None:
-    """The repository at :data:`BASELINE_COMMIT` (svgpipe, configs, pipelines, data), or None outside a git checkout
-    that has it."""
-    tree = folder / "baseline"
-    archive = subprocess.run(["git", "archive", BASELINE_COMMIT, "svgpipe", "configs", "pipelines", "data"],
+def _baseline_tree(folder: Path, commit: str = BASELINE_COMMIT) -> Path | None:
+    """The repository at ``commit`` (svgpipe, configs, pipelines, data), or None outside a git checkout that has
+    it."""
+    tree = folder / f"baseline-{commit}"
+    archive = subprocess.run(["git", "archive", commit, "svgpipe", "configs", "pipelines", "data"],
                              cwd=ROOT, capture_output=True)
     if archive.returncode != 0:
         return None
@@ -65,29 +72,37 @@ def _config(tree: Path, output: Path) -> Path:
     return path
 
 
-def _process(tree: Path, args: list[str]) -> float:
-    """Wall time (s) of ``python -m svgpipe ARGS`` with ``tree``'s svgpipe."""
+def _process(tree: Path, args: list[str]) -> tuple[float, float]:
+    """(wall, CPU) s of ``python -m svgpipe ARGS`` with ``tree``'s svgpipe (CPU: user + system, workers included)."""
     env = {**os.environ, "PYTHONPATH": str(tree)}
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-m", "svgpipe", *args], cwd=tree, env=env, check=True, capture_output=True)
-    return time.perf_counter() - start
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime
 
 
 def bench_cold(folder: Path, rounds: int) -> None:
-    """The cold run up to lti and the report stage, ours against :data:`BASELINE_COMMIT` (module doc)."""
-    base = _baseline_tree(folder)
-    if base is None:
-        print(f"engine.cold_*: skipped (no commit {BASELINE_COMMIT} in this checkout)")
-        return
+    """The cold run up to lti and the report stage, ours against :data:`BASELINE_COMMIT` and
+    :data:`PREVIOUS_COMMIT` (module doc)."""
+    trees = {"ours": ROOT}
+    for who, commit in (("base", BASELINE_COMMIT), ("previous", PREVIOUS_COMMIT)):
+        tree = _baseline_tree(folder, commit)
+        if tree is None:
+            print(f"engine.cold_*: no commit {commit} in this checkout: not compared")
+        else:
+            trees[who] = tree
     demo = ROOT / "runs" / "demo"
-    times: dict[str, dict[str, list[float]]] = {"cold": {"ours": [], "base": []}, "report": {"ours": [], "base": []}}
+    times: dict[str, dict[str, list[tuple[float, float]]]] = {"cold": {w: [] for w in trees},
+                                                               "report": {w: [] for w in trees}}
     for k in range(rounds):
-        for who, tree in (("ours", ROOT), ("base", base)):
+        for who, tree in trees.items():
             out = folder / f"cold-{who}-{k}"
             times["cold"][who].append(_process(tree, ["run", str(_config(tree, out)), "--until", "lti", "-q"]))
             shutil.rmtree(out, ignore_errors=True)
     for k in range(rounds):
-        for who, tree in (("ours", ROOT), ("base", base)):
+        for who, tree in trees.items():
             out = folder / f"report-{who}-{k}"
             shutil.copytree(demo, out, ignore=shutil.ignore_patterns("report", ".svgpipe.lock"))
             times["report"][who].append(_process(tree, ["run", str(_config(tree, out)), "--only", "report",
@@ -98,9 +113,14 @@ def bench_cold(folder: Path, rounds: int) -> None:
                ("engine.report_stage_s", "report", "the report stage alone as a process "
                 "(--only report --force-stage report) on the demo's finished run"))
     for name, key, what in figures:
-        ours, base_t = min(times[key]["ours"]), min(times[key]["base"])
-        record(name, ours, "s", baseline=base_t, baseline_name=f"the same at commit {BASELINE_COMMIT}",
-               note=f"{what}: ours / commit {BASELINE_COMMIT} = {ours / base_t:.2f}x (best of {rounds}, "
+        best = {w: (min(t for t, _ in v), min(c for _, c in v)) for w, v in times[key].items()}
+        (ours, ours_cpu) = best["ours"]
+        versus = [f"ours / commit {commit} = {ours / best[w][0]:.2f}x wall, {ours_cpu / best[w][1]:.2f}x CPU "
+                  f"({best[w][0]:.2f} s, {best[w][1]:.2f} s CPU)"
+                  for w, commit in (("base", BASELINE_COMMIT), ("previous", PREVIOUS_COMMIT)) if w in best]
+        base = best.get("base", best.get("previous", (None, None)))[0]
+        record(name, ours, "s", baseline=base, baseline_name=f"the same at commit {BASELINE_COMMIT}",
+               note=f"{what}: ours {ours:.2f} s wall, {ours_cpu:.2f} s CPU; {'; '.join(versus)} (best of {rounds}, "
                f"interleaved); {load}")
 
 

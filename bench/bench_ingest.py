@@ -25,7 +25,11 @@ ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recor
   svgpipe writes its artifacts (LZ4, no dictionary on float columns: the same work minus svgpipe's checks,
   repairs, gust, time base, hashes and manifest); best of 3 interleaved rounds. (Until 2026-12-23 the bare
   script read every line of each file in Python for its header and had pyarrow infer the column types: a
-  baseline 1.6x slower than it should be, which flattered the ratio.)
+  baseline 1.6x slower than it should be, which flattered the ratio.) Wall and CPU (user + system of the process
+  and its children) are both given, and the same command at :data:`PREVIOUS_COMMIT` (``git archive`` of its
+  ``svgpipe`` into the temp folder) runs in the same rounds: ours / previous;
+- ``ingest_process_imports_s``: the import time of that process (the sum of ``python -X importtime``'s self
+  times), ours against :data:`PREVIOUS_COMMIT`, beside a bare python importing pyarrow's csv and parquet;
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
   ``--cases`` cases of 50,000 rows (serial FakeContext).
 """
@@ -34,6 +38,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import resource
 import shutil
 import subprocess
 import sys
@@ -53,6 +58,7 @@ from svgpipe.io.parsing import parse_slow
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.ingest import IngestParams, ingest
 
+ROOT = Path(__file__).resolve().parents[1]
 COLUMNS = ("cl(wing)", "cm(wing)", "heave", "pitch", "flow-time")
 HEADER_LINES = 3
 
@@ -191,8 +197,31 @@ if sys.argv[2] == "write":
 """
 
 
+PREVIOUS_COMMIT = "6457eeb"
+"""main before the lazy stage registration (issue 32): ``--until ingest`` imported every stage's module."""
+
+
+def _timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
+    """(wall, CPU) seconds of a process (CPU: user + system of it and of the children it waited for)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+    start = time.perf_counter()
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    wall = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+
+
+def _import_s(cmd: list[str], env: dict[str, str] | None = None) -> float:
+    """Seconds the process spent importing (the sum of ``-X importtime``'s self times of its main process)."""
+    proc = subprocess.run([cmd[0], "-X", "importtime", *cmd[1:]], check=True, capture_output=True, text=True,
+                          env=env)
+    return sum(int(line.split("|")[0].split(":")[1]) for line in proc.stderr.splitlines()
+               if line.startswith("import time:") and "self [us]" not in line) / 1e6
+
+
 def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
-    """``svgpipe run --until ingest`` as a process against bare python + pyarrow processes (module doc)."""
+    """``svgpipe run --until ingest`` as a process against bare python + pyarrow processes and against the same
+    command at :data:`PREVIOUS_COMMIT` (module doc)."""
     data = folder / "data"
     data.mkdir(parents=True, exist_ok=True)
     lines = ["case_id,kind,files,gust_amplitude,gust_H,gust_t0"]
@@ -205,23 +234,61 @@ def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
     (folder / "run.yaml").write_text(
         "pipeline: gust\ndata: data\noutput: run\ningest:\n  columns: {CL: cl(wing), CM: cm(wing), h: heave, "
         "theta: pitch}\n")
-    exe = Path(sys.executable).with_name("svgpipe")
+    previous = previous_tree(folder, PREVIOUS_COMMIT)
+    trees = {"ours": ROOT, **({"previous": previous} if previous is not None else {})}
 
-    def ours() -> None:
-        shutil.rmtree(folder / "run", ignore_errors=True)
-        subprocess.run([str(exe), "run", str(folder / "run.yaml"), "--until", "ingest", "-q"], check=True,
-                       stdout=subprocess.DEVNULL)
+    def svgpipe(tree: Path) -> tuple[list[str], dict[str, str]]:
+        cmd = [sys.executable, "-m", "svgpipe", "run", str(folder / "run.yaml"), "--until", "ingest", "-q"]
+        return cmd, {**os.environ, "PYTHONPATH": str(tree)}
 
-    def bare(mode: str) -> Callable[[], None]:
-        return lambda: subprocess.run([sys.executable, "-c", BARE, str(data), mode, str(folder)], check=True)
+    def bare(mode: str) -> list[str]:
+        return [sys.executable, "-c", BARE, str(data), mode, str(folder)]
 
-    t_ours, t_read = interleaved(ours, bare("read"), repeat=3)
-    _, t_write = interleaved(lambda: None, bare("write"), repeat=3)
-    best, read, write = float(t_ours.min()), float(t_read.min()), float(t_write.min())
+    rounds = 3
+    times: dict[str, list[tuple[float, float]]] = {k: [] for k in (*trees, "read", "write")}
+    for _ in range(rounds):  # interleaved: load from other processes hits every variant alike
+        for who, tree in trees.items():
+            shutil.rmtree(folder / "run", ignore_errors=True)
+            times[who].append(_timed(*svgpipe(tree)))
+        times["read"].append(_timed(bare("read")))
+        times["write"].append(_timed(bare("write")))
+    best = {k: (min(w for w, _ in v), min(c for _, c in v)) for k, v in times.items()}
     mb = sum(f.stat().st_size for f in data.glob("*.out")) / 1e6
-    record("ingest_process_s", best, "s", baseline=read, baseline_name="python + pyarrow.csv reading the files",
-           note=f"svgpipe run --until ingest / bare read = {best / read:.2f}x (goal <= 2x), / bare read + Parquet "
-           f"write ({write:.2f} s) = {best / write:.2f}x; {n_cases} cases, {mb:.0f} MB; best of 3; {_load()}")
+    (wall, cpu), (read, read_cpu), (write, write_cpu) = best["ours"], best["read"], best["write"]
+    prev = ""
+    if "previous" in best:
+        pw, pc = best["previous"]
+        prev = f"; commit {PREVIOUS_COMMIT} {pw:.2f} s wall, {pc:.2f} s CPU: ours / it = {wall / pw:.2f}x wall, " \
+               f"{cpu / pc:.2f}x CPU"
+    record("ingest_process_s", wall, "s", baseline=read, baseline_name="python + pyarrow.csv reading the files",
+           note=f"svgpipe run --until ingest / bare read = {wall / read:.2f}x wall, {cpu / read_cpu:.2f}x CPU "
+           f"({cpu:.2f} / {read_cpu:.2f} s; goal <= 2x), / bare read + Parquet write ({write:.2f} s, "
+           f"{write_cpu:.2f} s CPU) = {wall / write:.2f}x wall, {cpu / write_cpu:.2f}x CPU{prev}; {n_cases} cases, "
+           f"{mb:.0f} MB; best of {rounds} interleaved; {_load()}")
+    imports = {who: _import_s(*svgpipe(tree)) for who, tree in trees.items()}
+    bare_imports = _import_s([sys.executable, "-c", "import pyarrow, pyarrow.csv, pyarrow.parquet"])
+    prev = (f", commit {PREVIOUS_COMMIT} {imports['previous']:.2f} s: ours / it = "
+            f"{imports['ours'] / imports['previous']:.2f}x") if "previous" in imports else ""
+    record("ingest_process_imports_s", imports["ours"], "s", baseline=imports.get("previous"),
+           baseline_name=f"the same at commit {PREVIOUS_COMMIT}",
+           note=f"import time of svgpipe run --until ingest (sum of -X importtime self times){prev}; a bare python "
+           f"importing pyarrow, pyarrow.csv, pyarrow.parquet {bare_imports:.2f} s (ours / bare = "
+           f"{imports['ours'] / bare_imports:.2f}x); {_load()}")
+
+
+def previous_tree(folder: Path, commit: str) -> Path | None:
+    """This repository's ``svgpipe`` package at ``commit`` (``git archive`` into ``folder``), or None outside a git
+    checkout that has it."""
+    tree = folder / f"svgpipe-{commit}"
+    if (tree / "svgpipe").is_dir():
+        return tree
+    archive = subprocess.run(["git", "archive", commit, "svgpipe"], cwd=ROOT, capture_output=True)
+    if archive.returncode != 0:
+        print(f"ingest_process: no commit {commit} in this checkout: ours against the bare processes only")
+        return None
+    tree.mkdir(parents=True, exist_ok=True)
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
+    return tree
 
 
 def main() -> None:

@@ -161,10 +161,10 @@ def import_modules(modules: Sequence[str]) -> None:
 
 def bare_stage_package(package: str = "svgpipe.stages") -> None:
     """Make ``package`` importable without running its ``__init__``, in a worker process: ``svgpipe.stages``
-    imports every stage module to register them in flow order, which a worker never needs; a work item of the
-    ingest stage (``svgpipe.stages.ingest._ingest_job``) would otherwise import every stage's libraries
-    (scipy.stats, the control stage's solvers: ~1.8 s of CPU) before reading its first file. The package's
-    submodules import as usual (its ``__path__`` is set); nothing registers the stages the worker does not use."""
+    declares every stage for the main process's config and pipeline checks, which a worker never needs. (Until
+    the lazy registry its ``__init__`` imported every stage module: a work item of the ingest stage,
+    ``svgpipe.stages.ingest._ingest_job``, imported every stage's libraries, ~1.8 s of CPU, before reading its first
+    file.) The package's submodules import as usual (its ``__path__`` is set)."""
     if package in sys.modules:
         return
     spec = importlib.util.find_spec(package)

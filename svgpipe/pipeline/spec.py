@@ -4,8 +4,8 @@ The engine never reads a run config: the CLI has :mod:`svgpipe.config` validate 
 :class:`RunSpec` and hands that to the :class:`~svgpipe.pipeline.runner.Runner`. Pipelines are found by
 :func:`find_pipeline` (a path, a ``pipelines/`` folder beside the config or above it up to its repository root, or a
 built-in one shipped in :mod:`svgpipe.pipelines`) and read by :func:`load_pipeline`, which imports the pipeline's
-``plugins:`` and looks its stages up in the registry (built-in stages must be registered first: ``import
-svgpipe.stages``).
+``plugins:`` and looks its stages up in the registry (built-in stages must be declared first: ``import
+svgpipe.stages``, which does not import their modules).
 """
 
 from __future__ import annotations

@@ -28,6 +28,9 @@ ratios, the figure of the goal "within 1.2x"; the 1-minute load average is recor
   baseline 1.6x slower than it should be, which flattered the ratio.) Wall and CPU (user + system of the process
   and its children) are both given, and the same command at :data:`PREVIOUS_COMMIT` (``git archive`` of its
   ``svgpipe`` into the temp folder) runs in the same rounds: ours / previous;
+- ``ingest_process_startup_cpu_s``: the CPU time of ``svgpipe run --until ingest --dry-run`` on those files (start-up,
+  config, pipeline, the plan: what the lazy stage registry changes, without the files' reading), ours against
+  :data:`PREVIOUS_COMMIT` and a bare python importing pyarrow's csv and parquet; best of 5 interleaved rounds;
 - ``ingest_process_imports_s``: the import time of that process (the sum of ``python -X importtime``'s self
   times), ours against :data:`PREVIOUS_COMMIT`, beside a bare python importing pyarrow's csv and parquet;
 - ``ingest_stage_s``: the whole ``ingest`` stage (case table, join, window, units, time base, gust) on
@@ -202,10 +205,12 @@ PREVIOUS_COMMIT = "6457eeb"
 
 
 def _timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, float]:
-    """(wall, CPU) seconds of a process (CPU: user + system of it and of the children it waited for)."""
+    """(wall, CPU) seconds of a process (CPU: user + system of it and of the children it waited for). It runs in
+    the folder of its ``PYTHONPATH``: ``python -m`` puts the working folder first on ``sys.path``."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env)
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env,
+                   cwd=(env or {}).get("PYTHONPATH"))
     wall = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return wall, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -214,7 +219,7 @@ def _timed(cmd: list[str], env: dict[str, str] | None = None) -> tuple[float, fl
 def _import_s(cmd: list[str], env: dict[str, str] | None = None) -> float:
     """Seconds the process spent importing (the sum of ``-X importtime``'s self times of its main process)."""
     proc = subprocess.run([cmd[0], "-X", "importtime", *cmd[1:]], check=True, capture_output=True, text=True,
-                          env=env)
+                          env=env, cwd=(env or {}).get("PYTHONPATH"))
     return sum(int(line.split("|")[0].split(":")[1]) for line in proc.stderr.splitlines()
                if line.startswith("import time:") and "self [us]" not in line) / 1e6
 
@@ -265,6 +270,25 @@ def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
            f"({cpu:.2f} / {read_cpu:.2f} s; goal <= 2x), / bare read + Parquet write ({write:.2f} s, "
            f"{write_cpu:.2f} s CPU) = {wall / write:.2f}x wall, {cpu / write_cpu:.2f}x CPU{prev}; {n_cases} cases, "
            f"{mb:.0f} MB; best of {rounds} interleaved; {_load()}")
+    startup: dict[str, list[tuple[float, float]]] = {k: [] for k in (*trees, "bare")}
+    for _ in range(5):  # start-up to the plan (--dry-run: the config, the pipeline, the stage modules imported)
+        for who, tree in trees.items():
+            cmd, env = svgpipe(tree)
+            shutil.rmtree(folder / "run", ignore_errors=True)  # (a run folder: its outputs' hashes checked)
+            startup[who].append(_timed([*cmd, "--dry-run"], env))
+        startup["bare"].append(_timed([sys.executable, "-c", "import pyarrow.csv, pyarrow.parquet"]))
+    first = {k: (min(w for w, _ in v), min(c for _, c in v)) for k, v in startup.items()}
+    (sw, sc), (bw, bc) = first["ours"], first["bare"]
+    prev = ""
+    if "previous" in first:
+        pw, pc = first["previous"]
+        prev = f"; commit {PREVIOUS_COMMIT} {pw:.2f} s wall, {pc:.2f} s CPU: ours / it = {sw / pw:.2f}x wall, " \
+               f"{sc / pc:.2f}x CPU"
+    record("ingest_process_startup_cpu_s", sc, "s", baseline=first.get("previous", (None, None))[1],
+           baseline_name=f"the same at commit {PREVIOUS_COMMIT}",
+           note=f"svgpipe run --until ingest --dry-run (start-up, config, pipeline, plan): {sw:.2f} s wall, {sc:.2f} s "
+           f"CPU{prev}; a bare python importing pyarrow.csv and pyarrow.parquet {bw:.2f} s wall, {bc:.2f} s CPU "
+           f"(ours / bare = {sc / bc:.2f}x CPU); best of 5 interleaved; {_load()}")
     imports = {who: _import_s(*svgpipe(tree)) for who, tree in trees.items()}
     bare_imports = _import_s([sys.executable, "-c", "import pyarrow, pyarrow.csv, pyarrow.parquet"])
     prev = (f", commit {PREVIOUS_COMMIT} {imports['previous']:.2f} s: ours / it = "

@@ -228,7 +228,7 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
             return CandidateScore(method, float("inf"), error=str(exc))
         row = best_point(out.summary)
         hyper = {k: (bool(row[k]) if k == "normalize" else float(row[k]))
-                 for k in ("normalize", "alpha", "threshold_CL", "threshold_CM")}
+                 for k in ("normalize", "alpha_CL", "alpha_CM", "threshold_CL", "threshold_CM")}
         return CandidateScore(method, float(row["mean_aic_hat"]), float(row["mean_d"]), hyper)
 
     candidates = ([c.derivative_method() for c in params.candidates] if params.candidates is not None

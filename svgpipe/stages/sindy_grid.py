@@ -1,6 +1,6 @@
 """Stage ``sindy-grid``: the cross-validated STLSQ grid scored by AIC-hat (paper section III.A).
 
-For every grid point (normalize_columns, threshold per equation, alpha) and every fold, STLSQ
+For every grid point (normalize_columns, threshold and alpha per equation) and every fold, STLSQ
 with an unbiased refit is fitted on the fold's training cases (one Gram matrix per fold, the fast
 path of :mod:`svgpipe.ident.sindy.stlsq`, equal to ``pysindy.STLSQ``), each distinct model is simulated
 once in the coupled structural-aerodynamic ROM from zero initial condition on the fold's
@@ -79,6 +79,10 @@ class SindyGridParams(Params):
     normalize_columns: list[bool] = Field(default_factory=lambda: [False, True])
     per_equation: bool = True
     """also fit each equation with its own threshold (the grid spans threshold_CL x threshold_CM)"""
+    per_equation_alpha: bool = True
+    """also fit each equation with its own alpha (with per_equation; the grid adds one point per pair of the
+    equations' (threshold, alpha) settings that differ in a fold's or the refit's support, see
+    svgpipe.ident.sindy.grid)"""
     folds: int = Field(2, ge=1)
     eval_fraction: float = Field(0.13, gt=0, lt=1)
     k_split: float = 0.4
@@ -249,6 +253,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
         try:
             return sindy_grid(features, folds, eval_cases, terms, thresholds, alphas, simulator,
                               normalize=tuple(params.normalize_columns), per_equation=params.per_equation,
+                              per_equation_alpha=params.per_equation and params.per_equation_alpha,
                               max_iter=params.max_iter, map=lambda f, items, label="ROM simulations":
                               ctx.map(f, list(items), label=label),
                               chunk_size=params.chunk_size, per_sample=params.per_sample, parsimony=params.parsimony,
@@ -316,7 +321,8 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     selection = {
         "terms": terms,
         "grid": {"thresholds": thresholds.tolist(), "alphas": alphas.tolist(),
-                 "normalize_columns": list(params.normalize_columns), "per_equation": params.per_equation},
+                 "normalize_columns": list(params.normalize_columns), "per_equation": params.per_equation,
+                 "per_equation_alpha": params.per_equation and params.per_equation_alpha},
         "folds": common["folds"],
         "grid_points": int(len(outcome.grid.points)),
         "distinct_models_per_fold": n_distinct,

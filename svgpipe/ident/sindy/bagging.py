@@ -6,7 +6,7 @@ independent). Nothing of the grid is rerun: a bag's least-squares data is the st
 triangular factors (:func:`svgpipe.ident.sindy.grid.case_lsq`), a case drawn twice entering twice, scaled per sample as
 the grid scales a fold (``per_sample``), so a bag costs one QR of (cases x (n_terms + 2)) rows. On each bag:
 
-- STLSQ with the selected hyperparameters (thresholds, alpha, normalization): the **inclusion probability** of a
+- STLSQ with the selected hyperparameters (thresholds, alphas, normalization): the **inclusion probability** of a
   term is the fraction of bags that select it (stability selection, Meinshausen & Buehlmann 2010, at the
   selected threshold);
 - least squares on the selected support: the **interval** of a coefficient is the selected value +- z sigma_b,
@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from scipy.stats import norm
 from scipy.stats import t as student_t
 
+from svgpipe.ident.sindy.grid import equation_alphas
 from svgpipe.ident.sindy.stlsq import LsqData, stlsq_gram
 
 N_BAGS = 100
@@ -45,7 +46,7 @@ def bagged_coefficients(data: Mapping[str, LsqData], n_rows: Mapping[str, int], 
     hyperparameters (zero where a term is not selected) and the least-squares refit on ``support`` (2, n_terms).
 
     ``data[c]``: case c's least-squares factor, ``n_rows[c]`` its sample count; ``hyperparameters``: the selected
-    model's (threshold_CL, threshold_CM, alpha, normalize_columns, max_iter)."""
+    model's (threshold_CL, threshold_CM, alpha_CL, alpha_CM or one shared alpha, normalize_columns, max_iter)."""
     ids = list(case_ids)
     sup = np.asarray(support, dtype=bool)
     rng = np.random.default_rng([int(seed), 26])
@@ -57,7 +58,7 @@ def bagged_coefficients(data: Mapping[str, LsqData], n_rows: Mapping[str, int], 
         if per_sample:
             lsq = LsqData(lsq.factor / np.sqrt(sum(n_rows[c] for c in draw)), lsq.n_terms)
         g, b = lsq.gram
-        res = stlsq_gram(g, b, [h["threshold_CL"], h["threshold_CM"]], float(h["alpha"]),
+        res = stlsq_gram(g, b, [h["threshold_CL"], h["threshold_CM"]], list(equation_alphas(h)),
                          normalize_columns=bool(h["normalize_columns"]), max_iter=int(h.get("max_iter", 20)), lsq=lsq)
         stl.append(res.coefficients * res.support)
         refit = np.zeros(sup.shape)

@@ -42,6 +42,8 @@ from svgpipe.ident.sindy.stlsq import LsqData, stlsq_batch
 
 EQUATIONS = ("CL", "CM")
 """Equation labels in the order of the model's targets (dC_L/dt, dC_M/dt)."""
+POINT_KEYS = ("normalize", "alpha_CL", "alpha_CM", "threshold_CL", "threshold_CM")
+"""The columns that name a grid point."""
 
 
 # ----------------------------------------------------------------------------- least-squares data
@@ -77,7 +79,7 @@ class GridModel:
 class GridResult:
     """STLSQ over the grid and the folds.
 
-    ``points``: DataFrame (normalize, alpha, threshold_CL, threshold_CM), one row per grid point;
+    ``points``: DataFrame (normalize, alpha_CL, alpha_CM, threshold_CL, threshold_CM), one row per grid point;
     ``model_index[f, k]``: index into ``models[f]`` of grid point k's model in fold f;
     ``converged[f, k]``: both equations' supports settled within max_iter.
     """
@@ -105,7 +107,9 @@ def grid_points(
     normalize: Sequence[bool] = (False, True),
     per_equation: bool = True,
 ) -> pd.DataFrame:
-    """The grid points in a deterministic order: normalize, threshold_CL, threshold_CM, alpha (fastest)."""
+    """The shared-alpha grid points in a deterministic order: normalize, threshold_CL, threshold_CM, alpha
+    (fastest); ``alpha_CL == alpha_CM``. ``_k_CL``, ``_k_CM``: each equation's (threshold, alpha) setting index,
+    threshold-major (``i_threshold * len(alphas) + i_alpha``)."""
     thr = np.asarray(thresholds, dtype=float).ravel()
     al = np.asarray(alphas, dtype=float).ravel()
     if thr.size == 0 or al.size == 0 or len(normalize) == 0:
@@ -115,9 +119,23 @@ def grid_points(
         for i1, t1 in enumerate(thr):
             for i2, t2 in enumerate(thr) if per_equation else [(i1, t1)]:
                 for ia, a in enumerate(al):
-                    rows.append((bool(norm), float(a), float(t1), float(t2), i1, i2, ia))
-    return pd.DataFrame(rows, columns=["normalize", "alpha", "threshold_CL", "threshold_CM",
-                                       "_i_CL", "_i_CM", "_i_alpha"])
+                    rows.append((bool(norm), float(a), float(a), float(t1), float(t2),
+                                 i1 * al.size + ia, i2 * al.size + ia))
+    return pd.DataFrame(rows, columns=[*POINT_KEYS, "_k_CL", "_k_CM"])
+
+
+def setting_classes(signatures: Sequence[tuple], thresholds: NDArray, alphas: NDArray) -> list[int]:
+    """One representative setting per class of equal ``signatures`` (one signature per (threshold, alpha) setting
+    k, threshold-major): the one :func:`svgpipe.ident.sindy.selection.ranked_points` breaks a tie towards (the
+    largest threshold, then the largest alpha). Returned in the order of the classes' first settings."""
+    best: dict[tuple, int] = {}
+    n_al = alphas.size
+    for k, sig in enumerate(signatures):
+        key = (thresholds[k // n_al], alphas[k % n_al])
+        j = best.get(sig)
+        if j is None or key > (thresholds[j // n_al], alphas[j % n_al]):
+            best[sig] = k
+    return list(best.values())
 
 
 def stlsq_grid(
@@ -128,6 +146,8 @@ def stlsq_grid(
     *,
     normalize: Sequence[bool] = (False, True),
     per_equation: bool = True,
+    per_equation_alpha: bool = False,
+    refit: LsqData | tuple[ArrayLike, ArrayLike] | None = None,
     max_iter: int = 20,
 ) -> GridResult:
     """STLSQ (unbiased refit) at every grid point for every fold, from each fold's training Gram.
@@ -135,57 +155,119 @@ def stlsq_grid(
     ``folds``: per fold the :class:`LsqData` of its training cases (:func:`fold_lsq`; the refit then has
     least-squares accuracy) or just its Gram ``(G, b)``, ``b`` (n_terms, 2). Distinct supports are
     deduplicated per fold; their coefficients are the refit on that fold's training data.
+
+    ``per_equation_alpha`` (needs ``per_equation``): also the points with one alpha per equation, one per pair of
+    setting classes (module docstring); ``refit``: the data of the refit on all cases, whose support is part of
+    a setting's class (without it the classes are those of the folds alone).
     """
     terms = tuple(terms)
     thr = np.asarray(thresholds, dtype=float).ravel()
     al = np.asarray(alphas, dtype=float).ravel()
+    if per_equation_alpha and not per_equation:
+        raise ValueError("per_equation_alpha needs per_equation (one alpha per equation with one threshold for both)")
     pts = grid_points(thr, al, normalize=normalize, per_equation=per_equation)
     n_thr, n_al, p = thr.size, al.size, len(terms)
-    # STLSQ items per normalize: all (threshold, alpha) pairs, threshold-major
+    n_set = n_thr * n_al
+    # STLSQ items per normalize: all (threshold, alpha) settings, threshold-major
     tt = np.repeat(thr, n_al)
     aa = np.tile(al, n_thr)
-    model_index = np.empty((len(folds), len(pts)), dtype=np.int64)
-    converged = np.empty((len(folds), len(pts)), dtype=bool)
-    all_models: list[tuple[GridModel, ...]] = []
-    norm_col = pts["normalize"].to_numpy()
-    i_cl, i_cm, i_al = (pts[c].to_numpy() for c in ("_i_CL", "_i_CM", "_i_alpha"))
+    norms = list(dict.fromkeys(bool(n) for n in normalize))
+    n_eq = len(EQUATIONS)
+    sids: list[dict[bool, NDArray]] = []  # per fold, per normalize: (n_eq, n_set) equation-support ids
+    convs: list[dict[bool, NDArray]] = []  # per fold, per normalize: (n_eq, n_set)
+    eq_store: list[tuple[list[NDArray], list[NDArray]]] = []  # per fold: per equation (supports, coefficients)
     for f, data in enumerate(folds):
         lsq = data if isinstance(data, LsqData) else None
         g, b = data.gram if isinstance(data, LsqData) else data
-        if np.shape(g) != (p, p) or np.shape(b) != (p, len(EQUATIONS)):
+        if np.shape(g) != (p, p) or np.shape(b) != (p, n_eq):
             raise ValueError(f"fold {f}: Gram shapes {np.shape(g)}, {np.shape(b)} do not match {p} terms x 2")
-        eq_ids: list[dict[bytes, int]] = [{}, {}]
-        eq_coef: list[list[NDArray]] = [[], []]
-        eq_sup: list[list[NDArray]] = [[], []]
-        pair_ids: dict[tuple[int, int], int] = {}
-        models: list[GridModel] = []
-        for norm in dict.fromkeys(bool(n) for n in normalize):
+        eq_ids: list[dict[bytes, int]] = [{} for _ in EQUATIONS]
+        sup_f: list[list[NDArray]] = [[] for _ in EQUATIONS]
+        coef_f: list[list[NDArray]] = [[] for _ in EQUATIONS]
+        sids.append({})
+        convs.append({})
+        for norm in norms:
             res = stlsq_batch(g, b, tt, aa, normalize_columns=norm, max_iter=max_iter, lsq=lsq)
-            sid = np.empty((len(EQUATIONS), n_thr * n_al), dtype=np.int64)
-            for e in range(len(EQUATIONS)):
-                for k in range(n_thr * n_al):
+            sid = np.empty((n_eq, n_set), dtype=np.int64)
+            for e in range(n_eq):
+                for k in range(n_set):
                     key = res.support[k, e].tobytes()
                     if key not in eq_ids[e]:
-                        eq_ids[e][key] = len(eq_sup[e])
-                        eq_sup[e].append(res.support[k, e].copy())
-                        eq_coef[e].append(res.coefficients[k, e].copy())
+                        eq_ids[e][key] = len(sup_f[e])
+                        sup_f[e].append(res.support[k, e].copy())
+                        coef_f[e].append(res.coefficients[k, e].copy())
                     sid[e, k] = eq_ids[e][key]
-            conv = res.converged.reshape(n_thr, n_al, len(EQUATIONS))
+            sids[f][norm] = sid
+            convs[f][norm] = res.converged.T.copy()
+        eq_store.append((sup_f, coef_f))
+    if per_equation_alpha:
+        pts = pd.concat([pts, _per_equation_alpha_points(folds, sids, convs, refit, thr, al, norms, max_iter)],
+                        ignore_index=True)
+    model_index = np.empty((len(folds), len(pts)), dtype=np.int64)
+    converged = np.empty((len(folds), len(pts)), dtype=bool)
+    norm_col = pts["normalize"].to_numpy()
+    k_cl, k_cm = pts["_k_CL"].to_numpy(), pts["_k_CM"].to_numpy()
+    all_models: list[tuple[GridModel, ...]] = []
+    for f in range(len(folds)):
+        sup_f, coef_f = eq_store[f]
+        pair_ids: dict[tuple[int, int], int] = {}
+        models: list[GridModel] = []
+        for norm in norms:
             sel = np.flatnonzero(norm_col == norm)
-            s_cl = sid[0].reshape(n_thr, n_al)[i_cl[sel], i_al[sel]]
-            s_cm = sid[1].reshape(n_thr, n_al)[i_cm[sel], i_al[sel]]
-            converged[f, sel] = conv[i_cl[sel], i_al[sel], 0] & conv[i_cm[sel], i_al[sel], 1]
+            sid, conv = sids[f][norm], convs[f][norm]
+            s_cl, s_cm = sid[0, k_cl[sel]], sid[1, k_cm[sel]]
+            converged[f, sel] = conv[0, k_cl[sel]] & conv[1, k_cm[sel]]
             for k, pair in zip(sel, zip(s_cl.tolist(), s_cm.tolist(), strict=True), strict=True):
                 if pair not in pair_ids:
                     pair_ids[pair] = len(models)
                     models.append(GridModel(
-                        support=np.stack([eq_sup[0][pair[0]], eq_sup[1][pair[1]]]),
-                        coefficients=np.stack([eq_coef[0][pair[0]], eq_coef[1][pair[1]]]),
+                        support=np.stack([sup_f[0][pair[0]], sup_f[1][pair[1]]]),
+                        coefficients=np.stack([coef_f[0][pair[0]], coef_f[1][pair[1]]]),
                     ))
                 model_index[f, k] = pair_ids[pair]
         all_models.append(tuple(models))
-    return GridResult(terms=terms, points=pts[["normalize", "alpha", "threshold_CL", "threshold_CM"]].copy(),
+    return GridResult(terms=terms, points=pts[list(POINT_KEYS)].copy(),
                       model_index=model_index, models=tuple(all_models), converged=converged)
 
 
-__all__ = ["EQUATIONS", "GridModel", "GridResult", "case_lsq", "fold_lsq", "grid_points", "stlsq_grid"]
+def _per_equation_alpha_points(folds: Sequence, sids: list[dict[bool, NDArray]], convs: list[dict[bool, NDArray]],
+                               refit: LsqData | tuple[ArrayLike, ArrayLike] | None, thr: NDArray, al: NDArray,
+                               norms: list[bool], max_iter: int) -> pd.DataFrame:
+    """The grid points with ``alpha_CL != alpha_CM``: per normalize, every pair of the two equations' setting
+    classes (a setting's class: its support in every fold, its convergence, and its support in the refit on all
+    cases) whose representatives (:func:`setting_classes`) have different alphas; a pair with equal alphas is a
+    point of the shared-alpha grid already."""
+    n_al, n_set = al.size, thr.size * al.size
+    rows = []
+    for norm in norms:
+        if refit is None:
+            rkey = np.zeros((len(EQUATIONS), n_set, 0), dtype=bool)
+        else:
+            lsq = refit if isinstance(refit, LsqData) else None
+            g, b = refit.gram if isinstance(refit, LsqData) else refit
+            rkey = stlsq_batch(g, b, np.repeat(thr, n_al), np.tile(al, thr.size), normalize_columns=norm,
+                               max_iter=max_iter, lsq=lsq).support.transpose(1, 0, 2)
+        reps = []
+        for e in range(len(EQUATIONS)):
+            sig = [(tuple(int(s[norm][e, k]) for s in sids), tuple(bool(c[norm][e, k]) for c in convs),
+                    rkey[e, k].tobytes()) for k in range(n_set)]
+            reps.append(setting_classes(sig, thr, al))
+        for k1 in reps[0]:
+            for k2 in reps[1]:
+                if al[k1 % n_al] != al[k2 % n_al]:
+                    rows.append((norm, float(al[k1 % n_al]), float(al[k2 % n_al]), float(thr[k1 // n_al]),
+                                 float(thr[k2 // n_al]), k1, k2))
+    return pd.DataFrame(rows, columns=[*POINT_KEYS, "_k_CL", "_k_CM"])
+
+
+def equation_alphas(hyperparameters: Mapping[str, object]) -> tuple[float, float]:
+    """(alpha_CL, alpha_CM) of a grid point's or a model file's hyperparameters; a file written before the
+    per-equation alpha has one shared ``alpha``."""
+    h = hyperparameters
+    if "alpha_CL" in h:
+        return float(h["alpha_CL"]), float(h["alpha_CM"])  # type: ignore[arg-type]
+    return float(h["alpha"]), float(h["alpha"])  # type: ignore[arg-type]
+
+
+__all__ = ["EQUATIONS", "POINT_KEYS", "GridModel", "GridResult", "case_lsq", "equation_alphas", "fold_lsq",
+           "grid_points", "setting_classes", "stlsq_grid"]

@@ -38,11 +38,13 @@ import numpy as np
 import pandas as pd
 from numpy.typing import NDArray
 
+from svgpipe.ident.sindy.grid import POINT_KEYS
+
 PARSIMONY_RULES = ("min", "one-se", "one-se-feedback")
 """``sindy-grid.parsimony``: min (the criterion's minimum, the rule before issue 26), one-se (the sparsest point
 within one SE), one-se-feedback (among the points within one SE, the fewest load-feedback terms, then the lowest
 criterion: only a load-feedback term must earn its place against the spread)."""
-KEYS = ["normalize", "threshold_CL", "threshold_CM", "alpha"]
+KEYS = list(POINT_KEYS)
 
 
 def log_weights(criterion: str, log_weight: float, reference: Sequence[NDArray] | None) -> float:

@@ -2,7 +2,8 @@
 model refit on ALL cases, the overfit model, and :func:`sindy_grid`, which runs the whole chain.
 
 Ties in mean AIC-hat (equal supports in every fold give equal models) are broken deterministically:
-smaller mean d, then larger threshold_CL, larger threshold_CM, larger alpha, normalize True before False.
+smaller mean d, then larger threshold_CL, larger threshold_CM, larger alpha_CL, larger alpha_CM, normalize True
+before False.
 """
 
 from __future__ import annotations
@@ -19,7 +20,15 @@ from svgpipe.ident.sindy.admissibility import REASONS
 from svgpipe.ident.sindy.conditioning import column_conditions
 from svgpipe.ident.sindy.criteria import delta_aic
 from svgpipe.ident.sindy.folds import Fold
-from svgpipe.ident.sindy.grid import EQUATIONS, GridResult, case_lsq, fold_lsq, stlsq_grid
+from svgpipe.ident.sindy.grid import (
+    EQUATIONS,
+    POINT_KEYS,
+    GridResult,
+    case_lsq,
+    equation_alphas,
+    fold_lsq,
+    stlsq_grid,
+)
 from svgpipe.ident.sindy.parsimony import (
     PARSIMONY_RULES,
     feedback_counts,
@@ -46,7 +55,7 @@ def support_string(terms: Sequence[str], mask: ArrayLike) -> str:
 def grid_table(grid: GridResult, scores: ModelScores, reasons: Sequence[NDArray] | None = None) -> pd.DataFrame:
     """The tidy grid table: one row per (grid point, fold).
 
-    Columns: normalize, threshold_CL, threshold_CM, alpha, fold, support_CL, support_CM, d, aic_hat,
+    Columns: normalize, threshold_CL, threshold_CM, alpha_CL, alpha_CM, fold, support_CL, support_CM, d, aic_hat,
     delta_aic (AIC-hat minus the fold's minimum; evaluation sets differ between folds), diverged,
     converged, scoring ("nonlinear": simulated in the coupled ROM; "screened": a model that cannot win,
     shown with its linear-part AIC-hat, raised to its lower bound where that is higher, see
@@ -64,7 +73,7 @@ def grid_table(grid: GridResult, scores: ModelScores, reasons: Sequence[NDArray]
         sup_cm = [support_string(grid.terms, m.support[1]) for m in models]
         d = np.array([m.d for m in models], dtype=np.int64)
         aic = scores.aic_hat[f]
-        df = grid.points[["normalize", "threshold_CL", "threshold_CM", "alpha"]].copy()
+        df = grid.points[["normalize", "threshold_CL", "threshold_CM", "alpha_CL", "alpha_CM"]].copy()
         df["fold"] = f
         df["support_CL"] = np.asarray(sup_cl, dtype=object)[idx]
         df["support_CM"] = np.asarray(sup_cm, dtype=object)[idx]
@@ -92,7 +101,7 @@ def summary_table(table: pd.DataFrame) -> pd.DataFrame:
     reason ("" for a scored point; "rhp-pole" / "fast-pole" when a fold's model was inadmissible, see
     :mod:`svgpipe.ident.sindy.admissibility`; "diverged" when one diverged in the coupled ROM); in the grid's point
     order."""
-    keys = ["normalize", "threshold_CL", "threshold_CM", "alpha"]
+    keys = list(POINT_KEYS)
     table = table.assign(_nl=table["scoring"] == "nonlinear") if "scoring" in table else table.assign(_nl=True)
     grp = table.groupby(keys, sort=False)
     out = grp.agg(mean_aic_hat=("aic_hat", "mean"), mean_d=("d", "mean"), diverged=("diverged", "any"),
@@ -141,7 +150,8 @@ def ranked_points(summary: pd.DataFrame) -> pd.DataFrame:
         raise AllDivergedError(f"every grid point diverged or was not admitted in at least one fold{counts}: "
                                "no model to select")
     s = summary[usable]
-    order = np.lexsort((~s["normalize"].to_numpy(), -s["alpha"].to_numpy(), -s["threshold_CM"].to_numpy(),
+    order = np.lexsort((~s["normalize"].to_numpy(), -s["alpha_CM"].to_numpy(), -s["alpha_CL"].to_numpy(),
+                        -s["threshold_CM"].to_numpy(),
                         -s["threshold_CL"].to_numpy(), s["mean_d"].to_numpy(), s["mean_aic_hat"].to_numpy()))
     return s.iloc[order]
 
@@ -167,12 +177,12 @@ def select_min_aic(
     passed: list[dict[str, Any]] = []
     for _, row in (ranked_points(summary) if ranked is None else ranked).iterrows():
         g, b = all_cases.gram
-        res = stlsq_gram(g, b, [row["threshold_CL"], row["threshold_CM"]], float(row["alpha"]),
+        res = stlsq_gram(g, b, [row["threshold_CL"], row["threshold_CM"]], [row["alpha_CL"], row["alpha_CM"]],
                          normalize_columns=bool(row["normalize"]), max_iter=max_iter, lsq=all_cases)
         why = 0 if inadmissible is None else int(inadmissible((res.coefficients * res.support)[None])[0])
-        hyper = {"normalize_columns": bool(row["normalize"]), "alpha": float(row["alpha"]),
-                 "threshold_CL": float(row["threshold_CL"]), "threshold_CM": float(row["threshold_CM"]),
-                 "max_iter": max_iter, "unbias": True}
+        hyper = {"normalize_columns": bool(row["normalize"]), "alpha_CL": float(row["alpha_CL"]),
+                 "alpha_CM": float(row["alpha_CM"]), "threshold_CL": float(row["threshold_CL"]),
+                 "threshold_CM": float(row["threshold_CM"]), "max_iter": max_iter, "unbias": True}
         if why:
             passed.append(hyper | {"reason": REASONS[why]})
             continue
@@ -230,6 +240,7 @@ def sindy_grid(
     *,
     normalize: Sequence[bool] = (False, True),
     per_equation: bool = True,
+    per_equation_alpha: bool = False,
     max_iter: int = 20,
     map: Callable[..., Iterable[ChunkScores]] = map,  # noqa: A002
     chunk_size: int = 256,
@@ -256,6 +267,8 @@ def sindy_grid(
 
     ``screening``: screened scoring (only the models that can win are simulated nonlinearly; the same
     selection) or full scoring, see :func:`~svgpipe.ident.sindy.scores.score_supports`.
+    ``per_equation_alpha``: also the points with one alpha per equation (:func:`~svgpipe.ident.sindy.grid.stlsq_grid`;
+    the refit on all cases is part of a setting's class).
     ``parsimony``: ``min`` (the lowest mean criterion) or ``one-se`` (:mod:`svgpipe.ident.sindy.parsimony`).
     """
     if parsimony not in PARSIMONY_RULES:
@@ -270,8 +283,9 @@ def sindy_grid(
         return LsqData(lsq.factor / np.sqrt(n), lsq.n_terms)
 
     fold_data = [fold_data_of(fold.train) for fold in folds]
+    all_cases = fold_data_of(sorted(features))
     grid = stlsq_grid(fold_data, terms, thresholds, alphas, normalize=normalize, per_equation=per_equation,
-                      max_iter=max_iter)
+                      per_equation_alpha=per_equation_alpha, refit=all_cases, max_iter=max_iter)
     evals = [[eval_cases[c] for c in fold.eval] for fold in folds]
     opts = {"map": map, "chunk_size": chunk_size, "per_state": per_state, "log_weight": log_weight,
             "criterion": criterion}
@@ -289,7 +303,6 @@ def sindy_grid(
                                  simulator, **opts)
         table = grid_table(grid, scores, reasons)
         summary = summary_table(table)
-    all_cases = fold_data_of(sorted(features))
     ranked, rule = None, None
     if parsimony in ("one-se", "one-se-feedback"):
         ranked = ranked_points(summary)
@@ -306,20 +319,23 @@ def sindy_grid(
 
 # ------------------------------------------------------------------------------ the stage's tables
 def artifact_tables(outcome: GridOutcome) -> tuple[pd.DataFrame, pd.DataFrame]:
-    """(grid table, per-point summary) in the report's vocabulary: ``threshold`` where the two equations
-    share one (NaN otherwise), the support as text, ``delta_aic`` and ``d`` over folds, and the ``selected``
+    """(grid table, per-point summary) in the report's vocabulary: ``threshold`` and ``alpha`` where the two
+    equations share one (NaN otherwise), the support as text, ``delta_aic`` and ``d`` over folds, and the ``selected``
     point (the min-AIC model's hyperparameters)."""
     table = outcome.table.copy()
     same = table["threshold_CL"] == table["threshold_CM"]
     table["threshold"] = np.where(same, table["threshold_CL"], np.nan)
+    table["alpha"] = np.where(table["alpha_CL"] == table["alpha_CM"], table["alpha_CL"], np.nan)
     table["support"] = "dCL: " + table["support_CL"] + " | dCM: " + table["support_CM"]
     summary = outcome.summary.drop(columns=[c for c in outcome.summary.columns if c.startswith("_")])
     summary["threshold"] = np.where(summary["threshold_CL"] == summary["threshold_CM"],
                                     summary["threshold_CL"], np.nan)
+    summary["alpha"] = np.where(summary["alpha_CL"] == summary["alpha_CM"], summary["alpha_CL"], np.nan)
     summary = summary.rename(columns={"delta_mean_aic": "delta_aic", "mean_d": "d"})
     hyper = outcome.min_aic.hyperparameters
+    a_cl, a_cm = equation_alphas(hyper)
     summary["selected"] = ((summary["normalize"] == hyper["normalize_columns"])
-                           & (summary["alpha"] == hyper["alpha"])
+                           & (summary["alpha_CL"] == a_cl) & (summary["alpha_CM"] == a_cm)
                            & (summary["threshold_CL"] == hyper["threshold_CL"])
                            & (summary["threshold_CM"] == hyper["threshold_CM"]))
     return table, summary

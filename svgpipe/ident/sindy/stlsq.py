@@ -239,8 +239,9 @@ def stlsq_batch(
         Theta^T Theta (the Gram matrix of the p library terms) and Theta^T Y.
     thresholds : array_like, (n_points,) or (n_points, n_targets)
         Shared by all targets, or one per target; >= 0, in the units of the coefficients.
-    alphas : array_like, (n_points,)
-        Ridge parameters, >= 0. ``normalize_columns``, ``max_iter``, ``unbias``: as in ``pysindy.STLSQ``.
+    alphas : array_like, (n_points,) or (n_points, n_targets)
+        Ridge parameters, >= 0, shared by all targets or one per target (a separate pysindy fit per target).
+        ``normalize_columns``, ``max_iter``, ``unbias``: as in ``pysindy.STLSQ``.
     lsq : LsqData, optional
         The QR factor of the same data, for the unbiased refit at least-squares accuracy (recommended).
 
@@ -264,6 +265,10 @@ def stlsq_batch(
     p, n_targets = bb.shape
     alpha = np.atleast_1d(np.asarray(alphas, dtype=float))
     n_points = alpha.shape[0]
+    if alpha.ndim == 1:
+        alpha = np.broadcast_to(alpha[:, None], (n_points, n_targets))
+    if alpha.shape != (n_points, n_targets):
+        raise ValueError(f"alphas shape {alpha.shape} does not match (n_points, n_targets) = ({n_points}, {n_targets})")
     thr = np.asarray(thresholds, dtype=float)
     if thr.ndim <= 1:
         thr = np.broadcast_to(np.atleast_1d(thr)[:, None], (n_points, n_targets))
@@ -287,7 +292,7 @@ def stlsq_batch(
 
     # items: (point, target) flattened point-major
     m = n_points * n_targets
-    item_alpha = np.repeat(alpha, n_targets)
+    item_alpha = alpha.reshape(m)
     item_thr = thr.reshape(m)
     item_rhs = np.tile(bn.T, (n_points, 1))  # (m, p)
     mask = np.ones((m, p), dtype=bool)
@@ -344,16 +349,17 @@ def stlsq_gram(
     g: ArrayLike,
     b: ArrayLike,
     threshold: float | ArrayLike,
-    alpha: float,
+    alpha: float | ArrayLike,
     *,
     normalize_columns: bool = False,
     max_iter: int = 20,
     unbias: bool = True,
     lsq: LsqData | None = None,
 ) -> StlsqResult:
-    """STLSQ at one point: ``threshold`` a scalar (shared, pysindy's) or one value per target."""
+    """STLSQ at one point: ``threshold`` and ``alpha`` each a scalar (shared, pysindy's) or one value per target."""
     gg, bb = _check(g, b)
     thr = np.broadcast_to(np.asarray(threshold, dtype=float), (bb.shape[1],))[None, :]
-    res = stlsq_batch(gg, bb, thr, [alpha], normalize_columns=normalize_columns, max_iter=max_iter,
+    al = np.broadcast_to(np.asarray(alpha, dtype=float), (bb.shape[1],))[None, :]
+    res = stlsq_batch(gg, bb, thr, al, normalize_columns=normalize_columns, max_iter=max_iter,
                       unbias=unbias, lsq=lsq)
     return res[0]

@@ -81,6 +81,8 @@ SETTINGS = {
     "integral/1se": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se"}},
     "derivative/1se-fb": {"library": {"formulation": "derivative"}, "sindy-grid": {"parsimony": "one-se-feedback"}},
     "integral/1se-fb": {"library": {"formulation": "integral"}, "sindy-grid": {"parsimony": "one-se-feedback"}},
+    "integral/1se-fb/shared-alpha": {"library": {"formulation": "integral"},
+                                     "sindy-grid": {"parsimony": "one-se-feedback", "per_equation_alpha": False}},
     "integral/1se-fb/thr51": {"library": {"formulation": "integral"},
                               "sindy-grid": {"parsimony": "one-se-feedback", "threshold": {"logspace": [-4, 1, 51]}}},
 }

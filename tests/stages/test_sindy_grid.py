@@ -198,16 +198,15 @@ def test_tie_break_through_the_stage() -> None:
     best = s["mean_aic_hat"].min()
     tied = s[s["mean_aic_hat"] == best]
     assert len(tied) > 10 and set(tied["normalize"]) == {False, True}
-    expected = tied.sort_values(["d", "threshold_CL", "threshold_CM", "alpha", "normalize"],
-                                ascending=[True, False, False, False, False]).iloc[0]
+    expected = tied.sort_values(["d", "threshold_CL", "threshold_CM", "alpha_CL", "alpha_CM", "normalize"],
+                                ascending=[True, False, False, False, False, False]).iloc[0]
     hyper = out["selection.json"]["min_aic"]["hyperparameters"]
-    assert (hyper["threshold_CL"], hyper["threshold_CM"], hyper["alpha"], hyper["normalize_columns"]) == (
-        expected["threshold_CL"], expected["threshold_CM"], expected["alpha"], expected["normalize"])
-    assert (hyper["threshold_CL"], hyper["threshold_CM"], hyper["alpha"], hyper["normalize_columns"]) == (
-        0.1, 0.1, 1e-6, True)
+    keys = ("threshold_CL", "threshold_CM", "alpha_CL", "alpha_CM")
+    assert (*(hyper[k] for k in keys), hyper["normalize_columns"]) == (*(expected[k] for k in keys),
+                                                                         expected["normalize"])
+    assert (*(hyper[k] for k in keys), hyper["normalize_columns"]) == (0.1, 0.1, 1e-6, 1e-6, True)
     assert s["selected"].sum() == 1
-    assert s.loc[s["selected"], ["threshold_CL", "threshold_CM", "alpha", "normalize"]].iloc[0].tolist() == [
-        0.1, 0.1, 1e-6, True]
+    assert s.loc[s["selected"], [*keys, "normalize"]].iloc[0].tolist() == [0.1, 0.1, 1e-6, 1e-6, True]
     # only normalize differs: True wins
     out, _ = _run(inputs, threshold={"values": [1e-3, 0.01]}, alpha={"values": [1e-6]},
                   normalize_columns=[False, True])
@@ -215,27 +214,31 @@ def test_tie_break_through_the_stage() -> None:
     assert (hyper["threshold_CL"], hyper["threshold_CM"], hyper["normalize_columns"]) == (0.01, 0.01, True)
 
 
-def _summary(rows: list[tuple[float, float, float, float, float, bool]]) -> pd.DataFrame:
-    return pd.DataFrame(rows, columns=["mean_aic_hat", "mean_d", "threshold_CL", "threshold_CM", "alpha",
-                                       "normalize"])
+def _summary(rows: list[tuple]) -> pd.DataFrame:
+    """Rows (mean_aic_hat, mean_d, threshold_CL, threshold_CM, alpha, normalize) with one shared alpha, or
+    (mean_aic_hat, mean_d, threshold_CL, threshold_CM, alpha_CL, alpha_CM, normalize)."""
+    rows = [r if len(r) == 7 else (*r[:5], r[4], r[5]) for r in rows]
+    return pd.DataFrame(rows, columns=["mean_aic_hat", "mean_d", "threshold_CL", "threshold_CM", "alpha_CL",
+                                       "alpha_CM", "normalize"])
 
 
 def test_tie_break_order_on_a_constructed_summary() -> None:
     """A summary with ties in mean AIC-hat: each documented criterion decides in turn (removing the winner
     exposes the next criterion). A lower AIC-hat beats every tie-breaker; +inf (diverged) never wins."""
     rows = [
-        (-10.0, 4.0, 0.1, 0.1, 1e-3, True),   # 0: the winner
-        (-10.0, 4.0, 0.1, 0.1, 1e-3, False),  # 1: loses on normalize only
-        (-10.0, 4.0, 0.1, 0.1, 1e-6, True),   # 2: loses on alpha
-        (-10.0, 4.0, 0.1, 0.01, 1.0, True),   # 3: loses on threshold_CM
-        (-10.0, 4.0, 0.01, 1.0, 1.0, True),   # 4: loses on threshold_CL
-        (-10.0, 5.0, 1.0, 1.0, 1.0, True),    # 5: loses on mean d
-        (-9.0, 1.0, 10.0, 10.0, 1.0, True),   # 6: higher AIC-hat
-        (np.inf, 0.0, 10.0, 10.0, 1.0, True),  # 7: diverged
+        (-10.0, 4.0, 0.1, 0.1, 1e-3, 1e-3, True),   # 0: the winner
+        (-10.0, 4.0, 0.1, 0.1, 1e-3, 1e-3, False),  # 1: loses on normalize only
+        (-10.0, 4.0, 0.1, 0.1, 1e-3, 1e-6, True),   # 2: loses on alpha_CM
+        (-10.0, 4.0, 0.1, 0.1, 1e-6, 1.0, True),    # 3: loses on alpha_CL
+        (-10.0, 4.0, 0.1, 0.01, 1.0, 1.0, True),    # 4: loses on threshold_CM
+        (-10.0, 4.0, 0.01, 1.0, 1.0, 1.0, True),    # 5: loses on threshold_CL
+        (-10.0, 5.0, 1.0, 1.0, 1.0, 1.0, True),     # 6: loses on mean d
+        (-9.0, 1.0, 10.0, 10.0, 1.0, 1.0, True),    # 7: higher AIC-hat
+        (np.inf, 0.0, 10.0, 10.0, 1.0, 1.0, True),  # 8: diverged
     ]
-    order = [5, 2, 7, 0, 4, 6, 1, 3]  # shuffled, so that row position cannot decide
+    order = [6, 2, 8, 0, 5, 3, 7, 1, 4]  # shuffled, so that row position cannot decide
     summary = _summary([rows[i] for i in order]).set_axis(order)
-    for expected in (0, 1, 2, 3, 4, 5, 6):
+    for expected in range(8):
         assert best_point(summary).name == expected
         summary = summary.drop(index=expected)
 
@@ -344,6 +347,7 @@ def test_each_fold_is_scored_on_its_own_evaluation_cases() -> None:
         assert rows[[c for c in columns if c not in own]].isna().all().all()
         np.testing.assert_allclose(rows["aic_hat"], 2 * np.log(rows[own].mean(axis=1)) + 2 * rows["d"], rtol=1e-12)
     summary = out["scores.parquet"]
-    mean = table.groupby(["normalize", "threshold_CL", "threshold_CM", "alpha"])["aic_hat"].mean()
-    np.testing.assert_allclose(summary.set_index(["normalize", "threshold_CL", "threshold_CM", "alpha"])
+    keys = ["normalize", "threshold_CL", "threshold_CM", "alpha_CL", "alpha_CM"]
+    mean = table.groupby(keys)["aic_hat"].mean()
+    np.testing.assert_allclose(summary.set_index(keys)
                                ["mean_aic_hat"].loc[mean.index], mean, rtol=1e-12)

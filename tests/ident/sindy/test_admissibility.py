@@ -115,7 +115,8 @@ def test_an_inadmissible_refit_gives_way_to_the_next_grid_point() -> None:
     y = theta @ np.array([[1.0, 0.0], [0.0, 2.0], [0.01, 0.0]]) + 1e-3 * rng.standard_normal((300, 2))
     lsq = LsqData.from_arrays(theta, y)
     summary = pd.DataFrame({"normalize": [False, False], "threshold_CL": [1e-4, 0.1], "threshold_CM": [1e-4, 0.1],
-                            "alpha": [0.0, 0.0], "mean_aic_hat": [-10.0, -9.0], "mean_d": [4.0, 2.0]})
+                            "alpha_CL": [0.0, 0.0], "alpha_CM": [0.0, 0.0],
+                            "mean_aic_hat": [-10.0, -9.0], "mean_d": [4.0, 2.0]})
 
     def with_third_term(coef: np.ndarray) -> np.ndarray:  # "inadmissible": uses the small third column
         return (coef[:, 0, 2] != 0).astype(np.int64)

@@ -153,7 +153,7 @@ def test_score_supports_scores_each_fold_with_its_reference():
         sup[1, 0] = True
         models.append(GridModel(sup, coef))
     pts = grid_points([0.1], [1e-3], normalize=(True,), per_equation=False)
-    grid = GridResult(("a", "b", "c"), pts[["normalize", "alpha", "threshold_CL", "threshold_CM"]],
+    grid = GridResult(("a", "b", "c"), pts[["normalize", "alpha_CL", "alpha_CM", "threshold_CL", "threshold_CM"]],
                       np.zeros((1, 1), np.int64), (tuple(models),), np.ones((1, 1), bool))
     sim = ScaledCopies()
     for chunk in (1, 3, 256):

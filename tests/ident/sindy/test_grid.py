@@ -130,7 +130,7 @@ def test_grid_dedup_and_every_point_equals_direct_stlsq():
             np.testing.assert_allclose(m.coefficients, refit_support(g, b, m.support, lsq=fold), rtol=1e-12)
         rows = grid.points.sample(200, random_state=f)
         for k, row in rows.iterrows():
-            direct = stlsq_gram(g, b, [row.threshold_CL, row.threshold_CM], row.alpha,
+            direct = stlsq_gram(g, b, [row.threshold_CL, row.threshold_CM], [row.alpha_CL, row.alpha_CM],
                                 normalize_columns=row.normalize, lsq=fold)
             model = grid.models[f][grid.model_index[f, k]]
             np.testing.assert_array_equal(model.support, direct.support)
@@ -144,8 +144,8 @@ def test_shared_grid_is_the_diagonal_of_the_per_equation_grid():
     full = stlsq_grid(g, TERMS, THRESHOLDS, ALPHAS, per_equation=True)
     diag = full.points[full.points.threshold_CL == full.points.threshold_CM].reset_index()
     assert len(diag) == len(shared.points)
-    np.testing.assert_array_equal(diag[["normalize", "alpha", "threshold_CL"]].to_numpy(),
-                                  shared.points[["normalize", "alpha", "threshold_CL"]].to_numpy())
+    np.testing.assert_array_equal(diag[["normalize", "alpha_CL", "alpha_CM", "threshold_CL"]].to_numpy(),
+                                  shared.points[["normalize", "alpha_CL", "alpha_CM", "threshold_CL"]].to_numpy())
     for k, kk in enumerate(diag["index"]):
         np.testing.assert_array_equal(shared.models[0][shared.model_index[0, k]].support,
                                       full.models[0][full.model_index[0, kk]].support)
@@ -199,7 +199,8 @@ def test_diverging_model_gets_inf_and_is_reported():
     models = (GridModel(sup, stable), GridModel(sup, unstable))
     import pandas as pd
 
-    pts = pd.DataFrame({"normalize": [False, True], "alpha": [1e-3, 1e-3], "threshold_CL": [0.1, 0.1],
+    pts = pd.DataFrame({"normalize": [False, True], "alpha_CL": [1e-3, 1e-3], "alpha_CM": [1e-3, 1e-3],
+                        "threshold_CL": [0.1, 0.1],
                         "threshold_CM": [0.1, 0.1]})
     grid = GridResult(TERMS, pts, np.array([[0, 1]]), (models,), np.ones((1, 2), dtype=bool))
     scores = score_supports(grid, [[evals[ids[0]], evals[ids[1]]]], LinearSim())

@@ -193,3 +193,21 @@ def test_without_unbias_the_ridge_coefficients_match_pysindy():
                 opt.fit(x, y)
             np.testing.assert_array_equal(ours.support, opt.ind_)
             np.testing.assert_allclose(ours.coefficients, opt.coef_, rtol=1e-8, atol=0)
+
+
+def test_per_equation_alphas_equal_separate_pysindy_fits():
+    """alphas (n_points, n_targets): each target is pysindy's STLSQ with its own threshold and alpha."""
+    x, y = _dataset()
+    thr = np.array([[0.05, 0.2], [0.01, 0.01]])
+    al = np.array([[1e-4, 10.0], [1.0, 0.0]])
+    for normalize in (False, True):
+        res = stlsq_batch(x.T @ x, x.T @ y, thr, al, normalize_columns=normalize)
+        for k in range(2):
+            for e in range(2):
+                ref_coef, ref_ind = _pysindy(x, y[:, [e]], thr[k, e], al[k, e], normalize)
+                _assert_same(res.coefficients[k, [e]], res.support[k, [e]], ref_coef, ref_ind)
+    one = stlsq_gram(x.T @ x, x.T @ y, [0.05, 0.2], [1e-4, 10.0])
+    res = stlsq_batch(x.T @ x, x.T @ y, thr[:1], al[:1])
+    np.testing.assert_array_equal(one.coefficients, res.coefficients[0])
+    with pytest.raises(ValueError, match="alphas shape"):
+        stlsq_batch(x.T @ x, x.T @ y, [0.1], np.ones((1, 3)))

@@ -10,6 +10,7 @@ import pytest
 from svgpipe.ident.sindy.parsimony import log_weights, one_se_order, paired_log_errors
 
 KEYS = ["normalize", "threshold_CL", "threshold_CM", "alpha_CL", "alpha_CM"]
+A0 = {"alpha_CL": 0.0, "alpha_CM": 0.0}
 
 
 def _tables(errors: dict[int, np.ndarray], crit: dict[int, float], d: dict[int, float]
@@ -19,13 +20,13 @@ def _tables(errors: dict[int, np.ndarray], crit: dict[int, float], d: dict[int, 
     n_folds, n_cases = next(iter(errors.values())).shape
     for p, e in errors.items():
         for f in range(n_folds):
-            row = {"normalize": False, "threshold_CL": float(p), "threshold_CM": float(p), "alpha_CL": 0.0, "alpha_CM": 0.0, "fold": f}
+            row = {"normalize": False, "threshold_CL": float(p), "threshold_CM": float(p), **A0, "fold": f}
             for g in range(n_folds):
                 for c in range(n_cases):
                     row[f"eval_error:f{g}c{c}"] = e[f, c] if g == f else np.nan
             rows.append(row)
     table = pd.DataFrame(rows)
-    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": float(p), "alpha_CL": 0.0, "alpha_CM": 0.0,
+    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": float(p), **A0,
                             "mean_aic_hat": crit[p], "mean_d": d[p]} for p in sorted(crit, key=crit.get)])
     return table, ranked
 

@@ -30,6 +30,7 @@ from svgpipe.ident.sindy.parsimony import (
 NO_SHRINK = (Phase.explicit, Phase.reuse, Phase.generate)  # a failure reported at once: mutmut runs these per mutant
 
 KEYS = ["normalize", "threshold_CL", "threshold_CM", "alpha_CL", "alpha_CM"]
+A0 = {"alpha_CL": 0.0, "alpha_CM": 0.0}
 FAST = settings(max_examples=25, deadline=None, phases=NO_SHRINK)
 
 
@@ -45,7 +46,7 @@ def _grid(data, n_points: int, n_folds: int, n_cases: list[int]):
     rows = []
     for p in range(n_points):
         for f in range(n_folds):
-            row = {"normalize": bool(p % 2), "threshold_CL": 0.1 * p, "threshold_CM": 0.2 * p, "alpha_CL": 0.0, "alpha_CM": 0.0,
+            row = {"normalize": bool(p % 2), "threshold_CL": 0.1 * p, "threshold_CM": 0.2 * p, **A0,
                    "fold": f}
             for g in range(n_folds):
                 for c in range(n_cases[g]):
@@ -55,7 +56,7 @@ def _grid(data, n_points: int, n_folds: int, n_cases: list[int]):
     crit = sorted(data.draw(st.lists(st.floats(-50, 50), min_size=n_points, max_size=n_points), label="crit"))
     d = data.draw(st.lists(st.integers(1, 8), min_size=n_points, max_size=n_points), label="d")
     ranked = pd.DataFrame([{"normalize": bool(p % 2), "threshold_CL": 0.1 * p, "threshold_CM": 0.2 * p,
-                            "alpha_CL": 0.0, "alpha_CM": 0.0, "mean_aic_hat": crit[k], "mean_d": float(d[k])}
+                            **A0, "mean_aic_hat": crit[k], "mean_d": float(d[k])}
                            for k, p in enumerate(order)])
     return errors, table, ranked, list(order)
 
@@ -113,11 +114,11 @@ def test_the_order_is_the_one_se_rule_typed_in(data, n_points, n_folds, with_flo
 
 def test_the_boundary_of_one_se_is_admitted():
     """criterion(p) - criterion(p*) == SE_p exactly: admitted (<=)."""
-    table = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha_CL": 0.0, "alpha_CM": 0.0,
+    table = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, **A0,
                            "fold": 0, "eval_error:a": ea, "eval_error:b": eb}
                           for p, (ea, eb) in enumerate([(1.0, 1.0), (math.e, 1.0)])])
     se = 4.0 * statistics.stdev([1.0, 0.0]) / math.sqrt(2)  # W = 4, D = (1, 0)
-    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha_CL": 0.0, "alpha_CM": 0.0,
+    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, **A0,
                             "mean_aic_hat": c, "mean_d": d} for p, c, d in ((0, 0.0, 5.0), (1, se, 3.0))])
     got, note = one_se_order(ranked, table, 4.0)
     assert got["threshold_CL"].tolist() == [1.0, 0.0] and note["picked_se"] == se
@@ -127,9 +128,9 @@ def test_the_boundary_of_one_se_is_admitted():
 
 
 def test_a_single_point_and_an_infinite_minimum_keep_the_ranked_order():
-    table = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha_CL": 0.0, "alpha_CM": 0.0,
+    table = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, **A0,
                            "fold": 0, "eval_error:a": 1e-3 * (p + 1), "eval_error:b": 2e-3} for p in range(2)])
-    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha_CL": 0.0, "alpha_CM": 0.0,
+    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, **A0,
                             "mean_aic_hat": c, "mean_d": d} for p, c, d in ((0, np.inf, 5.0), (1, np.inf, 3.0))])
     got, note = one_se_order(ranked, table, 4.0, rule="one-se-feedback")
     assert got["threshold_CL"].tolist() == [0.0, 1.0] and note["rule"] == "one-se-feedback"
@@ -167,11 +168,11 @@ def test_feedback_counts_are_the_mean_over_folds_of_the_feedback_terms(data, n_p
                                     min_size=1, max_size=5, unique=True), label="cm")
             counts.append(sum(t in ("dCL", "dCM", "dCL*theta_dot", "dCM^2") for t in cl)
                           + sum(t in ("dCL", "dCM", "dCL*theta_dot", "dCM^2") for t in cm))
-            rows.append({"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha_CL": 0.0, "alpha_CM": 0.0, "fold": f,
+            rows.append({"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, **A0, "fold": f,
                          "support_CL": " + ".join(cl), "support_CM": " + ".join(cm)})
         want.append(sum(counts) / n_folds)
     table = pd.DataFrame(rows)
-    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, "alpha_CL": 0.0, "alpha_CM": 0.0}
+    ranked = pd.DataFrame([{"normalize": False, "threshold_CL": float(p), "threshold_CM": 0.0, **A0}
                            for p in reversed(range(n_points))])
     np.testing.assert_allclose(feedback_counts(table, ranked, terms), want[::-1], rtol=1e-12)
 

@@ -122,7 +122,8 @@ def run_grid(demo: Demo, *, screening: bool, thresholds: np.ndarray | None = Non
     t0 = time.perf_counter()
     out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms,
                      p.threshold.array() if thresholds is None else thresholds, p.alpha.array(), demo.simulator,
-                     normalize=tuple(p.normalize_columns), per_equation=p.per_equation, max_iter=p.max_iter,
+                     normalize=tuple(p.normalize_columns), per_equation=p.per_equation,
+                     per_equation_alpha=p.per_equation and p.per_equation_alpha, max_iter=p.max_iter,
                      chunk_size=p.chunk_size, per_sample=p.per_sample, criterion=p.criterion, screening=screening)
     return time.perf_counter() - t0, out
 
@@ -165,18 +166,19 @@ def sampled_scoring(demo: Demo, simulators: dict[str, Any], seed: int = 0) -> di
 
 
 def naive_fit(theta: np.ndarray, y: np.ndarray, row: pd.Series, max_iter: int) -> np.ndarray:
-    """pysindy STLSQ (unbiased); two thresholds = one fit per equation."""
-    def fit(thr: float, targets: np.ndarray) -> np.ndarray:
-        opt = ps.STLSQ(threshold=thr, alpha=row["alpha"], max_iter=max_iter, normalize_columns=bool(row["normalize"]),
+    """pysindy STLSQ (unbiased); two thresholds or alphas = one fit per equation."""
+    def fit(thr: float, targets: np.ndarray, alpha: float) -> np.ndarray:
+        opt = ps.STLSQ(threshold=thr, alpha=alpha, max_iter=max_iter, normalize_columns=bool(row["normalize"]),
                        unbias=True)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             opt.fit(theta, targets)
         return np.atleast_2d(opt.coef_)
 
-    if row["threshold_CL"] == row["threshold_CM"]:
-        return fit(row["threshold_CL"], y)
-    return np.vstack([fit(row["threshold_CL"], y[:, :1]), fit(row["threshold_CM"], y[:, 1:])])
+    if row["threshold_CL"] == row["threshold_CM"] and row["alpha_CL"] == row["alpha_CM"]:
+        return fit(row["threshold_CL"], y, row["alpha_CL"])
+    return np.vstack([fit(row["threshold_CL"], y[:, :1], row["alpha_CL"]),
+                      fit(row["threshold_CM"], y[:, 1:], row["alpha_CM"])])
 
 
 def naive_point(demo: Demo, fold: Fold, row: pd.Series) -> tuple[float, np.ndarray]:
@@ -207,7 +209,7 @@ def naive_tiny(demo: Demo) -> tuple[float, int, bool, str]:
     ours = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, TINY_THRESHOLDS, TINY_ALPHAS,
                       demo.simulator, normalize=(True,), per_equation=False, max_iter=demo.params.max_iter,
                       chunk_size=demo.params.chunk_size, criterion="eq11").min_aic.hyperparameters
-    same = ours["alpha"] == best["alpha"] and ours["threshold_CL"] == best["threshold_CL"]
+    same = ours["alpha_CL"] == best["alpha_CL"] and ours["threshold_CL"] == best["threshold_CL"]
     return t_naive, aic.size, same, (f"{len(points)} points x {len(demo.folds)} folds; ours threshold "
                                      f"{ours['threshold_CL']:.3g}, naive {best['threshold_CL']:.3g}")
 
@@ -260,6 +262,7 @@ def main() -> None:
                note=f"naive timed on the {n_tiny} (grid point, fold) of the tiny grid, extrapolated to {n_all}")
         record("sindy_grid.d1_same_selection_as_naive", float(same), "bool", note=f"{detail}; naive {t_tiny:.1f} s")
         record_parsimony(d1)
+        record_per_equation_alpha(d1)
 
 
 def record_degree1(demo: Demo) -> float:
@@ -327,6 +330,32 @@ def record_parsimony(demo: Demo) -> None:
            baseline_name="the grid selecting the criterion's minimum (parsimony: min, no bags)", note=note)
 
 
+def record_per_equation_alpha(demo: Demo) -> None:
+    """Degree 1 (issue 26): the grid as the stage runs it (one-se-feedback, bags off, the admissibility check) with
+    one alpha per equation (``per_equation_alpha: true``, the default) against one alpha for both, same run."""
+    p = demo.params
+    dt = min(float(np.median(np.diff(c.t))) for c in demo.eval_cases.values())
+    sim = replace(demo.simulator, rom_kwargs=demo.simulator.rom_kwargs | {"admissibility_dt": dt})
+
+    def grid(per_alpha: bool) -> tuple[float, GridOutcome]:
+        t0 = time.perf_counter()
+        out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, p.threshold.array(),
+                         p.alpha.array(), sim, normalize=tuple(p.normalize_columns), per_equation=p.per_equation,
+                         per_equation_alpha=per_alpha, max_iter=p.max_iter, chunk_size=p.chunk_size,
+                         per_sample=p.per_sample, criterion=p.criterion, screening=True, parsimony=p.parsimony)
+        return time.perf_counter() - t0, out
+
+    t_shared, shared = grid(False)
+    t_per, per = grid(True)
+    same = bool(np.array_equal(shared.min_aic.coefficients * shared.min_aic.support,
+                               per.min_aic.coefficients * per.min_aic.support))
+    note = (f"shared: {_note(demo, shared)}; per-equation alpha: {len(per.grid.points)} grid points, distinct models "
+            f"per fold {[len(m) for m in per.grid.models]}, simulated nonlinearly "
+            f"{[int(c.sum()) for c in per.scores.complete]}; same selected coefficients: {same}")
+    record("sindy_grid.d1_per_equation_alpha_vs_shared", t_per, "s", baseline=t_shared,
+           baseline_name="the same grid with one alpha for both equations (per_equation_alpha: false)", note=note)
+
+
 def _sim_args(demo: Demo) -> tuple[Any, ...]:
     s = demo.simulator
     return s.terms, s.structure, s.ref, s.rom_kwargs
@@ -339,4 +368,8 @@ def _note(demo: Demo, out: GridOutcome) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    if sys.argv[1:2] == ["--per-equation-alpha"]:  # that record alone (README, parsimony section)
+        with tempfile.TemporaryDirectory(prefix="bench_sindy_grid_") as tmp, threadpool_limits(1):
+            record_per_equation_alpha(load_demo(Path(tmp))[0].degree1())
+    else:
+        main()

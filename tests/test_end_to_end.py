@@ -36,10 +36,13 @@ ingest:
   units: {{h: m, theta: rad, theta_svg: deg}}
 steady: {{source: steady-case}}
 sindy-grid:
-  threshold: {{logspace: [-4, 1, 11]}}
-  alpha: {{logspace: [-8, 0, 5]}}
-  holdout: {holdout}
+{grid}  holdout: {holdout}
 {extra}"""
+COARSE_GRID = """\
+  threshold: {logspace: [-4, 1, 11]}
+  alpha: {logspace: [-8, 0, 5]}
+"""
+"""The test suite's grid: thresholds every half decade, alpha every 2 decades (the default: 26 x 17)."""
 
 
 def run_config(text: str, path: Path, **kwargs) -> Path:
@@ -49,11 +52,11 @@ def run_config(text: str, path: Path, **kwargs) -> Path:
     return cfg.output_dir
 
 
-def gust_run(tmp: Path, preset: str, holdout: list[str], extra: str = "", **synth) -> Path:
+def gust_run(tmp: Path, preset: str, holdout: list[str], extra: str = "", grid: str = COARSE_GRID, **synth) -> Path:
     data = tmp / "data"
     synthesize(preset, data, **synth)
     text = GUST_CONFIG.format(pipeline=ROOT / "pipelines" / "gust.yaml", data=data, output=tmp / "run",
-                              holdout=json.dumps(holdout), extra=extra)
+                              holdout=json.dumps(holdout), extra=extra, grid=grid)
     return run_config(text, tmp / "config.yaml")
 
 
@@ -172,30 +175,40 @@ def test_eq14_with_warts_default_config_exact_support_within_one_percent(tmp_pat
 
 
 @pytest.mark.slow
-def test_eq14_with_warts_and_noise_derivative_form_exact_support_within_two_percent(tmp_path: Path) -> None:
-    """The derivative form (the default before issue 26) on this test's coarse grid (half-decade thresholds, alpha
-    every 2 decades). The integral form (today's default) adds 5 small dC_L' terms here (theta' 0.125, z_W'(theta')
-    0.013, ...): on this grid no point has Eq. 14's support in both folds and the refit, since the dC_L' equation
-    reaches it only at alpha <= 1e-6 and the dC_M' equation only at alpha = 1e-4 (one alpha is shared by both
-    equations); on the default grid (the demo, the same data) both reach it at alpha 3e-5 and it recovers Eq. 14
-    exactly (README, "What the default still misses")."""
-    run = gust_run(tmp_path, "paper-eq14", [], "library: {formulation: derivative}\n", warts=True, noise=5e-4)
+def test_eq14_with_warts_and_noise_default_form_exact_support_within_two_percent(tmp_path: Path) -> None:
+    """The default settings (integral form, bic-eff, one-se-feedback) on this test's coarse grid (half-decade
+    thresholds, alpha every 2 decades), noise 5e-4: Eq. 14's support within 2 % (issue 26). With one alpha shared
+    by both equations no grid point had it (dC_L' reaches it only at alpha <= 1e-6, dC_M' only at 1e-4) and 5 small
+    dC_L' terms came in; each equation's own alpha (svgpipe.ident.sindy.grid) gives it."""
+    run = gust_run(tmp_path, "paper-eq14", [], warts=True, noise=5e-4)
     assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
 
 
 @pytest.mark.slow
-def test_eq16_with_noise_derivative_form_recovers_the_support(tmp_path: Path) -> None:
-    """The dense overfit model as truth, noise 5e-4, the derivative form (the default before issue 26): every one of
-    its 16 terms and no other (Eq. 11 as printed keeps 1 to 3 of them). The coefficients come within 8 % (measured
-    7.5 %, the smallest ones; the README says so). The integral form (today's default) adds dC_L and dC_M to dC_L'
-    here (-0.0017, 0.0066; not diagnosed on this grid: the test above's cause, one alpha shared by both equations on
-    a coarse grid, is the one measured; README, "What the default still misses")."""
-    run = gust_run(tmp_path, "paper-eq16", [], "library: {formulation: derivative}\n", warts=True, noise=5e-4)
+def test_eq14_with_noise_2e3_default_form_exact_support(tmp_path: Path) -> None:
+    """Noise 2e-3 (4x the above), the default settings and grid: Eq. 14's support, within 2 %. Before the
+    per-equation alpha the integral form added 5 dC_L' terms here (theta', theta'', u_g'/u_inf, z_W'(h'/b),
+    z_W'(theta')): dC_L' has the truth's support only at alpha <= 3e-5, dC_M' only at alpha >= 1e-4 (a nearly
+    cancelling dC_L, dC_M pair in its first least-squares fit that only the ridge removes)."""
+    run = gust_run(tmp_path, "paper-eq14", [], grid="", warts=True, noise=2e-3)
+    assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
+
+
+@pytest.mark.slow
+def test_eq16_with_noise_default_form_recovers_the_support(tmp_path: Path) -> None:
+    """The dense overfit model as truth, noise 5e-4, the default settings: every one of its 16 terms and no other
+    (Eq. 11 as printed keeps 1 to 3 of them). Coefficients: the issue asks 2 %; these data do not hold it for the
+    small dC_M' terms. Least squares on the truth's own support (the best any selection can do: noise-free
+    columns, white target noise) has standard errors of 6.0 / 10.6 / 6.6 / 6.9 % on theta', h''/b, theta'',
+    z_W'(theta') of dC_M' (README, "What the default still misses"), so those are held to 3 standard errors of
+    that estimate (TOL_EQ16); the other terms, 2.1-2.5 % (z_W'(theta), z_W'(h'/b) of dC_M') and 0.1-0.7 % (dC_L')
+    standard error, to 8 %."""
+    run = gust_run(tmp_path, "paper-eq16", [], warts=True, noise=5e-4)
     found = nonzero(json.loads((run / "models" / "gust_min_aic.json").read_text()))
     for state, truth in EQ16.items():
         assert set(found[state]) == set(truth), f"{state}: support {sorted(found[state])}"
         for term, value in truth.items():
-            assert found[state][term] == pytest.approx(value, rel=0.08), (state, term)
+            assert found[state][term] == pytest.approx(value, rel=TOL_EQ16.get((state, term), 0.08)), (state, term)
 
 
 CLAMPED_HOLDOUT = ["gust_k0p2_neg", "gust_k0p8_pos"]
@@ -254,7 +267,8 @@ def clamped_runs(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     out = {}
     for name, extra in (("fixed", ""), ("fit", "library: {indicial: fit}\n")):
         text = GUST_CONFIG.format(pipeline=ROOT / "pipelines" / "gust.yaml", data=data, output=tmp / name,
-                                  holdout=json.dumps(CLAMPED_HOLDOUT), extra="structure: clamped\n" + extra)
+                                  holdout=json.dumps(CLAMPED_HOLDOUT), extra="structure: clamped\n" + extra,
+                                  grid=COARSE_GRID)
         text = text.replace("  columns: {CL: cl, CM: cm, h: heave, theta: pitch, theta_svg: svg-angle}\n"
                             "  units: {h: m, theta: rad, theta_svg: deg}\n", f"  columns: {cols}\n  units: {units}\n")
         out[name] = run_config(text, tmp / f"{name}.yaml")

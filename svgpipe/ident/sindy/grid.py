@@ -200,13 +200,13 @@ def stlsq_grid(
             sids[f][norm] = sid
             convs[f][norm] = res.converged.T.copy()
         eq_store.append((sup_f, coef_f))
-    if per_equation_alpha:
-        pts = pd.concat([pts, _per_equation_alpha_points(folds, sids, convs, refit, thr, al, norms, max_iter)],
-                        ignore_index=True)
+    extra = _per_equation_alpha_points(sids, convs, refit, thr, al, norms, max_iter) if per_equation_alpha else None
+    if extra is not None and len(extra):
+        pts = pd.concat([pts, extra], ignore_index=True)
     model_index = np.empty((len(folds), len(pts)), dtype=np.int64)
     converged = np.empty((len(folds), len(pts)), dtype=bool)
     norm_col = pts["normalize"].to_numpy()
-    k_cl, k_cm = pts["_k_CL"].to_numpy(), pts["_k_CM"].to_numpy()
+    k_cl, k_cm = pts["_k_CL"].to_numpy(dtype=np.int64), pts["_k_CM"].to_numpy(dtype=np.int64)
     all_models: list[tuple[GridModel, ...]] = []
     for f in range(len(folds)):
         sup_f, coef_f = eq_store[f]
@@ -230,7 +230,7 @@ def stlsq_grid(
                       model_index=model_index, models=tuple(all_models), converged=converged)
 
 
-def _per_equation_alpha_points(folds: Sequence, sids: list[dict[bool, NDArray]], convs: list[dict[bool, NDArray]],
+def _per_equation_alpha_points(sids: list[dict[bool, NDArray]], convs: list[dict[bool, NDArray]],
                                refit: LsqData | tuple[ArrayLike, ArrayLike] | None, thr: NDArray, al: NDArray,
                                norms: list[bool], max_iter: int) -> pd.DataFrame:
     """The grid points with ``alpha_CL != alpha_CM``: per normalize, every pair of the two equations' setting

@@ -194,21 +194,44 @@ def test_eq14_with_noise_2e3_default_form_exact_support(tmp_path: Path) -> None:
     assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
 
 
+def oracle_least_squares(run: Path, truth: dict[str, dict[str, float]]) -> dict[tuple[str, str], tuple[float, float]]:
+    """Least squares on the truth's own support over all cases of the run's regression (its library's columns and
+    targets), the best any selection can do when the columns are exact and the target noise white: per (state,
+    term) the estimate and its standard error sigma sqrt(diag (X^T X)^-1), sigma from the residual."""
+    lib = json.loads((run / "artifacts" / "library" / "library.json").read_text())
+    feats = pd.read_parquet(run / "artifacts" / "library" / "features.parquet")
+    column = dict(zip(lib["terms"], lib.get("columns", lib["terms"]), strict=True))
+    out = {}
+    for state, target in zip(truth, lib.get("targets", ["dCL_dot", "dCM_dot"]), strict=True):
+        names = list(truth[state])
+        x = feats[[column[t] for t in names]].to_numpy(dtype=float)
+        y = feats[target].to_numpy(dtype=float)
+        beta = np.linalg.lstsq(x, y, rcond=None)[0]
+        res = y - x @ beta
+        se = np.sqrt(res @ res / (len(y) - len(names)) * np.diag(np.linalg.inv(x.T @ x)))
+        out |= {(state, t): (float(b), float(e)) for t, b, e in zip(names, beta, se, strict=True)}
+    return out
+
+
 @pytest.mark.slow
 def test_eq16_with_noise_default_form_recovers_the_support(tmp_path: Path) -> None:
     """The dense overfit model as truth, noise 5e-4, the default settings: every one of its 16 terms and no other
-    (Eq. 11 as printed keeps 1 to 3 of them). Coefficients: the issue asks 2 %; these data do not hold it for the
-    small dC_M' terms. Least squares on the truth's own support (the best any selection can do: noise-free
-    columns, white target noise) has standard errors of 6.0 / 10.6 / 6.6 / 6.9 % on theta', h''/b, theta'',
-    z_W'(theta') of dC_M' (README, "What the default still misses"), so those are held to 3 standard errors of
-    that estimate (TOL_EQ16); the other terms, 2.1-2.5 % (z_W'(theta), z_W'(h'/b) of dC_M') and 0.1-0.7 % (dC_L')
-    standard error, to 8 %."""
+    (Eq. 11 as printed keeps 1 to 3 of them), and the coefficients ARE least squares on the truth's support over all
+    cases (oracle_least_squares: nothing a selection could do better). Within the issue's 2 % where these data
+    allow it: the oracle's standard errors are 0.1-0.3 % on dC_L' but 3.4 / 7.5 / 4.1 / 4.4 % on theta', h''/b,
+    theta'', z_W'(theta') of dC_M' (1.8 % on z_W'(h'/b); measured on this design, 16 cases), so a term is held to
+    max(2 %, 3 standard errors): 2 % is not in these data for those four (the estimate is 4.3 / 8.4 / 1.8 / 1.8 %
+    off, within 1.3 standard errors; a 2 % standard error on h''/b needs ~14 times the data, or a quarter of the
+    noise)."""
     run = gust_run(tmp_path, "paper-eq16", [], warts=True, noise=5e-4)
     found = nonzero(json.loads((run / "models" / "gust_min_aic.json").read_text()))
+    oracle = oracle_least_squares(run, EQ16)
     for state, truth in EQ16.items():
         assert set(found[state]) == set(truth), f"{state}: support {sorted(found[state])}"
         for term, value in truth.items():
-            assert found[state][term] == pytest.approx(value, rel=TOL_EQ16.get((state, term), 0.08)), (state, term)
+            best, se = oracle[state, term]
+            assert found[state][term] == pytest.approx(best, rel=1e-8), (state, term)
+            assert found[state][term] == pytest.approx(value, rel=max(0.02, 3 * se / abs(value))), (state, term, se)
 
 
 CLAMPED_HOLDOUT = ["gust_k0p2_neg", "gust_k0p8_pos"]

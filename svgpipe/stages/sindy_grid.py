@@ -283,9 +283,8 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                                         {k: v for k, v in simulator.rom_kwargs.items() if k != "scored"})
     admissibility, simulator = admissibility_note(outcome.min_aic, simulator, ctx)  # then: every model shown
     uncertainty = _uncertainty(outcome, params, case_ids, int(ctx.globals.get("seed", 0)))
-    n_distinct = [len(m) for m in outcome.grid.models]
     ctx.note("grid_points", int(len(outcome.grid.points)))
-    ctx.note("distinct_models_per_fold", n_distinct)
+    ctx.note("distinct_models_per_fold", n_distinct := [len(m) for m in outcome.grid.models])
     n_nonlinear = [int(c.sum()) for c in outcome.scores.complete or ()]
     ctx.note("models_simulated_nonlinearly_per_fold", n_nonlinear)
     n_div = int(outcome.table["diverged"].sum())
@@ -318,12 +317,11 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
     meta_over = {**common, **outcome.overfit.metadata, "name": "gust_overfit",
                  "hyperparameters": outcome.overfit.hyperparameters, "d": outcome.overfit.d,
                  "aic_hat": None, "per_case_nrmse": per_case["overfit"], "selected_by": "all candidate terms"}
-    selection = {
-        "terms": terms,
-        "grid": {"thresholds": thresholds.tolist(), "alphas": alphas.tolist(),
+    grid_axes = {"thresholds": thresholds.tolist(), "alphas": alphas.tolist(),
                  "normalize_columns": list(params.normalize_columns), "per_equation": params.per_equation,
-                 "per_equation_alpha": params.per_equation and params.per_equation_alpha},
-        "folds": common["folds"],
+                 "per_equation_alpha": params.per_equation and params.per_equation_alpha}
+    selection = {
+        "terms": terms, "grid": grid_axes, "folds": common["folds"],
         "grid_points": int(len(outcome.grid.points)),
         "distinct_models_per_fold": n_distinct,
         "scoring": params.scoring,

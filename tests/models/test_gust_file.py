@@ -152,3 +152,20 @@ def test_model_files_say_what_they_are_about(tmp_path):
     d = gust_model_to_dict(base) | {"structure": None}
     with pytest.raises(InputError, match="structure: a model in mode 'free' needs its structure"):
         gust_model_from_dict(d)
+
+
+@pytest.mark.parametrize("hyper", [
+    {"normalize_columns": True, "alpha": 3.16e-5, "threshold_CL": 0.004, "threshold_CM": 0.004},  # before issue 26's
+    {"normalize_columns": True, "alpha_CL": 1e-5, "alpha_CM": 1e-4, "threshold_CL": 0.01, "threshold_CM": 0.004},
+])
+def test_a_model_file_with_one_or_two_alphas_loads_and_keeps_its_hyperparameters(tmp_path, hyper):
+    """The grid's hyperparameters are free metadata: a file written before the per-equation alpha (one shared
+    ``alpha``) loads as a new one does, and both give their equations' alphas."""
+    from svgpipe.ident.sindy.grid import equation_alphas
+
+    path = tmp_path / "m.json"
+    path.write_text(json.dumps(minimal() | {"metadata": {"hyperparameters": hyper}}))
+    loaded = load_gust_model(path)
+    assert loaded.metadata["hyperparameters"] == hyper
+    want = (hyper["alpha"],) * 2 if "alpha" in hyper else (hyper["alpha_CL"], hyper["alpha_CM"])
+    assert equation_alphas(loaded.metadata["hyperparameters"]) == want

@@ -11,9 +11,9 @@ fold's evaluation cases, in chunks mapped through an executor) ->
 
 How per-equation thresholds enter the grid (the design choice)
 ---------------------------------------------------------------
-A grid point is ``(normalize, alpha, threshold_CL, threshold_CM)``. With ``per_equation=False`` the two
-thresholds are equal (exactly ``pysindy.STLSQ(threshold, alpha, normalize_columns)``); with
-``per_equation=True`` (the default) the grid is the full product ``thresholds x thresholds`` for every
+A grid point is ``(normalize, alpha_CL, alpha_CM, threshold_CL, threshold_CM)``. With ``per_equation=False``
+the two thresholds are equal and so are the alphas (exactly ``pysindy.STLSQ(threshold, alpha, normalize_columns)``);
+with ``per_equation=True`` (the default) the grid is the full product ``thresholds x thresholds`` for every
 ``(normalize, alpha)``, so it *contains* the shared-threshold grid as its diagonal and AIC-hat chooses
 among both. This product is cheap: pysindy's STLSQ treats each equation independently (an equation whose
 support is fixed is at a fixed point; see :mod:`svgpipe.ident.sindy.stlsq`), so equation i's support depends
@@ -23,6 +23,22 @@ per-equation supports) grows, and with the unbiased refit a model is a function 
 each distinct pair is simulated once; the product adds tens of models, not thousands. The AIC-hat must be
 computed per pair (the coupled ROM couples the equations through the structure), which is why the
 equations are not selected separately.
+
+One alpha per equation (``per_equation_alpha``, the stage's default)
+-------------------------------------------------------------------
+The same argument holds for alpha: equation i's support depends on ``(normalize, alpha_i, threshold_i)`` alone, so
+STLSQ still runs ``len(thresholds) x len(alphas)`` times per ``normalize`` and fold. The plain product of the two
+equations' settings would be ``(len(thresholds) len(alphas))^2`` points per normalize (780,000 on the default
+grid), nearly all of them copies: two settings of an equation are *equivalent* when they give that equation the
+same support in every fold and in the refit on all cases (and converge alike); with the unbiased refit
+equivalent settings give the same models in every fold, the same scores and the same selected model. So the grid
+is the shared-alpha grid above plus, per normalize, one point per pair of the two equations' setting classes
+whose representatives have different alphas (a pair with equal alphas is a shared-alpha point already). A class's
+representative is the setting the tie-break prefers (:func:`setting_classes`: the largest threshold, then the
+largest alpha), so a selection over this grid is the selection over the full product (the same model; a tie is
+resolved towards the same hyperparameters or an equivalent point). The distinct models grow to at most the
+product of each equation's distinct supports per fold (on the demo 829 / 761 -> 2609 / 2234, README
+"Parsimony under model-form error").
 
 Units: thresholds apply to the coefficients in the units of the library columns (``normalize=False``) or
 of the 2-norm-normalized columns (``normalize=True``, pysindy's convention); alpha is the ridge weight

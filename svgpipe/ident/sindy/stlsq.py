@@ -218,6 +218,18 @@ def least_squares_gram(g: ArrayLike, b: ArrayLike, *, lsq: LsqData | None = None
     return refit_support(gg, bb, np.ones((bb.shape[1], gg.shape[0]), dtype=bool), lsq=lsq)
 
 
+def _per_target(values: ArrayLike, name: str, n_points: int, n_targets: int) -> NDArray[np.float64]:
+    """(n_points, n_targets) from one value per point (shared by the targets) or one per point and target."""
+    v = np.asarray(values, dtype=float)
+    if v.ndim <= 1:
+        v = np.broadcast_to(np.atleast_1d(v)[:, None], (n_points, n_targets))
+    if v.shape != (n_points, n_targets):
+        raise ValueError(f"{name} shape {v.shape} does not match (n_points, n_targets) = ({n_points}, {n_targets})")
+    if (v < 0).any():
+        raise ValueError("thresholds and alphas must be non-negative")
+    return v
+
+
 def stlsq_batch(
     g: ArrayLike,
     b: ArrayLike,
@@ -263,20 +275,9 @@ def stlsq_batch(
     """
     gg, bb = _check(g, b)
     p, n_targets = bb.shape
-    alpha = np.atleast_1d(np.asarray(alphas, dtype=float))
-    n_points = alpha.shape[0]
-    if alpha.ndim == 1:
-        alpha = np.broadcast_to(alpha[:, None], (n_points, n_targets))
-    if alpha.shape != (n_points, n_targets):
-        raise ValueError(f"alphas shape {alpha.shape} does not match (n_points, n_targets) = ({n_points}, {n_targets})")
-    thr = np.asarray(thresholds, dtype=float)
-    if thr.ndim <= 1:
-        thr = np.broadcast_to(np.atleast_1d(thr)[:, None], (n_points, n_targets))
-    if thr.shape != (n_points, n_targets):
-        raise ValueError(f"thresholds shape {thr.shape} does not match (n_points, n_targets) = "
-                         f"({n_points}, {n_targets})")
-    if (thr < 0).any() or (alpha < 0).any():
-        raise ValueError("thresholds and alphas must be non-negative")
+    n_points = np.atleast_1d(np.asarray(alphas, dtype=float)).shape[0]
+    thr, alpha = _per_target(thresholds, "thresholds", n_points, n_targets), _per_target(alphas, "alphas", n_points,
+                                                                                          n_targets)
     if max_iter <= 0:
         raise ValueError("max_iter must be positive")
 

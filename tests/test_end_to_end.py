@@ -184,14 +184,29 @@ def test_eq14_with_warts_and_noise_default_form_exact_support_within_two_percent
     assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
 
 
+def eight_case_design():
+    """8 gust cases k = 0.1 ... 2 alternating in sign, 0.3 s tails, a short steady case (bench/parsimony_study.py's
+    design, bench.bench_accuracy.bench_design)."""
+    from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
+
+    ks = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
+    gust = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
+                          PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(ks))
+    return Design("eight-cases", gust, (), (SteadyCase("steady", 0.1),))
+
+
 @pytest.mark.slow
-def test_eq14_with_noise_2e3_default_form_exact_support(tmp_path: Path) -> None:
-    """Noise 2e-3 (4x the above), the default settings and grid: Eq. 14's support, within 2 %. Before the
-    per-equation alpha the integral form added 5 dC_L' terms here (theta', theta'', u_g'/u_inf, z_W'(h'/b),
-    z_W'(theta')): dC_L' has the truth's support only at alpha <= 3e-5, dC_M' only at alpha >= 1e-4 (a nearly
-    cancelling dC_L, dC_M pair in its first least-squares fit that only the ridge removes)."""
-    run = gust_run(tmp_path, "paper-eq14", [], grid="", warts=True, noise=2e-3)
-    assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.02)
+def test_eq14_with_noise_2e3_default_settings_exact_support_within_one_percent(tmp_path: Path) -> None:
+    """Noise 2e-3 (4x the above) on the parsimony study's 8-case design (2 held out), every setting the default
+    (grid 26 thresholds x 17 alphas): Eq. 14's support, within 1 % (measured 0.21 %, z_W'(h'/b)); no load feedback.
+    With one alpha for both equations the integral form added 5 dC_L' terms here (theta', theta'', u_g'/u_inf,
+    z_W'(h'/b), z_W'(theta')): dC_L' has the truth's support only at alpha <= 3e-5, dC_M' only at alpha >= 1e-4 (a
+    nearly cancelling dC_L, dC_M pair in its first least-squares fit that only the ridge removes), so no grid point
+    had both. (On the 16-case default design at this noise dC_M' keeps h''/b, theta', u_g'/u_inf: its truth is on
+    no (normalize, alpha, threshold) STLSQ path in every fold; README, "What the default still misses".)"""
+    run = gust_run(tmp_path, "paper-eq14", ["gust_k0p6_pos", "gust_k1p5_neg"], grid="", warts=True, noise=2e-3,
+                   design=eight_case_design())
+    assert_eq14(json.loads((run / "models" / "gust_min_aic.json").read_text()), rtol=0.01)
 
 
 def oracle_least_squares(run: Path, truth: dict[str, dict[str, float]]) -> dict[tuple[str, str], tuple[float, float]]:

@@ -71,8 +71,9 @@ def fig_delta_aic(scores: pd.DataFrame | None) -> Figure:
 
     One column per ``normalize`` value. Row 1: a shared threshold for both equations (rows with finite
     ``threshold``). With per-equation thresholds (``threshold_CL``/``threshold_CM`` differ somewhere) two more
-    rows show the profile ``min over the other equation's threshold``. The selected point (``selected``) is
-    drawn as a red square; a panel that does not contain it gets a star on its own minimum.
+    rows show the profile ``min over the other equation's threshold`` over that equation's own alpha
+    (``alpha_CL``/``alpha_CM``; the shared panel: the points with one alpha for both). The selected point
+    (``selected``) is drawn as a red square; a panel that does not contain it gets a star on its own minimum.
     """
     if scores is None or scores.empty or "delta_aic" not in scores:
         return placeholder("no grid scores in this run")
@@ -82,13 +83,14 @@ def fig_delta_aic(scores: pd.DataFrame | None) -> Figure:
         s["normalize"] = False
     per_eq = {"threshold_CL", "threshold_CM"} <= set(s.columns) and bool(
         (s["threshold_CL"] != s["threshold_CM"]).any())
-    panels: list[tuple[str, str, str]] = []  # (x column, row filter, title)
+    panels: list[tuple[str, str, str, str]] = []  # (x column, y column, row filter, title)
     if "threshold" in s and s["threshold"].notna().any():
-        panels.append(("threshold", "shared", r"shared threshold $\theta_{STLSQ}$"))
-    if per_eq:
-        panels.append(("threshold_CL", "all",
+        panels.append(("threshold", "alpha", "shared", r"shared threshold $\theta_{STLSQ}$"))
+    if per_eq:  # each equation's own alpha where the grid has one per equation (issue 26), else the shared one
+        y_cl, y_cm = ("alpha_CL", "alpha_CM") if {"alpha_CL", "alpha_CM"} <= set(s.columns) else ("alpha", "alpha")
+        panels.append(("threshold_CL", y_cl, "all",
                        r"$\theta_{STLSQ}$ of $\Delta\dot{C}_L$ (best $\theta$ of $\Delta\dot{C}_M$)"))
-        panels.append(("threshold_CM", "all",
+        panels.append(("threshold_CM", y_cm, "all",
                        r"$\theta_{STLSQ}$ of $\Delta\dot{C}_M$ (best $\theta$ of $\Delta\dot{C}_L$)"))
     if not panels:
         return placeholder("grid scores have no threshold column")
@@ -104,16 +106,16 @@ def fig_delta_aic(scores: pd.DataFrame | None) -> Figure:
     selected = s[s["selected"].astype(bool)] if "selected" in s else s.iloc[0:0]
     for j, nv in enumerate(norms):
         sub = s[s["normalize"] == nv]
-        for i, (xcol, rows, title) in enumerate(panels):
+        for i, (xcol, ycol, rows, title) in enumerate(panels):
             ax = axes[i, j]
             frame = sub[sub["threshold"].notna()] if rows == "shared" else sub
             sel = selected[selected["normalize"] == nv]
             if rows == "shared":
-                sel = sel[sel["threshold"].notna()]
-            mesh = _heat(ax, frame, xcol, "alpha", norm, f"{title}\nnormalize columns = {bool(nv)}",
+                sel = sel[sel["threshold"].notna() & sel[ycol].notna()]
+            mesh = _heat(ax, frame, xcol, ycol, norm, f"{title}\nnormalize columns = {bool(nv)}",
                          star=len(sel) == 0)
             if len(sel):
-                ax.plot(sel[xcol].astype(float), sel["alpha"].astype(float), marker="s", ms=13, mew=2,
+                ax.plot(sel[xcol].astype(float), sel[ycol].astype(float), marker="s", ms=13, mew=2,
                         mfc="none", mec="#d62728", ls="none")
             ax.set_xlabel(r"STLSQ threshold $\theta_{STLSQ}$ [-]")
             ax.set_ylabel(r"ridge parameter $\alpha$ [-]")

@@ -71,6 +71,31 @@ def test_delta_aic_per_equation_profiles() -> None:
     assert (star.get_xdata()[0], star.get_ydata()[0]) == (best["threshold"], best["alpha"])
 
 
+def test_delta_aic_per_equation_alphas() -> None:
+    """With one alpha per equation (issue 26) each profile panel's y axis is its equation's alpha: a selected point
+    with alpha_CL != alpha_CM is marked at (threshold_CL, alpha_CL) and (threshold_CM, alpha_CM)."""
+    rows = []
+    for al in (1e-6, 1e-3):
+        for am in (1e-6, 1e-3):
+            for tl in (1e-3, 1e-1):
+                for tm in (1e-3, 1e-1):
+                    rows.append({"normalize": False, "threshold_CL": tl, "threshold_CM": tm, "alpha_CL": al,
+                                 "alpha_CM": am, "threshold": tl if tl == tm else np.nan,
+                                 "alpha": al if al == am else np.nan,
+                                 "delta_aic": float((al > 1e-4) + (am < 1e-4) + (tl > 1e-2) + (tm < 1e-2))})
+    scores = pd.DataFrame(rows)
+    scores["selected"] = scores["delta_aic"] == 0.0
+    assert scores["selected"].sum() == 1
+    with style():
+        fig = plots.fig_delta_aic(scores)
+    axes = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(axes) == 3
+    sq_cl, sq_cm = _marker_lines(axes[1], "s")[0], _marker_lines(axes[2], "s")[0]
+    assert (sq_cl.get_xdata()[0], sq_cl.get_ydata()[0]) == (1e-3, 1e-6)
+    assert (sq_cm.get_xdata()[0], sq_cm.get_ydata()[0]) == (1e-1, 1e-3)
+    assert _marker_lines(axes[0], "s") == [] and len(_marker_lines(axes[0], "*")) == 1  # shared panel: its own min
+
+
 def test_gust_histories_one_row_per_k_with_every_case() -> None:
     art = fake_artifacts()
     with style():

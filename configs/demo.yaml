@@ -36,7 +36,8 @@ sindy-grid:
   threshold: {logspace: [-4, 1, 26]}
   alpha: {logspace: [-8, 0, 17]}
   normalize_columns: [false, true]
-  per_equation: true
+  per_equation: true            # a threshold per equation (threshold_CL x threshold_CM)
+  per_equation_alpha: true      # and an alpha per equation (README "Parsimony under model-form error")
   folds: 2
   eval_fraction: 0.13
   criterion: bic-eff            # BIC with effective samples per state (README); eq11: AIC-hat as printed

@@ -178,7 +178,7 @@ def test_fast_grid_on_integral_features_equals_pysindy(normalize):
     supports = set()
     for k, row in grid.points.iterrows():
         ours = grid.models[0][grid.model_index[0, k]].coefficients
-        ref = _pysindy(th, y, row["threshold_CL"], row["alpha"], normalize)
+        ref = _pysindy(th, y, row["threshold_CL"], row["alpha_CL"], normalize)
         np.testing.assert_array_equal(ours != 0, ref != 0)
         sup = ref != 0
         np.testing.assert_allclose(ours[sup], ref[sup], rtol=1e-7)

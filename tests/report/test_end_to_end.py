@@ -169,8 +169,9 @@ def test_full_run_writes_the_report(full_run: Path) -> None:
     sel = sel.iloc[0]
     assert sel["delta_aic"] == 0.0 and sel["mean_aic_hat"] == scores["mean_aic_hat"].min()
     hyper = models["min_aic"]["metadata"]["hyperparameters"]
+    # per_equation false: one alpha for both equations
     assert (hyper["alpha_CL"], hyper["alpha_CM"], hyper["threshold_CL"], hyper["threshold_CM"]) == pytest.approx(
-        (sel["alpha"], sel["alpha"], sel["threshold_CL"], sel["threshold_CM"]), rel=1e-12)  # one alpha: per_equation false
+        (sel["alpha"], sel["alpha"], sel["threshold_CL"], sel["threshold_CM"]), rel=1e-12)
     table = page[page.index("selected grid point"):]
     cells = re.findall(r"<td>([^<]*)</td>", table[:table.index("</table>")])
     assert cells[1] == format_number(float(sel["threshold"])) and cells[4] == format_number(float(sel["alpha"]))

@@ -81,8 +81,8 @@ def _selection(page: H.Page, data: Mapping[str, Any]) -> None:
     scores = data.get("scores")
     if scores is not None and len(scores) and "selected" in scores and scores["selected"].any():
         sel = scores[scores["selected"].astype(bool)].iloc[0]
-        cols = [c for c in ("normalize", "threshold", "threshold_CL", "threshold_CM", "alpha", "mean_aic_hat", "d")
-                if c in sel.index]
+        cols = [c for c in ("normalize", "threshold", "threshold_CL", "threshold_CM", "alpha", "alpha_CL", "alpha_CM",
+                            "mean_aic_hat", "d") if c in sel.index]
         parts.append(H.table(cols, [[_num(sel[c]) for c in cols]], left=0, caption="selected grid point"))
     grid = data.get("grid")
     if grid is not None and len(grid):

@@ -8,8 +8,9 @@ exact truth in the library), the held-out NRMSE. The figures of README "Parsimon
 it. Run: ``nice -n 10 .venv/bin/python -m bench.parsimony_study [--keep] [--settings=a,b] [filter ...] > rows.jsonl``
 (~1 min per row and setting on 2 loaded cores), then ``--table rows.jsonl ...`` for the README's table (a
 one-se-feedback cell not run is shown as the minimum's where that has no load feedback: the rule picks it then).
-``integral/1se-fb/thr51`` is the default with 51 thresholds instead of 26 (a finer threshold axis; README "What the
-default still misses").
+``integral/1se-fb/shared-alpha`` is the default with one alpha for both equations (``per_equation_alpha: false``, the
+default before the per-equation alpha); ``integral/1se-fb/thr51`` is the default with 51 thresholds instead of 26
+(a finer threshold axis; README "What the default still misses").
 """
 
 from __future__ import annotations
@@ -196,7 +197,7 @@ def table(paths: list[str], labels: list[str]) -> str:
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--table"]:
-        print(table(sys.argv[2:], ["integral/1se-fb", "integral/min", "derivative/min", "integral/1se",
-                                   "derivative/1se"]))
+        print(table(sys.argv[2:], ["integral/1se-fb", "integral/1se-fb/shared-alpha", "integral/min", "derivative/min",
+                                   "integral/1se", "derivative/1se"]))
     else:
         main(sys.argv[1:])

@@ -23,7 +23,9 @@ an effective-sample criterion there first searches the fold's reference model am
 ones, ~4x the time, and would take most of ``make bench``'s budget).
 
 Every timing figure is a ratio against its baseline measured in the same run (``bench.results``).
-Run: ``.venv/bin/python -m bench.bench_sindy_grid`` from the repo root.
+Run: ``.venv/bin/python -m bench.bench_sindy_grid`` from the repo root; ``... --per-equation-alpha`` records only
+``sindy_grid.d1_per_equation_alpha_vs_shared`` (the grid with one alpha per equation, the default, against one alpha
+for both, each run whole: too long for this module's ``make bench`` budget).
 """
 
 from __future__ import annotations
@@ -261,8 +263,7 @@ def main() -> None:
                baseline_name="pysindy STLSQ per point+fold, solve_ivp per point+fold+case (extrapolated)",
                note=f"naive timed on the {n_tiny} (grid point, fold) of the tiny grid, extrapolated to {n_all}")
         record("sindy_grid.d1_same_selection_as_naive", float(same), "bool", note=f"{detail}; naive {t_tiny:.1f} s")
-        record_parsimony(d1)
-        record_per_equation_alpha(d1)
+        record_parsimony(d1)  # record_per_equation_alpha: run alone (--per-equation-alpha), two more whole grids
 
 
 def record_degree1(demo: Demo) -> float:

@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import contextlib
 from collections.abc import Generator, Iterator, Sequence
-from typing import TypeVar
+from dataclasses import dataclass
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -31,17 +32,110 @@ from svgpipe.ident.lpv.table import LpvSelection, ScoredFit, SelectionOptions
 from svgpipe.ident.numerical_warnings import collected_runtime_warnings
 
 T = TypeVar("T")
-Steps = Generator[str, None, T]
-"""A computation that yields a short text after each fit and returns its result (``run_steps``)."""
+Steps = Generator[Any, Any, T]
+"""A computation that yields a short text after each fit, or a ``Batch`` of independent pieces of work that it is
+sent the results of, and returns its result (``run_steps`` runs it in this process)."""
+
+
+@dataclass(frozen=True)
+class FitJob:
+    """One fit of the search (``_Search.fit``): ``n`` states, the free blocks of ``support``, warm from ``warm``."""
+
+    n: int
+    support: LpvSupport
+    warm: SupportFit | None = None
+    max_nfev: int | None = None
+    tol: float | None = None
+
+    def describe(self, names: Sequence[str]) -> str:
+        return f"{self.n} states: {'polish' if self.tol else 'fit'} {self.support.label(names)}"
+
+
+@dataclass(frozen=True)
+class PredictJob:
+    """The forward step's predicted cost of adding signal ``i`` to ``current`` (``_Search.predicted_cost``)."""
+
+    current: SupportFit
+    i: int
+
+    def describe(self, names: Sequence[str]) -> str:
+        return f"{self.current.n_states} states: predicted cost of + {names[self.i]}"
+
+
+@dataclass(frozen=True)
+class BackwardJob:
+    """The backward path from ``start`` (``_Search.backward``), its fits in order."""
+
+    start: SupportFit
+
+    def describe(self, names: Sequence[str]) -> str:
+        return f"{self.start.n_states} states: backward from {self.start.support.label(names)}"
+
+
+@dataclass(frozen=True)
+class ImportanceJob:
+    """``group_importance`` of ``fit`` (the ``fixed_blocks`` search's one model)."""
+
+    fit: SupportFit
+
+    def describe(self, names: Sequence[str]) -> str:
+        return f"{self.fit.n_states} states: importance of {self.fit.support.label(names)}"
+
+
+Job = FitJob | PredictJob | BackwardJob | ImportanceJob
+
+
+@dataclass(frozen=True)
+class Batch:
+    """Independent pieces of work a search generator needs next (it is sent their results, in order): run here by
+    ``search.run`` (``run_steps``, ``local_steps``), or in any process that rebuilds ``search``'s cases
+    (``ident.lpv.select``: the pieces of every (input, state count) in flight go to the executor together). Each
+    piece's result depends on the piece alone, so the search's result does not depend on where they ran."""
+
+    search: _Search
+    jobs: tuple[Job, ...]
+
+
+def local_steps(steps: Steps[T]) -> Steps[T]:
+    """``steps`` with its batches run in this process one piece at a time, one text per piece."""
+    reply = None
+    while True:
+        try:
+            event = steps.send(reply)
+        except StopIteration as stop:
+            return stop.value
+        if isinstance(event, Batch):
+            reply = []
+            for job in event.jobs:
+                reply.append(event.search.run(job))
+                yield job.describe(event.search.names)
+        else:
+            reply = None
+            yield event
 
 
 def run_steps(steps: Steps[T]) -> T:
-    """Run a generator of progress events to its end and return its result."""
+    """Run a generator of progress events (and batches, in this process) to its end and return its result."""
+    local = local_steps(steps)
     while True:
         try:
-            next(steps)
+            next(local)
         except StopIteration as stop:
             return stop.value
+
+
+@dataclass(eq=False)
+class _Branch:
+    """One branch of the forward search (``_Search.forward``): its rank (0: the main branch), its sequence of
+    (fit, gain), its current model, the next model it may take and the free signals it screens."""
+
+    rank: int
+    sequence: list[tuple[SupportFit, float]]
+    current: SupportFit
+    best: SupportFit
+    alive: bool = True
+    free: list[int] | None = None
+    screen: SupportFit | None = None
 
 
 class _Search:
@@ -95,9 +189,23 @@ class _Search:
         step = np.linalg.lstsq(J, r, rcond=None)[0]
         return float(np.sum((r - J @ step) ** 2))
 
+    def polish_job(self, fit: SupportFit) -> FitJob:
+        """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations), as a piece of work."""
+        return FitJob(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
+
     def polish(self, fit: SupportFit) -> SupportFit:
         """The fit continued to ``score_tol`` (at most ``polish_nfev`` evaluations)."""
-        return self.fit(fit.n_states, fit.support, warm=fit, tol=self.opts.score_tol, max_nfev=self.opts.polish_nfev)
+        return self.run(self.polish_job(fit))
+
+    def run(self, job: Job) -> Any:
+        """One piece of work of the search, here."""
+        if isinstance(job, FitJob):
+            return self.fit(job.n, job.support, warm=job.warm, max_nfev=job.max_nfev, tol=job.tol)
+        if isinstance(job, PredictJob):
+            return self.predicted_cost(job.current, job.i)
+        if isinstance(job, BackwardJob):
+            return run_steps(self.backward(job.start))
+        return group_importance(job.fit, self.opts.error_floor)
 
     def forward(self, n: int) -> Steps[list[list[tuple[SupportFit, float]]]]:
         """The greedy forward sequences from the best LTI model, one per branch of the first step: (fit, gain) per
@@ -118,49 +226,55 @@ class _Search:
         (z_K(theta_SVG), |theta_SVG'|) with the rate in D only, 2 states: alone, the unfiltered angle theta_SVG
         (which leads z_K and so imitates part of the rate's pulse at fast steps) fits better than z_K (cost 3.7e-4
         against 7.0e-4), and the greedy step from theta_SVG then adds the pitch; z_K with the rate, which fits the
-        noise-free data to its floor, was never tried."""
-        lti = self.fit(n, LpvSupport(("",) * self.n_signals))
-        yield f"{n} states: LTI start"
-        branches = []
+        noise-free data to its floor, was never tried.
+
+        The branches advance in lock step (their fits of one step are one ``Batch``): the k-th model of every
+        branch has k signals, so a branch's step can only reach a set of signals of an earlier branch's step of
+        the same k, which is known by then -- the fits and branches of the one-branch-after-the-other order, in
+        fewer rounds."""
+        (lti,) = yield Batch(self, (FitJob(n, LpvSupport(("",) * self.n_signals)),))
         first = [i for i in range(self.n_signals) if lti.support.blocks[i] == ""]
         if self.opts.max_signals < 1 or not first:
             return [[(lti, float("inf"))]]
-        ranked = sorted(first, key=lambda i: (self.predicted_cost(lti, i), i))[: self.opts.n_refit]
-        trials = []
-        for i in ranked:
-            trials.append(self.fit(n, lti.support.with_block(i, "ABCD")))
-            yield f"{n} states: + {self.names[i]}"
+        predicted = yield Batch(self, tuple(PredictJob(lti, i) for i in first))
+        ranked = sorted(first, key=lambda i: (predicted[first.index(i)], i))[: self.opts.n_refit]
+        trials = yield Batch(self, tuple(FitJob(n, lti.support.with_block(i, "ABCD")) for i in ranked))
         order = sorted(range(len(trials)), key=lambda k: (trials[k].cost, k))
+        if self.opts.fixed_blocks:
+            order = order[:1]
+        polished = yield Batch(self, tuple(self.polish_job(trials[k]) for k in order))
+        branches = [_Branch(rank, [(lti, float("inf"))], lti, best) for rank, best in enumerate(polished)]
         reached: set[tuple[int, ...]] = set()
-        for rank, k in enumerate(order):
-            if rank and self.opts.fixed_blocks:
+        while True:
+            live = [b for b in branches if b.alive and self._step(b, reached)]
+            if not live:
                 break
-            sequence = [(lti, float("inf"))]
-            best = self.polish(trials[k])
-            yield f"{n} states: polish {best.support.label(self.names)}"
-            current = lti
-            while True:
-                gain = self._gain(current, best)
-                used = best.support.used()
-                if (gain < min(self.opts.thresholds) and not self.opts.fixed_blocks) or (rank and used in reached):
-                    break
-                reached.add(used)
-                current = best
-                sequence.append((current, gain))
-                free = [i for i in range(self.n_signals) if current.support.blocks[i] == ""]
-                if len(current.support.used()) >= self.opts.max_signals or not free:
-                    break
-                steps = []
-                for i in free:
-                    steps.append(self.fit(n, current.support.with_block(i, "ABCD"), warm=current,
-                                          max_nfev=self.opts.screen_nfev))
-                    yield f"{n} states: screening + {self.names[i]}"
-                steps = sorted(steps, key=lambda f: f.cost)[: self.opts.n_refit]
-                best = self.polish(min(steps, key=lambda f: f.cost))
-                yield f"{n} states: polish {best.support.label(self.names)}"
-            if len(sequence) > 1 or not rank:
-                branches.append(sequence)
-        return branches
+            screens = yield Batch(self, tuple(FitJob(n, b.current.support.with_block(i, "ABCD"), warm=b.current,
+                                                     max_nfev=self.opts.screen_nfev) for b in live for i in b.free))
+            k = 0
+            for b in live:
+                group = sorted(screens[k: k + len(b.free)], key=lambda f: f.cost)[: self.opts.n_refit]
+                b.screen, k = min(group, key=lambda f: f.cost), k + len(b.free)
+            polished = yield Batch(self, tuple(self.polish_job(b.screen) for b in live))
+            for b, best in zip(live, polished, strict=True):
+                b.best = best
+        return [b.sequence for b in branches if len(b.sequence) > 1 or not b.rank]
+
+    def _step(self, b: _Branch, reached: set[tuple[int, ...]]) -> bool:
+        """Branch ``b`` takes its next model ``b.best`` when it gains enough and (not the main branch) reaches no set
+        of signals an earlier branch has; True when it goes on to screen the free signals (``b.free``)."""
+        gain = self._gain(b.current, b.best)
+        used = b.best.support.used()
+        if (gain < min(self.opts.thresholds) and not self.opts.fixed_blocks) or (b.rank and used in reached):
+            b.alive = False
+            return False
+        reached.add(used)
+        b.current = b.best
+        b.sequence.append((b.current, gain))
+        b.free = [i for i in range(self.n_signals) if b.current.support.blocks[i] == ""]
+        if len(b.current.support.used()) >= self.opts.max_signals or not b.free:
+            b.alive = False
+        return b.alive
 
     def _gain(self, current: SupportFit, best: SupportFit) -> float:
         """Relative cost decrease per added parameter from ``current`` to ``best`` (its error floor added)."""
@@ -236,13 +350,13 @@ def _paths(search: _Search, n: int) -> Steps[list[tuple[float, SupportFit, dict]
     branches = yield from search.forward(n)
     if search.opts.fixed_blocks:
         last = branches[0][-1][0]
-        importance = group_importance(last, search.opts.error_floor)
+        (importance,) = yield Batch(search, (ImportanceJob(last),))
         return [(lam, last, importance) for lam in search.opts.thresholds]
+    starts = list({id(fit): fit for sequence in branches for fit, _ in sequence}.values())
+    paths = yield Batch(search, tuple(BackwardJob(fit) for fit in starts))  # independent of each other
     backward: dict[int, list] = {}
-    for sequence in branches:
-        for fit, _ in sequence:
-            if id(fit) not in backward:
-                backward[id(fit)] = yield from search.backward(fit)
+    for fit, path in zip(starts, paths, strict=True):
+        backward[id(fit)] = [(fit, path[0][1]), *path[1:]]  # the start itself (it may have come from elsewhere)
     out = []
     for lam in search.opts.thresholds:
         kept: tuple[SupportFit, dict] | None = None

@@ -39,9 +39,10 @@ show progress inside it; ``select_lpv`` runs it to the end. ``select_lpv`` works
 
 from __future__ import annotations
 
+import uuid
 import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
 import numpy as np
@@ -58,6 +59,7 @@ from svgpipe.ident.lpv.library import (
 )
 from svgpipe.ident.lpv.problem import LpvSupport
 from svgpipe.ident.lpv.search import (
+    Batch,
     ScoreMemo,
     Steps,
     _n_eff,
@@ -67,6 +69,7 @@ from svgpipe.ident.lpv.search import (
     _stalled,
     criteria_floor,
     fold_fits,
+    local_steps,
     loso_folds,
     run_steps,
 )
@@ -120,6 +123,8 @@ class CaseRecipe:
     ref: Reference
     kuessner: IndicialFunction
     decimate: int
+    key: str = field(default_factory=lambda: uuid.uuid4().hex, compare=False)
+    """names these cases in the processes that build them (``_worker_search``)"""
 
     @classmethod
     def of(cls, records: Sequence[SvgRecord], signals: Sequence[str], input_name: str, *, ref: Reference,
@@ -140,33 +145,97 @@ def _merge_problems(into: dict[str, list[str]], more: dict[str, list[str]]) -> N
         into[label] = sorted({*into.get(label, []), *texts})
 
 
-def _path_task(item: tuple) -> tuple[tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int],
-                                     list[str]]:
-    """One (input, state count) of the search, in whichever process the mapper runs it: the threshold models of
-    ``_paths`` (fits shared between thresholds stay shared objects), the numerical problems met and the number
-    of fits, with the numpy warnings met outside a candidate's fit (``collected_call``). A ``_Search`` keeps
-    nothing between state counts that a fit depends on (the screened starts' pole sets are per state count), so
-    the result is the one of the serial search, bit for bit."""
-    return collected_call(_path_work, *item)
-
-
-def _path_work(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions,
-               n: int) -> tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int]:
-    return run_steps(_path_steps(cases, signals, opts, n))
-
-
-def _path_steps(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions,
-                n: int) -> Steps[tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int]]:
-    """``_path_work`` yielding one event per fit (the serial search's progress)."""
+def _path_steps(cases: Sequence[ScheduledCase], signals: Sequence[str], opts: SelectionOptions, n: int
+                ) -> Steps[tuple[list[tuple[float, SupportFit, dict]], dict[str, list[str]], int]]:
+    """One (input, state count) of the search in this process (``_paths``), one event per fit: the threshold
+    models, the numerical problems met and the number of pieces of work."""
     with single_threaded_blas():
-        search = _Search(_cases(cases), signals, opts)
-        steps, fits = _paths(search, n), 0
+        search = _Search(cases, signals, opts)
+        steps, fits = local_steps(_paths(search, n)), 0
         while True:
             try:
                 yield next(steps)
                 fits += 1
             except StopIteration as stop:
                 return stop.value, search.problems, fits
+
+
+_WORKER_SEARCHES: dict[tuple, _Search] = {}
+"""The searches of the pieces of work this process ran, per (recipe, signals, options): the cases built once
+(and the screened starts' pole sets once per state count, which depend on nothing else)."""
+
+
+def _worker_search(source: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions
+                   ) -> _Search:
+    if not isinstance(source, CaseRecipe):
+        return _Search(source, signals, opts)
+    key = (source.key, tuple(signals), opts)
+    if key not in _WORKER_SEARCHES:
+        while len(_WORKER_SEARCHES) >= 4:
+            _WORKER_SEARCHES.pop(next(iter(_WORKER_SEARCHES)))
+        _WORKER_SEARCHES[key] = _Search(source.cases(), signals, opts)
+    return _WORKER_SEARCHES[key]
+
+
+def _job_task(item: tuple) -> tuple[tuple[Any, dict[str, list[str]]], list[str]]:
+    """One piece of work of an (input, state count) of the search (``search.Job``: a fit, a predicted cost, a
+    backward path), in whichever process the mapper runs it, on the cases its recipe builds there: its result and
+    the numerical problems met (and the other numpy warnings: ``collected_call``). A piece's result depends on the
+    piece alone (the pole sets of the screened starts on the cases and the state count), so the search's result
+    is the serial one, bit for bit."""
+    return collected_call(_job_work, *item)
+
+
+def _job_work(cases: Sequence[ScheduledCase] | CaseRecipe, signals: Sequence[str], opts: SelectionOptions, job: Any
+              ) -> tuple[Any, dict[str, list[str]]]:
+    with single_threaded_blas():
+        search = _worker_search(cases, signals, opts)
+        search.problems = {}
+        return search.run(job), search.problems
+
+
+class _InFlight:
+    """The (input, state count) searches under way in this process (``_paths`` generators): their next batches
+    of work go to the mapper together, each gets its results back."""
+
+    def __init__(self, tasks: dict[str, tuple], cases_by_input: dict[str, Sequence[ScheduledCase]],
+                 signals: Sequence[str], opts: SelectionOptions) -> None:
+        self.tasks, self.cases_by_input, self.signals, self.opts = tasks, cases_by_input, signals, opts
+        self.active: dict[tuple[str, int], tuple[Any, Batch, _Search, list[int]]] = {}
+
+    def start(self, key: tuple[str, int]) -> None:
+        search = _Search(self.cases_by_input[key[0]], self.signals, self.opts)  # its pieces run by the mapper
+        steps = _paths(search, key[1])
+        self.active[key] = (steps, self._next(steps, None), search, [0])
+
+    @staticmethod
+    def _next(steps: Any, reply: Any) -> Batch:
+        event = steps.send(reply)
+        assert isinstance(event, Batch), event
+        return event
+
+    def round(self, mapper: Mapper) -> list[tuple[tuple[str, int], tuple]]:
+        """Every search's next batch through ``mapper`` at once; returns the searches that ended, with
+        (threshold models, numerical problems, pieces of work)."""
+        keys = list(self.active)
+        items = [(*self.tasks[key[0]], job) for key in keys for job in self.active[key][1].jobs]
+        results = iter(mapper(_job_task, items, ""))
+        done = []
+        for key in keys:
+            steps, batch, search, count = self.active[key]
+            reply = []
+            for _ in batch.jobs:
+                (result, found_problems), messages = next(results)
+                reemit(messages)
+                _merge_problems(search.problems, found_problems)
+                reply.append(result)
+            count[0] += len(reply)
+            try:
+                self.active[key] = (steps, self._next(steps, reply), search, count)
+            except StopIteration as stop:
+                del self.active[key]
+                done.append((key, (stop.value, search.problems, count[0])))
+        return done
 
 
 def _contender_task(item: tuple) -> tuple[tuple[SupportFit, np.ndarray, dict[str, list[str]]], list[str]]:
@@ -264,17 +333,23 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
     problems: dict[str, dict[str, list[str]]] = {name: {} for name in cases_by_input}
     paths: dict[tuple[str, int], list] = {}
     replay = _Replay(cases_by_input, signals, opts)
+    flight = _InFlight(tasks, cases_by_input, signals, opts)
     with single_threaded_blas():  # as the workers: the replay's N_eff simulations are those of the serial search
-        while (need := replay.advance(paths)) is not None:
-            if width <= 1:  # in this process, one event per fit
-                paths[need], found_problems, _ = yield from _path_steps(*tasks[need[0]], need[1])
+        while True:
+            need = replay.advance(paths)
+            if width <= 1 and need is not None:  # in this process, one event per fit
+                paths[need], found_problems, _ = yield from _path_steps(cases_by_input[need[0]], signals, opts,
+                                                                        need[1])
                 _merge_problems(problems[need[0]], found_problems)
                 continue
-            batch = replay.batch(need, paths, width)
-            label = "LPV search: " + ", ".join(f"u = {u}, {n} states" for u, n in batch)
-            for (u, n), ((result, found_problems, fits), messages) in zip(
-                    batch, mapper(_path_task, [(*tasks[u], n) for u, n in batch], label), strict=True):
-                reemit(messages)
+            if need is not None:  # up to ``width`` searches under way: the one needed, then the likely ones
+                busy = {**paths, **dict.fromkeys(flight.active)}
+                for key in replay.batch(need, busy, width):
+                    if len(flight.active) < width and key not in busy:
+                        flight.start(key)
+            if not flight.active:
+                break
+            for (u, n), (result, found_problems, fits) in flight.round(mapper):
                 paths[(u, n)] = result
                 _merge_problems(problems[u], found_problems)
                 yield f"u = {u}, {n} states: {fits} fits"

@@ -326,9 +326,10 @@ def test_a_rate_signal_has_the_larger_error_floor():
 
 
 def test_the_search_on_a_process_pool_is_the_serial_search_bit_for_bit():
-    """The search's pieces (one input and state count, one contender's polish) mapped on a pool of 2 processes,
-    two at a time -- a state count of the second input computed beside the first input's, before the first
-    input's early stop is known -- give the serial search's candidates, scores, table and state counts exactly."""
+    """The search's pieces (the fits, predicted costs and backward paths of up to two (input, state count)
+    searches under way, one contender's polish) mapped on a pool of 2 processes -- a state count of the second
+    input searched beside the first input's, before the first input's early stop is known -- give the serial
+    search's candidates, scores, table and state counts exactly."""
     from svgpipe.ident.lpv.select import run_steps, select_lpv_records_steps
     from svgpipe.pipeline.executors import ProcessExecutor
 
@@ -336,10 +337,11 @@ def test_the_search_on_a_process_pool_is_the_serial_search_bit_for_bit():
     opts = SelectionOptions(states=(1, 2, 3, 4), thresholds=(1e-3,), max_signals=1, max_nfev=15, polish_nfev=10)
     kw = {"signals": ("z_K(theta_svg)",), "inputs": ("z_K(theta_svg)", "theta_svg"), "decimate": 8, "options": opts}
     serial = run_steps(select_lpv_records_steps(records, **kw))
-    pool, batches = ProcessExecutor(2), []
+    pool, rounds = ProcessExecutor(2), []
 
     def mapper(func, items, label):
-        batches.append(label)
+        keys = {(it[0].input, _job_states(it[-1])) for it in items} if func.__name__ == "_job_task" else set()
+        rounds.append((func.__name__, keys))
         return list(pool.imap(func, items))
 
     try:
@@ -352,7 +354,14 @@ def test_the_search_on_a_process_pool_is_the_serial_search_bit_for_bit():
         assert (a.input, a.n_states, a.fit.support) == (b.input, b.n_states, b.fit.support)
         assert np.array_equal(a.fit.theta, b.fit.theta) and a.scores == b.scores
     assert parallel.selected.scores == serial.selected.scores
-    pieces = [len(r.split(", u = ")) for r in batches if "polish" not in r]
-    assert pieces[0] == 2 and max(pieces) == 2  # the two inputs' first state count at once, never more than 2
-    assert sum(pieces) >= len({(c.input, c.n_states) for c in serial.candidates})
-    assert any("polish" in r for r in batches)  # the contenders' polish went through the mapper too
+    searches = [keys for name, keys in rounds if name == "_job_task"]
+    assert searches[0] == {("z_K(theta_svg)", 1), ("theta_svg", 1)}  # the two inputs' first state count at once
+    assert max(len(k) for k in searches) == 2  # never more than 2 searches under way
+    assert set().union(*searches) >= {(c.input, c.n_states) for c in serial.candidates}
+    assert any(name == "_contender_task" for name, _ in rounds)  # the contenders' polish went through the mapper
+
+
+def _job_states(job):
+    """The state count of a piece of work of the search (``search.Job``)."""
+    fit = getattr(job, "current", None) or getattr(job, "start", None) or getattr(job, "fit", None)
+    return job.n if hasattr(job, "n") else fit.n_states

@@ -28,13 +28,17 @@ and with the 45 deg step held out, as the ``lpv`` stage fits it (3 training case
 - with ``--serial-cpu`` (not in ``make bench``: two more stage runs of ~20 s CPU each): the default search in
   the stage's process (no pool) against the same at ``REPEAT_BASELINE_COMMIT``, the commit before the stage
   stopped repeating computations (``lpv_stage_demo_auto_serial_cpu``: CPU time, the load disturbs it less than
-  wall time), with the check that both export the same matrices and validation errors.
+  wall time), with the check that both export the same matrices and validation errors;
+- with ``--jobs``: the default search on a pool of 2 with the pieces of every (input, state count) under way (fits,
+  predicted costs, backward paths) sent together, against ``JOBS_BASELINE_COMMIT`` (one work item per input and
+  state count): wall and CPU time and how busy the two cores were (``lpv_stage_demo_auto_jobs``).
 
     .venv/bin/python -m bench.bench_lpv [--dt 1e-3] [--repeat 3] [--stage-repeat 1] [--selection] [--no-stage]
     .venv/bin/python -m bench.bench_lpv --stage-only      # just the stage comparison
     .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --truths all   # issue 27's truths only
     .venv/bin/python -m bench.bench_lpv --stage-only --parallel-only --truths none   # issue 32's figure only
     .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --serial-cpu --truths none   # the CPU cut only
+    .venv/bin/python -m bench.bench_lpv --stage-only --no-stage --jobs --truths none   # the search's pieces on the pool
 
 With ``--truths`` (default ``d``): the whole stage with its defaults on issue 27's truths (``_truths``).
 """
@@ -76,6 +80,10 @@ filter): its stage exports the same files."""
 SPEED_BASELINE_COMMIT = "bd75241"
 """The last commit before the LPV fit's kernels were regrouped (issue 32: fewer BLAS calls per sample, freed memory
 kept): its stage, on the same pool, must export the same bytes."""
+JOBS_BASELINE_COMMIT = "6457eeb"
+"""The last commit before the LPV search sent its fits, predicted costs and backward paths to the executor piece by
+piece (issue 32: one work item per (input, state count) before): its stage, on the same pool, must export the same
+bytes."""
 STAGE_BASELINE_PARAMS = {"states": 2, "sweep": [1, 2, 3, 4], "holdout": ["svg_step45"]}
 """configs/demo.yaml's lpv section at ``STAGE_BASELINE_COMMIT``."""
 HELD_OUT = "svg_step45"
@@ -446,6 +454,63 @@ def _speed_record(base_runs: list[dict], ours_runs: list[dict], loads: list[tupl
                 f"{min(x[0] for x in loads):.1f}-{max(x[0] for x in loads):.1f} (1 min) on {os.cpu_count()} cores")
 
 
+def _demo_artifacts(prefix: str) -> Path:
+    """A temporary folder with the demo's run up to ``lti`` (``tmp/run``): the lpv stage's inputs."""
+    import yaml
+
+    tmp = Path(tempfile.mkdtemp(prefix=prefix))
+    raw = yaml.safe_load((ROOT / "configs" / "demo.yaml").read_text())
+    raw.update(pipeline=str(ROOT / "svgpipe" / "pipelines" / "gust-svg.yaml"),
+               data=str((ROOT / "configs" / raw["data"]).resolve()), output=str(tmp / "run"))
+    (tmp / "demo.yaml").write_text(yaml.safe_dump(raw, sort_keys=False))
+    subprocess.run([str(Path(sys.executable).parent / "svgpipe"), "run", str(tmp / "demo.yaml"), "--until", "lti",
+                    "-q"], check=True)
+    return tmp
+
+
+def _jobs(repeat: int = 1) -> None:
+    """``lpv_stage_demo_auto_jobs``: the default search on processes:2 with its pieces of work (fits, predicted
+    costs, backward paths of every (input, state count) under way) sent to the pool together, against
+    ``JOBS_BASELINE_COMMIT`` (one work item per (input, state count)), each in a fresh subprocess on the same demo
+    artifacts, interleaved ``repeat`` times (medians); wall time, CPU time (stage process + workers) and the share
+    of the two cores' wall time that was busy; the exported matrices and validation errors must be identical."""
+    tmp = _demo_artifacts("bench_lpv_jobs_")
+    tree = tmp / "jobs_baseline"
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", JOBS_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
+                             check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    loads, bases, ours = [os.getloadavg()], [], []
+    for _ in range(repeat):  # interleaved, so that both see the same machine load
+        bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
+        ours.append(_stage_runs(None, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
+        loads.append(os.getloadavg())
+    base = sorted(bases, key=lambda r: r["wall"])[len(bases) // 2]
+    mine = sorted(ours, key=lambda r: r["wall"])[len(ours) // 2]
+    same = all(r["models"] == bases[0]["models"] and r["validation"] == bases[0]["validation"] for r in bases + ours)
+
+    def cpu(r: dict) -> float:
+        return r["cpu"] + r["cpu_workers"]
+
+    def busy(r: dict) -> str:
+        return f"{100 * cpu(r) / (2 * r['wall']):.0f} %"
+
+    record("lpv_stage_demo_auto_jobs", mine["wall"], "s", baseline=base["wall"],
+           baseline_name=f"the same stage at {JOBS_BASELINE_COMMIT}",
+           note=f"the defaults on the demo's artifacts, both on processes:2 (pools started before the clock), stage "
+                f"call only; wall ratio {base['wall'] / mine['wall']:.2f}x, CPU (stage process + workers, their "
+                f"imports included) {cpu(mine):.1f} s vs {cpu(base):.1f} s ({cpu(base) / cpu(mine):.2f}x), the two "
+                f"cores busy {busy(mine)} of the wall time vs {busy(base)}; walls ours "
+                f"{[round(r['wall'], 1) for r in ours]} s, baseline {[round(r['wall'], 1) for r in bases]} s; "
+                f"selected {mine['scheduling']['min_aic']}; exported matrices and validation "
+                f"{'identical' if same else 'DIFFERENT'}; median of {repeat}; load average "
+                f"{min(x[0] for x in loads):.1f}-{max(x[0] for x in loads):.1f} (1 min) on {os.cpu_count()} cores")
+    print(f"lpv stage, demo, processes:2: wall {mine['wall']:.1f} s vs {base['wall']:.1f} s at "
+          f"{JOBS_BASELINE_COMMIT} ({base['wall'] / mine['wall']:.2f}x), CPU {cpu(mine):.1f} s vs {cpu(base):.1f} s "
+          f"({cpu(base) / cpu(mine):.2f}x), cores busy {busy(mine)} vs {busy(base)}; "
+          f"{'identical' if same else 'DIFFERENT'} exports; load {loads}")
+
+
 def _serial_cpu(repeat: int = 1) -> None:
     """The default search in the stage's process (no pool: every fit, score and check counted in one CPU time)
     with ours against ``REPEAT_BASELINE_COMMIT``, each in a fresh subprocess on the same demo artifacts,
@@ -553,6 +618,8 @@ def main() -> None:
                     help="only the default search on processes:2 against the serial one (issue 32)")
     ap.add_argument("--serial-cpu", action="store_true",
                     help="the default search without a pool against REPEAT_BASELINE_COMMIT's, CPU time")
+    ap.add_argument("--jobs", action="store_true",
+                    help="the search's pieces sent to the pool together against JOBS_BASELINE_COMMIT's items")
     ap.add_argument("--stage-worker", nargs=2, metavar=("RUN", "PARAMS"))
     ap.add_argument("--truths", default="d", help="issue 27's truths timed (comma list of d, d-noise, e, f; "
                                                   "all; none)")
@@ -571,6 +638,8 @@ def main() -> None:
         _stage(args.stage_repeat, parallel_only=args.parallel_only)
     if args.serial_cpu:
         _serial_cpu(args.stage_repeat)
+    if args.jobs:
+        _jobs(args.stage_repeat)
     names = list(TRUTHS) if args.truths == "all" else [n for n in args.truths.split(",") if n and n != "none"]
     if names:
         _truths(names, args.dt)

@@ -320,10 +320,13 @@ def select_lpv_steps(cases_by_input: dict[str, Sequence[ScheduledCase]], signals
                      recipes: dict[str, CaseRecipe] | None = None) -> Steps[LpvSelection]:
     """``select_lpv`` as a generator of progress events (one per piece of work; ``run_steps`` runs it).
 
-    The pieces -- one (input, state count) of the search, one contender's polish -- are independent and go
-    through ``mapper`` in batches of up to ``width`` (the executor's workers): with ``width`` > 1 a batch holds,
-    next to the (input, state count) the search needs, the ones it will probably need (``_Replay.batch``), so
-    that a state count the early stop ends up skipping may be computed for nothing. The result does not depend
+    With ``width`` > 1 up to ``width`` (the executor's workers) (input, state count) searches are under way at
+    once: the one the search needs and the ones it will probably need (``_Replay.batch``; a state count the early
+    stop ends up skipping may be computed for nothing), each started as soon as one ends. Their pieces of work --
+    the fits, predicted costs and backward paths of ``_paths``, the beam's branches in lock step -- go through
+    ``mapper`` together, one round after another (``_InFlight``: a piece needs the results of the round before),
+    so that the last state count of an input (u = theta_SVG with 4 states on the demo, a chain of fits) keeps both
+    workers busy; then the contenders' polish, one piece each. The result does not depend
     on ``mapper`` or ``width``, when the pieces get the cases as ``recipes`` (per input, how they were built
     from records: ``CaseRecipe``); arrays sent as they are lose their memory layout in another process, and the
     fits there may differ from the serial ones in the last bits."""

@@ -202,11 +202,13 @@ class _InFlight:
                  signals: Sequence[str], opts: SelectionOptions) -> None:
         self.tasks, self.cases_by_input, self.signals, self.opts = tasks, cases_by_input, signals, opts
         self.active: dict[tuple[str, int], tuple[Any, Batch, _Search, list[int]]] = {}
+        self.started: list[tuple[str, int]] = []  # since the last round: its label names them
 
     def start(self, key: tuple[str, int]) -> None:
         search = _Search(self.cases_by_input[key[0]], self.signals, self.opts)  # its pieces run by the mapper
         steps = _paths(search, key[1])
         self.active[key] = (steps, self._next(steps, None), search, [0])
+        self.started.append(key)
 
     @staticmethod
     def _next(steps: Any, reply: Any) -> Batch:
@@ -219,7 +221,9 @@ class _InFlight:
         (threshold models, numerical problems, pieces of work)."""
         keys = list(self.active)
         items = [(*self.tasks[key[0]], job) for key in keys for job in self.active[key][1].jobs]
-        results = iter(mapper(_job_task, items, ""))
+        label = "LPV search: " + ", ".join(f"u = {u}, {n} states" for u, n in self.started) if self.started else ""
+        self.started = []  # (a round without a new search shows no line of its own)
+        results = iter(mapper(_job_task, items, label))
         done = []
         for key in keys:
             steps, batch, search, count = self.active[key]

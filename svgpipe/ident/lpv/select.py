@@ -49,6 +49,7 @@ import numpy as np
 
 from svgpipe.ident.lpv.core import SupportFit, single_threaded_blas
 from svgpipe.ident.lpv.criteria import CRITERIA, in_sample_companion
+from svgpipe.ident.lpv.jobs import Batch, local_steps
 from svgpipe.ident.lpv.library import (
     PAPER_REFERENCE,
     PAPER_SIGNAL,
@@ -59,7 +60,6 @@ from svgpipe.ident.lpv.library import (
 )
 from svgpipe.ident.lpv.problem import LpvSupport
 from svgpipe.ident.lpv.search import (
-    Batch,
     ScoreMemo,
     Steps,
     _n_eff,
@@ -69,7 +69,6 @@ from svgpipe.ident.lpv.search import (
     _stalled,
     criteria_floor,
     fold_fits,
-    local_steps,
     loso_folds,
     run_steps,
 )
@@ -212,9 +211,7 @@ class _InFlight:
 
     @staticmethod
     def _next(steps: Any, reply: Any) -> Batch:
-        event = steps.send(reply)
-        assert isinstance(event, Batch), event
-        return event
+        return steps.send(reply)  # (every event of ``_paths`` is a batch)
 
     def round(self, mapper: Mapper) -> list[tuple[tuple[str, int], tuple]]:
         """Every search's next batch through ``mapper`` at once; returns the searches that ended, with

@@ -63,8 +63,11 @@ def serial(criterion: str = "bic-eff"):
 
 
 def pickling_map(func, items, label):
-    """A mapper as another process sees it: the items and the results through pickle, in item order."""
-    assert isinstance(label, str) and label.startswith("LPV search")
+    """A mapper as another process sees it: the items and the results through pickle, in item order. A round
+    that starts a search is labelled with it ("LPV search: u = .., n states"); a round that only continues the
+    searches under way has no label (no progress line of its own); the contenders' polishing is labelled too."""
+    assert isinstance(label, str) and (label == "" or label.startswith("LPV search: u = ")
+                                       or label == "LPV search: polish contenders")
     return [pickle.loads(pickle.dumps(func(pickle.loads(pickle.dumps(item))))) for item in items]
 
 
@@ -82,9 +85,18 @@ def _same(a, b) -> None:
 @pytest.mark.parametrize("width", [2, 5])
 def test_the_result_does_not_depend_on_the_mapper_or_its_width(width):
     one, _ = serial()
-    batched, events = _run(select_lpv_steps(BY_INPUT, ("p",), OPTS, mapper=pickling_map, width=width))
+    labels: list[str] = []
+
+    def mapper(func, items, label):
+        labels.append(label)
+        return pickling_map(func, items, label)
+
+    batched, events = _run(select_lpv_steps(BY_INPUT, ("p",), OPTS, mapper=mapper, width=width))
     _same(one, batched)
     assert all(isinstance(e, str) and e for e in events)
+    named = [part for lab in labels if lab.startswith("LPV search: u = ")
+             for part in lab.removeprefix("LPV search: ").split(", u = ")]
+    assert len(named) == len(set(named)) >= 1  # each search started is named once, by the round that starts it
 
 
 def test_the_batched_progress_counts_the_serial_runs_fits():

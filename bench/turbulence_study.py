@@ -63,19 +63,21 @@ def main() -> None:
     ap.add_argument("--dt", type=float, default=1e-3)
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--seed-list", type=int, nargs="+", help="these seeds instead of 0 .. --seeds - 1")
     ap.add_argument("--robust", action="store_true")
     ap.add_argument("--plants", nargs="+", default=["demo-truth", "eq16-weak-svg"])
     ap.add_argument("--intensities", nargs="+", default=["moderate", "severe"])
     ap.add_argument("--cases", nargs="+", default=[p.name for p in PERTURBATIONS], help="robustness plant changes")
     ap.add_argument("--out", type=Path, default=ROOT / "bench/turbulence_study.json")
     a = ap.parse_args()
+    seeds = a.seed_list if a.seed_list else list(range(a.seeds))
     gust = load_gust_model(a.run_dir / "models/gust_min_aic.json")
     svg = svg_subsystem(load_lpv_model(a.run_dir / "models/svg_lpv_min_aic.json"))
     s = ControllerSettings(dt=a.dt)
     rows, started = [], time.perf_counter()
     results = json.loads(a.out.read_text()) if a.out.exists() else {}
     part = "robustness" if a.robust else "turbulence"
-    results.setdefault("settings", {})[part] = {"dt": a.dt, "duration": a.duration, "seeds": a.seeds,
+    results.setdefault("settings", {})[part] = {"dt": a.dt, "duration": a.duration, "seeds": seeds,
                                                "run_dir": str(a.run_dir), "load_at_start": os.getloadavg()}
 
     def save() -> None:  # after every record: a study stopped half-way keeps what it ran
@@ -90,7 +92,7 @@ def main() -> None:
             c = Campaign(s, gust, svg, pg, ps)
             for intensity in a.intensities:
                 sigma, L = turbulence_parameters(intensity, altitude=150.0)
-                for seed in range(a.seeds):
+                for seed in seeds:
                     spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name=intensity)
                     rows += rows_of(run_turbulence(c, spec, (SENSOR,)), plant=pname, intensity=intensity, seed=seed,
                                     dt=a.dt)
@@ -102,7 +104,7 @@ def main() -> None:
         for case in (p for p in PERTURBATIONS if p.name in a.cases):
             pg, ps, noise = perturbed(*truth, case)
             c = Campaign(s, gust, svg, pg, ps)
-            for seed in range(a.seeds):
+            for seed in seeds:
                 spec = TurbulenceSpec("von-karman", sigma, L, a.duration, seed, name="severe")
                 runs = run_turbulence(c, spec, (), controllers=("open-loop", "mpc"),
                                       noise=None if noise is None else (noise, seed))

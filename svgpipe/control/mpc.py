@@ -35,6 +35,9 @@ from svgpipe.control.threads import SingleThreaded
 from svgpipe.models.controller_file import ControllerSettings
 from svgpipe.models.gust_file import GustModelFile
 
+DIRECT_CALLS: tuple[str, ...] = ("update_data_vec", "update_data_mat", "warm_start", "solve", "info", "solution")
+"""what :meth:`MpcController._solve_qp` calls on OSQP's solver object (osqp >= 1.0)"""
+
 
 @dataclass
 class SolveStats:
@@ -77,6 +80,9 @@ class MpcController:
         self.u_inf = gust.reference.u_inf
         self.preview_steps = preview_steps(s.preview_distance, self.u_inf, self.dt)
         self._grid_idx = np.arange(self.N + 1) * self.M
+        self._grid = np.arange(self.N + 1) * self.h
+        self._grid_next = self._grid + self.dt
+        self._plans: dict[int, tuple[NDArray, NDArray, NDArray, NDArray]] = {}
         self.wing = WingPrediction(gust, self.h, N)
         theta_max = s.limits.theta_max
         rate_max = s.limits.rate_max
@@ -106,16 +112,27 @@ class MpcController:
         differences (one-sided at the ends, the sample before now at the start); past the preview's end u_g is
         held and u_g' = 0."""
         n = len(preview)
-        idx = self._grid_idx[self._grid_idx < n]
-        lo = np.maximum(idx - 1, 0)
-        hi = np.minimum(idx + 1, n - 1)
-        before = np.where(idx == 0, self._ug_last, preview[lo])
-        span = (hi - idx + np.where(idx == 0, 1, idx - lo)) * self.dt
+        idx, lo, hi, span = self._grid_plan(n)
+        before = preview[lo]
+        if idx[0] == 0:
+            before[0] = self._ug_last
         g = np.zeros((self.N + 1, 2))
         g[:, 0] = preview[-1]
         g[: len(idx), 0] = preview[idx]
         g[: len(idx), 1] = (preview[hi] - before) / span
         return g / self.u_inf
+
+    def _grid_plan(self, n: int) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+        """(grid sample indices, their neighbours before and after, the differences' spans in s) for a preview of
+        n samples (:meth:`_gust_grid`); the same n every period, so kept."""
+        cached = self._plans.get(n)
+        if cached is None:
+            idx = self._grid_idx[self._grid_idx < n]
+            lo = np.maximum(idx - 1, 0)
+            hi = np.minimum(idx + 1, n - 1)
+            span = (hi - idx + np.where(idx == 0, 1, idx - lo)) * self.dt
+            cached = self._plans[n] = (idx, lo, hi, span)
+        return cached
 
     def _setup_qp(self, s: ControllerSettings) -> None:
         """Build the QP once (:class:`~svgpipe.control.qp.CondensedQp`): OSQP with a dense upper-triangular
@@ -136,6 +153,30 @@ class MpcController:
                       warm_starting=True, eps_abs=s.solver.eps_abs, eps_rel=s.solver.eps_rel,
                       max_iter=s.solver.max_iter, check_termination=10)
         self._solved = {osqp.SolverStatus.OSQP_SOLVED, osqp.SolverStatus.OSQP_SOLVED_INACCURATE}
+        # the bounds as OSQP.update passes them on (clipped to +-OSQP_INFTY; row 0's move within [0, theta_max])
+        infty = float(self.qp.constant("OSQP_INFTY"))
+        self._l, self._u = np.maximum(self._l, -infty), np.minimum(self._u, infty)
+        solver = getattr(self.qp, "_solver", None)
+        self._direct = solver if all(hasattr(solver, f) for f in DIRECT_CALLS) else None
+
+    def _solve_qp(self, Px: NDArray, q: NDArray, x0: NDArray) -> tuple[NDArray | None, int, object]:
+        """Update P's values, q and the bounds, warm-start at x0 and solve: (x, iterations, status).
+
+        The same calls as ``OSQP.update``/``warm_start``/``solve`` make on the solver object, without their
+        per-call bookkeeping (the bounds' clipping, the adjoint-derivative cache, the info namespace: about a
+        third of the step's QP time); the public methods where the solver object lacks them."""
+        solver, l, u = self._direct, self._l, self._u
+        if solver is None:
+            self.qp.update(Px=Px, q=q, l=l, u=u)
+            self.qp.warm_start(x=x0)
+            res = self.qp.solve(raise_error=False)
+            return res.x, int(res.info.iter), res.info.status_val
+        solver.update_data_vec(q=q, l=l, u=u)
+        solver.update_data_mat(P_x=Px, P_i=None, A_x=None, A_i=None)
+        solver.warm_start(x0, None)
+        solver.solve()
+        info = solver.info
+        return solver.solution.x, int(info.iter), info.status_val
 
     def _qp(self, z0: NDArray, w0: NDArray, x0: NDArray, nominal: NDArray) -> tuple[NDArray, int, bool]:
         """Solve the QP linearised along ``nominal`` (grid angles, N + 1); returns (the new grid angles,
@@ -149,15 +190,12 @@ class MpcController:
         S = GJ[:, :-1]
         c = z0 + self.wing.Gy @ y_bar.ravel() + GJ[:, -1]
         P, q = cqp.pq(S, c, theta0)
-        l, u = self._l, self._u
-        l[0], u[0] = cqp.first_bounds(theta0)
-        self.qp.update(Px=P[self._triu], q=q, l=l, u=u)
-        self.qp.warm_start(x=np.clip(nominal[self.B::self.B], 0.0, self.theta_max))
-        res = self.qp.solve(raise_error=False)
-        ok = res.info.status_val in self._solved and res.x is not None and np.all(np.isfinite(res.x))
+        self._l[0], self._u[0] = cqp.first_bounds(theta0)
+        x, iters, status = self._solve_qp(P[self._triu], q, np.clip(nominal[self.B::self.B], 0.0, self.theta_max))
+        ok = status in self._solved and x is not None and np.all(np.isfinite(x))
         if not ok:
-            return nominal, int(res.info.iter), False
-        return cqp.grid_angles(res.x, theta0), int(res.info.iter), True
+            return nominal, iters, False
+        return cqp.grid_angles(x, theta0), iters, True
 
     def predicted_outputs(self) -> NDArray:
         """The last step's prediction along its plan: z (N, 4) = [dC_L, dC_M, h (m), theta (rad)] at t_n + j h,
@@ -195,8 +233,7 @@ class MpcController:
         x0 = self.estimator.update(y, float(preview[0]), self.svg_model, float(g[0, 1]) * self.u_inf)
         z0 = self.wing.free(x0, g)
         theta0 = self.svg_model.theta
-        grid = np.arange(self.N + 1) * self.h
-        nominal = np.interp(grid + self.dt, grid, self.plan)  # the previous plan, one period on
+        nominal = np.interp(self._grid_next, self._grid, self.plan)  # the previous plan, one period on
         nominal[0] = theta0
         w0, xs0 = self.svg_model.w, self.svg_model.x
         self._now = (z0, w0.copy(), xs0.copy(), self.svg_model.rate, self.svg_model.motion)

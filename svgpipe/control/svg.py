@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from svgpipe.physics.indicial import IndicialFunction, kuessner_filter
-from svgpipe.physics.lpv import AnyLpvModel, MultiLpvModel, batched_expm, lpv_step_maps, simulate_lpv
+from svgpipe.physics.lpv import _SQRT3_6, AnyLpvModel, MultiLpvModel, batched_expm, lpv_step_maps, simulate_lpv
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.svg_coupling import (
     MOTION_SIGNALS,
@@ -305,6 +305,47 @@ def step_maps(svg: SvgSubsystem, h: float, theta_max: float, rate_max: float) ->
     return FrozenSteps(m, h, lo - 0.05 * (hi - lo), hi + 0.05 * (hi - lo))
 
 
+class MagnusStep:
+    """One step of :func:`~svgpipe.physics.lpv.lpv_step_maps` (the fourth-order Magnus step, p and u linear over
+    the step h s), for the stepping plant: ``(s0, s1) -> (Phi (n_x, n_x), g (n_x,))`` from the [p, u] at the
+    step's ends (:meth:`SvgSubsystem.schedule`).
+
+    The same floating-point operations in the same order on one step's 2-D arrays (a single scheduling signal:
+    the sums over it are one product), without the batch function's input checks and stacking; equal to it to
+    the last bit (tests/control/test_svg.py). Several signals go through the batch function itself.
+    """
+
+    def __init__(self, m: MultiLpvModel, h: float) -> None:
+        self.m, self.h, self.n = m, float(h), m.n_x
+        self._t = np.array([0.0, self.h])
+        self._one = m.n_p == 1 and m.n_u == 1
+        if self._one:
+            self._A0, self._A1 = m.A0, m.Ap[0]
+            self._b0, self._b1 = m.B0[:, 0], m.Bp[0, :, 0]
+        self._h = float(np.diff(self._t)[0])
+        self._k1, self._k2 = 0.5 * self._h, (np.sqrt(3.0) / 12.0) * self._h**2
+
+    def _generator(self, c: float, s0: NDArray, s1: NDArray) -> NDArray:
+        n = self.n
+        pc = s0[0] + c * (s1[0] - s0[0])
+        uc = s0[1] + c * (s1[1] - s0[1])
+        M = np.zeros((n + 1, n + 1))
+        M[:n, :n] = self._A0 + pc * self._A1
+        M[:n, n] = uc * self._b0 + pc * self._b1 * uc
+        return M
+
+    def __call__(self, s0: NDArray, s1: NDArray) -> tuple[NDArray, NDArray]:
+        if not self._one:
+            ss = np.stack([s0, s1])
+            Phi, g = lpv_step_maps(self.m, self._t, ss[:, :-1], ss[:, -1])
+            return Phi[0], g[0]
+        M1 = self._generator(0.5 - _SQRT3_6, s0, s1)
+        M2 = self._generator(0.5 + _SQRT3_6, s0, s1)
+        E = batched_expm(self._k1 * (M1 + M2) + self._k2 * (M2 @ M1 - M1 @ M2))
+        n = self.n
+        return E[:n, :n], E[:n, n]
+
+
 class SvgStepper:
     """The SVG subsystem advanced one period ``dt`` (s) at a time from rest (theta = 0, zero states).
 
@@ -318,9 +359,9 @@ class SvgStepper:
         self.dt = float(dt)
         self.frozen = frozen
         self._e, self._c0, self._c1 = svg.filter_step(self.dt)
-        self._t = np.array([0.0, self.dt])
         self._m = svg.multi
         self._B0, self._BpT = self._m.B0[:, 0], self._m.Bp[:, :, 0].T
+        self._magnus = MagnusStep(svg.multi, self.dt)
         self.reset()
 
     def reset(self) -> None:
@@ -342,11 +383,9 @@ class SvgStepper:
         w1 = self._e * self.w + self._c0 * self.theta + self._c1 * theta_next
         rate1 = abs(theta_next - self.theta) / self.dt
         s1 = self.svg.schedule(theta_next, self.svg.p_of(w1, theta_next), rate1, *motion_next)
-        m = self._m
         if self.frozen is None:
-            ss = np.stack([self.s, s1])
-            Phi, g = lpv_step_maps(m, self._t, ss[:, :-1], ss[:, -1])
-            self.x = Phi[0] @ self.x + g[0]
+            Phi, g = self._magnus(self.s, s1)
+            self.x = Phi @ self.x + g
         else:
             sm = 0.5 * (self.s + s1)
             Phi, G0, G1 = self.frozen(sm[:-1])[0]

@@ -10,6 +10,7 @@ held past the horizon -- except at t_0, which is the SVG angle now."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from svgpipe.control.mpc import MpcController
 from svgpipe.control.svg import SvgSubsystem
@@ -39,7 +40,22 @@ def _shifted(plan: np.ndarray, h: float, dt: float, theta_now: float) -> np.ndar
     return out
 
 
-def test_each_qp_is_linearised_and_warm_started_along_the_previous_plan_one_period_on(monkeypatch):
+class _RecordingSolver:
+    """OSQP's solver object with its warm starts recorded (the MPC's direct path calls it)."""
+
+    def __init__(self, inner, warm: list) -> None:
+        self._inner, self._warm = inner, warm
+
+    def warm_start(self, x, y):
+        self._warm.append(np.array(x))
+        return self._inner.warm_start(x, y)
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+@pytest.mark.parametrize("path", ["direct", "public"])
+def test_each_qp_is_linearised_and_warm_started_along_the_previous_plan_one_period_on(monkeypatch, path):
     ctrl = MpcController(GM, SVG, S)
     seen: list[np.ndarray] = []
     warm: list[np.ndarray] = []
@@ -50,13 +66,18 @@ def test_each_qp_is_linearised_and_warm_started_along_the_previous_plan_one_peri
         return inner_qp(z0, w0, x0, nominal)
 
     monkeypatch.setattr(ctrl, "_qp", recording_qp)
-    inner_warm = ctrl.qp.warm_start
+    if path == "direct":
+        assert ctrl._direct is not None, "the installed osqp lacks the solver calls of the direct path"
+        monkeypatch.setattr(ctrl, "_direct", _RecordingSolver(ctrl._direct, warm))
+    else:
+        monkeypatch.setattr(ctrl, "_direct", None)
+        inner_warm = ctrl.qp.warm_start
 
-    def recording_warm(*a, **k):
-        warm.append(np.array(k["x"]))
-        return inner_warm(*a, **k)
+        def recording_warm(*a, **k):
+            warm.append(np.array(k["x"]))
+            return inner_warm(*a, **k)
 
-    monkeypatch.setattr(ctrl.qp, "warm_start", recording_warm)
+        monkeypatch.setattr(ctrl.qp, "warm_start", recording_warm)
     ctrl.reset()
     ramp = np.linspace(0.0, 6.0, ctrl.preview_steps)  # a growing up gust: the plan is far from constant
     plans, angles = [], []

@@ -14,8 +14,9 @@ import pytest
 from lpv_kinds import KINDS, frozen_stable, model, subsystem
 
 from svgpipe.control.plant import CoupledPlant
-from svgpipe.control.svg import DirectSteps, FrozenSteps, SvgSubsystem
+from svgpipe.control.svg import DirectSteps, FrozenSteps, MagnusStep, SvgStepper, SvgSubsystem
 from svgpipe.physics.gust import gust_1cos, gust_H_from_k
+from svgpipe.physics.lpv import lpv_step_maps
 from svgpipe.synth.svg_truth import SVG_SCHEDULES, svg_angle
 from svgpipe.synth.truth import SVG_SCHEDULING_FILTER, Truth, resolve_truth, svg_loads
 
@@ -37,6 +38,45 @@ def test_the_kinds_are_frozen_stable_and_named_by_their_files(kind, tmp_path):
     assert frozen_stable(kind)
     assert (svg.signals, svg.input, svg.paper) == (signals, inp, kind == "paper")
     assert svg.needs_motion == (kind in ("heave", "mixed"))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_the_plants_single_magnus_step_is_the_batch_step_to_the_last_bit(kind, tmp_path):
+    """:class:`MagnusStep` (the stepping plant's LPV step) gives exactly lpv_step_maps' numbers for one step, on
+    random ends (p = u and p != u, tiny to large), for every kind (several signals: the batch function itself)."""
+    svg = subsystem(kind, tmp_path, REF)
+    step = MagnusStep(svg.multi, DT)
+    rng = np.random.default_rng(5)
+    t = np.array([0.0, DT])
+    for _ in range(300):
+        s0, s1 = (rng.normal(size=svg.n_p + 1) * rng.choice([1e-4, 0.1, 2.0]) for _ in range(2))
+        if rng.random() < 0.5:
+            s0[-1], s1[-1] = s0[0], s1[0]
+        Phi, g = step(s0, s1)
+        ss = np.stack([s0, s1])
+        Phi_b, g_b = lpv_step_maps(svg.multi, t, ss[:, :-1], ss[:, -1])
+        assert np.array_equal(Phi, Phi_b[0]) and np.array_equal(g, g_b[0])
+    assert step._one == (svg.n_p == 1)
+
+
+def test_the_plants_svg_state_steps_as_with_the_batch_step_maps(tmp_path):
+    """The plant's SVG stepper along a fast deployment: states identical to stepping with lpv_step_maps."""
+    svg = subsystem("paper", tmp_path, REF)
+    theta = schedule(300)[3]
+    fast, batch = SvgStepper(svg, DT), SvgStepper(svg, DT)
+    t = np.array([0.0, DT])
+
+    def batch_step(s0, s1):
+        ss = np.stack([s0, s1])
+        Phi, g = lpv_step_maps(svg.multi, t, ss[:, :-1], ss[:, -1])
+        return Phi[0], g[0]
+
+    batch._magnus = batch_step
+    for th in theta[1:]:
+        fast.step(th)
+        batch.step(th)
+        assert np.array_equal(fast.x, batch.x)
+    assert np.max(np.abs(fast.x)) > 1e-3
 
 
 @pytest.mark.parametrize("kind", KINDS)

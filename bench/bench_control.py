@@ -20,6 +20,7 @@ import subprocess
 import sys
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import replace
 
 import numpy as np
@@ -143,7 +144,82 @@ def turbulence_evaluation(gust_model, svg, s: ControllerSettings) -> None:
                     f"records x {record_s:.0f} s + robustness {robust:.0f} s; {load}")
 
 
+@contextmanager
+def previous_closed_loop_path():
+    """The closed-loop path before issue 28's speed-up (stop 37): the stepping plant's LPV step by the batch
+    ``lpv_step_maps`` one step at a time, OSQP through its public ``update``/``warm_start``/``solve``, the MPC's
+    gust-grid indices rebuilt every period."""
+    from svgpipe.control.svg import MagnusStep
+    from svgpipe.physics.lpv import lpv_step_maps
+
+    call, setup, grid = MagnusStep.__call__, MpcController._setup_qp, MpcController._grid_plan
+
+    def batch_step(self, s0, s1):
+        ss = np.stack([s0, s1])
+        Phi, g = lpv_step_maps(self.m, self._t, ss[:, :-1], ss[:, -1])
+        return Phi[0], g[0]
+
+    def public_osqp(self, settings):
+        setup(self, settings)
+        self._direct = None
+
+    def uncached(self, n):
+        self._plans.clear()
+        return grid(self, n)
+
+    MagnusStep.__call__, MpcController._setup_qp, MpcController._grid_plan = batch_step, public_osqp, uncached
+    try:
+        yield
+    finally:
+        MagnusStep.__call__, MpcController._setup_qp, MpcController._grid_plan = call, setup, grid
+
+
+def closed_loop_record(gust_model, svg, s: ControllerSettings, duration: float = 4.0) -> None:
+    """CPU time of one record of the robustness study (open loop, MPC without and with perfect preview, on the
+    ``all-low`` plant: every plant change and measurement noise; severe von Karman, dt 5 ms): ours vs the
+    previous path (:func:`previous_closed_loop_path`), alternated twice in the same run (best of each), and the
+    two records' metrics compared (they must be equal: the fast path is bit-identical)."""
+    from svgpipe.control.campaign import Campaign
+    from svgpipe.control.disturbance import TurbulenceSpec
+    from svgpipe.control.robustness import PERTURBATIONS, perturbed
+    from svgpipe.control.turbulence_study import run_turbulence
+    from svgpipe.physics.turbulence import turbulence_parameters
+
+    sd = replace(s, dt=5e-3)
+    pg, ps, noise = perturbed(gust_model, svg, next(p for p in PERTURBATIONS if p.name == "all-low"))
+    c = Campaign(sd, gust_model, svg, pg, ps)
+    sigma, length = turbulence_parameters("severe", altitude=150.0)
+    spec = TurbulenceSpec("von-karman", sigma, length, duration=duration, seed=1, name="severe")
+
+    def fly() -> tuple[float, list[dict]]:
+        c0 = time.process_time()
+        runs = run_turbulence(c, spec, (), controllers=("open-loop", "mpc"), noise=(noise, 1))
+        return time.process_time() - c0, [r.metrics for r in runs]
+
+    fly()  # imports and caches (the turbulence record, the solvers) out of the timing
+    ours, previous, worst = [], [], 0.0
+    for _ in range(2):
+        t, m_ours = fly()
+        ours.append(t)
+        with previous_closed_loop_path():
+            t, m_prev = fly()
+        previous.append(t)
+        for a, b in zip(m_ours, m_prev, strict=True):
+            for k, v in a.items():
+                if isinstance(v, float) and not k.startswith("step_time") and np.isfinite(v):
+                    worst = max(worst, abs(v - b[k]) / max(abs(b[k]), 1e-300))
+    load = os.getloadavg()
+    record("control_turbulence_record_cpu_dt5ms", min(ours), "s", baseline=min(previous),
+           baseline_name="previous path (batch LPV step per plant step, OSQP's public calls)",
+           note=f"CPU time of one {duration:g} s record (open loop + 2 MPC runs, all-low plant, severe, dt 5 ms), "
+                f"best of 2 alternated; ratio previous / ours {min(previous) / min(ours):.2f}; metrics' largest "
+                f"relative difference {worst:.1g} (bit-identical: 0); load {load[0]:.1f} {load[1]:.1f} on "
+                f"{os.cpu_count()} cores")
+
+
 def main() -> None:
+    closed_loop_record(paper_eq14_model(), SvgSubsystem(paper_like_svg_truth(), SVG_SCHEDULING_FILTER,
+                                                        paper_eq14_model().reference), ControllerSettings())
     busy_machine()
     gust_model = paper_eq14_model()
     svg = SvgSubsystem(paper_like_svg_truth(), SVG_SCHEDULING_FILTER, gust_model.reference)

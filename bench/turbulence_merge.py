@@ -1,0 +1,65 @@
+"""Merge pieces of the turbulence study (``bench/turbulence_study.py --out PIECE.json``, run in parallel or one
+after another) into one study file: ``python -m bench.turbulence_merge STUDY.json PIECE.json ...``.
+
+Rows of each part (``turbulence``, ``robustness``) are appended unless STUDY.json already holds a row of the same
+record and run (plant or plant change, intensity, seed, dt, controller, variant: the first one is kept, and a
+duplicate whose metrics differ is reported); each piece's settings go under ``settings[part][PIECE file name]``
+with the number of records it added.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from pathlib import Path
+
+KEY = ("plant", "case", "intensity", "seed", "dt", "controller", "variant")
+
+
+def row_key(r: dict) -> tuple:
+    return tuple(r.get(k) for k in KEY)
+
+
+def same(a: object, b: object) -> bool:
+    """Equal, NaN equal to NaN (a ratio to a zero open-loop value)."""
+    return a == b or (isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b))
+
+
+def merge(study: dict, piece: dict, name: str) -> list[str]:
+    """Add ``piece``'s rows and settings to ``study`` in place; returns notes on duplicates that differ."""
+    notes = []
+    for part in ("turbulence", "robustness"):
+        if part not in piece:
+            continue
+        rows = study.setdefault(part, [])
+        have = {row_key(r): r for r in rows}
+        added = 0
+        for r in piece[part]:
+            old = have.get(row_key(r))
+            if old is None:
+                rows.append(r)
+                have[row_key(r)] = r
+                added += 1
+            elif any(not same(old.get(k), v) for k, v in r.items() if k.endswith("_ratio")):
+                notes.append(f"{name}: {row_key(r)} differs from the row kept")
+        kept = study.setdefault("settings", {}).setdefault(part, {})
+        if added or name not in kept:  # a piece merged again adds nothing and keeps its first entry
+            kept[name] = {**piece.get("settings", {}).get(part, {}), "rows_added": added}
+    return notes
+
+
+def main() -> None:
+    out = Path(sys.argv[1])
+    study = json.loads(out.read_text()) if out.exists() else {}
+    for p in map(Path, sys.argv[2:]):
+        for note in merge(study, json.loads(p.read_text()), p.name):
+            print(note)
+    out.write_text(json.dumps(study, indent=1) + "\n")
+    for part in ("turbulence", "robustness"):
+        if part in study:
+            print(f"{out}: {part}: {len(study[part])} rows")
+
+
+if __name__ == "__main__":
+    main()

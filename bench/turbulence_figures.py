@@ -102,8 +102,13 @@ def robust(rows: list[dict]) -> None:
 
     cases = list(dict.fromkeys(r["case"] for r in rows))
     print("\n| plant change | MPC | seeds | RMS dCL (worst [best]) | peak abs dCL (worst [best]) | "
-          "99.9 % dCL up (worst) | violations, QP failures |")
-    print("|---|---|---|---|---|---|---|")
+          "99.9 % dCL up (worst) | peak dCL up (worst) | peak dCL down (worst) | violations, QP failures |")
+    print("|---|---|---|---|---|---|---|---|---|")
+
+    def worst(rs: list[dict], key: str) -> str:  # rows before stop 36 lack the signed peaks
+        v = [r[key] for r in rs if key in r]
+        return "n/a" if not v else f"{max(v):.4f}" + ("" if len(v) == len(rs) else f" ({len(v)} seeds)")
+
     fig, ax = plt.subplots(figsize=(8, 3.4))
     worst_any = []
     for i, case in enumerate(cases):
@@ -114,7 +119,8 @@ def robust(rows: list[dict]) -> None:
             bad = sum(r["violations"] + r["qp_failures"] for r in rs)
             worst_any.append((max(rms), max(peak), case, variant))
             print(f"| {case} | {variant} | {len(rs)} | {max(rms):.3f} [{min(rms):.3f}] | {max(peak):.4f} "
-                  f"[{min(peak):.3f}] | {max(up):.3f} | {bad} |")
+                  f"[{min(peak):.3f}] | {max(up):.3f} | {worst(rs, 'peak_dCL_up_ratio')} | "
+                  f"{worst(rs, 'peak_dCL_down_ratio')} | {bad} |")
             x = i + 0.4 * j
             ax.plot([x, x], [min(rms), max(rms)], color=("#8e44ad", "#1f6fb4")[j], lw=3)
             ax.plot([x], [max(peak)], marker="v", color=("#8e44ad", "#1f6fb4")[j], ls="none",
@@ -130,6 +136,11 @@ def robust(rows: list[dict]) -> None:
           f"{max(r['peak_dCL_ratio'] for r in seeds):.6f} over {len(seeds)} MPC runs; not worse than open loop "
           f"(ratio <= 1) on both: {sum(r['rms_dCL_ratio'] <= 1 and r['peak_dCL_ratio'] <= 1 for r in seeds)}, "
           f"within 1e-5: {sum(r['rms_dCL_ratio'] <= 1 + 1e-5 and r['peak_dCL_ratio'] <= 1 + 1e-5 for r in seeds)}")
+    signed = [r for r in seeds if "peak_dCL_up_ratio" in r]
+    if signed:
+        print(f"robustness: upward peak ratio max {max(r['peak_dCL_up_ratio'] for r in signed):.4f}, downward peak "
+              f"ratio max {max(r['peak_dCL_down_ratio'] for r in signed):.6f} over the {len(signed)} MPC runs that "
+              f"carry them; downward above 1 + 1e-5 on {sum(r['peak_dCL_down_ratio'] > 1 + 1e-5 for r in signed)}")
     below = sum(r["rms_dCL_ratio"] < 1 and r["peak_dCL_ratio"] < 1 for r in seeds)
     print(f"\nrobustness: {below}/{len(seeds)} MPC runs (plant change x seed x preview) below open loop on both RMS "
           f"and peak |dC_L|; violations + QP failures {sum(r['violations'] + r['qp_failures'] for r in seeds)}")

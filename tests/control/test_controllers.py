@@ -41,11 +41,30 @@ def test_the_controller_api_of_the_issue():
         ctrl.step(ZERO, np.zeros((2, 2)))
 
 
-def test_the_qp_is_built_once_and_updated_in_place(monkeypatch):
+class _CountedSolver:
+    """OSQP's solver object (the MPC's direct path) with its matrix updates and solves counted."""
+
+    def __init__(self, inner, calls: dict) -> None:
+        self._inner, self._calls = inner, calls
+
+    def update_data_mat(self, **k):
+        self._calls["update"] += 1
+        return self._inner.update_data_mat(**k)
+
+    def solve(self):
+        self._calls["solve"] += 1
+        return self._inner.solve()
+
+    def __getattr__(self, name):
+        return getattr(self._inner, name)
+
+
+@pytest.mark.parametrize("path", ["direct", "public"])
+def test_the_qp_is_built_once_and_updated_in_place(monkeypatch, path):
     import osqp
 
-    calls = {"setup": 0, "update": 0}
-    setup, update = osqp.OSQP.setup, osqp.OSQP.update
+    calls = {"setup": 0, "update": 0, "solve": 0}
+    setup, update, solve = osqp.OSQP.setup, osqp.OSQP.update, osqp.OSQP.solve
 
     def counted(name, func):
         def wrapper(self, *a, **k):
@@ -55,11 +74,18 @@ def test_the_qp_is_built_once_and_updated_in_place(monkeypatch):
 
     monkeypatch.setattr(osqp.OSQP, "setup", counted("setup", setup))
     monkeypatch.setattr(osqp.OSQP, "update", counted("update", update))
+    monkeypatch.setattr(osqp.OSQP, "solve", counted("solve", solve))
     ctrl = MpcController(GM, SVG, S)
-    assert calls == {"setup": 1, "update": 0}
+    assert calls == {"setup": 1, "update": 0, "solve": 0}
+    if path == "direct":
+        assert ctrl._direct is not None, "the installed osqp lacks the solver calls of the direct path"
+        ctrl._direct = _CountedSolver(ctrl._direct, calls)
+    else:
+        ctrl._direct = None
     for _ in range(20):
         ctrl.step(ZERO, np.full(ctrl.preview_steps, 3.0))
-    assert calls == {"setup": 1, "update": 20}
+    assert calls == {"setup": 1, "update": 20, "solve": 20}
+    assert ctrl.stats.failures == 0
 
 
 def test_commands_keep_the_limits_even_when_asked_for_more():

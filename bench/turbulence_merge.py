@@ -2,9 +2,9 @@
 after another) into one study file: ``python -m bench.turbulence_merge STUDY.json PIECE.json ...``.
 
 Rows of each part (``turbulence``, ``robustness``) are appended unless STUDY.json already holds a row of the same
-record and run (plant or plant change, intensity, seed, dt, controller, variant: the first one is kept, and a
-duplicate whose metrics differ is reported); each piece's settings go under ``settings[part][PIECE file name]``
-with the number of records it added.
+record and run (plant or plant change, intensity, seed, dt, controller, variant: the first one is kept, a
+duplicate whose ratios differ is reported, and an equal one adds the metrics the kept row lacks); each piece's
+settings go under ``settings[part][PIECE file name]`` with the number of rows it added.
 """
 
 from __future__ import annotations
@@ -41,8 +41,12 @@ def merge(study: dict, piece: dict, name: str) -> list[str]:
                 rows.append(r)
                 have[row_key(r)] = r
                 added += 1
-            elif any(not same(old.get(k), v) for k, v in r.items() if k.endswith("_ratio")):
+            elif any(not same(old.get(k), v) for k, v in r.items() if k.endswith("_ratio") and k in old):
                 notes.append(f"{name}: {row_key(r)} differs from the row kept")
+            else:  # the same run again: keep the metrics the kept row lacks (e.g. peak_dCL_up/down, stop 36 on)
+                extra = {k: v for k, v in r.items() if k not in old}
+                old.update(extra)
+                notes += [f"{name}: {row_key(r)} equal to the row kept; added {', '.join(extra)}"] if extra else []
         kept = study.setdefault("settings", {}).setdefault(part, {})
         if added or name not in kept:  # a piece merged again adds nothing and keeps its first entry
             kept[name] = {**piece.get("settings", {}).get(part, {}), "rows_added": added}

@@ -122,7 +122,7 @@ def robust(rows: list[dict]) -> None:
                   f"[{min(peak):.3f}] | {max(up):.3f} | {worst(rs, 'peak_dCL_up_ratio')} | "
                   f"{worst(rs, 'peak_dCL_down_ratio')} | {bad} |")
             x = i + 0.4 * j
-            ax.plot([x, x], [min(rms), max(rms)], color=("#8e44ad", "#1f6fb4")[j], lw=3)
+            ax.plot([x, x], [min(rms), max(rms)], color=("#8e44ad", "#1f6fb4")[j], lw=3, marker="_", ms=9)
             ax.plot([x], [max(peak)], marker="v", color=("#8e44ad", "#1f6fb4")[j], ls="none",
                     label=(f"peak |dC_L|, worst ({variant})" if i == 0 else None))
     ax.axhline(1.0, color="gray", lw=0.6)

@@ -29,9 +29,11 @@ GAIN = 0.98 * 2 * np.pi
 HOLDOUT = ["gust_k0p2_neg", "gust_k0p8_pos"]
 
 
-def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdout: list[str]) -> dict:
-    """Run the gust pipeline with ``indicial: fit`` up to sindy-grid on ``tmp/data`` (columns and units from its
-    truth.json); the min-AIC model file and the stage's ``indicial_fit`` note."""
+def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdout: list[str],
+                       library: str = "{indicial: fit}") -> dict:
+    """Run the gust pipeline with ``indicial: fit`` (``library``: the config's library section) up to sindy-grid on
+    ``tmp/data`` (columns and units from its truth.json); the min-AIC model file and the stage's ``indicial_fit``
+    note."""
     truth = json.loads((tmp / "data" / "truth.json").read_text())
     (tmp / "config.yaml").write_text(textwrap.dedent(f"""\
         pipeline: {ROOT / "pipelines" / "gust.yaml"}
@@ -39,7 +41,7 @@ def _fit_to_sindy_grid(tmp: Path, extra: str, threshold: str, alpha: str, holdou
         output: {tmp / "run"}
         ingest: {{columns: {json.dumps(truth["ingest"]["columns"])}, units: {json.dumps(truth["ingest"]["units"])}}}
         steady: {{source: steady-case}}
-        library: {{indicial: fit}}
+        library: {library}
         sindy-grid:
           threshold: {threshold}
           alpha: {alpha}
@@ -145,3 +147,55 @@ def test_free_wing_outside_functions_support_steady_gains_and_unseen_gusts(free_
     errors = model["metadata"]["per_case_nrmse"]
     assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in FREE_HOLDOUT) < 3e-3
     assert set(free_fit["note"]["fitted"]) == {"wagner", "kuessner"} and free_fit["note"]["hold"] == "cubic"
+
+
+APPARENT_MASS_INPUTS = ["theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b", "zW_dot_theta_dot",
+                        "ug_dot_uinf", "zK_dot_ug_uinf", "h_dddot_b", "theta_dddot"]
+"""The default library's inputs and the apparent-mass terms (docs/PHYSICS.md 5.1), as a config names them."""
+
+
+@pytest.fixture(scope="module")
+def potential_fit(tmp_path_factory: pytest.TempPathFactory) -> dict:
+    """The potential-flow preset (free wing, Fluent warts, no noise, 8 gusts, dt 2 ms) run with ``indicial: fit``
+    and the apparent-mass terms in the library, otherwise default settings."""
+    from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
+
+    tmp = tmp_path_factory.mktemp("potential-fit")
+    gusts = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
+                           PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(FREE_KS))
+    synthesize("potential", tmp / "data", warts=True, dt=2e-3,
+               design=Design("potential-fit", gusts, (), (SteadyCase("steady", 0.1),)))
+    return _fit_to_sindy_grid(tmp, "", "{logspace: [-4, 0, 9]}", "{values: [1.0e-8, 1.0e-5, 1.0e-2]}", FREE_HOLDOUT,
+                              library=f"{{indicial: fit, inputs: {json.dumps(APPARENT_MASS_INPUTS)}}}")
+
+
+def _equations(model: dict) -> dict[str, dict[str, float]]:
+    return {s: {t: c for t, c in zip(model["terms"], row, strict=True) if c != 0.0}
+            for s, row in zip(model["states"], model["coefficients"], strict=True)}
+
+
+@pytest.mark.slow
+def test_potential_preset_with_apparent_mass_no_load_feedback_and_unseen_gusts(potential_fit) -> None:
+    """What issue 26's bar for the potential preset meets (measured 2026-12-24: 8 + 8 terms, held-out NRMSE 2.7e-4):
+    no load-feedback term, the unseen gusts < 0.3 % NRMSE, the apparent-mass terms offered to the grid."""
+    model = potential_fit["model"]
+    assert {"h_dddot_b", "theta_dddot"} <= set(model["terms"])
+    for state, eq in _equations(model).items():
+        assert not {"dCL", "dCM"} & set(eq), (state, eq)
+    errors = model["metadata"]["per_case_nrmse"]
+    assert max(max(errors[c]["dCL"], errors[c]["dCM"]) for c in FREE_HOLDOUT) < 3e-3
+
+
+@pytest.mark.slow
+def test_potential_preset_says_its_coefficients_are_not_determined(potential_fit) -> None:
+    """Issue 26's support and steady-gain bullets are NOT met on this preset (measured 2026-12-24: theta_dot and
+    h_ddot_b selected instead of h_dddot_b, theta_dddot; z_K' 11.5 for the truth's 5.65), and the data say why: the
+    free wing's integral-form library is near rank-deficient even with the truth's own functions (normalized column
+    singular values 4.7e-7: theta ~ z_K(u_g), the pitch following the gust lift quasi-statically; 6.8e-8 and
+    3.5e-8: dC_M = dC_L/4 up to the motion columns, the truth's a = 0). What the run must then do is say so: the
+    model file records a column condition above the warning level (571 measured) and the stage warned."""
+    from svgpipe.ident.sindy.conditioning import COND_WARN
+
+    adm = potential_fit["model"]["metadata"]["admissibility"]
+    assert adm["column_condition_warn"] == COND_WARN
+    assert max(adm["column_condition"].values()) > COND_WARN, adm["column_condition"]

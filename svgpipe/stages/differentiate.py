@@ -176,6 +176,8 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
     from svgpipe.ident.sindy.library import case_features, library_terms, negligible_columns
     from svgpipe.ident.sindy.selection import AllDivergedError, best_point, sindy_grid
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
+    from svgpipe.physics.term_registry import library_signal
+    from svgpipe.physics.terms import parse_term
     from svgpipe.stages.common import eval_case, iter_cases
     from svgpipe.stages.settings import reference_of, structure_of
 
@@ -193,7 +195,7 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
         raise InputError("method auto needs a uniform time step (resample at ingest)", key="differentiate.method")
     ref = reference_of(ctx.globals)
     structure = structure_of(ctx.globals)
-    terms = list(library_terms())
+    terms = [t for t in library_terms() if all(library_signal(n).default for n, _ in parse_term(t).factors)]
     try:
         folds = stratified_case_folds(gust, cases.loc[gust, "sign"].tolist(), cases.loc[gust, "k"].tolist(),
                                       folds=params.folds, eval_fraction=params.eval_fraction,
@@ -228,7 +230,7 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
             return CandidateScore(method, float("inf"), error=str(exc))
         row = best_point(out.summary)
         hyper = {k: (bool(row[k]) if k == "normalize" else float(row[k]))
-                 for k in ("normalize", "alpha", "threshold_CL", "threshold_CM")}
+                 for k in ("normalize", "alpha_CL", "alpha_CM", "threshold_CL", "threshold_CM")}
         return CandidateScore(method, float(row["mean_aic_hat"]), float(row["mean_d"]), hyper)
 
     candidates = ([c.derivative_method() for c in params.candidates] if params.candidates is not None

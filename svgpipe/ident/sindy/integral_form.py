@@ -18,10 +18,12 @@ Where a column is the time derivative of a signal the pipeline has, its running 
     h_ddot_b           -> (h' - h'(t0)) / b
     zW_dot_theta       -> z_W(theta) - z_W(theta)(t0)      (likewise z_W(h'/b), z_W(theta'))
     zK_dot_ug_uinf     -> z_K(u_g/u_inf) - z_K(u_g/u_inf)(t0)
+    h_dddot_b          -> (h'' - h''(t0)) / b              theta_dddot -> theta'' - theta''(t0)   (apparent mass)
 
 ``z_W``, ``z_K`` are the exact Duhamel filters of :mod:`svgpipe.physics.indicial` (zero states at ``t0``),
 so ``z(t) - z(t0)`` is exactly the integral of the derivative-form column ``z'``. So the integral form needs
-at most FIRST derivatives of the motion (h', theta') and none of the loads. Every other column (the
+at most FIRST derivatives of the motion (h', theta') and none of the loads (the apparent-mass terms, outside the
+default library, need h'', theta'', where a config names them). Every other column (the
 states dC_L, dC_M, the bias, degree-2 products) is integrated by the trapezoidal rule on the measured time
 base (``scipy.integrate.cumulative_trapezoid``), per case. So is ``u_g'/u_inf``, although u_g is known: the
 coupled ROM that simulates the model holds u_g' piecewise linear between the samples (a first-order hold),
@@ -87,8 +89,9 @@ integrates it); the built-in inputs' (the term registry's ``integral_text``)."""
 
 
 def integral_required_signals() -> tuple[str, ...]:
-    """Signals :func:`integrated_inputs` needs: those of every registered input's integral."""
-    return measured_order({n for s in _exact_inputs() for n in s.integral_requires})
+    """Signals :func:`integrated_inputs` needs: those of every default input's integral (an input outside the
+    default library, e.g. the apparent-mass h'''/b, is integrated when its signals are given)."""
+    return measured_order({n for s in _exact_inputs() if s.default for n in s.integral_requires})
 
 
 INTEGRAL_REQUIRED_SIGNALS = integral_required_signals()
@@ -115,9 +118,11 @@ def integrated_inputs(
     u_g positive up). Units: theta_dot -> rad, h_ddot_b -> 1/s, theta_ddot -> rad/s, z_W(.) like its
     input, u_g terms dimensionless.
     """
-    tt, sig = checked_signals(t, signals, integral_required_signals(), "the integral form")
+    optional = {n for s in _exact_inputs() for n in s.integral_requires if n in signals}
+    tt, sig = checked_signals(t, signals, measured_order({*integral_required_signals(), *optional}),
+                              "the integral form")
     case = MeasuredCase(tt, sig, ref, wagner=wagner, kuessner=kuessner)
-    values = {s.name: s.integral(case) for s in _exact_inputs()}
+    values = {s.name: s.integral(case) for s in _exact_inputs() if set(s.integral_requires) <= set(sig)}
     return {name: v - v[0] for name, v in values.items()}
 
 

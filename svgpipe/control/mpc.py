@@ -93,12 +93,14 @@ class MpcController:
             from svgpipe.control.kalman import KalmanEstimator
 
             self.estimator = KalmanEstimator(gust, self.dt)  # type: ignore[assignment]
-        self._setup_qp(s)
         self._threads = SingleThreaded()
-        self.reset()
+        self.reset()  # builds the QP
 
     def reset(self) -> None:
-        """Back to the steady state: SVG flush, zero model states, no plan, counters cleared."""
+        """Back to the steady state: SVG flush, zero model states, no plan, counters cleared, and the QP built
+        anew, so that a reset controller equals a new one bit for bit (OSQP's adapted step size rho and its duals
+        would otherwise carry one record's history into the next: commands up to 1.5e-3 rad apart)."""
+        self._setup_qp(self.settings)
         self.svg_model.reset()
         self._pending: float | None = None  # the last command: the SVG model reaches it with the next measurement
         self.estimator.reset()

@@ -91,18 +91,20 @@ def test_counters_grow_per_step_and_reset_clears_them():
         ctrl.predicted_outputs()
 
 
-def test_the_controller_is_deterministic():
-    """Deterministic: a new controller given the same inputs gives the same commands, bit for bit. (After
-    ``reset`` they are close but not the same: OSQP's adapted step size and duals survive ``reset``; 1.5e-3 rad
-    apart on this run, reported, not asserted.)"""
-    s = ControllerSettings(horizon=0.1, preview_distance=5.0)
+@pytest.mark.parametrize("estimator", ["filters", "kalman"])
+def test_the_controller_is_deterministic(estimator):
+    """Deterministic: a new controller given the same inputs gives the same commands, bit for bit, and so does
+    the same controller after ``reset`` (its QP is built anew: OSQP's adapted step size and duals do not carry
+    one record's history into the next, which made the commands 1.5e-3 rad apart here before)."""
+    s = ControllerSettings(horizon=0.1, preview_distance=5.0, estimator=estimator)
     ctrl = MpcController(GM, SVG, s)
     gusts = [np.linspace(0.0, 2.0 + n, ctrl.preview_steps) for n in range(5)]
-    first = [ctrl.step(ZERO, g) for g in gusts]
+    measured = [dict(ZERO, dCL=0.01 * n, theta=1e-3 * n) for n in range(5)]
+    first = [ctrl.step(y, g) for y, g in zip(measured, gusts)]
     fresh = MpcController(GM, SVG, s)
-    assert [fresh.step(ZERO, g) for g in gusts] == first  # deterministic
+    assert [fresh.step(y, g) for y, g in zip(measured, gusts)] == first  # deterministic
     ctrl.reset()
-    np.testing.assert_allclose([ctrl.step(ZERO, g) for g in gusts], first, rtol=0.1)
+    assert [ctrl.step(y, g) for y, g in zip(measured, gusts)] == first  # reset == new
     assert max(first) > 0.0  # an upward gust ahead: the SVG deploys
 
 

@@ -67,7 +67,8 @@ def test_the_fast_closed_loop_path_flies_the_previous_paths_record(monkeypatch):
         with monkeypatch.context() as m:
             calls = _previous_path(m)
             previous = _record(case)
-        assert calls["batch"] >= 2 * 500 and calls["public"] == 2  # both MPC runs flew the previous path
+        # both MPC runs flew the previous path (each sets its QP up when built and again at the run's reset)
+        assert calls["batch"] >= 2 * 500 and calls["public"] == 2 * 2
         assert [r["variant"] for r in fast] == ["", "no-preview", "perfect"]
         compared = 0
         for a, b in zip(fast, previous, strict=True):

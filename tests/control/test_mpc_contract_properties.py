@@ -100,11 +100,11 @@ def test_the_controller_is_deterministic(estimator):
     ctrl = MpcController(GM, SVG, s)
     gusts = [np.linspace(0.0, 2.0 + n, ctrl.preview_steps) for n in range(5)]
     measured = [dict(ZERO, dCL=0.01 * n, theta=1e-3 * n) for n in range(5)]
-    first = [ctrl.step(y, g) for y, g in zip(measured, gusts)]
+    first = [ctrl.step(y, g) for y, g in zip(measured, gusts, strict=True)]
     fresh = MpcController(GM, SVG, s)
-    assert [fresh.step(y, g) for y, g in zip(measured, gusts)] == first  # deterministic
+    assert [fresh.step(y, g) for y, g in zip(measured, gusts, strict=True)] == first  # deterministic
     ctrl.reset()
-    assert [ctrl.step(y, g) for y, g in zip(measured, gusts)] == first  # reset == new
+    assert [ctrl.step(y, g) for y, g in zip(measured, gusts, strict=True)] == first  # reset == new
     assert max(first) > 0.0  # an upward gust ahead: the SVG deploys
 
 

@@ -57,6 +57,7 @@ class _RecordingSolver:
 @pytest.mark.parametrize("path", ["direct", "public"])
 def test_each_qp_is_linearised_and_warm_started_along_the_previous_plan_one_period_on(monkeypatch, path):
     ctrl = MpcController(GM, SVG, S)
+    ctrl.reset()  # before the recorders: a reset builds the QP anew (a reset controller equals a new one)
     seen: list[np.ndarray] = []
     warm: list[np.ndarray] = []
     inner_qp = ctrl._qp
@@ -78,7 +79,6 @@ def test_each_qp_is_linearised_and_warm_started_along_the_previous_plan_one_peri
             return inner_warm(*a, **k)
 
         monkeypatch.setattr(ctrl.qp, "warm_start", recording_warm)
-    ctrl.reset()
     ramp = np.linspace(0.0, 6.0, ctrl.preview_steps)  # a growing up gust: the plan is far from constant
     plans, angles = [], []
     for _ in range(12):

@@ -115,3 +115,28 @@ def test_the_default_takes_the_one_steady_case_and_else_the_pre_gust_windows():
     assert out["steady.json"]["cases"]["g2"]["CL0"] == pytest.approx(0.4)
     with pytest.raises(InputError, match="steady.case"):
         steady(data(), SteadyParams(source="steady-case", case="g1"), FakeContext())
+
+
+def _with_two_steady_cases():
+    d = data()
+    st2 = d["timeseries"][d["timeseries"]["case_id"] == "st"].assign(case_id="st2", CL=0.9, CM=0.3)
+    d["timeseries"] = pd.concat([d["timeseries"], st2], ignore_index=True)
+    d["cases"] = pd.concat([d["cases"], pd.DataFrame({"case_id": ["st2"], "kind": ["steady"],
+                                                      "gust_amplitude": [0.0], "gust_t0": [np.nan]})],
+                           ignore_index=True)
+    return d
+
+
+def test_the_default_with_two_steady_cases_is_the_window_unless_one_is_named():
+    """source: auto with more than one steady case and no steady.case: which steady case is the paper's C_L^0 is
+    not known, so the pre-gust windows are used (module docstring: steady-case only with EXACTLY one), and both
+    steady cases are dropped from the deltas; naming one (steady.case) takes it."""
+    out = steady(_with_two_steady_cases(), SteadyParams(), FakeContext())
+    rec = out["steady.json"]
+    assert rec["source"] == "window" and rec["requested"] == "auto"
+    assert rec["dropped_steady_cases"] == ["st", "st2"]
+    assert rec["cases"]["g1"]["CL0"] == pytest.approx(0.5) and rec["cases"]["g2"]["CM0"] == pytest.approx(-0.01)
+    assert set(out["deltas.parquet"]["case_id"]) == {"g1", "g2"}
+    named = steady(_with_two_steady_cases(), SteadyParams(case="st2", last_fraction=0.5), FakeContext())
+    assert named["steady.json"]["source"] == "steady-case"
+    assert named["steady.json"]["cases"]["g1"]["CL0"] == pytest.approx(0.9)

@@ -129,3 +129,33 @@ def test_auto_passes_over_a_method_whose_models_are_all_inadmissible(auto_run: P
     manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())["stages"]["differentiate"]
     warned = [w for w in manifest["warnings"] if "finite-difference() passed over" in w]
     assert len(warned) == 1 and "rhp-pole" in warned[0]
+
+
+def test_auto_scores_every_candidate_with_the_criterion_it_names(auto_run: Path, tmp_path: Path,
+                                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """Module docstring: "the candidate with the lowest mean ``auto.criterion`` wins". With a criterion that is
+    neither the stage's default (bic-eff) nor the grid function's (eq11), every candidate's grid is scored with it,
+    and the scores differentiate.json records are those grids' best mean criteria (blind mutant set 2 no. 29: the
+    criterion not passed on, so sindy_grid's eq11 scored while the record said bic-eff, passed every test)."""
+    import svgpipe.ident.sindy.selection as selection
+
+    real_grid, real_best = selection.sindy_grid, selection.best_point
+    criteria: list[str | None] = []
+    scores: list[float] = []
+
+    def grid(*args, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        criteria.append(kwargs.get("criterion"))
+        out = real_grid(*args, **kwargs)
+        scores.append(float(real_best(out.summary)["mean_aic_hat"]))
+        return out
+
+    monkeypatch.setattr(selection, "sindy_grid", grid)
+    cfg = (auto_run.parent / "cfg.yaml").read_text().replace(str(auto_run), str(tmp_path / "run"))
+    assert "    folds: 1" in cfg
+    (tmp_path / "cfg.yaml").write_text(cfg.replace("    folds: 1", "    folds: 1\n    criterion: aic-eff"))
+    Runner(load_config(tmp_path / "cfg.yaml"), Reporter(quiet=True)).run(until="differentiate")
+    record = json.loads((tmp_path / "run" / "artifacts" / "differentiate" / "differentiate.json").read_text())
+    assert record["auto"]["criterion"] == "aic-eff"
+    scored = [c["score"] for c in record["auto"]["candidates"] if c["score"] is not None]
+    assert len(scored) >= 2 and criteria == ["aic-eff"] * len(criteria)
+    assert sorted(scored) == pytest.approx(sorted(scores), rel=1e-12)

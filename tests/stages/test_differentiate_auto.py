@@ -150,12 +150,23 @@ def test_auto_scores_every_candidate_with_the_criterion_it_names(auto_run: Path,
         return out
 
     monkeypatch.setattr(selection, "sindy_grid", grid)
-    cfg = (auto_run.parent / "cfg.yaml").read_text().replace(str(auto_run), str(tmp_path / "run"))
-    assert "    folds: 1" in cfg
-    (tmp_path / "cfg.yaml").write_text(cfg.replace("    folds: 1", "    folds: 1\n    criterion: aic-eff"))
-    Runner(load_config(tmp_path / "cfg.yaml"), Reporter(quiet=True)).run(until="differentiate")
-    record = json.loads((tmp_path / "run" / "artifacts" / "differentiate" / "differentiate.json").read_text())
-    assert record["auto"]["criterion"] == "aic-eff"
-    scored = [c["score"] for c in record["auto"]["candidates"] if c["score"] is not None]
-    assert len(scored) >= 2 and criteria == ["aic-eff"] * len(criteria)
-    assert sorted(scored) == pytest.approx(sorted(scores), rel=1e-12)
+    recorded = {}
+    for name in ("aic-eff", "eq11"):
+        criteria.clear()
+        scores.clear()
+        run = tmp_path / name
+        cfg = (auto_run.parent / "cfg.yaml").read_text().replace(str(auto_run), str(run / "run"))
+        assert "    folds: 1" in cfg
+        run.mkdir()
+        (run / "cfg.yaml").write_text(cfg.replace("    folds: 1", f"    folds: 1\n    criterion: {name}"))
+        Runner(load_config(run / "cfg.yaml"), Reporter(quiet=True)).run(until="differentiate")
+        record = json.loads((run / "run" / "artifacts" / "differentiate" / "differentiate.json").read_text())
+        assert record["auto"]["criterion"] == name
+        scored = {c["describe"]: c["score"] for c in record["auto"]["candidates"] if c["score"] is not None}
+        assert len(scored) >= 2 and criteria == [name] * len(criteria)
+        assert sorted(scored.values()) == pytest.approx(sorted(scores), rel=1e-12)
+        recorded[name] = scored
+    # metamorphic: the criterion named is the one scored, so the scores move with it (eq11's weight is 2 per
+    # sample, the effective-sample criteria's the effective sample counts)
+    same = set(recorded["aic-eff"]) & set(recorded["eq11"])
+    assert same and all(recorded["aic-eff"][m] != pytest.approx(recorded["eq11"][m], rel=1e-6) for m in same)

@@ -176,8 +176,6 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
     from svgpipe.ident.sindy.library import case_features, library_terms, negligible_columns
     from svgpipe.ident.sindy.selection import AllDivergedError, best_point, sindy_grid
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
-    from svgpipe.physics.term_registry import library_signal
-    from svgpipe.physics.terms import parse_term
     from svgpipe.stages.common import eval_case, iter_cases
     from svgpipe.stages.settings import reference_of, structure_of
 
@@ -195,7 +193,7 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
         raise InputError("method auto needs a uniform time step (resample at ingest)", key="differentiate.method")
     ref = reference_of(ctx.globals)
     structure = structure_of(ctx.globals)
-    terms = [t for t in library_terms() if all(library_signal(n).default for n, _ in parse_term(t).factors)]
+    terms = list(library_terms())  # the default library
     try:
         folds = stratified_case_folds(gust, cases.loc[gust, "sign"].tolist(), cases.loc[gust, "k"].tolist(),
                                       folds=params.folds, eval_fraction=params.eval_fraction,

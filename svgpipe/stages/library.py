@@ -92,7 +92,8 @@ def library(inputs: dict[str, Any], params: LibraryParams, ctx: StageContext) ->
     if not wanted:
         raise InputError(f"no cases of kind {', '.join(params.kinds)} to build a library from", key="library.kinds")
     allowed = set(params.inputs) | (set(STATES) if params.include_states else set())
-    terms = [t for t in library_terms(params.include_states, params.degree, params.cross_terms, params.bias)
+    terms = [t for t in library_terms(params.include_states, params.degree, params.cross_terms, params.bias,
+                                   all_signals=True)
              if t == "1" or _keep(t, allowed)]
     auto = (inputs.get("differentiation") or {}).get("auto")
     if auto is not None and auto.get("formulation") != params.formulation:

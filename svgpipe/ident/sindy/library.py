@@ -85,14 +85,20 @@ def eq13_inputs(
 
 
 def library_terms(
-    include_states: bool = True, degree: int = 1, cross_terms: bool = True, bias: bool = False
+    include_states: bool = True, degree: int = 1, cross_terms: bool = True, bias: bool = False,
+    all_signals: bool = False,
 ) -> tuple[str, ...]:
     """Candidate term names in a deterministic order: ``1`` (if bias), the linear signals
     (the registry's states if included, then its inputs), then for degree 2 the monomials
-    ``s_i * s_j`` (i <= j in that order; only squares unless ``cross_terms``)."""
+    ``s_i * s_j`` (i <= j in that order; only squares unless ``cross_terms``).
+
+    The inputs are those of the DEFAULT library (``library.inputs``' default: the registry's signals with
+    ``default=True``); ``all_signals``: every registered input, the apparent-mass jerks h'''/b and theta''' too
+    (the library stage takes them all and keeps those its config names)."""
     if degree not in (1, 2):
         raise ValueError(f"library degree must be 1 or 2, got {degree}")
-    base = tuple(s.name for s in (state_signals() if include_states else ()) + input_signals())
+    inputs = tuple(s for s in input_signals() if all_signals or s.default)
+    base = tuple(s.name for s in (state_signals() if include_states else ()) + inputs)
     names = ["1"] if bias else []
     names += list(base)
     if degree == 2:

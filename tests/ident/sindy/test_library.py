@@ -15,7 +15,7 @@ from svgpipe.ident.sindy.library import (
     negligible_columns,
 )
 from svgpipe.physics.reference import Reference
-from svgpipe.physics.terms import BASE_INPUTS, STATES, parse_term, term_name
+from svgpipe.physics.terms import BASE_INPUTS, DEFAULT_INPUTS, STATES, parse_term, term_name
 
 REF = Reference()  # c = 3.54 m, u_inf = 70 m/s
 B = 1.77
@@ -95,8 +95,10 @@ def test_missing_signal_and_shape():
 
 def test_library_terms():
     lin = library_terms()
-    assert lin == STATES + BASE_INPUTS  # Theta = [X, U]
-    assert library_terms(include_states=False) == BASE_INPUTS
+    assert lin == STATES + DEFAULT_INPUTS  # Theta = [X, U], the default library
+    assert library_terms(all_signals=True) == STATES + BASE_INPUTS  # every registered input
+    assert set(BASE_INPUTS) - set(DEFAULT_INPUTS) == {"h_dddot_b", "theta_dddot"}  # the apparent-mass jerks
+    assert library_terms(include_states=False) == DEFAULT_INPUTS
     assert library_terms(bias=True)[0] == "1"
     full = library_terms(degree=2)
     n = len(lin)

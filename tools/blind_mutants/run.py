@@ -3,6 +3,11 @@
     nice -n 15 .venv/bin/python tools/blind_mutants/run.py                  # every *.patch here, in this work tree
     nice -n 15 .venv/bin/python tools/blind_mutants/run.py --copies 2   # two workers, each on a fresh export of HEAD
     .venv/bin/python tools/blind_mutants/run.py 05_sindy_criteria_min_for_max.patch --timeout 600
+    nice -n 15 .venv/bin/python tools/blind_mutants/run.py --set set2 --copies 1   # the second set (set2/*.patch)
+
+``--set NAME`` takes the patches, the README table, ``results.json``, ``baseline.json`` and ``logs/`` of the
+folder ``NAME`` next to this script (set 1 is this folder itself, the default); ``--package-only`` runs only the
+package stage (a later ``--resume`` run does the end-to-end stage of the package survivors).
 
 For each patch (a unified diff of ONE source file under ``svgpipe/``, made by someone who did not read the tests):
 
@@ -240,10 +245,10 @@ def merge(results_path: Path, others: list[Path]) -> None:
     results_path.write_text(json.dumps(res, indent=1) + "\n")
 
 
-def descriptions() -> dict[str, str]:
-    """patch stem -> the bug it imitates (README.md's table)."""
+def descriptions(folder: Path = HERE) -> dict[str, str]:
+    """patch stem -> the bug it imitates (``folder``'s README.md table)."""
     out = {}
-    for line in (HERE / "README.md").read_text().splitlines():
+    for line in (folder / "README.md").read_text().splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) == 4 and cells[0].startswith("`") and cells[0].endswith(".patch`"):
             out[cells[0].strip("`")[:-len(".patch")]] = cells[3]
@@ -254,7 +259,7 @@ def markdown(results_path: Path, baseline_path: Path) -> str:
     """The results as markdown: the kill rate, then one row per mutant (survivors first)."""
     res = json.loads(results_path.read_text())
     base = json.loads(baseline_path.read_text())["baseline"] if baseline_path.exists() else res.get("baseline", {})
-    desc = descriptions()
+    desc = descriptions(baseline_path.parent)
     s = res["summary"]
     lines = [f"killed {s['killed']} / run {s['run']} = {100 * (s['kill_rate'] or 0):.1f} % "
              f"({s['survived']} survived, {s['timeout']} timed out); workers {res['workers']}, "
@@ -293,7 +298,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--resume", action="store_true",
                     help="keep the verdicts of --results (killed, survived) and run only what is missing")
     ap.add_argument("--copies", type=int, default=0, help="N parallel workers on exports of HEAD (0: the work tree)")
-    ap.add_argument("--results", type=Path, default=HERE / "results.json")
+    ap.add_argument("--set", dest="set_name", default="",
+                    help="a mutant set: the folder of that name next to this script (default: set 1, this folder)")
+    ap.add_argument("--package-only", action="store_true",
+                    help="only the package stage; the end-to-end stage of the survivors is left to a --resume run")
+    ap.add_argument("--results", type=Path, default=None, help="default: the set's results.json")
     ap.add_argument("--stop-at", help="UTC time HH:MM after which no new mutant is started")
     ap.add_argument("--no-baseline", action="store_true", help="skip the unmutated runs of the test folders")
     ap.add_argument("--baseline-only", type=Path, metavar="JSON",
@@ -305,16 +314,21 @@ def main(argv: list[str] | None = None) -> int:
                     help="fold the verdicts of other runs' results (e.g. end-to-end runs of package survivors started "
                          "in a second process) into --results; no run")
     args = ap.parse_args(argv)
+    here = HERE / args.set_name if args.set_name else HERE
+    if not here.is_dir():
+        ap.error(f"no mutant set {args.set_name!r} ({here} is not a folder)")
+    if args.results is None:
+        args.results = here / "results.json"
     if args.merge:
         merge(args.results, args.merge)
         return 0
     if args.markdown:
-        print(markdown(args.results, HERE / "baseline.json"))
+        print(markdown(args.results, here / "baseline.json"))
         return 0
 
-    patches = [Path(p) if Path(p).is_absolute() else (HERE / p if (HERE / p).exists() else Path(p).resolve())
-               for p in args.patches] or sorted(HERE.glob("*.patch"))
-    logs = HERE / "logs"
+    patches = [Path(p) if Path(p).is_absolute() else (here / p if (here / p).exists() else Path(p).resolve())
+               for p in args.patches] or sorted(here.glob("*.patch"))
+    logs = here / "logs"
     logs.mkdir(exist_ok=True)
     stop_at = None
     if args.stop_at:
@@ -372,7 +386,8 @@ def main(argv: list[str] | None = None) -> int:
         # every mutant's package tests first, then the end-to-end tests of the package survivors: a deadline
         # leaves every mutant with at least its package verdict
         package = [p for p in patches if p.name not in records]
-        e2e = [p for p in patches if records.get(p.name, {}).get("status") == "survived-package"]
+        e2e = [] if args.package_only else [p for p in patches
+               if records.get(p.name, {}).get("status") == "survived-package"]
 
         def take() -> tuple[Path, str] | None:
             with _lock:
@@ -395,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     run_stage(tree, p, stage, args.timeout if stage == "package" else args.e2e_timeout, logs,
                               baseline_status, rec)
-                    if rec["status"] == "survived-package":
+                    if rec["status"] == "survived-package" and not args.package_only:
                         with _lock:
                             e2e.append(p)
                     print(f"{rec['patch']}: {rec['status']} ({stage}, {rec['seconds']:.0f} s)", flush=True)

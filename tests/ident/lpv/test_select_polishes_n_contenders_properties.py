@@ -17,21 +17,7 @@ import numpy as np
 import pytest
 
 from svgpipe.ident.lpv.select import SelectionOptions, run_steps, select_lpv_steps, serial_map
-
-DT = 2e-3
-
-
-def _case(amp: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    t = np.arange(0.0, 0.3, DT)
-    u = amp * np.clip((t - 0.02) / 0.03, 0.0, 1.0) * (t < 0.2)
-    x, y = 0.0, np.zeros((len(t), 2))
-    for k in range(len(t)):  # x' = -30 x + (20 + 15 p) u, p = u (explicit Euler: the truth is this recursion)
-        y[k] = [x, -0.5 * x]
-        x += DT * (-30.0 * x + (20.0 + 15.0 * u[k]) * u[k])
-    return t, u[:, None].copy(), u, y
-
-
-CASES = [_case(a) for a in (0.3, 0.6, 1.0)]
+from tests.ident.lpv.test_select_orchestration_properties import CASES  # the orchestration tests' problem
 
 
 @pytest.mark.parametrize("n_contenders", [1, 2, 3, 5])

@@ -305,19 +305,8 @@ def record_parsimony(demo: Demo) -> None:
     from svgpipe.ident.sindy.bagging import bagged_coefficients
 
     p = demo.params
-    dt = min(float(np.median(np.diff(c.t))) for c in demo.eval_cases.values())
-    sim = replace(demo.simulator, rom_kwargs=demo.simulator.rom_kwargs | {"admissibility_dt": dt})
-
-    def grid(rule: str) -> tuple[float, GridOutcome]:
-        t0 = time.perf_counter()
-        out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, p.threshold.array(),
-                         p.alpha.array(), sim, normalize=tuple(p.normalize_columns), per_equation=p.per_equation,
-                         max_iter=p.max_iter, chunk_size=p.chunk_size, per_sample=p.per_sample,
-                         criterion=p.criterion, screening=True, parsimony=rule)
-        return time.perf_counter() - t0, out
-
-    t_min, out_min = grid("min")
-    t_se, out_se = grid("one-se")
+    t_min, out_min = _timed_stage_grid(demo, parsimony="min")
+    t_se, out_se = _timed_stage_grid(demo, parsimony="one-se")
     t0 = time.perf_counter()
     m = out_se.min_aic
     bagged_coefficients(out_se.case_data, out_se.case_rows, sorted(demo.features), m.hyperparameters, m.support,
@@ -334,20 +323,8 @@ def record_parsimony(demo: Demo) -> None:
 def record_per_equation_alpha(demo: Demo) -> None:
     """Degree 1 (issue 26): the grid as the stage runs it (one-se-feedback, bags off, the admissibility check) with
     one alpha per equation (``per_equation_alpha: true``, the default) against one alpha for both, same run."""
-    p = demo.params
-    dt = min(float(np.median(np.diff(c.t))) for c in demo.eval_cases.values())
-    sim = replace(demo.simulator, rom_kwargs=demo.simulator.rom_kwargs | {"admissibility_dt": dt})
-
-    def grid(per_alpha: bool) -> tuple[float, GridOutcome]:
-        t0 = time.perf_counter()
-        out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, p.threshold.array(),
-                         p.alpha.array(), sim, normalize=tuple(p.normalize_columns), per_equation=p.per_equation,
-                         per_equation_alpha=per_alpha, max_iter=p.max_iter, chunk_size=p.chunk_size,
-                         per_sample=p.per_sample, criterion=p.criterion, screening=True, parsimony=p.parsimony)
-        return time.perf_counter() - t0, out
-
-    t_shared, shared = grid(False)
-    t_per, per = grid(True)
+    t_shared, shared = _timed_stage_grid(demo, per_equation_alpha=False)
+    t_per, per = _timed_stage_grid(demo, per_equation_alpha=True)
     same = bool(np.array_equal(shared.min_aic.coefficients * shared.min_aic.support,
                                per.min_aic.coefficients * per.min_aic.support))
     note = (f"shared: {_note(demo, shared)}; per-equation alpha: {len(per.grid.points)} grid points, distinct models "
@@ -355,6 +332,21 @@ def record_per_equation_alpha(demo: Demo) -> None:
             f"{[int(c.sum()) for c in per.scores.complete]}; same selected coefficients: {same}")
     record("sindy_grid.d1_per_equation_alpha_vs_shared", t_per, "s", baseline=t_shared,
            baseline_name="the same grid with one alpha for both equations (per_equation_alpha: false)", note=note)
+
+
+def _timed_stage_grid(demo: Demo, **options: Any) -> tuple[float, GridOutcome]:
+    """The grid as the stage calls it (screened scoring, the admissibility check at the data's time step), with
+    ``options`` (parsimony, per_equation_alpha) over the stage's defaults; (wall seconds, outcome)."""
+    p = demo.params
+    dt = min(float(np.median(np.diff(c.t))) for c in demo.eval_cases.values())
+    sim = replace(demo.simulator, rom_kwargs=demo.simulator.rom_kwargs | {"admissibility_dt": dt})
+    kwargs = {"parsimony": p.parsimony} | options
+    t0 = time.perf_counter()
+    out = sindy_grid(demo.features, demo.folds, demo.eval_cases, demo.terms, p.threshold.array(), p.alpha.array(),
+                     sim, normalize=tuple(p.normalize_columns), per_equation=p.per_equation, max_iter=p.max_iter,
+                     chunk_size=p.chunk_size, per_sample=p.per_sample, criterion=p.criterion, screening=True,
+                     **kwargs)
+    return time.perf_counter() - t0, out
 
 
 def _sim_args(demo: Demo) -> tuple[Any, ...]:

@@ -35,20 +35,17 @@ from svgpipe.physics.indicial import KUESSNER_3TERM
 from svgpipe.physics.rom_types import GustModel
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner
-from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
+from svgpipe.synth.design import Design, eight_case_design
 from svgpipe.synth.generate import synthesize
 
 ROOT = Path(__file__).resolve().parent.parent
-KS = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
 HOLDOUT = ["gust_k0p6_pos", "gust_k1p5_neg"]
 GRID = {"threshold": {"logspace": [-4, 0, 9]}, "alpha": {"values": [1e-8, 1e-5, 1e-2]}, "holdout": HOLDOUT}
 
 
 def bench_design() -> Design:
-    """8 gust cases, alternating signs, 0.3 s tails; a short steady case."""
-    gust = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
-                          PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(KS))
-    return Design("bench-accuracy", gust, (), (SteadyCase("steady", 0.1),))
+    """8 gust cases, alternating signs, 0.3 s tails; a short steady case (:func:`eight_case_design`)."""
+    return eight_case_design("bench-accuracy")
 
 
 def clamped_kuessner_truth(path: Path) -> Path:

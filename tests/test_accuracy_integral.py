@@ -13,7 +13,7 @@ import pytest
 from svgpipe.config import load_config
 from svgpipe.pipeline.progress import Reporter
 from svgpipe.pipeline.runner import Runner
-from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
+from svgpipe.synth.design import Design, eight_case_design
 from svgpipe.synth.generate import synthesize
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,10 +21,7 @@ EQ14 = {"dCL": {"h_ddot_b": -0.0992, "zK_dot_ug_uinf": 6.21}, "dCM": {"zW_dot_hd
 
 
 def small_design() -> Design:
-    ks = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
-    gust = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
-                          PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(ks))
-    return Design("small", gust, (), (SteadyCase("steady", 0.1),))
+    return eight_case_design("small")
 
 
 @pytest.mark.slow

@@ -187,12 +187,9 @@ def test_eq14_with_warts_and_noise_default_form_exact_support_within_two_percent
 def eight_case_design():
     """8 gust cases k = 0.1 ... 2 alternating in sign, 0.3 s tails, a short steady case (bench/parsimony_study.py's
     design, bench.bench_accuracy.bench_design)."""
-    from svgpipe.synth.design import PAPER_GUST_AMPLITUDE, Design, GustCase, SteadyCase
+    from svgpipe.synth.design import eight_case_design
 
-    ks = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
-    gust = tuple(GustCase(f"gust_k{k:g}_{'pos' if i % 2 else 'neg'}".replace(".", "p"), k, 1 if i % 2 else -1,
-                          PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(ks))
-    return Design("eight-cases", gust, (), (SteadyCase("steady", 0.1),))
+    return eight_case_design("eight-cases")
 
 
 @pytest.mark.slow

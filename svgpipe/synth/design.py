@@ -269,6 +269,19 @@ def reduced_design() -> Design:
     return Design("reduced", gust, svg, (SteadyCase("steady", 0.1),))
 
 
+EIGHT_CASE_KS: tuple[float, ...] = (0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 1.5, 2.0)
+"""The reduced frequencies of :func:`eight_case_design`."""
+
+
+def eight_case_design(name: str = "eight-cases") -> Design:
+    """8 gust cases k = 0.1 ... 2 (:data:`EIGHT_CASE_KS`) alternating in sign (k = 0.1 down, 0.2 up, ...), the
+    front at 0.05 s and 0.3 s tails, no SVG case and a short steady case: the design of the parsimony study, the
+    accuracy benches and the end-to-end tests that use them. ``name``: the design's name in truth.json."""
+    gust = tuple(GustCase(f"gust_k{_k_label(k)}_{'pos' if i % 2 else 'neg'}", k, 1 if i % 2 else -1,
+                          PAPER_GUST_AMPLITUDE, 0.05, 0.3) for i, k in enumerate(EIGHT_CASE_KS))
+    return Design(name, gust, (), (SteadyCase("steady", 0.1),))
+
+
 def design_by_name(name: str) -> Design:
     """``"full"`` -> :func:`paper_design`, ``"reduced"`` -> :func:`reduced_design`."""
     if name == "full":

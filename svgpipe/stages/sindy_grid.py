@@ -160,6 +160,13 @@ def admissibility_note(model: SelectedModel, simulator: CoupledRomSimulator, ctx
         ctx.warn("the selected model's library columns are nearly collinear: condition "
                  + ", ".join(f"{e} {c:.3g}" for e, c in bad.items())
                  + f" (> {COND_WARN:g}); its coefficients trade off against each other")
+    scored = simulator.rom_kwargs.get("scored", ("dCL", "dCM"))  # lift-only data: dC_M is not identified
+    empty = [f"{n}'" for n, row in zip(("dCL", "dCM"), model.support, strict=True) if n in scored and not np.any(row)]
+    if empty:
+        ctx.warn(f"the selected model has no term in {', '.join(empty)}: it predicts those loads as zero (relative "
+                 "error 1 on every case), which no model of the grid beat in the coupled-ROM simulations; not a "
+                 "model of the data. Check structure.mode against how the data's wing moved (free, prescribed, "
+                 "clamped) and the steady loads")
     return {**(bounds.as_dict() if bounds is not None else {}), "growth_rate": float(growth[0]),
             "fastest_pole": float(fastest[0]), "column_condition": cond, "column_condition_warn": COND_WARN,
             "passed_over": model.metadata.get("passed_over", [])}, replace(

@@ -351,3 +351,31 @@ def test_each_fold_is_scored_on_its_own_evaluation_cases() -> None:
     mean = table.groupby(keys)["aic_hat"].mean()
     np.testing.assert_allclose(summary.set_index(keys)
                                ["mean_aic_hat"].loc[mean.index], mean, rtol=1e-12)
+
+
+@pytest.mark.parametrize("lift_only", [False, True])
+def test_a_selected_equation_without_terms_is_warned_of(lift_only: bool) -> None:
+    """A selected model with no term in an identified equation predicts that load as zero (relative error 1 on every
+    case): the stage says so (found on paper-eq16 data with prescribed motion fitted in structure mode free, where
+    every model of the grid simulated worse than zero and dC_L' = dC_M' = 0 was exported without a word). Lift-only
+    data do not identify dC_M', so an empty dC_M' is no news there."""
+    from svgpipe.ident.sindy.selection import SelectedModel
+    from svgpipe.ident.sindy.simulator import CoupledRomSimulator
+    from svgpipe.physics.structure import PAPER_STRUCTURE
+    from svgpipe.stages.sindy_grid import admissibility_note
+
+    terms = ("h_ddot_b", "zK_dot_ug_uinf")
+    coef = np.array([[-0.0992, 6.21], [0.0, 0.0]])
+    rom = {"mode": "free", "outputs": ("dCL", "dCM"), "admissibility_dt": 1e-3,
+           **({"scored": ("dCL",)} if lift_only else {})}
+    sim = CoupledRomSimulator(terms, PAPER_STRUCTURE, Reference(), rom)
+    ctx = FakeContext()
+    admissibility_note(SelectedModel(terms, coef, coef != 0, {}, {}), sim, ctx)
+    warned = [w for w in ctx.warnings if "no term in" in w]
+    if lift_only:
+        assert warned == []
+    else:
+        assert len(warned) == 1 and "dCM'" in warned[0] and "dCL'" not in warned[0]
+    ctx = FakeContext()
+    admissibility_note(SelectedModel(terms, coef, np.ones_like(coef, dtype=bool), {}, {}), sim, ctx)
+    assert not [w for w in ctx.warnings if "no term in" in w]

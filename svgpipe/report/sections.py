@@ -156,6 +156,8 @@ def _indicial_and_differentiation(page: H.Page, data: Mapping[str, Any]) -> None
         parts.append(H.table(["function", "amplitudes", "rates (per unit s)"], rows, left=1,
                              caption="1 - sum_i a_i exp(-r_i s), as in the model file's indicial block"))
     diff = data.get("differentiate") or {}
+    if diff.get("motion_check"):
+        parts.append(_motion_check(diff["motion_check"]))
     auto = diff.get("auto")
     if not auto:
         if diff:
@@ -172,6 +174,26 @@ def _indicial_and_differentiation(page: H.Page, data: Mapping[str, Any]) -> None
     pruned = auto.get("pruned") or {}
     if pruned:
         parts.append(H.table(["pruned candidate", "why"], [[k, v] for k, v in sorted(pruned.items())], left=2))
+
+
+def _motion_check(check: Mapping[str, Any]) -> str:
+    """One paragraph: whether the data's motion follows the structure's Eq. 1 under its loads (mode free)."""
+    cases = check.get("cases") or {}
+
+    def worst(key: str) -> str:
+        values = [v.get(key) for v in cases.values()]
+        if any(v == "inf" for v in values):
+            return "inf"
+        finite = [float(v) for v in values if isinstance(v, (int, float))]
+        return _num(max(finite)) if finite else "-"
+
+    text = (f"Motion check (structure.mode free: Eq. 1 integrated under the measured loads against the measured "
+            f"motion, {len(cases)} cases): largest relative residual h {worst('rho_h')}, theta {worst('rho_theta')} "
+            f"(limit {_num(check.get('limit'))}, beyond what the loads' noise explains).")
+    if check.get("follows", True):
+        return H.para(text + " Every case follows the configured structure.")
+    return H.para(text + " Some cases do NOT follow it: the run's warnings name them (structure.mode or the "
+                  "structure section is not the data's).", "warn")
 
 
 def _gust_histories(page: H.Page, data: Mapping[str, Any]) -> None:

@@ -41,6 +41,7 @@ from svgpipe.ident.signals.differentiation_choice import (
 from svgpipe.ident.signals.series import uniform_dt
 from svgpipe.ident.sindy.criterion_registry import CriterionName
 from svgpipe.pipeline.registry import Params, StageContext, stage
+from svgpipe.stages.settings import reference_of, structure_of
 
 __all__ = ["DERIVATIVE_COLUMNS", "AutoParams", "DifferentiateParams", "MethodParams", "differentiate",
            "differentiate_case"]
@@ -177,7 +178,6 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
     from svgpipe.ident.sindy.selection import AllDivergedError, best_point, sindy_grid
     from svgpipe.ident.sindy.simulator import CoupledRomSimulator
     from svgpipe.stages.common import eval_case, iter_cases
-    from svgpipe.stages.settings import reference_of, structure_of
 
     if "cases" not in inputs:
         raise InputError("method auto needs the case table (ingest/cases.parquet)", key="differentiate.method")
@@ -246,6 +246,20 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
     return choice
 
 
+def _motion_check(table: pd.DataFrame, ctx: StageContext) -> dict[str, Any]:
+    """Whether each case's motion follows the structure's Eq. 1 under its loads (mode free only; a warning when
+    not: :mod:`svgpipe.ident.signals.motion_check`); the record of ``differentiate.json``."""
+    from svgpipe.ident.signals.motion_check import COLUMNS, RHO_LIMIT, motion_fits, motion_warning
+
+    fits = motion_fits(((str(cid), g["t"].to_numpy(dtype=float), {k: g[k].to_numpy(dtype=float) for k in COLUMNS})
+                        for cid, g in table.groupby("case_id", sort=False)),
+                       structure_of(ctx.globals).structure, reference_of(ctx.globals))
+    warning = motion_warning(fits)
+    if warning is not None:
+        ctx.warn(warning)
+    return {"limit": RHO_LIMIT, "follows": warning is None, "cases": {f.case_id: f.to_dict() for f in fits}}
+
+
 @stage(
     name="differentiate",
     inputs={"deltas": "steady/deltas.parquet", "cases": "ingest/cases.parquet"},
@@ -279,6 +293,8 @@ def differentiate(inputs: dict[str, Any], params: DifferentiateParams, ctx: Stag
             "computed": computed_ug,
         },
     }
+    if structure_of(ctx.globals).mode == "free" and len(table):
+        record["motion_check"] = _motion_check(table, ctx)
     ctx.note("derivative_method", record["first_derivative"])
     ctx.note("second_derivative", record["second_derivative"])
     if choice is not None:

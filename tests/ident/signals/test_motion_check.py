@@ -1,0 +1,162 @@
+"""The motion check of mode free against motions with a known answer: Eq. 1 integrated independently (scipy's
+adaptive RK45 on the nonlinear Eq. 1, not the check's first-order hold on the linearized one)."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+import pandas as pd
+import pytest
+from scipy.integrate import solve_ivp
+
+from svgpipe.ident.signals.motion_check import RHO_LIMIT, MotionFit, motion_fit, motion_warning, noise_std
+from svgpipe.physics.reference import Reference
+from svgpipe.physics.structure import paper_structure, structural_accelerations
+from svgpipe.pipeline.testing import FakeContext
+from svgpipe.stages.differentiate import DifferentiateParams, differentiate
+
+REF = Reference(chord=3.54, span=0.708, u_inf=70.0, rho=1.225)
+STRUCT = paper_structure()
+T = np.arange(0.0, 1.2, 1e-3)
+
+
+def gust_loads(t: np.ndarray, k: float = 0.4) -> tuple[np.ndarray, np.ndarray]:
+    """A 1-cos-like lift and moment pulse (dimensionless) starting at 0.1 s."""
+    length = np.pi * REF.b / (k * REF.u_inf)
+    s = np.clip((t - 0.1) / (2 * length), 0.0, 1.0)
+    pulse = 0.5 * (1 - np.cos(2 * np.pi * s))
+    return 0.05 * pulse, -0.01 * pulse
+
+
+def free_motion(t: np.ndarray, loads: tuple[np.ndarray, np.ndarray], struct=STRUCT, x0=(0.0, 0.0)):
+    """(h, theta, h', theta') of the nonlinear Eq. 1 under the loads (linear between samples), from rest at x0."""
+    def rhs(tt, x):
+        dcl, dcm = (np.interp(tt, t, v) for v in loads)
+        ah, at = structural_accelerations(struct, REF, x[0], x[1], x[2], x[3], dcl, dcm, nonlinear=True)
+        return [x[2], x[3], float(ah), float(at)]
+
+    sol = solve_ivp(rhs, (t[0], t[-1]), [x0[0], x0[1], 0.0, 0.0], t_eval=t, rtol=1e-10, atol=1e-13, max_step=2e-3)
+    hb, th, hbd, thd = sol.y
+    return hb * REF.b, th, hbd * REF.b, thd
+
+
+def columns(t, loads, motion) -> dict[str, np.ndarray]:
+    h, th, hd, thd = motion
+    return {"h": h, "theta": th, "h_dot": hd, "theta_dot": thd, "dCL": loads[0], "dCM": loads[1]}
+
+
+@pytest.mark.parametrize("k", [0.1, 0.4, 2.0])
+def test_a_free_wing_follows_eq1(k):
+    loads = gust_loads(T, k)
+    fit = motion_fit("c", T, columns(T, loads, free_motion(T, loads)), STRUCT, REF)
+    assert max(fit.rho_h, fit.rho_theta) < 1e-3, fit
+    assert fit.follows
+
+
+def test_a_non_uniform_time_base():
+    t = np.sort(np.concatenate([T, T[:-1] + 0.37e-3 * (np.arange(len(T) - 1) % 3 == 0)]))
+    t = np.unique(np.round(t, 9))
+    loads = gust_loads(t)
+    fit = motion_fit("c", t, columns(t, loads, free_motion(t, loads)), STRUCT, REF)
+    assert max(fit.rho_h, fit.rho_theta) < 1e-3, fit
+
+
+@pytest.mark.parametrize("sigma", [0.0, 1e-4, 2e-3])
+def test_noise_std_of_white_noise_on_a_smooth_signal(sigma):
+    x = gust_loads(T, 0.4)[0] + sigma * np.random.default_rng(1).standard_normal(len(T))
+    assert noise_std(x) == pytest.approx(sigma, rel=0.1, abs=1e-7)
+
+
+def test_a_static_deflection_under_the_steady_loads_is_no_misfit():
+    """The wing sits deflected under C_L^0, C_M^0 (which the deltas do not carry): the fitted constant load takes it."""
+    steady = (0.3, 0.02)
+    loads = gust_loads(T)
+    total = (loads[0] + steady[0], loads[1] + steady[1])
+    settle = np.arange(0.0, 30.0, 1e-3)  # the static deflection: Eq. 1 settled under the steady loads
+    h0, th0, *_ = free_motion(settle, (np.full(len(settle), steady[0]), np.full(len(settle), steady[1])))
+    motion = free_motion(T, total, x0=(h0[-1] / REF.b, th0[-1]))
+    assert abs(th0[-1]) > 1e-4  # a real deflection
+    fit = motion_fit("c", T, columns(T, loads, motion), STRUCT, REF)
+    assert max(fit.rho_h, fit.rho_theta) < 0.01, fit
+
+
+def test_noisy_loads_are_filtered_as_the_structure_filters_them():
+    loads = gust_loads(T)
+    motion = free_motion(T, loads)  # the wing moved under the true loads; the measured ones carry white noise
+    rng = np.random.default_rng(0)
+    noisy = (loads[0] + 2e-3 * rng.standard_normal(len(T)), loads[1] + 2e-3 * rng.standard_normal(len(T)))
+    fit = motion_fit("c", T, columns(T, noisy, motion), STRUCT, REF)
+    assert fit.follows and fit.rho_h < 0.1, fit  # the pitch response is small: the noise's part of it is large
+    assert fit.rho_theta > RHO_LIMIT and fit.excess_theta < 2.0, fit  # ... and said so: the excess over noise ~1
+    clean = motion_fit("c", T, columns(T, loads, motion), STRUCT, REF)
+    assert np.isinf(clean.excess_theta) and clean.rho_theta < 1e-3  # the noise estimate of clean loads: 0
+
+
+def test_a_prescribed_motion_does_not_follow_eq1():
+    loads = gust_loads(T)
+    w = 2 * np.pi * 3.0
+    motion = (0.01 * np.sin(w * T), 0.02 * np.sin(w * T), 0.01 * w * np.cos(w * T), 0.02 * w * np.cos(w * T))
+    fit = motion_fit("driven", T, columns(T, loads, motion), STRUCT, REF)
+    assert min(fit.rho_h, fit.rho_theta) > 0.9, fit
+    assert not fit.follows
+
+
+def test_no_motion_is_infinitely_off_and_said_so():
+    loads = gust_loads(T)
+    zero = np.zeros(len(T))
+    fit = motion_fit("clamped", T, columns(T, loads, (zero, zero, zero, zero)), STRUCT, REF)
+    assert np.isinf(fit.rho_h) and np.isinf(fit.rho_theta)
+    assert json.dumps(fit.to_dict()) == '{"rho_h": "inf", "rho_theta": "inf", "excess_h": "inf", "excess_theta": "inf"}'
+    assert "no motion at all" in motion_warning([fit])
+
+
+def test_a_structure_that_is_not_the_datas_is_flagged():
+    loads = gust_loads(T, 2.0)
+    motion = free_motion(T, loads, struct=replace(STRUCT, omega_theta=STRUCT.omega_theta * 1.3,
+                                                  omega_h=STRUCT.omega_h * 1.3))
+    fit = motion_fit("c", T, columns(T, loads, motion), STRUCT, REF)
+    assert not fit.follows, fit
+
+
+def test_the_limit_and_the_warning():
+    ok, bad = MotionFit("a", 0.1, RHO_LIMIT), MotionFit("b", 0.1, RHO_LIMIT * 1.01)
+    assert ok.follows and not bad.follows
+    assert motion_warning([ok]) is None
+    text = motion_warning([ok, bad])
+    assert "1 of 2 cases" in text and "b (h 0.1, theta 0.51)" in text and "structure.mode" in text
+    unknown = MotionFit("n", float("nan"), float("nan"))  # non-finite samples: not judged, not warned of
+    assert unknown.follows and unknown.to_dict()["rho_h"] is None
+    assert MotionFit("q", 0.9, 0.1, excess_h=2.9).follows  # above the limit but within 3x the noise's residual
+    assert not MotionFit("q", 0.9, 0.1, excess_h=3.1).follows
+
+
+def _deltas(motion, loads) -> pd.DataFrame:
+    h, th, _, _ = motion
+    return pd.DataFrame({"case_id": "g", "t": T, "CL": loads[0], "CM": loads[1], "dCL": loads[0], "dCM": loads[1],
+                         "h": h, "theta": th, "theta_svg": 0.0, "u_g": 0.0, "u_g_dot": 0.0})
+
+
+@pytest.mark.parametrize("mode", ["free", "prescribed"])
+def test_the_differentiate_stage_checks_mode_free_only(mode):
+    loads = gust_loads(T)
+    w = 2 * np.pi * 3.0
+    driven = (0.01 * np.sin(w * T), 0.02 * np.sin(w * T), None, None)
+    ctx = FakeContext({"structure": {"mode": mode}})
+    out = differentiate({"deltas": _deltas(driven, loads)}, DifferentiateParams(), ctx)
+    record = out["differentiate.json"]
+    json.dumps(record, allow_nan=False)  # what the store writes
+    if mode == "free":
+        assert record["motion_check"]["follows"] is False
+        assert [w for w in ctx.warnings if "does not follow the structure's Eq. 1" in w]
+    else:
+        assert "motion_check" not in record and not ctx.warnings
+
+
+def test_the_differentiate_stage_passes_a_free_wing():
+    loads = gust_loads(T)
+    ctx = FakeContext({"structure": {"mode": "free"}})
+    out = differentiate({"deltas": _deltas(free_motion(T, loads), loads)}, DifferentiateParams(), ctx)
+    check = out["differentiate.json"]["motion_check"]
+    assert check["follows"] and check["cases"]["g"]["rho_theta"] < 0.01 and not ctx.warnings

@@ -5,8 +5,8 @@ Also checks issue 28's done-when seed by seed and prints what holds."""
 
 from __future__ import annotations
 
+import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -149,10 +149,14 @@ def robust(rows: list[dict]) -> None:
 
 
 def main() -> None:
-    data = json.loads(Path(sys.argv[1]).read_text())
+    ap = argparse.ArgumentParser(prog="python -m bench.turbulence_figures", description=__doc__.split("\n\n")[0])
+    ap.add_argument("study", type=Path, help="the turbulence study's JSON (bench/turbulence_study.json)")
+    ap.add_argument("robust", type=Path, nargs="?", help="the robustness study's JSON (default: the study's own)")
+    args = ap.parse_args()
+    data = json.loads(args.study.read_text())
     if "turbulence" in data:
         study(data["turbulence"])
-    rob = json.loads(Path(sys.argv[2]).read_text()) if len(sys.argv) > 2 else data
+    rob = json.loads(args.robust.read_text()) if args.robust is not None else data
     if "robustness" in rob:
         robust(rob["robustness"])
 

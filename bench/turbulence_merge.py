@@ -9,9 +9,9 @@ settings go under ``settings[part][PIECE file name]`` with the number of rows it
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
-import sys
 from pathlib import Path
 
 KEY = ("plant", "case", "intensity", "seed", "dt", "controller", "variant")
@@ -54,9 +54,13 @@ def merge(study: dict, piece: dict, name: str) -> list[str]:
 
 
 def main() -> None:
-    out = Path(sys.argv[1])
+    ap = argparse.ArgumentParser(prog="python -m bench.turbulence_merge", description=__doc__.split("\n\n")[0])
+    ap.add_argument("study", type=Path, help="the study file, written (created if it does not exist)")
+    ap.add_argument("pieces", type=Path, nargs="+", help="pieces written by bench/turbulence_study.py --out")
+    args = ap.parse_args()
+    out = args.study
     study = json.loads(out.read_text()) if out.exists() else {}
-    for p in map(Path, sys.argv[2:]):
+    for p in args.pieces:
         for note in merge(study, json.loads(p.read_text()), p.name):
             print(note)
     out.write_text(json.dumps(study, indent=1) + "\n")

@@ -9,7 +9,7 @@ and severe, seeds 0-2, 30 s). Prints the NRMSE of dC_L, dC_M, h and theta agains
 
 from __future__ import annotations
 
-import sys
+import argparse
 from pathlib import Path
 
 import numpy as np
@@ -25,7 +25,10 @@ DT = 1e-3
 
 
 def main() -> None:
-    run = Path(sys.argv[1]) if len(sys.argv) > 1 else ROOT / "runs/demo-control"
+    ap = argparse.ArgumentParser(prog="python -m bench.turbulence_prediction", description=__doc__.split("\n\n")[0])
+    ap.add_argument("run", type=Path, nargs="?", default=ROOT / "runs/demo-control",
+                    help="a run folder of the gust-svg-control pipeline (default: runs/demo-control)")
+    run = ap.parse_args().run
     model = load_gust_model(run / "models/gust_min_aic.json")
     truth = resolve_truth(ROOT / "data/demo/truth.json").gust_model
     t = np.arange(int(30.0 / DT) + 1) * DT

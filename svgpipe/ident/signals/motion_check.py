@@ -99,12 +99,19 @@ def noise_std(x: NDArray) -> float:
     return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
 
 
-def _simulate(A: NDArray, B: NDArray, t: NDArray, x0: NDArray, U: NDArray) -> NDArray:
-    """States (n, 4, m) of ``x' = A x + B u`` for the m input histories ``U`` (n, 2, m), column 0 from ``x0``, the
-    others from rest (first-order hold; a step of each distinct length discretized once)."""
+N_INPUTS = 5
+"""Input histories simulated per case: the measured loads (from the measured initial state), a unit constant dC_L
+and dC_M (from rest: the fitted constant loads), unit-scaled white noise on dC_L and on dC_M (from rest)."""
+
+
+def _simulate(A: NDArray, B: NDArray, t: NDArray, X0: NDArray, U: NDArray) -> NDArray:
+    """States (n, 4, m) of ``x' = A x + B u`` for the m input histories ``U`` (n, 2, m) from the initial states
+    ``X0`` (4, m) (first-order hold; a step of each distinct length discretized once). Our own loop rather than
+    ``scipy.signal.lsim``: every case of a time step in one pass (one (4, 4) @ (4, m) product per sample; lsim
+    takes one system and input at a time)."""
     n, _, m = U.shape
     X = np.zeros((n, 4, m))
-    X[0, :, 0] = x0
+    X[0] = X0
     steps: dict[float, tuple[NDArray, NDArray, NDArray]] = {}
     for k in range(n - 1):
         h = round(float(t[k + 1] - t[k]), 12)
@@ -115,30 +122,28 @@ def _simulate(A: NDArray, B: NDArray, t: NDArray, x0: NDArray, U: NDArray) -> ND
     return X
 
 
-def motion_fit(case_id: str, t: NDArray, columns: dict[str, NDArray], struct: Structure, ref: Reference
-               ) -> MotionFit:
-    """The relative residuals of one case (``t`` its times in s, increasing; ``columns``: :data:`COLUMNS` as
-    arrays on them). Simulated together: the measured loads from the measured initial state, a unit constant
-    dC_L and dC_M from rest (the fitted constant loads), and unit white noise on each load from rest (seeded: the
-    same figures every run), scaled by the loads' estimated noise (:func:`noise_std`)."""
-    b = ref.b
-    c = {k: np.asarray(columns[k], dtype=float) for k in COLUMNS}
-    if not all(np.all(np.isfinite(v)) for v in c.values()):
-        return MotionFit(case_id, float("nan"), float("nan"))  # not judged (the stages before say why)
-    A = system_matrix(struct)
+def _system(struct: Structure, ref: Reference) -> tuple[NDArray, NDArray]:
+    """``(A, B)`` of linearized Eq. 1 for the state [h/b, theta, h'/b, theta'] and the loads [dC_L, dC_M]."""
     B = np.zeros((4, 2))
     zero = np.zeros(2)
     for j, unit in enumerate(np.eye(2)):  # Eq. 1 is affine in the loads: its columns at unit load
-        a1 = structural_accelerations(struct, ref, *zero, *zero, *unit, nonlinear=False)
-        B[2:, j] = np.asarray(a1, dtype=float)
-    n = len(t)
-    U = np.zeros((n, 2, 5))
+        B[2:, j] = np.asarray(structural_accelerations(struct, ref, *zero, *zero, *unit, nonlinear=False), dtype=float)
+    return system_matrix(struct), B
+
+
+def _inputs(c: dict[str, NDArray], b: float) -> tuple[NDArray, NDArray]:
+    """``(U (n, 2, N_INPUTS), x0 (4,))`` of one case (:data:`N_INPUTS`; the noise seeded per case)."""
+    n = len(c["dCL"])
+    U = np.zeros((n, 2, N_INPUTS))
     U[:, 0, 0], U[:, 1, 0] = c["dCL"], c["dCM"]
     U[:, 0, 1] = U[:, 1, 2] = 1.0
     white = np.random.default_rng(0).standard_normal((2, n))
     U[:, 0, 3], U[:, 1, 4] = white[0] * noise_std(c["dCL"]), white[1] * noise_std(c["dCM"])
-    x0 = np.array([c["h"][0] / b, c["theta"][0], c["h_dot"][0] / b, c["theta_dot"][0]])
-    X = _simulate(A, B, np.asarray(t, dtype=float), x0, U)
+    return U, np.array([c["h"][0] / b, c["theta"][0], c["h_dot"][0] / b, c["theta_dot"][0]])
+
+
+def _fit(case_id: str, c: dict[str, NDArray], X: NDArray, b: float) -> MotionFit:
+    """One case's figures from its simulated states X (n, 4, N_INPUTS)."""
     measured = np.column_stack([c["h"] / b, c["theta"]])
     free, units = X[:, :2, 0], X[:, :2, 1:3]
     # the constant loads (dC_L, dC_M) that best explain what the free response leaves: rows (sample, dof)
@@ -151,10 +156,50 @@ def motion_fit(case_id: str, t: NDArray, columns: dict[str, NDArray], struct: St
     return MotionFit(case_id, float(rho[0]), float(rho[1]), float(excess[0]), float(excess[1]))
 
 
+def _uniform_step(t: NDArray) -> float | None:
+    d = np.diff(t)
+    return float(d[0]) if len(d) and np.all(np.abs(d - d[0]) <= 1e-9 * abs(d[0])) else None
+
+
 def motion_fits(cases: Iterable[tuple[str, NDArray, dict[str, NDArray]]], struct: Structure, ref: Reference
                 ) -> list[MotionFit]:
-    """:func:`motion_fit` of every ``(case_id, t, columns)``."""
-    return [motion_fit(cid, t, cols, struct, ref) for cid, t, cols in cases]
+    """The relative residuals of every ``(case_id, t, columns)`` (``t`` its times in s, increasing; ``columns``:
+    :data:`COLUMNS` as arrays on them), in the given order. Cases of one uniform time step are simulated together
+    (zero-padded to the longest: the padding comes after each case's samples, which it cannot reach); each case's
+    figures are those of :func:`motion_fit`. A case with non-finite samples is not judged (NaN)."""
+    b = ref.b
+    A, B = _system(struct, ref)
+    out: dict[int, MotionFit] = {}
+    groups: dict[float | None, list[tuple[int, str, NDArray, dict[str, NDArray]]]] = {}
+    for i, (cid, t, cols) in enumerate(cases):
+        c = {k: np.asarray(cols[k], dtype=float) for k in COLUMNS}
+        t = np.asarray(t, dtype=float)
+        if not all(np.all(np.isfinite(v)) for v in c.values()):
+            out[i] = MotionFit(cid, float("nan"), float("nan"))  # (the stages before say why)
+            continue
+        step = _uniform_step(t)
+        groups.setdefault(step, []).append((i, cid, t, c))
+    for step, members in groups.items():
+        batches = [[m] for m in members] if step is None else [members]  # non-uniform steps: one case at a time
+        for batch in batches:
+            n = max(len(t) for _, _, t, _ in batch)
+            U = np.zeros((n, 2, N_INPUTS * len(batch)))
+            X0 = np.zeros((4, N_INPUTS * len(batch)))
+            for j, (_, _, t, c) in enumerate(batch):
+                Uj, x0 = _inputs(c, b)
+                U[: len(t), :, N_INPUTS * j : N_INPUTS * (j + 1)] = Uj
+                X0[:, N_INPUTS * j] = x0
+            grid = batch[0][2] if step is None else step * np.arange(n)
+            X = _simulate(A, B, grid, X0, U)
+            for j, (i, cid, t, c) in enumerate(batch):
+                out[i] = _fit(cid, c, X[: len(t), :, N_INPUTS * j : N_INPUTS * (j + 1)], b)
+    return [out[i] for i in sorted(out)]
+
+
+def motion_fit(case_id: str, t: NDArray, columns: dict[str, NDArray], struct: Structure, ref: Reference
+               ) -> MotionFit:
+    """The relative residuals of one case (:func:`motion_fits` of it alone)."""
+    return motion_fits([(case_id, t, columns)], struct, ref)[0]
 
 
 def motion_warning(fits: list[MotionFit]) -> str | None:

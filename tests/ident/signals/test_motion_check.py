@@ -160,3 +160,32 @@ def test_the_differentiate_stage_passes_a_free_wing():
     out = differentiate({"deltas": _deltas(free_motion(T, loads), loads)}, DifferentiateParams(), ctx)
     check = out["differentiate.json"]["motion_check"]
     assert check["follows"] and check["cases"]["g"]["rho_theta"] < 0.01 and not ctx.warnings
+
+
+def test_cases_simulated_together_give_each_case_its_own_figures():
+    """motion_fits batches the cases of one time step (zero-padded to the longest); each case's figures equal its
+    own motion_fit, in the given order, whatever the lengths, a non-uniform case and one not judged among them."""
+    from svgpipe.ident.signals.motion_check import motion_fits
+
+    rng = np.random.default_rng(3)
+    cases = []
+    for i, (n, k) in enumerate(((1200, 0.4), (700, 2.0), (950, 0.1))):
+        t = T[:n]
+        loads = gust_loads(t, k)
+        noisy = (loads[0] + 1e-3 * rng.standard_normal(n), loads[1])
+        cases.append((f"u{i}", t, columns(t, noisy, free_motion(t, loads))))
+    t = np.unique(np.round(np.concatenate([T[:400], T[:399] + 0.4e-3]), 9))
+    loads = gust_loads(t)
+    cases.insert(1, ("nonuniform", t, columns(t, loads, free_motion(t, loads))))
+    bad = columns(T[:300], gust_loads(T[:300]), free_motion(T[:300], gust_loads(T[:300])))
+    bad["dCL"] = bad["dCL"].copy()
+    bad["dCL"][5] = np.nan
+    cases.append(("nan", T[:300], bad))
+    together = motion_fits(cases, STRUCT, REF)
+    alone = [motion_fit(cid, t, c, STRUCT, REF) for cid, t, c in cases]
+    assert [f.case_id for f in together] == [c[0] for c in cases]
+    for a, b in zip(together, alone, strict=True):
+        for key in ("rho_h", "rho_theta", "excess_h", "excess_theta"):
+            va, vb = getattr(a, key), getattr(b, key)
+            assert (np.isnan(va) and np.isnan(vb)) or va == pytest.approx(vb, rel=1e-12, abs=1e-15), (a, b)
+    assert np.isnan(together[-1].rho_h) and together[-1].follows

@@ -115,6 +115,11 @@ class SindyGridParams(Params):
     when it has none); min: the lowest mean criterion; one-se: the sparsest point within one SE
     (svgpipe.ident.sindy.parsimony; README "Parsimony under model-form error")"""
 
+    refit_check: bool = True
+    """a grid point whose refit on all cases leaves its folds' supports (drops a term every fold's model has, or
+    adds one none has: not the model the criterion scored) gives way to the next point, as an inadmissible refit
+    does (svgpipe.ident.sindy.refit_support); false: the paper's refit as it comes"""
+
     bags: int = Field(100, ge=0)
     """bagged refits over cases (case bootstrap, the selected hyperparameters; svgpipe.ident.sindy.bagging) for the
     min-AIC model's coefficient intervals, inclusion probabilities and prediction bands; 0: none"""
@@ -265,7 +270,8 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                               ctx.map(f, list(items), label=label),
                               chunk_size=params.chunk_size, per_sample=params.per_sample, parsimony=params.parsimony,
                               per_state=params.aic_errors == "per-state", log_weight=params.aic_log_weight,
-                              criterion=params.criterion, screening=params.scoring == "screened")
+                              criterion=params.criterion, screening=params.scoring == "screened",
+                              refit_check=params.refit_check)
         except AllDivergedError as exc:
             raise InputError(str(exc), key="sindy-grid") from None
 

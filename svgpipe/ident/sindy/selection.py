@@ -36,6 +36,7 @@ from svgpipe.ident.sindy.parsimony import (
     one_se_order,
     sparser_than_minimum,
 )
+from svgpipe.ident.sindy.refit_support import MAX_PASSES, refit_departures
 from svgpipe.ident.sindy.scores import complete_scores, score_supports
 from svgpipe.ident.sindy.scoring import ChunkScores, ModelScores
 from svgpipe.ident.sindy.simulator import EvalCase, Simulator
@@ -165,6 +166,7 @@ def select_min_aic(
     summary: pd.DataFrame, terms: Sequence[str], all_cases: LsqData, *, max_iter: int = 20,
     inadmissible: Callable[[NDArray], NDArray] | None = None,
     ranked: pd.DataFrame | None = None, rule: Mapping[str, Any] | None = None,
+    fold_supports: Callable[[int], Sequence[NDArray]] | None = None,
 ) -> SelectedModel:
     """The min-mean-AIC-hat hyperparameters, refit with STLSQ on ALL cases (``all_cases``).
 
@@ -173,9 +175,17 @@ def select_min_aic(
 
     ``inadmissible(coefficients (n, 2, n_terms)) -> reason indices`` (the simulator's): a refit whose linear
     ROM is inadmissible (:mod:`svgpipe.ident.sindy.admissibility`) although the folds' models were not gives way to
-    the next grid point; the points passed over are in the metadata (``passed_over``)."""
+    the next grid point; the points passed over are in the metadata (``passed_over``).
+
+    ``fold_supports(point) -> the folds' supports`` (each (2, n_terms) bool; ``point`` the summary's index): a refit
+    that leaves its folds' supports (:mod:`svgpipe.ident.sindy.refit_support`: a term every fold's model has
+    dropped, or one none has added) is not the model the criterion scored and gives way to the next point too
+    (reason ``refit-support``); when none of the first :data:`~svgpipe.ident.sindy.refit_support.MAX_PASSES`
+    admissible points' refits is consistent, the first admissible one is kept (``refit_support`` in the metadata
+    says so)."""
     passed: list[dict[str, Any]] = []
-    for _, row in (ranked_points(summary) if ranked is None else ranked).iterrows():
+    first: tuple[Any, Any, dict[str, Any], dict[str, Any]] | None = None
+    for point, row in (ranked_points(summary) if ranked is None else ranked).iterrows():
         g, b = all_cases.gram
         res = stlsq_gram(g, b, [row["threshold_CL"], row["threshold_CM"]], [row["alpha_CL"], row["alpha_CM"]],
                          normalize_columns=bool(row["normalize"]), max_iter=max_iter, lsq=all_cases)
@@ -186,24 +196,46 @@ def select_min_aic(
         if why:
             passed.append(hyper | {"reason": REASONS[why]})
             continue
-        how = {"one-se": "the sparsest grid point within one standard error (paired over the evaluation cases) of "
-                         "the lowest mean criterion over the cross-validation folds",
-               "one-se-feedback": "among the grid points within one standard error (paired over the evaluation "
-                                  "cases) of the lowest mean criterion over the folds, the fewest load-feedback "
-                                  "terms, then the lowest criterion"}.get((rule or {}).get("rule", ""),
-                                                                         "lowest mean AIC-hat over the "
-                                                                         "cross-validation folds (Eq. 11)")
-        meta = {"selection": how,
-                "refit": "STLSQ with these hyperparameters refit on all cases (not a fold's model)",
-                "mean_aic_hat": float(row["mean_aic_hat"]), "mean_d_over_folds": float(row["mean_d"]),
-                "converged": bool(res.converged.all()),
-                "column_condition": dict(zip(EQUATIONS, column_conditions(all_cases, res.support), strict=True))}
-        if passed:
-            meta["passed_over"] = passed
-        if rule:
-            meta["parsimony"] = dict(rule)
-        return SelectedModel(tuple(terms), res.coefficients, res.support, hyper, meta)
+        departs = {} if fold_supports is None else refit_departures(res.support, fold_supports(point), terms)
+        if departs and sum(p.get("reason") == "refit-support" for p in passed) >= MAX_PASSES:
+            break
+        if departs:
+            if first is None:
+                first = (row, res, hyper, departs)
+            passed.append(hyper | {"reason": "refit-support", "refit_vs_folds": departs})
+            continue
+        return _selected(row, res, hyper, terms, all_cases, rule, passed)
+    if first is not None:  # no consistent refit among the points tried: the best-ranked admissible one
+        row, res, hyper, departs = first
+        kept = passed[:next(i for i, p in enumerate(passed) if p.get("reason") == "refit-support")]
+        model = _selected(row, res, hyper, terms, all_cases, rule, kept)
+        model.metadata["refit_support"] = {"consistent": False, "refit_vs_folds": departs,
+                                           "note": f"none of the first {MAX_PASSES} admissible grid points' refits "
+                                                   "on all cases had its folds' support: the best-ranked one is kept"}
+        return model
     raise AllDivergedError("the refit on all cases is inadmissible at every usable grid point: no model to select")
+
+
+def _selected(row: pd.Series, res: Any, hyper: dict[str, Any], terms: Sequence[str], all_cases: LsqData,
+              rule: Mapping[str, Any] | None, passed: list[dict[str, Any]]) -> SelectedModel:
+    """The :class:`SelectedModel` of a grid point's refit on all cases (``res``: its STLSQ result)."""
+    how = {"one-se": "the sparsest grid point within one standard error (paired over the evaluation cases) of "
+                     "the lowest mean criterion over the cross-validation folds",
+           "one-se-feedback": "among the grid points within one standard error (paired over the evaluation "
+                              "cases) of the lowest mean criterion over the folds, the fewest load-feedback "
+                              "terms, then the lowest criterion"}.get((rule or {}).get("rule", ""),
+                                                                     "lowest mean AIC-hat over the "
+                                                                     "cross-validation folds (Eq. 11)")
+    meta = {"selection": how,
+            "refit": "STLSQ with these hyperparameters refit on all cases (not a fold's model)",
+            "mean_aic_hat": float(row["mean_aic_hat"]), "mean_d_over_folds": float(row["mean_d"]),
+            "converged": bool(res.converged.all()),
+            "column_condition": dict(zip(EQUATIONS, column_conditions(all_cases, res.support), strict=True))}
+    if passed:
+        meta["passed_over"] = passed
+    if rule:
+        meta["parsimony"] = dict(rule)
+    return SelectedModel(tuple(terms), res.coefficients, res.support, hyper, meta)
 
 
 def overfit_model(terms: Sequence[str], all_cases: LsqData) -> SelectedModel:
@@ -250,6 +282,7 @@ def sindy_grid(
     criterion: str = "eq11",
     screening: bool | None = None,
     parsimony: str = "min",
+    refit_check: bool = True,
 ) -> GridOutcome:
     """The whole sindy-grid computation.
 
@@ -270,6 +303,8 @@ def sindy_grid(
     ``per_equation_alpha``: also the points with one alpha per equation (:func:`~svgpipe.ident.sindy.grid.stlsq_grid`;
     the refit on all cases is part of a setting's class).
     ``parsimony``: ``min`` (the lowest mean criterion) or ``one-se`` (:mod:`svgpipe.ident.sindy.parsimony`).
+    ``refit_check``: a point whose refit on all cases leaves its folds' supports gives way to the next
+    (:func:`select_min_aic`, :mod:`svgpipe.ident.sindy.refit_support`); False: the paper's refit as it comes.
     """
     if parsimony not in PARSIMONY_RULES:
         raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")
@@ -311,8 +346,12 @@ def sindy_grid(
         sparsity = feedback_counts(table, ranked, terms) if parsimony == "one-se-feedback" else None
         ranked, rule = one_se_order(ranked, table, log_weights(criterion, log_weight, scores.reference), floors,
                                     sparsity, parsimony)
+    def fold_supports(point: int) -> list[NDArray]:
+        return [grid.models[f][grid.model_index[f, point]].support for f in range(grid.n_folds)]
+
     return GridOutcome(table, summary, select_min_aic(summary, terms, all_cases, max_iter=max_iter,
-                                                      inadmissible=check, ranked=ranked, rule=rule),
+                                                      inadmissible=check, ranked=ranked, rule=rule,
+                                                      fold_supports=fold_supports if refit_check else None),
                        overfit_model(terms, all_cases), grid, scores, data,
                        {c: int(np.asarray(features[c][0]).shape[0]) for c in features})
 

@@ -118,7 +118,7 @@ class SindyGridParams(Params):
     refit_check: bool = True
     """a grid point whose refit on all cases leaves its folds' supports (drops a term every fold's model has, or
     adds one none has: not the model the criterion scored) gives way to the next point, as an inadmissible refit
-    does (svgpipe.ident.sindy.refit_support); false: the paper's refit as it comes"""
+    does (svgpipe.ident.sindy.refit_consistency); false: the paper's refit as it comes"""
 
     bags: int = Field(100, ge=0)
     """bagged refits over cases (case bootstrap, the selected hyperparameters; svgpipe.ident.sindy.bagging) for the

@@ -36,7 +36,7 @@ from svgpipe.ident.sindy.parsimony import (
     one_se_order,
     sparser_than_minimum,
 )
-from svgpipe.ident.sindy.refit_support import MAX_PASSES, refit_departures
+from svgpipe.ident.sindy.refit_consistency import MAX_PASSES, refit_departures
 from svgpipe.ident.sindy.scores import complete_scores, score_supports
 from svgpipe.ident.sindy.scoring import ChunkScores, ModelScores
 from svgpipe.ident.sindy.simulator import EvalCase, Simulator
@@ -178,9 +178,9 @@ def select_min_aic(
     the next grid point; the points passed over are in the metadata (``passed_over``).
 
     ``fold_supports(point) -> the folds' supports`` (each (2, n_terms) bool; ``point`` the summary's index): a refit
-    that leaves its folds' supports (:mod:`svgpipe.ident.sindy.refit_support`: a term every fold's model has
+    that leaves its folds' supports (:mod:`svgpipe.ident.sindy.refit_consistency`: a term every fold's model has
     dropped, or one none has added) is not the model the criterion scored and gives way to the next point too
-    (reason ``refit-support``); when none of the first :data:`~svgpipe.ident.sindy.refit_support.MAX_PASSES`
+    (reason ``refit-support``); when none of the first :data:`~svgpipe.ident.sindy.refit_consistency.MAX_PASSES`
     admissible points' refits is consistent, the first admissible one is kept (``refit_support`` in the metadata
     says so)."""
     passed: list[dict[str, Any]] = []
@@ -304,7 +304,7 @@ def sindy_grid(
     the refit on all cases is part of a setting's class).
     ``parsimony``: ``min`` (the lowest mean criterion) or ``one-se`` (:mod:`svgpipe.ident.sindy.parsimony`).
     ``refit_check``: a point whose refit on all cases leaves its folds' supports gives way to the next
-    (:func:`select_min_aic`, :mod:`svgpipe.ident.sindy.refit_support`); False: the paper's refit as it comes.
+    (:func:`select_min_aic`, :mod:`svgpipe.ident.sindy.refit_consistency`); False: the paper's refit as it comes.
     """
     if parsimony not in PARSIMONY_RULES:
         raise ValueError(f"unknown parsimony rule {parsimony!r}; use one of {', '.join(PARSIMONY_RULES)}")

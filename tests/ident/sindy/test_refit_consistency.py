@@ -1,4 +1,4 @@
-"""The refit on all cases against its folds' supports (svgpipe.ident.sindy.refit_support) and the selection's
+"""The refit on all cases against its folds' supports (svgpipe.ident.sindy.refit_consistency) and the selection's
 pass-over of an inconsistent refit (select_min_aic's fold_supports)."""
 
 from __future__ import annotations
@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from svgpipe.ident.sindy.refit_support import MAX_PASSES, describe, refit_departures
+from svgpipe.ident.sindy.refit_consistency import MAX_PASSES, describe, refit_departures
 from svgpipe.ident.sindy.selection import select_min_aic
 from svgpipe.ident.sindy.stlsq import LsqData
 

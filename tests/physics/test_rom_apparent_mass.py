@@ -108,6 +108,26 @@ def test_prescribed_wing_reproduces_the_potential_flow_truth() -> None:
     np.testing.assert_allclose(ours.dCL[0] - bad.dCL[0], am, atol=1e-12 * np.abs(am).max())
 
 
+@pytest.mark.parametrize("load, acc", [(0, 5), (0, 6), (1, 5), (1, 6)])
+def test_each_apparent_mass_coefficient_feeds_its_acceleration_into_its_load(load: int, acc: int) -> None:
+    """Prescribed motion: adding c to one apparent-mass coefficient (the jerk h'''/b or theta''' in dC_L' or dC_M')
+    adds c times that acceleration (h''/b or theta'') to that load and nothing to the other (COEF has no load
+    feedback): every entry of the 2 x 2 feed-through, the cross ones included (issue 33, blind set 3 mutant 08)."""
+    free = _truth("free", CASES[:1])
+    motion = {k: getattr(free, k)[0, 0] for k in ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")}
+    case = CaseForcing(CASES[0].t, CASES[0].u_g, CASES[0].u_g_dot, gust=CASES[0].gust, motion=motion)
+    c = 1e-3
+    bumped = COEF.copy()
+    bumped[load, acc] += c
+    base = coupled_rom(TERMS, COEF, [case], _rom("prescribed"))
+    ours = coupled_rom(TERMS, bumped, [case], _rom("prescribed"))
+    fed = motion["h_ddot"] / REF.b if TERMS[acc] == "h_dddot_b" else motion["theta_ddot"]
+    name, other = ("dCL", "dCM")[load], ("dCL", "dCM")[1 - load]
+    got = getattr(ours, name)[0, 0] - getattr(base, name)[0, 0]
+    np.testing.assert_allclose(got, c * fed, rtol=0, atol=1e-9 * c * np.abs(fed).max())
+    np.testing.assert_allclose(getattr(ours, other)[0, 0], getattr(base, other)[0, 0], rtol=0, atol=1e-15)
+
+
 def test_clamped_wing_reproduces_the_potential_flow_truth() -> None:
     truth = _truth("clamped")
     ours = coupled_rom(TERMS, COEF, CASES, _rom("clamped"))

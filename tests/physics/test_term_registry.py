@@ -235,3 +235,26 @@ def test_a_registered_term_in_the_fmu_c_code(tmp_path):
     finally:
         fmu.freeInstance()
         shutil.rmtree(unzipped, ignore_errors=True)
+
+
+def test_every_signal_integral_is_the_running_integral_of_its_measured_value():
+    """Each registered signal's ``integral`` (what the integral form uses) changes since t0 by the running integral
+    (trapezoid, typed in here) of its ``measured`` value (what the derivative form uses), on an analytic case: the two
+    accessors of one signal read the same filter channel and the same signals (issue 33, blind set 3 mutant 14)."""
+    from svgpipe.physics.term_registry import MeasuredCase
+
+    t, sig = _signals()
+    case = MeasuredCase(t, sig, REF)
+    checked = 0
+    for name in signal_names():
+        s = library_signal(name)
+        if s.integral is None:
+            continue
+        value = np.asarray(s.measured(case), dtype=float)
+        trapz = np.concatenate([[0.0], np.cumsum(0.5 * (value[1:] + value[:-1]) * np.diff(t))])
+        integral = np.asarray(s.integral(case), dtype=float)
+        change = integral - integral[0]
+        scale = max(np.abs(trapz).max(), 1e-12)
+        np.testing.assert_allclose(change, trapz, rtol=0, atol=2e-3 * scale, err_msg=name)
+        checked += 1
+    assert checked >= 8  # the eight Eq. 13 inputs at least

@@ -90,3 +90,26 @@ def test_an_inadmissible_point_before_is_still_listed_when_none_is_consistent():
     assert chosen.hyperparameters["threshold_CL"] == 0.1
     assert [p["reason"] for p in chosen.metadata["passed_over"]] == ["rhp-pole", "rhp-pole"]
     assert chosen.metadata["refit_support"]["consistent"] is False
+
+
+def test_the_refit_uses_each_equations_own_alpha():
+    """A point with alpha_CL != alpha_CM (the per-equation alpha's points): the refit on all cases is STLSQ of each
+    equation with its own alpha, checked against stlsq_gram run with that alpha for both (issue 33, blind set 3
+    mutant 13: both equations refit with alpha_CL)."""
+    from svgpipe.ident.sindy.stlsq import stlsq_gram
+
+    rng = np.random.default_rng(5)
+    theta = rng.standard_normal((400, 3))
+    y = theta @ np.array([[1.0, 0.0], [0.5, 2.0], [0.0, 0.05]]) + 1e-3 * rng.standard_normal((400, 2))
+    lsq = LsqData.from_arrays(theta, y)
+    g, b = lsq.gram
+    summary = pd.DataFrame({"normalize": [False], "threshold_CL": [0.03], "threshold_CM": [0.03], "alpha_CL": [0.0],
+                            "alpha_CM": [300.0], "mean_aic_hat": [-10.0], "mean_d": [5.0]})
+    chosen = select_min_aic(summary, TERMS, lsq)
+    by_cl = stlsq_gram(g, b, [0.03, 0.03], [0.0, 0.0], normalize_columns=False, max_iter=20, lsq=lsq)
+    by_cm = stlsq_gram(g, b, [0.03, 0.03], [300.0, 300.0], normalize_columns=False, max_iter=20, lsq=lsq)
+    assert not np.array_equal(by_cl.support[1], by_cm.support[1])  # the alpha matters for dC_M' here
+    np.testing.assert_array_equal(chosen.support[0], by_cl.support[0])
+    np.testing.assert_array_equal(chosen.support[1], by_cm.support[1])
+    np.testing.assert_allclose(chosen.coefficients[1], by_cm.coefficients[1], rtol=1e-12, atol=1e-15)
+    assert chosen.hyperparameters["alpha_CM"] == 300.0

@@ -335,8 +335,7 @@ def sindy_grid_stage(inputs: dict[str, Any], params: SindyGridParams, ctx: Stage
                  "per_equation_alpha": params.per_equation and params.per_equation_alpha}
     selection = {
         "terms": terms, "grid": grid_axes, "folds": common["folds"],
-        "grid_points": int(len(outcome.grid.points)),
-        "distinct_models_per_fold": n_distinct,
+        "grid_points": int(len(outcome.grid.points)), "distinct_models_per_fold": n_distinct,
         "scoring": params.scoring,
         "models_simulated_nonlinearly_per_fold": n_nonlinear,
         "diverged": n_div,

@@ -354,10 +354,7 @@ def _stage(repeat: int, parallel_only: bool = False) -> None:
                       repeat)
         return
     tree = tmp / "baseline"
-    tree.mkdir()
-    archive = subprocess.run(["git", "archive", STAGE_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    _commit_tree(STAGE_BASELINE_COMMIT, tree)
     paper = {"scheduling": "paper", "states": 2, "holdout": ["svg_step45"]}
     base, ours = [], []
     for _ in range(repeat):  # interleaved, so that both see the same machine load
@@ -394,15 +391,9 @@ def _search_speed(tmp: Path, load: str, repeat: int = 1) -> dict:
     a fresh subprocess, on the same artifacts, interleaved ``repeat`` times (medians); both exported models'
     matrices must be identical. Returns our median run."""
     tree = tmp / "search_baseline"
-    tree.mkdir()
-    archive = subprocess.run(["git", "archive", SEARCH_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    _commit_tree(SEARCH_BASELINE_COMMIT, tree)
     speed_tree = tmp / "speed_baseline"
-    speed_tree.mkdir()
-    archive = subprocess.run(["git", "archive", SPEED_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(speed_tree)], input=archive, check=True)
+    _commit_tree(SPEED_BASELINE_COMMIT, speed_tree)
     bases, ours_runs, speed_runs, loads = [], [], [], [os.getloadavg()]
     for _ in range(repeat):  # interleaved, so that both see the same machine load
         bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]}))
@@ -468,6 +459,13 @@ def _demo_artifacts(prefix: str) -> Path:
     return tmp
 
 
+def _commit_tree(commit: str, tree: Path) -> None:
+    """This repository's ``svgpipe`` at ``commit`` extracted into the new folder ``tree`` (``git archive``)."""
+    tree.mkdir()
+    archive = subprocess.run(["git", "archive", commit, "svgpipe"], cwd=ROOT, capture_output=True, check=True).stdout
+    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+
+
 def _jobs(repeat: int = 1) -> None:
     """``lpv_stage_demo_auto_jobs``: the default search on processes:2 with its pieces of work (fits, predicted
     costs, backward paths of every (input, state count) under way) sent to the pool together, against
@@ -476,10 +474,7 @@ def _jobs(repeat: int = 1) -> None:
     of the two cores' wall time that was busy; the exported matrices and validation errors must be identical."""
     tmp = _demo_artifacts("bench_lpv_jobs_")
     tree = tmp / "jobs_baseline"
-    tree.mkdir()
-    archive = subprocess.run(["git", "archive", JOBS_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    _commit_tree(JOBS_BASELINE_COMMIT, tree)
     loads, bases, ours = [os.getloadavg()], [], []
     for _ in range(repeat):  # interleaved, so that both see the same machine load
         bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT], "_workers": 2}))
@@ -526,10 +521,7 @@ def _serial_cpu(repeat: int = 1) -> None:
     subprocess.run([str(Path(sys.executable).parent / "svgpipe"), "run", str(tmp / "demo.yaml"), "--until", "lti",
                     "-q"], check=True)
     tree = tmp / "repeat_baseline"
-    tree.mkdir()
-    archive = subprocess.run(["git", "archive", REPEAT_BASELINE_COMMIT, "svgpipe"], cwd=ROOT, capture_output=True,
-                             check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    _commit_tree(REPEAT_BASELINE_COMMIT, tree)
     loads, bases, ours = [os.getloadavg()], [], []
     for _ in range(repeat):  # interleaved, so that both see the same machine load
         bases.append(_stage_runs(tree, tmp / "run", {"holdout": [HELD_OUT]}))

@@ -34,6 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from svgpipe.ident.signals.series import uniform_dt
 from svgpipe.physics.discretize import foh
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.structure import Structure, structural_accelerations, system_matrix
@@ -156,11 +157,6 @@ def _fit(case_id: str, c: dict[str, NDArray], X: NDArray, b: float) -> MotionFit
     return MotionFit(case_id, float(rho[0]), float(rho[1]), float(excess[0]), float(excess[1]))
 
 
-def _uniform_step(t: NDArray) -> float | None:
-    d = np.diff(t)
-    return float(d[0]) if len(d) and np.all(np.abs(d - d[0]) <= 1e-9 * abs(d[0])) else None
-
-
 def motion_fits(cases: Iterable[tuple[str, NDArray, dict[str, NDArray]]], struct: Structure, ref: Reference
                 ) -> list[MotionFit]:
     """The relative residuals of every ``(case_id, t, columns)`` (``t`` its times in s, increasing; ``columns``:
@@ -177,7 +173,8 @@ def motion_fits(cases: Iterable[tuple[str, NDArray, dict[str, NDArray]]], struct
         if not all(np.all(np.isfinite(v)) for v in c.values()):
             out[i] = MotionFit(cid, float("nan"), float("nan"))  # (the stages before say why)
             continue
-        step = _uniform_step(t)
+        dt = uniform_dt(t)
+        step = None if dt is None else round(dt, 12)
         groups.setdefault(step, []).append((i, cid, t, c))
     for step, members in groups.items():
         batches = [[m] for m in members] if step is None else [members]  # non-uniform steps: one case at a time

@@ -39,8 +39,3 @@ def refit_departures(refit: NDArray, folds: Sequence[NDArray], terms: Sequence[s
             out[name] = {"added": added, "dropped": dropped}
     return out
 
-
-def describe(departures: dict[str, dict[str, list[str]]]) -> str:
-    """``dCM': - zW_dot_hdot_b; dCL': + theta_dot`` (for notes and warnings)."""
-    return "; ".join(f"{eq}': " + ", ".join([f"+ {t}" for t in d["added"]] + [f"- {t}" for t in d["dropped"]])
-                     for eq, d in departures.items())

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from svgpipe.ident.sindy.refit_consistency import MAX_PASSES, describe, refit_departures
+from svgpipe.ident.sindy.refit_consistency import MAX_PASSES, refit_departures
 from svgpipe.ident.sindy.selection import select_min_aic
 from svgpipe.ident.sindy.stlsq import LsqData
 
@@ -25,7 +25,6 @@ def test_departures_are_terms_every_fold_has_dropped_or_none_has_added():
     assert refit_departures(sup("110", "011"), folds, TERMS) == {}
     out = refit_departures(sup("011", "001"), folds, TERMS)
     assert out == {"dCL": {"added": ["c"], "dropped": ["a"]}, "dCM": {"added": [], "dropped": ["b"]}}
-    assert describe(out) == "dCL': + c, - a; dCM': - b"
 
 
 def _data():

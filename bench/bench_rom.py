@@ -26,11 +26,11 @@ from svgpipe.physics.rom import coupled_rom, coupled_rom_reference
 from svgpipe.physics.rom_equations import linearized_rom, max_growth_rate
 from svgpipe.physics.rom_types import CaseForcing
 from svgpipe.physics.structure import PAPER_STRUCTURE
-from svgpipe.physics.terms import BASE_INPUTS, STATES
+from svgpipe.physics.terms import DEFAULT_INPUTS, STATES
 from svgpipe.synth.paper_models import paper_eq14_model, paper_eq16_model
 
 REF = Reference()
-TERMS = BASE_INPUTS + STATES
+TERMS = DEFAULT_INPUTS + STATES
 TABLE4_K = (0.05, 0.1, 0.2, 0.4, 0.6, 0.8, 1.0, 2.0)
 
 

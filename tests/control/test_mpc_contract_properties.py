@@ -157,3 +157,22 @@ def test_the_estimator_is_the_one_the_settings_name(name, cls):
     """``estimator: filters`` (the default) or ``kalman`` (models/controller_file.py): the MPC's state estimate."""
     ctrl = MpcController(GM, SVG, ControllerSettings(horizon=0.05, estimator=name))
     assert type(ctrl.estimator).__name__ == cls
+
+
+@pytest.mark.parametrize("rate_deg", [90.0, 300.0, 900.0])
+def test_the_tabulated_step_maps_of_a_rate_scheduled_model_span_the_settings_rate_limit(rate_deg):
+    """An LPV model scheduled on |theta_SVG'| alone: the prediction's frozen step maps (and the model stepper's)
+    are tabulated over 0..rate_max of the controller's OWN limits (svg.signal_range) with 5 % margins
+    (step_maps' docstring), not over the default 900 deg/s: a tighter limit gets the same number of table points
+    over its narrower range."""
+    from svgpipe.control.svg import RATE_SIGNAL
+    from svgpipe.synth.svg_truth import paper_like_svg_truth
+
+    rate_svg = SvgSubsystem(paper_like_svg_truth(), SVG_SCHEDULING_FILTER, REF, signals=(RATE_SIGNAL,),
+                            input="z_K(theta_svg)")
+    limits = Limits(rate_max_deg_per_s=rate_deg)
+    ctrl = MpcController(GM, rate_svg, ControllerSettings(horizon=0.05, limits=limits))
+    for table in (ctrl.svg_pred.frozen, ctrl.svg_model.frozen):
+        hi = math.radians(rate_deg)
+        assert table.p[0] == pytest.approx(-0.05 * hi, rel=1e-12)
+        assert table.p[-1] == pytest.approx(1.05 * hi, rel=1e-12)

@@ -190,6 +190,12 @@ def _motion_check(check: Mapping[str, Any]) -> str:
     text = (f"Motion check (structure.mode free: Eq. 1 integrated under the measured loads against the measured "
             f"motion, {len(cases)} cases): largest relative residual h {worst('rho_h')}, theta {worst('rho_theta')} "
             f"(limit {_num(check.get('limit'))}, beyond what the loads' noise explains).")
+    departs = check.get("departs") or []
+    if check.get("follows", True) and departs:
+        return H.para(text + f" {len(departs)} cases follow it only roughly (residual above "
+                      f"{_num(check.get('depart_limit'))}, far beyond the noise: {', '.join(departs[:3])}"
+                      f"{', ...' if len(departs) > 3 else ''}): the structure section may be a few per cent off the "
+                      "data's wing (the run's warnings say more).", "warn")
     if check.get("follows", True):
         return H.para(text + " Every case follows the configured structure.")
     return H.para(text + " Some cases do NOT follow it: the run's warnings name them (structure.mode or the "

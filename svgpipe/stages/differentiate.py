@@ -249,15 +249,24 @@ def _choose(deltas: pd.DataFrame, params: AutoParams, ctx: StageContext, inputs:
 def _motion_check(table: pd.DataFrame, ctx: StageContext) -> dict[str, Any]:
     """Whether each case's motion follows the structure's Eq. 1 under its loads (mode free only; a warning when
     not: :mod:`svgpipe.ident.signals.motion_check`); the record of ``differentiate.json``."""
-    from svgpipe.ident.signals.motion_check import COLUMNS, RHO_LIMIT, motion_fits, motion_warning
+    from svgpipe.ident.signals.motion_check import (
+        COLUMNS,
+        DEPART_LIMIT,
+        RHO_LIMIT,
+        departure_warning,
+        motion_fits,
+        motion_warning,
+    )
 
     fits = motion_fits(((str(cid), g["t"].to_numpy(dtype=float), {k: g[k].to_numpy(dtype=float) for k in COLUMNS})
                         for cid, g in table.groupby("case_id", sort=False)),
                        structure_of(ctx.globals).structure, reference_of(ctx.globals))
-    warning = motion_warning(fits)
-    if warning is not None:
-        ctx.warn(warning)
-    return {"limit": RHO_LIMIT, "follows": warning is None, "cases": {f.case_id: f.to_dict() for f in fits}}
+    warning, rough = motion_warning(fits), departure_warning(fits)
+    for text in (warning, rough):
+        if text is not None:
+            ctx.warn(text)
+    return {"limit": RHO_LIMIT, "follows": warning is None, "depart_limit": DEPART_LIMIT,
+            "departs": [f.case_id for f in fits if f.departs], "cases": {f.case_id: f.to_dict() for f in fits}}
 
 
 @stage(

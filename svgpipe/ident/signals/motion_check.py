@@ -22,6 +22,12 @@ freedom is the relative residual
 order 1 or more, a wing that does not move at all infinity. A small motion under noisy loads can reach the limit
 from the noise alone: the same simulation under white noise of the loads' estimated std (:func:`noise_std`) says
 how large a residual the noise explains, and a case is flagged only when its residual is also well above that.
+Two grades: a case beyond :data:`RHO_LIMIT` does not follow Eq. 1 at all (prescribed, clamped, another wing); one
+between :data:`DEPART_LIMIT` and the limit, far beyond its noise (:data:`DEPART_FACTOR`), follows it only roughly:
+structure settings a few per cent off the data's (an eigenvalue 2-5 % off gives rho 0.02-0.4, depending on how
+much of the motion is the lightly damped pitch mode), or a solver whose motion integration departs from Eq. 1 (its
+time step's phase and damping errors). Both are warnings: the coupled-ROM scores judge models on the configured
+structure.
 Apparent-mass loads need no special case: they are part of the measured loads, which Eq. 1 takes as they are.
 Units: h (m), theta (rad), their rates m/s, rad/s; loads dimensionless.
 """
@@ -56,6 +62,19 @@ NOISE_FACTOR = 3.0
 """A residual within this many times the one the loads' own noise gives (``excess_h``, ``excess_theta`` at most
 this) is no misfit, whatever its relative size: a small motion under noisy loads (module doc)."""
 
+DEPART_LIMIT = 0.05
+"""A case that follows Eq. 1 (:data:`RHO_LIMIT`) but whose relative residual exceeds this in a degree of freedom,
+by more than :data:`DEPART_FACTOR` times the noise's part, departs from the configured structure: settings a few
+per cent off the data's wing (module doc). Measured: a correct structure gives rho < 0.001 on clean synthetic loads
+and, on the demo's noisy data, rho <= 0.04 at 0.6-1.9x the noise's part; the pitch frequency 2 % off gives rho
+0.02-0.24 (200-5,000x the noise estimate of clean loads), 5 % off 0.06-0.44 (tests/ident/signals/test_motion_check.py,
+k = 0.1, 0.4, 2). On the demo's noisy data the configured pitch eigenvalue 2 / 5 / 10 % off the data's names 0 / 5 /
+18 of its 20 cases (the noise hides the smallest error)."""
+
+DEPART_FACTOR = 10.0
+"""The residual's ratio to the noise's part above which a departure (:data:`DEPART_LIMIT`) is the structure's, not
+the noise's: correct structures give at most 1.9 (the demo's data) and 1.8 (load noise 5e-3)."""
+
 
 @dataclass(frozen=True)
 class MotionFit:
@@ -75,6 +94,15 @@ class MotionFit:
         as well when not judged (NaN: non-finite samples)."""
         return not any(rho > RHO_LIMIT and excess > NOISE_FACTOR
                        for rho, excess in ((self.rho_h, self.excess_h), (self.rho_theta, self.excess_theta)))
+
+    @property
+    def departs(self) -> bool:
+        """Follows Eq. 1 (:attr:`follows`) only roughly: a degree of freedom beyond :data:`DEPART_LIMIT` and beyond
+        :data:`DEPART_FACTOR` times its noise part (a structure a few per cent off the data's); False when not
+        judged (NaN)."""
+        return self.follows and any(
+            rho > DEPART_LIMIT and excess > DEPART_FACTOR
+            for rho, excess in ((self.rho_h, self.excess_h), (self.rho_theta, self.excess_theta)))
 
     def to_dict(self) -> dict[str, float | str | None]:
         """JSON-safe: an infinite residual (a case without motion) as "inf", one not judged as None."""
@@ -199,17 +227,34 @@ def motion_fit(case_id: str, t: NDArray, columns: dict[str, NDArray], struct: St
     return motion_fits([(case_id, t, columns)], struct, ref)[0]
 
 
+def _worst(fits: list[MotionFit]) -> tuple[list[MotionFit], str]:
+    """The fits worst first and the first three as text (case (h rho, theta rho), ...)."""
+    ranked = sorted(fits, key=lambda f: -max(f.rho_h, f.rho_theta))
+    shown = ", ".join(f"{f.case_id} (h {f.rho_h:.2g}, theta {f.rho_theta:.2g})" for f in ranked[:3])
+    return ranked, shown + (f", ... ({len(ranked) - 3} more)" if len(ranked) > 3 else "")
+
+
+def departure_warning(fits: list[MotionFit]) -> str | None:
+    """One warning naming the cases whose motion follows Eq. 1 only roughly (:attr:`MotionFit.departs`), or None."""
+    rough, shown = _worst([f for f in fits if f.departs])
+    if not rough:
+        return None
+    return (f"the motion of {len(rough)} of {len(fits)} cases departs from the structure's Eq. 1 under the measured "
+            f"loads by more than {DEPART_LIMIT:g} (relative residual, over {DEPART_FACTOR:g}x what the loads' noise "
+            f"explains: {shown}): the structure section (eigenvalues, x_theta, r2, mass) may be a few per cent off "
+            "the data's wing, or the solver's motion integration (its time step) departs from Eq. 1. The coupled-ROM "
+            "scores of the grid judge the models on the configured structure")
+
+
 def motion_warning(fits: list[MotionFit]) -> str | None:
     """One warning naming the cases whose motion does not follow Eq. 1 (worst first), or None."""
-    bad = sorted((f for f in fits if not f.follows), key=lambda f: -max(f.rho_h, f.rho_theta))
+    bad, shown = _worst([f for f in fits if not f.follows])
     if not bad:
         return None
-    shown = ", ".join(f"{f.case_id} (h {f.rho_h:.2g}, theta {f.rho_theta:.2g})" for f in bad[:3])
-    more = f", ... ({len(bad) - 3} more)" if len(bad) > 3 else ""
     still = "no motion at all (a clamped wing?)" if all(
         np.isinf(f.rho_h) and np.isinf(f.rho_theta) for f in bad) else "another motion"
     return (f"structure.mode is free, but the motion of {len(bad)} of {len(fits)} cases does not follow the "
             f"structure's Eq. 1 under the measured loads (relative residual of the motion simulated by Eq. 1 above "
-            f"{RHO_LIMIT:g}: {shown}{more}); the data show {still}. The coupled-ROM scores of the grid then judge "
+            f"{RHO_LIMIT:g}: {shown}); the data show {still}. The coupled-ROM scores of the grid then judge "
             "the models on a motion the data did not have: set structure.mode to prescribed (motion driven) or "
             "clamped (no motion), or the structure section to the data's wing")

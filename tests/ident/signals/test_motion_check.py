@@ -11,7 +11,16 @@ import pandas as pd
 import pytest
 from scipy.integrate import solve_ivp
 
-from svgpipe.ident.signals.motion_check import RHO_LIMIT, MotionFit, motion_fit, motion_warning, noise_std
+from svgpipe.ident.signals.motion_check import (
+    DEPART_FACTOR,
+    DEPART_LIMIT,
+    RHO_LIMIT,
+    MotionFit,
+    departure_warning,
+    motion_fit,
+    motion_warning,
+    noise_std,
+)
 from svgpipe.physics.reference import Reference
 from svgpipe.physics.structure import paper_structure, structural_accelerations
 from svgpipe.pipeline.testing import FakeContext
@@ -120,6 +129,43 @@ def test_a_structure_that_is_not_the_datas_is_flagged():
     assert not fit.follows, fit
 
 
+@pytest.mark.parametrize(("k", "error"), [(0.1, 0.05), (0.4, 0.05), (2.0, 0.02), (2.0, 0.05)])
+def test_a_structure_a_few_per_cent_off_the_datas_is_said_to_depart(k, error):
+    """The data's pitch frequency 2-5 % above the configured one (clean loads): the motion follows Eq. 1 (rho below
+    the limit) but departs from it far beyond the noise, and the warning names the case."""
+    loads = gust_loads(T, k)
+    motion = free_motion(T, loads, struct=replace(STRUCT, omega_theta=STRUCT.omega_theta * (1 + error)))
+    fit = motion_fit("c", T, columns(T, loads, motion), STRUCT, REF)
+    assert fit.follows and fit.departs, fit
+    assert DEPART_LIMIT < fit.rho_theta < RHO_LIMIT and fit.excess_theta > DEPART_FACTOR
+    assert "1 of 1 cases departs" in departure_warning([fit]) and "c (h " in departure_warning([fit])
+    assert motion_warning([fit]) is None
+
+
+@pytest.mark.parametrize("sigma", [0.0, 2e-3])
+@pytest.mark.parametrize("k", [0.1, 0.4, 2.0])
+def test_the_right_structure_does_not_depart_clean_or_noisy(k, sigma):
+    loads = gust_loads(T, k)
+    motion = free_motion(T, loads)
+    rng = np.random.default_rng(0)
+    noisy = (loads[0] + sigma * rng.standard_normal(len(T)), loads[1] + sigma * rng.standard_normal(len(T)))
+    fit = motion_fit("c", T, columns(T, noisy, motion), STRUCT, REF)
+    assert fit.follows and not fit.departs, fit
+    assert departure_warning([fit]) is None
+
+
+def test_the_departure_grade_and_its_warning():
+    assert MotionFit("a", 0.01, DEPART_LIMIT * 1.01, excess_theta=DEPART_FACTOR * 1.01).departs
+    assert not MotionFit("a", 0.01, DEPART_LIMIT * 0.99, excess_theta=1e3).departs  # small
+    assert not MotionFit("a", 0.01, 0.3, excess_theta=DEPART_FACTOR * 0.99).departs  # the noise's
+    assert not MotionFit("a", 0.01, RHO_LIMIT * 1.1, excess_theta=1e3).departs  # worse: does not follow at all
+    assert not MotionFit("n", float("nan"), float("nan")).departs
+    fits = [MotionFit(f"c{i}", 0.01, 0.1 + 0.01 * i, excess_theta=50.0) for i in range(5)] + [MotionFit("ok", 0, 0)]
+    text = departure_warning(fits)
+    assert "5 of 6 cases" in text and text.index("c4 (") < text.index("c3 (") and "(2 more)" in text
+    assert "structure section" in text
+
+
 def test_the_limit_and_the_warning():
     ok, bad = MotionFit("a", 0.1, RHO_LIMIT), MotionFit("b", 0.1, RHO_LIMIT * 1.01)
     assert ok.follows and not bad.follows
@@ -160,6 +206,17 @@ def test_the_differentiate_stage_passes_a_free_wing():
     out = differentiate({"deltas": _deltas(free_motion(T, loads), loads)}, DifferentiateParams(), ctx)
     check = out["differentiate.json"]["motion_check"]
     assert check["follows"] and check["cases"]["g"]["rho_theta"] < 0.01 and not ctx.warnings
+    assert check["departs"] == []
+
+
+def test_the_differentiate_stage_warns_of_a_structure_a_few_per_cent_off():
+    loads = gust_loads(T, 2.0)
+    motion = free_motion(T, loads, struct=replace(STRUCT, omega_theta=STRUCT.omega_theta * 1.05))
+    ctx = FakeContext({"structure": {"mode": "free"}})
+    check = differentiate({"deltas": _deltas(motion, loads)}, DifferentiateParams(), ctx)["differentiate.json"][
+        "motion_check"]
+    assert check["follows"] and check["departs"] == ["g"] and check["depart_limit"] == DEPART_LIMIT
+    assert len(ctx.warnings) == 1 and "departs from the structure's Eq. 1" in ctx.warnings[0]
 
 
 def test_cases_simulated_together_give_each_case_its_own_figures():

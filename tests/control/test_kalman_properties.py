@@ -25,6 +25,7 @@ from svgpipe.synth.truth import SVG_SCHEDULING_FILTER, resolve_truth
 TRUTH = resolve_truth("paper-eq14")
 GM, REF = TRUTH.gust_model, TRUTH.reference
 SVG = SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
+EQ16 = resolve_truth("paper-eq16").gust_model  # its filter states feed the loads, its u_g' enters the ROM
 DT = 1e-3
 SIGMA = 5e-3  # load measurement noise (10 x the default KalmanNoise.loads)
 
@@ -120,14 +121,20 @@ def _typed_in_gain(kal: KalmanEstimator, noise: KalmanNoise) -> np.ndarray:
 
 @pytest.mark.parametrize("noise", [KalmanNoise(), KalmanNoise(h=3e-4, theta=2e-5, h_dot=5e-3, theta_dot=4e-3,
                                                               loads=2e-3, process_loads=5e-4, process_other=1e-5)])
-def test_the_gain_is_the_steady_state_kalman_gain_of_the_documented_noise(noise):
-    kal = KalmanEstimator(GM, DT, noise)
+@pytest.mark.parametrize("gm", [GM, EQ16], ids=["eq14", "eq16"])
+def test_the_gain_is_the_steady_state_kalman_gain_of_the_documented_noise(noise, gm):
+    """Both truths: the Eq.-14 model's first lag state (index 6) is unobservable (no load term reads it), so its
+    process noise cannot show in the gain; the Eq.-16 model's can (a load process noise on it changes K by 7)."""
+    kal = KalmanEstimator(gm, DT, noise)
     np.testing.assert_allclose(kal.K, _typed_in_gain(kal, noise), rtol=1e-6, atol=1e-9 * np.abs(kal.K).max())
 
 
+@pytest.mark.parametrize("truth", [GM, EQ16], ids=["eq14", "eq16"])
 @pytest.mark.parametrize("mode", ["free", "clamped"])
-def test_update_is_the_predictor_corrector_recursion(mode):
-    gm = GM if mode == "free" else replace(GM, mode="clamped")
+def test_update_is_the_predictor_corrector_recursion(mode, truth):
+    """From the state ``reset`` leaves (rest, zero gust, zero u_g', SVG flush); the Eq.-16 truth's ROM reads u_g'
+    (the Eq.-14 one does not), so the initial input's u_g' shows."""
+    gm = truth if mode == "free" else replace(truth, mode="clamped")
     kal = KalmanEstimator(gm, DT)
     svg = SvgStepper(SVG, DT)
     rng = np.random.default_rng(3)
@@ -152,6 +159,15 @@ def test_update_is_the_predictor_corrector_recursion(mode):
     assert kal.x[0] != 1e9
     kal.reset()
     assert not kal.x.any()
+
+
+def test_update_without_the_gust_rate_takes_it_as_zero():
+    a, b = KalmanEstimator(EQ16, DT), KalmanEstimator(EQ16, DT)
+    svg = SvgStepper(SVG, DT)
+    y = {"h": 1e-3, "theta": 2e-4, "h_dot": 0.0, "theta_dot": 0.0, "dCL": 0.01, "dCM": -0.002}
+    for ug in (0.5, 1.0, 1.5):
+        np.testing.assert_array_equal(a.update(y, ug, svg), b.update(y, ug, svg, 0.0))
+    assert not np.array_equal(b.update(y, 2.0, svg, 0.0), a.update(y, 2.0, svg, 5.0))  # and u_g' does matter
 
 
 def test_the_default_noise_levels_and_their_immutability():

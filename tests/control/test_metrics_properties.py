@@ -182,3 +182,36 @@ def test_the_run_cost_does_not_depend_on_the_time_origin():
     w = Weights()
     costs = [run_cost(ClosedLoopResult(t + t0, sig, theta, np.zeros(300), SolveStats()), w) for t0 in (0.0, 0.7, 12.0)]
     assert costs[1] == pytest.approx(costs[0], rel=1e-9) and costs[2] == pytest.approx(costs[0], rel=1e-9)
+
+
+def test_the_violations_do_not_depend_on_the_time_origin():
+    """A run that starts at t0 != 0 counts the same violations (the time step is t[1] - t[0], whatever t[0])."""
+    dt, n = 1e-3, 3000  # the gust's post window inside the run, wherever it starts
+    t, sig, theta = _history(7, n, dt)
+    limits = Limits(theta_max_deg=3.0, rate_max_deg_per_s=300.0)
+    gust = GustSpec(1.0, 1)
+    base = closed_loop_metrics(ClosedLoopResult(t, sig, theta, np.zeros(n), SolveStats()), gust, REF, limits)
+    assert base["violations"] > 0  # the history breaks the limits somewhere
+    for t0 in (0.3, 12.0):
+        shifted = closed_loop_metrics(ClosedLoopResult(t + t0, sig, theta, np.zeros(n), SolveStats()),
+                                      GustSpec(1.0, 1, t0=t0), REF, limits)
+        assert shifted["violations"] == base["violations"] == _violations(theta, dt, limits)
+
+
+def test_the_turbulence_metrics_carry_the_solver_figures_and_the_cost_when_weighted():
+    from svgpipe.control.disturbance import TurbulenceSpec
+    from svgpipe.control.turbulence_metrics import signal_metrics
+
+    dt, n = 5e-3, 1200
+    t, sig, theta = _history(11, n, dt)
+    stats = SolveStats(iterations=[3, 9, 4], failures=1, step_times=[2e-4, 5e-4, 3e-4], raw_violation=0.0)
+    res = ClosedLoopResult(t, sig, theta, np.zeros(n), stats)
+    spec = TurbulenceSpec("von-karman", 1.0, 762.0, duration=t[-1], ramp=0.5, warmup=1.0)
+    limits, w = Limits(theta_max_deg=3.0, rate_max_deg_per_s=300.0), Weights(dCL=2.0, svg=1e-2)
+    m = closed_loop_metrics(res, spec, REF, limits, w)
+    for key, value in signal_metrics(t, sig, theta, spec.warmup).items():
+        assert m[key] == value, key
+    assert m["cost"] == pytest.approx(_cost(t, sig, theta, w), rel=1e-12)
+    assert m["violations"] == _violations(theta, dt, limits) and m["qp_failures"] == 1
+    assert m["qp_iterations_max"] == 9 and m["step_time_max_us"] == pytest.approx(500.0)
+    assert "cost" not in closed_loop_metrics(res, spec, REF, limits)

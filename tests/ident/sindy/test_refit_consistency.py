@@ -80,6 +80,12 @@ def test_no_consistent_refit_keeps_the_best_ranked_admissible_one_and_says_so(n)
     assert len(calls) == min(n, MAX_PASSES + 1)
 
 
+def test_the_cap_on_pass_overs_is_the_documented_25():
+    """README ("if none of the first 25 admissible points is consistent, the best-ranked is kept"): each pass-over
+    is one refit on all cases, so the cap bounds the cost."""
+    assert MAX_PASSES == 25
+
+
 def test_an_inadmissible_point_before_is_still_listed_when_none_is_consistent():
     def third(coef: np.ndarray) -> np.ndarray:  # the first point (keeps c) is "inadmissible"
         return (coef[:, 0, 2] != 0).astype(np.int64)

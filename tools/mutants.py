@@ -58,6 +58,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                     "tests/ident/sindy/test_indicial_fit.py"),
     "ident/sindy/admissibility.py": ("tests/ident/sindy/test_admissibility_properties.py",
                                      "tests/ident/sindy/test_admissibility.py"),
+    "ident/sindy/bagging.py": ("tests/ident/sindy/test_bagging_definitions.py",
+                               "tests/ident/sindy/test_bagging_properties.py", "tests/ident/sindy/test_bagging.py"),
     "ident/sindy/parsimony.py": ("tests/ident/sindy/test_parsimony_properties.py",
                                  "tests/ident/sindy/test_parsimony.py"),
     "ident/signals/differentiation_choice.py": ("tests/ident/signals/test_differentiation_choice_properties.py",

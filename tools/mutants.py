@@ -58,6 +58,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                     "tests/ident/sindy/test_indicial_fit.py"),
     "ident/sindy/admissibility.py": ("tests/ident/sindy/test_admissibility_properties.py",
                                      "tests/ident/sindy/test_admissibility.py"),
+    "ident/lpv/choice.py": ("tests/ident/lpv/test_choice_properties.py", "tests/ident/lpv/test_choice.py"),
     "ident/sindy/bagging.py": ("tests/ident/sindy/test_bagging_definitions.py",
                                "tests/ident/sindy/test_bagging_properties.py", "tests/ident/sindy/test_bagging.py"),
     "ident/sindy/parsimony.py": ("tests/ident/sindy/test_parsimony_properties.py",

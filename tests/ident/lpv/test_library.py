@@ -95,3 +95,43 @@ def test_criteria_and_case_errors():
     np.testing.assert_allclose(e, (0.1 / 1.1) ** 2, rtol=1e-10)
 
 
+
+
+def test_shippable_keeps_each_arrays_memory_order_and_values():
+    """``shippable``'s docstring: a column-major view becomes a Fortran-ordered copy, a row-major one a C-ordered
+    copy, a strided 1-D view a contiguous copy; what is None stays None; values unchanged."""
+    from svgpipe.ident.lpv.library import _laid_out, shippable
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0.0, 1.0, 30)
+    f_view = np.asfortranarray(rng.standard_normal((30, 4)))[:, 0:4:2]  # strides[0] < strides[-1]
+    c_view = np.ascontiguousarray(rng.standard_normal((30, 4)))[:, ::2]
+    angle = rng.standard_normal(60)[::2]
+    assert not (f_view.flags.f_contiguous or c_view.flags.c_contiguous or angle.flags.c_contiguous)
+    a, b = shippable([SvgRecord(t, f_view, angle), SvgRecord(t, c_view, angle, h=angle)])
+    assert a.y.flags.f_contiguous and not a.y.flags.c_contiguous and np.array_equal(a.y, f_view)
+    assert b.y.flags.c_contiguous and np.array_equal(b.y, c_view)
+    assert a.theta_svg.flags.c_contiguous and np.array_equal(a.theta_svg, angle) and b.h.flags.c_contiguous
+    assert a.theta_svg_dot is None and a.h is None
+    assert _laid_out(None) is None and _laid_out(angle).flags.c_contiguous
+
+
+def test_library_cases_keep_every_sample_by_default():
+    t = np.linspace(0.0, 0.5, 101)
+    rec = SvgRecord(t, np.zeros((101, 2)), np.deg2rad(30.0) * np.minimum(t / 0.1, 1.0))
+    (tt, P, u, y), = library_cases([rec], ("theta_svg",), "theta_svg")
+    assert len(tt) == len(P) == len(u) == len(y) == 101
+    (tt2, *_), = library_cases([rec], ("theta_svg",), "theta_svg", decimate=2)
+    assert len(tt2) == 51
+
+
+def test_the_angle_candidates_are_the_documented_five_and_motion_follows_when_measured():
+    """README ("scheduling signals and the input among z_K(theta_SVG), theta_SVG, theta_SVG^2, sin theta_SVG,
+    |theta_SVG'|", and h, theta on a moving wing), in that order."""
+    assert SVG_SIGNALS == ("z_K(theta_svg)", "theta_svg", "theta_svg^2", "sin(theta_svg)", "|theta_svg'|")
+    t = np.linspace(0.0, 0.1, 11)
+    clamped = SvgRecord(t, np.zeros((11, 2)), np.zeros(11))
+    moving = SvgRecord(t, np.zeros((11, 2)), np.zeros(11), h=np.zeros(11), theta=np.zeros(11))
+    assert available_signals([clamped]) == SVG_SIGNALS
+    assert available_signals([moving]) == (*SVG_SIGNALS, "h", "theta")
+    assert available_signals([moving, clamped]) == SVG_SIGNALS

@@ -62,6 +62,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                             "tests/ident/lpv/test_choice_properties.py", "tests/ident/lpv/test_choice.py"),
     "ident/lpv/core.py": ("tests/ident/lpv/test_core.py", "tests/ident/lpv/test_fit.py",
                           "tests/ident/lpv/test_fit_default_p_range_properties.py"),
+    "ident/sindy/indicial_varpro.py": ("tests/ident/sindy/test_indicial_varpro_definitions.py",
+                                       "tests/ident/sindy/test_indicial_varpro.py"),
     "ident/sindy/bagging.py": ("tests/ident/sindy/test_bagging_definitions.py",
                                "tests/ident/sindy/test_bagging_properties.py", "tests/ident/sindy/test_bagging.py"),
     "ident/sindy/parsimony.py": ("tests/ident/sindy/test_parsimony_properties.py",

@@ -246,3 +246,49 @@ def test_cases_simulated_together_give_each_case_its_own_figures():
             va, vb = getattr(a, key), getattr(b, key)
             assert (np.isnan(va) and np.isnan(vb)) or va == pytest.approx(vb, rel=1e-12, abs=1e-15), (a, b)
     assert np.isnan(together[-1].rho_h) and together[-1].follows
+
+
+def test_the_documented_limits_and_their_boundaries():
+    """README "Your own data": 0.5 and 3x the noise's part; the milder grade 0.05 and 10x. At a limit exactly, a case
+    is still within it (the limits are strict)."""
+    import dataclasses
+
+    from svgpipe.ident.signals.motion_check import NOISE_FACTOR
+
+    assert (RHO_LIMIT, NOISE_FACTOR, DEPART_LIMIT, DEPART_FACTOR) == (0.5, 3.0, 0.05, 10.0)
+    assert MotionFit("q", 0.9, 0.1, excess_h=NOISE_FACTOR).follows
+    assert MotionFit("q", 0.1, 0.9, excess_theta=NOISE_FACTOR).follows
+    assert not MotionFit("q", 0.1, 0.9, excess_theta=NOISE_FACTOR * 1.001).follows
+    assert not MotionFit("q", DEPART_LIMIT, 0.0, excess_h=50.0).departs
+    assert not MotionFit("q", 0.2, 0.0, excess_h=DEPART_FACTOR).departs
+    assert MotionFit("q", 0.2, 0.0, excess_h=DEPART_FACTOR * 1.001).departs
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        MotionFit("q", 0.1, 0.1).rho_h = 0.0  # type: ignore[misc]
+
+
+def test_the_relative_residual_is_relative_to_the_excursion_from_the_first_sample():
+    import warnings
+
+    from svgpipe.ident.signals.motion_check import _relative
+
+    rng = np.random.default_rng(2)
+    measured = np.column_stack([5.0 + 0.1 * rng.standard_normal(40), np.full(40, 0.3)])  # theta does not move
+    excursion = np.linalg.norm(measured[:, 0] - measured[0, 0])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no division by zero
+        rho = _relative(measured, np.array([0.02, 0.0]))
+        still = _relative(measured, np.array([0.02, 1e-3]))
+    assert rho[0] == pytest.approx(0.02 / excursion, rel=1e-12) and rho[1] == 0.0  # no motion, no residual
+    assert np.isinf(still[1])  # no motion, some residual
+
+
+@pytest.mark.parametrize("n", [0, 1, 2])
+def test_the_noise_of_fewer_than_three_samples_is_zero(n):
+    assert noise_std(np.arange(float(n))) == 0.0
+
+
+def test_the_noise_estimate_is_its_formula():
+    """1.4826 MAD(second differences) / sqrt(6): white noise's second difference has variance 6 sigma^2."""
+    x = np.cumsum(np.random.default_rng(8).standard_normal(500)) * 1e-3 + 0.3
+    d2 = np.diff(x, 2)
+    assert noise_std(x) == pytest.approx(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0), rel=1e-12)

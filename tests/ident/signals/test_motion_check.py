@@ -292,3 +292,13 @@ def test_the_noise_estimate_is_its_formula():
     x = np.cumsum(np.random.default_rng(8).standard_normal(500)) * 1e-3 + 0.3
     d2 = np.diff(x, 2)
     assert noise_std(x) == pytest.approx(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0), rel=1e-12)
+
+
+def test_the_noise_of_each_load_drives_the_wing_through_its_own_channel():
+    """White noise on dC_L only (dC_M clean): the residual of h is what that lift noise explains (excess ~1). Fed
+    through the moment channel instead, the noise's heave part would be far smaller and the excess large."""
+    loads = gust_loads(T)
+    motion = free_motion(T, loads)
+    noisy = (loads[0] + 2e-3 * np.random.default_rng(5).standard_normal(len(T)), loads[1])
+    fit = motion_fit("c", T, columns(T, noisy, motion), STRUCT, REF)
+    assert 0.3 < fit.excess_h < 3.0, fit

@@ -302,3 +302,15 @@ def test_the_noise_of_each_load_drives_the_wing_through_its_own_channel():
     noisy = (loads[0] + 2e-3 * np.random.default_rng(5).standard_normal(len(T)), loads[1])
     fit = motion_fit("c", T, columns(T, noisy, motion), STRUCT, REF)
     assert 0.3 < fit.excess_h < 3.0, fit
+
+
+def test_a_case_that_starts_in_motion_starts_from_its_first_sample():
+    """A record cut in the middle of the response: the simulation starts from the measured state at its FIRST
+    sample (h/b, theta, h'/b, theta'), so the free wing still follows Eq. 1 to round-off."""
+    t_long = np.arange(0.0, 1.6, 1e-3)
+    loads = gust_loads(t_long, 2.0)
+    motion = free_motion(t_long, loads)
+    cut = slice(150, None)  # mid-gust: the wing is moving
+    t = t_long[cut] - t_long[150]
+    fit = motion_fit("cut", t, columns(t, tuple(v[cut] for v in loads), tuple(m[cut] for m in motion)), STRUCT, REF)
+    assert abs(motion[2][150]) > 1e-4 and max(fit.rho_h, fit.rho_theta) < 1e-3, fit

@@ -314,3 +314,15 @@ def test_a_case_that_starts_in_motion_starts_from_its_first_sample():
     t = t_long[cut] - t_long[150]
     fit = motion_fit("cut", t, columns(t, tuple(v[cut] for v in loads), tuple(m[cut] for m in motion)), STRUCT, REF)
     assert abs(motion[2][150]) > 1e-4 and max(fit.rho_h, fit.rho_theta) < 1e-3, fit
+
+
+def test_each_degree_of_freedom_has_its_own_excess():
+    """Heave free, pitch driven (a prescribed oscillation), noisy loads: theta's excess over the noise is far above
+    h's (h is off only through the constant loads fitted to both degrees of freedom together: 8.7 against 63)."""
+    loads = gust_loads(T)
+    h, _, hd, _ = free_motion(T, loads)
+    theta = 0.01 * np.sin(2 * np.pi * 4.0 * T) ** 2  # from rest
+    rng = np.random.default_rng(6)
+    noisy = (loads[0] + 2e-3 * rng.standard_normal(len(T)), loads[1] + 2e-3 * rng.standard_normal(len(T)))
+    fit = motion_fit("c", T, columns(T, noisy, (h, theta, hd, np.gradient(theta, T))), STRUCT, REF)
+    assert fit.excess_theta > 5.0 * fit.excess_h and fit.rho_theta > 2.0 * fit.rho_h, fit

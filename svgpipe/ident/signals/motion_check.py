@@ -92,17 +92,20 @@ class MotionFit:
     def follows(self) -> bool:
         """Each degree of freedom within :data:`RHO_LIMIT` or within :data:`NOISE_FACTOR` times its noise part; True
         as well when not judged (NaN: non-finite samples)."""
-        return not any(rho > RHO_LIMIT and excess > NOISE_FACTOR
-                       for rho, excess in ((self.rho_h, self.excess_h), (self.rho_theta, self.excess_theta)))
+        return not self._beyond(RHO_LIMIT, NOISE_FACTOR)
 
     @property
     def departs(self) -> bool:
         """Follows Eq. 1 (:attr:`follows`) only roughly: a degree of freedom beyond :data:`DEPART_LIMIT` and beyond
         :data:`DEPART_FACTOR` times its noise part (a structure a few per cent off the data's); False when not
         judged (NaN)."""
-        return self.follows and any(
-            rho > DEPART_LIMIT and excess > DEPART_FACTOR
-            for rho, excess in ((self.rho_h, self.excess_h), (self.rho_theta, self.excess_theta)))
+        return self.follows and self._beyond(DEPART_LIMIT, DEPART_FACTOR)
+
+    def _beyond(self, rho_limit: float, factor: float) -> bool:
+        """A degree of freedom whose relative residual exceeds ``rho_limit`` AND ``factor`` times its noise part
+        (NaN compares False: not judged)."""
+        return any(rho > rho_limit and excess > factor
+                   for rho, excess in ((self.rho_h, self.excess_h), (self.rho_theta, self.excess_theta)))
 
     def to_dict(self) -> dict[str, float | str | None]:
         """JSON-safe: an infinite residual (a case without motion) as "inf", one not judged as None."""

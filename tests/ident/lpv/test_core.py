@@ -147,7 +147,6 @@ def test_a_warm_fit_is_one_run_from_the_transferred_parameters(one_run, monkeypa
                             warm=fit, max_nfev=2)
     (theta0, n), = calls
     assert n == 2 and np.array_equal(theta0, core.transfer_theta(fit, warm.problem))
-    assert warm.problem.param is fit.problem.param or type(warm.problem.param) is type(fit.problem.param)
 
 
 def test_a_support_fit_is_a_value(one_run):

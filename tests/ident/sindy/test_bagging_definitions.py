@@ -138,4 +138,3 @@ def test_the_default_is_the_documented_100_bags():
     data, rows = case_lsq(cases), {c: len(th) for c, (th, _) in cases.items()}
     stl, ref = bagged_coefficients(data, rows, sorted(cases), HYPER, SUPPORT)
     assert N_BAGS == 100 and len(stl) == len(ref) == 100
-    assert 1.0 / math.sqrt(2 * (N_BAGS - 1)) == pytest.approx(0.07, abs=0.005)

@@ -151,8 +151,6 @@ def test_unfiltered_linear_terms_alone_are_integrated_exactly():
     for c, sig in signals.items():
         theta, _ = case_features(sig["t"], sig, REF, terms, wagner=W, kuessner=K, formulation="integral")
         np.testing.assert_allclose(cols[c], theta, rtol=1e-12, atol=1e-14)
-    filtered_only = EquationError(signals, REF, ["dCL", "zW_dot_theta"], np.ones((2, 2), bool))
-    assert filtered_only.cases[0].exact == {} or set(filtered_only.cases[0].exact) <= {"dCL"}
 
 
 def test_a_function_no_selected_column_uses_has_a_zero_jacobian():

@@ -94,6 +94,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "control/mpc.py": ("tests/control/test_mpc_step_definitions.py", "tests/control/test_mpc_contract_properties.py",
                        "tests/control/test_mpc_properties.py", "tests/control/test_preview_properties.py",
                        "tests/control/test_mpc_alignment.py", "tests/control/test_controllers.py"),
+    "control/prediction.py": ("tests/control/test_prediction_definitions.py", "tests/control/test_prediction.py"),
     "control/closed_loop.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
     "control/baselines.py": ("tests/control/test_controllers.py",),
     "control/robustness.py": ("tests/control/test_turbulence_metrics.py",),

@@ -171,15 +171,20 @@ def test_the_timers_measure_the_step_itself():
     assert all(0.0 <= t <= cpu + 1e-3 for t in ctrl.stats.cpu_times)
 
 
-def test_a_controller_writes_nothing_to_the_terminal(capfd):
-    """Called from inside a CFD solver's loop: no OSQP banner, no per-solve output."""
-    ctrl = MpcController(GM, SVG, ControllerSettings(horizon=0.1, preview_distance=5.0))
-    for _ in range(3):
-        ctrl.step(ZERO, np.full(ctrl.preview_steps, 3.0))
-    ctrl._direct = None
-    ctrl.step(ZERO, np.full(ctrl.preview_steps, 3.0))
+@pytest.mark.parametrize("direct", [True, False])
+def test_a_controller_writes_nothing_to_the_terminal(capfd, direct):
+    """Called from inside a CFD solver's loop: no OSQP banner, no per-solve output -- through a whole 1-cos gust,
+    whose middle has QPs with no active limit (where OSQP's polishing, were it on, prints that it is not
+    needed), on both solver paths."""
+    ctrl = MpcController(GM, SVG, ControllerSettings(horizon=0.1, preview_distance=10.0))
+    if not direct:
+        ctrl._direct = None
+    t = np.arange(300 + ctrl.preview_steps) * ctrl.dt
+    gust = 4.0 * (1.0 - np.cos(2.0 * np.pi * np.clip(t - 0.05, 0.0, 0.1) / 0.1))
+    cmds = [ctrl.step(ZERO, gust[k:k + ctrl.preview_steps]) for k in range(300)]
     out, err = capfd.readouterr()
     assert out == "" and err == ""
+    assert max(cmds) > 0.1  # the SVG deployed: the QPs had work to do
 
 
 def test_the_messages_are_exactly_the_documented_ones():

@@ -131,6 +131,13 @@ def fit_support(
     least_squares; every iteration also costs one exact Jacobian (about four residual evaluations).
     ``offset``: fit a constant output offset shared by all cases (``ident.lpv.problem``); ``start_poles``: the
     candidate pole sets of the screened starts (default ``ident.lpv.starts.candidate_poles`` of the cases).
+
+    Defaults (every fit of the lpv stage uses them): ``n_starts`` = 3 screened starts of ``screen_nfev`` = 10
+    residual evaluations each, the best continued to ``max_nfev`` = 100; ``tol`` = 1e-10 is least_squares' ftol,
+    xtol and gtol alike; the frozen-stability hinge's ``stability_weight`` = 10. The starts are scored on the
+    problem without the margin (0) and with the weight 10 (a start is judged by its fit, a mildly unstable one
+    not thrown away before its first iterations). The problem's placeholder parametrisation (companion, omega 1)
+    is replaced by every run's own (the start's matrix, or the warm fit's).
     """
     base = OutputErrorProblem(cases, CompanionParametrisation(n_states, 1.0), support, p_points,
                               stability_margin, stability_weight, offset)

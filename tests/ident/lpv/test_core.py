@@ -172,3 +172,59 @@ def test_a_warm_start_copies_a_b_block_and_zeros_a_new_a_block(one_run):
     assert Ap.shape == (1, 2, 2) and not Ap.any()  # the new A block: zeros of n x n
     np.testing.assert_array_equal(Bp, wBp)
     np.testing.assert_array_equal(B0, wB0)
+
+
+def test_the_documented_defaults_reach_the_optimiser(monkeypatch):
+    """fit_support's docstring: 3 screened starts of 10 evaluations, the best continued to 100, tol 1e-10, the
+    hinge weight 10; the starts scored without the margin and with the weight 10. The optimiser is replaced by one
+    that stops at once with the budget spent (status 0, each run's cost its number), so only the calls are looked
+    at."""
+    import types
+
+    import svgpipe.ident.lpv.core as core
+    from svgpipe.ident.lpv.problem import LpvSupport
+
+    problems, starts, runs = [], [], []
+    real_problem, real_starts = core.OutputErrorProblem, core.screened_starts
+
+    def problem(cases, param, support, p_points, margin, weight, offset):
+        problems.append((margin, weight))
+        return real_problem(cases, param, support, p_points, margin, weight, offset)
+
+    def screened(prob, cases, lti_kw, n_starts, start_poles):
+        starts.append((prob.margin, prob.stab_w, n_starts))
+        return real_starts(prob, cases, lti_kw, n_starts, start_poles)
+
+    def least_squares(prob, theta0, max_nfev, tol):
+        runs.append((max_nfev, tol, prob.margin, prob.stab_w))
+        return types.SimpleNamespace(x=theta0.copy(), cost=float(len(runs)), status=0, success=False, message="")
+
+    monkeypatch.setattr(core, "OutputErrorProblem", problem)
+    monkeypatch.setattr(core, "screened_starts", screened)
+    monkeypatch.setattr(core, "_least_squares", least_squares)
+    core.fit_support(_fit_cases(), 2, LpvSupport(("A",)), p_points=np.array([[0.0], [1.5]]), stability_margin=0.3)
+    assert problems == [(0.3, 10.0), (0.0, 10.0)]  # the fit's own problem, then the screening's
+    assert starts == [(0.0, 10.0, 3)]
+    assert runs[:-1] == [(10, 1e-10, 0.3, 10.0)] * 3  # three screened runs on the fit's problem (with its margin)
+    assert runs[-1] == (100, 1e-10, 0.3, 10.0)  # the best (the first: the lowest cost) continued
+
+
+def test_the_tolerance_is_ftol_xtol_and_gtol_alike(monkeypatch):
+    import types
+
+    import scipy.optimize
+
+    import svgpipe.ident.lpv.core as core
+    from svgpipe.ident.lpv.problem import LpvSupport
+
+    seen = []
+
+    def scipy_lsq(fun, x0, **kw):
+        seen.append({k: kw[k] for k in ("ftol", "xtol", "gtol", "max_nfev", "method", "x_scale")})
+        return types.SimpleNamespace(x=x0.copy())
+
+    monkeypatch.setattr(scipy.optimize, "least_squares", scipy_lsq)
+    prob = core.OutputErrorProblem(_fit_cases(), core.CompanionParametrisation(2, 1.0), LpvSupport(("A",)),
+                                   np.array([[0.0]]), 0.0, 10.0, False)
+    core._least_squares(prob, np.zeros(prob.n_theta), 7, 3e-9)
+    assert seen == [{"ftol": 3e-9, "xtol": 3e-9, "gtol": 3e-9, "max_nfev": 7, "method": "trf", "x_scale": "jac"}]

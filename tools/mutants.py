@@ -162,9 +162,10 @@ def counts(cache: Path) -> dict[str, int]:
 
 
 def score(c: dict[str, int]) -> float | None:
-    """(killed + timeout) / tested, in %; None when nothing was tested."""
+    """(killed + timeout + suspicious) / tested, in %; None when nothing was tested. mutmut's "suspicious": the
+    tests FAILED, only slower than its baseline allows -- killed (counted as not killed before 2026-12-25)."""
     tested = c["ok_killed"] + c["bad_timeout"] + c["ok_suspicious"] + c["bad_survived"]
-    return None if tested == 0 else 100.0 * (c["ok_killed"] + c["bad_timeout"]) / tested
+    return None if tested == 0 else 100.0 * (c["ok_killed"] + c["bad_timeout"] + c["ok_suspicious"]) / tested
 
 
 def survivors(cache: Path) -> list[int]:

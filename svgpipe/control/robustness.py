@@ -4,7 +4,9 @@ A :class:`Perturbation` scales the plant's structural frequencies (both decouple
 ``frequency``) and damping ratios (``damping``), the SVG loads (every output matrix of the LPV model by
 ``svg_gain``), and may add white measurement noise on the loads and the motion (``noise``: std per measured
 signal, in its units). :data:`PERTURBATIONS`: frequencies and damping +-10 %, SVG gain +-20 %, noise, and the
-two corners of all of them together.
+two corners of all of them together ("all-low": frequencies and damping -10 %, SVG gain -20 %, noise; "all-high":
++10 %, +10 %, +20 %, noise). :data:`SENSOR_NOISE` (std): dC_L 0.005, dC_M 0.002, h 1 mm, theta 1e-3 rad (0.057
+deg), h' 0.01 m/s, theta' 0.01 rad/s.
 """
 
 from __future__ import annotations

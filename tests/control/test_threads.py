@@ -56,3 +56,38 @@ def test_mpc_step_is_single_threaded_inside_and_leaves_the_callers_settings() ->
             assert np.isfinite(theta)
             assert _counts() == before
     assert inside and all(n == 1 for counts in inside for _, n in counts)
+
+
+class _FakePool:
+    """A pool as threadpoolctl's lib controllers show it: user_api, filepath, get/set_num_threads."""
+
+    def __init__(self, user_api: str, threads: int | None, path: str) -> None:
+        self.user_api, self.threads, self.filepath, self.sets = user_api, threads, path, []
+
+    def get_num_threads(self) -> int | None:
+        return self.threads
+
+    def set_num_threads(self, n: int) -> None:
+        self.sets.append(n)
+        self.threads = n
+
+
+def test_which_pools_are_limited_and_which_are_left_alone(monkeypatch) -> None:
+    """Module docstring: every BLAS and OpenMP pool loaded at construction runs one thread inside; a pool that
+    already has one thread (or reports none) is not touched at all; other APIs are not looked at."""
+    import threadpoolctl
+
+    pools = [_FakePool("blas", 4, "/x/libopenblas.so"), _FakePool("openmp", 3, "/x/libgomp.so"),
+             _FakePool("blas", 1, "/x/libmkl.so"), _FakePool("openmp", None, "/x/libomp.so"),
+             _FakePool("other", 8, "/x/libother.so")]
+
+    class FakeController:
+        lib_controllers = pools
+
+    monkeypatch.setattr(threadpoolctl, "ThreadpoolController", FakeController)
+    limiter = SingleThreaded()
+    assert limiter.libraries == ["/x/libopenblas.so", "/x/libgomp.so", "/x/libmkl.so", "/x/libomp.so"]
+    with limiter:
+        assert [p.threads for p in pools] == [1, 1, 1, None, 8]
+    assert [p.threads for p in pools] == [4, 3, 1, None, 8]
+    assert [p.sets for p in pools] == [[1, 4], [1, 3], [], [], []]

@@ -30,6 +30,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from bench.git_tree import commit_tree
 from bench.results import record
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,13 +54,7 @@ def _baseline_tree(folder: Path, commit: str = BASELINE_COMMIT) -> Path | None:
     """The repository at ``commit`` (svgpipe, configs, pipelines, data), or None outside a git checkout that has
     it."""
     tree = folder / f"baseline-{commit}"
-    archive = subprocess.run(["git", "archive", commit, "svgpipe", "configs", "pipelines", "data"],
-                             cwd=ROOT, capture_output=True)
-    if archive.returncode != 0:
-        return None
-    tree.mkdir()
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
-    return tree
+    return tree if commit_tree(commit, tree, ("svgpipe", "configs", "pipelines", "data")) else None
 
 
 def _config(tree: Path, output: Path) -> Path:

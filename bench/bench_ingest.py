@@ -54,6 +54,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.csv as pacsv
 
+from bench.git_tree import commit_tree
 from bench.results import record
 from svgpipe.io.fluent.read import read_report_file
 from svgpipe.io.fluent.write import write_report_file
@@ -301,17 +302,14 @@ def bench_process(folder: Path, clean: Path, n_cases: int = 4) -> None:
 
 
 def previous_tree(folder: Path, commit: str) -> Path | None:
-    """This repository's ``svgpipe`` package at ``commit`` (``git archive`` into ``folder``), or None outside a git
+    """This repository's ``svgpipe`` package at ``commit`` (extracted into ``folder`` once), or None outside a git
     checkout that has it."""
     tree = folder / f"svgpipe-{commit}"
     if (tree / "svgpipe").is_dir():
         return tree
-    archive = subprocess.run(["git", "archive", commit, "svgpipe"], cwd=ROOT, capture_output=True)
-    if archive.returncode != 0:
+    if not commit_tree(commit, tree):
         print(f"ingest_process: no commit {commit} in this checkout: ours against the bare processes only")
         return None
-    tree.mkdir(parents=True, exist_ok=True)
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive.stdout, check=True)
     return tree
 
 

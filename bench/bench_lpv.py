@@ -60,6 +60,7 @@ import numpy as np
 import scipy.linalg
 from scipy.integrate import solve_ivp
 
+from bench.git_tree import commit_tree
 from bench.results import record
 from svgpipe.physics.indicial import kuessner_filter
 from svgpipe.physics.lpv import affine_recurrence, batched_expm, simulate_lpv
@@ -460,10 +461,9 @@ def _demo_artifacts(prefix: str) -> Path:
 
 
 def _commit_tree(commit: str, tree: Path) -> None:
-    """This repository's ``svgpipe`` at ``commit`` extracted into the new folder ``tree`` (``git archive``)."""
-    tree.mkdir()
-    archive = subprocess.run(["git", "archive", commit, "svgpipe"], cwd=ROOT, capture_output=True, check=True).stdout
-    subprocess.run(["tar", "-x", "-C", str(tree)], input=archive, check=True)
+    """This repository's ``svgpipe`` at ``commit`` extracted into the new folder ``tree``."""
+    if not commit_tree(commit, tree):
+        raise SystemExit(f"bench_lpv: this checkout has no commit {commit} to compare with (a shallow clone?)")
 
 
 def _jobs(repeat: int = 1) -> None:

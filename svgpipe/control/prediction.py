@@ -174,7 +174,7 @@ class SvgPrediction:
         self.Gm = None
         if svg.needs_motion:
             if wing is None:
-                raise ValueError(f"an LPV model scheduled on {', '.join(svg.names)} needs the wing's prediction")
+                raise ValueError(f"an LPV model scheduled on {', '.join(svg.signals)} needs the wing's prediction")
             self.Gm = motion_gain(wing)
         self._fast = len(self._unique) == 1 and svg.n_p == 1 and self.Gm is None  # u = p: _linearise_one
 

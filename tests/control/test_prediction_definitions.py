@@ -93,3 +93,174 @@ def test_the_motion_gain_is_the_wing_motion_per_unit_svg_load():
     z = wing.response(None, unit, False).reshape(N, 4, 2 * (N + 1))[:, 2:4]  # (j - 1, [h, theta], column)
     want = np.concatenate([np.zeros((2, 2 * (N + 1))), z.reshape(2 * N, 2 * (N + 1))])
     np.testing.assert_allclose(motion_gain(wing), want, rtol=1e-9, atol=1e-13)
+
+
+# --- SvgPrediction ---------------------------------------------------------------------------------------------
+
+def _svg(signals=None, inp=None):
+    from svgpipe.control.svg import SvgSubsystem
+    from svgpipe.synth.svg_truth import paper_like_svg_truth
+    from svgpipe.synth.truth import SVG_SCHEDULING_FILTER
+
+    if signals is None:
+        return SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, TRUTH.reference)
+    return SvgSubsystem(paper_like_svg_truth(), SVG_SCHEDULING_FILTER, TRUTH.reference, signals=signals, input=inp)
+
+
+def _rate_svg():
+    """p = |theta_SVG'| alone, u = z_K(theta_SVG): one scheduling signal, two distinct names."""
+    from svgpipe.control.svg import RATE_SIGNAL
+
+    return _svg((RATE_SIGNAL,), "z_K(theta_svg)")
+
+
+H, N = 0.01, 12
+RNG = np.random.default_rng(21)
+THETA = np.clip(np.cumsum(RNG.uniform(-0.1, 0.15, N + 1)), 0.0, 1.5)
+
+
+@pytest.mark.parametrize("phi0", [0.0, 0.2])
+def test_z_k_on_the_grid_is_the_kuessner_filter_run_step_by_step(phi0):
+    """p_j = sum_i w_j,i + phi0 theta_j, w_j = e w_(j-1) + c0 theta_(j-1) + c1 theta_j (the docstring's recursion,
+    from the filter state now w_0); with the Sears-Sparks function (phi0 = 0) and one that jumps at s = 0."""
+    from svgpipe.control.prediction import SvgPrediction
+    from svgpipe.control.svg import SvgSubsystem
+    from svgpipe.physics.indicial import IndicialFunction
+
+    kuessner = IndicialFunction("k", (0.5, 0.5 - phi0), (0.13, 1.0))
+    svg = SvgSubsystem(TRUTH.lpv, kuessner, TRUTH.reference)
+    assert svg.kuessner.phi0 == pytest.approx(phi0, abs=1e-15)
+    svgp = SvgPrediction(svg, H, N, np.pi / 2)
+    e, c0, c1 = svg.filter_step(H)
+    w0 = RNG.normal(size=svg.n_w)
+    theta = THETA + 0.1  # not zero now: phi0 theta_0 counts
+    w, want = w0.copy(), [w0.sum() + phi0 * theta[0]]
+    for j in range(1, N + 1):
+        w = e * w + c0 * theta[j - 1] + c1 * theta[j]
+        want.append(w.sum() + phi0 * theta[j])
+    np.testing.assert_allclose(svgp.p_of(w0, theta), want, rtol=1e-12, atol=1e-15)
+
+
+def test_the_signals_default_to_no_rate_now_and_no_motion():
+    """``signals`` / ``nominal``: rate0 = 0 and motion zero when not given (docstrings)."""
+    from svgpipe.control.prediction import SvgPrediction
+    from svgpipe.control.svg import SvgSubsystem
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+    from svgpipe.synth.truth import SVG_SCHEDULING_FILTER
+
+    truth = heave_coupled_svg_truth()
+    heave = SvgSubsystem(truth.model, SVG_SCHEDULING_FILTER, TRUTH.reference, signals=truth.scheduling,
+                         input=truth.input)
+    for svg in (_rate_svg(), heave):
+        svgp = SvgPrediction(svg, H, N, np.pi / 2, wing=WingPrediction(TRUTH.gust_model, H, N))
+        w0, x0 = np.full(svg.n_w, 0.02), np.full(svg.n_x, 0.01)
+        zero = np.zeros((N + 1, 2))
+        np.testing.assert_array_equal(svgp.signals(w0, THETA), svgp.signals(w0, THETA, 0.0, zero))
+        for a, b in zip(svgp.nominal(w0, x0, THETA)[:3], svgp.nominal(w0, x0, THETA, rate0=0.0, motion=zero)[:3],
+                        strict=True):
+            np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize("svg_of", [_svg, _rate_svg])
+def test_the_banded_solve_is_the_forward_recursion(svg_of):
+    """_solve: x_0 = rhs_0, x_(j+1) = Phi_j x_j + rhs_(j+1), for every column."""
+    from svgpipe.control.prediction import SvgPrediction
+
+    svgp = SvgPrediction(svg_of(), H, N, np.pi / 2)
+    n = svgp.svg.n_x
+    Phi = RNG.normal(scale=0.5, size=(N, n, n))
+    rhs = RNG.normal(size=((N + 1) * n, 3))
+    x = svgp._solve(Phi, rhs.copy()).reshape(N + 1, n, 3)
+    r = rhs.reshape(N + 1, n, 3)
+    want = [r[0]]
+    for j in range(N):
+        want.append(Phi[j] @ want[-1] + r[j + 1])
+    np.testing.assert_allclose(x, np.array(want), rtol=1e-10, atol=1e-12)
+
+
+@pytest.mark.parametrize("svg_of", [_svg, _rate_svg])
+def test_the_nominal_steps_are_the_frozen_maps_at_each_steps_midpoint(svg_of):
+    """nominal: x_(j+1) = Phi_j x_j + Gam0_j B_j u_j + Gam1_j B_j u_(j+1), the maps and B at the step's midpoint
+    signals -- the mean of its ends, the rate its own step's (theta_(j+1) - theta_j) / h --, y the model's loads."""
+    from svgpipe.control.prediction import SvgPrediction
+    from svgpipe.control.svg import RATE_SIGNAL
+
+    svg = svg_of()
+    svgp = SvgPrediction(svg, H, N, np.pi / 2)
+    w0, x0 = RNG.normal(scale=0.05, size=svg.n_w), RNG.normal(scale=0.01, size=svg.n_x)
+    S, x, y, (Phi, G0, G1) = svgp.nominal(w0, x0, THETA, rate0=2.0)
+    names = list(svg.names)
+    mid = np.empty((N, len(names)))
+    for i, name in enumerate(names):
+        mid[:, i] = S[1:, i] if name == RATE_SIGNAL else 0.5 * (S[:-1, i] + S[1:, i])
+    if RATE_SIGNAL in names:
+        np.testing.assert_allclose(S[1:, names.index(RATE_SIGNAL)], np.abs(np.diff(THETA)) / H, rtol=1e-12)
+        assert S[0, names.index(RATE_SIGNAL)] == 2.0
+    p_mid = mid[:, :-1]  # the scheduling signals (the last name is the input's)
+    maps = svgp.frozen(p_mid)
+    np.testing.assert_allclose(Phi, maps[:, 0], rtol=1e-12, atol=1e-15)
+    m = svg.multi
+    Bm = m.B0[:, 0][None] + p_mid @ m.Bp[:, :, 0]
+    u = S[:, -1]
+    want = [x0]
+    for j in range(N):
+        want.append(Phi[j] @ want[-1] + G0[j] @ (Bm[j] * u[j]) + G1[j] @ (Bm[j] * u[j + 1]))
+    np.testing.assert_allclose(x, np.array(want), rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(y, svg.loads(x, S), rtol=1e-12, atol=1e-15)
+
+
+def test_a_rate_scheduled_models_jacobian_is_the_derivative_of_its_prediction():
+    """One scheduling signal (the rate) and another input (z_K): the general linearisation, not the paper's
+    one-signal shortcut; against central differences of ``nominal``'s loads."""
+    from svgpipe.control.prediction import SvgPrediction
+
+    svgp = SvgPrediction(_rate_svg(), H, N, np.pi / 2)
+    steps = 2.0 + 0.3 * np.arange(N)  # deg per step of 10 ms: rates 200-530 deg/s, none zero (differentiable)
+    theta = np.radians(np.concatenate([[0.0], np.cumsum(steps)]))
+    w0, x0 = np.full(svgp.svg.n_w, 0.02), np.full(svgp.svg.n_x, 0.01)
+    y0, J = svgp.linearise(w0, x0, theta, rate0=1.0)
+    eps, fd = 1e-6, np.empty_like(J)
+    for k in range(N):
+        up, down = theta.copy(), theta.copy()
+        up[k + 1] += eps
+        down[k + 1] -= eps
+        fd[:, k] = (svgp.nominal(w0, x0, up, rate0=1.0)[2]
+                    - svgp.nominal(w0, x0, down, rate0=1.0)[2]).ravel() / (2 * eps)
+    assert np.max(np.abs(J - fd)) < 1e-6 * np.max(np.abs(J))
+
+
+def test_the_paper_forms_shortcut_equals_the_general_linearisation():
+    from svgpipe.control.prediction import SvgPrediction
+
+    svgp = SvgPrediction(_svg(), H, N, np.pi / 2)
+    assert svgp._fast
+    w0, x0 = np.full(svgp.svg.n_w, 0.02), np.full(svgp.svg.n_x, 0.01)
+    basis = RNG.normal(size=(N, 4))
+    y_fast, J_fast = svgp.linearise(w0, x0, THETA, basis)
+    svgp._fast = False
+    y_gen, J_gen = svgp.linearise(w0, x0, THETA, basis)
+    np.testing.assert_allclose(y_fast, y_gen, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(J_fast, J_gen, rtol=1e-9, atol=1e-12)
+
+
+def test_the_rate_limit_defaults_to_the_actuators():
+    from svgpipe.control.prediction import SvgPrediction
+    from svgpipe.models.controller_file import Limits
+
+    assert SvgPrediction(_svg(), H, N, np.pi / 2).rate_max == Limits().rate_max
+    assert SvgPrediction(_svg(), H, N, np.pi / 2, rate_max=3.5).rate_max == 3.5
+
+
+def test_a_motion_scheduled_model_without_the_wing_is_refused_by_name():
+    from svgpipe.control.prediction import SvgPrediction
+    from svgpipe.control.svg import SvgSubsystem
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+    from svgpipe.synth.truth import SVG_SCHEDULING_FILTER
+
+    truth = heave_coupled_svg_truth()
+    svg = SvgSubsystem(truth.model, SVG_SCHEDULING_FILTER, TRUTH.reference, signals=truth.scheduling,
+                       input=truth.input)
+    assert svg.names == ("z_K(theta_svg)", "h", "z_K(theta_svg)")
+    with pytest.raises(ValueError, match=r"^an LPV model scheduled on z_K\(theta_svg\), h needs the wing's "
+                                         r"prediction$"):
+        SvgPrediction(svg, H, N, np.pi / 2)

@@ -90,6 +90,7 @@ def load_psd(x: NDArray, dt: float, nperseg: int = 2048) -> tuple[NDArray, NDArr
 
 
 def exceedance_curve(x: NDArray, dt: float, rms_ref: float, n: int = 25, top: float = 5.0) -> tuple[NDArray, NDArray]:
-    """(levels a / rms_ref, crossings per second of |x| = a) on ``n`` levels from 0 to ``top`` reference RMS."""
+    """(levels a / rms_ref, crossings per second of |x| = a) on ``n`` levels from 0 to ``top`` reference RMS
+    (default: 25 levels, 0 to 5 RMS: the report's exceedance figure)."""
     levels = np.linspace(0.0, top, n)
     return levels, exceedances(x, levels * rms_ref, dt)

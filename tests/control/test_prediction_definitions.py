@@ -219,7 +219,8 @@ def test_a_rate_scheduled_models_jacobian_is_the_derivative_of_its_prediction():
     theta = np.radians(np.concatenate([[0.0], np.cumsum(steps)]))
     w0, x0 = np.full(svgp.svg.n_w, 0.02), np.full(svgp.svg.n_x, 0.01)
     y0, J = svgp.linearise(w0, x0, theta, rate0=1.0)
-    eps, fd = 1e-6, np.empty_like(J)
+    assert J.shape == (2 * (N + 1), N)  # one column per free angle theta_1 .. theta_N
+    eps, fd = 1e-6, np.zeros_like(J)
     for k in range(N):
         up, down = theta.copy(), theta.copy()
         up[k + 1] += eps
@@ -264,3 +265,74 @@ def test_a_motion_scheduled_model_without_the_wing_is_refused_by_name():
     with pytest.raises(ValueError, match=r"^an LPV model scheduled on z_K\(theta_svg\), h needs the wing's "
                                          r"prediction$"):
         SvgPrediction(svg, H, N, np.pi / 2)
+
+
+def _heave(motion: str = "h"):
+    """The heave-coupled truth: p = (z_K, h); with ``motion = "theta"`` the same matrices scheduled on the pitch."""
+    from svgpipe.control.prediction import SvgPrediction
+    from svgpipe.control.svg import SvgSubsystem
+    from svgpipe.synth.svg_truth import heave_coupled_svg_truth
+    from svgpipe.synth.truth import SVG_SCHEDULING_FILTER
+
+    truth = heave_coupled_svg_truth()
+    assert truth.scheduling == ("z_K(theta_svg)", "h")
+    svg = SvgSubsystem(truth.model, SVG_SCHEDULING_FILTER, TRUTH.reference, signals=("z_K(theta_svg)", motion),
+                       input=truth.input)
+    wing = WingPrediction(TRUTH.gust_model, H, N)
+    x_wing = np.zeros(wing.n_x)
+    x_wing[0], x_wing[1] = 0.01, 0.02
+    free = wing.free(x_wing, np.zeros((N + 1, 2)))
+    return SvgPrediction(svg, H, N, np.pi / 2, wing=wing), free
+
+
+def test_the_free_motion_is_now_then_the_wings_h_and_theta_rows():
+    svgp, free = _heave()
+    m = svgp.free_motion(free, (0.003, -0.004))
+    np.testing.assert_array_equal(m[0], [0.003, -0.004])
+    np.testing.assert_array_equal(m[1:], free.reshape(N, 4)[:, 2:4])
+
+
+@pytest.mark.parametrize("motion", ["h", "theta"])
+def test_the_coupled_and_linearised_loads_default_to_rest_now_and_the_mpcs_one_pass(motion):
+    """coupled_loads / linearise: rate0 = 0 and motion0 = (0, 0) when not given; linearise's motion_passes = 1
+    (the MPC's setting, docstring)."""
+    svgp, free = _heave(motion)
+    w0, x0 = np.full(svgp.svg.n_w, 0.02), np.full(svgp.svg.n_x, 0.01)
+    rest = {"rate0": 0.0, "motion0": (0.0, 0.0)}
+    np.testing.assert_array_equal(svgp.coupled_loads(w0, x0, THETA, free),
+                                  svgp.coupled_loads(w0, x0, THETA, free, **rest))
+    for a, b in zip(svgp.linearise(w0, x0, THETA, free=free),
+                    svgp.linearise(w0, x0, THETA, free=free, motion_passes=1, **rest), strict=True):
+        np.testing.assert_array_equal(a, b)
+    two = svgp.linearise(w0, x0, THETA, free=free, motion_passes=2, **rest)[1]
+    assert not np.array_equal(two, svgp.linearise(w0, x0, THETA, free=free)[1])  # the passes count
+    from svgpipe.control.prediction import SvgPrediction
+
+    rate_svgp = SvgPrediction(_rate_svg(), H, N, np.pi / 2)
+    wr, xr = w0[:rate_svgp.svg.n_w], x0[:rate_svgp.svg.n_x]
+    np.testing.assert_array_equal(rate_svgp.coupled_loads(wr, xr, THETA, free),
+                                  rate_svgp.coupled_loads(wr, xr, THETA, free, rate0=0.0))
+    for a, b in zip(rate_svgp.linearise(w0[:rate_svgp.svg.n_w], x0[:rate_svgp.svg.n_x], THETA),
+                    rate_svgp.linearise(w0[:rate_svgp.svg.n_w], x0[:rate_svgp.svg.n_x], THETA, rate0=0.0),
+                    strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_the_coupling_fixed_point_stops_when_the_loads_settle(monkeypatch):
+    """coupled_loads: passes until y changes by at most tol -- a few here, far fewer than the 50 allowed -- and
+    the loads it returns are the fixed point y = Y(theta, m_free + G_m y)."""
+    svgp, free = _heave()
+    w0, x0 = np.full(svgp.svg.n_w, 0.02), np.full(svgp.svg.n_x, 0.01)
+    calls = []
+    nominal = svgp.nominal
+    monkeypatch.setattr(svgp, "nominal", lambda *a, **k: calls.append(1) or nominal(*a, **k))
+    y = svgp.coupled_loads(w0, x0, THETA, free)
+    assert 2 <= len(calls) <= 20
+    motion = svgp.free_motion(free, (0.0, 0.0)) + (svgp.Gm @ y.ravel()).reshape(-1, 2)
+    np.testing.assert_allclose(nominal(w0, x0, THETA, motion=motion)[2], y, rtol=0, atol=1e-12)
+
+
+def test_a_motion_scheduled_linearisation_without_the_free_response_is_refused_by_name():
+    svgp, _ = _heave()
+    with pytest.raises(ValueError, match=r"^a model scheduled on the wing's motion needs the wing's free response$"):
+        svgp.linearise(np.zeros(svgp.svg.n_w), np.zeros(svgp.svg.n_x), THETA)

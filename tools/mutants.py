@@ -103,7 +103,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                               "tests/control/test_turbulence_metrics.py"),
     "control/optimal.py": ("tests/control/test_controllers.py",),
     "control/qp.py": ("tests/control/test_qp_definitions.py", "tests/control/test_controllers.py"),
-    "control/disturbance.py": ("tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
+    "control/disturbance.py": ("tests/control/test_disturbance_definitions.py",
+                               "tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
     # the sensor (test_preview_properties.py is the closed loop's preview, not the sensor's)
     "control/preview.py": ("tests/control/test_preview_sensor_properties.py", "tests/control/test_preview.py"),
     "stages/control.py": ("tests/stages/test_control_glue_properties.py", "tests/stages/test_control_properties.py",

@@ -22,13 +22,15 @@ from svgpipe.physics.reference import Reference
 from svgpipe.physics.turbulence import Spectrum, Turbulence, fade_in
 
 PAD = 10.0
-"""s of record past ``duration``, for the preview (30 m at 70 m/s: 0.43 s)"""
+"""10 s of record past ``duration``, for the preview (30 m at 70 m/s: 0.43 s)"""
 
 
 @dataclass(frozen=True)
 class TurbulenceSpec:
     """Vertical turbulence (``spectrum``, RMS ``sigma`` m/s, ``scale_length`` m) for ``duration`` s, seed ``seed``;
-    ``name`` labels its intensity in tables (e.g. ``moderate``)."""
+    ``name`` labels its intensity in tables (e.g. ``moderate``). Defaults: 60 s, seed 0, faded in over 1 s, the
+    first 2 s not scored; ``sign`` +1, ``tail`` 0 and ``k`` NaN as a :class:`~svgpipe.control.closed_loop.GustSpec`
+    without a reduced frequency. Requires duration > warmup >= ramp >= 0."""
 
     spectrum: Spectrum
     sigma: float

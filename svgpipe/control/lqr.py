@@ -13,8 +13,10 @@ Design model (discrete, the controller period dt), state s_k = [x_k, u_g,k / u_i
   loads grow faster than linearly in p, and a linearisation at p = 0 would see almost no SVG effect;
 - the decision v_k = theta_(k+1) (the angle is linear between the levels, as the plant's).
 
-Cost: the MPC's (:class:`~svgpipe.models.controller_file.Weights`) per step times dt, the rate term as
-w_svg_rate ((v - theta_k) / dt)^2. At run time the ROM state comes from the MPC's
+Cost: the MPC's weights (:class:`~svgpipe.models.controller_file.Weights`) per step times dt, the rate term as
+w_svg_rate ((v - theta_k) / dt)^2, i.e. per step
+dt [z_k' W z_k + w_svg (theta_k^2 + v_k^2) + w_svg_rate ((v_k - theta_k) / dt)^2], W = diag(w_dCL, w_dCM, w_h,
+w_theta); the SVG angle is weighted at both ends of the step. At run time the ROM state comes from the MPC's
 :class:`~svgpipe.control.estimation.FilterEstimator` (measured motion and loads, the controller's own SVG model)
 and the gust from the measurement at the leading edge (the first preview sample); the command is -K s projected onto
 [0, theta_max] and the rate limit. Angles in rad, u_g in m/s.
@@ -39,9 +41,11 @@ from svgpipe.models.gust_file import GustModelFile
 from svgpipe.physics.svg_coupling import PAPER_SIGNAL
 
 LEAK = 1e-4
-"""fallback per-step damping of the design model when the Riccati equation is ill-conditioned"""
+"""per-step damping of a design model whose Riccati equation is ill-posed (:func:`design_gain`)"""
+MARGINAL = 1e-9
+"""a design-model eigenvalue within this of the unit circle counts as on it (:func:`design_gain`)"""
 GUST_TIME_SCALE = 2.0
-"""s: tau_g = L / u_inf of the gust the LQR is designed for by default (150 m at 70 m/s)"""
+"""2 s: tau_g = L / u_inf of the gust the LQR is designed for by default (about 150 m at 70 m/s)"""
 
 
 def linear_design_model(gust: GustModelFile, svg: SvgSubsystem, dt: float, theta_lin: float,
@@ -108,6 +112,26 @@ def linear_design_model(gust: GustModelFile, svg: SvgSubsystem, dt: float, theta
     return A, B, Cz, blocks
 
 
+def design_gain(A: NDArray, B: NDArray, Q: NDArray, R: NDArray, N: NDArray) -> NDArray:
+    """The state-feedback gain K (v = -K s) of python-control's ``dlqr`` for the stage cost s'Qs + v'Rv + 2 s'Nv.
+
+    A design model with a mode on the unit circle (|eig| >= 1 - MARGINAL: a gust model whose load equations
+    integrate their inputs has eigenvalue 1, weakly controllable) makes the Riccati equation ill-posed: whether
+    the solver then fails or returns a gain depended on round-off (1e-18 in Q flipped it, the two gains 16 % apart).
+    Such a model -- or one whose Riccati solution fails -- is designed with every mode LEAK per step more damped
+    (0.1/s at dt = 1 ms), well-posed and a gain that differs little."""
+    import control
+
+    if np.max(np.abs(np.linalg.eigvals(A))) < 1.0 - MARGINAL:
+        try:
+            K, _, _ = control.dlqr(A, B, Q, R, N)
+            return np.asarray(K)[0]
+        except (ValueError, np.linalg.LinAlgError):
+            pass
+    K, _, _ = control.dlqr(A * (1 - LEAK), B, Q, R, N)
+    return np.asarray(K)[0]
+
+
 class LqrController:
     """LQR state feedback without preview (module docstring); ``step(y, preview) -> theta_svg`` [rad]."""
 
@@ -115,8 +139,6 @@ class LqrController:
 
     def __init__(self, gust: GustModelFile, svg: SvgSubsystem, settings: ControllerSettings, *,
                  theta_lin: float | None = None, tau_g: float = GUST_TIME_SCALE) -> None:
-        import control
-
         s = settings
         self.settings, self.dt = s, float(s.dt)
         self.u_inf = gust.reference.u_inf
@@ -132,14 +154,7 @@ class LqrController:
         R = np.array([[rate + dt * w.svg]])
         N = np.zeros((A.shape[0], 1))
         N[it, 0] = -rate
-        try:
-            K, _, _ = control.dlqr(A, B, Q, R, N)
-        except (ValueError, np.linalg.LinAlgError):
-            # marginal modes (a gust model whose load equations integrate their inputs: eigenvalue 1, weakly
-            # controllable) make the Riccati equation ill-conditioned; design with every mode LEAK per step more
-            # damped (0.1/s at dt = 1 ms), which keeps the solution well-posed and changes the gain little
-            K, _, _ = control.dlqr(A * (1 - LEAK), B, Q, R, N)
-        self.K = np.asarray(K)[0]
+        self.K = design_gain(A, B, Q, R, N)
         self.svg_model = SvgStepper(svg, self.dt, step_maps(svg, self.dt, self.theta_max, s.limits.rate_max))
         self.estimator = FilterEstimator(gust, self.dt)
         self._threads = SingleThreaded()

@@ -96,6 +96,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                        "tests/control/test_mpc_alignment.py", "tests/control/test_controllers.py"),
     "control/prediction.py": ("tests/control/test_prediction_definitions.py", "tests/control/test_prediction.py"),
     "control/lqr.py": ("tests/control/test_lqr_definitions.py", "tests/control/test_lqr.py"),
+    "control/plant.py": ("tests/control/test_plant_motion_definitions.py", "tests/control/test_plant.py"),
     "control/closed_loop.py": ("tests/control/test_preview_properties.py", "tests/control/test_controllers.py"),
     "control/turbulence_metrics.py": ("tests/control/test_turbulence_metrics_definitions.py",
                                       "tests/control/test_turbulence_metrics.py"),

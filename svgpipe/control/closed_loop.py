@@ -28,7 +28,8 @@ EASA_AMPLITUDE = 7.62
 @dataclass(frozen=True)
 class GustSpec:
     """A 1-cos gust (Eq. 4): reduced frequency k = pi b / H, sign +1 (up) / -1 (down), amplitude A_g (m/s), front
-    at the leading edge at t0 (s); the simulation lasts until ``tail`` s after the gust has passed."""
+    at the leading edge at t0 (s); the simulation lasts until ``tail`` s after the gust has passed. Defaults: the
+    EASA amplitude 7.62 m/s, the front at 0.5 s, a 1 s tail. Requires k > 0, sign +-1, amplitude > 0 (finite)."""
 
     k: float
     sign: int

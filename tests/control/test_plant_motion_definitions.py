@@ -105,3 +105,74 @@ def test_the_refusals_name_the_plant():
     with pytest.raises(ValueError, match=r"^a closed-loop plant needs a gust model in mode 'free' or 'clamped', "
                                          r"not 'prescribed'$"):
         RomStepper(dataclasses.replace(TRUTH.gust_model, mode="prescribed"), DT)
+
+
+def _sharp_model():
+    """The Eq.-14 truth with a u_g' term and a bias term "1" that act (the truth's own are zero / absent)."""
+    import dataclasses
+
+    gm = TRUTH.gust_model
+    m = gm.model
+    coef = m.coefficients.copy()
+    coef[:, m.terms.index("ug_dot_uinf")] = 0.05, -0.01
+    coef = np.hstack([coef, [[0.002], [-0.001]]])
+    return dataclasses.replace(gm, model=dataclasses.replace(m, terms=(*m.terms, "1"), coefficients=coef))
+
+
+@pytest.mark.parametrize("exact", [False, True], ids=["sampled gust", "exact gust"])
+def test_stepping_a_model_with_u_g_rate_and_bias_terms_is_coupled_rom_mid_gust(exact):
+    """RomStepper against coupled_rom on a record that ends in the middle of the gust, on a model whose u_g' and
+    bias terms act: the inputs at reset (bias set), the exact gust's increments over every step of the record."""
+    from svgpipe.physics.gust import OneMinusCosGust
+    from svgpipe.physics.rom import coupled_rom
+    from svgpipe.physics.rom_types import CaseForcing
+
+    gm = _sharp_model()
+    n = 120
+    t = np.arange(n) * DT
+    H = float(gust_H_from_k(0.6, REF))
+    gust = OneMinusCosGust(7.62, H, 0.02, REF.u_inf)
+    assert gust.t_end > t[-1]  # cut mid-gust
+    ug, ugd = gust.velocity(t)
+    ref = coupled_rom(gm.model.terms, gm.model.coefficients[None],
+                      [CaseForcing(t, ug, ugd, gust=gust if exact else None)], structure=gm.structure, ref=REF)
+    plant = CoupledPlant(gm, SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF), DT)
+    plant.reset(ug[0], ugd[0], gust=gust if exact else None, n_steps=n - 1)
+    got = {k: [plant.measure()[k]] for k in ("dCL", "dCM", "h", "theta")}
+    for i in range(n - 1):
+        plant.step(0.0, ug[i + 1], ugd[i + 1])
+        for k in got:
+            got[k].append(plant.measure()[k])
+    for k, values in got.items():
+        expected = getattr(ref, k)[0, 0]
+        assert np.max(np.abs(np.array(values) - expected)) <= 1e-11 * np.max(np.abs(expected)), k
+
+
+def test_an_exact_gust_over_no_steps_is_the_sampled_one_and_over_one_step_the_exact_one():
+    from svgpipe.physics.gust import OneMinusCosGust
+
+    gm = _sharp_model()
+    svg = SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
+    gust = OneMinusCosGust(7.62, float(gust_H_from_k(0.6, REF)), 0.0, REF.u_inf)
+    ug, ugd = gust.velocity(np.arange(3) * DT)
+
+    def first_step(g, n_steps):
+        plant = CoupledPlant(gm, svg, DT)
+        plant.reset(ug[0], ugd[0], gust=g, n_steps=n_steps)
+        plant.step(0.0, ug[1], ugd[1])
+        return plant.measure()
+
+    assert first_step(gust, 0) == first_step(None, 0)
+    assert first_step(gust, 1) == first_step(gust, 50)
+    assert first_step(gust, 1) != first_step(None, 0)
+
+
+def test_the_plants_default_reset_is_rest_on_a_model_whose_u_g_rate_acts():
+    gm, svg = _sharp_model(), SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
+    a, b = CoupledPlant(gm, svg, DT), CoupledPlant(gm, svg, DT)
+    a.reset()
+    b.reset(0.0, 0.0, gust=None, n_steps=0)
+    for plant in (a, b):
+        for _ in range(5):
+            plant.step(0.3, 2.0, 10.0)
+    assert a.measure() == b.measure()

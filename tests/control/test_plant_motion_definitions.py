@@ -85,8 +85,10 @@ def test_the_rom_inputs_at_one_level():
     np.testing.assert_array_equal(u, want)
 
 
-def test_the_plant_resets_to_rest_without_a_gust_by_default():
-    gm, svg = TRUTH.gust_model, SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
+@pytest.mark.parametrize("sharp", [False, True], ids=["Eq.-14 truth", "u_g' and bias terms acting"])
+def test_the_plant_resets_to_rest_without_a_gust_by_default(sharp):
+    gm = _sharp_model() if sharp else TRUTH.gust_model
+    svg = SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
     a, b = CoupledPlant(gm, svg, DT), CoupledPlant(gm, svg, DT)
     a.reset()
     b.reset(0.0, 0.0, gust=None, n_steps=0)
@@ -165,14 +167,3 @@ def test_an_exact_gust_over_no_steps_is_the_sampled_one_and_over_one_step_the_ex
     assert first_step(gust, 0) == first_step(None, 0)
     assert first_step(gust, 1) == first_step(gust, 50)
     assert first_step(gust, 1) != first_step(None, 0)
-
-
-def test_the_plants_default_reset_is_rest_on_a_model_whose_u_g_rate_acts():
-    gm, svg = _sharp_model(), SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
-    a, b = CoupledPlant(gm, svg, DT), CoupledPlant(gm, svg, DT)
-    a.reset()
-    b.reset(0.0, 0.0, gust=None, n_steps=0)
-    for plant in (a, b):
-        for _ in range(5):
-            plant.step(0.3, 2.0, 10.0)
-    assert a.measure() == b.measure()

@@ -1,11 +1,14 @@
 """The offline optimum: the MPC's cost minimised ONCE over the whole gust, with the whole gust known.
 
 "Full knowledge": the plant's own models (for a synthetic dataset the truth) and the gust from start to end.
-The decision is the SVG angle at knots every ``knot_steps`` prediction steps over the whole run, linear in
-between, under the same limits. It is found by sequential quadratic programming: linearise the nonlinear
-(LPV) SVG loads along the current angle history, solve the QP with OSQP (tolerances 1e-9), and
-accept the step with a backtracking line search on the nonlinear cost; stop when the cost changes by less
-than ``rtol``. The wing is the exact linear part of the ROM (structure linearised at theta = 0; the sin/cos
+The decision is the SVG angle at knots every ``knot_steps`` (at least 1) prediction steps over the whole run
+from rest (theta_SVG = 0 at t = 0), linear in between, under the same limits; the grid has N steps, the
+smallest multiple of ``knot_steps`` that covers the run. It is found by sequential quadratic programming:
+linearise the nonlinear (LPV) SVG loads along the current angle history, solve the QP with OSQP (quiet,
+tolerances 1e-9, at most 20,000 iterations, no polishing, warm-started at the current knots), and accept the
+first of the steps 1, 1/2, 1/4, ... (down to 1e-3) towards its answer that lowers the nonlinear cost; stop when
+the cost falls by at most ``rtol`` times itself, after ``max_iterations`` QPs, or when a QP fails or no step
+lowers the cost. The wing is the exact linear part of the ROM (structure linearised at theta = 0; the sin/cos
 terms of Eq. 1 change the loads by far less than the tolerances here).
 
 The result is replayed on the closed-loop plant like any controller (:class:`~svgpipe.control.baselines
@@ -80,7 +83,8 @@ class _Problem:
 
 def offline_optimum(gust_file: GustModelFile, svg: SvgSubsystem, settings: ControllerSettings, gust: GustSpec, *,
                     max_iterations: int = 20, rtol: float = 1e-6) -> OptimumResult:
-    """Minimise the MPC cost over the whole gust (module docstring); deterministic."""
+    """Minimise the MPC cost over the whole gust (module docstring; defaults: 20 QPs at most, rtol 1e-6);
+    deterministic."""
     import osqp
     import scipy.sparse as sp
 

@@ -59,6 +59,7 @@ class SvgSubsystem:
     ``input``, the Kuessner filter of ``z_K(theta_svg)`` and the reference (its time scale).
 
     Requires one input and two outputs (y = [dC_L, dC_M]); default: the paper's p = u = z_K(theta_svg).
+    Frozen; compared and hashed by identity (its arrays have no value equality).
     """
 
     lpv: AnyLpvModel
@@ -158,9 +159,9 @@ class SvgSubsystem:
     def loads(self, x: NDArray, s: NDArray) -> NDArray:
         """y = C(p) x + D(p) u: x (..., n_x), s (..., n_p + 1) = [p, u] -> (..., 2)."""
         m = self.multi
-        if self.paper:  # (C0 + p C1) x + (D0 + p D1) p
-            p = s[..., :1]
-            return x @ self._C0T + p * (x @ self._C1T) + p * self._D0 + p * p * self._D1
+        if self.paper:  # (C0 + p C1) x + (D0 + p D1) u (u = p when s comes from :meth:`schedule`)
+            p, u = s[..., :1], s[..., 1:]
+            return x @ self._C0T + p * (x @ self._C1T) + u * self._D0 + p * u * self._D1
         # one product for all blocks: [x, u] @ [[C0, C1, ...], [D0, D1, ...]]^T, then weighted by [1, p_1, ...]
         xu = np.concatenate([x, s[..., -1:]], axis=-1)
         blocks = (xu @ self._CD).reshape(*xu.shape[:-1], m.n_p + 1, 2)
@@ -199,7 +200,8 @@ class FrozenSteps:
 
     For ``x' = A(p) x + v`` with v linear over a step h (s): ``x1 = Phi x0 + Gam0 v0 + Gam1 v1`` (FOH,
     :mod:`svgpipe.physics.discretize`). The maps are smooth in p, so they are computed once on ``n`` points of
-    [p_min, p_max] and interpolated linearly (error ~ (A1 h dp)^2 / 8, about 1e-8 here); p outside is clipped.
+    [p_min, p_max] (default n = 257) and interpolated linearly (error ~ (A1 h dp)^2 / 8, about 1e-8 here); p
+    outside is clipped to the range.
     This is the MPC's own (second-order) scheme; the plant uses the fourth-order Magnus steps of
     :func:`~svgpipe.physics.lpv.lpv_step_maps`.
     """

@@ -42,7 +42,7 @@ $(GCC):
 
 test: $(STAMP) $(CHROMIUM) $(GCC)  ## the test suite (what CI runs)
 	$(PYC)
-	$(BIN)/python -m pytest -q -n 2 --dist loadgroup
+	$(BIN)/python -m pytest -q -n 2 --dist loadgroup --durations=20
 
 bench: $(STAMP)  ## benchmarks: ours vs the naive path, figures -> bench/results.json
 	$(BIN)/python -m pip install --quiet -e ".[test,bench]"

@@ -8,7 +8,7 @@ runs the modules whose names contain one of the NAMEs and replaces only their re
 
 Budgets: a module learns its budget (s) from ``BENCH_BUDGET_S`` and should size its measurements to it; one that
 overruns twice its budget (+ 30 s) is stopped and reported as failed, so that one module cannot stall
-``make bench`` (target: < 5 min in all on the 2-core machine). A new ``bench_*.py`` runs with
+``make bench`` (about 18 min in all on the quiet 2-core machine). A new ``bench_*.py`` runs with
 :data:`DEFAULT_BUDGET` unless it is listed in :data:`BUDGETS`.
 """
 
@@ -22,21 +22,23 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 BUDGETS: dict[str, float] = {
-    "bench_engine": 60.0,  # a cold demo run first when runs/demo is missing, no-op reruns, then ours against
-    # the commit before issue 32: a cold run --until lti and the report stage, once each (~4 + 3 s quiet)
-    "bench_openfoam": 8.0,
-    "bench_ingest": 32.0,
-    "bench_lpv": 150.0,  # today's lpv stage at its commit (~17 s) once, beside ours and bd75241's; truth (d) (~60 s)
-    "bench_control": 25.0,  # the step on a busy machine, the cvxpy comparison, the turbulence evaluation
-    "bench_accuracy": 20.0,
-    "bench_rom": 20.0,
-    "bench_stlsq": 8.0,
-    "bench_synth": 5.0,
-    "bench_sindy_grid": 60.0,
-    "bench_scale": 32.0,
+    # measured on the quiet 2-core machine (2026-12-25); a module's time is mostly its baseline's (today's or the
+    # naive path measured in the same run), so these are the times the comparisons take, not ours
+    "bench_engine": 140.0,  # a cold demo run first when runs/demo is missing, no-op reruns, then ours against
+    # the commit before issue 32: a cold run --until lti and the report stage, once each
+    "bench_openfoam": 12.0,
+    "bench_ingest": 75.0,
+    "bench_lpv": 310.0,  # the lpv stage at its commit, ours and bd75241's on the demo; truth (d)
+    "bench_control": 50.0,  # the step on a busy machine, the cvxpy comparison, the turbulence evaluation
+    "bench_accuracy": 30.0,
+    "bench_rom": 45.0,
+    "bench_stlsq": 12.0,
+    "bench_synth": 8.0,
+    "bench_sindy_grid": 240.0,  # the demo grid, 10x finer, parsimony rules, degree 2 screened and in full
+    "bench_scale": 60.0,
     "bench_indicial": 100.0,  # clamped: indicial fixed, fit, fit by the previous path; free wing: fixed, fit
 }
-"""Seconds per module on the quiet 2-core machine; the sum stays under 5 min."""
+"""Seconds per module on the quiet 2-core machine (about 18 min in all)."""
 DEFAULT_BUDGET = 20.0
 
 

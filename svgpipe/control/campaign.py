@@ -33,7 +33,9 @@ KNOWN: tuple[str, ...] = (*CONTROLLERS, "lqr")
 
 @dataclass(frozen=True)
 class Campaign:
-    """What to run: settings, the design and plant models, the controllers and extra MPC preview distances (m)."""
+    """What to run: settings, the design and plant models, the controllers (default: every one of
+    :data:`CONTROLLERS`, in that order) and extra MPC preview distances (m; default: none). Immutable, as its
+    :class:`Run` results are: a campaign is a value the jobs read, never a place they write to."""
 
     settings: ControllerSettings
     design_gust: GustModelFile

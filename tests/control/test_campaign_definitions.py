@@ -134,6 +134,15 @@ def test_the_optimum_in_a_campaign_carries_its_extra_metrics():
     assert run.metrics["optimum_model_cost"] == opt.costs[-1]
 
 
+def test_a_campaign_runs_every_controller_without_extra_previews_by_default_and_neither_it_nor_a_run_changes():
+    c = Campaign(S, GM, SVG, *PLANT)
+    assert c.controllers == CONTROLLERS and c.preview_study == ()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        c.controllers = ("mpc",)  # type: ignore[misc]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        _run("mpc").metrics = {}  # type: ignore[misc]
+
+
 def _run(name: str, **m: float) -> Run:
     return Run(name, math.nan, None, m)  # type: ignore[arg-type]
 

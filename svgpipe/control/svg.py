@@ -59,7 +59,8 @@ class SvgSubsystem:
     ``input``, the Kuessner filter of ``z_K(theta_svg)`` and the reference (its time scale).
 
     Requires one input and two outputs (y = [dC_L, dC_M]); default: the paper's p = u = z_K(theta_svg).
-    Frozen; compared and hashed by identity (its arrays have no value equality).
+    Frozen; compared and hashed by identity (its arrays have no value equality). Made from those five fields
+    only: the arrays derived from them in ``__post_init__`` are neither arguments nor in its repr.
     """
 
     lpv: AnyLpvModel

@@ -262,6 +262,17 @@ def test_the_turbulence_rows_psd_and_exceedance_curve(turbulence_runs, monkeypat
         assert row["exceedance_levels_rms"] == levels.tolist() and row["exceedance_curve_dCL"] == counts.tolist()
 
 
+def test_the_exceedance_levels_are_in_open_loop_rms_wherever_it_runs_else_the_first_run_s(turbulence_runs,
+                                                                                          monkeypatch):
+    c, runs = turbulence_runs
+    for order, ref in ((runs[1:] + runs[:1], runs[0]), (runs[1:], runs[1])):
+        monkeypatch.setattr(ts, "run_turbulence", lambda *a, order=order, **k: order)
+        for row, r in zip(ts.turbulence_rows(c, SPEC, (SENSOR,)), order, strict=True):
+            sel = r.result.t >= SPEC.warmup
+            levels, counts = exceedance_curve(r.result.signals["dCL"][sel], S.dt, ref.metrics["rms_dCL"])
+            assert row["exceedance_curve_dCL"] == counts.tolist(), (r.controller, ref.controller)
+
+
 def test_the_turbulence_summary_typed_in():
     keys = ("rms_dCL_ratio", "p999_dCL_ratio", "p999_dCL_up_ratio", "peak_dCL_ratio", "rms_dCM_ratio")
 

@@ -93,6 +93,16 @@ def test_the_subsystem_is_frozen_and_compared_by_identity():
     assert len({a, b, a}) == 2
 
 
+def test_the_subsystem_is_made_from_its_five_fields_and_shows_only_them():
+    svg = sub("angle3")
+    five = ["lpv", "kuessner", "ref", "signals", "input"]
+    assert [f.name for f in dataclasses.fields(svg) if f.init] == five
+    assert [f.name for f in dataclasses.fields(svg) if f.repr] == five
+    text = repr(svg)
+    assert text.startswith("SvgSubsystem(lpv=")
+    assert not [n for n in ("multi", "_CD", "_C0T", "_C1T", "_D0", "_D1") if f"{n}=" in text]
+
+
 def test_the_subsystems_refusals_say_what_is_wrong():
     A0, _, B0, C0, _, D0 = (np.eye(2) * -3.0, None, np.ones((2, 1)), np.ones((2, 2)), None, np.zeros((2, 1)))
     two_inputs = LpvModel.from_lti(A0, np.ones((2, 2)), C0, np.zeros((2, 2)))
@@ -270,6 +280,25 @@ def test_the_stepper_from_rest_its_filter_and_its_rate(kind):
     assert st.motion == (motion if kind == "mixed" else (0.0, 0.0)) and all(type(v) is float for v in st.motion)
     st.reset()
     assert (st.theta, st.rate, st.motion) == (0.0, 0.0, (0.0, 0.0)) and not st.w.any() and not st.x.any()
+
+
+@pytest.mark.parametrize("kind", ["heave", "mixed"])
+def test_the_stepper_starts_with_every_signal_at_rest_its_motion_defaults_to_rest_and_p_is_the_first_signal(kind):
+    svg = sub(kind)
+    dt, n = 1e-3, 120
+    theta = angle_history(n, dt)
+    z_k = kuessner_filter(np.arange(n) * dt, theta, REF, fn=svg.kuessner)[0]
+    a, b = SvgStepper(svg, dt), SvgStepper(svg, dt)
+    np.testing.assert_array_equal(a.s, np.zeros(svg.multi.n_p + 1))
+    for k in range(1, n):
+        a.step(theta[k])
+        b.step(theta[k], (0.0, 0.0))
+        np.testing.assert_array_equal(a.s, b.s)
+        np.testing.assert_array_equal(a.x, b.x)
+        rate = abs(theta[k] - theta[k - 1]) / dt
+        first = float(svg.signal(svg.signals[0], theta[k], z_k[k], rate, 0.0, 0.0))
+        assert a.p == pytest.approx(first, rel=1e-9, abs=1e-13)
+    assert a.motion == (0.0, 0.0) and a.p != 0.0
 
 
 @pytest.mark.parametrize("kind", ["paper", "angle3", "rate2", "mixed"])

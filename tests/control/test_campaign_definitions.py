@@ -253,6 +253,7 @@ def test_the_turbulence_rows_psd_and_exceedance_curve(turbulence_runs, monkeypat
         assert (row["turbulence"], row["intensity"], row["sigma"], row["seed"], row["spectrum"],
                 row["scale_length"], row["controller"]) == (SPEC.label, "moderate", 1.5, 4, "von-karman", 762.0,
                                                             r.controller)
+        assert row["preview_distance"] is r.preview_distance
         sel = r.result.t >= SPEC.warmup
         omega, psd = load_psd(r.result.signals["dCL"][sel], S.dt)
         keep = omega <= 400.0

@@ -26,10 +26,26 @@ ROOT = Path(__file__).resolve().parents[1]
 PYTEST = ("-x", "-q", "-p", "no:xdist", "-p", "no:cacheprovider", "-m", "not slow", "--no-header")
 
 
+def complete_last_hunk(diff: str) -> str:
+    """The diff with its last hunk's line counts made those of its body: the survivors file is written stripped
+    (``tools/mutants.py``), which drops trailing empty context lines (mutmut's diff of a file's last line counts
+    one past the end), and ``patch`` refuses a hunk shorter than its header says."""
+    lines = diff.rstrip("\n").split("\n")
+    heads = [i for i, line in enumerate(lines) if line.startswith("@@")]
+    m = re.match(r"@@ -(\d+)(?:,\d+)? \+(\d+)(?:,\d+)? @@(.*)$", lines[heads[-1]]) if heads else None
+    if m is None:
+        return diff
+    body = lines[heads[-1] + 1:]
+    old = sum(1 for line in body if not line.startswith("+"))
+    new = sum(1 for line in body if not line.startswith("-"))
+    lines[heads[-1]] = f"@@ -{m.group(1)},{old} +{m.group(2)},{new} @@{m.group(3)}"
+    return "\n".join(lines) + "\n"
+
+
 def read_survivors(path: Path) -> dict[int, str]:
     """Mutant id -> its unified diff, from a ``*.survivors.txt`` file."""
     parts = re.split(r"^# mutant (\d+)\n", path.read_text(), flags=re.M)
-    return {int(parts[i]): parts[i + 1].strip() + "\n" for i in range(1, len(parts) - 1, 2)}
+    return {int(parts[i]): complete_last_hunk(parts[i + 1].strip() + "\n") for i in range(1, len(parts) - 1, 2)}
 
 
 def fresh_tree(tree: Path) -> None:

@@ -210,3 +210,67 @@ def test_a_lift_only_gust_model_is_refused_in_one_line() -> None:
     with pytest.raises(InputError, match="lift-only data .*residuals, lti, lpv, control") as exc:
         residuals({"min_aic": {"metadata": {"lift_only": True}}}, ResidualsParams(), FakeContext())
     assert "\n" not in str(exc.value)
+
+
+# --- the stage's definitions, typed in (issue 33: its mutmut survivors) ------------------------------------------
+
+
+def test_the_stage_as_registered() -> None:
+    from svgpipe.pipeline.registry import REGISTRY
+    from svgpipe.stages import residuals as module
+
+    st = REGISTRY["residuals"]
+    assert st.implementation is module.residuals and st.params_model is ResidualsParams
+    assert st.inputs == {"derivatives": "differentiate/derivatives.parquet", "cases": "ingest/cases.parquet",
+                         "min_aic": "sindy-grid/models:gust_min_aic.json",
+                         "overfit": "sindy-grid/models:gust_overfit.json"}
+    assert (st.outputs, st.uses) == (("residuals.parquet",), ("reference",))
+
+
+def test_the_refusals_word_for_word_with_their_keys() -> None:
+    with pytest.raises(InputError) as exc:
+        residuals({"min_aic": {"metadata": {"lift_only": True}}}, ResidualsParams(), FakeContext())
+    assert (exc.value.message, exc.value.key) == (
+        "the gust model was identified from lift-only data (ingest.columns maps no CM): the SVG residual loads and "
+        "their LTI/LPV models and the controller (residuals, lti, lpv, control) need dC_M; map a CM column or use "
+        "pipeline 'gust'", "ingest.columns.CM")
+    inputs = _closed_form_inputs()
+    inputs["cases"] = inputs["cases"].assign(kind="gust")
+    with pytest.raises(InputError) as exc:
+        _run(inputs)
+    assert (exc.value.message, exc.value.key) == (
+        "the dataset has no 'svg' case: no residual loads to model (use pipeline 'gust')", "cases.csv")
+
+
+def test_cases_of_different_lengths_each_keep_their_own_samples_in_one_table_indexed_from_0() -> None:
+    inputs = _closed_form_inputs()
+    der = inputs["derivatives"]
+    short = der[(der["case_id"] == "svg_b") & (der["t"] > 1.0 + 0.3)].index
+    inputs["derivatives"] = der.drop(short).reset_index(drop=True)
+    res = _run(inputs)
+    assert res.index.equals(pd.RangeIndex(len(res)))
+    for model in ("min_aic", "overfit"):
+        b = res[(res["case_id"] == "svg_b") & (res["gust_model"] == model)]
+        assert len(b) == np.count_nonzero(TAU <= 0.3 + 1e-9) and len(_rows(res, "svg_a", model)) == len(TAU)
+    b = res[(res["case_id"] == "svg_b") & (res["gust_model"] == "min_aic")]
+    np.testing.assert_allclose(b[["dCL_res", "dCM_res"]].to_numpy(), -0.5 * RESIDUAL[:len(b)], rtol=0, atol=1e-10)
+
+
+def test_a_model_that_diverges_on_one_load_is_warned_once_and_a_finite_one_not(monkeypatch) -> None:
+    from svgpipe.stages import residuals as module
+
+    ctx = FakeContext({"reference": {"chord": 2 * B, "u_inf": U_INF}})
+    residuals(_closed_form_inputs(), ResidualsParams(), ctx)
+    assert ctx.warnings == []
+    calls = []
+
+    def lift_diverges(*args, **kwargs):
+        sim = coupled_rom(*args, **kwargs)
+        if not calls:  # the min-AIC model's run; the case in sorted order first: svg_a
+            sim.dCL[0, 0, -5:] = np.inf
+        calls.append(1)
+        return sim
+
+    monkeypatch.setattr(module, "coupled_rom", lift_diverges)
+    residuals(_closed_form_inputs(), ResidualsParams(), ctx)
+    assert ctx.warnings == ["svg_a: gust model 'min_aic' diverged when driven by the measured motion"]

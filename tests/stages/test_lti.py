@@ -159,3 +159,95 @@ def test_gust_models_in_worker_processes_give_the_same_outputs(run: tuple[dict[s
     for name in ("lti.json", "predictions.parquet"):
         assert encode(name, out[name]) == encode(name, run[0][name])
     assert ctx.warnings == run[1].warnings and ctx.notes == run[1].notes
+
+
+# --- the stage's definitions, typed in (issue 33: its mutmut survivors) ------------------------------------------
+
+
+def test_the_section_s_defaults_and_its_limits_at_and_past_their_bounds() -> None:
+    from pydantic import ValidationError
+
+    p = LtiParams()
+    assert (p.order, p.max_order, p.n_markov, p.decimate, p.static_nl_states) == ("aic", 4, 200, 5, 2)
+    assert LtiParams(order="sv").order == "sv" and LtiParams(order="aic") == p and LtiParams(order=3).order == 3
+    for good in ({"max_order": 1}, {"max_order": 10}, {"n_markov": 10}, {"decimate": 1}, {"static_nl_states": 1},
+                 {"static_nl_states": 6}):
+        assert getattr(LtiParams(**good), *good) == next(iter(good.values()))
+    for bad in ({"max_order": 0}, {"max_order": 11}, {"n_markov": 9}, {"decimate": 0}, {"static_nl_states": 0},
+                {"static_nl_states": 7}, {"order": "bic"}):
+        with pytest.raises(ValidationError):
+            LtiParams(**bad)
+
+
+def test_the_stage_as_registered() -> None:
+    from svgpipe.pipeline.registry import REGISTRY
+    from svgpipe.stages import lti as module
+
+    st = REGISTRY["lti"]
+    assert st.implementation is module.lti and st.params_model is LtiParams
+    assert (st.inputs, st.outputs) == ({"residuals": "residuals/residuals.parquet"},
+                                       ("lti.json", "predictions.parquet"))
+
+
+class _Labels(FakeContext):
+    def __init__(self) -> None:
+        super().__init__()
+        self.labels: list[str] = []
+
+    def map(self, func, items, label=""):  # type: ignore[no-untyped-def]
+        self.labels.append(label)
+        return super().map(func, items, label)
+
+
+def test_the_entries_per_case_metrics_attempts_and_notes_are_the_diagnosis_s(monkeypatch) -> None:
+    """Each case's NRMSE, amplitude ratio and phase lag of dC_L (index 0) and dC_M (index 1) as the diagnosis
+    found them, its attempts in the entry and in the notes; one work item per gust model, labelled."""
+    from svgpipe.stages import lti as module
+
+    real, found = module.diagnose_lti, []
+
+    def recorded(*a, **k):  # type: ignore[no-untyped-def]
+        found.append(real(*a, **k))
+        return found[-1]
+
+    monkeypatch.setattr(module, "diagnose_lti", recorded)
+    ctx = _Labels()
+    out = lti({"residuals": _residuals()}, PARAMS, ctx)["lti.json"]
+    assert ctx.labels == ["gust models"]
+    for j, name in enumerate(("min_aic", "overfit")):
+        diag = found[j]
+        assert out[name]["attempts"] == ctx.notes[f"{name}_lti_attempts"] == module.jsonable(list(diag.attempts))
+        for cid, mism in zip(CASES, diag.fit.mismatch, strict=True):
+            row = out[name]["cases"][cid]
+            for i, load in enumerate(("dCL", "dCM")):
+                assert (row[f"nrmse_{load}"], row[f"amplitude_ratio_{load}"], row[f"phase_lag_s_{load}"]) == (
+                    mism.nrmse[i], mism.amplitude_ratio[i], mism.lag_s[i]), (name, cid, load)
+        assert ctx.notes[f"{name}_lti_worst_nrmse"] == max(max(c["nrmse_dCL"], c["nrmse_dCM"])
+                                                           for c in out[name]["cases"].values())
+
+
+def test_no_model_and_failed_checks_are_warned_word_for_word_and_the_run_goes_on(monkeypatch) -> None:
+    import dataclasses
+
+    from svgpipe.stages import lti as module
+
+    real = module.diagnose_lti
+
+    def no_model(*a, **k):  # type: ignore[no-untyped-def]
+        return dataclasses.replace(real(*a, **k), fit=None)
+
+    def boom(*a, **k):  # type: ignore[no-untyped-def]
+        raise ValueError("boom")
+
+    monkeypatch.setattr(module, "diagnose_lti", no_model)
+    monkeypatch.setattr(module, "static_nonlinearity_checks", boom)
+    ctx = FakeContext()
+    out = lti({"residuals": _residuals()}, PARAMS, ctx)
+    n = {name: len(out["lti.json"][name]["attempts"]) for name in ("min_aic", "overfit")}
+    assert ctx.warnings == [w for name in ("min_aic", "overfit") for w in (
+        f"LTI diagnosis of the '{name}' residuals: no order gave a stable real continuous model ({n[name]} "
+        "realisations tried, see the manifest notes); the diagnosis is empty and the run goes on",
+        f"Hammerstein/Wiener checks of the '{name}' residuals failed (boom); left out")]
+    assert all("static_nl" not in out["lti.json"][name] and "order" not in out["lti.json"][name]
+               for name in ("min_aic", "overfit"))
+    assert len(out["predictions.parquet"]) == 0

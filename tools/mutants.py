@@ -115,6 +115,7 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
                                "tests/control/test_turbulence_metrics.py", "tests/control/test_controllers.py"),
     # the sensor (test_preview_properties.py is the closed loop's preview, not the sensor's)
     "control/preview.py": ("tests/control/test_preview_sensor_properties.py", "tests/control/test_preview.py"),
+    "stages/library.py": ("tests/stages/test_library_definitions.py", "tests/stages/test_library.py"),
     "stages/lti.py": ("tests/stages/test_lti.py",),
     "stages/residuals.py": ("tests/stages/test_residuals.py",),
     "stages/steady.py": ("tests/stages/test_steady_definitions.py", "tests/stages/test_steady.py"),

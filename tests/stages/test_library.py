@@ -234,3 +234,31 @@ def test_the_default_formulation_is_integral() -> None:
     out = library(_inputs(), LibraryParams(), ctx)
     assert out["library.json"]["formulation"] == "integral" and out["library.json"]["targets"] == ["dCL", "dCM"]
     assert all(c.startswith("int:") for c in out["library.json"]["columns"])
+
+
+def test_the_stage_s_warnings_word_for_word_its_progress_and_one_table_indexed_from_0() -> None:
+    """A formulation other than the one ``differentiate.method: auto`` chose for is warned (and the same one not);
+    a dropped column is named; the cases are shown as progress; the features are one table indexed from 0."""
+
+    class Shown(FakeContext):
+        def __init__(self, globals_: dict[str, Any]) -> None:
+            super().__init__(globals_)
+            self.shown: list[tuple[str, int | None]] = []
+
+        def progress(self, items, total=None, label=""):  # type: ignore[no-untyped-def]
+            self.shown.append((label, total))
+            return super().progress(items, total, label)
+
+    signals = _signals()
+    signals["pitch"].update(theta_ddot=1e-14, theta_dot=0.0, theta=0.0)
+    ref = {"reference": {"chord": 2 * B, "u_inf": U_INF}}
+    for chosen, expected in (("integral", []), ("derivative", [
+            "differentiate.method auto chose its method for the derivative formulation, but library.formulation is "
+            "integral: set differentiate.auto.formulation to match"])):
+        ctx = Shown(ref)
+        out = library({**_inputs(signals), "differentiation": {"auto": {"formulation": chosen}}}, LibraryParams(), ctx)
+        assert ctx.warnings == [*expected, "dropped library columns that are zero or negligible over the data: "
+                                           "theta_ddot"]
+        assert ctx.shown == [("cases", 3)]
+        f = out["features.parquet"]
+        assert f.index.equals(pd.RangeIndex(len(f))) and len(f) == 3 * len(TAU)

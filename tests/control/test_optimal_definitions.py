@@ -17,6 +17,7 @@ import math
 import numpy as np
 import osqp
 import pytest
+from acting_terms import with_acting_rate_and_bias
 
 from svgpipe.control.baselines import ScheduleController
 from svgpipe.control.closed_loop import GustSpec, simulate_closed_loop, time_grid
@@ -35,17 +36,7 @@ GUST = GustSpec(1.0, 1, t0=0.05, tail=0.2)
 LONG_GUST = GustSpec(0.2, 1, t0=0.05, tail=0.2)  # resolved by the 10 ms prediction grid
 
 
-def sharp_model():
-    """The Eq.-14 truth with a u_g' term and a bias term "1" that act (the truth's own are zero / absent)."""
-    gm = TRUTH.gust_model
-    m = gm.model
-    coef = m.coefficients.copy()
-    coef[:, m.terms.index("ug_dot_uinf")] = 0.05, -0.01
-    coef = np.hstack([coef, [[0.002], [-0.001]]])
-    return dataclasses.replace(gm, model=dataclasses.replace(m, terms=(*m.terms, "1"), coefficients=coef))
-
-
-GM = sharp_model()
+GM = with_acting_rate_and_bias(TRUTH.gust_model)  # u_g' and bias terms that act
 
 
 def test_the_result_is_frozen_and_counts_its_qps():

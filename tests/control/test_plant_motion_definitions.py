@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from acting_terms import with_acting_rate_and_bias
 
 from svgpipe.control.plant import MAX_STEP_PASSES, CoupledPlant
 from svgpipe.control.svg import SvgSubsystem
@@ -87,7 +88,7 @@ def test_the_rom_inputs_at_one_level():
 
 @pytest.mark.parametrize("sharp", [False, True], ids=["Eq.-14 truth", "u_g' and bias terms acting"])
 def test_the_plant_resets_to_rest_without_a_gust_by_default(sharp):
-    gm = _sharp_model() if sharp else TRUTH.gust_model
+    gm = with_acting_rate_and_bias(TRUTH.gust_model) if sharp else TRUTH.gust_model
     svg = SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
     a, b = CoupledPlant(gm, svg, DT), CoupledPlant(gm, svg, DT)
     a.reset()
@@ -109,18 +110,6 @@ def test_the_refusals_name_the_plant():
         RomStepper(dataclasses.replace(TRUTH.gust_model, mode="prescribed"), DT)
 
 
-def _sharp_model():
-    """The Eq.-14 truth with a u_g' term and a bias term "1" that act (the truth's own are zero / absent)."""
-    import dataclasses
-
-    gm = TRUTH.gust_model
-    m = gm.model
-    coef = m.coefficients.copy()
-    coef[:, m.terms.index("ug_dot_uinf")] = 0.05, -0.01
-    coef = np.hstack([coef, [[0.002], [-0.001]]])
-    return dataclasses.replace(gm, model=dataclasses.replace(m, terms=(*m.terms, "1"), coefficients=coef))
-
-
 @pytest.mark.parametrize("exact", [False, True], ids=["sampled gust", "exact gust"])
 def test_stepping_a_model_with_u_g_rate_and_bias_terms_is_coupled_rom_mid_gust(exact):
     """RomStepper against coupled_rom on a record that ends in the middle of the gust, on a model whose u_g' and
@@ -129,7 +118,7 @@ def test_stepping_a_model_with_u_g_rate_and_bias_terms_is_coupled_rom_mid_gust(e
     from svgpipe.physics.rom import coupled_rom
     from svgpipe.physics.rom_types import CaseForcing
 
-    gm = _sharp_model()
+    gm = with_acting_rate_and_bias(TRUTH.gust_model)
     n = 120
     t = np.arange(n) * DT
     H = float(gust_H_from_k(0.6, REF))
@@ -153,7 +142,7 @@ def test_stepping_a_model_with_u_g_rate_and_bias_terms_is_coupled_rom_mid_gust(e
 def test_an_exact_gust_over_no_steps_is_the_sampled_one_and_over_one_step_the_exact_one():
     from svgpipe.physics.gust import OneMinusCosGust
 
-    gm = _sharp_model()
+    gm = with_acting_rate_and_bias(TRUTH.gust_model)
     svg = SvgSubsystem(TRUTH.lpv, SVG_SCHEDULING_FILTER, REF)
     gust = OneMinusCosGust(7.62, float(gust_H_from_k(0.6, REF)), 0.0, REF.u_inf)
     ug, ugd = gust.velocity(np.arange(3) * DT)

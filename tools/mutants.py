@@ -140,14 +140,24 @@ def tests_for(module: str) -> list[str]:
     return [str(candidate.relative_to(ROOT))] if candidate.is_file() else []
 
 
+def _die_with_parent() -> None:
+    """In the child before exec: SIGKILL when the parent dies (Linux prctl PR_SET_PDEATHSIG; elsewhere nothing)."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGKILL)  # 1 = PR_SET_PDEATHSIG
+
+
 def run_pytest(tests: list[str]) -> int:
     """The mutmut runner: 0 when the tests pass, 1 for ANY failure (collection errors and crashes too).
 
     No bytecode is written (PYTHONDONTWRITEBYTECODE, as mutmut sets it too), so that no .pyc of a mutant is
-    ever imported in place of the current one."""
+    ever imported in place of the current one. On Linux pytest dies with this runner: mutmut kills the runner of
+    a mutant past its time limit, and without that its pytest (an infinite loop, say) ran on, orphaned, taking a
+    core from every later run (2026-12-25: four of control/optimal.py's, for an hour)."""
     env = {**os.environ, "PYTHONDONTWRITEBYTECODE": "1"}
     rc = subprocess.call([sys.executable, "-m", "pytest", *PYTEST_ARGS, *tests], cwd=ROOT, env=env,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, preexec_fn=_die_with_parent)
     return 0 if rc == 0 else 1
 
 

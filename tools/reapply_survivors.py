@@ -49,12 +49,14 @@ def read_survivors(path: Path) -> dict[int, str]:
 
 
 def fresh_tree(tree: Path) -> None:
-    """A scratch copy of svgpipe/, tests/ and pyproject.toml (the tests import svgpipe from the cwd)."""
+    """A scratch copy of svgpipe/, tests/, pipelines/, configs/ and pyproject.toml (the tests import svgpipe from the
+    cwd; end-to-end tests read the pipelines and configs beside it)."""
     if tree.exists():
         shutil.rmtree(tree)
     tree.mkdir(parents=True)
-    for name in ("svgpipe", "tests"):
-        shutil.copytree(ROOT / name, tree / name, ignore=shutil.ignore_patterns("__pycache__"))
+    for name in ("svgpipe", "tests", "pipelines", "configs"):
+        if (ROOT / name).is_dir():
+            shutil.copytree(ROOT / name, tree / name, ignore=shutil.ignore_patterns("__pycache__"))
     shutil.copy2(ROOT / "pyproject.toml", tree / "pyproject.toml")
 
 
@@ -89,6 +91,9 @@ def main(argv: list[str] | None = None) -> int:
     diffs = read_survivors(args.survivors)
     ids = args.ids or sorted(diffs)
     fresh_tree(args.tree)
+    if verdict(args.tree, args.tests, args.timeout) != "survived":  # every mutant would count as killed
+        print(f"the tests fail without a mutant in {args.tree}: fix them (or the scratch copy) first", file=sys.stderr)
+        return 1
     tally: dict[str, int] = {}
     for i in ids:
         diff = diffs[i]

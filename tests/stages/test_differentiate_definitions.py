@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from pydantic import ValidationError
+from refusals import refusal  # tests/support
 
 from svgpipe.errors import InputError
 from svgpipe.pipeline.registry import REGISTRY
@@ -65,9 +66,7 @@ def test_the_limits_at_and_past_their_bounds():
                                                             "'savitzky-golay'"),
 ])
 def test_the_method_s_refusals_word_for_word(given, message):
-    with pytest.raises(ValidationError) as err:
-        MethodParams(**given)
-    assert message in str(err.value)
+    assert refusal(MethodParams, given) == message
 
 
 @pytest.mark.parametrize(("given", "message"), [
@@ -78,9 +77,7 @@ def test_the_method_s_refusals_word_for_word(given, message):
     ({"alpha": [-1e-9]}, "auto.threshold and auto.alpha must be non-empty lists of non-negative numbers"),
 ])
 def test_the_auto_section_s_refusals_word_for_word(given, message):
-    with pytest.raises(ValidationError) as err:
-        AutoParams(**given)
-    assert message in str(err.value)
+    assert refusal(AutoParams, given) == message
 
 
 def test_the_method_given_is_the_one_built():

@@ -5,12 +5,18 @@ as registered (issue 33: the stage glue's mutmut survivors). Reading real files 
 
 from __future__ import annotations
 
+import math
+from pathlib import Path
+
 import numpy as np
 import pytest
 from pydantic import ValidationError
+from refusals import refusal  # tests/support
 
 from svgpipe.io.dataset.case_reader import CaseOptions, CaseResult
+from svgpipe.io.fluent.write import write_report_file
 from svgpipe.pipeline.registry import REGISTRY
+from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages import ingest as module
 from svgpipe.stages.ingest import IngestParams
 
@@ -26,6 +32,7 @@ def test_the_limits_and_choices():
     assert IngestParams(columns={"CL": "lift"}).columns == {"CL": "lift"}  # lift-only data: CM may be left out
     for method in ("cubic", "pchip", "akima", "linear"):
         assert IngestParams(resample_method=method).resample_method == method
+    assert IngestParams(resample_dt="auto").resample_dt == "auto"
     assert IngestParams(resample_dt=None).resample_dt is None and IngestParams(resample_dt=1e-3).resample_dt == 1e-3
     assert IngestParams(signs={"h": -1, "theta": 1}).signs == {"h": -1, "theta": 1}
     for bad in ({"dt": 0.0}, {"resample_dt": 0.0}, {"resample_dt": "fast"}, {"resample_method": "spline"},
@@ -40,9 +47,7 @@ def test_the_limits_and_choices():
     ({"CL": "cl", "CM": "cm", "h": "cl"}, "two signals are mapped to the same column"),
 ])
 def test_the_columns_refusals_word_for_word(columns, message):
-    with pytest.raises(ValidationError) as err:
-        IngestParams(columns=columns)
-    assert message in str(err.value)
+    assert refusal(IngestParams, {"columns": columns}) == message
 
 
 def test_the_case_reader_gets_every_option_but_the_case_file():
@@ -87,3 +92,68 @@ def test_the_stage_as_registered():
     assert st.inputs == {"data": "source:data"}
     assert st.outputs == ("timeseries.parquet", "cases.parquet", "ingest.json")
     assert st.uses == ("reference", "structure")
+
+
+class _Ctx(FakeContext):
+    """Records the labels of what the stage maps."""
+
+    def __init__(self, globals_: dict) -> None:
+        super().__init__(globals_)
+        self.labels: list[str] = []
+
+    def map(self, func, items, label=""):  # noqa: ANN001, ANN201
+        self.labels.append(label)
+        return super().map(func, items, label)
+
+
+FORMULA = ("CM(elastic_axis) = CM(moment_point) + (elastic_axis - moment_point) * (CL cos(theta) + CD sin(theta)); "
+           "chord fractions from the leading edge, CM nose-up, CL up, CD downstream, theta the pitch angle (rad, "
+           "nose-up; trim incidence neglected)")
+
+
+def _one_case(folder: Path, header: str = "case_id,kind,files,mesh,k\n", row: str = "s1,svg,a.out,fine,0.3\n"
+              ) -> None:
+    """One SVG case: a report file of 10 uniform steps (cl = 0..9, cm = -cl, flow time = step x 0.01 s)."""
+    steps = np.arange(1, 11)
+    write_report_file(folder / "a.out", name="a", columns=("cl", "cm", "flow-time"), steps=steps,
+                      data=np.column_stack([steps - 1.0, 1.0 - steps, steps * 0.01]))
+    (folder / "cases.csv").write_text(header + row)
+
+
+def test_the_record_notes_and_case_table_of_a_moment_transfer(tmp_path):
+    _one_case(tmp_path)
+    ctx = _Ctx({"reference": {"moment_point": 0.25, "chord": 2.0}, "structure": "clamped"})
+    out = module.ingest({"data": tmp_path}, IngestParams(units={"CL": "1"}, signs={"CM": -1}), ctx)
+    report = out["ingest.json"]
+    assert list(report["cases"]) == ["s1"] and report["repairs"] == {"s1": {}}
+    assert {k: v for k, v in report.items() if k not in ("cases", "repairs")} == {
+        "columns": {"CL": "cl", "CM": "cm"}, "units": {"CL": "1"}, "signs": {"CM": -1},
+        "resample": {"dt": "auto", "method": "cubic", "used": ["uniform step: time rebuilt from the step index"]},
+        "reference": {"chord": 2.0, "span": 0.708, "u_inf": 70.0, "rho": 1.225, "moment_point": 0.25,
+                      "elastic_axis": 0.5},
+        "structure_mode": "clamped",
+        "moment_transfer": {"from": 0.25, "to": 0.5, "formula": FORMULA},
+        "renamed_metadata": {"k": "k_given"}, "n_cases": 1, "n_rows": 10}
+    assert ctx.notes == {"resampling": ["uniform step: time rebuilt from the step index"],
+                         "moment_transfer": "C_M moved from 0.25 c to the elastic axis at 0.5 c", "replaced_steps": {}}
+    assert ctx.labels == ["read case files"] and ctx.warnings == []
+    row = out["cases.parquet"].iloc[0]
+    assert (row["mesh"], row["k_given"]) == ("fine", 0.3) and math.isnan(row["k"])  # ours (svg case: no k)
+
+
+def test_without_a_transfer_no_note_and_no_formula(tmp_path):
+    _one_case(tmp_path, "case_id,kind,files\n", "s1,svg,a.out\n")
+    ctx = FakeContext({"structure": "clamped"})
+    report = module.ingest({"data": tmp_path}, IngestParams(), ctx)["ingest.json"]
+    assert report["moment_transfer"] is None and report["renamed_metadata"] == {}
+    assert set(ctx.notes) == {"resampling", "replaced_steps"}
+
+
+def test_lift_only_data_is_warned_word_for_word(tmp_path):
+    _one_case(tmp_path)
+    ctx = FakeContext({"structure": "clamped"})
+    out = module.ingest({"data": tmp_path}, IngestParams(columns={"CL": "cl"}), ctx)
+    assert ctx.warnings == [
+        "ingest.columns maps no CM (lift-only data): C_M = 0 in every case; sindy-grid identifies dC_L alone with "
+        "structure.mode prescribed or clamped (a free wing needs CM); residuals, lti, lpv and control need CM"]
+    assert out["timeseries.parquet"].column("CM").to_pylist() == [0.0] * 10

@@ -9,6 +9,7 @@ import numpy as np
 import pandas as pd
 import pytest
 from pydantic import ValidationError
+from refusals import refusal  # tests/support
 
 from svgpipe.errors import InputError
 from svgpipe.ident.lpv.identify import LpvStructure
@@ -49,12 +50,11 @@ def test_the_sweep_is_sorted_without_repeats():
     ({"inputs": []}, "expected at least one signal"),
     ({"signals": ["theta_svg", "alpha"]}, "unknown scheduling signal 'alpha' (known: z_K(theta_svg), theta_svg, "
                                           "theta_svg^2, sin(theta_svg), |theta_svg'|, h, theta)"),
-    ({"inputs": ["u"]}, "unknown scheduling signal 'u' (known: "),
+    ({"inputs": ["u"]}, "unknown scheduling signal 'u' (known: z_K(theta_svg), theta_svg, theta_svg^2, "
+                        "sin(theta_svg), |theta_svg'|, h, theta)"),
 ])
 def test_the_refusals_word_for_word(given, message):
-    with pytest.raises(ValidationError) as err:
-        LpvParams(**given)
-    assert message in str(err.value)
+    assert refusal(LpvParams, given) == message
 
 
 def test_every_known_signal_is_accepted():

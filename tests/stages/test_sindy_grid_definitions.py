@@ -7,6 +7,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from pydantic import ValidationError
+from refusals import refusal  # tests/support
 
 from svgpipe.pipeline.registry import REGISTRY
 from svgpipe.stages import sindy_grid as module
@@ -47,9 +48,7 @@ def test_an_axis_as_values_or_a_plain_list():
     ({"values": [0.1, -1e-12]}, "values must be a non-empty list of non-negative numbers"),
 ])
 def test_an_axis_s_refusals_word_for_word(given, message):
-    with pytest.raises(ValidationError) as err:
-        GridAxis(**given)
-    assert message in str(err.value)
+    assert refusal(GridAxis, given) == message
 
 
 def test_the_limits_at_and_past_their_bounds():
@@ -70,9 +69,7 @@ def test_the_limits_at_and_past_their_bounds():
                                                       "not aic-eff"),
 ])
 def test_the_eq11_options_refused_with_another_criterion_word_for_word(given, message):
-    with pytest.raises(ValidationError) as err:
-        SindyGridParams(**given)
-    assert message in str(err.value)
+    assert refusal(SindyGridParams, given) == message
 
 
 def test_the_eq11_options_with_eq11():

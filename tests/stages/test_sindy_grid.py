@@ -379,3 +379,76 @@ def test_a_selected_equation_without_terms_is_warned_of(lift_only: bool) -> None
     ctx = FakeContext()
     admissibility_note(SelectedModel(terms, coef, np.ones_like(coef, dtype=bool), {}, {}), sim, ctx)
     assert not [w for w in ctx.warnings if "no term in" in w]
+
+
+def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_did(monkeypatch) -> None:
+    """What the stage hands the grid (svgpipe.ident.sindy.selection.sindy_grid), setting by setting, with values
+    that are none of the defaults; the folds built with the run's seed; the simulator at the data's time step; the
+    notes and the records that say how the model was selected (issue 33: the stage glue's mutmut survivors)."""
+    import svgpipe.stages.sindy_grid as module
+    from svgpipe.ident.sindy.folds import stratified_case_folds
+
+    inputs = _dataset()
+    # the regression columns and targets are the ones the library names (the integral form's differ from its terms)
+    lib = inputs["library"]
+    renamed = {**{c: f"column {c}" for c in lib["columns"]}, **{c: f"target {c}" for c in lib["targets"]}}
+    inputs = {**inputs, "features": inputs["features"].rename(columns=renamed),
+              "library": {**lib, "columns": [renamed[c] for c in lib["columns"]],
+                          "targets": [renamed[c] for c in lib["targets"]]}}
+    seen: dict[str, Any] = {}
+    real = module.sindy_grid
+
+    def grid(features, folds, eval_cases, terms, thresholds, alphas, simulator, **kw):  # noqa: ANN001, ANN003, ANN202
+        seen.update(features=features, folds=folds, eval_cases=eval_cases, terms=terms, thresholds=thresholds,
+                    alphas=alphas, simulator=simulator, kw=kw)
+        return real(features, folds, eval_cases, terms, thresholds, alphas, simulator, **kw)
+
+    class Ctx(FakeContext):
+        def __init__(self, globals_):  # noqa: ANN001
+            super().__init__(globals_)
+            self.mapped: list[str] = []
+
+        def map(self, func, items, label=""):  # noqa: ANN001, ANN201
+            self.mapped.append(label)
+            return super().map(func, items, label)
+
+    monkeypatch.setattr(module, "sindy_grid", grid)
+    ctx = Ctx({**GLOBALS, "seed": 5})
+    params = SindyGridParams(threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8, 1e-6]},
+                             normalize_columns=[True], per_equation=True, per_equation_alpha=False, max_iter=7,
+                             chunk_size=3, per_sample=False, parsimony="min", criterion="eq11", aic_errors="per-state",
+                             aic_log_weight=3.0, scoring="full", refit_check=False, folds=2, eval_fraction=0.25,
+                             k_split=0.2, bags=0)
+    out = sindy_grid_stage(inputs, params, ctx)
+    kw = seen["kw"]
+    assert {k: v for k, v in kw.items() if k != "map"} == {
+        "normalize": (True,), "per_equation": True, "per_equation_alpha": False, "max_iter": 7, "chunk_size": 3,
+        "per_sample": False, "parsimony": "min", "per_state": True, "log_weight": 3.0, "criterion": "eq11",
+        "screening": False, "refit_check": False}
+    assert seen["thresholds"].tolist() == [1e-3, 0.05] and seen["alphas"].tolist() == [1e-8, 1e-6]
+    assert seen["terms"] == TERMS and ctx.mapped and set(ctx.mapped) == {"ROM simulations"}
+    ids = [f"g{c}" for c in range(8)]
+    want = stratified_case_folds(ids, list(SIGNS), list(KS), folds=2, eval_fraction=0.25, seed=5, k_split=0.2)
+    assert [(f.train, f.eval) for f in seen["folds"]] == [(f.train, f.eval) for f in want]
+    for i, f in enumerate(want):
+        assert ctx.notes[f"fold_{i}_eval"] == list(f.eval)
+    features = inputs["features"]
+    for cid in ids:
+        rows = features[features["case_id"] == cid].sort_values("t")
+        np.testing.assert_array_equal(seen["features"][cid][0], rows[inputs["library"]["columns"]].to_numpy())
+        np.testing.assert_array_equal(seen["features"][cid][1], rows[inputs["library"]["targets"]].to_numpy())
+    sim = seen["simulator"]
+    assert sim.rom_kwargs == {"mode": "prescribed", "outputs": ("dCL", "dCM"), "admissibility_dt": pytest.approx(DT)}
+    selection = out["selection.json"]
+    assert selection["scoring"] == "full" and selection["grid"] == {
+        "thresholds": [1e-3, 0.05], "alphas": [1e-8, 1e-6], "normalize_columns": [True], "per_equation": True,
+        "per_equation_alpha": False}
+    assert ctx.notes["grid_points"] == selection["grid_points"] > 0
+    assert ctx.notes["distinct_models_per_fold"] == selection["distinct_models_per_fold"]
+    assert ctx.notes["models_simulated_nonlinearly_per_fold"] == selection["models_simulated_nonlinearly_per_fold"]
+    assert ctx.notes["inadmissible_models"] == selection["inadmissible"] == 0
+    meta = out["models:gust_min_aic.json"]["metadata"]
+    assert meta["selected_by"] == "parsimony min over folds" and meta["name"] == "gust_min_aic"
+    assert out["models:gust_overfit.json"]["metadata"]["selected_by"] == "all candidate terms"
+    assert "uncertainty" not in out["models:gust_min_aic.json"] or out["models:gust_min_aic.json"][
+        "uncertainty"] is None  # bags: 0

@@ -86,3 +86,13 @@ def test_the_stage_as_registered():
     assert st.outputs == ("grid.parquet", "scores.parquet", "predictions.parquet", "selection.json",
                           "models:gust_min_aic.json", "models:gust_overfit.json")
     assert st.uses == ("reference", "structure", "seed", "provenance")
+
+
+def test_every_choice_of_each_literal_and_a_weight_below_one():
+    for scoring in ("screened", "full"):
+        assert SindyGridParams(scoring=scoring).scoring == scoring
+    for rule in ("min", "one-se", "one-se-feedback"):
+        assert SindyGridParams(parsimony=rule).parsimony == rule
+    for errors in ("joint", "per-state"):
+        assert SindyGridParams(criterion="eq11", aic_errors=errors).aic_errors == errors
+    assert SindyGridParams(criterion="eq11", aic_log_weight=0.5).aic_log_weight == 0.5

@@ -94,18 +94,6 @@ def test_the_stage_as_registered():
     assert st.uses == ("reference", "structure")
 
 
-class _Ctx(FakeContext):
-    """Records the labels of what the stage maps."""
-
-    def __init__(self, globals_: dict) -> None:
-        super().__init__(globals_)
-        self.labels: list[str] = []
-
-    def map(self, func, items, label=""):  # noqa: ANN001, ANN201
-        self.labels.append(label)
-        return super().map(func, items, label)
-
-
 FORMULA = ("CM(elastic_axis) = CM(moment_point) + (elastic_axis - moment_point) * (CL cos(theta) + CD sin(theta)); "
            "chord fractions from the leading edge, CM nose-up, CL up, CD downstream, theta the pitch angle (rad, "
            "nose-up; trim incidence neglected)")
@@ -122,7 +110,7 @@ def _one_case(folder: Path, header: str = "case_id,kind,files,mesh,k\n", row: st
 
 def test_the_record_notes_and_case_table_of_a_moment_transfer(tmp_path):
     _one_case(tmp_path)
-    ctx = _Ctx({"reference": {"moment_point": 0.25, "chord": 2.0}, "structure": "clamped"})
+    ctx = FakeContext({"reference": {"moment_point": 0.25, "chord": 2.0}, "structure": "clamped"})
     out = module.ingest({"data": tmp_path}, IngestParams(units={"CL": "1"}, signs={"CM": -1}), ctx)
     report = out["ingest.json"]
     assert list(report["cases"]) == ["s1"] and report["repairs"] == {"s1": {}}
@@ -136,7 +124,7 @@ def test_the_record_notes_and_case_table_of_a_moment_transfer(tmp_path):
         "renamed_metadata": {"k": "k_given"}, "n_cases": 1, "n_rows": 10}
     assert ctx.notes == {"resampling": ["uniform step: time rebuilt from the step index"],
                          "moment_transfer": "C_M moved from 0.25 c to the elastic axis at 0.5 c", "replaced_steps": {}}
-    assert ctx.labels == ["read case files"] and ctx.warnings == []
+    assert ctx.mapped == ["read case files"] and ctx.warnings == []
     row = out["cases.parquet"].iloc[0]
     assert (row["mesh"], row["k_given"]) == ("fine", 0.3) and math.isnan(row["k"])  # ours (svg case: no k)
 

@@ -240,14 +240,6 @@ def test_the_stage_s_warnings_word_for_word_its_progress_and_one_table_indexed_f
     """A formulation other than the one ``differentiate.method: auto`` chose for is warned (and the same one not);
     a dropped column is named; the cases are shown as progress; the features are one table indexed from 0."""
 
-    class Shown(FakeContext):
-        def __init__(self, globals_: dict[str, Any]) -> None:
-            super().__init__(globals_)
-            self.shown: list[tuple[str, int | None]] = []
-
-        def progress(self, items, total=None, label=""):  # type: ignore[no-untyped-def]
-            self.shown.append((label, total))
-            return super().progress(items, total, label)
 
     signals = _signals()
     signals["pitch"].update(theta_ddot=1e-14, theta_dot=0.0, theta=0.0)
@@ -255,7 +247,7 @@ def test_the_stage_s_warnings_word_for_word_its_progress_and_one_table_indexed_f
     for chosen, expected in (("integral", []), ("derivative", [
             "differentiate.method auto chose its method for the derivative formulation, but library.formulation is "
             "integral: set differentiate.auto.formulation to match"])):
-        ctx = Shown(ref)
+        ctx = FakeContext(ref)
         out = library({**_inputs(signals), "differentiation": {"auto": {"formulation": chosen}}}, LibraryParams(), ctx)
         assert ctx.warnings == [*expected, "dropped library columns that are zero or negligible over the data: "
                                            "theta_ddot"]

@@ -136,30 +136,18 @@ def test_the_search_s_width_is_the_executor_s_workers(executor, width):
 
 
 def test_the_mapper_is_the_context_s_map_with_its_label():
-    seen = []
-
-    class Ctx(FakeContext):
-        def map(self, func, items, label=""):
-            seen.append(label)
-            return super().map(func, items, label)
-
-    assert module._mapper(Ctx())(lambda x: 2 * x, [1, 2], "fits") == [2, 4] and seen == ["fits"]
+    ctx = FakeContext()
+    assert module._mapper(ctx)(lambda x: 2 * x, [1, 2], "fits") == [2, 4] and ctx.mapped == ["fits"]
 
 
 def test_a_generator_s_result_is_returned_through_the_progress():
-    shown = []
-
-    class Ctx(FakeContext):
-        def progress(self, items, total=None, label=""):
-            shown.append(label)
-            yield from items
-
     def steps():
         yield "one"
         yield "two"
         return 42
 
-    assert module._drive(Ctx(), steps(), "LPV fits") == 42 and shown == ["LPV fits"]
+    ctx = FakeContext()
+    assert module._drive(ctx, steps(), "LPV fits") == 42 and ctx.shown == [("LPV fits", None)]
 
 
 def test_numerical_warnings_become_one_stage_warning_and_none_stays_silent():
@@ -187,3 +175,14 @@ def test_the_stage_as_registered():
                           "frozen_signals.parquet", "lpv.json", "models:svg_lpv_min_aic.json",
                           "models:svg_lpv_overfit.json")
     assert st.uses == ("reference", "structure", "provenance")
+
+
+def test_every_choice_of_each_literal():
+    for scheduling in ("auto", "paper"):
+        assert LpvParams(scheduling=scheduling).scheduling == scheduling
+    for models in (["min_aic"], ["overfit"], ["min_aic", "overfit"]):
+        assert LpvParams(sweep_models=models).sweep_models == models
+    for choice in ("rom", "rom-loso", "criterion"):
+        assert LpvParams(choice=choice).choice == choice
+    for criterion in ("bic-eff", "aic-eff", "cv", "eq11", "eq11-cv"):
+        assert LpvParams(criterion=criterion).criterion == criterion

@@ -189,14 +189,6 @@ def test_the_stage_as_registered() -> None:
                                        ("lti.json", "predictions.parquet"))
 
 
-class _Labels(FakeContext):
-    def __init__(self) -> None:
-        super().__init__()
-        self.labels: list[str] = []
-
-    def map(self, func, items, label=""):  # type: ignore[no-untyped-def]
-        self.labels.append(label)
-        return super().map(func, items, label)
 
 
 def test_the_entries_per_case_metrics_attempts_and_notes_are_the_diagnosis_s(monkeypatch) -> None:
@@ -211,9 +203,9 @@ def test_the_entries_per_case_metrics_attempts_and_notes_are_the_diagnosis_s(mon
         return found[-1]
 
     monkeypatch.setattr(module, "diagnose_lti", recorded)
-    ctx = _Labels()
+    ctx = FakeContext()
     out = lti({"residuals": _residuals()}, PARAMS, ctx)["lti.json"]
-    assert ctx.labels == ["gust models"]
+    assert ctx.mapped == ["gust models"]
     for j, name in enumerate(("min_aic", "overfit")):
         diag = found[j]
         assert out[name]["attempts"] == ctx.notes[f"{name}_lti_attempts"] == module.jsonable(list(diag.attempts))

@@ -41,27 +41,17 @@ def recorded(monkeypatch: pytest.MonkeyPatch) -> dict:
     return seen
 
 
-class _Ctx(FakeContext):
-    def __init__(self, globals_: dict) -> None:
-        super().__init__(globals_)
-        self.labels: list[str] = []
-
-    def map(self, func, items, label=""):  # noqa: ANN001, ANN201
-        self.labels.append(label)
-        return super().map(func, items, label)
-
-
 def test_the_builders_get_the_manifest_the_dpi_the_models_present_and_the_run_s_map(recorded):
     keys = list(MODEL_COPIES)
     assert len(keys) >= 2
     models = {keys[0]: b'{"a": 1}', keys[1]: None}
     inputs = {"cases": "table", **models}
-    ctx = _Ctx({"manifest": {"stages": {}}})
+    ctx = FakeContext({"manifest": {"stages": {}}})
     out = report_stage(inputs, ReportParams(dpi=75), ctx)
     assert recorded["inputs"] is inputs and recorded["manifest"] == {"stages": {}}
     assert recorded["dpi"] == 75 and recorded["control_dpi"] == 75
     assert recorded["model_files"] == (MODEL_COPIES[keys[0]],)
-    assert recorded["mapped"] == [2, 3] and ctx.labels == ["report figures"]
+    assert recorded["mapped"] == [2, 3] and ctx.mapped == ["report figures"]
     assert out == {"report:index.html": b"<html>", "report:fig.png": b"png", "report:control.html": b"<ctl>",
                    f"report:models/{MODEL_COPIES[keys[0]]}": b'{"a": 1}'}
     assert ctx.warnings == []

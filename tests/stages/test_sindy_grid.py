@@ -403,17 +403,8 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
                     alphas=alphas, simulator=simulator, kw=kw)
         return real(features, folds, eval_cases, terms, thresholds, alphas, simulator, **kw)
 
-    class Ctx(FakeContext):
-        def __init__(self, globals_):  # noqa: ANN001
-            super().__init__(globals_)
-            self.mapped: list[str] = []
-
-        def map(self, func, items, label=""):  # noqa: ANN001, ANN201
-            self.mapped.append(label)
-            return super().map(func, items, label)
-
     monkeypatch.setattr(module, "sindy_grid", grid)
-    ctx = Ctx({**GLOBALS, "seed": 5})
+    ctx = FakeContext({**GLOBALS, "seed": 5})
     params = SindyGridParams(threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8, 1e-6]},
                              normalize_columns=[True], per_equation=True, per_equation_alpha=False, max_iter=7,
                              chunk_size=3, per_sample=False, parsimony="min", criterion="eq11", aic_errors="per-state",

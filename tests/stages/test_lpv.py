@@ -318,3 +318,50 @@ def test_prescribed_structure_mode_validates_with_the_measured_motion(data: dict
             expected = nrmse(total[:, i], wing[:, i] + y_lti[:, i])
             assert out["lpv.json"]["min_aic"]["validation"][cid][f"rom_lti_era_{o}"] == pytest.approx(expected,
                                                                                                      rel=1e-6)
+
+
+def test_the_records_are_recomputed_from_the_written_time_histories(run: tuple[dict[str, Any], FakeContext]) -> None:
+    """What lpv.json, the tables and the model files say, recomputed here from what the stage wrote: each case's
+    validation errors from predictions.parquet (the NRMSE written out in stage_inputs), the first right-half-plane
+    dC_L zero from frozen.parquet, the metrics' keys and scheduling of the paper's form, the predictions' sources,
+    times and flags, the provenance and the notes (issue 33: reported metrics recomputed from the written histories)."""
+    out, ctx = run
+    pred = out["predictions.parquet"]
+    for name in GUST:
+        summary = out["lpv.json"][name]
+        assert sorted(summary) == ["aic", "frozen_stable", "n_function_evals", "n_states", "p_range",
+                                   "rhp_zero_dCL_from_p", "scheduling", "train_nrmse", "validation"]
+        assert summary["scheduling"] == {"mode": "paper", "signals": ["z_K(theta_svg)"], "input": "z_K(theta_svg)",
+                                         "blocks": {"z_K(theta_svg)": "ABCD"},
+                                         "p_ranges": {"z_K(theta_svg)": summary["p_range"]}}
+        assert summary["n_states"] == 2 and summary["frozen_stable"] is True and summary["p_range"][0] == 0.0
+        for cid in (*TRAIN, HELD_OUT):
+            rows = pred[(pred["gust_model"] == name) & (pred["case_id"] == cid)]
+            assert sorted(set(rows["source"])) == ["measured", "rom_lpv", "rom_lti", "rom_lti_era"]
+            measured = rows[rows["source"] == "measured"]
+            np.testing.assert_allclose(measured["t"], TAU, atol=1e-12)  # each case from t = 0
+            np.testing.assert_allclose(measured["theta_svg"], svg_angle(TAU, SVG_SCHEDULES[cid]), atol=1e-12)
+            assert set(rows["held_out"]) == {cid == HELD_OUT}
+            errors = summary["validation"][cid]
+            assert errors["held_out"] is (cid == HELD_OUT)
+            for source in ("rom_lpv", "rom_lti", "rom_lti_era"):
+                got = rows[rows["source"] == source]
+                for load in ("dCL", "dCM"):
+                    assert errors[f"{source}_{load}"] == pytest.approx(
+                        nrmse(measured[load].to_numpy(), got[load].to_numpy()), rel=1e-9), (name, cid, source)
+        frozen = out["frozen.parquet"]
+        rhp = frozen[(frozen["gust_model"] == name) & (frozen["kind"] == "zero_dCL") & (frozen["re"] > 0)]
+        assert summary["rhp_zero_dCL_from_p"] == (rhp["p"].min() if len(rhp) else None)
+        model = out[f"models:svg_lpv_{name}.json"]
+        assert model["gust_model"] == f"gust_{name}.json" and model["inputs"] == ["u = z_K(theta_svg)"]
+        assert model["provenance"] == {"data_hashes": {}, "config_hash": None, "svgpipe_version": None,
+                                       "trained_on": list(TRAIN), "held_out": [HELD_OUT]}
+        assert model["metrics"]["validation"] == summary["validation"]
+    assert set(out["frozen.parquet"]["kind"]) == {"pole", "zero_dCL", "zero_dCM"}
+    signals = out["frozen_signals.parquet"]
+    assert set(signals["signal"]) == {"z_K(theta_svg)"} and set(signals["unit"]) == {"rad"}
+    assert len(out["selection.parquet"]) == 0  # the paper's form has no selection
+    assert sorted(ctx.notes["timings_s"]) == sorted(f"{n}_{step}" for n in GUST
+                                                    for step in ("fit", "lti_baseline", "validation", "frozen"))
+    assert ctx.shown == [("min_aic: LPV fits", None)]  # the search of sweep_models only, the other refitted
+    assert ctx.warnings == []

@@ -31,9 +31,11 @@ from svgpipe.physics.reference import Reference
 from svgpipe.pipeline.store import encode
 from svgpipe.pipeline.testing import FakeContext
 from svgpipe.stages.library import LibraryParams, library
+from svgpipe.stages.settings import StructureSettings
 from svgpipe.stages.sindy_grid import SindyGridParams, sindy_grid_stage
 
 REF = Reference()
+STRUCTURE = StructureSettings(mode="prescribed").structure  # GLOBALS' structure
 TERMS = ["dCL", "dCM", "theta_dot", "h_ddot_b", "theta_ddot", "zW_dot_theta", "zW_dot_hdot_b",
          "zW_dot_theta_dot", "ug_dot_uinf", "zK_dot_ug_uinf"]
 XI = coefficient_rows(EQ14, TERMS)
@@ -393,7 +395,8 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     lib = inputs["library"]
     renamed = {**{c: f"column {c}" for c in lib["columns"]}, **{c: f"target {c}" for c in lib["targets"]}}
     inputs = {**inputs, "features": inputs["features"].rename(columns=renamed),
-              "library": {**lib, "columns": [renamed[c] for c in lib["columns"]],
+              "library": {**{k: v for k, v in lib.items() if k != "indicial"},  # a library file without it: fixed
+                          "columns": [renamed[c] for c in lib["columns"]],
                           "targets": [renamed[c] for c in lib["targets"]]}}
     seen: dict[str, Any] = {}
     real = module.sindy_grid
@@ -434,7 +437,10 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     assert selection["scoring"] == "full" and selection["grid"] == {
         "thresholds": [1e-3, 0.05], "alphas": [1e-8, 1e-6], "normalize_columns": [True], "per_equation": True,
         "per_equation_alpha": False}
-    assert ctx.notes["grid_points"] == selection["grid_points"] > 0
+    assert ctx.notes["grid_points"] == selection["grid_points"] == len(out["scores.parquet"]) > 0
+    # scoring full: every distinct model of every fold is simulated nonlinearly
+    assert ctx.notes["models_simulated_nonlinearly_per_fold"] == ctx.notes["distinct_models_per_fold"]
+    assert all(n > 0 for n in ctx.notes["distinct_models_per_fold"])
     assert ctx.notes["distinct_models_per_fold"] == selection["distinct_models_per_fold"]
     assert ctx.notes["models_simulated_nonlinearly_per_fold"] == selection["models_simulated_nonlinearly_per_fold"]
     assert ctx.notes["inadmissible_models"] == selection["inadmissible"] == 0
@@ -443,3 +449,129 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     assert out["models:gust_overfit.json"]["metadata"]["selected_by"] == "all candidate terms"
     assert "uncertainty" not in out["models:gust_min_aic.json"] or out["models:gust_min_aic.json"][
         "uncertainty"] is None  # bags: 0
+
+
+def _recorded_fit(monkeypatch, fitted: tuple[str, ...]) -> dict[str, Any]:
+    """``reselect_with_fitted_indicial`` replaced by a recorder: it runs the grid it is given once (with the
+    simulator it is given) and returns "fitted" functions that are not the textbook ones."""
+    from types import SimpleNamespace
+
+    import svgpipe.stages.sindy_grid as module
+    from svgpipe.physics.indicial import IndicialFunction
+
+    seen: dict[str, Any] = {"wagner": IndicialFunction("fitted wagner", (0.2, 0.3), (0.05, 0.4)),
+                            "kuessner": IndicialFunction("fitted kuessner", (0.6, 0.4), (0.2, 1.5))}
+
+    def reselect(outcome, library, signals, fit_cases, terms, ref, structure, rom, run_grid, progress):  # noqa: ANN001, ANN202
+        seen.update(outcome=outcome, library=library, signals=signals, fit_cases=fit_cases, terms=terms, ref=ref,
+                    structure=structure, rom=rom, progress=progress)
+        features = {cid: (rows[library["columns"]].to_numpy(), rows[library["targets"]].to_numpy())
+                    for cid, rows in seen["features"].groupby("case_id")}
+        out = run_grid(features, seen["simulator"](rom))
+        fit = SimpleNamespace(wagner=seen["wagner"], kuessner=seen["kuessner"], fitted=fitted)
+        return SimpleNamespace(outcome=out, fit=fit, note={"rounds": 1})
+
+    monkeypatch.setattr(module, "reselect_with_fitted_indicial", reselect)
+    real_table = module.prediction_table
+
+    def table(models, shown, x_dot, simulator, holdout):  # noqa: ANN001, ANN202
+        seen["prediction_simulator"] = simulator
+        return real_table(models, shown, x_dot, simulator, holdout)
+
+    monkeypatch.setattr(module, "prediction_table", table)
+    return seen
+
+
+@pytest.mark.parametrize("fitted", [("wagner", "kuessner"), ()])
+def test_with_fitted_indicial_functions_the_models_carry_and_predict_with_them(monkeypatch, fitted) -> None:
+    """``library.indicial: fit`` (svgpipe.ident.sindy.indicial_fit does the fitting): the stage hands the refit
+    every fitted case's measured signals and evaluation case, its terms, the plant and the run's progress; the
+    model files carry the functions it returns, the predictions are simulated with them, its note is the stage's;
+    and when nothing was fitted the stage says so word for word."""
+    from svgpipe.ident.sindy.simulator import CoupledRomSimulator
+    from svgpipe.physics.indicial import KUESSNER_SEARS_SPARKS, WAGNER_JONES
+
+    inputs = _dataset()
+    inputs = {**inputs, "library": {**inputs["library"], "indicial": {"mode": "fit"}}}
+    seen = _recorded_fit(monkeypatch, fitted)
+    seen["features"] = inputs["features"]
+    seen["simulator"] = lambda rom: CoupledRomSimulator(tuple(TERMS), STRUCTURE, REF, rom)
+    out, ctx = _run(inputs, threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8]}, normalize_columns=[True],
+                    holdout=["g7"], bags=0)
+    fitted_ids = [f"g{c}" for c in range(7)]
+    assert seen["outcome"] is None and seen["library"] is inputs["library"] and seen["terms"] == TERMS
+    assert list(seen["signals"]) == fitted_ids and [c.case_id for c in seen["fit_cases"]] == fitted_ids
+    derivs = inputs["derivatives"]
+    for cid in fitted_ids:
+        rows = derivs[derivs["case_id"] == cid].sort_values("t")
+        assert sorted(seen["signals"][cid]) == sorted(c for c in rows.columns if c != "case_id")
+        np.testing.assert_array_equal(seen["signals"][cid]["dCL"], rows["dCL"].to_numpy())
+    assert seen["rom"] == {"mode": "prescribed", "outputs": ("dCL", "dCM"), "admissibility_dt": pytest.approx(DT)}
+    assert seen["progress"] == ctx.progress and seen["structure"] == STRUCTURE and seen["ref"] == REF
+    for name in ("gust_min_aic", "gust_overfit"):
+        model = out[f"models:{name}.json"]
+        assert model["indicial"] == {"wagner": {"amplitudes": [0.2, 0.3], "rates": [0.05, 0.4]},
+                                     "kuessner": {"amplitudes": [0.6, 0.4], "rates": [0.2, 1.5]}}, name
+    kw = seen["prediction_simulator"].rom_kwargs
+    assert kw["wagner"] is seen["wagner"] and kw["kuessner"] is seen["kuessner"] and "admissibility_dt" not in kw
+    assert kw["wagner"] is not WAGNER_JONES and kw["kuessner"] is not KUESSNER_SEARS_SPARKS
+    assert ctx.notes["indicial_fit"] == {"rounds": 1}
+    said = "library.indicial fit: the min-AIC model uses no Wagner or Kuessner term, nothing to fit"
+    assert (said in ctx.warnings) is (not fitted)
+
+
+def test_lift_only_data_score_the_lift_equation_and_predict_both_loads(monkeypatch) -> None:
+    """Lift-only data (dC_M = 0, prescribed motion): the grid's simulator scores dC_L alone, the predictions'
+    simulator shows both loads (no ``scored``), and the stage warns once (word for word in test_sindy_grid_glue)."""
+    import svgpipe.stages.sindy_grid as module
+
+    inputs = _dataset()
+    derivatives = inputs["derivatives"].assign(dCM=0.0, dCM_dot=0.0)
+    features = inputs["features"].assign(dCM_dot=0.0)
+    inputs = {**inputs, "derivatives": derivatives, "features": features}
+    seen = _recorded_fit(monkeypatch, ())
+    real = module.sindy_grid
+
+    def grid(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        seen["grid_simulator"] = args[6]
+        return real(*args, **kw)
+
+    monkeypatch.setattr(module, "sindy_grid", grid)
+    out, ctx = _run(inputs, threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8]}, normalize_columns=[True],
+                    bags=0)
+    assert seen["grid_simulator"].rom_kwargs["scored"] == ("dCL",)
+    assert "scored" not in seen["prediction_simulator"].rom_kwargs
+    assert sum("lift-only data (no CM)" in w for w in ctx.warnings) == 1
+    assert out["models:gust_min_aic.json"]["metadata"]["lift_only"] is True
+
+
+def test_a_grid_whose_every_model_diverged_is_the_user_s_data_error(monkeypatch) -> None:
+    import svgpipe.stages.sindy_grid as module
+    from svgpipe.ident.sindy.selection import AllDivergedError
+
+    def grid(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        raise AllDivergedError("every grid point diverged in some fold")
+
+    monkeypatch.setattr(module, "sindy_grid", grid)
+    with pytest.raises(InputError) as err:
+        _run(_dataset(), threshold={"values": [0.05]}, alpha={"values": [1e-8]})
+    assert (err.value.message, err.value.key) == ("every grid point diverged in some fold", "sindy-grid")
+
+
+def test_the_uncertainty_is_bagged_with_the_run_s_seed_over_the_fitted_cases(monkeypatch) -> None:
+    import svgpipe.stages.sindy_grid as module
+
+    seen = {}
+    real = module._uncertainty
+
+    def uncertainty(outcome, params, case_ids, seed):  # noqa: ANN001, ANN202
+        seen.update(case_ids=case_ids, seed=seed, bags=params.bags)
+        return real(outcome, params, case_ids, seed)
+
+    monkeypatch.setattr(module, "_uncertainty", uncertainty)
+    ctx = FakeContext({**GLOBALS, "seed": 11})
+    out = sindy_grid_stage(_dataset(), SindyGridParams(threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8]},
+                                                       normalize_columns=[True], holdout=["g0"], bags=4), ctx)
+    assert seen == {"case_ids": [f"g{c}" for c in range(1, 8)], "seed": 11, "bags": 4}
+    block = out["models:gust_min_aic.json"]["uncertainty"]
+    assert block is not None and block["n_bags"] == 4

@@ -213,3 +213,10 @@ def test_the_pruned_candidates_are_noted(grid, monkeypatch):
     out, ctx = _run()
     assert ctx.notes["derivative_pruned"] == {"finite-difference()": "noisy"}
     assert out["differentiate.json"]["auto"]["pruned"] == {"finite-difference()": "noisy"}
+
+
+def test_without_a_seed_the_folds_are_drawn_with_seed_zero(grid):
+    ctx = FakeContext({k: v for k, v in GLOBALS.items() if k != "seed"})
+    params = DifferentiateParams(method="auto", auto={"candidates": CANDIDATES[1:2], "prune_by_noise": False})
+    module.differentiate(_inputs(), params, ctx)
+    assert grid["folds"][0][3]["seed"] == 0

@@ -177,10 +177,27 @@ def test_a_candidate_that_cannot_differentiate_the_cases_is_passed_over_with_its
 
 def test_no_usable_candidate_is_refused_naming_them(grid):
     with pytest.raises(InputError) as err:
-        _run(candidates=[{"method": "finite-difference"}])
+        _run(candidates=[{"method": "finite-difference"}, {"method": "savitzky-golay", "window": 2 * N + 1}])
     assert err.value.key == "differentiate.auto"
     assert err.value.message.startswith("method auto: ") and err.value.message.endswith(
-        " (candidates: finite-difference())")
+        f" (candidates: finite-difference(), savitzky-golay(order=3, window={2 * N + 1}))")
+
+
+def test_a_candidate_without_a_finite_score_and_no_error_is_passed_over_as_having_no_usable_model(grid, monkeypatch):
+    monkeypatch.setattr(selection, "sindy_grid", lambda *a, **k: _Summary(np.inf))
+    with pytest.raises(InputError):
+        _run(candidates=[{"method": "finite-difference"}])
+    ctx = FakeContext(GLOBALS)
+    calls = []
+
+    def grid_or_inf(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        calls.append(1)
+        return _Summary(np.inf if len(calls) == 1 else -1.0)
+
+    monkeypatch.setattr(selection, "sindy_grid", grid_or_inf)
+    params = DifferentiateParams(method="auto", auto={"candidates": CANDIDATES, "prune_by_noise": False})
+    module.differentiate(_inputs(), params, ctx)
+    assert ctx.warnings == ["differentiate.method auto: finite-difference() passed over: no usable model"]
 
 
 @pytest.mark.parametrize(("formulation", "signals"), [("integral", ["h", "theta"]),

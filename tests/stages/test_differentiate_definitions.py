@@ -142,12 +142,24 @@ def test_the_record_notes_and_cases_in_the_table_s_order():
 
 
 def test_a_free_wing_s_motion_is_checked_and_recorded():
+    from svgpipe.ident.signals.motion_check import departure_warning, motion_fits, motion_warning
+    from svgpipe.stages.settings import reference_of, structure_of
+
     ctx = FakeContext()  # structure default: free
-    record = differentiate({"deltas": _deltas()}, DifferentiateParams(), ctx)["differentiate.json"]
-    check = record["motion_check"]
+    deltas = pd.concat([_deltas("z"), _deltas("a", t0=1.0)], ignore_index=True)
+    out = differentiate({"deltas": deltas}, DifferentiateParams(), ctx)
+    check = out["differentiate.json"]["motion_check"]
     assert set(check) == {"limit", "follows", "depart_limit", "departs", "cases"}
     assert (check["limit"], check["depart_limit"]) == (0.5, 0.05)
-    assert list(check["cases"]) == ["c"] and isinstance(check["follows"], bool)
+    assert list(check["cases"]) == ["z", "a"] and isinstance(check["follows"], bool)  # the table's order
+    table = out["derivatives.parquet"]
+    fits = motion_fits(((cid, g["t"].to_numpy(), {k: g[k].to_numpy() for k in ("h", "theta", "h_dot", "theta_dot",
+                                                                                "dCL", "dCM")})
+                        for cid, g in table.groupby("case_id", sort=False)), structure_of({}).structure,
+                       reference_of({}))
+    assert ctx.warnings == [w for w in (motion_warning(fits), departure_warning(fits)) if w is not None]
+    assert check["follows"] is (motion_warning(fits) is None)
+    assert check["cases"] == {f.case_id: f.to_dict() for f in fits}
     prescribed = differentiate({"deltas": _deltas()}, DifferentiateParams(), FakeContext({"structure": "prescribed"}))
     assert "motion_check" not in prescribed["differentiate.json"]
 

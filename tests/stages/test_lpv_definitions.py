@@ -186,3 +186,183 @@ def test_every_choice_of_each_literal():
         assert LpvParams(choice=choice).choice == choice
     for criterion in ("bic-eff", "aic-eff", "cv", "eq11", "eq11-cv"):
         assert LpvParams(criterion=criterion).criterion == criterion
+
+
+def _ident(*, paper: bool, selection=None, table=None, signals=("theta_svg", "h")):
+    """An identification as the stage reads it (fields of ident.lpv.identify.LpvIdentification)."""
+    from types import SimpleNamespace
+
+    structure = LpvStructure(signals, ("A", "BD")[: len(signals)], "z_K(theta_svg)", 2, paper=paper)
+    return SimpleNamespace(structure=structure, table=table or [], selection=selection, aic=-4.5,
+                           train_nrmse=np.array([[0.1, 0.2]]), stable=True, offset=np.array([0.01, -0.02]),
+                           p_range=tuple((0.0, 0.1 * (i + 1)) for i in range(len(signals))), n_function_evals=12)
+
+
+def _frozen():
+    rows = []
+    for signal, unit in (("theta_svg", "rad"), ("h", "m")):
+        for value, rhp in ((0.0, False), (0.05, True), (0.1, True)):
+            rows.append({"signal": signal, "unit": unit, "value": value, "poles": [(-1.0, 2.0), (-1.0, -2.0)],
+                         "zeros": [[(0.5 if rhp else -0.5, 0.0)], [(-3.0, 0.0), (-4.0, 0.0)]], "rhp_zero": [rhp, False]})
+    return rows
+
+
+def test_the_frozen_tables_long_form_and_the_first_signal_s():
+    from types import SimpleNamespace
+
+    sel = SimpleNamespace(options=SimpleNamespace(criterion="bic-eff"))
+    table = [{"n_states": 1, "threshold": 0.01, "signals": ["theta_svg"], "bic-eff": -3.0, "aic": 1.0},
+             {"n_states": 1, "threshold": 0.1, "signals": ["theta_svg", "h"], "bic-eff": -5.0, "aic": 2.0},
+             {"n_states": 2, "threshold": 0.01, "signals": ["h"], "bic-eff": -4.0, "aic": 3.0},
+             {"n_states": 2, "threshold": 0.1, "signals": ["h"], "bic-eff": -1.0, "aic": 4.0}]
+    got = module._tables("min_aic", _ident(paper=False, selection=sel, table=table), _frozen())
+    # sweep: per state count the row with the lowest criterion, without its signals and threshold
+    assert got["sweep"].to_dict("records") == [{"gust_model": "min_aic", "n_states": 1, "bic-eff": -5.0, "aic": 2.0},
+                                               {"gust_model": "min_aic", "n_states": 2, "bic-eff": -4.0, "aic": 3.0}]
+    sel_rows = got["selection"].to_dict("records")
+    assert [r["signals"] for r in sel_rows] == ["theta_svg", "theta_svg h", "h", "h"]
+    assert all(r["gust_model"] == "min_aic" for r in sel_rows) and len(sel_rows) == 4
+    long = got["frozen_signals"]
+    assert list(long.columns) == ["gust_model", "signal", "unit", "p", "kind", "re", "im"]
+    assert len(long) == 6 * (2 + 1 + 2)  # per signal value: 2 poles, 1 dC_L zero, 2 dC_M zeros
+    first = long[(long["signal"] == "theta_svg") & (long["p"] == 0.05)]
+    assert first[["kind", "re", "im"]].values.tolist() == [["pole", -1.0, 2.0], ["pole", -1.0, -2.0],
+                                                           ["zero_dCL", 0.5, 0.0], ["zero_dCM", -3.0, 0.0],
+                                                           ["zero_dCM", -4.0, 0.0]]
+    assert set(long[long["signal"] == "h"]["unit"]) == {"m"}
+    frozen = got["frozen"]
+    assert list(frozen.columns) == ["gust_model", "p", "kind", "re", "im"] and len(frozen) == 15  # theta_svg only
+
+
+def test_the_paper_form_s_sweep_is_its_table():
+    table = [{"n_states": 2, "aic": 1.0}, {"n_states": 3, "aic": 2.0}]
+    got = module._tables("overfit", _ident(paper=True, table=table, signals=("z_K(theta_svg)",)), [])
+    assert got["sweep"].to_dict("records") == [{"gust_model": "overfit", "n_states": 2, "aic": 1.0},
+                                               {"gust_model": "overfit", "n_states": 3, "aic": 2.0}]
+    assert got["selection"].empty
+
+
+def test_the_metrics_of_a_selected_model():
+    from types import SimpleNamespace
+
+    class Support:
+        def label(self, signals):  # noqa: ANN001, ANN202
+            return f"support of {'+'.join(signals)}"
+
+    sel = SimpleNamespace(options=SimpleNamespace(criterion="aic-eff"), n_eff=[120.0, 80.0], searched_states=(1, 2),
+                          candidates=[1, 2, 3], selected=SimpleNamespace(fit=SimpleNamespace(support=Support())),
+                          signals=("theta_svg", "h"))
+    got = module._metrics(_ident(paper=False, selection=sel), _frozen(), {"s1": {"held_out": False}})
+    assert got == {
+        "n_states": 2, "aic": -4.5, "train_nrmse": got["train_nrmse"], "frozen_stable": True, "p_range": [0.0, 0.1],
+        "validation": {"s1": {"held_out": False}}, "rhp_zero_dCL_from_p": 0.05, "n_function_evals": 12,
+        "scheduling": {"mode": "auto", "signals": ["theta_svg", "h"], "input": "z_K(theta_svg)",
+                       "blocks": {"theta_svg": "A", "h": "BD"}, "p_ranges": {"theta_svg": [0.0, 0.1], "h": [0.0, 0.2]}},
+        "output_offset": got["output_offset"],
+        "selection": {"criterion": "aic-eff", "n_eff": [120.0, 80.0], "searched_states": [1, 2], "n_candidates": 3,
+                      "support": "support of theta_svg+h"}}
+    np.testing.assert_array_equal(got["train_nrmse"], [[0.1, 0.2]])
+    np.testing.assert_array_equal(got["output_offset"], [0.01, -0.02])
+
+
+def test_the_metrics_of_the_paper_form_have_no_offset_and_no_selection():
+    frozen = [r for r in _frozen() if r["signal"] == "theta_svg"]
+    for r in frozen:
+        r["rhp_zero"] = [False, True]
+    got = module._metrics(_ident(paper=True, signals=("z_K(theta_svg)",)),
+                          [{**r, "signal": "z_K(theta_svg)"} for r in frozen], {})
+    assert "output_offset" not in got and "selection" not in got
+    assert got["rhp_zero_dCL_from_p"] is None and got["scheduling"]["mode"] == "paper"
+
+
+def test_a_refit_task_is_the_fit_or_the_lti_baseline(monkeypatch):
+    calls = []
+    monkeypatch.setattr(module, "fit_structure", lambda *a, **k: calls.append(("fit", a, k)) or "fitted")
+    monkeypatch.setattr(module, "lti_baseline", lambda *a, **k: calls.append(("lti", a, k)) or "baseline")
+    assert module._refit_task(("fit", "train", "structure", "settings", {"ref": 1})) == ("fitted", [])
+    assert module._refit_task(("lti", "train", "structure", "settings", {"ref": 2})) == ("baseline", [])
+    assert calls == [("fit", ("train", "structure", "settings"), {"ref": 1}),
+                     ("lti", ("train", "structure", "settings"), {"ref": 2})]
+
+
+def _derivatives():
+    rows = []
+    for cid, t0 in (("s1", 2.0), ("s2", 5.0)):
+        for k in range(3):
+            rows.append({"case_id": cid, "t": t0 + 0.01 * k, "dCL": k + t0, "dCM": -k, "u_g": 0.0, "u_g_dot": 0.0,
+                         **{m: 0.0 for m in ("h", "theta", "h_dot", "theta_dot", "h_ddot", "theta_ddot")}})
+    return pd.DataFrame(rows)
+
+
+@pytest.mark.parametrize(("mode", "couple"), [("free", True), ("prescribed", False), ("clamped", False)])
+def test_the_admissible_choice_couples_a_free_wing_only_and_warns_its_message(monkeypatch, mode, couple):
+    from types import SimpleNamespace
+
+    seen = {}
+    monkeypatch.setattr(module, "selection_cases", lambda train, settings, **kw: ("by input", train, kw))
+
+    def choice(ident, by_input, train, totals, forcings, fly, **kw):  # noqa: ANN001, ANN003, ANN202
+        seen.update(ident=ident, by_input=by_input, totals=totals, forcings=forcings, kw=kw)
+        return "chosen", {"m": 1}, "exported the paper's form"
+
+    monkeypatch.setattr(module, "admissible_choice", choice)
+    gust = SimpleNamespace(kuessner=_Gust.kuessner, structure=None, wagner=None,
+                           model=SimpleNamespace(terms=(), coefficients=np.zeros((2, 0))))
+    ctx = FakeContext()
+    cache: dict = {}
+    got = module._admissible("ident", ["r1", "r2"], ("s2", "s1"), _derivatives(), gust, "settings", "ref", mode,
+                             "rom-loso", ctx, cache)
+    assert got == ("chosen", {"m": 1})
+    assert ctx.warnings == ["min-AIC LPV model: exported the paper's form"]
+    kw = seen["kw"]
+    assert kw["couple"] is couple and kw["choice"] == "rom-loso" and kw["lti_cache"] is cache
+    assert (kw["settings"], kw["ref"], kw["kuessner"], kw["width"]) == ("settings", "ref", _Gust.kuessner, 1)
+    assert seen["by_input"] == ("by input", ["r1", "r2"], {"ref": "ref", "kuessner": _Gust.kuessner})
+    np.testing.assert_array_equal(seen["totals"][0], [[5.0, 0.0], [6.0, -1.0], [7.0, -2.0]])  # s2 first, as given
+    assert len(seen["forcings"]) == 2
+    assert all((f.motion is not None) is (mode == "prescribed") for f in seen["forcings"])
+
+
+def test_no_message_no_warning(monkeypatch):
+    from types import SimpleNamespace
+
+    monkeypatch.setattr(module, "selection_cases", lambda *a, **k: None)
+    monkeypatch.setattr(module, "admissible_choice", lambda *a, **k: ("c", {}, ""))
+    gust = SimpleNamespace(kuessner=_Gust.kuessner, structure=None, wagner=None,
+                           model=SimpleNamespace(terms=(), coefficients=np.zeros((2, 0))))
+    ctx = FakeContext()
+    module._admissible("i", [], ("s1",), _derivatives(), gust, "s", "r", "free", "rom", ctx, {})
+    assert ctx.warnings == []
+
+
+@pytest.mark.parametrize("with_era", [True, False])
+@pytest.mark.parametrize(("mode", "couple"), [("free", True), ("clamped", False)])
+def test_the_validation_simulates_each_svg_model_with_its_signals_and_warns_its_problems(monkeypatch, with_era, mode,
+                                                                                         couple):
+    from types import SimpleNamespace
+
+    seen = {}
+
+    def totals(models, records, forcings, fly, **kw):  # noqa: ANN001, ANN003, ANN202
+        seen.update(models=models, records=records, kw=kw)
+        return [[f"{i}:{r}" for r in records] for i in range(len(models))], ["problem one"]
+
+    monkeypatch.setattr(module, "coupled_totals", totals)
+    structure = LpvStructure(("theta_svg", "h"), ("A", "B"), "theta_svg", 1)
+    ident = SimpleNamespace(structure=structure, model="lpv model")
+    gust = SimpleNamespace(kuessner=_Gust.kuessner, structure=None, wagner=None,
+                           model=SimpleNamespace(terms=(), coefficients=np.zeros((2, 0))))
+    records = {"s1": "r1", "s2": "r2"}
+    measured = ({"s1": _derivatives()[:3], "s2": _derivatives()[3:]}, ["f1", "f2"])
+    ctx = FakeContext()
+    out = module._validate(ident, "lti model", "era model" if with_era else None, gust, records, measured, "ref", mode,
+                           ctx)
+    names = [(m.model, m.signals, m.input) for m in seen["models"]]
+    assert names == [("lpv model", ("theta_svg", "h"), "theta_svg"), ("lti model", ("theta_svg",), "theta_svg")] + (
+        [("era model", ("z_K(theta_svg)",), "z_K(theta_svg)")] if with_era else [])
+    assert seen["records"] == ["r1", "r2"] and seen["kw"] == {"couple": couple, "ref": "ref",
+                                                              "kuessner": _Gust.kuessner}
+    assert list(out) == ["measured", "rom_lpv", "rom_lti"] + (["rom_lti_era"] if with_era else [])
+    assert out["rom_lti"] == ["1:r1", "1:r2"]
+    np.testing.assert_array_equal(out["measured"][1], [[5.0, 0.0], [6.0, -1.0], [7.0, -2.0]])
+    assert ctx.warnings == ["problem one"]

@@ -203,7 +203,8 @@ def _frozen():
     for signal, unit in (("theta_svg", "rad"), ("h", "m")):
         for value, rhp in ((0.0, False), (0.05, True), (0.1, True)):
             rows.append({"signal": signal, "unit": unit, "value": value, "poles": [(-1.0, 2.0), (-1.0, -2.0)],
-                         "zeros": [[(0.5 if rhp else -0.5, 0.0)], [(-3.0, 0.0), (-4.0, 0.0)]], "rhp_zero": [rhp, False]})
+                         "zeros": [[(0.5 if rhp else -0.5, 0.0)], [(-3.0, 0.0), (-4.0, 0.0)]],
+                         "rhp_zero": [rhp, False]})
     return rows
 
 

@@ -50,14 +50,15 @@ def _gust(per_case: dict | None, *, d: int | None = None) -> dict:
 
 def test_a_gust_model_s_entry_field_by_field():
     per_case = {"g1": {"dCL": 0.1, "dCM": 0.4}, "g2": {"dCL": 0.3, "dCM": None}, "g3": "not a dict",
-                "g4": {"dCM": math.nan}}
+                "g4": {"dCM": math.nan}, "g5": {"dCM": 0.2}}
     e = module._gust_entry("min_aic", "gust_min_aic", _gust(per_case), "abc")
     assert e == {
         "name": "gust_min_aic", "key": "min_aic", "kind": "gust", "schema": "svgpipe.gust-model/9",
         "files": {"json": "gust_min_aic.json", "text": "gust_min_aic.txt", "latex": "gust_min_aic.tex"},
         "sha256": "abc", "terms": ["a", "c"],
-        "metrics": {"aic_hat": -7.25, "d": 2, "mean_nrmse": pytest.approx((0.1 + 0.3 + 0.4) / 3, rel=1e-15),
-                    "mean_nrmse_dCL": pytest.approx(0.2, rel=1e-15), "mean_nrmse_dCM": 0.4, "max_nrmse": 0.4,
+        "metrics": {"aic_hat": -7.25, "d": 2, "mean_nrmse": pytest.approx((0.1 + 0.3 + 0.4 + 0.2) / 4, rel=1e-15),
+                    "mean_nrmse_dCL": pytest.approx(0.2, rel=1e-15), "mean_nrmse_dCM": pytest.approx(0.3, rel=1e-15),
+                    "max_nrmse": 0.4,
                     "per_case_nrmse": per_case},
         "hyperparameters": {"threshold_CL": 0.1}, "selected_by": "parsimony min over folds", "mode": "free",
         "provenance": {"data_hashes": {"ingest": "h"}, "config_hash": "cfg", "svgpipe_version": "9.9"}}
@@ -166,3 +167,66 @@ def test_the_stage_as_registered():
                           "models:svg_lpv_min_aic.tex?", "models:svg_lpv_overfit.txt?", "models:svg_lpv_overfit.tex?",
                           "models:rom_min_aic.mat?", "models:rom_min_aic.fmu?")
     assert st.uses == ("provenance",)
+
+
+PROV = {"config_hash": "c", "data_hash": "d", "svgpipe_version": "1.2.3",
+        "inputs": {"min_aic": "m", "lpv_min_aic": "l"}}
+
+
+def _mat(out: dict) -> dict:
+    import io
+
+    import scipy.io
+
+    return scipy.io.loadmat(io.BytesIO(out["models:rom_min_aic.mat"]), simplify_cells=True)
+
+
+def test_the_mat_file_s_provenance_names_both_models_and_their_hashes():
+    out = export_stage(_inputs(), ExportParams(formats=["mat"]), FakeContext({"provenance": PROV}))
+    assert _mat(out)["provenance"] == {"gust_model": "gust_min_aic.json", "gust_model_sha256": "m", "config_hash": "c",
+                                       "data_hash": "d", "svgpipe_version": "1.2.3",
+                                       "lpv_model": "svg_lpv_min_aic.json", "lpv_model_sha256": "l"}
+    assert out["models:index.json"]["exports"] == ["rom_min_aic.mat"] and "models:rom_min_aic.fmu" not in out
+
+
+def test_a_gust_only_mat_file_and_one_without_provenance():
+    inputs = {**_inputs(), "lpv_min_aic": None, "lpv_overfit": None}
+    out = export_stage(inputs, ExportParams(formats=["mat"]), FakeContext())
+    assert _mat(out)["provenance"] == {"gust_model": "gust_min_aic.json", "gust_model_sha256": "None",
+                                       "config_hash": "None", "data_hash": "None", "svgpipe_version": __version__}
+    assert "lpv" not in _mat(out)
+
+
+@pytest.mark.parametrize(("key", "file"), [("min_aic", "models/gust_min_aic.json"),
+                                           ("lpv_min_aic", "models/svg_lpv_min_aic.json")])
+def test_a_model_the_rom_export_cannot_read_is_named(key, file, monkeypatch):
+    from svgpipe.models.equations import gust_file_equations, lpv_file_equations
+
+    inputs = _inputs()
+    good = inputs[key]["schema"]
+    inputs[key] = {**inputs[key], "schema": "not a schema"}
+
+    def fixed(model: dict, which: str) -> dict:  # the equations are written first: they read the good schema
+        return {**model, "schema": good} if which == key else model
+
+    monkeypatch.setattr(module, "gust_file_equations", lambda m, **kw: gust_file_equations(fixed(m, "min_aic"), **kw))
+    monkeypatch.setattr(module, "lpv_file_equations", lambda m, **kw: lpv_file_equations(fixed(m, "lpv_min_aic"),
+                                                                                         **kw))
+    with pytest.raises(InputError) as err:
+        export_stage(inputs, ExportParams(formats=["mat"]), FakeContext())
+    assert err.value.file == file
+
+
+def test_without_a_compiler_the_fmu_export_is_one_error_naming_the_format(monkeypatch):
+    from svgpipe.errors import SvgpipeError
+    from svgpipe.models.export_fmu import build
+
+    def missing(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise build.CompilerMissing("no C compiler found (cc, gcc, clang)")
+
+    import svgpipe.models.export_fmu as fmu
+
+    monkeypatch.setattr(fmu, "fmu_bytes", missing)
+    with pytest.raises(SvgpipeError) as err:
+        export_stage(_inputs(), ExportParams(formats=["fmu"]), FakeContext())
+    assert str(err.value) == "export: formats [fmu]: no C compiler found (cc, gcc, clang)"

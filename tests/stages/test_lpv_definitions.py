@@ -150,6 +150,19 @@ def test_a_generator_s_result_is_returned_through_the_progress():
     assert module._drive(ctx, steps(), "LPV fits") == 42 and ctx.shown == [("LPV fits", None)]
 
 
+def test_the_first_three_distinct_numerical_warnings_are_quoted_in_order():
+    ctx = FakeContext()
+    big = np.array([1e300])
+    with module._numerical_warnings(ctx, "x"):
+        np.exp(np.array([1e4]))  # overflow encountered in exp
+        _ = big * big  # overflow encountered in multiply
+        _ = np.array([1.0]) / np.array([0.0])  # divide by zero encountered in divide
+        _ = np.array([np.inf]) - np.array([np.inf])  # invalid value encountered in subtract
+    assert ctx.warnings == ["x: 4 numerical warnings in candidate fits or simulations (divide by zero encountered in "
+                            "divide; invalid value encountered in subtract; overflow encountered in exp); those "
+                            "candidates' errors are inf or NaN and none of them is exported"]
+
+
 def test_numerical_warnings_become_one_stage_warning_and_none_stays_silent():
     ctx = FakeContext()
     with module._numerical_warnings(ctx, "the LPV search"):

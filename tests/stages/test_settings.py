@@ -66,6 +66,17 @@ def test_a_mode_alone_is_the_section(mode):
     assert structure_of({"structure": mode}).mode == mode
 
 
+def test_the_reference_values_document_their_si_units():
+    fields = ReferenceSettings.model_fields
+    assert {n: fields[n].description for n in ("chord", "span", "u_inf", "rho")} == {
+        "chord": "m", "span": "m", "u_inf": "m/s", "rho": "kg/m^3"}
+
+
+def test_either_mode_s_eigenvalues_may_be_given():
+    for name in ("heave", "pitch"):
+        assert StructureSettings(eigenvalues={name: (-1.0, 50.0)}).eigenvalues == {name: (-1.0, 50.0)}
+
+
 def test_the_structure_refuses_an_unknown_mode_eigenvalue_name_and_non_positive_r2_or_mass():
     for bad in ({"mode": "rigid"}, {"eigenvalues": {"torsion": (-1.0, 10.0)}}, {"r2": 0.0}, {"mass": 0.0},
                 {"r2": -0.3}, {"mass": -50.0}):

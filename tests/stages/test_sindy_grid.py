@@ -546,16 +546,54 @@ def test_lift_only_data_score_the_lift_equation_and_predict_both_loads(monkeypat
 
 
 def test_a_grid_whose_every_model_diverged_is_the_user_s_data_error(monkeypatch) -> None:
+    """... and the defaults reach the grid as the section's docstrings say (screened scoring: screening on)."""
     import svgpipe.stages.sindy_grid as module
     from svgpipe.ident.sindy.selection import AllDivergedError
 
+    seen = {}
+
     def grid(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        seen.update(kw)
         raise AllDivergedError("every grid point diverged in some fold")
 
     monkeypatch.setattr(module, "sindy_grid", grid)
     with pytest.raises(InputError) as err:
         _run(_dataset(), threshold={"values": [0.05]}, alpha={"values": [1e-8]})
     assert (err.value.message, err.value.key) == ("every grid point diverged in some fold", "sindy-grid")
+    assert {k: v for k, v in seen.items() if k != "map"} == {
+        "normalize": (False, True), "per_equation": True, "per_equation_alpha": True, "max_iter": 20, "chunk_size": 64,
+        "per_sample": True, "parsimony": "one-se-feedback", "per_state": False, "log_weight": 2.0,
+        "criterion": "bic-eff", "screening": True, "refit_check": True}
+
+
+def test_folds_that_cannot_be_built_are_the_user_s_data_error(monkeypatch) -> None:
+    import svgpipe.stages.sindy_grid as module
+
+    def folds(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        raise ValueError("2 folds need at least 4 cases per stratum")
+
+    monkeypatch.setattr(module, "stratified_case_folds", folds)
+    with pytest.raises(InputError) as err:
+        _run(_dataset(), threshold={"values": [0.05]}, alpha={"values": [1e-8]})
+    assert (err.value.message, err.value.key) == (
+        "cannot build the cross-validation folds: 2 folds need at least 4 cases per stratum", "sindy-grid.folds")
+
+
+def test_without_a_run_seed_the_folds_are_drawn_with_seed_zero(monkeypatch) -> None:
+    import svgpipe.stages.sindy_grid as module
+
+    seen = {}
+    real = module.stratified_case_folds
+
+    def folds(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        seen.update(kw)
+        return real(*args, **kw)
+
+    monkeypatch.setattr(module, "stratified_case_folds", folds)
+    globals_ = {k: v for k, v in GLOBALS.items() if k != "seed"}
+    sindy_grid_stage(_dataset(), SindyGridParams(threshold={"values": [0.05]}, alpha={"values": [1e-8]},
+                                                 normalize_columns=[True], bags=0), FakeContext(globals_))
+    assert seen["seed"] == 0
 
 
 def test_the_uncertainty_is_bagged_with_the_run_s_seed_over_the_fitted_cases(monkeypatch) -> None:

@@ -230,3 +230,43 @@ def test_without_a_compiler_the_fmu_export_is_one_error_naming_the_format(monkey
     with pytest.raises(SvgpipeError) as err:
         export_stage(_inputs(), ExportParams(formats=["fmu"]), FakeContext())
     assert str(err.value) == "export: formats [fmu]: no C compiler found (cc, gcc, clang)"
+
+
+def test_a_mat_export_that_fails_is_named(monkeypatch):
+    import svgpipe.models.export_mat as export_mat
+
+    def fails(*a, **k):  # noqa: ANN002, ANN003, ANN202
+        raise ValueError("the linear ROM has a NaN")
+
+    monkeypatch.setattr(export_mat, "mat_bytes", fails)
+    with pytest.raises(InputError) as err:
+        export_stage(_inputs(), ExportParams(formats=["mat"]), FakeContext())
+    assert (err.value.message, err.value.file) == ("cannot export the .mat file: the linear ROM has a NaN",
+                                                   "models/gust_min_aic.json")
+
+
+def test_the_fmu_gets_the_steady_loads_its_name_and_the_run_s_version(monkeypatch):
+    import svgpipe.models.export_fmu as fmu
+
+    seen = {}
+
+    def build(system, provenance, *, cl0, cm0, name, version):  # noqa: ANN001, ANN202
+        seen.update(provenance=provenance, cl0=cl0, cm0=cm0, name=name, version=version)
+        return b"fmu", {}
+
+    monkeypatch.setattr(fmu, "fmu_bytes", build)
+    monkeypatch.setattr(fmu, "steady_loads", lambda steady: (("steady", steady), 0.0))
+    inputs = {**_inputs(), "steady": {"CL0": 0.4}}
+    out = export_stage(inputs, ExportParams(formats=["fmu"]), FakeContext({"provenance": PROV}))
+    assert out["models:rom_min_aic.fmu"] == b"fmu" and out["models:index.json"]["exports"] == ["rom_min_aic.fmu"]
+    assert (seen["cl0"], seen["cm0"], seen["name"], seen["version"]) == (("steady", {"CL0": 0.4}), 0.0,
+                                                                         "svgpipe_min_aic", "1.2.3")
+    assert seen["provenance"]["lpv_model"] == "svg_lpv_min_aic.json"
+
+
+def test_an_lpv_model_whose_equations_cannot_be_written_is_named():
+    inputs = _inputs()
+    inputs["lpv_overfit"] = {k: v for k, v in inputs["lpv_overfit"].items() if k != "A0"}
+    with pytest.raises(InputError) as err:
+        export_stage(inputs, ExportParams(), FakeContext())
+    assert err.value.file == "models/svg_lpv_overfit.json"

@@ -260,7 +260,8 @@ def _validate(ident: LpvIdentification, lti: LpvModel, era: LpvModel | None, gus
 
 
 def _tables(name: str, ident: LpvIdentification, frozen: list[dict]) -> dict[str, pd.DataFrame]:
-    """sweep (per state count), selection (threshold x state count) and frozen (first signal / every signal)."""
+    """sweep (per state count the selection's row with the lowest criterion, the first of equal ones), selection
+    (threshold x state count) and frozen (first signal / every signal)."""
     rows = [{"gust_model": name, **r} for r in ident.table]
     if ident.selection is not None:
         best: dict[int, dict] = {}

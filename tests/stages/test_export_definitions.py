@@ -232,6 +232,14 @@ def test_without_a_compiler_the_fmu_export_is_one_error_naming_the_format(monkey
     assert str(err.value) == "export: formats [fmu]: no C compiler found (cc, gcc, clang)"
 
 
+def test_an_absent_lpv_model_is_skipped_and_the_other_exported():
+    inputs = {**_inputs(), "lpv_min_aic": None}
+    out = export_stage(inputs, ExportParams(), FakeContext())
+    assert "models:svg_lpv_min_aic.txt" not in out and "models:svg_lpv_overfit.txt" in out
+    assert [m["name"] for m in out["models:index.json"]["models"]] == ["gust_min_aic", "gust_overfit",
+                                                                       "svg_lpv_overfit"]
+
+
 def test_a_mat_export_that_fails_is_named(monkeypatch):
     import svgpipe.models.export_mat as export_mat
 

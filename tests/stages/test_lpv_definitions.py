@@ -228,14 +228,15 @@ def test_the_frozen_tables_long_form_and_the_first_signal_s():
     table = [{"n_states": 1, "threshold": 0.01, "signals": ["theta_svg"], "bic-eff": -3.0, "aic": 1.0},
              {"n_states": 1, "threshold": 0.1, "signals": ["theta_svg", "h"], "bic-eff": -5.0, "aic": 2.0},
              {"n_states": 2, "threshold": 0.01, "signals": ["h"], "bic-eff": -4.0, "aic": 3.0},
-             {"n_states": 2, "threshold": 0.1, "signals": ["h"], "bic-eff": -1.0, "aic": 4.0}]
+             {"n_states": 2, "threshold": 0.1, "signals": ["h"], "bic-eff": -1.0, "aic": 4.0},
+             {"n_states": 2, "threshold": 0.3, "signals": ["h"], "bic-eff": -4.0, "aic": 5.0}]  # a tie: the first kept
     got = module._tables("min_aic", _ident(paper=False, selection=sel, table=table), _frozen())
     # sweep: per state count the row with the lowest criterion, without its signals and threshold
     assert got["sweep"].to_dict("records") == [{"gust_model": "min_aic", "n_states": 1, "bic-eff": -5.0, "aic": 2.0},
                                                {"gust_model": "min_aic", "n_states": 2, "bic-eff": -4.0, "aic": 3.0}]
     sel_rows = got["selection"].to_dict("records")
-    assert [r["signals"] for r in sel_rows] == ["theta_svg", "theta_svg h", "h", "h"]
-    assert all(r["gust_model"] == "min_aic" for r in sel_rows) and len(sel_rows) == 4
+    assert [r["signals"] for r in sel_rows] == ["theta_svg", "theta_svg h", "h", "h", "h"]
+    assert all(r["gust_model"] == "min_aic" for r in sel_rows) and len(sel_rows) == 5
     long = got["frozen_signals"]
     assert list(long.columns) == ["gust_model", "signal", "unit", "p", "kind", "re", "im"]
     assert len(long) == 6 * (2 + 1 + 2)  # per signal value: 2 poles, 1 dC_L zero, 2 dC_M zeros

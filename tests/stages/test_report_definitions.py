@@ -15,6 +15,13 @@ from svgpipe.report.files import MODEL_COPIES
 from svgpipe.stages.report import ReportParams, report_stage
 
 
+def test_the_stage_as_registered():
+    from svgpipe.pipeline.registry import REGISTRY
+
+    st = REGISTRY["report"]
+    assert st.implementation is report_stage and st.params_model is ReportParams
+
+
 def test_the_section_s_default_and_limits():
     assert ReportParams().dpi == 110
     assert ReportParams(dpi=50).dpi == 50 and ReportParams(dpi=300).dpi == 300

@@ -407,6 +407,7 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
         return real(features, folds, eval_cases, terms, thresholds, alphas, simulator, **kw)
 
     monkeypatch.setattr(module, "sindy_grid", grid)
+    monkeypatch.setattr(module, "divergence_summary", lambda table, terms: "2 models diverged")
     ctx = FakeContext({**GLOBALS, "seed": 5})
     params = SindyGridParams(threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8, 1e-6]},
                              normalize_columns=[True], per_equation=True, per_equation_alpha=False, max_iter=7,
@@ -444,6 +445,8 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     assert ctx.notes["distinct_models_per_fold"] == selection["distinct_models_per_fold"]
     assert ctx.notes["models_simulated_nonlinearly_per_fold"] == selection["models_simulated_nonlinearly_per_fold"]
     assert ctx.notes["inadmissible_models"] == selection["inadmissible"] == 0
+    assert selection["diverged"] == int(out["grid.parquet"]["diverged"].sum()) and type(selection["diverged"]) is int
+    assert "2 models diverged" in ctx.warnings  # scoring full: no note on screened models
     meta = out["models:gust_min_aic.json"]["metadata"]
     assert meta["selected_by"] == "parsimony min over folds" and meta["name"] == "gust_min_aic"
     assert out["models:gust_overfit.json"]["metadata"]["selected_by"] == "all candidate terms"
@@ -589,11 +592,22 @@ def test_without_a_run_seed_the_folds_are_drawn_with_seed_zero(monkeypatch) -> N
         seen.update(kw)
         return real(*args, **kw)
 
+    real_uncertainty = module._uncertainty
+
+    def uncertainty(outcome, params, case_ids, seed):  # noqa: ANN001, ANN202
+        seen["bagging_seed"] = seed
+        return real_uncertainty(outcome, params, case_ids, seed)
+
     monkeypatch.setattr(module, "stratified_case_folds", folds)
+    monkeypatch.setattr(module, "_uncertainty", uncertainty)
+    monkeypatch.setattr(module, "divergence_summary", lambda table, terms: "3 models diverged (h''/b)")
     globals_ = {k: v for k, v in GLOBALS.items() if k != "seed"}
+    ctx = FakeContext(globals_)
     sindy_grid_stage(_dataset(), SindyGridParams(threshold={"values": [0.05]}, alpha={"values": [1e-8]},
-                                                 normalize_columns=[True], bags=0), FakeContext(globals_))
-    assert seen["seed"] == 0
+                                                 normalize_columns=[True], bags=2), ctx)
+    assert seen["seed"] == 0 and seen["bagging_seed"] == 0
+    # a divergence summary is warned; screened scoring (the default) says what a screened divergence is
+    assert "3 models diverged (h''/b); a screened model's divergence is that of its linear part" in ctx.warnings
 
 
 def test_the_uncertainty_is_bagged_with_the_run_s_seed_over_the_fitted_cases(monkeypatch) -> None:

@@ -408,7 +408,8 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
 
     monkeypatch.setattr(module, "sindy_grid", grid)
     monkeypatch.setattr(module, "divergence_summary", lambda table, terms: "2 models diverged")
-    ctx = FakeContext({**GLOBALS, "seed": 5})
+    provenance = {"inputs": {"features": "f" * 8}, "config_hash": "c" * 8, "svgpipe_version": "9.9.9"}
+    ctx = FakeContext({**GLOBALS, "seed": 5, "provenance": provenance})
     params = SindyGridParams(threshold={"values": [1e-3, 0.05]}, alpha={"values": [1e-8, 1e-6]},
                              normalize_columns=[True], per_equation=True, per_equation_alpha=False, max_iter=7,
                              chunk_size=3, per_sample=False, parsimony="min", criterion="eq11", aic_errors="per-state",
@@ -449,6 +450,12 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     assert "2 models diverged" in ctx.warnings  # scoring full: no note on screened models
     meta = out["models:gust_min_aic.json"]["metadata"]
     assert meta["selected_by"] == "parsimony min over folds" and meta["name"] == "gust_min_aic"
+    assert meta["hyperparameters"] == selection["min_aic"]["hyperparameters"] and "threshold_CL" in meta[
+        "hyperparameters"]
+    for m in (meta, out["models:gust_overfit.json"]["metadata"]):
+        assert (m["data_hashes"], m["config_hash"], m["svgpipe_version"]) == ({"features": "f" * 8}, "c" * 8, "9.9.9")
+        assert (m["cases"], m["held_out"], m["lift_only"]) == (ids, [], False)
+        assert m["folds"] == [{"train": list(f.train), "eval": list(f.eval)} for f in want]
     assert out["models:gust_overfit.json"]["metadata"]["selected_by"] == "all candidate terms"
     assert "uncertainty" not in out["models:gust_min_aic.json"] or out["models:gust_min_aic.json"][
         "uncertainty"] is None  # bags: 0

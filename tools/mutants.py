@@ -129,7 +129,8 @@ EXTRA_TESTS: dict[str, tuple[str, ...]] = {
     "stages/lti.py": ("tests/stages/test_lti.py",),
     "stages/residuals.py": ("tests/stages/test_residuals.py",),
     "stages/steady.py": ("tests/stages/test_steady_definitions.py", "tests/stages/test_steady.py"),
-    "stages/control.py": ("tests/stages/test_control_glue_properties.py", "tests/stages/test_control_properties.py",
+    "stages/control.py": ("tests/stages/test_control_turbulence_defaults.py",
+                          "tests/stages/test_control_glue_properties.py", "tests/stages/test_control_properties.py",
                           "tests/stages/test_control_params_properties.py", "tests/stages/test_control.py"),
 }
 STATUSES = ("ok_killed", "bad_timeout", "ok_suspicious", "bad_survived", "skipped", "untested")

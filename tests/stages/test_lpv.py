@@ -365,3 +365,55 @@ def test_the_records_are_recomputed_from_the_written_time_histories(run: tuple[d
                                                     for step in ("fit", "lti_baseline", "validation", "frozen"))
     assert ctx.shown == [("min_aic: LPV fits", None)]  # the search of sweep_models only, the other refitted
     assert ctx.warnings == []
+
+
+def _models(out: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in out.items() if k.startswith("models:")}
+
+
+def test_on_an_executor_of_two_workers_the_refit_is_mapped_and_the_models_are_the_serial_run_s(
+        run: tuple[dict[str, Any], FakeContext], data: dict[str, Any]) -> None:
+    """Module docstring: "On an executor with N workers ... the other gust models' refits are its work items ... the
+    exported files are those of the serial search, byte for byte"; here the executor maps serially (FakeContext),
+    so only the stage's own branching is under test."""
+    class Workers:
+        workers = 2
+
+    ctx = FakeContext(GLOBALS)
+    ctx.executor = Workers()
+    out = lpv({k: v for k, v in data.items() if k != "cases"}, LpvParams(**PARAMS), ctx)
+    assert {k: encode(k, v) for k, v in _models(out).items()} == {k: encode(k, v) for k, v in _models(run[0]).items()}
+    assert "overfit: LPV refit and LTI baseline" in ctx.mapped
+    assert ctx.shown == []  # the search runs its steps itself, through the executor
+
+
+@pytest.mark.parametrize(("sweep_models", "searched"), [(["min_aic", "overfit"], ["min_aic", "overfit"]),
+                                                        ([], ["min_aic"]), (["overfit"], ["overfit"])])
+def test_the_gust_models_searched_are_sweep_models_or_else_the_first(data: dict[str, Any], sweep_models, searched
+                                                                     ) -> None:
+    provenance = {"inputs": {"residuals": "r" * 8}, "config_hash": "c" * 8, "svgpipe_version": "9.9.9"}
+    out, ctx = _run(data, {**GLOBALS, "provenance": provenance}, **{**PARAMS, "sweep_models": sweep_models})
+    assert ctx.shown == [(f"{name}: LPV fits", None) for name in searched]
+    timings = ctx.notes["timings_s"]
+    assert all(0.0 <= v < 600.0 for v in timings.values())  # seconds spent, each step's own
+    for name in GUST:
+        prov = out[f"models:svg_lpv_{name}.json"]["provenance"]
+        assert (prov["data_hashes"], prov["config_hash"], prov["svgpipe_version"]) == (
+            {"residuals": "r" * 8}, "c" * 8, "9.9.9")
+
+
+def test_numerical_warnings_of_the_frozen_analysis_are_one_stage_warning(data: dict[str, Any], monkeypatch) -> None:
+    import svgpipe.stages.lpv as module
+
+    real = module.frozen_rows
+
+    def frozen(*args, **kw):  # noqa: ANN002, ANN003, ANN202
+        np.exp(np.array([1e4]))
+        return real(*args, **kw)
+
+    monkeypatch.setattr(module, "frozen_rows", frozen)
+    _, ctx = _run(data, **PARAMS)
+    assert [w for w in ctx.warnings if "numerical warnings" in w] == [
+        "the LPV models' refits, baselines, validation or frozen-p analysis: 2 numerical warnings in candidate fits "
+        "or simulations (overflow encountered in exp); those candidates' errors are inf or NaN and none of them is "
+        "exported"]

@@ -452,7 +452,19 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     assert meta["selected_by"] == "parsimony min over folds" and meta["name"] == "gust_min_aic"
     assert meta["hyperparameters"] == selection["min_aic"]["hyperparameters"] and "threshold_CL" in meta[
         "hyperparameters"]
-    for m in (meta, out["models:gust_overfit.json"]["metadata"]):
+    over = out["models:gust_overfit.json"]["metadata"]
+    scores = out["scores.parquet"]
+    assert meta["aic_hat"] == float(scores[scores["selected"]].iloc[0]["mean_aic_hat"]) == selection["min_aic"][
+        "aic_hat"]
+    assert meta["d"] == int(np.count_nonzero(out["models:gust_min_aic.json"]["coefficients"]))
+    assert over["d"] == int(np.count_nonzero(out["models:gust_overfit.json"]["coefficients"])) == 2 * len(TERMS)
+    assert (over["name"], over["aic_hat"]) == ("gust_overfit", None)
+    assert over["hyperparameters"] == selection["overfit"]["hyperparameters"]
+    assert meta["per_case_nrmse"] == selection["per_case_nrmse"]["min_aic"]
+    assert over["per_case_nrmse"] == selection["per_case_nrmse"]["overfit"]
+    assert meta["per_case_nrmse"] != over["per_case_nrmse"]
+    assert {"growth_rate", "fastest_pole", "column_condition", "passed_over"} <= set(meta["admissibility"])
+    for m in (meta, over):
         assert (m["data_hashes"], m["config_hash"], m["svgpipe_version"]) == ({"features": "f" * 8}, "c" * 8, "9.9.9")
         assert (m["cases"], m["held_out"], m["lift_only"]) == (ids, [], False)
         assert m["folds"] == [{"train": list(f.train), "eval": list(f.eval)} for f in want]

@@ -344,6 +344,8 @@ def test_the_records_are_recomputed_from_the_written_time_histories(run: tuple[d
             assert set(rows["held_out"]) == {cid == HELD_OUT}
             errors = summary["validation"][cid]
             assert errors["held_out"] is (cid == HELD_OUT)
+            assert sorted(errors) == sorted(["held_out"] + [f"{s}_{k}" for s in ("rom_lpv", "rom_lti", "rom_lti_era")
+                                                            for k in ("dCL", "dCM")])
             for source in ("rom_lpv", "rom_lti", "rom_lti_era"):
                 got = rows[rows["source"] == source]
                 for load in ("dCL", "dCM"):
@@ -363,6 +365,9 @@ def test_the_records_are_recomputed_from_the_written_time_histories(run: tuple[d
     assert len(out["selection.parquet"]) == 0  # the paper's form has no selection
     assert sorted(ctx.notes["timings_s"]) == sorted(f"{n}_{step}" for n in GUST
                                                     for step in ("fit", "lti_baseline", "validation", "frozen"))
+    assert all(round(v, 3) == v for v in ctx.notes["timings_s"].values())  # ms
+    for name in ("sweep.parquet", "frozen.parquet", "frozen_signals.parquet", "predictions.parquet"):
+        assert list(out[name].index) == list(range(len(out[name]))), name  # one table, indexed from 0
     assert ctx.shown == [("min_aic: LPV fits", None)]  # the search of sweep_models only, the other refitted
     assert ctx.warnings == []
 
@@ -417,3 +422,43 @@ def test_numerical_warnings_of_the_frozen_analysis_are_one_stage_warning(data: d
         "the LPV models' refits, baselines, validation or frozen-p analysis: 2 numerical warnings in candidate fits "
         "or simulations (overflow encountered in exp); those candidates' errors are inf or NaN and none of them is "
         "exported"]
+
+
+def test_a_searched_model_s_problems_admissibility_and_instability_are_reported(data: dict[str, Any],
+                                                                                monkeypatch) -> None:
+    """The branch of a search (scheduling: auto), with the paper's fit standing in for the search's result: the
+    search's numerical problems warned once with the first three and a count, the admissible choice's metrics in
+    lpv.json, a frozen A(p) not stable warned naming its signals (the search itself: test_lpv_auto.py)."""
+    import dataclasses
+    from types import SimpleNamespace
+
+    import svgpipe.stages.lpv as module
+
+    class Support:
+        def label(self, signals):  # noqa: ANN001, ANN202
+            return "ABCD(z_K)"
+
+    sel = SimpleNamespace(problems=[f"p{i}" for i in range(5)], options=SimpleNamespace(criterion="bic-eff"),
+                          n_eff=[100.0, 90.0], searched_states=(2,), candidates=[1, 2],
+                          selected=SimpleNamespace(fit=SimpleNamespace(support=Support())), signals=("z_K(theta_svg)",))
+    real = module.identify_lpv_steps
+
+    def steps(train, settings, **kw):  # noqa: ANN001, ANN003, ANN202
+        ident = yield from real(train, settings, **kw)
+        return dataclasses.replace(ident, selection=sel, stable=False, table=[
+            {"n_states": 2, "threshold": 0.01, "signals": ["z_K(theta_svg)"], "bic-eff": -1.0}])
+
+    monkeypatch.setattr(module, "identify_lpv_steps", steps)
+    monkeypatch.setattr(module, "_admissible", lambda ident, *a, **k: (ident, {"checked": True}))
+    out, ctx = _run(data, **PARAMS)
+    assert ctx.warnings == [
+        "the LPV search on 'min_aic' residuals met numerical problems in 5 candidate(s) (their errors are inf or NaN, "
+        "none of them is exported): p0 | p1 | p2 | ... 2 more",
+        "LPV model on 'min_aic' residuals: frozen A(p) is not stable over the observed z_K(theta_svg)"]
+    summary = out["lpv.json"]
+    assert summary["min_aic"]["admissibility"] == {"checked": True} and "admissibility" not in summary["overfit"]
+    assert summary["min_aic"]["selection"] == {"criterion": "bic-eff", "n_eff": [100.0, 90.0], "searched_states": [2],
+                                               "n_candidates": 2, "support": "ABCD(z_K)"}
+    sel.problems[:] = ["q0", "q1", "q2"]
+    _, ctx = _run(data, **PARAMS)
+    assert ctx.warnings[0].endswith("none of them is exported): q0 | q1 | q2")

@@ -369,6 +369,7 @@ def test_the_records_are_recomputed_from_the_written_time_histories(run: tuple[d
     for name in ("sweep.parquet", "frozen.parquet", "frozen_signals.parquet", "predictions.parquet"):
         assert list(out[name].index) == list(range(len(out[name]))), name  # one table, indexed from 0
     assert ctx.shown == [("min_aic: LPV fits", None)]  # the search of sweep_models only, the other refitted
+    assert "overfit: LPV refit and LTI baseline" not in ctx.mapped  # one worker: refitted in place, not mapped
     assert ctx.warnings == []
 
 
@@ -445,6 +446,7 @@ def test_a_searched_model_s_problems_admissibility_and_instability_are_reported(
 
     def steps(train, settings, **kw):  # noqa: ANN001, ANN003, ANN202
         ident = yield from real(train, settings, **kw)
+        np.exp(np.array([1e4]))  # a numerical warning inside the search
         return dataclasses.replace(ident, selection=sel, stable=False, table=[
             {"n_states": 2, "threshold": 0.01, "signals": ["z_K(theta_svg)"], "bic-eff": -1.0}])
 
@@ -452,6 +454,8 @@ def test_a_searched_model_s_problems_admissibility_and_instability_are_reported(
     monkeypatch.setattr(module, "_admissible", lambda ident, *a, **k: (ident, {"checked": True}))
     out, ctx = _run(data, **PARAMS)
     assert ctx.warnings == [
+        "the LPV search on 'min_aic' residuals: 1 numerical warnings in candidate fits or simulations (overflow "
+        "encountered in exp); those candidates' errors are inf or NaN and none of them is exported",
         "the LPV search on 'min_aic' residuals met numerical problems in 5 candidate(s) (their errors are inf or NaN, "
         "none of them is exported): p0 | p1 | p2 | ... 2 more",
         "LPV model on 'min_aic' residuals: frozen A(p) is not stable over the observed z_K(theta_svg)"]
@@ -461,4 +465,4 @@ def test_a_searched_model_s_problems_admissibility_and_instability_are_reported(
                                                "n_candidates": 2, "support": "ABCD(z_K)"}
     sel.problems[:] = ["q0", "q1", "q2"]
     _, ctx = _run(data, **PARAMS)
-    assert ctx.warnings[0].endswith("none of them is exported): q0 | q1 | q2")
+    assert ctx.warnings[1].endswith("none of them is exported): q0 | q1 | q2")

@@ -436,6 +436,8 @@ def test_the_grid_gets_every_setting_of_the_section_and_the_stage_notes_what_it_
     sim = seen["simulator"]
     assert sim.rom_kwargs == {"mode": "prescribed", "outputs": ("dCL", "dCM"), "admissibility_dt": pytest.approx(DT)}
     selection = out["selection.json"]
+    assert selection["terms"] == TERMS and selection["folds"] == [{"train": list(f.train), "eval": list(f.eval)}
+                                                                  for f in want]
     assert selection["scoring"] == "full" and selection["grid"] == {
         "thresholds": [1e-3, 0.05], "alphas": [1e-8, 1e-6], "normalize_columns": [True], "per_equation": True,
         "per_equation_alpha": False}

@@ -463,6 +463,8 @@ def test_a_searched_model_s_problems_admissibility_and_instability_are_reported(
     assert summary["min_aic"]["admissibility"] == {"checked": True} and "admissibility" not in summary["overfit"]
     assert summary["min_aic"]["selection"] == {"criterion": "bic-eff", "n_eff": [100.0, 90.0], "searched_states": [2],
                                                "n_candidates": 2, "support": "ABCD(z_K)"}
-    sel.problems[:] = ["q0", "q1", "q2"]
-    _, ctx = _run(data, **PARAMS)
-    assert ctx.warnings[1].endswith("none of them is exported): q0 | q1 | q2")
+    for problems, tail in ((["q0", "q1", "q2"], "q0 | q1 | q2"),
+                           (["q0", "q1", "q2", "q3"], "q0 | q1 | q2 | ... 1 more")):
+        sel.problems[:] = problems
+        _, ctx = _run(data, **PARAMS)
+        assert ctx.warnings[1].endswith(f"none of them is exported): {tail}")

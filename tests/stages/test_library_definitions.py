@@ -7,6 +7,7 @@ from __future__ import annotations
 import pandas as pd
 import pytest
 from pydantic import ValidationError
+from refusals import refusal  # tests/support
 
 from svgpipe.errors import InputError
 from svgpipe.physics.terms import BASE_INPUTS, DEFAULT_INPUTS
@@ -50,10 +51,8 @@ def test_the_limits_at_and_past_their_bounds():
 
 def test_an_unknown_input_is_refused_word_for_word():
     assert LibraryParams(inputs=list(BASE_INPUTS)).inputs == list(BASE_INPUTS)
-    with pytest.raises(ValidationError) as err:
-        LibraryParams(inputs=["theta_dot", "wobble"])
-    assert [e["msg"] for e in err.value.errors()] == [
-        f"Value error, unknown input 'wobble'; the Eq. 13 inputs are {', '.join(BASE_INPUTS)}"]
+    assert refusal(LibraryParams, {"inputs": ["theta_dot", "wobble"]}) == (
+        f"unknown input 'wobble'; the Eq. 13 inputs are {', '.join(BASE_INPUTS)}")
 
 
 def test_the_stage_as_registered():

@@ -5,6 +5,8 @@ width, and the stage as registered (issue 33: the stage glue's mutmut survivors)
 
 from __future__ import annotations
 
+from types import SimpleNamespace
+
 import numpy as np
 import pandas as pd
 import pytest
@@ -106,7 +108,12 @@ def test_a_clamped_wing_s_records_have_no_motion_and_a_missing_rate_is_none():
 
 
 class _Gust:
-    kuessner = IndicialFunction("fitted", (0.4, 0.6), (0.2, 1.5))  # not the textbook one
+    """What the stage reads of a gust model file: its Kuessner function (not the textbook one), and what ``_fly``
+    builds its ROM from (never run here: the simulations are replaced)."""
+
+    kuessner = IndicialFunction("fitted", (0.4, 0.6), (0.2, 1.5))
+    structure = wagner = None
+    model = SimpleNamespace(terms=(), coefficients=np.zeros((2, 0)))
 
 
 def test_the_paper_s_scheduling_and_a_selected_one():
@@ -311,7 +318,6 @@ def _derivatives():
 
 @pytest.mark.parametrize(("mode", "couple"), [("free", True), ("prescribed", False), ("clamped", False)])
 def test_the_admissible_choice_couples_a_free_wing_only_and_warns_its_message(monkeypatch, mode, couple):
-    from types import SimpleNamespace
 
     seen = {}
     monkeypatch.setattr(module, "selection_cases", lambda train, settings, **kw: ("by input", train, kw))
@@ -321,8 +327,7 @@ def test_the_admissible_choice_couples_a_free_wing_only_and_warns_its_message(mo
         return "chosen", {"m": 1}, "exported the paper's form"
 
     monkeypatch.setattr(module, "admissible_choice", choice)
-    gust = SimpleNamespace(kuessner=_Gust.kuessner, structure=None, wagner=None,
-                           model=SimpleNamespace(terms=(), coefficients=np.zeros((2, 0))))
+    gust = _Gust()
     ctx = FakeContext()
     cache: dict = {}
     got = module._admissible("ident", ["r1", "r2"], ("s2", "s1"), _derivatives(), gust, "settings", "ref", mode,
@@ -339,12 +344,10 @@ def test_the_admissible_choice_couples_a_free_wing_only_and_warns_its_message(mo
 
 
 def test_no_message_no_warning(monkeypatch):
-    from types import SimpleNamespace
 
     monkeypatch.setattr(module, "selection_cases", lambda *a, **k: None)
     monkeypatch.setattr(module, "admissible_choice", lambda *a, **k: ("c", {}, ""))
-    gust = SimpleNamespace(kuessner=_Gust.kuessner, structure=None, wagner=None,
-                           model=SimpleNamespace(terms=(), coefficients=np.zeros((2, 0))))
+    gust = _Gust()
     ctx = FakeContext()
     module._admissible("i", [], ("s1",), _derivatives(), gust, "s", "r", "free", "rom", ctx, {})
     assert ctx.warnings == []
@@ -365,8 +368,7 @@ def test_the_validation_simulates_each_svg_model_with_its_signals_and_warns_its_
     monkeypatch.setattr(module, "coupled_totals", totals)
     structure = LpvStructure(("theta_svg", "h"), ("A", "B"), "theta_svg", 1)
     ident = SimpleNamespace(structure=structure, model="lpv model")
-    gust = SimpleNamespace(kuessner=_Gust.kuessner, structure=None, wagner=None,
-                           model=SimpleNamespace(terms=(), coefficients=np.zeros((2, 0))))
+    gust = _Gust()
     records = {"s1": "r1", "s2": "r2"}
     measured = ({"s1": _derivatives()[:3], "s2": _derivatives()[3:]}, ["f1", "f2"])
     ctx = FakeContext()

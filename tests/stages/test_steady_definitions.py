@@ -9,6 +9,7 @@ import math
 import pandas as pd
 import pytest
 from pydantic import ValidationError
+from refusals import refusal  # tests/support
 from steady_data import data
 
 from svgpipe.pipeline.registry import REGISTRY
@@ -41,9 +42,7 @@ def test_the_section_s_limits_at_and_past_their_bounds():
     ({"window": (0.5, 0.5)}, "window [t0, t1] needs t0 < t1, got [0.5, 0.5]"),
 ])
 def test_the_section_s_refusals_word_for_word(given, message):
-    with pytest.raises(ValidationError) as err:
-        SteadyParams(**given)
-    assert [e["msg"] for e in err.value.errors()] == [f"Value error, {message}"]
+    assert refusal(SteadyParams, given) == message
 
 
 def test_the_cases_in_the_table_s_order_and_one_without_a_row_has_no_kind_and_no_gust():
